@@ -17,6 +17,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: small matric
 
 import argparse
 import json
+import re
 import sys
 import secrets
 import tempfile
@@ -64,7 +65,7 @@ def build_nodes(args, task_file: Path, result_file: Path) -> list[NodeSpec]:
         nodes.append(NodeSpec(name, "dmp_executor", "executor", ex, essential=False))
     learner = list(common) + [
         "-p", f"variant:={args.variant}", "-p", f"updates:={args.updates}", "-p", f"seed:={args.seed}",
-        "-p", f"expected_subscribers:={args.executors + 1 + on_rollouts}", "-p", f"watchers:={on_rollouts}", "-p", f"result_file:={result_file}",
+        "-p", f"expected_subscribers:={args.executors + args.remote_executors + 1 + on_rollouts}", "-p", f"watchers:={on_rollouts}", "-p", f"result_file:={result_file}",
         "-p", f"progress_every:={args.progress_every}"]
     if args.lambda_init is not None:
         learner += ["-p", f"lambda_init:={float(args.lambda_init)!r}"]
@@ -83,7 +84,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--updates", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--lambda-init", type=float, default=None, help="default: the task file's lambda_init")
-    ap.add_argument("--executors", type=int, default=1)
+    ap.add_argument("--executors", type=int, default=1, help="executors started here (default 1)")
+    ap.add_argument("--remote-executors", type=int, default=0, metavar="N",
+                    help="executors started elsewhere (other hosts) that the learner waits for before it starts")
+    ap.add_argument("--run-id", default=None, metavar="NAME",
+                    help="the run's name, 1-64 characters of [A-Za-z0-9_-] starting with a letter (default: random)")
     ap.add_argument("--publish-trajectories", default="all", choices=("all", "none"),
                     help="executors publish every rollout's trajectory on rollout_trajectories (default) or not")
     ap.add_argument("--params-file", action="append", default=[], type=Path, help="more params files for every node")
@@ -118,8 +123,11 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.variant not in VARIANTS:
         ap.error(f"--variant must be one of {', '.join(VARIANTS)}; got {args.variant!r}")
-    if args.executors < 1:
-        ap.error(f"--executors must be >= 1; got {args.executors}")
+    if args.executors < 0 or args.remote_executors < 0 or args.executors + args.remote_executors < 1:
+        ap.error(f"--executors plus --remote-executors must be >= 1 (neither negative); "
+                 f"got {args.executors} and {args.remote_executors}")
+    if args.run_id is not None and not re.fullmatch(r"[A-Za-z][A-Za-z0-9_-]{0,63}", args.run_id):
+        ap.error(f"--run-id must be 1-64 characters of [A-Za-z0-9_-] starting with a letter; got {args.run_id!r}")
     task_file = ROOT / "config" / f"{args.task}.yaml" if args.task in PAPER_TASKS else Path(args.task)
     try:
         task = load_task(task_file)
@@ -128,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     result_file = args.result or Path(tempfile.mkdtemp(prefix="pi2_run_")) / "result.json"
-    args.run_id = "r" + secrets.token_hex(4)  # every node serves only this run (a letter first: -p would read digits as an integer)
+    args.run_id = args.run_id or "r" + secrets.token_hex(4)  # every node serves only this run (a letter first: -p would read digits as an integer)
     if args.resume:
         if not args.checkpoint:
             ap.error("--resume needs --checkpoint FILE")
@@ -145,7 +153,7 @@ def main(argv: list[str] | None = None) -> int:
         stamp = time.strftime("%Y%m%d_%H%M%S")
         args.record = ROOT / "runs" / f"{task.name}_{args.variant}_s{args.seed}_{stamp}.mcap"
     print(f"run: {args.variant} on {task.name}, {args.updates} updates, seed {args.seed}, "
-          f"{args.executors} executor(s); ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, "
+          f"{args.executors} executor(s) here, {args.remote_executors} elsewhere; run_id {args.run_id}; ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, "
           f"ROS_AUTOMATIC_DISCOVERY_RANGE={env['ROS_AUTOMATIC_DISCOVERY_RANGE']}", flush=True)
     launcher = Launcher(build_nodes(args, task_file, result_file), env=env, namespace=args.namespace)
     code = launcher.run()
