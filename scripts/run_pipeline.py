@@ -57,11 +57,15 @@ def build_nodes(args, task_file: Path, result_file: Path) -> list[NodeSpec]:
     for i in range(args.executors):
         name = "executor" if args.executors == 1 else f"executor_{i}"
         ex = list(common) + ["-p", f"publish_trajectories:={args.publish_trajectories}",
-                             "-p", f"shard_index:={i}", "-p", f"shard_count:={args.executors}",
                              "-p", f"expected_subscribers:={1 + on_costs}"]
-        # not essential: the coordinator asks again for a dead executor's rollouts (retry_timeout)
+        # not essential: the coordinator hands a dead executor's rollouts to another (retry_timeout)
         for extra in args.executor_param:
-            ex += ["-p", extra]
+            index, sep, rest = extra.partition(":")
+            if sep and index.isdigit() and not rest.startswith("="):  # "I:NAME:=VALUE": executor I only
+                if int(index) == i:
+                    ex += ["-p", rest]
+            else:
+                ex += ["-p", extra]
         nodes.append(NodeSpec(name, "dmp_executor", "executor", ex, essential=False))
     learner = list(common) + [
         "-p", f"variant:={args.variant}", "-p", f"updates:={args.updates}", "-p", f"seed:={args.seed}",
@@ -104,9 +108,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="also record every rollout's trajectory (large: about 0.7 KB x K x U x J)")
     ap.add_argument("--record-intermediate", action="store_true",
                     help="also record rollout_costs and noiseless_trajectory (repeats of iteration_costs and "
-                         "learned_trajectory)")
+                         "learned_trajectory) and executor_ready (the executors' requests for work)")
     ap.add_argument("--executor-param", action="append", default=[], metavar="NAME:=VALUE",
-                    help="an executor parameter, e.g. latency:=0.05 (repeatable)")
+                    help="an executor parameter, e.g. latency:=0.05, for every executor; I:NAME:=VALUE for "
+                         "executor I (0-based) only, e.g. 0:latency:=0.01 (repeatable)")
     ap.add_argument("--coordinator-param", action="append", default=[], metavar="NAME:=VALUE",
                     help="a coordinator parameter, e.g. retry_timeout:=0.5 (repeatable)")
     ap.add_argument("--checkpoint", type=Path, default=None, metavar="FILE",

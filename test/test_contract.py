@@ -142,10 +142,10 @@ def test_iteration_costs_roundtrip():
 # -------------------------------------------------------------------------------------- requests
 
 def test_rollout_request_roundtrip():
-    b = contract.encode_rollout_request(run=RUN, iteration=2, rollouts=[7, 0, np.int32(3)])
-    assert cdr.decode_float64_multiarray(b)[0] == [(f"{RUN}/2/0", 3, 3)]
+    b = contract.encode_rollout_request(run=RUN, iteration=2, executor="robot_1-ab", rollouts=[7, 0, np.int32(3)])
+    assert cdr.decode_float64_multiarray(b)[0] == [(f"{RUN}/2/0", 3, 3), ("robot_1-ab", 1, 1)]
     req = contract.decode_rollout_request(b, n_rollouts=8)
-    assert req == contract.RolloutRequest(run=RUN, iteration=2, rollouts=(7, 0, 3))
+    assert req == contract.RolloutRequest(run=RUN, iteration=2, executor="robot_1-ab", rollouts=(7, 0, 3))
     _raises("rollout index 7 is not below 7", contract.decode_rollout_request, b, n_rollouts=7)
 
 
@@ -153,12 +153,33 @@ def test_rollout_request_rejects():
     for rollouts, match in [([], "no rollouts"), ([1, 1], "duplicate"), ([-1], r"outside \[0"),
                             ([2**31], r"outside \[0"), ([1.5], "integer"), ([True], "bool"),
                             ("12", "sequence")]:
-        _raises(match, contract.encode_rollout_request, run=RUN, iteration=0, rollouts=rollouts)
+        _raises(match, contract.encode_rollout_request, run=RUN, iteration=0, executor="e", rollouts=rollouts)
+    for who in ["", "a b", "x" * 65, None]:
+        _raises("executor", contract.encode_rollout_request, run=RUN, iteration=0, executor=who, rollouts=[1])
     ident = f"{RUN}/0/0"
     for data, match in [([1.5], "1.5 is not an integer"), ([-1.0], "-1 is outside"),
                         ([2.0**31], "2147483648 is outside"), ([1.0, 1.0], "duplicate"),
                         ([np.inf], "non-finite")]:
-        _raises(match, contract.decode_rollout_request, _ma([(ident, len(data), len(data))], data))
+        _raises(match, contract.decode_rollout_request, _ma([(ident, len(data), len(data)), ("e", 1, 1)], data))
+    _raises("executor", contract.decode_rollout_request, _ma([(ident, 1, 1), ("no/slash", 1, 1)], [1.0]))
+    _raises("expected 2 layout dims", contract.decode_rollout_request, _ma([(ident, 1, 1)], [1.0]))
+
+
+def test_executor_ready_roundtrip_and_rejects():
+    b = contract.encode_executor_ready(run=RUN, iteration=4, executor="ex-0", batch=np.int64(5))
+    assert cdr.decode_float64_multiarray(b)[0] == [(f"{RUN}/4/0", 1, 1), ("ex-0", 1, 1)]
+    assert contract.decode_executor_ready(b) == contract.ExecutorReady(run=RUN, iteration=4, executor="ex-0", batch=5)
+    assert contract.decode_executor_ready(
+        contract.encode_executor_ready(run=RUN, iteration=0, executor="e")).batch == 0
+    for batch, match in [(-1, "outside"), (1.5, "integer"), (True, "bool")]:
+        _raises(match, contract.encode_executor_ready, run=RUN, iteration=0, executor="e", batch=batch)
+    _raises("executor", contract.encode_executor_ready, run=RUN, iteration=0, executor="a/b")
+    ident = f"{RUN}/0/0"
+    for data, match in [([0.5], "batch 0.5"), ([-2.0], "batch -2.0"), ([2.0**31], "batch")]:
+        _raises(match, contract.decode_executor_ready, _ma([(ident, 1, 1), ("e", 1, 1)], data))
+    _raises("dim\\[0\\] size is 2, expected 1", contract.decode_executor_ready,
+            _ma([(ident, 2, 2), ("e", 1, 1)], [1.0, 2.0]))
+    _raises("expected 0", contract.decode_executor_ready, _ma([(f"{RUN}/0/3", 1, 1), ("e", 1, 1)], [1.0]))
 
 
 # ---------------------------------------------------------------------------------- trajectories
@@ -324,7 +345,7 @@ def test_status_decode_rejects(text, match):
 
 def test_topics_table():
     names = [t.name for t in topics.ALL_TOPICS]
-    assert len(set(names)) == len(names) == 10
+    assert len(set(names)) == len(names) == 11
     for t in topics.ALL_TOPICS:
         assert re.fullmatch(r"[a-z][a-z_]*", t.name), "relative, no leading slash"
         assert t.type_name in (topics.FLOAT64_MULTIARRAY, topics.JOINT_TRAJECTORY, topics.STRING)
@@ -375,7 +396,8 @@ def test_all_decoders_only_raise_message_error():
         (enc.decode_iteration_costs,
          enc.encode_iteration_costs(run=RUN, iteration=1, costs=rng.random((3, 4)))),
         (enc.decode_rollout_request,
-         enc.encode_rollout_request(run=RUN, iteration=1, rollouts=[3, 1])),
+         enc.encode_rollout_request(run=RUN, iteration=1, executor="ex", rollouts=[3, 1])),
+        (enc.decode_executor_ready, enc.encode_executor_ready(run=RUN, iteration=1, executor="ex", batch=2)),
         (enc.decode_trajectory, enc.encode_trajectory(**_traj(n=10, j=2))),
         (enc.decode_learned_cost, enc.encode_learned_cost(run=RUN, iteration=1, cost=2.0)),
         (enc.decode_progress,

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -17,6 +18,7 @@ import numpy as np
 import pytest
 
 from dmp_executor.task import load_task
+from pi2_learner.analysis import load_run
 from pi2_learner.experiment import run_experiment
 from pi2_learner.launcher import find_executable
 
@@ -162,10 +164,27 @@ def test_costs_are_bit_identical_for_1_2_and_4_executors(ros_env, tmp_path):
     assert results[0] == results[1] == results[2]
 
 
+def test_work_goes_to_whoever_is_free_a_faster_executor_does_more(ros_env, tmp_path):
+    """Two executors, one 10x slower per rollout: the coordinator's shares follow their measured
+    speed, so the fast one computes most rollouts; the costs are the in-process runner's."""
+    ref = run_experiment(load_task(ROOT / "config" / "discrete_2d.yaml"), "pibb-cma", seed=1, updates=5,
+                         lambda_init=100.0, with_optimum=False)
+    res, bag = tmp_path / "r.json", tmp_path / "run.mcap"
+    p = _run(["--task", "discrete_2d", "--updates", "5", "--executors", "2", "--record", str(bag),
+              "--publish-trajectories", "none", "--result", str(res),
+              "--executor-param", "0:latency:=0.001", "--executor-param", "1:latency:=0.01"], ros_env)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert json.loads(res.read_text())["runs"][0]["costs"] == ref.costs
+    shares = {e.rsplit("-", 1)[0]: n for e, n in load_run(bag).rollouts_per_executor().items()}
+    assert sum(shares.values()) >= 5 * 100 + 1  # every rollout handed out (retries would add more)
+    # equal speeds would give about 50:50; measured speeds 10:1 give about 90:10 after the first iteration
+    assert shares["executor_0"] > 3 * shares["executor_1"] > 0, shares
+
+
 def test_a_killed_executor_is_replaced_by_retries_and_the_costs_stay_the_same(ros_env, tmp_path):
-    """SIGKILL one of two executors mid-run: the coordinator asks again for the missing rollouts
-    after retry_timeout, the other executor computes them, and the costs are an undisturbed run's.
-    (Its share is asked for again in every later iteration: a slower run, not a lost one.)"""
+    """SIGKILL one of two executors mid-run: after retry_timeout the coordinator hands the rollouts
+    it held to the other executor, and the costs are an undisturbed run's.  A dead executor asks
+    for no more work, so the later iterations all go to the live one."""
     ref = run_experiment(load_task(ROOT / "config" / "discrete_2d.yaml"), "pibb-cma", seed=1, updates=40,
                          lambda_init=100.0, with_optimum=False)
     ns = f"kill_{uuid.uuid4().hex[:8]}"
@@ -186,7 +205,9 @@ def test_a_killed_executor_is_replaced_by_retries_and_the_costs_stay_the_same(ro
     lines.append(out)
     assert run.returncode == 0, "".join(lines)
     text = "".join(lines)
-    assert "'executor_1' exited with code -9" in text and "asking again" in text
+    assert "'executor_1' exited with code -9" in text and "handing them out again" in text
+    shares = dict(re.findall(r"(executor_\d)-\w+ (\d+) \(", text.split("rollouts handed out:")[1].splitlines()[0]))
+    assert int(shares["executor_0"]) > 2 * int(shares["executor_1"]), shares  # killed after 10 of 41 iterations
     assert json.loads(res.read_text())["runs"][0]["costs"] == ref.costs
 
 

@@ -80,7 +80,9 @@ def main() -> int:
                 msgs.append(_with_bad_values(c.encode_costs(run=m.run, iteration=m.iteration, first=m.first,
                                                             costs=np.ones((1, 100)))))
         elif name in (t.ROLLOUT_REQUESTS.name,):
-            msgs.append(c.encode_rollout_request(run=run, iteration=3, rollouts=[1, 2, 3]))
+            msgs.append(c.encode_rollout_request(run=run, iteration=3, executor="flood", rollouts=[1, 2, 3]))
+        elif name == t.EXECUTOR_READY.name:
+            msgs.append(c.encode_executor_ready(run=run, iteration=3, executor="flood", batch=100))
         elif name == t.RUN_STATUS.name:
             msgs.append(c.encode_status({"run": run, "state": "done"}))
         elif name in (t.LEARNED_COST.name, t.PROGRESS.name):

@@ -1,19 +1,21 @@
 """executor: integrates the DMP of every rollout it is given and publishes its per-step costs
 and trajectory.
 
-Subscribes ``rollouts`` (the latched θ samples of the current iteration) and
-``rollout_requests`` (rollouts to compute again); publishes ``rollout_costs`` (one chunk of
-per-step costs for the rollouts it computed), ``rollout_trajectories`` (a JointTrajectory per
-rollout, unless ``publish_trajectories:=none``) and ``noiseless_trajectory`` (rollout 0's, for the
-coordinator's learned trajectory).  Several executors share an iteration by a fixed partition
-(``shard_index`` of ``shard_count``: rollouts k ≡ index mod count); a request for missing rollouts
-is computed by every executor that hears it, whatever its shard (the coordinator keeps the first
-answer), so a dead executor's share is taken over.
+Executors pull their work: on every new iteration (``rollouts``, the latched θ samples) an
+executor says on ``executor_ready`` that it is free, the coordinator answers on
+``rollout_requests`` with the rollouts this executor is to compute, and when they are done it
+says it is free again.  A faster executor asks more often and so does more; none is waited for.
+It publishes ``rollout_costs`` (per-step costs of the rollouts it computed),
+``rollout_trajectories`` (a JointTrajectory per rollout, unless ``publish_trajectories:=none``)
+and ``noiseless_trajectory`` (rollout 0's, for the coordinator's learned trajectory).  An idle
+executor repeats its ready message every second, so that a lost message or a restarted
+coordinator costs a second, not the run.
 
     ros2 run dmp_executor executor --ros-args --params-file config/discrete_3d.yaml
 """
 from __future__ import annotations
 
+import secrets
 import time
 
 import numpy as np
@@ -26,6 +28,7 @@ from pi2_msgs_py.ros_io import DropCounter, StartupError, declare, publisher, ru
 from .task_params import declare_task
 
 TRAJECTORY_POLICIES = ("all", "none")
+READY_REPEAT = 1.0  # s between ready messages of an idle executor
 
 
 class ExecutorNode(Node):
@@ -40,25 +43,33 @@ class ExecutorNode(Node):
         self.expected = declare(self, "expected_subscribers", 1,
                                 "start computing when this many nodes subscribe to rollout_costs "
                                 "(coordinator + recorder + monitors)", low=1, high=10**6)
-        self.shard_count = declare(self, "shard_count", 1, "executors sharing each iteration", low=1, high=10**4)
-        self.shard_index = declare(self, "shard_index", 0,
-                                   "this executor computes rollouts k with k % shard_count == shard_index",
-                                   low=0, high=10**4 - 1)
-        if self.shard_index >= self.shard_count:
-            raise StartupError(f"parameter 'shard_index' must be < shard_count = {self.shard_count}, "
-                               f"got {self.shard_index}")
+        self.batch = declare(self, "batch", 0,
+                             "rollouts asked for at a time (0: the coordinator's share, which shrinks "
+                             "as the iteration fills up)", low=0, high=10**6)
+        self.executor_id = declare(self, "executor_id", "",
+                                   "this executor's name towards the coordinator, 1-64 characters of "
+                                   "[A-Za-z0-9_-] (default: the node name and a random suffix)")
+        if not self.executor_id:
+            self.executor_id = f"{self.get_name()}-{secrets.token_hex(3)}"
+        try:
+            c.format_id(self.executor_id, 0, 0)
+        except c.MessageError:
+            raise StartupError(f"parameter 'executor_id' must be 1-64 characters of [A-Za-z0-9_-], "
+                               f"got {self.executor_id!r}") from None
         self.run_id = declare(self, "run_id", "", "serve only this run (default: the first run heard of)")
         self.drops = DropCounter(self)
         self._costs = publisher(self, t.ROLLOUT_COSTS)
         self._trajs = publisher(self, t.ROLLOUT_TRAJECTORIES)
         self._noiseless = publisher(self, t.NOISELESS_TRAJECTORY)
+        self._ready = publisher(self, t.EXECUTOR_READY)
         self._current: c.Rollouts | None = None
-        self._sent: set[int] = set()
-        self._pending: list[tuple[c.Rollouts, list[int]]] = []
+        self._sent: set[int] = set()  # rollouts of the current iteration whose trajectories went out
+        self._queue: list[int] = []  # rollouts of the current iteration given to this executor, not yet done
+        self._ready_at: float | None = None  # when this executor last said it is free (None: not yet)
         subscription(self, t.ROLLOUTS, self._on_rollouts)
-        subscription(self, t.ROLLOUT_REQUESTS, self._on_request)
-        self.create_timer(0.05, self._drain)
-        self.get_logger().info(f"executor ready: task {self.task.name} ({self.task.kind}, "
+        self._assignments = subscription(self, t.ROLLOUT_REQUESTS, self._on_request)
+        self.create_timer(0.05, self._tick)
+        self.get_logger().info(f"executor {self.executor_id} ready: task {self.task.name} ({self.task.kind}, "
                                f"J={self.task.dmp.n_dofs}, D={self.task.dmp.n_kernels}, N={self.task.n_steps})")
 
     def _on_rollouts(self, data: bytes) -> None:
@@ -76,34 +87,50 @@ class ExecutorNode(Node):
         if cur is not None and msg.iteration < cur.iteration:
             return self.drops.drop(t.ROLLOUTS.name, "stale iteration", str(msg.iteration))
         self._current = msg
-        self._sent: set[int] = set()  # rollouts of this iteration whose trajectories went out
-        mine = list(range(self.shard_index, msg.n_rollouts, self.shard_count))
-        self._pending = [(msg, mine)] if mine else []
-        self._drain()
+        self._sent = set()
+        self._queue = []
+        self._ready_at = None
+        self._tick()
 
     def _on_request(self, data: bytes) -> None:
         try:
             req = c.decode_rollout_request(data)
         except c.MessageError as exc:
             return self.drops.drop(t.ROLLOUT_REQUESTS.name, "malformed", str(exc))
+        if req.executor != self.executor_id:
+            return  # another executor's share
         cur = self._current
         if cur is None or (req.run, req.iteration) != (cur.run, cur.iteration):
             return self.drops.drop(t.ROLLOUT_REQUESTS.name, "unknown iteration", f"{req.run}/{req.iteration}")
         wanted = [k for k in req.rollouts if k < cur.n_rollouts]
         if len(wanted) != len(req.rollouts):
             self.drops.drop(t.ROLLOUT_REQUESTS.name, "rollout out of range")
-        if wanted:
-            self._pending.append((cur, wanted))
-            self._drain()
+        self._queue += [k for k in wanted if k not in self._queue]
+        self._tick()
 
-    def _drain(self) -> None:
-        # Wait for the subscribers of the costs before working: costs sent before anyone listens
-        # are lost (the coordinator would have to ask again, a recorder would miss them).
-        if not self._pending or self._costs.get_subscription_count() < self.expected:
+    def _connected(self) -> bool:
+        """Costs sent before their subscribers listen are lost (the coordinator would have to ask
+        again, a recorder would miss them); so is a ready message before the coordinator's reader
+        and an answer before this executor's reader matched."""
+        return (self._costs.get_subscription_count() >= self.expected
+                and self._ready.get_subscription_count() >= 1
+                and self._assignments.get_publisher_count() >= 1)
+
+    def _tick(self) -> None:
+        cur = self._current
+        if cur is None or not self._connected():
             return
-        pending, self._pending = self._pending, []
-        for msg, indices in pending:
-            self._execute(msg, indices)
+        if self._queue:
+            queue, self._queue = self._queue, []
+            self._execute(cur, queue)
+            self._say_ready(cur)  # at once: the next share is one round trip away
+        elif self._ready_at is None or time.monotonic() - self._ready_at > READY_REPEAT:
+            self._say_ready(cur)
+
+    def _say_ready(self, cur: c.Rollouts) -> None:
+        self._ready_at = time.monotonic()
+        self._ready.publish(c.encode_executor_ready(run=cur.run, iteration=cur.iteration,
+                                                    executor=self.executor_id, batch=self.batch))
 
     def _execute(self, msg: c.Rollouts, indices: list[int]) -> None:
         if self.latency > 0:  # a slow robot: report every rollout when it is done, so that the

@@ -66,7 +66,7 @@ PARAMETERS_PREFIX = "parameters:"
 ENDS = ("completed", "interrupted", "failed")
 _READ = ("progress", "run_status", "learned_trajectory", "noiseless_trajectory")
 _PROJECT_TOPICS = frozenset({"rollouts", "rollout_costs", "rollout_trajectories", "noiseless_trajectory",
-                             "rollout_requests", "iteration_costs", "learned_trajectory", "learned_cost",
+                             "rollout_requests", "executor_ready", "iteration_costs", "learned_trajectory", "learned_cost",
                              "progress", "run_status"})
 
 
@@ -136,6 +136,22 @@ class RecordedRun:
     def trajectory_iterations(self) -> list[int]:
         """Iterations for which a learned (or noiseless) trajectory is recorded."""
         return sorted(set(self._decoded("learned_trajectory")) | set(self._decoded("noiseless_trajectory")))
+
+    def rollouts_per_executor(self) -> dict[str, int]:
+        """Rollouts the coordinator handed to each executor (its ``rollout_requests``: shares and
+        retries), by executor id, read from the file on each call; empty when none is recorded."""
+        base = self.topics.get("progress") or self.topics.get("run_status")
+        if base is None:
+            return {}
+        counts: Counter[str] = Counter()
+        for _topic, _type, _t, data in iter_raw(self.path, topics=[_namespace(base) + "/rollout_requests"]):
+            try:
+                req = c.decode_rollout_request(data)
+            except c.MessageError:
+                continue
+            if not self.run_id or req.run == self.run_id:
+                counts[req.executor] += len(req.rollouts)
+        return dict(sorted(counts.items()))
 
     def _decoded(self, topic: str) -> dict[int, c.Trajectory]:
         if topic not in self._trajectories:

@@ -1,12 +1,19 @@
-"""coordinator: collects the K costs of each iteration, closes it, and publishes the learned
-trajectory.
+"""coordinator: hands out the rollouts of each iteration to the executors that ask for work,
+collects their K costs, closes the iteration, and publishes the learned trajectory.
 
 Subscribes ``rollouts`` (which iteration is open and how many rollouts it has),
-``rollout_costs`` and ``noiseless_trajectory``; publishes ``iteration_costs`` (the K × N matrix,
-once per iteration), ``learned_trajectory`` and ``learned_cost`` (latched: the noiseless
-rollout of the latest iteration) and ``rollout_requests`` (rollouts still missing after
-``retry_timeout`` seconds).  Duplicates, stale iterations and malformed messages are dropped
-and counted.
+``executor_ready`` (an executor is free), ``rollout_costs`` and ``noiseless_trajectory``;
+publishes ``rollout_requests`` (the rollouts one executor is to compute), ``iteration_costs``
+(the K × N matrix, once per iteration), ``learned_trajectory`` and ``learned_cost`` (latched: the
+noiseless rollout of the latest iteration).
+
+Work goes to whoever is free: a ready executor gets its ``batch``, or else its share of what is
+left by weighted factoring (:mod:`.work_shares`: about half of it, split in proportion to the
+executors' measured throughput; all of it when it is alone), so that the shares shrink as the
+iteration fills up and a faster executor, asking more often and for more, does more.  Rollouts
+still missing after ``retry_timeout`` seconds without progress (a dead executor's, a lost
+message) are handed out again to the next free executor.  Duplicates, stale iterations and
+malformed messages are dropped and counted.
 """
 from __future__ import annotations
 
@@ -19,6 +26,8 @@ from dmp_executor.task_params import declare_task
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
 from pi2_msgs_py.ros_io import DropCounter, LatchedPublisher, flush, declare, publisher, run_node, subscription
+
+from .work_shares import WorkShares
 
 
 _LEARNED_WAIT = 5.0  # s a complete learned trajectory waits for an older, late one
@@ -35,6 +44,8 @@ class _Iteration:
         self.trajectory: bytes | None = None  # the noiseless rollout's, re-encoded as learned
         self.learned_sent = False
         self.last_progress = time.monotonic()
+        self.unassigned: list[int] = list(range(n_rollouts))  # not given to any executor (yet, or again)
+        self.idle: dict[str, int] = {}  # executors waiting for work -> the batch they asked for
 
     @property
     def key(self) -> tuple[str, int]:
@@ -57,12 +68,14 @@ class CoordinatorNode(Node):
         self._open: _Iteration | None = None
         self._recent: dict[tuple[str, int], _Iteration] = {}  # the last few, for late trajectories
         self._learned_iteration = -1  # the last published; the next one is published first
-        self._ready: dict[int, _Iteration] = {}  # complete, waiting for their turn
+        self._learned_queue: dict[int, _Iteration] = {}  # complete, waiting for their turn
         # costs and trajectories of an iteration whose rollouts this node has not seen yet: the
         # executor heard them first (topics are not ordered with each other); replayed on opening
         self._early: dict[tuple[str, int], list[tuple[str, bytes]]] = {}
         self._closed: set[tuple[str, int]] = set()
+        self._shares = WorkShares()
         subscription(self, t.ROLLOUTS, self._on_rollouts)
+        self._ready_sub = subscription(self, t.EXECUTOR_READY, self._on_ready)
         subscription(self, t.ROLLOUT_COSTS, self._on_costs)
         subscription(self, t.NOISELESS_TRAJECTORY, self._on_trajectory)
         self.create_timer(min(0.5, self.retry_timeout / 2), self._check_timeout)
@@ -89,15 +102,16 @@ class CoordinatorNode(Node):
         if self._open is not None and msg.iteration < self._open.iteration:
             return self.drops.drop(t.ROLLOUTS.name, "stale iteration", str(msg.iteration))
         self._open = _Iteration(msg.run, msg.iteration, msg.n_rollouts)
-        if self._learned_iteration < 0 and not self._ready:
+        if self._learned_iteration < 0 and not self._learned_queue:
             self._learned_iteration = msg.iteration - 1  # the first iteration this node sees (resume)
         self._recent[key] = self._open
         while len(self._recent) > 64:
             self._recent.pop(next(iter(self._recent)))
         for k in [k for k in self._early if k[0] != msg.run or k[1] < msg.iteration]:
             del self._early[k]  # for iterations that will never open
+        replay = {"costs": self._on_costs, "trajectory": self._on_trajectory, "ready": self._on_ready}
         for kind, data in self._early.pop(key, []):
-            (self._on_costs if kind == "costs" else self._on_trajectory)(data)
+            replay[kind](data)
 
     def _known_run(self, topic: str, run: str) -> bool:
         if not self.run_id:
@@ -117,6 +131,34 @@ class CoordinatorNode(Node):
                 queue.append((kind, data))
                 return
         self.drops.drop(topic, "stale or unknown iteration", f"{run}/{iteration}")
+
+    def _on_ready(self, data: bytes) -> None:
+        try:
+            ready = c.decode_executor_ready(data)
+        except c.MessageError as exc:
+            return self.drops.drop(t.EXECUTOR_READY.name, "malformed", str(exc))
+        if not self._known_run(t.EXECUTOR_READY.name, ready.run):
+            return
+        it = self._open
+        if it is None or it.key != (ready.run, ready.iteration):
+            if (ready.run, ready.iteration) in self._closed:
+                return  # an idle executor repeating itself after the iteration closed: nothing to do
+            return self._early_or_stale(t.EXECUTOR_READY.name, "ready", ready.run, ready.iteration, data)
+        self._shares.ready(ready.executor, iteration=ready.iteration, now=time.monotonic())
+        it.idle[ready.executor] = ready.batch
+        self._assign(it)
+
+    def _assign(self, it: _Iteration) -> None:
+        """Give the rollouts not handed out yet to the free executors, first come first served."""
+        while it.idle and it.unassigned and not it.closed:
+            who, batch = next(iter(it.idle.items()))
+            del it.idle[who]
+            n = batch or self._shares.share(who, left=len(it.unassigned), iteration=it.iteration,
+                                            n_connected=self._ready_sub.get_publisher_count())
+            share, it.unassigned = it.unassigned[:n], it.unassigned[n:]
+            self._shares.assigned(who, len(share), now=time.monotonic())
+            self._requests.publish(c.encode_rollout_request(run=it.run, iteration=it.iteration,
+                                                            executor=who, rollouts=share))
 
     def _on_costs(self, data: bytes) -> None:
         try:
@@ -179,20 +221,20 @@ class CoordinatorNode(Node):
         is given up, so that the latched topic never lags for long.
         """
         if not it.learned_sent and it.trajectory is not None and it.costs is not None and it.have[0]:
-            self._ready[it.iteration] = it
-        self._publish_ready()
+            self._learned_queue[it.iteration] = it
+        self._publish_learned_in_order()
 
-    def _publish_ready(self, *, give_up: bool = False) -> None:
-        while self._ready:
+    def _publish_learned_in_order(self, *, give_up: bool = False) -> None:
+        while self._learned_queue:
             head = self._learned_iteration + 1
-            if head not in self._ready:
-                oldest = min(self._ready)
-                if not (give_up or time.monotonic() - self._ready[oldest].last_progress > _LEARNED_WAIT):
+            if head not in self._learned_queue:
+                oldest = min(self._learned_queue)
+                if not (give_up or time.monotonic() - self._learned_queue[oldest].last_progress > _LEARNED_WAIT):
                     return
                 head = oldest  # the iterations before it are given up
-            it = self._ready.pop(head)
-            for old in [k for k in self._ready if k < head]:
-                del self._ready[old]
+            it = self._learned_queue.pop(head)
+            for old in [k for k in self._learned_queue if k < head]:
+                del self._learned_queue[old]
             it.learned_sent = True
             self._learned_iteration = it.iteration
             self._learned.publish(it.trajectory)
@@ -201,19 +243,28 @@ class CoordinatorNode(Node):
 
     def on_shutdown(self) -> None:
         """Let a lagging reader (a recorder) take the last learned trajectory before the writer goes."""
-        self._publish_ready(give_up=True)
+        self._publish_learned_in_order(give_up=True)
+        totals = self._shares.totals()
+        if totals:
+            given = sum(totals.values())
+            self.get_logger().info("rollouts handed out: " + ", ".join(
+                f"{e} {n} ({100 * n / given:.0f}%, {self._shares.executors[e].rate or 0:.3g}/s)"
+                for e, n in sorted(totals.items())))
         flush(self._learned, self._learned_cost, self._closed_pub, self._requests)
 
     def _check_timeout(self) -> None:
-        self._publish_ready()
+        self._publish_learned_in_order()
         it = self._open
         if it is None or it.closed or time.monotonic() - it.last_progress < self.retry_timeout:
             return
         missing = np.flatnonzero(~it.have).tolist()
         it.last_progress = time.monotonic()
+        it.unassigned = missing  # whoever had them is dead, slow or lost a message: the next free one
+        free = ", ".join(it.idle) or "none yet"
         self.get_logger().warning(f"iteration {it.iteration}: {len(missing)} rollout(s) missing after "
-                                  f"{self.retry_timeout:g} s, asking again", throttle_duration_sec=5.0)
-        self._requests.publish(c.encode_rollout_request(run=it.run, iteration=it.iteration, rollouts=missing))
+                                  f"{self.retry_timeout:g} s without progress, handing them out again "
+                                  f"(free executors: {free})", throttle_duration_sec=5.0)
+        self._assign(it)
 
 
 def main(args=None) -> int:

@@ -5,7 +5,8 @@ as TRANSIENT_LOCAL, so their last message is recorded even if it was sent before
 bytes to a writer thread (closing a zstd chunk takes up to 150 ms; callbacks must not wait for
 it).  ``rollout_trajectories`` (every rollout's trajectory) only with ``record_trajectories:=true``;
 ``rollout_costs`` and ``noiseless_trajectory`` repeat ``iteration_costs`` and ``learned_trajectory``
-and are left out unless ``record_intermediate:=true``.
+and, with ``executor_ready`` (the executors' requests for work; ``rollout_requests`` records who
+got what), are left out unless ``record_intermediate:=true``.
 
 The file: profile ``ros2``, schemas ``pkg/msg/Type`` in ``ros2msg`` with their dependencies,
 ``cdr`` messages, ``offered_qos_profiles`` per channel, zstd chunks, indexes and a summary
@@ -65,7 +66,7 @@ class RecorderNode(Node):
                                            "also record every rollout's trajectory (rollout_trajectories)")
         self.record_intermediate = declare(self, "record_intermediate", False,
                                            "also record rollout_costs and noiseless_trajectory (they repeat "
-                                           "iteration_costs and learned_trajectory)")
+                                           "iteration_costs and learned_trajectory) and executor_ready")
         compression = declare(self, "compression", "zstd", "chunk compression", choices=("zstd", "none"))
         chunk = declare(self, "chunk_size", 1 << 20, "bytes per chunk (a SIGKILL loses at most one)",
                         low=1 << 12, high=1 << 30)
@@ -83,7 +84,7 @@ class RecorderNode(Node):
         self.last_activity = time.monotonic()
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._writer = threading.Thread(target=self._write_loop, name="mcap-writer", daemon=True)
-        skip = set() if self.record_intermediate else {t.ROLLOUT_COSTS, t.NOISELESS_TRAJECTORY}
+        skip = set() if self.record_intermediate else {t.ROLLOUT_COSTS, t.NOISELESS_TRAJECTORY, t.EXECUTOR_READY}
         if not self.record_trajectories:
             skip.add(t.ROLLOUT_TRAJECTORIES)
         self.topics = [tp for tp in t.ALL_TOPICS if tp not in skip]

@@ -17,11 +17,11 @@ from .cdr import CdrError, JointTrajectoryData
 from .contract import (STATES, CostChunk, IterationCosts, LearnedCost, MessageError, Progress,
                        RolloutRequest, Rollouts, Trajectory, decode_costs, decode_iteration_costs,
                        decode_learned_cost, decode_progress, decode_rollout_request,
-                       decode_rollouts, decode_status, decode_trajectory, encode_costs,
+                       decode_executor_ready, encode_executor_ready, ExecutorReady, decode_rollouts, decode_status, decode_trajectory, encode_costs,
                        encode_iteration_costs, encode_learned_cost, encode_progress,
                        encode_rollout_request, encode_rollouts, encode_status, encode_trajectory,
                        format_id, parse_id)
-from .topics import (ALL_TOPICS, ITERATION_COSTS, LEARNED_COST, LEARNED_TRAJECTORY, PROGRESS,
+from .topics import (ALL_TOPICS, EXECUTOR_READY, ITERATION_COSTS, LEARNED_COST, LEARNED_TRAJECTORY, PROGRESS,
                      ROLLOUT_COSTS, ROLLOUT_REQUESTS, ROLLOUT_TRAJECTORIES, ROLLOUTS, RUN_STATUS,
                      TOPICS_BY_NAME, Topic)
 
@@ -33,7 +33,8 @@ __all__ = [
     "Progress", "format_id", "parse_id",
     "encode_rollouts", "decode_rollouts", "encode_costs", "decode_costs",
     "encode_iteration_costs", "decode_iteration_costs", "encode_rollout_request",
-    "decode_rollout_request", "encode_trajectory", "decode_trajectory", "encode_learned_cost",
+    "decode_rollout_request", "encode_executor_ready", "decode_executor_ready", "ExecutorReady",
+    "EXECUTOR_READY", "encode_trajectory", "decode_trajectory", "encode_learned_cost",
     "decode_learned_cost", "encode_progress", "decode_progress", "encode_status", "decode_status",
     "Topic", "ALL_TOPICS", "TOPICS_BY_NAME", "ROLLOUTS", "ROLLOUT_COSTS", "ROLLOUT_TRAJECTORIES",
     "ROLLOUT_REQUESTS", "ITERATION_COSTS", "LEARNED_TRAJECTORY", "LEARNED_COST", "PROGRESS",

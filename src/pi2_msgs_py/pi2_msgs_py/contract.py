@@ -4,7 +4,9 @@ Every message carries an id ``"<run>/<iteration>/<rollout>"`` (see :func:`format
 1-64 characters of ``[A-Za-z0-9_-]``, ``iteration`` and ``rollout`` are decimal integers in
 ``[0, 2**31)`` without sign or leading zeros. In std_msgs/Float64MultiArray messages the id is
 ``layout.dim[0].label`` and dim[0] is the rollout dimension; in trajectory_msgs/JointTrajectory it
-is ``header.frame_id``. Messages about a whole iteration use rollout 0 in their id.
+is ``header.frame_id``. Messages about a whole iteration use rollout 0 in their id. An executor names itself by an id of the
+same form as a run (1-64 characters of ``[A-Za-z0-9_-]``), the label of ``dim[1]`` of the messages
+between it and the coordinator.
 
 All Float64MultiArray messages use ``layout.data_offset = 0``, C order, and the standard strides
 (``dim[i].stride`` = product of ``dim[j].size`` for j >= i), so ``data`` has ``dim[0].stride`` values.
@@ -18,7 +20,12 @@ rollouts            (id(r=0), K, K*S*P), ("step", S, S*P), ("theta", P, P)  samp
 rollout_costs       (id(r=first), n, n*N), ("step", N, N)                   costs of rollouts
                                                                             first .. first+n-1
 iteration_costs     (id(r=0), K, K*N), ("step", N, N)                       K x N costs
-rollout_requests    (id(r=0), n, n)                                         rollout indices
+rollout_requests    (id(r=0), n, n), (executor, 1, 1)                       the rollout indices
+                                                                            this executor is to
+                                                                            compute
+executor_ready      (id(r=0), 1, 1), (executor, 1, 1)                       [batch: rollouts wanted,
+                                                                            0 = the coordinator's
+                                                                            choice]
 learned_cost        (id(r=0), 1, 1), ("value", 1, 1)                        [total cost]
 progress            (id(r=0), 1, 3), ("value", 3, 3)                        [noiseless cost,
                                                                             exploration,
@@ -58,6 +65,7 @@ __all__ = [
     "CostChunk",
     "IterationCosts",
     "RolloutRequest",
+    "ExecutorReady",
     "Trajectory",
     "LearnedCost",
     "Progress",
@@ -69,6 +77,8 @@ __all__ = [
     "decode_iteration_costs",
     "encode_rollout_request",
     "decode_rollout_request",
+    "encode_executor_ready",
+    "decode_executor_ready",
     "encode_trajectory",
     "decode_trajectory",
     "encode_learned_cost",
@@ -107,9 +117,9 @@ def _index(value: object, what: str) -> int:
     return i
 
 
-def _check_run(run: object) -> str:
+def _check_run(run: object, what: str = "run") -> str:
     if not isinstance(run, str) or not _RUN_RE.match(run):
-        raise MessageError(f"run {run!r} is not 1-64 characters of [A-Za-z0-9_-]")
+        raise MessageError(f"{what} {run!r} is not 1-64 characters of [A-Za-z0-9_-]")
     return run
 
 
@@ -165,7 +175,8 @@ def _finite(arr: np.ndarray, what: str) -> None:
 
 
 def _multiarray(topic: str, buf: object, labels: Sequence[Optional[str]]):
-    """Decode and check labels, strides, data length, finiteness. Returns (id parts, sizes, data)."""
+    """Decode and check labels (None after dim[0]: any), strides, data length, finiteness.
+    Returns (id parts, sizes, labels, data)."""
     dims, data_offset, data = _decoding(topic, cdr.decode_float64_multiarray, buf)
     if len(dims) != len(labels):
         raise MessageError(f"{topic}: expected {len(labels)} layout dims, got {len(dims)}")
@@ -176,7 +187,7 @@ def _multiarray(topic: str, buf: object, labels: Sequence[Optional[str]]):
     except MessageError as exc:
         raise MessageError(f"{topic}: layout.dim[0].label: {exc}") from None
     for i, ((label, size, _), want) in enumerate(zip(dims, labels)):
-        if i and label != want:
+        if i and want is not None and label != want:
             raise MessageError(f"{topic}: layout.dim[{i}].label is {label!r}, expected {want!r}")
         if size == 0:
             raise MessageError(f"{topic}: layout.dim[{i}] ({label!r}) has size 0")
@@ -189,7 +200,7 @@ def _multiarray(topic: str, buf: object, labels: Sequence[Optional[str]]):
     if data.size != stride:
         raise MessageError(f"{topic}: {data.size} data values, layout says {stride}")
     _finite(data, f"{topic}: data")
-    return ident, [d[1] for d in dims], data
+    return ident, [d[1] for d in dims], [d[0] for d in dims], data
 
 
 def _whole_iteration(topic: str, ident: tuple[str, int, int]) -> tuple[str, int]:
@@ -245,7 +256,7 @@ def decode_rollouts(buf: bytes, *, n_params: Optional[int] = None,
                     n_steps: Optional[int] = None) -> Rollouts:
     """Inverse of :func:`encode_rollouts`; optionally checks P == n_params and S in {1, n_steps}."""
     t = "rollouts"
-    ident, (k, s, p), data = _multiarray(t, buf, (None, "step", "theta"))
+    ident, (k, s, p), _, data = _multiarray(t, buf, (None, "step", "theta"))
     run, iteration = _whole_iteration(t, ident)
     _expect(t, "number of parameters (theta size)", p, n_params)
     if n_steps is not None and s not in (1, n_steps):
@@ -289,7 +300,7 @@ def encode_costs(*, run: str, iteration: int, first: int, costs: np.ndarray) -> 
 def decode_costs(buf: bytes, *, n_steps: Optional[int] = None) -> CostChunk:
     """Inverse of :func:`encode_costs`; optionally checks N == n_steps."""
     t = "rollout_costs"
-    (run, iteration, first), (n, steps), data = _multiarray(t, buf, (None, "step"))
+    (run, iteration, first), (n, steps), _, data = _multiarray(t, buf, (None, "step"))
     _expect(t, "number of steps", steps, n_steps)
     if first + n > _INDEX_LIMIT:
         raise MessageError(f"{t}: rollouts {first}..{first + n - 1} exceed 2**31")
@@ -314,7 +325,7 @@ def decode_iteration_costs(buf: bytes, *, n_rollouts: Optional[int] = None,
                            n_steps: Optional[int] = None) -> IterationCosts:
     """Inverse of :func:`encode_iteration_costs`; optionally checks K and N."""
     t = "iteration_costs"
-    ident, (k, steps), data = _multiarray(t, buf, (None, "step"))
+    ident, (k, steps), _, data = _multiarray(t, buf, (None, "step"))
     run, iteration = _whole_iteration(t, ident)
     _expect(t, "number of rollouts", k, n_rollouts)
     _expect(t, "number of steps", steps, n_steps)
@@ -322,16 +333,29 @@ def decode_iteration_costs(buf: bytes, *, n_rollouts: Optional[int] = None,
 
 
 # --------------------------------------------------------------------------------------------------
-# rollout_requests: coordinator -> executors
+# rollout_requests: coordinator -> one executor; executor_ready: executor -> coordinator
 
 
 @dataclass(frozen=True)
 class RolloutRequest:
-    """Rollout indices of one iteration to (re)compute, in the order given, without duplicates."""
+    """Rollout indices of one iteration that ``executor`` is to compute, in the order given, without
+    duplicates (its share of the iteration, or a retry of rollouts another one did not deliver)."""
 
     run: str
     iteration: int
+    executor: str
     rollouts: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class ExecutorReady:
+    """``executor`` is free for work in one iteration and asks for ``batch`` rollouts (0: as many
+    as the coordinator gives it)."""
+
+    run: str
+    iteration: int
+    executor: str
+    batch: int
 
 
 def _check_indices(topic: str, values: np.ndarray) -> tuple[int, ...]:
@@ -351,27 +375,54 @@ def _check_indices(topic: str, values: np.ndarray) -> tuple[int, ...]:
     return out
 
 
-def encode_rollout_request(*, run: str, iteration: int, rollouts: Sequence[int]) -> bytes:
-    """Float64MultiArray: dims [(id(run, iteration, 0), n, n)], data the n rollout indices."""
+def _indices_in(topic: str, rollouts: object) -> tuple[int, ...]:
+    if isinstance(rollouts, (str, bytes)):
+        raise MessageError(f"{topic}: rollouts must be a sequence of integers")
+    idx = tuple(_index(r, f"{topic}: rollout index") for r in rollouts)  # type: ignore[union-attr]
+    return _check_indices(topic, np.asarray(idx, dtype=np.float64))
+
+
+def encode_rollout_request(*, run: str, iteration: int, executor: str, rollouts: Sequence[int]) -> bytes:
+    """Float64MultiArray: dims [(id(run, iteration, 0), n, n), (executor, 1, 1)], data the n indices."""
     t = "rollout_requests"
     ident = format_id(run, iteration, 0)
-    if isinstance(rollouts, (str, bytes)):
-        raise MessageError(f"{t}: rollouts must be a sequence of integers")
-    idx = tuple(_index(r, f"{t}: rollout index") for r in rollouts)
-    _check_indices(t, np.asarray(idx, dtype=np.float64))
-    return cdr.encode_float64_multiarray([(ident, len(idx), len(idx))],
+    who = _check_run(executor, f"{t}: executor")
+    idx = _indices_in(t, rollouts)
+    return cdr.encode_float64_multiarray([(ident, len(idx), len(idx)), (who, 1, 1)],
                                          np.asarray(idx, dtype=np.float64))
 
 
 def decode_rollout_request(buf: bytes, *, n_rollouts: Optional[int] = None) -> RolloutRequest:
     """Inverse of :func:`encode_rollout_request`; optionally checks every index < n_rollouts."""
     t = "rollout_requests"
-    ident, _, data = _multiarray(t, buf, (None,))
+    ident, _, labels, data = _multiarray(t, buf, (None, None))
     run, iteration = _whole_iteration(t, ident)
+    who = _check_run(labels[1], f"{t}: layout.dim[1].label: executor")
     idx = _check_indices(t, data)
     if n_rollouts is not None and max(idx) >= n_rollouts:
         raise MessageError(f"{t}: rollout index {max(idx)} is not below {n_rollouts}")
-    return RolloutRequest(run=run, iteration=iteration, rollouts=idx)
+    return RolloutRequest(run=run, iteration=iteration, executor=who, rollouts=idx)
+
+
+def encode_executor_ready(*, run: str, iteration: int, executor: str, batch: int = 0) -> bytes:
+    """Float64MultiArray: dims [(id(run, iteration, 0), 1, 1), (executor, 1, 1)], data [batch]."""
+    t = "executor_ready"
+    ident = format_id(run, iteration, 0)
+    who = _check_run(executor, f"{t}: executor")
+    b = _index(batch, f"{t}: batch")
+    return cdr.encode_float64_multiarray([(ident, 1, 1), (who, 1, 1)], np.array([float(b)]))
+
+
+def decode_executor_ready(buf: bytes) -> ExecutorReady:
+    """Inverse of :func:`encode_executor_ready`."""
+    t = "executor_ready"
+    ident, sizes, labels, data = _multiarray(t, buf, (None, None))
+    run, iteration = _whole_iteration(t, ident)
+    _expect(t, "dim[0] size", sizes[0], 1)
+    who = _check_run(labels[1], f"{t}: layout.dim[1].label: executor")
+    if data[0] != np.floor(data[0]) or not 0 <= data[0] < _INDEX_LIMIT:
+        raise MessageError(f"{t}: batch {data[0]} is not an integer in [0, 2**31)")
+    return ExecutorReady(run=run, iteration=iteration, executor=who, batch=int(data[0]))
 
 
 # --------------------------------------------------------------------------------------------------
@@ -535,7 +586,7 @@ def encode_learned_cost(*, run: str, iteration: int, cost: float) -> bytes:
 def decode_learned_cost(buf: bytes) -> LearnedCost:
     """Inverse of :func:`encode_learned_cost`."""
     t = "learned_cost"
-    ident, sizes, data = _multiarray(t, buf, (None, "value"))
+    ident, sizes, _, data = _multiarray(t, buf, (None, "value"))
     run, iteration = _whole_iteration(t, ident)
     if sizes != [1, 1]:
         raise MessageError(f"{t}: layout sizes are {sizes}, expected [1, 1]")
@@ -569,7 +620,7 @@ def encode_progress(*, run: str, iteration: int, cost: float, exploration: float
 def decode_progress(buf: bytes) -> Progress:
     """Inverse of :func:`encode_progress`."""
     t = "progress"
-    ident, sizes, data = _multiarray(t, buf, (None, "value"))
+    ident, sizes, _, data = _multiarray(t, buf, (None, "value"))
     run, iteration = _whole_iteration(t, ident)
     if sizes != [1, 3]:
         raise MessageError(f"{t}: layout sizes are {sizes}, expected [1, 3]")

@@ -19,6 +19,7 @@ __all__ = [
     "ROLLOUT_TRAJECTORIES",
     "NOISELESS_TRAJECTORY",
     "ROLLOUT_REQUESTS",
+    "EXECUTOR_READY",
     "ITERATION_COSTS",
     "LEARNED_TRAJECTORY",
     "LEARNED_COST",
@@ -76,8 +77,12 @@ NOISELESS_TRAJECTORY = Topic(
     "executor", ("coordinator", "recorder"), "encode_trajectory", "decode_trajectory")
 ROLLOUT_REQUESTS = Topic(
     "rollout_requests", FLOAT64_MULTIARRAY, "WORK",
-    "Rollouts of an iteration to (re)compute, e.g. retries after a timeout.",
+    "Rollouts of an iteration that one executor (dim[1].label) is to compute: its next share, or a retry.",
     "coordinator", ("executor", "recorder"), "encode_rollout_request", "decode_rollout_request")
+EXECUTOR_READY = Topic(
+    "executor_ready", FLOAT64_MULTIARRAY, "WORK",
+    "An executor (dim[1].label) is free for work in an iteration: [rollouts wanted, 0 = any number].",
+    "executor", ("coordinator", "recorder"), "encode_executor_ready", "decode_executor_ready")
 ITERATION_COSTS = Topic(
     "iteration_costs", FLOAT64_MULTIARRAY, "WORK",
     "The closed iteration's K x N per-step cost matrix.",
@@ -101,7 +106,7 @@ RUN_STATUS = Topic(
     "learner", ("recorder", "any"), "encode_status", "decode_status")
 
 ALL_TOPICS: tuple[Topic, ...] = (
-    ROLLOUTS, ROLLOUT_COSTS, ROLLOUT_TRAJECTORIES, NOISELESS_TRAJECTORY, ROLLOUT_REQUESTS, ITERATION_COSTS,
-    LEARNED_TRAJECTORY, LEARNED_COST, PROGRESS, RUN_STATUS,
+    ROLLOUTS, ROLLOUT_COSTS, ROLLOUT_TRAJECTORIES, NOISELESS_TRAJECTORY, ROLLOUT_REQUESTS, EXECUTOR_READY,
+    ITERATION_COSTS, LEARNED_TRAJECTORY, LEARNED_COST, PROGRESS, RUN_STATUS,
 )
 TOPICS_BY_NAME: dict[str, Topic] = {t.name: t for t in ALL_TOPICS}
