@@ -110,9 +110,10 @@ def main() -> int:
     lines = ["# Scaling bench", "",
              f"## Executors pulling work (pibb-cma, discrete_3d, K = 100, {args.updates} updates + the final "
              "evaluation, through ROS 2)", "",
-             "| executors (latency per rollout) | learning (s) | ideal (s) | whole command (s) | speed-up vs 1 "
-             "| rollouts handed to each |", "|---|---:|---:|---:|---:|---|"]
+             "| executors (latency per rollout) | learning (s) | ideal (s) | whole command (s) | rollouts/s "
+             "| speed-up vs 1 | rollouts handed to each |", "|---|---:|---:|---:|---:|---:|---|"]
     lines += [f"| {names(r)} | {r['learning_s']:.2f} | {r['ideal_s']:.2f} | {r['command_s']:.2f} | "
+              f"{(100 * args.updates + 1) / r['learning_s']:.1f} | "
               f"{r['speedup']:.2f}× | {' / '.join(map(str, r['shares'].values()))} |" for r in ex]
     lines += ["", "Costs bit-identical to the 1-executor run: "
               + ", ".join(f"{names(r)}: {'yes' if r['same_costs_as_1'] else 'NO'}" for r in ex)]

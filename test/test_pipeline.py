@@ -19,6 +19,8 @@ import pytest
 
 from dmp_executor.task import load_task
 from pi2_learner.analysis import load_run
+from pi2_msgs_py.bag import iter_raw
+from pi2_msgs_py.contract import decode_rollout_request
 from pi2_learner.experiment import run_experiment
 from pi2_learner.launcher import find_executable
 
@@ -154,14 +156,28 @@ def test_signal_to_the_launcher_stops_every_node_within_5_s(sig, ros_env):
 
 
 def test_costs_are_bit_identical_for_1_2_and_4_executors(ros_env, tmp_path):
+    """The same seed gives the same costs however many executors share the work; with 4, every
+    iteration's rollouts are handed out exactly once (no duplicate, no gap), to all of them."""
     results = []
     for n in (1, 2, 4):
-        res = tmp_path / f"r{n}.json"
-        p = _run(["--task", "discrete_3d", "--updates", "6", "--executors", str(n), "--no-record",
+        res, bag = tmp_path / f"r{n}.json", tmp_path / f"r{n}.mcap"
+        record = ["--record", str(bag)] if n == 4 else ["--no-record"]
+        p = _run(["--task", "discrete_3d", "--updates", "6", "--executors", str(n), *record,
                   "--result", str(res)], ros_env)
         assert p.returncode == 0, p.stdout + p.stderr
         results.append(json.loads(res.read_text())["runs"][0]["costs"])
     assert results[0] == results[1] == results[2]
+    handed: dict[int, list[int]] = {}
+    who = set()
+    for topic, _type, _t, data in iter_raw(bag, topics=["/rollout_requests"]):
+        req = decode_rollout_request(data)
+        handed.setdefault(req.iteration, []).extend(req.rollouts)
+        who.add(req.executor.rsplit("-", 1)[0])
+    assert sorted(handed) == list(range(7))
+    if "handing them out again" not in p.stdout + p.stderr:  # a retry under load may repeat some
+        for it, rollouts in handed.items():
+            assert sorted(rollouts) == list(range(100 if it < 6 else 1)), it
+    assert who == {f"executor_{i}" for i in range(4)}
 
 
 def test_work_goes_to_whoever_is_free_a_faster_executor_does_more(ros_env, tmp_path):
