@@ -12,6 +12,8 @@ At import (before any test module imports rclpy):
 import importlib.util
 import itertools
 import os
+import signal
+import subprocess
 import sys
 from pathlib import Path
 
@@ -48,6 +50,27 @@ for _pkg in PACKAGES:
         sys.path.insert(0, str(REPO_ROOT / 'src' / _pkg))
 
 _test_domains = itertools.count(1)
+
+
+def run_launcher(cmd, env, timeout):
+    """``subprocess.run(cmd, capture_output=True, text=True)`` for a launcher (run_pipeline.py).
+
+    Past ``timeout`` it gets SIGINT, so that it stops the nodes it started (each runs in a session
+    of its own: killing the launcher alone would leave them serving, and confusing other tests),
+    then SIGKILL if it is still there after 15 s; the TimeoutExpired carries the output.
+    """
+    p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        out, err = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        p.send_signal(signal.SIGINT)
+        try:
+            out, err = p.communicate(timeout=15)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            out, err = p.communicate()
+        raise subprocess.TimeoutExpired(cmd, timeout, output=out, stderr=err) from None
+    return subprocess.CompletedProcess(cmd, p.returncode, out, err)
 
 
 def next_domain_id():

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from conftest import run_launcher
 from pi2_learner.launcher import find_executable
 
 pytestmark = pytest.mark.ros
@@ -68,9 +69,8 @@ def test_the_launcher_reports_the_node_that_refused_and_leaves_nothing_running(a
     bad.write_text("/**:\n  ros__parameters: {lambda_init: [oops\n")
     ns = f"bad_{uuid.uuid4().hex[:8]}"
     args = [str(bad) if a == "BAD" else a for a in args]
-    p = subprocess.run([sys.executable, str(ROOT / "scripts" / "run_pipeline.py"), "--task", "discrete_2d",
-                        "--updates", "5", "--no-record", "--namespace", ns, *args],
-                       env=ros_env, capture_output=True, text=True, timeout=60)
+    p = run_launcher([sys.executable, str(ROOT / "scripts" / "run_pipeline.py"), "--task", "discrete_2d",
+                      "--updates", "5", "--no-record", "--namespace", ns, *args], ros_env, timeout=60)
     assert p.returncode == 1
     for w in words:
         assert w in p.stderr, (w, p.stderr)

@@ -17,12 +17,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import run_launcher
 from dmp_executor.task import load_task
 from pi2_learner.analysis import load_run
-from pi2_msgs_py.bag import iter_raw
-from pi2_msgs_py.contract import decode_rollout_request
 from pi2_learner.experiment import run_experiment
 from pi2_learner.launcher import find_executable
+from pi2_msgs_py.bag import iter_raw
+from pi2_msgs_py.contract import decode_rollout_request
 
 pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parent.parent
@@ -37,7 +38,7 @@ def _alive(marker: str) -> list[str]:
 
 
 def _run(args, env, timeout=120):
-    return subprocess.run(RUN + args, env=env, capture_output=True, text=True, timeout=timeout)
+    return run_launcher(RUN + args, env, timeout)
 
 
 @pytest.mark.parametrize("variant,task", [("pibb-cma", "discrete_2d"), ("pi2", "rhythmic_2d"),
@@ -130,6 +131,28 @@ def test_launcher_reports_a_node_that_fails_at_start_and_leaves_nothing_running(
     assert p.returncode == 1
     assert "node 'learner' exited with code 2" in p.stderr and needle in p.stderr, p.stderr
     assert _alive(ns) == []
+
+
+def test_an_executor_refusing_its_parameters_fails_the_run_though_executors_are_not_essential(ros_env):
+    ns = f"fail_{uuid.uuid4().hex[:8]}"
+    p = _run(["--task", "discrete_2d", "--updates", "5", "--namespace", ns, "--executors", "2",
+              "--executor-param", "1:batch:=-1"], ros_env, timeout=60)
+    assert p.returncode == 1
+    assert "node 'executor_1' exited with code 2" in p.stderr and "batch" in p.stderr, p.stderr
+    assert _alive(ns) == []
+
+
+def test_a_run_starts_without_an_executor_that_never_comes_after_start_timeout(ros_env, tmp_path):
+    """The learner waits for the executors it was told of, but not forever: after start_timeout
+    it starts with the ones there (they pull their work), and the costs are the usual ones."""
+    ref = run_experiment(load_task(ROOT / "config" / "discrete_2d.yaml"), "pibb-cma", seed=1, updates=5,
+                         lambda_init=100.0, with_optimum=False)
+    res = tmp_path / "r.json"
+    p = _run(["--task", "discrete_2d", "--updates", "5", "--no-record", "--remote-executors", "1",
+              "-p", "start_timeout:=2.0", "--result", str(res)], ros_env, timeout=60)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert "starting with 2/3 subscriber(s) of 'rollouts' after 2 s (start_timeout)" in p.stdout, p.stdout
+    assert json.loads(res.read_text())["runs"][0]["costs"] == ref.costs
 
 
 def test_unknown_variant_is_refused_by_the_launcher_with_the_allowed_values(ros_env):

@@ -27,6 +27,7 @@ from typing import Callable, Sequence
 __all__ = ["NodeSpec", "Launcher", "find_executable", "run_env", "EXIT_COMPLETED", "EXIT_FAILED"]
 
 EXIT_COMPLETED, EXIT_FAILED = 0, 1
+EXIT_REFUSED = 2  # a node refused its parameters at start: a configuration error, the run fails
 DISCOVERY_RANGES = ("LOCALHOST", "SUBNET", "SYSTEM_DEFAULT", "OFF")
 
 
@@ -72,7 +73,7 @@ class NodeSpec:
     package: str
     executable: str
     ros_args: list[str] = field(default_factory=list)
-    essential: bool = True  # its failure fails the run
+    essential: bool = True  # its failure fails the run (a non-essential one fails it only by refusing to start, exit 2)
     stop_last: bool = False  # stopped after the others (a recorder: it must see their last messages)
 
     def command(self, namespace: str = "") -> list[str]:
@@ -158,7 +159,7 @@ class Launcher:
                 time.sleep(0.2)
                 self._drain(out)
                 why = "\n".join(f"    {line}" for line in child.tail) or "    (no output)"
-                if child.spec.essential or child.spec.name == self.until:
+                if child.spec.essential or child.spec.name == self.until or rc == EXIT_REFUSED:
                     self.failure = f"node {child.spec.name!r} exited with code {rc}:\n{why}"
                     return EXIT_FAILED
                 child.reported = True

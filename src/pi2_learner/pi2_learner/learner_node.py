@@ -5,7 +5,9 @@ noiseless cost, exploration λ = trace(Σ)/P, best rollout cost) and ``run_statu
 subscribes ``iteration_costs`` (the K × N costs the coordinator closed).  Iteration u = 0 … U−1
 samples K rollouts around θ_u and updates; iteration U evaluates the final mean alone.  It
 starts once ``expected_subscribers`` nodes subscribe to ``rollouts`` and a coordinator
-publishes ``iteration_costs``, then exits 0 after the last update.
+publishes ``iteration_costs`` (after ``start_timeout`` s it starts with the coordinator and the
+watchers alone: executors pull their work, so one that comes late, or never, only makes the run
+slower), then exits 0 after the last update.
 
     ros2 run pi2_learner learner --ros-args -p variant:=pi2-cma
     ros2 run pi2_learner learner --ros-args --params-file config/rhythmic_2d.yaml -p updates:=200
@@ -54,6 +56,10 @@ class LearnerNode(Node):
         self.expected = declare(self, "expected_subscribers", 2,
                                 "start when this many nodes subscribe to rollouts (executors + coordinator + recorder)",
                                 low=1, high=10**6)
+        self.start_timeout = declare(self, "start_timeout", 30.0,
+                                     "seconds to wait for expected_subscribers before starting with those there "
+                                     "(the coordinator and the watchers are always waited for; 0: no limit)",
+                                     low=0.0, high=10.0**6)
         self.watchers = declare(self, "watchers", 0,
                                 "nodes that must see the whole run (a recorder, monitors): the run starts when they "
                                 "subscribe to every output topic too", low=0, high=10**6)
@@ -87,7 +93,7 @@ class LearnerNode(Node):
         self._done_at: float | None = None
         if resume:
             self._resume()
-        self._waiting_since = time.monotonic()
+        self._waiting_since = self._wait_started = time.monotonic()
         self._iteration_sent = time.monotonic()
         self._t0 = 0.0
         self._send_status("waiting")
@@ -155,7 +161,12 @@ class LearnerNode(Node):
         watched = min([self.count_subscribers(tp.name) for tp in (t.LEARNED_TRAJECTORY, t.LEARNED_COST)]
                       + [self._progress.get_subscription_count(), self._status.get_subscription_count(),
                          self.count_subscribers(t.ITERATION_COSTS.name) - 1])
-        if subs >= self.expected and coord >= 1 and watched >= self.watchers:
+        late = 0 < self.start_timeout < time.monotonic() - self._wait_started
+        if (subs >= self.expected or late) and coord >= 1 and watched >= self.watchers:
+            if subs < self.expected:
+                self.get_logger().warning(
+                    f"starting with {subs}/{self.expected} subscriber(s) of '{t.ROLLOUTS.name}' after "
+                    f"{self.start_timeout:g} s (start_timeout); executors that join later pull their work")
             self._t0 = time.perf_counter()
             self.iteration = getattr(self, "resume_from", -1)
             self._send_status("running")
