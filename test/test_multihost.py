@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import run_launcher
 from dmp_executor.task import load_task
 from pi2_learner.analysis import load_run
 from pi2_learner.experiment import run_experiment
@@ -128,20 +129,13 @@ class _Watch(threading.Thread):
 
 
 def _launch(cmd: list[str], env: dict, timeout: float) -> subprocess.CompletedProcess:
-    """Run a launcher (run_pipeline.py) to its end; past ``timeout`` stop it with SIGINT (it stops
-    every node it started within 5 s) and fail with its output."""
-    p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    """Run a launcher (run_pipeline.py) to its end; past ``timeout`` it is stopped with SIGINT (it
+    stops every node it started within 5 s) and the test fails with its output."""
     try:
-        out, err = p.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        p.send_signal(signal.SIGINT)
-        try:
-            out, err = p.communicate(timeout=10)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            out, err = p.communicate()
-        pytest.fail(f"{' '.join(cmd[-24:])}: no end after {timeout} s; its output:\n{out[-6000:]}\n{err[-3000:]}")
-    return subprocess.CompletedProcess(cmd, p.returncode, out, err)
+        return run_launcher(cmd, env, timeout)
+    except subprocess.TimeoutExpired as exc:
+        pytest.fail(f"{' '.join(cmd[-24:])}: no end after {timeout} s; its output:\n"
+                    f"{(exc.output or '')[-6000:]}\n{(exc.stderr or '')[-3000:]}")
 
 
 def _result(path: Path) -> dict:
