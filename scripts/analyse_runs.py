@@ -3,7 +3,8 @@
 
     python scripts/analyse_runs.py runs/a.mcap runs/b.mcap [--out runs/analysis] [--format md|csv|both]
 
-Prints the summary (markdown) on stdout, then a note per incomplete or damaged run. Writes into
+Prints the summary (markdown) on stdout, then a note per incomplete or damaged run, and for a run
+shared by several executors the rollouts the coordinator handed to each. Writes into
 --out: summary.md and/or summary.csv (--format, default both), <stem>_updates.csv per run (update,
 cost, exploration, best rollout cost, cost/J*), costs.png and exploration.png (all runs, one panel
 per task, log scale), <stem>_trajectory.png per run (the last learned trajectory with the
@@ -55,6 +56,17 @@ def _stems(paths: list[Path]) -> list[str]:
     return out
 
 
+def _shares(runs) -> list[str]:
+    """One line per run that several executors shared: the rollouts each was handed."""
+    lines = []
+    for run in runs:
+        counts = run.rollouts_per_executor()
+        if len(counts) > 1:
+            total = sum(counts.values())
+            lines.append(f"{run.path.name}: " + ", ".join(f"{e} {n} ({100 * n / total:.0f}%)" for e, n in counts.items()))
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  epilog="exit status: 0 done, 2 missing file or not a recording (or bad usage)")
@@ -86,10 +98,15 @@ def main(argv: list[str] | None = None) -> int:
     rows = summary(runs)
     table = to_markdown(rows)
     notes = run_notes(runs)
+    shares = _shares(runs)
     print(table, end="")
     if notes:
         print("\nNotes:")
         for n in notes:
+            print(f"- {n}")
+    if shares:
+        print("\nRollouts handed to each executor:")
+        for n in shares:
             print(f"- {n}")
 
     out: Path = args.out
@@ -97,6 +114,7 @@ def main(argv: list[str] | None = None) -> int:
     written: list[Path] = []
     if args.format in ("md", "both"):
         md = table + ("\nNotes:\n\n" + "".join(f"- {n}\n" for n in notes) if notes else "")
+        md += ("\nRollouts handed to each executor:\n\n" + "".join(f"- {n}\n" for n in shares) if shares else "")
         (out / "summary.md").write_text(md, encoding="utf-8")
         written.append(out / "summary.md")
     if args.format in ("csv", "both"):

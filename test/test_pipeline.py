@@ -218,6 +218,12 @@ def test_work_goes_to_whoever_is_free_a_faster_executor_does_more(ros_env, tmp_p
     assert sum(shares.values()) >= 5 * 100 + 1  # every rollout handed out (retries would add more)
     # equal speeds would give about 50:50; measured speeds 10:1 give about 90:10 after the first iteration
     assert shares["executor_0"] > 3 * shares["executor_1"] > 0, shares
+    table = subprocess.run([sys.executable, str(ROOT / "scripts" / "analyse_runs.py"), str(bag), "--no-plots",
+                            "--out", str(tmp_path / "analysis")], capture_output=True, text=True, timeout=120)
+    assert table.returncode == 0, table.stderr
+    line = table.stdout.split("Rollouts handed to each executor:")[1]
+    assert re.search(rf"run.mcap: executor_0-\w+ {shares['executor_0']} \(\d+%\), executor_1-\w+ "
+                     rf"{shares['executor_1']} \(\d+%\)", line), line
 
 
 def test_a_killed_executor_is_replaced_by_retries_and_the_costs_stay_the_same(ros_env, tmp_path):
