@@ -4,9 +4,9 @@ Every message carries an id ``"<run>/<iteration>/<rollout>"`` (see :func:`format
 1-64 characters of ``[A-Za-z0-9_-]``, ``iteration`` and ``rollout`` are decimal integers in
 ``[0, 2**31)`` without sign or leading zeros. In std_msgs/Float64MultiArray messages the id is
 ``layout.dim[0].label`` and dim[0] is the rollout dimension; in trajectory_msgs/JointTrajectory it
-is ``header.frame_id``. Messages about a whole iteration use rollout 0 in their id. An executor names itself by an id of the
-same form as a run (1-64 characters of ``[A-Za-z0-9_-]``), the label of ``dim[1]`` of the messages
-between it and the coordinator.
+is ``header.frame_id``. Messages about a whole iteration use rollout 0 in their id. An executor
+names itself by an id of the same form as a run (1-64 characters of ``[A-Za-z0-9_-]``): the label
+of ``dim[1]`` of the messages between it and the coordinator.
 
 All Float64MultiArray messages use ``layout.data_offset = 0``, C order, and the standard strides
 (``dim[i].stride`` = product of ``dim[j].size`` for j >= i), so ``data`` has ``dim[0].stride`` values.
@@ -23,9 +23,9 @@ iteration_costs     (id(r=0), K, K*N), ("step", N, N)                       K x 
 rollout_requests    (id(r=0), n, n), (executor, 1, 1)                       the rollout indices
                                                                             this executor is to
                                                                             compute
-executor_ready      (id(r=0), 1, 1), (executor, 1, 1)                       [batch: rollouts wanted,
-                                                                            0 = the coordinator's
-                                                                            choice]
+executor_ready      (id(r=0), 1, 1), (executor, 1, 1)                       [batch]: rollouts
+                                                                            wanted, 0 = the
+                                                                            coordinator's choice
 learned_cost        (id(r=0), 1, 1), ("value", 1, 1)                        [total cost]
 progress            (id(r=0), 1, 3), ("value", 3, 3)                        [noiseless cost,
                                                                             exploration,
