@@ -14,16 +14,16 @@ from __future__ import annotations
 from typing import Any
 
 from .cdr import CdrError, JointTrajectoryData
-from .contract import (STATES, CostChunk, IterationCosts, LearnedCost, MessageError, Progress,
-                       RolloutRequest, Rollouts, Trajectory, decode_costs, decode_iteration_costs,
-                       decode_learned_cost, decode_progress, decode_rollout_request,
-                       decode_executor_ready, encode_executor_ready, ExecutorReady, decode_rollouts, decode_status, decode_trajectory, encode_costs,
-                       encode_iteration_costs, encode_learned_cost, encode_progress,
-                       encode_rollout_request, encode_rollouts, encode_status, encode_trajectory,
-                       format_id, parse_id)
-from .topics import (ALL_TOPICS, EXECUTOR_READY, ITERATION_COSTS, LEARNED_COST, LEARNED_TRAJECTORY, PROGRESS,
-                     ROLLOUT_COSTS, ROLLOUT_REQUESTS, ROLLOUT_TRAJECTORIES, ROLLOUTS, RUN_STATUS,
-                     TOPICS_BY_NAME, Topic)
+from .contract import (STATES, CostChunk, ExecutorReady, IterationCosts, LearnedCost, MessageError,
+                       Progress, RolloutRequest, Rollouts, Trajectory, decode_costs,
+                       decode_executor_ready, decode_iteration_costs, decode_learned_cost,
+                       decode_progress, decode_rollout_request, decode_rollouts, decode_status,
+                       decode_trajectory, encode_costs, encode_executor_ready, encode_iteration_costs,
+                       encode_learned_cost, encode_progress, encode_rollout_request, encode_rollouts,
+                       encode_status, encode_trajectory, format_id, parse_id)
+from .topics import (ALL_TOPICS, EXECUTOR_READY, ITERATION_COSTS, LEARNED_COST, LEARNED_TRAJECTORY,
+                     PROGRESS, ROLLOUT_COSTS, ROLLOUT_REQUESTS, ROLLOUT_TRAJECTORIES, ROLLOUTS,
+                     RUN_STATUS, TOPICS_BY_NAME, Topic)
 
 _LAZY_QOS = ("LATCHED", "WORK", "PROFILES", "qos_for", "qos_to_dict")
 
