@@ -104,6 +104,8 @@ def test_colcon_installs_every_executable_under_lib(install):
     for pkg, exes in EXECUTABLES.items():
         for name in exes:  # console scripts of this venv's interpreter (where rclpy is)
             assert Path(interpreter(exe(install, pkg, name))).parent == Path(sys.executable).parent
+    # the Fast DDS profile every node loads (pi2_msgs_py.ros_io.FASTDDS_PROFILE) is installed with it
+    assert "leaseDuration" in (site_packages(install, "pi2_msgs_py") / "pi2_msgs_py" / "fastdds_profile.xml").read_text()
 
 
 def test_emulated_environment_is_what_the_setup_script_gives(install, ros_env):

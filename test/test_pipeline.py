@@ -256,6 +256,37 @@ def test_a_killed_executor_is_replaced_by_retries_and_the_costs_stay_the_same(ro
     assert json.loads(res.read_text())["runs"][0]["costs"] == ref.costs
 
 
+def test_a_killed_node_leaves_the_graph_within_the_project_lease(ros_env):
+    """Nodes run with pi2_msgs_py's Fast DDS profile (a 6 s lease instead of 20 s), so that a node
+    killed with SIGKILL stops holding up reliable writers soon: its subscription to rollouts is
+    gone from the graph well before Fast DDS's default lease would end."""
+    import rclpy
+    from rclpy.node import Node
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=int(ros_env["ROS_DOMAIN_ID"]))
+    probe = Node("lease_probe", context=ctx)
+    ex = subprocess.Popen([str(find_executable("dmp_executor", "executor"))], env=ros_env,
+                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        end = time.monotonic() + 30
+        while probe.count_subscribers("rollouts") < 1:
+            assert time.monotonic() < end, "the executor never appeared in the graph"
+            time.sleep(0.05)
+        os.killpg(ex.pid, signal.SIGKILL)
+        killed = time.monotonic()
+        while probe.count_subscribers("rollouts") > 0 and time.monotonic() - killed < 30:
+            time.sleep(0.05)
+        gone = time.monotonic() - killed
+    finally:
+        if ex.poll() is None:
+            os.killpg(ex.pid, signal.SIGKILL)
+        ex.wait(timeout=10)
+        probe.destroy_node()
+        rclpy.shutdown(context=ctx)
+    assert gone < 12.0, gone  # lease 6 s, plus announcement and polling slack; Fast DDS's default: 20 s
+
+
 def test_a_flood_of_bad_messages_on_every_topic_changes_nothing(ros_env, tmp_path):
     """Garbage, truncated, wrong-size, NaN/inf, unknown-run, stale and duplicate messages on every
     topic of a run, from another process: dropped and counted, never a crash, never in an update."""

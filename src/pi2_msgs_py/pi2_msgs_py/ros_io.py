@@ -55,8 +55,9 @@ class LatchedPublisher:
     (a recorder under load) would never get u.  ``publish`` first waits, up to ``timeout``
     seconds, until every reliable reader has acknowledged the previous sample (readers
     acknowledge on receipt, not when their callback runs, so this costs microseconds unless a
-    reader is really behind: then it is backpressure).  A dead reader costs at most a timeout or
-    two, until DDS drops it (lease of about 18 s).  ``lagging`` counts the waits that timed out.
+    reader is really behind: then it is backpressure).  A dead reader costs at most one wait,
+    until DDS drops it (the lease: 6 s with :data:`FASTDDS_PROFILE`; Fast DDS's default is 20 s).
+    ``lagging`` counts the waits that timed out.
     """
 
     def __init__(self, node: Node, topic: Topic, timeout: float = 10.0) -> None:
@@ -172,6 +173,18 @@ def make_executor():
     return SingleThreadedExecutor()
 
 
+FASTDDS_PROFILE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "fastdds_profile.xml")
+"""Fast DDS participant defaults of every node of the project: a 6 s lease (Fast DDS: 20 s)."""
+
+
+def use_fastdds_profile(environ: dict | None = None) -> None:
+    """Point ``FASTRTPS_DEFAULT_PROFILES_FILE`` at :data:`FASTDDS_PROFILE` unless a profile file
+    is set already (the user's wins); before the first participant is created."""
+    env = os.environ if environ is None else environ
+    if os.path.isfile(FASTDDS_PROFILE):
+        env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", FASTDDS_PROFILE)
+
+
 def run_node(make_node: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     """Create the node, spin until it says it is finished or the process is told to stop.
 
@@ -189,6 +202,7 @@ def run_node(make_node: Callable[[], Node], args: Sequence[str] | None = None) -
         stop["signal"] = signum
 
     old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    use_fastdds_profile()
     try:
         rclpy.init(args=list(sys.argv if args is None else args), signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # RCLError: a missing or malformed --params-file, bad --ros-args
