@@ -38,30 +38,11 @@ from pi2_msgs_py import topics as t
 from pi2_msgs_py.bag import BagWriter
 from pi2_msgs_py.qos import qos_for
 
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # test/: the suite's shared helpers
+from core_helpers import TASK_PARAMS  # noqa: E402
+
 # The paper's reference tasks (the values of config/*.yaml), as Task.from_params takes them.
-TASKS: dict[str, dict] = {
-    "discrete_2d": {
-        "task.name": "discrete_2d", "task.kind": "discrete", "task.joint_names": ["joint_x", "joint_y"],
-        "task.start": [0.0, 0.0], "task.goal": [1.0, 1.0], "task.via_point": [0.5, 0.2],
-        "task.via_time": 0.3, "task.n_kernels": 10, "task.n_steps": 100,
-    },
-    "discrete_3d": {
-        "task.name": "discrete_3d", "task.kind": "discrete",
-        "task.joint_names": ["joint_x", "joint_y", "joint_z"],
-        "task.start": [0.0, 0.0, 0.0], "task.goal": [1.0, 0.5, 0.8], "task.via_point": [0.3, 0.7, 0.2],
-        "task.via_time": 0.3, "task.n_kernels": 10, "task.n_steps": 100,
-    },
-    "rhythmic_2d": {
-        "task.name": "rhythmic_2d", "task.kind": "rhythmic", "task.joint_names": ["joint_x", "joint_y"],
-        "task.baseline": [0.0, 0.0], "task.amplitude": [1.0, 0.5], "task.n_kernels": 10, "task.n_steps": 100,
-    },
-    "rhythmic_3d": {
-        "task.name": "rhythmic_3d", "task.kind": "rhythmic",
-        "task.joint_names": ["joint_x", "joint_y", "joint_z"],
-        "task.baseline": [0.0, 0.5, -0.5], "task.amplitude": [1.0, 0.6, 0.4], "task.n_kernels": 10,
-        "task.n_steps": 100,
-    },
-}
+TASKS: dict[str, dict] = TASK_PARAMS
 
 T0_NS = 1_700_000_000_000_000_000  # log times: from here, 1 µs per message
 
