@@ -30,6 +30,7 @@ import numpy as np
 
 from .amplitude_cost import AmplitudeCost
 from .discrete_dmp import DiscreteDmp
+from .joint_limits import LIMIT_FIELDS, JointLimits
 from .rhythmic_dmp import RhythmicDmp
 from .transformation_system import Rollouts, TransformationSystem
 from .via_point_cost import ViaPointCost
@@ -38,7 +39,8 @@ __all__ = ["Task", "TaskError", "load_task", "learner_params", "read_params_file
 
 TASK_KINDS = ("discrete", "rhythmic")
 _COMMON = {"name": str, "kind": str, "joint_names": list, "n_kernels": int, "n_steps": int,
-           "duration": float, "q_e": float, "r_e": float, "penalty": float, "substeps": int}
+           "duration": float, "q_e": float, "r_e": float, "penalty": float, "substeps": int,
+           **{name: list for name in LIMIT_FIELDS}}
 _FIELDS = {
     "discrete": {"start": list, "goal": list, "via_point": list, "via_time": float},
     "rhythmic": {"baseline": list, "amplitude": list, "amplitude_scale": list},
@@ -95,6 +97,7 @@ class Task:
     dmp: TransformationSystem
     cost: ViaPointCost | AmplitudeCost
     params: dict[str, Any] = field(default_factory=dict)
+    limits: JointLimits | None = None  # the joint limits (task.position_min …); None: unbounded
 
     @property
     def n_params(self) -> int:
@@ -152,6 +155,7 @@ class Task:
             names = tuple(str(n) for n in f.get("joint_names") or [f"joint_{j}" for j in range(n_dofs)])
             if len(names) != n_dofs:
                 raise TaskError(f"task.joint_names must have {n_dofs} names (one per DOF), got {list(names)}")
+            limits = JointLimits.from_fields(n_dofs, f)
             common = dict(n_kernels=f["n_kernels"], n_steps=f["n_steps"], duration=f["duration"],
                           substeps=f["substeps"])
             weights = dict(q_e=f["q_e"], r_e=f["r_e"], penalty=f["penalty"], n_dofs=n_dofs)
@@ -170,7 +174,8 @@ class Task:
                  for k, v in f.items()}
         canon["joint_names"] = list(names)
         canon.setdefault("name", f"{kind}_{n_dofs}d")
-        return cls(name=canon["name"], kind=kind, joint_names=names, dmp=dmp, cost=cost, params=canon)
+        return cls(name=canon["name"], kind=kind, joint_names=names, dmp=dmp, cost=cost, params=canon,
+                   limits=limits)
 
 
 def _empty(value: Any) -> bool:

@@ -31,6 +31,10 @@ _SPECS = [  # name, default, description, low, high
     ("r_e", 1.0, "R_e, weight of θᵀθ", 0.0, 1e300),
     ("penalty", 1e10, "weight of the via-point / amplitude penalties", 0.0, 1e300),
     ("substeps", 10, "RK4 substeps per time step", 1, 10000),
+    ("position_min", None, "joint position lower limits, J values (default: none)", None, None),
+    ("position_max", None, "joint position upper limits, J values (default: none)", None, None),
+    ("velocity_max", None, "joint speed limits |q̇|, J values (default: none)", None, None),
+    ("acceleration_max", None, "joint acceleration limits |q̈|, J values (default: none)", None, None),
 ]
 _ONLY = {"discrete": {"start", "goal", "via_point", "via_time"},
          "rhythmic": {"baseline", "amplitude", "amplitude_scale"}}
