@@ -17,9 +17,10 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["Learner", "cost_to_go", "probabilities", "floor_eigenvalues", "resolve_floor"]
+__all__ = ["Learner", "cost_to_go", "probabilities", "floor_eigenvalues", "resolve_floor", "resolve_relative_floor"]
 
-DEFAULT_FLOOR = 1e-3  # eigenvalue floor of the CMA variants, relative to λ_init
+DEFAULT_FLOOR = 1e-3  # absolute eigenvalue floor of the CMA variants, as a fraction of λ_init
+DEFAULT_RELATIVE_FLOOR = 0.0  # eigenvalue bound of the CMA variants relative to the largest eigenvalue
 
 
 def cost_to_go(costs: np.ndarray) -> np.ndarray:
@@ -40,22 +41,32 @@ def probabilities(S: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     return w / w.sum(axis=0), informative
 
 
-def floor_eigenvalues(cov: np.ndarray, floor: float) -> np.ndarray:
-    """The symmetric matrix nearest to cov whose eigenvalues are all ≥ floor."""
+def floor_eigenvalues(cov: np.ndarray, floor: float, relative: float = 0.0) -> np.ndarray:
+    """The symmetric matrix nearest to cov whose eigenvalues are all ≥ max(floor, relative·λ_max).
+
+    ``floor`` is an absolute bound, ``relative`` a bound relative to the largest eigenvalue λ_max
+    (Stulp & Sigaud's covariance bounds: eigenvalues no smaller than a fraction, 0.01 in their
+    code, of the largest, optionally with an absolute bound too).  A matrix already within the
+    bounds is returned as it is (symmetrised).
+    """
     cov = 0.5 * (cov + cov.T)
-    try:  # all eigenvalues above the floor: Σ − floor·I is positive definite (cheap to check)
-        np.linalg.cholesky(cov - floor * np.eye(cov.shape[0]))
-        return cov
-    except np.linalg.LinAlgError:
-        pass
+    if relative == 0.0:
+        try:  # all eigenvalues above the floor: Σ − floor·I is positive definite (cheap to check)
+            np.linalg.cholesky(cov - floor * np.eye(cov.shape[0]))
+            return cov
+        except np.linalg.LinAlgError:
+            pass
     vals, vecs = np.linalg.eigh(cov)
-    vals = np.maximum(vals, floor)
+    bound = max(floor, relative * vals[-1])
+    if vals[0] >= bound:
+        return cov
+    vals = np.maximum(vals, bound)
     out = (vecs * vals) @ vecs.T
     return 0.5 * (out + out.T)
 
 
 def resolve_floor(eigenvalue_floor: float | None, lambda_init: float) -> float:
-    """The eigenvalue floor: as given, or DEFAULT_FLOOR·λ_init; must be finite and > 0."""
+    """The absolute eigenvalue floor: as given, or DEFAULT_FLOOR·λ_init; must be finite and > 0."""
     floor = DEFAULT_FLOOR * lambda_init if eigenvalue_floor is None else eigenvalue_floor
     try:
         floor = float(floor)
@@ -64,6 +75,19 @@ def resolve_floor(eigenvalue_floor: float | None, lambda_init: float) -> float:
     if not np.isfinite(floor) or floor <= 0:
         raise ValueError(f"eigenvalue_floor must be a finite number > 0, got {eigenvalue_floor!r}")
     return floor
+
+
+def resolve_relative_floor(eigenvalue_floor_relative: float | None) -> float:
+    """The relative eigenvalue bound: as given, or DEFAULT_RELATIVE_FLOOR; must be in [0, 1)."""
+    r = DEFAULT_RELATIVE_FLOOR if eigenvalue_floor_relative is None else eigenvalue_floor_relative
+    try:
+        r = float(r)
+    except (TypeError, ValueError):
+        r = float("nan")
+    if not (0.0 <= r < 1.0):
+        raise ValueError(f"eigenvalue_floor_relative must be a number in [0, 1) (0: absolute floor only), "
+                         f"got {eigenvalue_floor_relative!r}")
+    return r
 
 
 def _int_at_least(name: str, value, low: int) -> int:

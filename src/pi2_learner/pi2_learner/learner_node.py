@@ -32,6 +32,7 @@ from pi2_msgs_py import topics as t
 from pi2_msgs_py.ros_io import DropCounter, LatchedPublisher, flush, StartupError, declare, publisher, run_node, subscription
 
 from .convergence import convergence
+from .learner import DEFAULT_RELATIVE_FLOOR
 from .experiment import RunResult, convergence_fields, learner_for_task
 from .variants import VARIANTS
 
@@ -48,7 +49,10 @@ class LearnerNode(Node):
         h = declare(self, "h", 10.0, "eliteness h of the probabilities exp(−h·normalised cost)", low=1e-9, high=1e9)
         decay = declare(self, "decay", 0.99, "pibb: exploration decay Σ ← decay·Σ per update", low=1e-9, high=1.0)
         floor = declare(self, "eigenvalue_floor", 0.0,
-                        "pi2-cma, pibb-cma: lower bound of Σ's eigenvalues (0: 1e-3·λ_init)", low=0.0, high=1e300)
+                        "pi2-cma, pibb-cma: absolute lower bound of Σ's eigenvalues (0: 1e-3·λ_init)", low=0.0, high=1e300)
+        floor_rel = declare(self, "eigenvalue_floor_relative", DEFAULT_RELATIVE_FLOOR,
+                            "pi2-cma, pibb-cma: lower bound of Σ's eigenvalues relative to its largest "
+                            "(Stulp & Sigaud; 0: the absolute floor only)", low=0.0, high=0.999)
         seed = declare(self, "seed", 1, "seed of the numpy Generator (same seed, same costs)", low=0, high=2**63 - 1)
         theta = declare(self, "theta_init", None, "initial mean θ, J·D values (default zeros)",
                         type_=Parameter.Type.DOUBLE_ARRAY)
@@ -71,13 +75,15 @@ class LearnerNode(Node):
         try:
             self.learner = learner_for_task(self.task, self.variant, n_rollouts=k, lambda_init=lam, h=h,
                                             seed=seed, theta_init=None if theta is None else list(theta),
-                                            decay=decay, eigenvalue_floor=floor or None)
+                                            decay=decay, eigenvalue_floor=floor or None,
+                                            eigenvalue_floor_relative=floor_rel)
         except ValueError as exc:
             raise StartupError(str(exc)) from None
         self.seed = seed
         self.config = {"variant": self.variant, "task": self.task.to_params(), "n_rollouts": k,
                        "updates": self.updates, "lambda_init": lam, "h": h, "decay": decay,
-                       "eigenvalue_floor": self.learner.eigenvalue_floor if hasattr(self.learner, "eigenvalue_floor") else None,
+                       "eigenvalue_floor": getattr(self.learner, "eigenvalue_floor", None),
+                       "eigenvalue_floor_relative": getattr(self.learner, "eigenvalue_floor_relative", None),
                        "seed": seed, "theta_init": None if theta is None else list(theta), "run_id": self.run_id}
         self.drops = DropCounter(self)
         self._rollouts = LatchedPublisher(self, t.ROLLOUTS)

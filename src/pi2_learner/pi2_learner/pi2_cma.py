@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .learner import cost_to_go, floor_eigenvalues, probabilities, resolve_floor
+from .learner import cost_to_go, floor_eigenvalues, probabilities, resolve_floor, resolve_relative_floor
 from .pi2 import Pi2
 
 __all__ = ["Pi2Cma"]
@@ -30,9 +30,11 @@ class Pi2Cma(Pi2):
     variant = "pi2-cma"
     per_step_noise = False
 
-    def __init__(self, *, eigenvalue_floor: float | None = None, **kwargs) -> None:
+    def __init__(self, *, eigenvalue_floor: float | None = None, eigenvalue_floor_relative: float | None = None,
+                 **kwargs) -> None:
         super().__init__(**kwargs)
         self.eigenvalue_floor = resolve_floor(eigenvalue_floor, self.lambda_init)
+        self.eigenvalue_floor_relative = resolve_relative_floor(eigenvalue_floor_relative)
 
     def _update(self, eps: np.ndarray, costs: np.ndarray) -> None:
         p, informative = probabilities(cost_to_go(costs), self.h)  # (K, N), (N,)
@@ -48,4 +50,4 @@ class Pi2Cma(Pi2):
         cov = X.T @ X
         keep = (tw[~informative, :, None] * tw[~informative, None, :]).sum(axis=0)
         cov = cov + keep * self.covariance
-        self.covariance = floor_eigenvalues(cov, self.eigenvalue_floor)
+        self.covariance = floor_eigenvalues(cov, self.eigenvalue_floor, self.eigenvalue_floor_relative)

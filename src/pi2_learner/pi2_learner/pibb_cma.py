@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .learner import Learner, floor_eigenvalues, probabilities, resolve_floor
+from .learner import Learner, floor_eigenvalues, probabilities, resolve_floor, resolve_relative_floor
 
 __all__ = ["PiBbCma"]
 
@@ -19,13 +19,15 @@ __all__ = ["PiBbCma"]
 class PiBbCma(Learner):
     variant = "pibb-cma"
 
-    def __init__(self, *, eigenvalue_floor: float | None = None, **kwargs) -> None:
+    def __init__(self, *, eigenvalue_floor: float | None = None, eigenvalue_floor_relative: float | None = None,
+                 **kwargs) -> None:
         super().__init__(**kwargs)
         self.eigenvalue_floor = resolve_floor(eigenvalue_floor, self.lambda_init)
+        self.eigenvalue_floor_relative = resolve_relative_floor(eigenvalue_floor_relative)
 
     def _update(self, eps: np.ndarray, costs: np.ndarray) -> None:
         p, informative = probabilities(costs.sum(axis=1), self.h)
         if not informative:
             return
         self.mean = self.mean + p @ eps
-        self.covariance = floor_eigenvalues((eps * p[:, None]).T @ eps, self.eigenvalue_floor)
+        self.covariance = floor_eigenvalues((eps * p[:, None]).T @ eps, self.eigenvalue_floor, self.eigenvalue_floor_relative)

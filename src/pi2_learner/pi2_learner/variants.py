@@ -34,6 +34,7 @@ def make_learner(
     basis=None,
     decay: float = 0.99,
     eigenvalue_floor: float | None = None,
+    eigenvalue_floor_relative: float | None = None,
 ) -> Learner:
     """A learner of ``variant`` (one of ``VARIANTS``).  ``basis`` (N, J, D) is needed by pi2 and pi2-cma."""
     if variant not in VARIANTS:
@@ -49,7 +50,9 @@ def make_learner(
     if variant == "pi2-cma":
         if basis is None:
             raise ValueError("variant 'pi2-cma' needs basis (N, J, D), the DMP's forcing basis")
-        return Pi2Cma(basis=basis, eigenvalue_floor=eigenvalue_floor, **common)
+        return Pi2Cma(basis=basis, eigenvalue_floor=eigenvalue_floor,
+                      eigenvalue_floor_relative=eigenvalue_floor_relative, **common)
     if variant == "pibb-cma":
-        return PiBbCma(eigenvalue_floor=eigenvalue_floor, **common)
+        return PiBbCma(eigenvalue_floor=eigenvalue_floor, eigenvalue_floor_relative=eigenvalue_floor_relative,
+                       **common)
     return CmaEs(**common)
