@@ -1,4 +1,4 @@
-"""Hand-written CDR for the three standard message types this project sends.
+"""Hand-written CDR for the standard message types this project sends and reads.
 
 Wire format: XCDR1 little-endian (the ROS 2 default, as Fast DDS puts it on the wire): a 4-byte
 encapsulation header ``00 01 00 00``, then the fields in declaration order, each primitive aligned to
@@ -40,6 +40,11 @@ __all__ = [
     "decode_joint_trajectory",
     "encode_string",
     "decode_string",
+    "JointStateData",
+    "encode_joint_state",
+    "decode_joint_state",
+    "encode_clock",
+    "decode_clock",
 ]
 
 ENCAPSULATION_HEADER = b"\x00\x01\x00\x00"
@@ -519,3 +524,93 @@ def _decode_points_fast(buf: bytes, pos: int, n: int):
         bad = int(np.argmax(nsec >= _NS))
         raise CdrError(f"points[{bad}].time_from_start.nanosec = {nsec[bad]} is not below 1e9")
     return sec * _NS + nsec, arrays
+
+
+# --------------------------------------------------------------------------------------------------
+# sensor_msgs/msg/JointState, rosgraph_msgs/msg/Clock (the robot's side)
+
+
+@dataclass(frozen=True, eq=False)
+class JointStateData:
+    """A decoded sensor_msgs/JointState: ``stamp_ns``, ``names`` (J), and ``positions``,
+    ``velocities``, ``efforts`` of J values each or empty (a robot may leave any of them out)."""
+
+    stamp_ns: int
+    frame_id: str
+    names: tuple[str, ...]
+    positions: np.ndarray
+    velocities: np.ndarray
+    efforts: np.ndarray
+
+
+def _w_f64_seq(out: bytearray, values: np.ndarray, field: str) -> None:
+    _w_u32(out, values.size, f"{field} length")
+    if values.size:
+        out += b"\x00" * ((-len(out)) & 7)
+        out += values.astype(_F64).tobytes()
+
+
+def encode_joint_state(*, stamp_ns: int, names: Sequence[str], positions, velocities=None, efforts=None,
+                       frame_id: str = "") -> bytes:
+    """sensor_msgs/msg/JointState: ``header``, ``string[] name``, ``float64[] position, velocity,
+    effort`` (None: an empty sequence)."""
+    stamp_ns = _int(stamp_ns, "stamp_ns")
+    s_sec, s_nsec = divmod(stamp_ns, _NS)
+    if not -(2**31) <= s_sec < 2**31:
+        raise CdrError(f"stamp_ns = {stamp_ns} out of the int32-seconds range")
+    if isinstance(names, str):
+        raise CdrError("names must be a sequence of str, not a str")
+    out = bytearray(_I32U32.pack(s_sec, s_nsec))
+    _w_string(out, frame_id, "header.frame_id")
+    _w_u32(out, len(names), "name length")
+    for i, name in enumerate(names):
+        _w_string(out, name, f"name[{i}]")
+    for field, values in (("position", positions), ("velocity", velocities), ("effort", efforts)):
+        _w_f64_seq(out, np.empty(0) if values is None else _f64_array(values, field, 1), field)
+    return ENCAPSULATION_HEADER + bytes(out)
+
+
+def decode_joint_state(buf: Buffer) -> JointStateData:
+    """Inverse of :func:`encode_joint_state` (any conforming writer's bytes)."""
+    buf = _as_bytes(buf)
+    _check_header(buf, "JointState")
+    try:
+        pos = 4
+        if pos + 8 > len(buf):
+            raise CdrError("truncated at header.stamp")
+        sec, nsec = _I32U32.unpack_from(buf, pos)
+        frame_id, pos = _string(buf, pos + 8, "header.frame_id")
+        n, pos = _u32(buf, pos, "name length")
+        if n > len(buf) - pos:
+            raise CdrError(f"name: {n} strings exceed the {len(buf) - pos} bytes left")
+        names = []
+        for i in range(n):
+            name, pos = _string(buf, pos, f"name[{i}]")
+            names.append(name)
+        arrays = []
+        for field in ("position", "velocity", "effort"):
+            a, pos = _f64_seq(buf, pos, field)
+            arrays.append(a)
+    except CdrError as exc:
+        raise CdrError(f"JointState: {exc}") from None
+    return JointStateData(stamp_ns=sec * _NS + nsec, frame_id=frame_id, names=tuple(names),
+                          positions=arrays[0], velocities=arrays[1], efforts=arrays[2])
+
+
+def encode_clock(stamp_ns: int) -> bytes:
+    """rosgraph_msgs/msg/Clock: ``builtin_interfaces/Time clock``."""
+    stamp_ns = _int(stamp_ns, "stamp_ns")
+    sec, nsec = divmod(stamp_ns, _NS)
+    if not -(2**31) <= sec < 2**31:
+        raise CdrError(f"stamp_ns = {stamp_ns} out of the int32-seconds range")
+    return ENCAPSULATION_HEADER + _I32U32.pack(sec, nsec)
+
+
+def decode_clock(buf: Buffer) -> int:
+    """Inverse of :func:`encode_clock`: the time in ns."""
+    buf = _as_bytes(buf)
+    _check_header(buf, "Clock")
+    if len(buf) < 12:
+        raise CdrError(f"Clock: truncated: {len(buf)} bytes, needs 12")
+    sec, nsec = _I32U32.unpack_from(buf, 4)
+    return sec * _NS + nsec
