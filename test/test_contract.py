@@ -345,7 +345,7 @@ def test_status_decode_rejects(text, match):
 
 def test_topics_table():
     names = [t.name for t in topics.ALL_TOPICS]
-    assert len(set(names)) == len(names) == 11
+    assert len(set(names)) == len(names) == 12
     for t in topics.ALL_TOPICS:
         assert re.fullmatch(r"[a-z][a-z_]*", t.name), "relative, no leading slash"
         assert t.type_name in (topics.FLOAT64_MULTIARRAY, topics.JOINT_TRAJECTORY, topics.STRING)
@@ -354,6 +354,33 @@ def test_topics_table():
     latched = {t.name for t in topics.ALL_TOPICS if t.latched}
     assert latched == {"rollouts", "learned_trajectory", "learned_cost", "run_status"}
     assert topics.TOPICS_BY_NAME["rollout_trajectories"] is topics.ROLLOUT_TRAJECTORIES
+    for t in topics.ROBOT_TOPICS:  # the robot's standard interfaces: coded here too, never recorded
+        assert t not in topics.ALL_TOPICS and t.qos == "WORK"
+        assert callable(getattr(contract, t.encoder)) and callable(getattr(contract, t.decoder))
+
+
+def test_joint_state_and_clock_round_trip_and_checks():
+    from rclpy.serialization import deserialize_message, serialize_message
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    data = contract.encode_joint_state(stamp_ns=12_345_000_001, names=["b", "a", "extra"],
+                                       positions=[1.0, 2.0, 3.5], velocities=[0.1, 0.2, 0.3])
+    msg = deserialize_message(data, JointState)  # rclpy reads our bytes
+    assert list(msg.name) == ["b", "a", "extra"] and list(msg.velocity) == [0.1, 0.2, 0.3]
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (12, 345000001) and len(msg.effort) == 0
+    msg.effort = [4.0, 5.0, 6.0]
+    back = contract.decode_joint_state(serialize_message(msg))  # and we read rclpy's (with its junk tail)
+    assert back.stamp_ns == 12_345_000_001 and back.names == ("b", "a", "extra")
+    np.testing.assert_array_equal(back.efforts, [4.0, 5.0, 6.0])
+    _raises("2 position values for 3 joints", contract.decode_joint_state,
+            serialize_message(JointState(name=["a", "b", "c"], position=[1.0, 2.0])))
+    _raises("non-finite", contract.decode_joint_state,
+            serialize_message(JointState(name=["a"], position=[float("nan")])))
+    _raises("duplicate", contract.decode_joint_state, serialize_message(JointState(name=["a", "a"], position=[1., 2.])))
+    _raises("malformed CDR", contract.decode_joint_state, b"\x00\x01\x00\x00\xff")
+    clock = deserialize_message(contract.encode_clock(7_000_000_123), Clock)
+    assert (clock.clock.sec, clock.clock.nanosec) == (7, 123)
+    assert contract.decode_clock(serialize_message(clock)) == 7_000_000_123
 
 
 def test_qos_profiles_and_dict():

@@ -87,6 +87,11 @@ __all__ = [
     "decode_progress",
     "encode_status",
     "decode_status",
+    "JointState",
+    "encode_joint_state",
+    "decode_joint_state",
+    "encode_clock",
+    "decode_clock",
 ]
 
 STATES = frozenset({"waiting", "running", "done", "failed", "interrupted"})
@@ -674,3 +679,51 @@ def decode_status(buf: bytes) -> dict:
     except RecursionError:
         raise MessageError("run_status: JSON nested too deeply") from None
     return _check_status(value)
+
+
+# --------------------------------------------------------------------------------------------------
+# joint_states (robot -> robot executor), /clock (simulated robot -> anyone)
+
+JointState = cdr.JointStateData
+
+
+def encode_joint_state(*, stamp_ns: int, names: Sequence[str], positions: np.ndarray,
+                       velocities: Optional[np.ndarray] = None, efforts: Optional[np.ndarray] = None) -> bytes:
+    """sensor_msgs/JointState: J unique names, positions (J), velocities / efforts (J) or None."""
+    t = "joint_states"
+    stamp = _stamp(t, stamp_ns)
+    names = _check_names(t, names)
+    arrays = [_array_any(positions, f"{t}: positions", 1)]
+    for what, a in (("velocities", velocities), ("efforts", efforts)):
+        arrays.append(np.empty(0) if a is None else _array_any(a, f"{t}: {what}", 1))
+    for what, a in zip(("positions", "velocities", "efforts"), arrays):
+        if a.size not in ((len(names),) if what == "positions" else (0, len(names))):
+            raise MessageError(f"{t}: {what} has {a.size} values for {len(names)} joints")
+        _finite(a, f"{t}: {what}")
+    return cdr.encode_joint_state(stamp_ns=stamp, names=names, positions=arrays[0],
+                                  velocities=arrays[1], efforts=arrays[2])
+
+
+def decode_joint_state(buf: bytes) -> JointState:
+    """Inverse of :func:`encode_joint_state`, for any robot's message: unique non-empty names,
+    positions for each, velocities and efforts for each or empty, all finite."""
+    t = "joint_states"
+    d = _decoding(t, cdr.decode_joint_state, buf)
+    if d.stamp_ns < 0:
+        raise MessageError(f"{t}: header.stamp is negative ({d.stamp_ns} ns)")
+    names = _check_names(t, d.names)
+    for what, a in (("position", d.positions), ("velocity", d.velocities), ("effort", d.efforts)):
+        if a.size not in ((len(names),) if what == "position" else (0, len(names))):
+            raise MessageError(f"{t}: {a.size} {what} values for {len(names)} joints")
+        _finite(a, f"{t}: {what}")
+    return d
+
+
+def encode_clock(stamp_ns: int) -> bytes:
+    """rosgraph_msgs/Clock."""
+    return cdr.encode_clock(_stamp("clock", stamp_ns))
+
+
+def decode_clock(buf: bytes) -> int:
+    """Inverse of :func:`encode_clock`: the time in ns."""
+    return _decoding("clock", cdr.decode_clock, buf)

@@ -25,16 +25,25 @@ __all__ = [
     "LEARNED_COST",
     "PROGRESS",
     "RUN_STATUS",
+    "EXECUTED_TRAJECTORIES",
+    "JOINT_STATES",
+    "CONTROLLER_TRAJECTORY",
+    "CLOCK",
+    "ROBOT_TOPICS",
     "ALL_TOPICS",
     "TOPICS_BY_NAME",
     "FLOAT64_MULTIARRAY",
     "JOINT_TRAJECTORY",
     "STRING",
+    "JOINT_STATE",
+    "CLOCK_TYPE",
 ]
 
 FLOAT64_MULTIARRAY = "std_msgs/msg/Float64MultiArray"
 JOINT_TRAJECTORY = "trajectory_msgs/msg/JointTrajectory"
 STRING = "std_msgs/msg/String"
+JOINT_STATE = "sensor_msgs/msg/JointState"
+CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 
 QosName = Literal["LATCHED", "WORK"]
 
@@ -105,8 +114,34 @@ RUN_STATUS = Topic(
     'interrupted, ...}.',
     "learner", ("recorder", "any"), "encode_status", "decode_status")
 
+EXECUTED_TRAJECTORIES = Topic(
+    "executed_trajectories", JOINT_TRAJECTORY, "WORK",
+    "What a robot did in a rollout, measured from joint_states and resampled onto the task's N step times; "
+    "frame_id is the rollout id (planned: rollout_trajectories).",
+    "robot_executor", ("recorder", "any"), "encode_trajectory", "decode_trajectory")
+
 ALL_TOPICS: tuple[Topic, ...] = (
     ROLLOUTS, ROLLOUT_COSTS, ROLLOUT_TRAJECTORIES, NOISELESS_TRAJECTORY, ROLLOUT_REQUESTS, EXECUTOR_READY,
-    ITERATION_COSTS, LEARNED_TRAJECTORY, LEARNED_COST, PROGRESS, RUN_STATUS,
+    ITERATION_COSTS, LEARNED_TRAJECTORY, LEARNED_COST, PROGRESS, RUN_STATUS, EXECUTED_TRAJECTORIES,
 )
+
+# The robot's side: the standard interfaces of a ros2_control robot (joint_trajectory_controller,
+# joint_state_broadcaster, a simulator's clock).  Not ours, not recorded; the robot executor is their
+# client and sim_robot's sim_arm their server.  CONTROLLER_TRAJECTORY is relative to the controller's
+# name (``<controller>/joint_trajectory``).  A robot may publish joint_states BEST_EFFORT (the robot
+# executor's parameter joint_states_reliability); sim_arm publishes it WORK, so that a reader that
+# falls behind an as-fast-as-possible simulation loses nothing.
+JOINT_STATES = Topic(
+    "joint_states", JOINT_STATE, "WORK",
+    "The robot's joints (any order, any extra joints): position, velocity, effort, stamped by the robot's clock.",
+    "robot", ("robot_executor", "any"), "encode_joint_state", "decode_joint_state")
+CONTROLLER_TRAJECTORY = Topic(
+    "joint_trajectory", JOINT_TRAJECTORY, "WORK",
+    "The trajectory a joint_trajectory_controller is to execute (header.stamp 0: now; else its start).",
+    "robot_executor", ("robot",), "encode_trajectory", "decode_trajectory")
+CLOCK = Topic(
+    "/clock", CLOCK_TYPE, "WORK",
+    "A simulated robot's time (nodes follow it with use_sim_time:=true).",
+    "robot", ("any",), "encode_clock", "decode_clock")
+ROBOT_TOPICS: tuple[Topic, ...] = (JOINT_STATES, CONTROLLER_TRAJECTORY, CLOCK)
 TOPICS_BY_NAME: dict[str, Topic] = {t.name: t for t in ALL_TOPICS}
