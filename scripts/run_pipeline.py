@@ -4,6 +4,7 @@
     python scripts/run_pipeline.py                                   # discrete_3d, pibb-cma, 1000 updates
     python scripts/run_pipeline.py --task rhythmic_2d --variant pi2-cma --updates 200 --executors 2
     python scripts/run_pipeline.py -p h:=5.0 --params-file my_overrides.yaml
+    python scripts/run_pipeline.py --task discrete_2d --robot sim --robots 2     # on two simulated arms
 
 Nodes are started from their installed executables (lib/<pkg>/<exe>), each in its own process
 group, with localhost-only discovery and a domain id of the run's own unless told otherwise.
@@ -67,9 +68,10 @@ def build_nodes(args, task_file: Path, result_file: Path) -> list[NodeSpec]:
             else:
                 ex += ["-p", extra]
         nodes.append(NodeSpec(name, "dmp_executor", "executor", ex, essential=False))
+    nodes += robot_nodes(args, common, on_costs)
     learner = list(common) + [
         "-p", f"variant:={args.variant}", "-p", f"updates:={args.updates}", "-p", f"seed:={args.seed}",
-        "-p", f"expected_subscribers:={args.executors + args.remote_executors + 1 + on_rollouts}", "-p", f"watchers:={on_rollouts}", "-p", f"result_file:={result_file}",
+        "-p", f"expected_subscribers:={args.executors + args.robots + args.remote_executors + 1 + on_rollouts}", "-p", f"watchers:={on_rollouts}", "-p", f"result_file:={result_file}",
         "-p", f"progress_every:={args.progress_every}"]
     if args.lambda_init is not None:
         learner += ["-p", f"lambda_init:={float(args.lambda_init)!r}"]
@@ -81,6 +83,46 @@ def build_nodes(args, task_file: Path, result_file: Path) -> list[NodeSpec]:
     return nodes
 
 
+def _for(i: int, extras: list[str]) -> list[str]:
+    """``-p`` arguments of the NAME:=VALUE (every node) and I:NAME:=VALUE (node I only) options."""
+    out = []
+    for extra in extras:
+        index, sep, rest = extra.partition(":")
+        if sep and index.isdigit() and not rest.startswith("="):
+            if int(index) == i:
+                out += ["-p", rest]
+        else:
+            out += ["-p", extra]
+    return out
+
+
+def robot_nodes(args, common: list[str], on_costs: int) -> list[NodeSpec]:
+    """--robot sim: per robot i a sim_arm in namespace arm<i> and a robot executor that drives it;
+    --robot external: the robot executors only, for robots already running ({i} in the names)."""
+    nodes = []
+    for i in range(args.robots if args.robot != "none" else 0):
+        name = "robot_executor" if args.robots == 1 else f"robot_executor_{i}"
+        if args.robot == "sim":
+            ns = f"arm{i}"
+            arm = ["-p", f"model:={args.sim_model}", "-p", f"real_time_factor:={float(args.real_time_factor)!r}",
+                   "-p", f"initial_positions:={args.initial_positions}"] + _for(i, args.sim_param)
+            nodes.append(NodeSpec("sim_arm" if args.robots == 1 else f"sim_arm_{i}", "sim_robot", "sim_arm", arm,
+                                  essential=False, sub_namespace=ns))
+            topics = {"controller": f"{ns}/joint_trajectory_controller", "joint_states_topic": f"{ns}/joint_states",
+                      "reset_service": f"{ns}/reset_simulation"}
+        else:
+            topics = {"controller": args.controller, "joint_states_topic": args.joint_states_topic,
+                      "reset_service": args.reset_service}
+        ex = list(common) + ["-p", f"publish_trajectories:={args.publish_trajectories}",
+                             "-p", f"expected_subscribers:={1 + on_costs}", "-p", f"executor_id:={name}"]
+        for key, value in topics.items():
+            ex += ["-p", f"{key}:={value.replace('{i}', str(i))}"]
+        # not essential: the coordinator hands a dead robot's rollouts to another (retry_timeout)
+        nodes.append(NodeSpec(name, "dmp_executor", "robot_executor", ex + _for(i, args.robot_param),
+                              essential=False))
+    return nodes
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--task", default="discrete_3d", help=f"a task file or one of {', '.join(PAPER_TASKS)}")
@@ -88,7 +130,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--updates", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--lambda-init", type=float, default=None, help="default: the task file's lambda_init")
-    ap.add_argument("--executors", type=int, default=1, help="executors started here (default 1)")
+    ap.add_argument("--executors", type=int, default=None,
+                    help="executors started here (default 1; with --robot 0: kinematic ones would beside the robots)")
     ap.add_argument("--remote-executors", type=int, default=0, metavar="N",
                     help="executors started elsewhere (other hosts) that the learner waits for before it starts")
     ap.add_argument("--run-id", default=None, metavar="NAME",
@@ -112,6 +155,24 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--executor-param", action="append", default=[], metavar="NAME:=VALUE",
                     help="an executor parameter, e.g. latency:=0.05, for every executor; I:NAME:=VALUE for "
                          "executor I (0-based) only, e.g. 0:latency:=0.01 (repeatable)")
+    ap.add_argument("--robot", default="none", choices=("none", "sim", "external"),
+                    help="execute the rollouts on robots: sim = simulated arms (MuJoCo) started here, each with a "
+                         "robot executor; external = robot executors only, for robots already running")
+    ap.add_argument("--robots", type=int, default=1, metavar="N", help="robots (and robot executors) with --robot")
+    ap.add_argument("--real-time-factor", type=float, default=0.0,
+                    help="--robot sim: simulated s per wall s (1: real time; 0, the default: as fast as it can)")
+    ap.add_argument("--sim-model", default=None, help="--robot sim: arm_2dof, arm_3dof (default: by the task's "
+                    "number of joints) or an MJCF file")
+    ap.add_argument("--sim-param", action="append", default=[], metavar="NAME:=VALUE",
+                    help="a sim_arm parameter for every arm, or I:NAME:=VALUE for arm I (repeatable)")
+    ap.add_argument("--robot-param", action="append", default=[], metavar="NAME:=VALUE",
+                    help="a robot_executor parameter, e.g. position_tolerance:=0.005; I:NAME:=VALUE for robot I")
+    ap.add_argument("--controller", default="joint_trajectory_controller",
+                    help="--robot external: the joint_trajectory_controller ({i}: the robot's index)")
+    ap.add_argument("--joint-states-topic", default="joint_states", help="--robot external: the JointState topic")
+    ap.add_argument("--reset-service", default="",
+                    help="--robot external: a std_srvs/Trigger exact reset, if the robot has one (default: none, a "
+                         "reset trajectory)")
     ap.add_argument("--coordinator-param", action="append", default=[], metavar="NAME:=VALUE",
                     help="a coordinator parameter, e.g. retry_timeout:=0.5 (repeatable)")
     ap.add_argument("--checkpoint", type=Path, default=None, metavar="FILE",
@@ -128,7 +189,16 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.variant not in VARIANTS:
         ap.error(f"--variant must be one of {', '.join(VARIANTS)}; got {args.variant!r}")
-    if args.executors < 0 or args.remote_executors < 0 or args.executors + args.remote_executors < 1:
+    if args.robot != "none":
+        if args.robots < 1:
+            ap.error(f"--robots must be >= 1; got {args.robots}")
+        if args.real_time_factor < 0:
+            ap.error(f"--real-time-factor must be >= 0 (0: as fast as it can); got {args.real_time_factor}")
+    else:
+        args.robots = 0
+    if args.executors is None:
+        args.executors = 0 if args.robot != "none" else 1
+    if args.executors < 0 or args.remote_executors < 0 or args.executors + args.remote_executors + args.robots < 1:
         ap.error(f"--executors plus --remote-executors must be >= 1 (neither negative); "
                  f"got {args.executors} and {args.remote_executors}")
     if args.run_id is not None and not re.fullmatch(r"[A-Za-z][A-Za-z0-9_-]{0,63}", args.run_id):
@@ -137,6 +207,15 @@ def main(argv: list[str] | None = None) -> int:
     try:
         task = load_task(task_file)
         env = run_env(domain_id=args.domain_id, discovery_range=args.discovery_range)
+        args.sim_model = args.sim_model or {2: "arm_2dof", 3: "arm_3dof"}.get(task.dmp.n_dofs, "")
+        if args.robot == "sim":
+            from sim_robot.simulator import ArmSimulator
+            arm = ArmSimulator(args.sim_model)
+            missing = [n for n in task.joint_names if n not in arm.joint_names]
+            if missing:
+                raise ValueError(f"--sim-model {args.sim_model!r} has no joint(s) {missing} of task {task.name}")
+            start = dict(zip(task.joint_names, task.dmp.start))
+            args.initial_positions = "[" + ", ".join(repr(float(start.get(n, 0.0))) for n in arm.joint_names) + "]"
     except (TaskError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ('pi2_msgs_py', 'dmp_executor', 'pi2_learner')
+PACKAGES = ('pi2_msgs_py', 'dmp_executor', 'pi2_learner', 'sim_robot')
 _MAX_DOMAIN_ID = 232  # Fast DDS of these wheels exits inside node creation above 232
 
 

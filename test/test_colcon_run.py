@@ -30,7 +30,8 @@ pytestmark = [pytest.mark.slow, pytest.mark.ros]
 
 ALLOWED_VARIANTS = ("pi2", "pi2-cma", "pibb", "pibb-cma", "cma-es")
 # colcon sources the packages in topological order and each prepends itself: the last one comes first
-SOURCE_ORDER = ("pi2_msgs_py", "dmp_executor", "pi2_learner")
+SOURCE_ORDER = ("pi2_msgs_py", "dmp_executor", "pi2_learner", "sim_robot")
+LEARNER_IMPORTS = ("pi2_msgs_py", "dmp_executor", "pi2_learner")  # what the learner executable loads
 START_TIMEOUT = 120  # guards against a hang only; no test asserts on how long start-up takes
 
 
@@ -134,7 +135,7 @@ def test_installed_interpreter_imports_the_packages_from_the_install(install, us
                        timeout=START_TIMEOUT)
     assert p.returncode == 0, p.stdout + p.stderr
     where = dict(line.split(" ", 1) for line in p.stdout.splitlines())
-    for pkg in PACKAGES:
+    for pkg in LEARNER_IMPORTS:
         assert Path(where[pkg]).is_relative_to(site_packages(install, pkg)), (pkg, where[pkg])
     # the console script loads its entry point through this distribution's metadata
     assert Path(where["dist"]).is_relative_to(site_packages(install, "pi2_learner")), where["dist"]
@@ -146,7 +147,7 @@ def test_installed_learner_itself_runs_the_installed_code(install, user_env):
     p = subprocess.run([str(exe(install, "pi2_learner", "learner")), "--ros-args", "-p", "variant:=foo"],
                        env=env, capture_output=True, text=True, timeout=START_TIMEOUT)
     assert p.returncode != 0
-    for pkg in PACKAGES:
+    for pkg in LEARNER_IMPORTS:
         paths = set(re.findall(rf"(/\S*/{pkg}/(?:__pycache__/)?__init__\.\S*?)'?(?:\s|$)", p.stderr))
         assert paths, f"no import of {pkg} in the verbose output"
         outside = [q for q in paths if not Path(q).is_relative_to(site_packages(install, pkg))]

@@ -8,16 +8,18 @@ from pathlib import Path
 
 import pytest
 
-PACKAGES = ('pi2_msgs_py', 'dmp_executor', 'pi2_learner')
+PACKAGES = ('pi2_msgs_py', 'dmp_executor', 'pi2_learner', 'sim_robot')
 EXECUTABLES = {  # package -> {executable: module that the console script and the wrapper run}
-    'dmp_executor': {'executor': 'dmp_executor.executor_node'},
+    'dmp_executor': {'executor': 'dmp_executor.executor_node',
+                     'robot_executor': 'dmp_executor.robot_executor_node'},
+    'sim_robot': {'sim_arm': 'sim_robot.sim_arm_node'},
     'pi2_learner': {'learner': 'pi2_learner.learner_node',
                     'coordinator': 'pi2_learner.coordinator_node',
                     'recorder': 'pi2_learner.recorder_node'},
 }
 # exec_depend keys that are not ROS packages -> the module that provides them
 PYTHON_DEPS = {'python3-numpy': 'numpy', 'python3-yaml': 'yaml',
-               'python3-matplotlib': 'matplotlib', 'python3-cma-pip': 'cma'}
+               'python3-matplotlib': 'matplotlib', 'python3-cma-pip': 'cma', 'python3-mujoco-pip': 'mujoco'}
 
 
 def manifest(repo_root, pkg):

@@ -4,7 +4,7 @@ import sys
 from setuptools import find_packages, setup
 
 package_name = 'dmp_executor'
-executables = {'executor': 'dmp_executor.executor_node'}
+executables = {'executor': 'dmp_executor.executor_node', 'robot_executor': 'dmp_executor.robot_executor_node'}
 
 data_files = [
     ('share/ament_index/resource_index/packages', ['resource/' + package_name]),

@@ -32,14 +32,21 @@ READY_REPEAT = 1.0  # s between ready messages of an idle executor
 
 
 class ExecutorNode(Node):
-    def __init__(self) -> None:
-        super().__init__("executor")
+    """Pulls work from the coordinator and computes it.  Subclasses (the robot executor) override
+    ``_execute`` and ``_busy``: a share may then take its time, and the executor says it is free
+    only when ``_busy()`` is false (after calling ``_share_done``)."""
+
+    SIMULATED_LATENCY = True  # declare the 'latency' parameter (a robot has latency of its own)
+
+    def __init__(self, node_name: str = "executor") -> None:
+        super().__init__(node_name)
         self.task = declare_task(self)
         self.trajectories = declare(self, "publish_trajectories", "all",
                                     "publish every rollout's trajectory on rollout_trajectories (all) or not (none); "
                                     "the noiseless one always goes to noiseless_trajectory", choices=TRAJECTORY_POLICIES)
         self.latency = declare(self, "latency", 0.0,
-                               "added seconds per rollout, standing in for a robot or simulator", low=0.0, high=3600.0)
+                               "added seconds per rollout, standing in for a robot or simulator", low=0.0,
+                               high=3600.0) if self.SIMULATED_LATENCY else 0.0
         self.expected = declare(self, "expected_subscribers", 1,
                                 "start computing when this many nodes subscribe to rollout_costs "
                                 "(coordinator + recorder + monitors)", low=1, high=10**6)
@@ -116,14 +123,24 @@ class ExecutorNode(Node):
                 and self._ready.get_subscription_count() >= 1
                 and self._assignments.get_publisher_count() >= 1)
 
+    def _busy(self) -> bool:
+        """Still working on the last share (never, for an executor that computes it at once)."""
+        return False
+
+    def _share_done(self) -> None:
+        """A share that took its time is done: ask for the next one at once."""
+        self._ready_at = None
+        self._tick()
+
     def _tick(self) -> None:
         cur = self._current
-        if cur is None or not self._connected():
+        if cur is None or not self._connected() or self._busy():
             return
         if self._queue:
             queue, self._queue = self._queue, []
             self._execute(cur, queue)
-            self._say_ready(cur)  # at once: the next share is one round trip away
+            if not self._busy():
+                self._say_ready(cur)  # at once: the next share is one round trip away
         elif self._ready_at is None or time.monotonic() - self._ready_at > READY_REPEAT:
             self._say_ready(cur)
 
@@ -148,6 +165,10 @@ class ExecutorNode(Node):
             rollouts, costs = self.task.evaluate(samples)
         if not np.all(np.isfinite(costs)):  # θ so large that a cost overflows: never part of an update
             return self.drops.drop(t.ROLLOUTS.name, "non-finite costs", f"{msg.run}/{msg.iteration}")
+        self._publish_results(msg, indices, rollouts, costs)
+
+    def _publish_results(self, msg: c.Rollouts, indices: list[int], rollouts, costs: np.ndarray) -> None:
+        """The planned trajectories of ``indices`` (rows of ``rollouts``), then their costs."""
         # trajectories first: a closed iteration's costs make the learner move on at once
         stamp = time.time_ns()
         for row, k in enumerate(indices):

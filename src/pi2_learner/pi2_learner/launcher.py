@@ -75,9 +75,12 @@ class NodeSpec:
     ros_args: list[str] = field(default_factory=list)
     essential: bool = True  # its failure fails the run (a non-essential one fails it only by refusing to start, exit 2)
     stop_last: bool = False  # stopped after the others (a recorder: it must see their last messages)
+    sub_namespace: str = ""  # below the run's namespace (a simulated arm: arm0)
 
     def command(self, namespace: str = "") -> list[str]:
         args = [str(find_executable(self.package, self.executable)), "--ros-args", "-r", f"__node:={self.name}"]
+        if self.sub_namespace:
+            namespace = f"{namespace.rstrip('/')}/{self.sub_namespace}"
         if namespace:
             args += ["-r", f"__ns:={namespace if namespace.startswith('/') else '/' + namespace}"]
         return args + self.ros_args

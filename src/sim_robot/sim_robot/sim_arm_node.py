@@ -6,7 +6,8 @@ plus joint_state_broadcaster), for learning on a robot without one.
 * publishes ``joint_states`` (sensor_msgs/JointState: every joint, in ``joint_state_order``) every
   1/``rate`` s of simulated time, and ``/clock`` with it;
 * serves ``reset_simulation`` (std_srvs/Trigger): the arm at rest at ``initial_positions``, the
-  controller holding them, on its step grid -- the exact start state that makes runs reproducible.
+  controller holding them, on its step grid -- the exact start state that makes runs reproducible;
+  the reply's message ends with ``stamp_ns=<the reset state's stamp>``.
 
 ``real_time_factor`` 1 runs in real time (a demonstration), r > 0 at r times real time, 0 as fast
 as it can: then simulated time advances only while a trajectory is pending or running or the arm
@@ -75,8 +76,9 @@ class SimArmNode(Node):
         self._step0 = 0
         self._last_publish = 0.0
         self.trajectories = 0
+        self._repeat = False
         self._publish()
-        period = IDLE_REPEAT / 10 if self.rtf == 0 else min(0.01, self.every * self.sim.h / self.rtf)
+        period = 0.002 if self.rtf == 0 else min(0.01, self.every * self.sim.h / self.rtf)
         self.create_timer(period, self._run)
         mode = "as fast as it can" if self.rtf == 0 else f"at {self.rtf:g}x real time"
         self.get_logger().info(f"sim_arm {model}: joints {', '.join(self.sim.joint_names)}, {rate:g} Hz, {mode}; "
@@ -105,7 +107,8 @@ class SimArmNode(Node):
         end = time.monotonic() + FAST_BUDGET
         while self.sim.busy and time.monotonic() < end:
             self._advance_publishing(1)
-        if not self.sim.busy and time.monotonic() - self._last_publish > IDLE_REPEAT:
+        if not self.sim.busy and (self._repeat or time.monotonic() - self._last_publish > IDLE_REPEAT):
+            self._repeat = False
             self._publish()  # alive, time standing still
 
     def _on_trajectory(self, data: bytes) -> None:
@@ -125,8 +128,10 @@ class SimArmNode(Node):
     def _on_reset(self, request, response):
         self.sim.reset()  # the step count stays on the publishing grid (whole periods only)
         self._publish()
+        self._repeat = True  # and once more right after the reply: a client may wait for a state after it
         response.success = True
-        response.message = f"at rest at {self.sim.positions.tolist()}, t = {self.sim.time_ns} ns"
+        # the stamp of the reset state, so that a client can start its trajectory on it at once
+        response.message = f"at rest at {self.sim.positions.tolist()}; stamp_ns={self.sim.time_ns}"
         return response
 
 

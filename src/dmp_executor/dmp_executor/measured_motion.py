@@ -1,0 +1,95 @@
+"""What a robot did, from its JointState samples, on the task's N step times (pure numpy).
+
+Notation as the transformation system: the movement starts at t = 0 (the trajectory's header.stamp
+on the robot's clock) and is costed at t_i = (i + 1)·T/N, i = 0 … N−1, with Δt = T/N.
+
+Resampling.  The samples (stamps s_m, positions q_m, velocities q̇_m) are put on the grid
+t_0' = 0, t_1 … t_N, t_N + Δt:
+
+* a sample within 1 µs of a grid time is taken as it is (a simulated arm publishes on the grid);
+* otherwise, between the two samples around it, the position is the cubic Hermite interpolant of
+  (q, q̇) at both ends (exact for cubics: O(h⁴) for a smooth motion sampled every h), and the
+  velocity the linear interpolant of q̇ (O(h²)).  A robot that publishes no velocities gets
+  q̇_m from central differences of its positions first (one-sided at the ends), then the same;
+* accelerations are central differences of the resampled velocities,
+  q̈(t_i) = (q̇(t_{i+1}) − q̇(t_{i−1})) / 2Δt, which is why the grid reaches from the start to one
+  step past the end: the cost's q̈ at t_N is the mean acceleration over [t_N − Δt, t_N + Δt]
+  (error O(Δt²·q⁽⁴⁾) where the motion is smooth).
+
+The samples must cover [0, T + Δt]; :func:`resample` raises MeasurementError otherwise.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from .transformation_system import Rollouts
+
+__all__ = ["MeasurementError", "JointSelection", "resample", "EXACT_NS"]
+
+EXACT_NS = 1000  # a sample this close (ns) to a grid time is taken as it is
+
+
+class MeasurementError(ValueError):
+    """Samples that do not cover the movement (a movement cut short) or do not name the joints."""
+
+
+class JointSelection:
+    """The task's joints picked out of JointState messages, whatever their order and extra joints."""
+
+    def __init__(self, joint_names: Sequence[str]) -> None:
+        self.joint_names = tuple(joint_names)
+        self._cache: dict[tuple[str, ...], np.ndarray] = {}
+
+    def columns(self, names: Sequence[str]) -> np.ndarray:
+        names = tuple(names)
+        cols = self._cache.get(names)
+        if cols is None:
+            index = {n: i for i, n in enumerate(names)}
+            missing = [n for n in self.joint_names if n not in index]
+            if missing:
+                raise MeasurementError(f"joint_states names {list(names)} lack the task's joint(s) {missing}")
+            cols = self._cache[names] = np.array([index[n] for n in self.joint_names])
+        return cols
+
+
+def _velocities_from_positions(t: np.ndarray, q: np.ndarray) -> np.ndarray:
+    return np.gradient(q, t, axis=0) if len(t) > 1 else np.zeros_like(q)
+
+
+def resample(stamps_ns: np.ndarray, positions: np.ndarray, velocities: np.ndarray | None, start_ns: int,
+             times: np.ndarray) -> Rollouts:
+    """One measured rollout (arrays (1, N, J)) from samples (M,) / (M, J) starting at ``start_ns``.
+
+    times: the task's (t_1 … t_N), equally spaced by Δt = t_1.  See the module docstring."""
+    stamps = np.asarray(stamps_ns, dtype=np.int64)
+    q = np.asarray(positions, dtype=float)
+    if len(stamps) < 2 or np.any(np.diff(stamps) <= 0):
+        raise MeasurementError("joint_states samples must be at least two, with increasing stamps")
+    times = np.asarray(times, dtype=float)
+    dt = float(times[0])
+    grid_ns = start_ns + np.rint(np.concatenate([[0.0], times, [times[-1] + dt]]) * 1e9).astype(np.int64)
+    if stamps[0] > grid_ns[0] + EXACT_NS or stamps[-1] < grid_ns[-1] - EXACT_NS:
+        raise MeasurementError(f"joint_states cover {(stamps[0] - start_ns) / 1e9:.4f} s to "
+                               f"{(stamps[-1] - start_ns) / 1e9:.4f} s of a movement that needs 0 to "
+                               f"{(grid_ns[-1] - start_ns) / 1e9:.4f} s")
+    rel = (stamps - start_ns) / 1e9  # seconds since the start, small numbers
+    v = _velocities_from_positions(rel, q) if velocities is None or np.size(velocities) == 0 \
+        else np.asarray(velocities, dtype=float)
+    g = (grid_ns - start_ns) / 1e9
+    j = np.clip(np.searchsorted(stamps, grid_ns, side="right") - 1, 0, len(stamps) - 2)
+    h = (rel[j + 1] - rel[j])[:, None]
+    u = ((g - rel[j])[:, None]) / h
+    q0, q1, v0, v1 = q[j], q[j + 1], v[j], v[j + 1]
+    h00, h10, h01, h11 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u, -2 * u**3 + 3 * u**2, u**3 - u**2
+    qg = h00 * q0 + h10 * h * v0 + h01 * q1 + h11 * h * v1
+    vg = (1 - u) * v0 + u * v1
+    for k, s in enumerate(grid_ns):  # exact hits: the sample itself, no arithmetic
+        m = int(np.searchsorted(stamps, s))
+        for mm in (m - 1, m):
+            if 0 <= mm < len(stamps) and abs(int(stamps[mm]) - int(s)) <= EXACT_NS:
+                qg[k], vg[k] = q[mm], v[mm]
+                break
+    acc = (vg[2:] - vg[:-2]) / (2 * dt)
+    return Rollouts(qg[None, 1:-1].copy(), vg[None, 1:-1].copy(), acc[None])

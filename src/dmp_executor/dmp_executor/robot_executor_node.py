@@ -1,0 +1,247 @@
+"""robot_executor: an executor that executes each rollout on a robot and costs what it measured.
+
+It pulls work from the coordinator exactly as ``executor`` does (it is one, see executor_node.py),
+but a rollout is not costed from the DMP's integration: its planned trajectory (positions,
+velocities, accelerations at the task's N step times) goes to the robot's
+``<controller>/joint_trajectory``, the robot's ``joint_states`` during the movement are resampled
+onto the step times (dmp_executor.measured_motion) and the task's own cost of that *measured*
+motion is published on ``rollout_costs``.  One rollout at a time (dmp_executor.robot_execution):
+before each, the robot is brought to the task's start (``reset_service``, a simulator's exact
+reset, where it exists; else a smooth reset trajectory) and must be there at rest.
+
+Published: ``rollout_costs``, ``rollout_trajectories`` (planned), ``noiseless_trajectory``, and
+``executed_trajectories`` (measured; frame_id is the rollout id), so a recording shows planned
+against executed for every rollout.
+
+Safety: a rollout whose planned motion leaves the task's joint limits (task.position_min/max,
+velocity_max, acceleration_max) is never sent; its cost is the planned cost plus task.penalty at
+every step, counted (``limit_violations``) and logged.
+
+Faults give a log line and no cost: the rollout is re-executed (up to ``max_attempts``), and a
+robot that stops answering gives up its share, so the coordinator hands it to another executor.
+With no joint state within ``startup_timeout`` the executor says which topics it waited on and
+exits with code 1.
+
+    ros2 run dmp_executor robot_executor --ros-args --params-file config/discrete_2d.yaml \\
+        -p controller:=arm0/joint_trajectory_controller -p joint_states_topic:=arm0/joint_states \\
+        -p reset_service:=arm0/reset_simulation
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_srvs.srv import Trigger
+
+from pi2_msgs_py import cdr
+from pi2_msgs_py import contract as c
+from pi2_msgs_py import topics as t
+from pi2_msgs_py.qos import qos_for
+from pi2_msgs_py.ros_io import StartupError, declare, message_class, publisher, run_node
+
+from .executor_node import ExecutorNode
+from .measured_motion import JointSelection, MeasurementError
+from .robot_execution import CallReset, Fault, JointSample, Measured, RobotSession, RobotSettings, Send
+from .transformation_system import Rollouts
+
+RELIABILITIES = ("reliable", "best_effort")
+
+
+class RobotExecutorNode(ExecutorNode):
+    SIMULATED_LATENCY = False
+
+    def __init__(self) -> None:
+        super().__init__("robot_executor")
+        self.controller = declare(self, "controller", "joint_trajectory_controller",
+                                  "the robot's joint_trajectory_controller: trajectories go to <controller>/joint_trajectory")
+        self.states_topic = declare(self, "joint_states_topic", "joint_states", "the robot's sensor_msgs/JointState topic")
+        reliability = declare(self, "joint_states_reliability", "reliable",
+                              "QoS of the joint_states reader (best_effort for a robot that publishes so)",
+                              choices=RELIABILITIES)
+        self.reset_name = declare(self, "reset_service", "",
+                                  "std_srvs/Trigger service that puts the robot exactly at the start at rest "
+                                  "(a simulator's, e.g. arm0/reset_simulation); empty: a reset trajectory")
+        f = lambda name, default, text, low, high: declare(self, name, default, text, low=low, high=high)  # noqa: E731
+        settings = dict(
+            position_tolerance=f("position_tolerance", 0.01, "at the start: |q - start| below this (rad)", 1e-9, 10.0),
+            velocity_tolerance=f("velocity_tolerance", 0.01, "at rest: |q̇| below this (rad/s)", 1e-9, 10.0),
+            joint_state_timeout=f("joint_state_timeout", 2.0, "s of wall time without a joint state = a fault",
+                                  0.01, 3600.0),
+            reset_timeout=f("reset_timeout", 10.0, "s of wall time to reach the start", 0.01, 3600.0),
+            start_delay=f("start_delay", 0.0, "s on the robot's clock between the state at the start and the "
+                          "trajectory's header.stamp (a real robot: enough for the message to arrive)", 0.0, 60.0),
+            reset_velocity=f("reset_velocity", 0.5, "peak joint speed of a reset trajectory (rad/s)", 1e-6, 100.0))
+        self.startup_timeout = f("startup_timeout", 30.0, "s to wait for the robot's first joint state", 0.1, 3600.0)
+        self.max_attempts = declare(self, "max_attempts", 2, "executions of a rollout before it is given up",
+                                    low=1, high=100)
+        self.states_name = self.resolve_topic_name(self.states_topic)
+        self.traj_name = self.resolve_topic_name(f"{self.controller}/joint_trajectory")
+        dmp = self.task.dmp
+        limits = self.task.limits
+        self.session = RobotSession(dmp.start, dmp.times, RobotSettings(
+            joint_states_topic=self.states_name, exact_reset=bool(self.reset_name), **settings),
+            velocity_max=None if limits is None else limits.velocity_max)
+        self.joints = JointSelection(self.task.joint_names)
+        self._executed = publisher(self, t.EXECUTED_TRAJECTORIES)
+        self._command = self.create_publisher(message_class(t.CONTROLLER_TRAJECTORY.type_name), self.traj_name,
+                                              qos_for(t.CONTROLLER_TRAJECTORY))
+        state_qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1,
+                               reliability=ReliabilityPolicy.RELIABLE if reliability == "reliable"
+                               else ReliabilityPolicy.BEST_EFFORT)
+        self.create_subscription(message_class(t.JOINT_STATES.type_name), self.states_name, self._on_state,
+                                 state_qos, raw=True)
+        self._reset = self.create_client(Trigger, self.reset_name) if self.reset_name else None
+        self._pending: list[tuple[c.Rollouts, int]] = []  # this share's rollouts still to execute
+        self._active: tuple[c.Rollouts, int, Rollouts, int] | None = None  # msg, k, planned, attempt
+        self.limit_violations = 0
+        self._in_execute = False
+        self.faults = 0
+        self.executed = 0
+        self._born = time.monotonic()
+        self._robot_seen = False
+        self.finished = False
+        self.exit_code = 0
+        self.create_timer(0.05, self._robot_tick)
+        self.get_logger().info(f"robot executor {self.executor_id}: joint states on {self.states_name}, trajectories "
+                               f"to {self.traj_name}, reset {'by ' + self.resolve_topic_name(self.reset_name) if self.reset_name else 'trajectory'}")
+
+    # -- pulling work (ExecutorNode) -------------------------------------------------------------
+    def _connected(self) -> bool:
+        return self._robot_seen and super()._connected()
+
+    def _busy(self) -> bool:
+        return bool(self._pending) or self._active is not None
+
+    def _execute(self, msg: c.Rollouts, indices: list[int]) -> None:
+        self._pending += [(msg, k) for k in indices]
+        self._in_execute = True  # _tick says ready itself if the share is done at once (all beyond limits)
+        try:
+            self._next()
+        finally:
+            self._in_execute = False
+
+    # -- one rollout at a time --------------------------------------------------------------------
+    def _next(self) -> None:
+        while self._active is None and self._pending:
+            msg, k = self._pending.pop(0)
+            cur = self._current
+            if cur is None or (cur.run, cur.iteration) != (msg.run, msg.iteration):
+                continue  # the iteration closed without us
+            theta = msg.samples[k:k + 1]
+            with np.errstate(over="ignore", invalid="ignore"):
+                planned, planned_cost = self.task.evaluate(theta)
+            if not np.all(np.isfinite(planned_cost)):
+                self.drops.drop(t.ROLLOUTS.name, "non-finite costs", f"{msg.run}/{msg.iteration}/{k}")
+                continue
+            limits = self.task.limits
+            if limits is not None and limits.bounded and limits.violations(
+                    planned.positions, planned.velocities, planned.accelerations)[0]:
+                self.limit_violations += 1
+                self.get_logger().warning(f"rollout {msg.run}/{msg.iteration}/{k} leaves the task's joint limits: "
+                                          f"not sent, penalty cost ({self.limit_violations} so far)")
+                cost = planned_cost + self.task.params.get("penalty", 1e10)
+                self._publish_results(msg, [k], planned, cost)
+                continue
+            self._active = (msg, k, planned, 1)
+            self._act(self.session.start(planned.positions[0], planned.velocities[0], planned.accelerations[0],
+                                         time.monotonic()))
+        if self._active is None and not self._pending and not self._in_execute:
+            self._share_done()
+
+    def _act(self, actions: list) -> None:
+        for a in actions:
+            if isinstance(a, CallReset):
+                if not self._reset.service_is_ready():
+                    self.session.phase = "idle"
+                    self._fault(f"reset service {self.resolve_topic_name(self.reset_name)} is not there")
+                    continue
+                self._reset.call_async(Trigger.Request()).add_done_callback(self._on_reset_reply)
+            elif isinstance(a, Send):
+                self._command.publish(cdr.encode_joint_trajectory(
+                    stamp_ns=a.stamp_ns, frame_id="", joint_names=self.task.joint_names, times=a.times,
+                    positions=a.positions, velocities=a.velocities, accelerations=a.accelerations))
+            elif isinstance(a, Measured):
+                self._measured(a.rollouts)
+            elif isinstance(a, Fault):
+                self._fault(a.reason)
+
+    def _on_reset_reply(self, future) -> None:
+        try:
+            res = future.result()
+            ok, text = bool(res.success), str(res.message)
+        except Exception as exc:  # the service went away
+            ok, text = False, str(exc)
+        self._act(self.session.on_reset_reply(ok, text, time.monotonic()))
+
+    def _measured(self, measured: Rollouts) -> None:
+        msg, k, planned, _ = self._active
+        self._active = None
+        theta = msg.samples[k:k + 1]
+        with np.errstate(over="ignore", invalid="ignore"):
+            cost = self.task.cost(measured, theta)
+        cur = self._current
+        if cur is not None and (cur.run, cur.iteration) == (msg.run, msg.iteration) and np.all(np.isfinite(cost)):
+            self.executed += 1
+            self._executed.publish(c.encode_trajectory(
+                run=msg.run, iteration=msg.iteration, rollout=k, stamp_ns=time.time_ns(),
+                joint_names=self.task.joint_names, times=self.task.dmp.times, positions=measured.positions[0],
+                velocities=measured.velocities[0], accelerations=measured.accelerations[0]))
+            self._publish_results(msg, [k], planned, cost)
+        self._next()
+
+    def _fault(self, reason: str) -> None:
+        self.faults += 1
+        if self._active is None:
+            self.get_logger().error(reason)
+            return
+        msg, k, planned, attempt = self._active
+        self._active = None
+        robot_there = self.session.latest is not None and time.monotonic() - (self.session._latest_wall or 0) \
+            < self.session.settings.joint_state_timeout
+        if attempt < self.max_attempts and robot_there:
+            self.get_logger().warning(f"rollout {msg.run}/{msg.iteration}/{k}: {reason}; no cost, executing it again "
+                                      f"(attempt {attempt + 1} of {self.max_attempts})")
+            self._active = (msg, k, planned, attempt + 1)
+            self._act(self.session.start(planned.positions[0], planned.velocities[0], planned.accelerations[0],
+                                         time.monotonic()))
+            return
+        given_up = [k] + [kk for _, kk in self._pending]
+        self._pending = []
+        self._robot_seen = robot_there
+        self.get_logger().error(f"rollout {msg.run}/{msg.iteration}/{k}: {reason}; no cost; giving up rollouts "
+                                f"{given_up} (the coordinator hands them to another executor)")
+        self._next()
+
+    # -- the robot's joint states -----------------------------------------------------------------
+    def _on_state(self, data: bytes) -> None:
+        try:
+            js = c.decode_joint_state(data)
+            cols = self.joints.columns(js.names)
+        except (c.MessageError, MeasurementError) as exc:
+            return self.drops.drop(self.states_name, "malformed", str(exc))
+        if not self._robot_seen:
+            self._robot_seen = True
+            self.get_logger().info(f"robot answers on {self.states_name}")
+            self._tick()
+        sample = JointSample(js.stamp_ns, js.positions[cols], js.velocities[cols] if js.velocities.size else None)
+        self._act(self.session.on_joint_state(sample, time.monotonic()))
+
+    def _robot_tick(self) -> None:
+        now = time.monotonic()
+        if self.session.latest is None and now - self._born > self.startup_timeout:
+            waited = [self.states_name, self.traj_name] + ([self.resolve_topic_name(self.reset_name)]
+                                                          if self.reset_name else [])
+            self.get_logger().error(f"no JointState on {self.states_name} within {self.startup_timeout:g} s: is the "
+                                    f"robot running? (waited on {', '.join(waited)})")
+            self.exit_code, self.finished = 1, True
+            return
+        self._act(self.session.tick(now))
+
+
+def main(args=None) -> int:
+    return run_node(RobotExecutorNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
