@@ -1,0 +1,131 @@
+"""Learning on simulated arms through ROS 2 (run_pipeline.py --robot sim): the measured cost falls,
+executed trajectories follow the planned ones, 1 and 2 arms give the same costs bit for bit, also
+with one arm SIGKILLed mid-run; joint_states in another order with an extra joint; an arm that
+never publishes; a rollout beyond the joint limits is not sent."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import uuid
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import run_launcher
+from dmp_executor.task import load_task
+from pi2_learner.launcher import find_executable
+from pi2_msgs_py.bag import iter_raw
+from pi2_msgs_py.contract import decode_trajectory
+
+pytestmark = pytest.mark.ros
+ROOT = Path(__file__).resolve().parent.parent
+RUN = [sys.executable, str(ROOT / "scripts" / "run_pipeline.py")]
+TRACKING_TOLERANCE = 0.02  # rad: the README's stated tolerance of executed against planned positions
+QUICK = ["--task", "discrete_2d", "--robot", "sim", "-p", "n_rollouts:=20", "--seed", "2"]
+
+
+def _alive(marker):
+    out = subprocess.run(["pgrep", "-af", marker], capture_output=True, text=True).stdout
+    return [line for line in out.splitlines() if "pgrep" not in line]
+
+
+def _costs(path):
+    return json.loads(Path(path).read_text())["runs"][0]["costs"]
+
+
+@pytest.mark.slow
+def test_learning_on_sim_arms_one_two_and_one_killed(ros_env, tmp_path):
+    # one arm, 30 updates, recorded with every planned trajectory
+    rec, res = tmp_path / "one.mcap", tmp_path / "one.json"
+    p = run_launcher(RUN + QUICK + ["--updates", "30", "--record", str(rec), "--record-trajectories",
+                                    "--result", str(res)], ros_env, 240)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    one = _costs(res)
+    assert one[-1] < one[0] / 5, (one[0], one[-1])
+    planned, executed = {}, {}
+    for topic, _, _, data in iter_raw(rec, topics=["/rollout_trajectories", "/executed_trajectories"]):
+        tr = decode_trajectory(data)
+        (planned if topic == "/rollout_trajectories" else executed)[(tr.iteration, tr.rollout)] = tr
+    assert len(executed) == 30 * 20 + 1 and executed.keys() == planned.keys()
+    task = load_task(ROOT / "config" / "discrete_2d.yaml")
+    last = executed[(30, 0)]
+    np.testing.assert_array_equal(last.times, np.rint(task.dmp.times * 1e9) / 1e9)
+    worst = max(np.abs(executed[k].positions - planned[k].positions).max() for k in executed if k[0] >= 20)
+    assert worst < TRACKING_TOLERANCE, worst
+    # the measured cost is the task's cost of the executed motion, not of the plan
+    kinematic = float(task.evaluate(np.zeros((1, task.n_params)))[1].sum())
+    assert one[0] != kinematic and abs(one[0] / kinematic - 1) < 0.1
+
+    # two arms: the same costs, bit for bit (the first 10 updates)
+    res2 = tmp_path / "two.json"
+    p = run_launcher(RUN + QUICK + ["--updates", "10", "--robots", "2", "--no-record", "--result", str(res2)],
+                     ros_env, 240)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    assert _costs(res2) == one[:11]
+    assert "robot_executor_0" in p.stdout and "robot_executor_1" in p.stdout
+
+    # two arms, one SIGKILLed mid-run: the other finishes the run, with the same costs
+    ns = f"robokill_{uuid.uuid4().hex[:8]}"
+    res3 = tmp_path / "killed.json"
+    run = subprocess.Popen(RUN + QUICK + ["--updates", "10", "--robots", "2", "--no-record", "--result", str(res3),
+                                          "--namespace", ns, "--progress-every", "1",
+                                          "--coordinator-param", "retry_timeout:=0.5",
+                                          "--robot-param", "joint_state_timeout:=0.5"],
+                           env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines = []
+    for line in run.stdout:
+        lines.append(line)
+        if "update 3/" in line:
+            victim = [x for x in _alive(ns) if "__node:=sim_arm_1" in x]
+            assert victim, _alive(ns)
+            os.kill(int(victim[0].split()[0]), signal.SIGKILL)
+            break
+    out, _ = run.communicate(timeout=240)
+    text = "".join(lines) + out
+    assert run.returncode == 0, text[-4000:]
+    assert "'sim_arm_1' exited with code -9" in text
+    assert "no JointState on /" + ns + "/arm1/joint_states" in text
+    assert _costs(res3) == one[:11]
+
+
+def test_joint_states_in_another_order_with_an_extra_joint(ros_env, tmp_path):
+    """The 2-D task on the 3-DOF arm whose joint_states list joint_z, a gripper, joint_y, joint_x."""
+    res = tmp_path / "r.json"
+    p = run_launcher(RUN + QUICK + ["--updates", "2", "--sim-model", "arm_3dof", "--no-record", "--result", str(res),
+                                    "--sim-param", "joint_state_order:=[joint_z, gripper, joint_y, joint_x]"],
+                     ros_env, 120)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    costs = _costs(res)
+    task = load_task(ROOT / "config" / "discrete_2d.yaml")
+    kinematic = float(task.evaluate(np.zeros((1, task.n_params)))[1].sum())
+    assert abs(costs[0] / kinematic - 1) < 0.1  # joint_x and joint_y were measured as themselves
+
+
+def test_an_arm_that_never_publishes_is_named_within_the_timeout(ros_env):
+    exe = str(find_executable("dmp_executor", "robot_executor"))
+    p = subprocess.run([exe, "--ros-args", "--params-file", str(ROOT / "config" / "discrete_2d.yaml"),
+                        "-p", "joint_states_topic:=nowhere/joint_states", "-p", "controller:=nowhere/jtc",
+                        "-p", "startup_timeout:=1.5"], env=ros_env, capture_output=True, text=True, timeout=30)
+    assert p.returncode == 1, p.stdout + p.stderr
+    err = p.stdout + p.stderr
+    assert "no JointState on /nowhere/joint_states within 1.5 s" in err and "/nowhere/jtc/joint_trajectory" in err
+
+
+def test_a_rollout_beyond_the_limits_is_not_sent(ros_env, tmp_path):
+    """position_max below the goal: no rollout may go to the arm; each gets the penalty cost."""
+    task_file = tmp_path / "limited.yaml"
+    text = (ROOT / "config" / "discrete_2d.yaml").read_text()
+    task_file.write_text(text.replace("      n_kernels: 10", "      position_max: [0.5, 0.5]\n      n_kernels: 10"))
+    res = tmp_path / "r.json"
+    p = run_launcher(RUN + ["--task", str(task_file), "--robot", "sim", "-p", "n_rollouts:=4", "--updates", "1",
+                            "--no-record", "--result", str(res)], ros_env, 120)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    task = load_task(task_file)
+    planned = float(task.evaluate(np.zeros((1, task.n_params)))[1].sum())
+    assert _costs(res)[0] == pytest.approx(planned + 100 * 1e10)  # the plan's cost + the penalty at every step
+    assert p.stdout.count("leaves the task's joint limits: not sent") >= 1
+    assert "rollouts handed out: robot_executor 5 " in p.stdout
