@@ -1,0 +1,95 @@
+#!/usr/bin/env python3
+"""Learning on simulated arms through ROS 2 (run_pipeline.py --robot sim, as fast as the arms can).
+
+1. rollouts/s on one arm, the 1 s 3-DOF task (discrete_3d, K = 100): target >= 50 rollouts/s;
+2. the same with 2 arms (speed-up);
+3. a paper task learned on the arm (discrete_2d, 100 updates, K = 100): wall time, the measured
+   final cost, and its ratio to the kinematic optimum J* (dmp_executor.optimum).
+
+    python bench/bench_robot.py [--updates-speed 10] [--updates-learn 100]
+
+Writes bench/results/robot.json and robot.md.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "src" / "dmp_executor"))
+from dmp_executor.optimum import exact_optimum  # noqa: E402
+from dmp_executor.task import load_task  # noqa: E402
+
+
+def cpu() -> str:
+    try:
+        out = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
+        name = re.search(r"Model name:\s*(.+)", out).group(1).strip()
+        cores = re.search(r"^CPU\(s\):\s*(\d+)", out, re.M).group(1)
+        return f"{name}, {cores} cores"
+    except Exception:
+        return platform.processor() or "unknown"
+
+
+def run(task: str, updates: int, robots: int, k: int = 100) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        res = Path(tmp) / "r.json"
+        t0 = time.monotonic()
+        p = subprocess.run([sys.executable, str(ROOT / "scripts" / "run_pipeline.py"), "--task", task,
+                            "--robot", "sim", "--robots", str(robots), "--updates", str(updates),
+                            "-p", f"n_rollouts:={k}", "--no-record", "--publish-trajectories", "none",
+                            "--result", str(res)], capture_output=True, text=True)
+        wall = time.monotonic() - t0
+        if p.returncode != 0:
+            raise SystemExit(p.stdout[-3000:] + p.stderr[-3000:])
+        r = json.loads(res.read_text())["runs"][0]
+    n = updates * k + 1
+    return {"task": task, "robots": robots, "updates": updates, "K": k, "rollouts": n,
+            "learning_s": r["wall_time"], "command_s": wall, "rollouts_per_s": n / r["wall_time"],
+            "initial_cost": r["costs"][0], "final_cost": r["costs"][-1], "costs": r["costs"]}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--updates-speed", type=int, default=10)
+    ap.add_argument("--updates-learn", type=int, default=100)
+    ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results")
+    args = ap.parse_args()
+    import numpy
+    blas = "OpenBLAS" if "openblas" in json.dumps(numpy.show_config(mode="dicts")).lower() else "?"
+    one = run("discrete_3d", args.updates_speed, 1)
+    two = run("discrete_3d", args.updates_speed, 2)
+    learn = run("discrete_2d", args.updates_learn, 1)
+    jstar = exact_optimum(load_task(ROOT / "config" / "discrete_2d.yaml")).cost
+    learn["kinematic_J*"] = jstar
+    learn["final_over_J*"] = learn["final_cost"] / jstar
+    same = one["costs"] == two["costs"]
+    out = {"cpu": cpu(), "blas": f"numpy {numpy.__version__}, {blas}", "one_arm": one, "two_arms": two,
+           "speedup_two_arms": two["rollouts_per_s"] / one["rollouts_per_s"], "two_arms_same_costs": same,
+           "learned": learn}
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "robot.json").write_text(json.dumps(out, indent=1))
+    md = [f"# bench_robot ({out['cpu']}; {out['blas']})", "",
+          "| configuration | rollouts | learning (s) | rollouts/s | speed-up |", "|---|---:|---:|---:|---:|",
+          f"| discrete_3d, 1 arm, K = 100, {args.updates_speed} updates | {one['rollouts']} | {one['learning_s']:.2f} | "
+          f"{one['rollouts_per_s']:.1f} | 1.00x |",
+          f"| discrete_3d, 2 arms | {two['rollouts']} | {two['learning_s']:.2f} | {two['rollouts_per_s']:.1f} | "
+          f"{out['speedup_two_arms']:.2f}x |", "",
+          f"1 and 2 arms, same costs bit for bit: {same}.", "",
+          f"discrete_2d learned on 1 arm, {args.updates_learn} updates, K = 100: {learn['learning_s']:.1f} s learning "
+          f"({learn['command_s']:.1f} s whole command), measured cost {learn['initial_cost']:.4g} -> "
+          f"{learn['final_cost']:.4g}; kinematic J* {jstar:.4g}; final / J* = {learn['final_over_J*']:.3f}."]
+    (args.out / "robot.md").write_text("\n".join(md) + "\n")
+    print("\n".join(md))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
