@@ -452,3 +452,28 @@ def test_trajectory_times_within_half_ns():
     times = np.cumsum(np.random.default_rng(5).random(50)) * 0.013
     tr = contract.decode_trajectory(contract.encode_trajectory(**{**_traj(n=50), "times": times}))
     np.testing.assert_allclose(tr.times, times, rtol=0, atol=0.5e-9 + 1e-15)
+
+
+def test_joint_state_fast_paths_equal_the_general_ones():
+    rng = np.random.default_rng(0)
+    names = ["joint_x", "joint_y", "extra"]
+    enc = cdr.JointStateEncoder(names)
+    read = contract.JointStateReader()
+    for i in range(4):
+        q, v, e = rng.normal(size=(3, 3))
+        data = enc.encode(123_456_789_012 + i, q, v, e)
+        assert data == cdr.encode_joint_state(stamp_ns=123_456_789_012 + i, names=names, positions=q,
+                                              velocities=v, efforts=e)
+        d = read(data)
+        assert d.stamp_ns == 123_456_789_012 + i and d.names == tuple(names)
+        np.testing.assert_array_equal(d.positions, q)
+        np.testing.assert_array_equal(d.efforts, e)
+    # same length, other layout (velocities and efforts swap emptiness): not the cached one
+    a = read(cdr.encode_joint_state(stamp_ns=5, names=["a", "bb"], positions=[1.0, 2.0], efforts=[3.0, 4.0]))
+    b = read(cdr.encode_joint_state(stamp_ns=6, names=["a", "bb"], positions=[1.0, 2.0], velocities=[5.0, 6.0]))
+    assert a.velocities.size == 0 and list(a.efforts) == [3.0, 4.0]
+    assert b.efforts.size == 0 and list(b.velocities) == [5.0, 6.0]
+    bad = bytearray(enc.encode(1, np.zeros(3), np.zeros(3), np.zeros(3)))
+    read(bytes(bad))
+    bad[-8:] = np.array([np.nan]).tobytes()
+    _raises("non-finite", read, bytes(bad))

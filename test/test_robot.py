@@ -129,3 +129,31 @@ def test_a_rollout_beyond_the_limits_is_not_sent(ros_env, tmp_path):
     assert _costs(res)[0] == pytest.approx(planned + 100 * 1e10)  # the plan's cost + the penalty at every step
     assert p.stdout.count("leaves the task's joint limits: not sent") >= 1
     assert "rollouts handed out: robot_executor 5 " in p.stdout
+
+
+@pytest.mark.parametrize("cmd,words", [
+    (["sim_robot", "sim_arm", "-p", "model:=arm_9dof"], ("'model'", "arm_9dof", "arm_2dof, arm_3dof")),
+    (["sim_robot", "sim_arm", "-p", "rate:=7.0"], ("'rate'", "7.0")),
+    (["sim_robot", "sim_arm", "-p", "joint_state_order:=[joint_x]"], ("'joint_state_order'", "joint_y")),
+    (["dmp_executor", "robot_executor", "-p", "joint_states_reliability:=sometimes"],
+     ("'joint_states_reliability'", "reliable, best_effort", "sometimes")),
+])
+def test_robot_nodes_refuse_bad_parameters(cmd, words, ros_env):
+    exe = str(find_executable(cmd[0], cmd[1]))
+    p = subprocess.run([exe, "--ros-args"] + cmd[2:], env=ros_env, capture_output=True, text=True, timeout=30)
+    assert p.returncode == 2, p.stdout + p.stderr
+    for w in words:
+        assert w in p.stderr, p.stderr
+
+
+@pytest.mark.parametrize("args,words", [
+    (["--robot", "sim", "--robots", "0"], ("--robots", "0")),
+    (["--robot", "sim", "--real-time-factor", "-1"], ("--real-time-factor", "-1")),
+    (["--robot", "sim", "--task", "discrete_3d", "--sim-model", "arm_2dof"], ("arm_2dof", "joint_z")),
+])
+def test_launcher_refuses_bad_robot_options_before_starting(args, words, ros_env):
+    p = subprocess.run(RUN + args + ["--no-record"], env=ros_env, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2, p.stdout + p.stderr
+    for w in words:
+        assert w in p.stderr, p.stderr
+    assert "[learner]" not in p.stdout

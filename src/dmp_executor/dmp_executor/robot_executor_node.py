@@ -83,6 +83,7 @@ class RobotExecutorNode(ExecutorNode):
             joint_states_topic=self.states_name, exact_reset=bool(self.reset_name), **settings),
             velocity_max=None if limits is None else limits.velocity_max)
         self.joints = JointSelection(self.task.joint_names)
+        self._read_state = c.JointStateReader()
         self._executed = publisher(self, t.EXECUTED_TRAJECTORIES)
         self._command = self.create_publisher(message_class(t.CONTROLLER_TRAJECTORY.type_name), self.traj_name,
                                               qos_for(t.CONTROLLER_TRAJECTORY))
@@ -216,7 +217,7 @@ class RobotExecutorNode(ExecutorNode):
     # -- the robot's joint states -----------------------------------------------------------------
     def _on_state(self, data: bytes) -> None:
         try:
-            js = c.decode_joint_state(data)
+            js = self._read_state(data)
             cols = self.joints.columns(js.names)
         except (c.MessageError, MeasurementError) as exc:
             return self.drops.drop(self.states_name, "malformed", str(exc))

@@ -127,6 +127,12 @@ class RecordedRun:
         """The final evaluation (iteration U) is in the file."""
         return self.updates_planned is not None and bool(np.any(self.iterations == self.updates_planned))
 
+    @property
+    def measured_on_robot(self) -> bool:
+        """The costs were measured on a robot (robot executors served the run, their parameters are
+        recorded), not integrated from the DMP: J* is then the kinematic reference only."""
+        return any("joint_states_topic" in params for params in self.parameters.values())
+
     @functools.cached_property
     def optimum(self) -> float:
         """J*: the exact optimum of the task (``dmp_executor.optimum.exact_optimum``), cached."""
@@ -417,14 +423,14 @@ SUMMARY_COLUMNS = (
     "file", "run_id", "task", "variant", "seed", "updates", "planned", "complete", "end",
     "initial_cost", "final_cost", "optimum", "final_over_optimum",
     "converged_at", "decrease_95_at", "settled_1pct_at", "within_5pct_at", "within_1pct_at",
-    "via_point_distance", "limit_violation", "extremum_error",
+    "via_point_distance", "limit_violation", "extremum_error", "costs_from",
 )
 _LABELS = {
     "run_id": "run", "planned": "of", "initial_cost": "initial", "final_cost": "final", "optimum": "J*",
     "final_over_optimum": "final/J*", "converged_at": "conv", "decrease_95_at": "−95%",
     "settled_1pct_at": "<1% Δ", "within_5pct_at": "≤5% J*", "within_1pct_at": "≤1% J*",
     "via_point_distance": "via dist", "limit_violation": "limit viol", "extremum_error": "extremum err",
-    "best_rollout_cost": "best rollout", "cost_over_optimum": "cost/J*",
+    "best_rollout_cost": "best rollout", "cost_over_optimum": "cost/J*", "costs_from": "costs",
 }
 
 
@@ -449,7 +455,7 @@ def summary(runs: Iterable[RecordedRun | str | os.PathLike[str]]) -> list[dict[s
         row: dict[str, Any] = {k: None for k in SUMMARY_COLUMNS}
         row.update(file=r.path.name, run_id=r.run_id, task=r.task.name, variant=r.variant, seed=r.seed,
                    updates=r.updates_done, planned=r.updates_planned, complete=r.complete, end=r.end,
-                   optimum=opt)
+                   optimum=opt, costs_from="robot (measured)" if r.measured_on_robot else "model")
         if cst.size:
             conv = convergence(cst)
             # positions in the arrays are iterations when nothing is missing (the usual case)

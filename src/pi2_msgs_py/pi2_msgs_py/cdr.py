@@ -45,6 +45,8 @@ __all__ = [
     "decode_joint_state",
     "encode_clock",
     "decode_clock",
+    "JointStateEncoder",
+    "JointStateDecoder",
 ]
 
 ENCAPSULATION_HEADER = b"\x00\x01\x00\x00"
@@ -614,3 +616,78 @@ def decode_clock(buf: Buffer) -> int:
         raise CdrError(f"Clock: truncated: {len(buf)} bytes, needs 12")
     sec, nsec = _I32U32.unpack_from(buf, 4)
     return sec * _NS + nsec
+
+
+class JointStateEncoder:
+    """:func:`encode_joint_state` for a fixed list of names and full position, velocity and effort
+    arrays, from a byte template (a simulated robot publishes thousands a second): the same bytes."""
+
+    def __init__(self, names: Sequence[str], frame_id: str = "") -> None:
+        n = len(names)
+        self.n = n
+        template = encode_joint_state(stamp_ns=0, names=names, positions=np.zeros(n), velocities=np.zeros(n),
+                                      efforts=np.zeros(n), frame_id=frame_id)
+        self._buf = bytearray(template)
+        # locate the three sequences from the end: each is u32 count, pad to 8, n doubles
+        offs, pos = [], 4 + 8
+        _, pos = _string(template, pos, "frame_id")
+        k, pos = _u32(template, pos, "names")
+        for _ in range(k):
+            _, pos = _string(template, pos, "name")
+        for _ in range(3):
+            _, pos = _u32(template, pos, "count")
+            pos += (-(pos - 4)) & 7
+            offs.append(pos)
+            pos += 8 * n
+        self._offsets = offs
+        self._view = np.frombuffer(self._buf, dtype=np.uint8)
+
+    def encode(self, stamp_ns: int, positions: np.ndarray, velocities: np.ndarray, efforts: np.ndarray) -> bytes:
+        sec, nsec = divmod(int(stamp_ns), _NS)
+        _I32U32.pack_into(self._buf, 4, sec, nsec)
+        for off, a in zip(self._offsets, (positions, velocities, efforts)):
+            self._view[off:off + 8 * self.n] = np.asarray(a, dtype=_F64).view(np.uint8)
+        return bytes(self._buf)
+
+
+class JointStateDecoder:
+    """:func:`decode_joint_state` that remembers the layout of the last message: a robot sends the
+    same names every time, so the next message with the same bytes up to its first double is read at
+    the known offsets (anything else goes through the full decoder)."""
+
+    def __init__(self) -> None:
+        self._key: bytes | None = None
+        self._layout: tuple | None = None
+
+    def decode(self, buf: Buffer) -> JointStateData:
+        buf = _as_bytes(buf)
+        lay = self._layout
+        if lay is not None and len(buf) == lay[0] and buf[12:lay[1]] == self._key and all(
+                _U32.unpack_from(buf, p)[0] == k for p, k in zip(lay[6], lay[5])):
+            _, _, frame_id, names, offs, counts, _ = lay
+            sec, nsec = _I32U32.unpack_from(buf, 4)
+            arrays = [np.frombuffer(buf, dtype=_F64, count=k, offset=o).astype(np.float64) if k else np.empty(0)
+                      for o, k in zip(offs, counts)]
+            return JointStateData(stamp_ns=sec * _NS + nsec, frame_id=frame_id, names=names,
+                                  positions=arrays[0], velocities=arrays[1], efforts=arrays[2])
+        d = decode_joint_state(buf)
+        # remember where the arrays are (the names decide every offset after the stamp)
+        pos = 4 + 8
+        _, pos = _string(buf, pos, "frame_id")
+        k, pos = _u32(buf, pos, "names")
+        for _ in range(k):
+            _, pos = _string(buf, pos, "name")
+        first = pos
+        offs, counts, count_at = [], [], []
+        for _ in range(3):
+            pos += (-(pos - 4)) & 3
+            count_at.append(pos)
+            cnt, pos = _u32(buf, pos, "count")
+            if cnt:
+                pos += (-(pos - 4)) & 7
+            offs.append(pos)
+            counts.append(cnt)
+            pos += 8 * cnt
+        self._key = buf[12:first + 4]  # frame_id, names and the position count
+        self._layout = (len(buf), first + 4, d.frame_id, d.names, offs, counts, count_at)
+        return d

@@ -90,6 +90,7 @@ __all__ = [
     "JointState",
     "encode_joint_state",
     "decode_joint_state",
+    "JointStateReader",
     "encode_clock",
     "decode_clock",
 ]
@@ -704,14 +705,31 @@ def encode_joint_state(*, stamp_ns: int, names: Sequence[str], positions: np.nda
                                   velocities=arrays[1], efforts=arrays[2])
 
 
+class JointStateReader:
+    """:func:`decode_joint_state` for one robot's stream: the names are checked once per layout."""
+
+    def __init__(self) -> None:
+        self._decoder = cdr.JointStateDecoder()
+        self._checked: tuple[str, ...] | None = None
+
+    def __call__(self, buf: bytes) -> JointState:
+        d = _decoding("joint_states", self._decoder.decode, buf)
+        d = _check_joint_state(d, names_checked=d.names is self._checked)  # the decoder's cached names
+        self._checked = d.names
+        return d
+
+
 def decode_joint_state(buf: bytes) -> JointState:
     """Inverse of :func:`encode_joint_state`, for any robot's message: unique non-empty names,
     positions for each, velocities and efforts for each or empty, all finite."""
+    return _check_joint_state(_decoding("joint_states", cdr.decode_joint_state, buf))
+
+
+def _check_joint_state(d: JointState, names_checked: bool = False) -> JointState:
     t = "joint_states"
-    d = _decoding(t, cdr.decode_joint_state, buf)
     if d.stamp_ns < 0:
         raise MessageError(f"{t}: header.stamp is negative ({d.stamp_ns} ns)")
-    names = _check_names(t, d.names)
+    names = d.names if names_checked else _check_names(t, d.names)
     for what, a in (("position", d.positions), ("velocity", d.velocities), ("effort", d.efforts)):
         if a.size not in ((len(names),) if what == "position" else (0, len(names))):
             raise MessageError(f"{t}: {a.size} {what} values for {len(names)} joints")

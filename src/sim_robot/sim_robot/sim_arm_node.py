@@ -64,6 +64,7 @@ class SimArmNode(Node):
             raise StartupError(f"parameter 'joint_state_order' must name every joint of the model "
                                f"({', '.join(self.sim.joint_names)}) once, plus any extra names; got {names}")
         self.state_names = names
+        self._encoder = cdr.JointStateEncoder(names)
         self._cols = np.array([names.index(n) for n in self.sim.joint_names])
         self.drops = DropCounter(self)
         self._states = publisher(self, t.JOINT_STATES)
@@ -89,9 +90,9 @@ class SimArmNode(Node):
         q, v, e = np.zeros(n), np.zeros(n), np.zeros(n)
         q[self._cols], v[self._cols], e[self._cols] = self.sim.positions, self.sim.velocities, self.sim.efforts
         stamp = self.sim.time_ns
-        self._states.publish(cdr.encode_joint_state(stamp_ns=stamp, names=self.state_names, positions=q,
-                                                    velocities=v, efforts=e))
-        self._clock_pub.publish(cdr.encode_clock(stamp))
+        self._states.publish(self._encoder.encode(stamp, q, v, e))
+        if self._clock_pub.get_subscription_count():  # nobody uses sim time: spare the messages
+            self._clock_pub.publish(cdr.encode_clock(stamp))
         self._last_publish = time.monotonic()
 
     def _advance_publishing(self, n_periods: int) -> None:
