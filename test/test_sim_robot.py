@@ -48,7 +48,9 @@ def _min_jerk(q0, q1, T=1.0, n=100):
     return times, pos, vel, acc
 
 
-def _run(sim, cmd, n_samples=101, every=10, start_step=None):
+def _run(sim, cmd, n_samples=101, every=None, start_step=None):
+    """Samples every 10 ms (``every`` steps) after commanding ``cmd``."""
+    every = every or int(round(0.01 / sim.h))
     sim.command(cmd, start_step)
     q, v, e = [], [], []
     for _ in range(n_samples):
@@ -70,7 +72,7 @@ def test_slow_movement_is_tracked_closely():
 def test_torque_limit_is_respected_and_a_fast_move_lags():
     sim = ArmSimulator("arm_2dof")
     times, pos, vel, acc = _min_jerk([0, 0], [3.0, 3.0], T=0.3, n=30)
-    q, _, e = _run(sim, TrajectoryCommand(sim.joint_names, times, pos, vel, acc), n_samples=30, every=10)
+    q, _, e = _run(sim, TrajectoryCommand(sim.joint_names, times, pos, vel, acc), n_samples=30)
     assert np.all(np.abs(e) <= sim.torque_max + 1e-9)
     assert np.any(np.isclose(np.abs(e), sim.torque_max)), "a 3 rad move in 0.3 s must saturate"
     assert np.abs(q - pos).max() > 0.05
@@ -87,7 +89,7 @@ def test_reset_is_exact_and_runs_are_bit_identical_wherever_they_start():
     sim.reset()
     np.testing.assert_array_equal(sim.positions, [0.1, 0.2, 0.3])
     np.testing.assert_array_equal(sim.velocities, 0.0)
-    assert sim.step > 1000 and not sim.busy
+    assert sim.step * sim.h > 1.0 and not sim.busy
     again = _run(sim, cmd)
     other = ArmSimulator("arm_3dof", [0.1, 0.2, 0.3])
     other.advance(30)  # holding exactly still
@@ -103,7 +105,7 @@ def test_future_start_and_past_start():
     times, pos, vel, acc = _min_jerk([0, 0], [1.0, 0.5])
     cmd = TrajectoryCommand(sim.joint_names, times, pos, vel, acc)
     sim.command(cmd, start_step=sim.step + 100)
-    sim.advance(100)
+    sim.advance(100)  # 100 steps of holding
     np.testing.assert_array_equal(sim.positions, 0.0)  # held until the start
     assert sim.busy
     q_late, _, _ = _run(sim, cmd, n_samples=100)
@@ -113,7 +115,7 @@ def test_future_start_and_past_start():
     # a start in the past: the reference is already 0.5 s in, so the arm heads for where it should be
     past = ArmSimulator("arm_2dof")
     past.advance(1000)
-    past.command(cmd, start_step=past.step - 500)
+    past.command(cmd, start_step=past.step - int(round(0.5 / past.h)))
     np.testing.assert_allclose(past.desired(past.step), pos[49], atol=1e-12)
 
 
@@ -122,7 +124,7 @@ def test_reordered_partial_joints():
     times, pos, vel, acc = _min_jerk([0, 0], [0.4, -0.2])
     sim.command(TrajectoryCommand(("joint_z", "joint_x"), times, pos, vel, acc))
     while sim.busy:
-        sim.advance(10)
+        sim.advance(5)
     np.testing.assert_allclose(sim.positions[[2, 0]], [0.4, -0.2], atol=2e-3)
     assert abs(sim.positions[1]) < 2e-3  # joint_y, not named, held at 0
     with pytest.raises(SimulatorError, match="joint_q"):

@@ -85,11 +85,12 @@ def resample(stamps_ns: np.ndarray, positions: np.ndarray, velocities: np.ndarra
     h00, h10, h01, h11 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u, -2 * u**3 + 3 * u**2, u**3 - u**2
     qg = h00 * q0 + h10 * h * v0 + h01 * q1 + h11 * h * v1
     vg = (1 - u) * v0 + u * v1
-    for k, s in enumerate(grid_ns):  # exact hits: the sample itself, no arithmetic
-        m = int(np.searchsorted(stamps, s))
-        for mm in (m - 1, m):
-            if 0 <= mm < len(stamps) and abs(int(stamps[mm]) - int(s)) <= EXACT_NS:
-                qg[k], vg[k] = q[mm], v[mm]
-                break
+    # exact hits: the sample itself, no arithmetic
+    m = np.searchsorted(stamps, grid_ns)
+    near = np.stack([np.clip(m - 1, 0, len(stamps) - 1), np.clip(m, 0, len(stamps) - 1)])
+    gap = np.abs(stamps[near] - grid_ns)
+    best = near[np.argmin(gap, axis=0), np.arange(len(grid_ns))]
+    hit = gap.min(axis=0) <= EXACT_NS
+    qg[hit], vg[hit] = q[best[hit]], v[best[hit]]
     acc = (vg[2:] - vg[:-2]) / (2 * dt)
     return Rollouts(qg[None, 1:-1].copy(), vg[None, 1:-1].copy(), acc[None])

@@ -1,7 +1,7 @@
 """A MuJoCo arm tracking JointTrajectory commands the way a ros2_control joint_trajectory_controller
 with an effort interface does (pure: numpy and mujoco, no ROS).
 
-Controller, at every physics step s (timestep h, 1 ms in the package's models), with the reference
+Controller, at every physics step s (timestep h: 2 ms, a 500 Hz controller, in the package's models), with the reference
 (q_r, q̇_r, q̈_r) sampled from the trajectory at t = s·h − t_start (:mod:`.interpolation`):
 
     τ = clip(τ_ff + K_p (q_r − q) + K_d (q̇_r − q̇), −τ_max, τ_max)

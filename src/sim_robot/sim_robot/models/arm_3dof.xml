@@ -5,7 +5,7 @@
      force = ctrl - kp*q - kd*qdot, clamped to forcerange (the torque limit), where the simulator
      sets ctrl = tau_ff + kp*q_ref + kd*qdot_ref; kp = -biasprm[1], kd = -biasprm[2]. -->
 <mujoco model="arm_3dof">
-  <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.81"/>
+  <option timestep="0.002" integrator="implicitfast" gravity="0 0 -9.81"/>
   <default>
     <joint type="hinge" axis="0 0 1" damping="0.5" frictionloss="0.05" armature="0.01"/>
     <geom type="capsule" size="0.03" contype="0" conaffinity="0"/>
