@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import re
 import subprocess
@@ -64,6 +65,7 @@ def main() -> int:
     args = ap.parse_args()
     import numpy
     blas = "OpenBLAS" if "openblas" in json.dumps(numpy.show_config(mode="dicts")).lower() else "?"
+    load_before = os.getloadavg()
     one = run("discrete_3d", args.updates_speed, 1)
     two = run("discrete_3d", args.updates_speed, 2)
     learn = run("discrete_2d", args.updates_learn, 1)
@@ -71,12 +73,16 @@ def main() -> int:
     learn["kinematic_J*"] = jstar
     learn["final_over_J*"] = learn["final_cost"] / jstar
     same = one["costs"] == two["costs"]
-    out = {"cpu": cpu(), "blas": f"numpy {numpy.__version__}, {blas}", "one_arm": one, "two_arms": two,
+    load = [round(x, 2) for x in load_before + os.getloadavg()]
+    out = {"cpu": cpu(), "blas": f"numpy {numpy.__version__}, {blas}", "load_average_before_after": load,
+           "one_arm": one, "two_arms": two,
            "speedup_two_arms": two["rollouts_per_s"] / one["rollouts_per_s"], "two_arms_same_costs": same,
            "learned": learn}
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "robot.json").write_text(json.dumps(out, indent=1))
     md = [f"# bench_robot ({out['cpu']}; {out['blas']})", "",
+          f"Load average (1, 5, 15 min) before: {load[:3]}, after: {load[3:]} (other work on the machine slows "
+          "every figure down).", "",
           "| configuration | rollouts | learning (s) | rollouts/s | speed-up |", "|---|---:|---:|---:|---:|",
           f"| discrete_3d, 1 arm, K = 100, {args.updates_speed} updates | {one['rollouts']} | {one['learning_s']:.2f} | "
           f"{one['rollouts_per_s']:.1f} | 1.00x |",

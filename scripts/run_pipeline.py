@@ -237,7 +237,8 @@ def main(argv: list[str] | None = None) -> int:
         stamp = time.strftime("%Y%m%d_%H%M%S")
         args.record = ROOT / "runs" / f"{task.name}_{args.variant}_s{args.seed}_{stamp}.mcap"
     print(f"run: {args.variant} on {task.name}, {args.updates} updates, seed {args.seed}, "
-          f"{args.executors} executor(s) here, {args.remote_executors} elsewhere; run_id {args.run_id}; ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, "
+          f"{args.executors} executor(s) here, {args.remote_executors} elsewhere"
+          f"{f', {args.robots} robot(s) ({args.robot})' if args.robots else ''}; run_id {args.run_id}; ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, "
           f"ROS_AUTOMATIC_DISCOVERY_RANGE={env['ROS_AUTOMATIC_DISCOVERY_RANGE']}", flush=True)
     launcher = Launcher(build_nodes(args, task_file, result_file), env=env, namespace=args.namespace)
     code = launcher.run()
