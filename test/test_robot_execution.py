@@ -118,7 +118,8 @@ def test_faults_name_the_topic_and_give_no_measurement():
     # a clock going back mid-movement (a restarted robot)
     s.start(np.ones((100, 2)), np.zeros((100, 2)), np.zeros((100, 2)), now=2.0)
     s.on_reset_reply(True, "stamp_ns=5000000000", now=2.0)
-    (fault,) = s.on_joint_state(JointSample(10**7, np.zeros(2), np.zeros(2)), 2.01)
+    assert s.on_joint_state(JointSample(5_010_000_000, np.zeros(2), np.zeros(2)), 2.01) == []
+    (fault,) = s.on_joint_state(JointSample(10**7, np.zeros(2), np.zeros(2)), 2.02)
     assert "went back" in fault.reason
     # a refused reset, and a robot that never gets to the start
     s.start(np.ones((100, 2)), np.zeros((100, 2)), np.zeros((100, 2)), now=3.0)
@@ -131,3 +132,17 @@ def test_faults_name_the_topic_and_give_no_measurement():
         if acts:
             break
     assert "did not reach the start" in acts[0].reason
+
+
+def test_late_states_from_before_the_start_are_ignored_and_a_restarted_robot_times_out():
+    s = RobotSession(np.zeros(2), TIMES, _settings())
+    s.start(np.ones((100, 2)), np.zeros((100, 2)), np.zeros((100, 2)), now=0.0)
+    s.on_reset_reply(True, "stamp_ns=5000000000", now=0.0)
+    assert s.on_joint_state(JointSample(4_990_000_000, np.ones(2), np.ones(2)), 0.01) == []  # overtaken
+    assert s.busy
+    # a robot restarted before the movement began: it keeps publishing, but never the movement
+    for i in range(10):
+        assert s.on_joint_state(JointSample(i * 10**7, np.zeros(2), np.zeros(2)), 0.1 * i) == []
+        assert s.tick(0.1 * i) == []
+    (fault,) = s.tick(1.3)
+    assert "movement cut short" in fault.reason and not s.busy

@@ -13,8 +13,9 @@ Per rollout: reset → at the start and at rest → move → measured.
 * measured: :func:`.measured_motion.resample` gives the motion on the task's step times.
 
 Faults end the rollout with no measurement (never a half-measured cost): no joint state for
-``joint_state_timeout`` s of wall time (the message names the topic), the start not reached, a
-movement cut short (stamps going back: the robot was restarted; or the timeout mid-movement).
+``joint_state_timeout`` s of wall time (the message names the topic; while moving, none that
+advances the movement), the start not reached, a movement cut short (stamps going back once it
+began: the robot was restarted; or the timeout mid-movement).
 The caller re-executes the rollout or gives it up, so that the coordinator hands it to another
 robot.
 
@@ -96,6 +97,7 @@ class RobotSession:
         self.phase = "idle"
         self.latest: JointSample | None = None
         self._latest_wall: float | None = None
+        self._progress_wall: float | None = None  # wall time of the last joint state that advanced the movement
         self._deadline = 0.0
         self._plan: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._start_ns = 0
@@ -133,18 +135,19 @@ class RobotSession:
         stamp = re.search(r"stamp_ns=(\d+)\s*$", message)
         if stamp:  # the service says when the robot was at the start, at rest: start from there at once
             self.latest = JointSample(int(stamp.group(1)), self.start_position.copy(), np.zeros_like(self.start_position))
-            return self._check_at_start()
+            return self._check_at_start(now)
         self.phase = "to_start"  # judged on joint states that come after the reply: an earlier one may
         self._deadline = now + self.settings.reset_timeout  # be of before the reset, on an older stamp
         return []
 
-    def _check_at_start(self) -> list:
+    def _check_at_start(self, now: float) -> list:
         s = self.latest
         err = float(np.max(np.abs(s.positions - self.start_position)))
         speed = float(np.max(np.abs(s.velocities))) if s.velocities is not None else 0.0
         if err > self.settings.position_tolerance or speed > self.settings.velocity_tolerance:
             return []
         self.phase = "moving"
+        self._progress_wall = now  # the movement's joint states are timed from here
         self._start_ns = s.stamp_ns + int(round(self.settings.start_delay * 1e9))
         self._samples = [s]
         pos, vel, acc = self._plan
@@ -154,15 +157,19 @@ class RobotSession:
         prev = self.latest
         self.latest, self._latest_wall = sample, now
         if self.phase == "to_start":
-            return self._check_at_start()
+            return self._check_at_start(now)
         if self.phase != "moving":
             return []
-        if prev is not None and sample.stamp_ns < prev.stamp_ns:
-            return self._fault(f"movement cut short: the robot's clock went back from {prev.stamp_ns} to "
-                               f"{sample.stamp_ns} ns (restarted?)")
-        if sample.stamp_ns == self._samples[-1].stamp_ns:
+        last = self._samples[-1].stamp_ns
+        if sample.stamp_ns < last:
+            if last > self._start_ns:  # the movement had begun: the robot was restarted
+                return self._fault(f"movement cut short: the robot's clock went back from {last} to "
+                                   f"{sample.stamp_ns} ns (restarted?)")
+            return []  # a state from before the start, late (a reply can overtake it)
+        if sample.stamp_ns == last:
             return []  # a repeated state (an idle simulated arm)
         self._samples.append(sample)
+        self._progress_wall = now
         end_ns = self._start_ns + int(round((self.times[-1] + self.times[0]) * 1e9))
         if sample.stamp_ns < end_ns - 1000:
             return []
@@ -181,6 +188,8 @@ class RobotSession:
         if not self.busy:
             return []
         seen = self._latest_wall
+        if self.phase == "moving":
+            seen = self._progress_wall
         if seen is None or now - seen > self.settings.joint_state_timeout:
             what = {"moving": "movement cut short", "resetting": "reset", "to_start": "reset"}[self.phase]
             return self._fault(f"{what}: no JointState on {self.settings.joint_states_topic} for "
