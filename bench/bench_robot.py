@@ -84,7 +84,8 @@ def main() -> int:
           f"Load average (1, 5, 15 min) before: {load[:3]}, after: {load[3:]} (other work on the machine slows "
           "every figure down).", "",
           "| configuration | rollouts | learning (s) | rollouts/s | speed-up |", "|---|---:|---:|---:|---:|",
-          f"| discrete_3d, 1 arm, K = 100, {args.updates_speed} updates | {one['rollouts']} | {one['learning_s']:.2f} | "
+          f"| discrete_3d, 1 arm, K = 100, {args.updates_speed} updates | {one['rollouts']} | "
+          f"{one['learning_s']:.2f} | "
           f"{one['rollouts_per_s']:.1f} | 1.00x |",
           f"| discrete_3d, 2 arms | {two['rollouts']} | {two['learning_s']:.2f} | {two['rollouts_per_s']:.1f} | "
           f"{out['speedup_two_arms']:.2f}x |", "",

@@ -54,7 +54,8 @@ want=$( { for p in "${pkgs[@]}"; do cat "src/$p/setup.py" "src/$p/setup.cfg" "sr
           find src -name __init__.py -not -path '*/build/*' | LC_ALL=C sort; echo "$root $want"; } | sha256sum | cut -d' ' -f1)
 installed=yes
 for f in share/ament_index/resource_index/packages/{pi2_msgs_py,dmp_executor,pi2_learner,sim_robot} \
-         lib/dmp_executor/{executor,robot_executor} lib/pi2_learner/{learner,coordinator,recorder} lib/sim_robot/sim_arm; do
+         lib/dmp_executor/{executor,robot_executor} lib/pi2_learner/{learner,coordinator,recorder} \
+         lib/sim_robot/sim_arm; do
   [ -e "$venv/$f" ] || installed=no
 done
 for p in "${pkgs[@]}"; do
