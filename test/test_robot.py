@@ -17,6 +17,7 @@ import pytest
 
 from conftest import run_launcher
 from dmp_executor.task import load_task
+from pi2_learner.analysis import load_run, summary
 from pi2_learner.launcher import find_executable
 from pi2_msgs_py.bag import iter_raw
 from pi2_msgs_py.contract import decode_trajectory
@@ -59,6 +60,8 @@ def test_learning_on_sim_arms_one_two_and_one_killed(ros_env, tmp_path):
     # the measured cost is the task's cost of the executed motion, not of the plan
     kinematic = float(task.evaluate(np.zeros((1, task.n_params)))[1].sum())
     assert one[0] != kinematic and abs(one[0] / kinematic - 1) < 0.1
+    row = summary([load_run(rec)])[0]  # the analysis says where the costs come from, beside the kinematic J*
+    assert row["costs_from"] == "robot (measured)" and row["final_cost"] == one[-1] and row["optimum"] < one[-1]
 
     # two arms: the same costs, bit for bit (the first 10 updates)
     res2 = tmp_path / "two.json"
@@ -90,6 +93,29 @@ def test_learning_on_sim_arms_one_two_and_one_killed(ros_env, tmp_path):
     assert "'sim_arm_1' exited with code -9" in text
     assert "no JointState on /" + ns + "/arm1/joint_states" in text
     assert _costs(res3) == one[:11]
+
+
+def test_external_robot_mode_drives_a_running_arm(ros_env, tmp_path):
+    """--robot external: robot executors only, for an arm started on its own (here a sim_arm in /ext);
+    the same seed gives the costs of --robot sim."""
+    arm = subprocess.Popen([str(find_executable("sim_robot", "sim_arm")), "--ros-args", "-r", "__ns:=/ext",
+                            "-p", "model:=arm_2dof"], env=ros_env, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        res, ref = tmp_path / "ext.json", tmp_path / "sim.json"
+        p = run_launcher(RUN + QUICK[:2] + ["--robot", "external", "-p", "n_rollouts:=20", "--seed", "2",
+                                            "--updates", "2", "--controller", "ext/joint_trajectory_controller",
+                                            "--joint-states-topic", "ext/joint_states",
+                                            "--reset-service", "ext/reset_simulation", "--no-record",
+                                            "--result", str(res)], ros_env, 120)
+        assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+        assert "[sim_arm]" not in p.stdout
+    finally:
+        os.killpg(arm.pid, signal.SIGINT)
+        arm.wait(timeout=20)
+    p = run_launcher(RUN + QUICK + ["--updates", "2", "--no-record", "--result", str(ref)], ros_env, 120)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    assert _costs(res) == _costs(ref)
 
 
 def test_joint_states_in_another_order_with_an_extra_joint(ros_env, tmp_path):
