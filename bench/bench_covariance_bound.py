@@ -22,12 +22,12 @@ os.environ["OMP_NUM_THREADS"] = "1"
 import argparse  # noqa: E402
 import json  # noqa: E402
 import multiprocessing as mp  # noqa: E402
-import platform  # noqa: E402
 import statistics  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-import numpy as np  # noqa: E402
+
+from machine import machine_line  # noqa: E402
 
 from dmp_executor.optimum import exact_optimum  # noqa: E402
 from dmp_executor.task import load_task  # noqa: E402
@@ -82,11 +82,7 @@ def main() -> None:
     with mp.Pool(args.workers) as pool:
         rows = pool.map(_run, jobs, chunksize=1)
     wall = time.perf_counter() - t0
-    cpu = next((ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
-                if ln.startswith("model name")), platform.processor())
-    blas = np.show_config(mode="dicts")["Build Dependencies"]["blas"]
-    head = (f"CPU: {cpu}, {os.cpu_count()} cores; numpy {np.__version__} with {blas.get('name')} "
-            f"{blas.get('version')}; OPENBLAS_NUM_THREADS=1, {args.workers} worker processes; "
+    head = (f"{machine_line()}; OPENBLAS_NUM_THREADS=1, {args.workers} worker processes; "
             f"{args.updates} updates, K = 100, λ_init = {LAMBDA_INIT:g}, seeds {args.seeds}; wall time {wall:.0f} s.")
     base = {t: _median_updates([x["within_1pct_at"] for x in rows if x["task"] == t and x["variant"] == "cma-es"])
             for t in args.tasks}

@@ -5,12 +5,19 @@ exploration Σ = λ_init·I.
     θ_{k,i} = θ + ε_{k,i},  ε_{k,i} ~ N(0, Σ)            (rollout 0 noiseless)
     P_{k,i} from S_{k,i} (see ``learner``)
     δθ_i = Σ_k P_{k,i} M_i ε_{k,i},   M_i = R⁻¹ g_i g_iᵀ / (g_iᵀ R⁻¹ g_i)   per DOF, R = R_e·I
-    [δθ]_{j,d} = Σ_i (N − i) ψ_{d,i} [δθ_i]_{j,d} / Σ_i (N − i) ψ_{d,i}
+    [δθ]_{j,d} = Σ_i w_{j,d,i} [δθ_i]_{j,d} / Σ_i w_{j,d,i},   w_{j,d,i} = (N − i) |g_{i,j,d}|
     θ ← θ + δθ
 
-g_i (J, D) is the forcing basis at step i (the DMP's ``basis()``; its per-DOF scale cancels in
-M_i), ψ_{d,i} the kernel activation.  With R a multiple of the identity, M_i is the orthogonal
-projection onto g_i.  Steps whose costs-to-go are all equal contribute δθ_i = 0.
+g_i (J, D) is the forcing basis at step i (the DMP's ``basis()``: the normalised kernels, gated
+by the phase for a discrete DMP, times the DOF's scale; the scale cancels in M_i and in the
+time average).  The time weights are Theodorou et al.'s (N − i) times the activation of basis
+function d at step i, read as the coefficient of θ_{j,d} in the forcing, |g_{i,j,d}| =
+x_i ψ_{d,i} / Σ_e ψ_{e,i} (discrete; without x_i for rhythmic), not the raw Gaussian ψ_{d,i}:
+the two differ by a factor common to all kernels of a step (x_i / Σ_e ψ_{e,i}), which the raw
+reading ignores although the step's update δθ_i is only as large as the forcing it can move.
+``bench/bench_pi2_time_weights.py`` measures both readings on the four tasks.  With R a
+multiple of the identity, M_i is the orthogonal projection onto g_i.  Steps whose costs-to-go
+are all equal contribute δθ_i = 0.
 """
 from __future__ import annotations
 
