@@ -10,7 +10,6 @@
       n_kernels: 10
       n_steps: 100
     lambda_init: 100.0
-    # pibb-cma / pi2-cma: lower bound of Σ's eigenvalues.  The rhythmic costs are ~30x stiffer
-    # relative to J* (trace of the Hessian / J*) than the discrete ones, so the exploration that
-    # must remain costs more here: 0.01 instead of the default 1e-3·λ_init = 0.1 (bench/README.md).
-    eigenvalue_floor: 0.01
+    # pibb-cma / pi2-cma bound Σ's eigenvalues relative to the largest (eigenvalue_floor_relative,
+    # default 0.01) with a tiny absolute guard (eigenvalue_floor, default 1e-9·λ_init); the old absolute
+    # floor of these tasks is `eigenvalue_floor: 0.01` with `eigenvalue_floor_relative: 0.0`.

@@ -14,7 +14,7 @@ from dmp_executor import DiscreteDmp
 from pi2_learner import VARIANTS, make_learner
 from pi2_learner.convergence import convergence, first_within
 from pi2_learner.experiment import learner_for_task
-from pi2_learner.learner import cost_to_go, floor_eigenvalues, probabilities
+from pi2_learner.learner import DEFAULT_FLOOR, DEFAULT_RELATIVE_FLOOR, cost_to_go, floor_eigenvalues, probabilities
 
 ALL = H.VARIANT_NAMES
 
@@ -295,9 +295,9 @@ def test_update_does_not_depend_on_the_order_of_the_rollouts(variant):
 @pytest.mark.parametrize("floor", [None, 0.5])
 def test_eigenvalue_floor_holds_after_many_updates(variant, floor):
     """K = 5 < P = 8: the weighted sample covariance is rank deficient at every update, so the
-    floor is what keeps exploration alive."""
-    learner = _make(variant, K=5, lam=4.0, eigenvalue_floor=floor)
-    f = 1e-3 * 4.0 if floor is None else floor  # documented default: 1e-3·λ_init
+    floor is what keeps exploration alive (the absolute floor alone: relative bound 0)."""
+    learner = _make(variant, K=5, lam=4.0, eigenvalue_floor=floor, eigenvalue_floor_relative=0.0)
+    f = DEFAULT_FLOOR * 4.0 if floor is None else floor  # documented default: DEFAULT_FLOOR·λ_init
     assert learner.eigenvalue_floor == pytest.approx(f)
     floored = False
     for _ in range(60):
@@ -311,6 +311,30 @@ def test_eigenvalue_floor_holds_after_many_updates(variant, floor):
     assert floored  # the floor was actually reached
 
 
+@pytest.mark.parametrize("variant", ["pi2-cma", "pibb-cma"])
+@pytest.mark.parametrize("relative", [None, 0.05])
+def test_relative_eigenvalue_bound_holds_after_many_updates(variant, relative):
+    """With the relative bound r, every update's Σ has λ_min ≥ r·λ_max (the absolute floor far
+    below), and the bound is reached: the rank-deficient updates would go below it."""
+    learner = _make(variant, K=5, lam=4.0, eigenvalue_floor=1e-12, eigenvalue_floor_relative=relative)
+    r = DEFAULT_RELATIVE_FLOOR if relative is None else relative
+    assert learner.eigenvalue_floor_relative == r
+    reached = False
+    for _ in range(60):
+        s = learner.ask()
+        learner.tell(s, _quadratic_costs(s, learner.n_steps))
+        vals = np.linalg.eigvalsh(learner.covariance)
+        assert vals.min() >= r * vals.max() * (1 - 1e-9)
+        reached |= bool(np.isclose(vals.min(), r * vals.max(), rtol=1e-6, atol=0.0))
+    assert reached
+
+
+@pytest.mark.parametrize("bad", [-0.1, 1.0, float("nan"), "x"])
+def test_relative_bound_out_of_range_is_refused(bad):
+    with pytest.raises(ValueError, match=r"eigenvalue_floor_relative must be a number in \[0, 1\)"):
+        _make("pibb-cma", eigenvalue_floor_relative=bad)
+
+
 def test_floor_eigenvalues():
     rng = np.random.default_rng(6)
     Q, _ = np.linalg.qr(rng.normal(size=(5, 5)))
@@ -321,6 +345,14 @@ def test_floor_eigenvalues():
     np.testing.assert_allclose(out @ Q[:, 0], 3.0 * Q[:, 0], atol=1e-12)  # eigenvectors kept
     ok = (Q * np.array([3.0, 2.0, 1.0, 0.5, 0.2])) @ Q.T
     np.testing.assert_allclose(floor_eigenvalues(ok, 0.1), ok, atol=1e-15)
+    # relative bound: max(0.1, 0.5·3) = 1.5 wins over the absolute floor
+    out = floor_eigenvalues(cov, 0.1, 0.5)
+    np.testing.assert_allclose(np.sort(np.linalg.eigvalsh(out)), [1.5, 1.5, 1.5, 1.5, 3.0], atol=1e-12)
+    np.testing.assert_allclose(out @ Q[:, 0], 3.0 * Q[:, 0], atol=1e-12)
+    # absolute floor wins where it is the larger: max(0.1, 0.01·3) = 0.1
+    out = floor_eigenvalues(cov, 0.1, 0.01)
+    np.testing.assert_allclose(np.sort(np.linalg.eigvalsh(out)), [0.1, 0.1, 0.1, 1.0, 3.0], atol=1e-12)
+    np.testing.assert_allclose(floor_eigenvalues(ok, 0.1, 0.05), ok, atol=1e-15)  # within both bounds
 
 
 @pytest.mark.parametrize("decay", [0.99, 0.8])

@@ -367,8 +367,7 @@ def test_two_runs_at_once_never_see_each_other(separation, ros_env, tmp_path):
         assert p.returncode == 0, out[-2000:]
     for i, (task, variant, seed) in enumerate(jobs):
         ref = run_experiment(load_task(ROOT / "config" / f"{task}.yaml"), variant, seed=seed, updates=40,
-                             lambda_init=100.0, with_optimum=False,
-                             **({"eigenvalue_floor": 0.01} if task.startswith("rhythmic") else {}))
+                             lambda_init=100.0, with_optimum=False)
         got = json.loads((tmp_path / f"r{i}.json").read_text())["runs"][0]
         assert got["costs"] == ref.costs and got["dropped"] == {}
 

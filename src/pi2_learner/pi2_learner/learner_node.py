@@ -32,7 +32,7 @@ from pi2_msgs_py import topics as t
 from pi2_msgs_py.ros_io import DropCounter, LatchedPublisher, flush, StartupError, declare, publisher, run_node, subscription
 
 from .convergence import convergence
-from .learner import DEFAULT_RELATIVE_FLOOR
+from .learner import DEFAULT_FLOOR, DEFAULT_RELATIVE_FLOOR
 from .experiment import RunResult, convergence_fields, learner_for_task
 from .variants import VARIANTS
 
@@ -49,7 +49,8 @@ class LearnerNode(Node):
         h = declare(self, "h", 10.0, "eliteness h of the probabilities exp(−h·normalised cost)", low=1e-9, high=1e9)
         decay = declare(self, "decay", 0.99, "pibb: exploration decay Σ ← decay·Σ per update", low=1e-9, high=1.0)
         floor = declare(self, "eigenvalue_floor", 0.0,
-                        "pi2-cma, pibb-cma: absolute lower bound of Σ's eigenvalues (0: 1e-3·λ_init)", low=0.0, high=1e300)
+                        f"pi2-cma, pibb-cma: absolute lower bound of Σ's eigenvalues (0: {DEFAULT_FLOOR:g}·λ_init)",
+                        low=0.0, high=1e300)
         floor_rel = declare(self, "eigenvalue_floor_relative", DEFAULT_RELATIVE_FLOOR,
                             "pi2-cma, pibb-cma: lower bound of Σ's eigenvalues relative to its largest "
                             "(Stulp & Sigaud; 0: the absolute floor only)", low=0.0, high=0.999)

@@ -13,8 +13,8 @@ with the plain (N − i) weights while the mean uses the kernel-weighted ones ma
 grow in directions the mean does not follow (measured on the discrete tasks: exploration ×60,
 cost stalled at 5–30 J*, or diverged).  With the same weights for both, the update is consistent
 (with equal probabilities the diagonal of Σ is kept exactly).  Steps whose K costs-to-go are all
-equal keep their share of Σ and move nothing.  Eigenvalues are floored at ``eigenvalue_floor``
-(default 1e-3·λ_init), as in PI^BB-CMA.
+equal keep their share of Σ and move nothing.  Eigenvalues are bounded below by
+max(``eigenvalue_floor``, ``eigenvalue_floor_relative``·λ_max), as in PI^BB-CMA.
 """
 from __future__ import annotations
 

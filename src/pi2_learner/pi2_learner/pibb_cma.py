@@ -3,9 +3,10 @@ matrix adaptation in place of the decay.
 
     θ_new = θ + Σ_k P_k ε_k
     Σ_new = Σ_k P_k ε_k ε_kᵀ            (ε_k = θ_k − θ, around the old mean)
-    eigenvalues of Σ_new floored at ``eigenvalue_floor`` so that exploration cannot collapse
-    (default 1e-3·λ_init: with λ_init = 100 it keeps the
-    exploration at λ ≥ 0.1, well below what the paper's tasks need to get within 0.1 % of J*).
+    eigenvalues of Σ_new bounded below by max(a, r·λ_max) so that exploration cannot collapse in
+    some directions while it stays large in others: r = ``eigenvalue_floor_relative`` (0.01, as in
+    Stulp & Sigaud's PI²-CMA) relative to the largest eigenvalue, a = ``eigenvalue_floor`` an
+    absolute guard (1e-9·λ_init); see ``learner.DEFAULT_RELATIVE_FLOOR`` for the measurement.
 """
 from __future__ import annotations
 
