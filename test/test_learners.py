@@ -245,7 +245,8 @@ def test_pi2_update_matches_theodorou():
     s, c = _random_batch(learner, rng)
     c[:, -3:] = 2.0  # some uninformative steps too
     eps = (s - mean).reshape(12, dmp.n_steps, dmp.n_dofs, dmp.n_kernels)
-    upd = _ref_pi2_mean_step(dmp, eps, cost_to_go(c))
+    S = np.array([[c[k, i:].sum() for i in range(dmp.n_steps)] for k in range(12)])  # S_{k,i} = Σ_{l≥i} C_{k,l}
+    upd = _ref_pi2_mean_step(dmp, eps, S)
     learner.tell(s, c)
     np.testing.assert_allclose(learner.mean, mean + upd, rtol=1e-10, atol=1e-13)
 
@@ -321,6 +322,22 @@ def test_floor_eigenvalues():
     np.testing.assert_allclose(out @ Q[:, 0], 3.0 * Q[:, 0], atol=1e-12)  # eigenvectors kept
     ok = (Q * np.array([3.0, 2.0, 1.0, 0.5, 0.2])) @ Q.T
     np.testing.assert_allclose(floor_eigenvalues(ok, 0.1), ok, atol=1e-15)
+
+
+@pytest.mark.parametrize("decay", [0.99, 0.8])
+def test_pibb_exploration_decays_even_when_all_costs_are_equal(decay):
+    """Σ ← γ Σ is PI^BB's schedule, once per update, whatever the costs: equal costs keep the mean
+    (they carry no information) but not the exploration."""
+    learner = _make("pibb", K=6, lam=5.0, decay=decay)
+    rng = np.random.default_rng(7)
+    learner.tell(*_random_batch(learner, rng))  # move the mean away from θ_init first
+    for u in range(2, 7):
+        mean = learner.mean.copy()
+        s = learner.ask()
+        learner.tell(s, np.full((6, learner.n_steps), 3.0))
+        np.testing.assert_array_equal(learner.mean, mean)
+        assert learner.exploration == pytest.approx(5.0 * decay**u, rel=1e-12)
+        np.testing.assert_allclose(learner.covariance, 5.0 * decay**u * np.eye(learner.n_params), rtol=1e-12)
 
 
 @pytest.mark.parametrize("decay", [0.99, 0.8])
@@ -506,17 +523,21 @@ def test_too_few_rollouts(variant, K):
 @pytest.mark.parametrize("variant", ALL)
 @pytest.mark.parametrize("K", [2, 3])
 def test_the_smallest_allowed_batch_works_or_is_rejected_clearly(variant, K):
-    """K >= 2 is documented as allowed; if a variant needs more, it must say so up front, naming
-    n_rollouts, rather than fail inside the library on the first update."""
-    try:
+    """K >= 2 is documented as allowed for the PI² family; cma-es needs K >= 4 (pycma's population
+    of at least 3 besides the noiseless rollout) and must say so up front, naming n_rollouts and the
+    bound, rather than fail inside the library on the first update."""
+    if variant == "cma-es":
+        with pytest.raises(ValueError, match=rf"n_rollouts \(K\) must be an integer >= 4 for cma-es.*got {K}"):
+            _make(variant, K=K)
+        learner = _make(variant, K=4)  # the bound itself is allowed
+    else:
         learner = _make(variant, K=K)
-    except ValueError as exc:
-        assert "n_rollouts" in str(exc), f"{variant}, K={K}: unclear rejection: {exc}"
-        return
+    start = learner.mean.copy()
     for _ in range(3):
         s = learner.ask()
         learner.tell(s, _quadratic_costs(s, learner.n_steps))
-    assert np.all(np.isfinite(learner.mean))
+    assert np.all(np.isfinite(learner.mean)) and np.all(np.isfinite(learner.covariance))
+    assert not np.array_equal(learner.mean, start)  # the tiny batches did update
 
 
 @pytest.mark.parametrize("variant", ALL)

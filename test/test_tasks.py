@@ -201,14 +201,12 @@ def test_malformed_values_name_the_field(field, value):
 
 def test_numpy_arrays_are_accepted_like_lists():
     """Parameters may come from code as numpy arrays (e.g. a θ-sized config built in a script):
-    they must build the same task, or at least fail with a TaskError — not numpy's
-    'truth value of an array is ambiguous'."""
+    they must build the same task (not fail with numpy's 'truth value of an array is ambiguous'),
+    with the same costs and the same canonical parameters."""
     p = H.task_params("discrete_2d")
     arr = {k: (np.asarray(v) if k in ("task.start", "task.goal", "task.via_point") else v)
            for k, v in p.items()}
-    try:
-        task = Task.from_params(arr)
-    except TaskError:
-        return
+    task = Task.from_params(arr)
+    assert task.to_params() == H.cached_task("discrete_2d").to_params()
     np.testing.assert_array_equal(task.evaluate(np.ones((1, task.n_params)))[1],
                                   H.cached_task("discrete_2d").evaluate(np.ones((1, task.n_params)))[1])

@@ -7,6 +7,16 @@
 The D centres c_d = exp(−α_x t_d / τ) are equally spaced in time, t_d = d·T/(D − 1), with widths
 h_d = 1 / (c_{d+1} − c_d)² (the last one repeats its neighbour's).  Each DOF needs g_j ≠ y0_j:
 the forcing is scaled by g − y0, so a DOF that does not move cannot be shaped.
+
+Width convention.  Neither the paper nor Ijspeert et al. 2013 fixes h_d, and the codes in use
+differ (1/Δc² here; 1/(0.55 Δc)² and widths set from an overlap height in other DMP codes).
+We use h_d = 1/Δc_d² with Δc_d = c_{d+1} − c_d: kernel d has fallen to exp(−1/4) ≈ 0.78 of its
+peak halfway to its neighbour, so the D kernels overlap smoothly over the whole movement.
+The choice changes the optimum and every figure measured with it: at the paper's D = 10,
+J* of the discrete tasks is 12 % higher with h halved and 6–8 % lower with 1/(0.55 Δc)²
+(narrower kernels are more flexible); all results in README.md are with 1/Δc².  The tests pin it
+(test/test_dmp_definition.py computes centres, widths, kernels and a forcing term from this
+definition).
 """
 from __future__ import annotations
 

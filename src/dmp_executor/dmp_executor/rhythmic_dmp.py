@@ -6,6 +6,13 @@
 
 g is the baseline of the oscillation, r the amplitude scaling (1 by default), c_d = 2π d / D and
 h = D.  The movement starts at rest on its baseline, y(0) = g, so a zero-weight DMP stays at g.
+
+Width convention.  The paper and Ijspeert et al. 2013 leave h open.  We use h = D (the ``width``
+argument overrides it): near its centre a von Mises kernel is a Gaussian of standard deviation
+1/√h in φ, so with h = D it shrinks with the spacing 2π/D, and neighbours cross at
+exp(D (cos(π/D) − 1)) ≈ 0.61 of their peak at D = 10.  Measured on the paper's rhythmic tasks
+(D = 10), both h = D/2 and h = 2D give a higher J* (+0.2 %, +0.4 %); all results in README.md
+are with h = D, which test/test_dmp_definition.py pins.
 """
 from __future__ import annotations
 
