@@ -173,20 +173,24 @@ def test_signal_to_the_launcher_stops_every_node_within_5_s(sig, ros_env):
     t0 = time.monotonic()
     run.send_signal(sig)
     rc = run.wait(timeout=10)
-    assert time.monotonic() - t0 < 5.0
+    took = time.monotonic() - t0
+    print(f"stopped {took:.2f} s after the signal")  # measured 2.6-3.0 s
+    assert took < 5.0  # the launcher SIGKILLs what is left after its 4 s stop_timeout: holds under load
     assert rc == 128 + sig
     assert _alive(ns) == []
 
 
 def test_costs_are_bit_identical_for_1_2_and_4_executors(ros_env, tmp_path):
     """The same seed gives the same costs however many executors share the work; with 4, every
-    iteration's rollouts are handed out exactly once (no duplicate, no gap), to all of them."""
+    iteration's rollouts are handed out exactly once (no duplicate, no gap), to all of them.  No
+    executor dies here, so retries are switched off (retry_timeout 60 s): a slow share under load
+    must not turn into a second hand-out that would excuse a duplicate."""
     results = []
     for n in (1, 2, 4):
         res, bag = tmp_path / f"r{n}.json", tmp_path / f"r{n}.mcap"
         record = ["--record", str(bag)] if n == 4 else ["--no-record"]
         p = _run(["--task", "discrete_3d", "--updates", "6", "--executors", str(n), *record,
-                  "--result", str(res)], ros_env)
+                  "--coordinator-param", "retry_timeout:=60.0", "--result", str(res)], ros_env)
         assert p.returncode == 0, p.stdout + p.stderr
         results.append(json.loads(res.read_text())["runs"][0]["costs"])
     assert results[0] == results[1] == results[2]
@@ -197,9 +201,9 @@ def test_costs_are_bit_identical_for_1_2_and_4_executors(ros_env, tmp_path):
         handed.setdefault(req.iteration, []).extend(req.rollouts)
         who.add(req.executor.rsplit("-", 1)[0])
     assert sorted(handed) == list(range(7))
-    if "handing them out again" not in p.stdout + p.stderr:  # a retry under load may repeat some
-        for it, rollouts in handed.items():
-            assert sorted(rollouts) == list(range(100 if it < 6 else 1)), it
+    assert "handing them out again" not in p.stdout + p.stderr
+    for it, rollouts in handed.items():
+        assert sorted(rollouts) == list(range(100 if it < 6 else 1)), it
     assert who == {f"executor_{i}" for i in range(4)}
 
 
@@ -211,13 +215,15 @@ def test_work_goes_to_whoever_is_free_a_faster_executor_does_more(ros_env, tmp_p
     res, bag = tmp_path / "r.json", tmp_path / "run.mcap"
     p = _run(["--task", "discrete_2d", "--updates", "5", "--executors", "2", "--record", str(bag),
               "--publish-trajectories", "none", "--result", str(res),
-              "--executor-param", "0:latency:=0.001", "--executor-param", "1:latency:=0.01"], ros_env)
+              "--executor-param", "0:latency:=0.002", "--executor-param", "1:latency:=0.02"], ros_env)
     assert p.returncode == 0, p.stdout + p.stderr
     assert json.loads(res.read_text())["runs"][0]["costs"] == ref.costs
     shares = {e.rsplit("-", 1)[0]: n for e, n in load_run(bag).rollouts_per_executor().items()}
     assert sum(shares.values()) >= 5 * 100 + 1  # every rollout handed out (retries would add more)
-    # equal speeds would give about 50:50; measured speeds 10:1 give about 90:10 after the first iteration
-    assert shares["executor_0"] > 3 * shares["executor_1"] > 0, shares
+    # equal speeds would give about 50:50; measured speeds 10:1 give about 90:10 after the first
+    # iteration (measured 423:78 with 1 ms / 10 ms); 2:1 leaves room for load and still excludes 50:50
+    print(f"rollouts per executor: {shares}")
+    assert shares["executor_0"] > 2 * shares["executor_1"] > 0, shares
     table = subprocess.run([sys.executable, str(ROOT / "scripts" / "analyse_runs.py"), str(bag), "--no-plots",
                             "--out", str(tmp_path / "analysis")], capture_output=True, text=True, timeout=120)
     assert table.returncode == 0, table.stderr
@@ -252,6 +258,7 @@ def test_a_killed_executor_is_replaced_by_retries_and_the_costs_stay_the_same(ro
     text = "".join(lines)
     assert "'executor_1' exited with code -9" in text and "handing them out again" in text
     shares = dict(re.findall(r"(executor_\d)-\w+ (\d+) \(", text.split("rollouts handed out:")[1].splitlines()[0]))
+    print(f"rollouts per executor: {shares}")
     assert int(shares["executor_0"]) > 2 * int(shares["executor_1"]), shares  # killed after 10 of 41 iterations
     assert json.loads(res.read_text())["runs"][0]["costs"] == ref.costs
 
@@ -284,7 +291,10 @@ def test_a_killed_node_leaves_the_graph_within_the_project_lease(ros_env):
         ex.wait(timeout=10)
         probe.destroy_node()
         rclpy.shutdown(context=ctx)
-    assert gone < 12.0, gone  # lease 6 s, plus announcement and polling slack; Fast DDS's default: 20 s
+    print(f"the killed executor left the graph after {gone:.1f} s")
+    # lease 6 s (measured: gone after ~6-7 s); 15 s leaves 2.5x under load and still fails with
+    # Fast DDS's default lease (20 s, measured ~20 s)
+    assert gone < 15.0, gone
 
 
 def test_a_flood_of_bad_messages_on_every_topic_changes_nothing(ros_env, tmp_path):
@@ -306,18 +316,57 @@ def test_a_flood_of_bad_messages_on_every_topic_changes_nothing(ros_env, tmp_pat
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr
     lines = out.strip().splitlines()
     assert lines and json.loads(lines[-1])["sent"] > 1000, (out, err[-3000:])
-    assert json.loads(res.read_text())["runs"][0]["costs"] == ref.costs
+    result = json.loads(res.read_text())["runs"][0]
+    assert result["costs"] == ref.costs
     log = p.stdout
-    for node in ("executor", "coordinator", "learner"):
-        assert f"[{node}]: dropped a message" in log, node
     assert "Traceback" not in log
+    # counted: the learner's counts (in its result) name the topic it reads and both kinds of bad
+    # message the flooder sends it (garbage/truncated/wrong-size/NaN; unknown-run/stale/duplicate)
+    dropped = result["dropped"]
+    print(f"the learner dropped {dropped}")
+    assert set(dropped) == {"iteration_costs:malformed", "iteration_costs:stale or unknown iteration"}, dropped
+    assert min(dropped.values()) >= 10, dropped
+    _assert_rate_limited_drop_logs(log, dropped)
+
+
+DROP_LOG_PERIOD = 5.0  # s: ros_io.DropCounter's throttle, one line per node at most this often
+
+
+def _assert_rate_limited_drop_logs(log: str, learner_dropped: dict[str, int]) -> None:
+    """Every node logs its drops, at most one line per DROP_LOG_PERIOD (by the log's own ROS
+    timestamps), each saying how many were dropped so far: far more than were logged."""
+    pattern = re.compile(r"^\[(\w+)\] \[WARN\] \[(\d+\.\d+)\] \[\w+\]: dropped a message on '(\w+)' "
+                         r"\(([^:)]+)[:)].*; (\d+) so far$")
+    seen: dict[str, list[tuple[float, str, int]]] = {}
+    for line in log.splitlines():
+        m = pattern.match(line)
+        if m:
+            seen.setdefault(m.group(1), []).append((float(m.group(2)), f"{m.group(3)}:{m.group(4)}",
+                                                    int(m.group(5))))
+    assert set(seen) == {"executor", "coordinator", "learner"}, sorted(seen)
+    for node, entries in seen.items():
+        stamps = [s for s, _, _ in entries]
+        gaps = np.diff(stamps)
+        print(f"{node}: {len(entries)} drop line(s), gaps {np.round(gaps, 2).tolist()} s, "
+              f"most so far {max(n for _, _, n in entries)}")
+        assert np.all(gaps >= DROP_LOG_PERIOD - 0.05), (node, gaps)
+        so_far: dict[str, int] = {}
+        for _, key, n in entries:  # per topic and reason, the count only grows
+            assert n > so_far.get(key, 0), (node, key, n, so_far)
+            so_far[key] = n
+            if node == "learner":
+                assert n <= learner_dropped[key]
+    for node in ("executor", "coordinator"):  # they heard most of the flood: thousands, a dozen lines
+        entries = seen[node]
+        assert max(n for _, _, n in entries) > 20 * len(entries), (node, entries)
 
 
 @pytest.mark.parametrize("variant,victim", [("pibb-cma", "learner"), ("cma-es", "learner"),
-                                            ("pi2-cma", "coordinator")])
+                                            ("pi2-cma", "learner"), ("pi2-cma", "coordinator")])
 def test_a_killed_learner_resumes_from_its_checkpoint_with_the_same_costs(variant, victim, ros_env, tmp_path):
     """kill -9 of the learner (or the coordinator) mid-run, then the run again with --resume: it
-    continues after the last completed iteration and gives the costs of an undisturbed run."""
+    continues after the last completed iteration and gives the costs of an undisturbed run.  The
+    checkpoint (a pickle) is the user's only: mode 0600."""
     updates = 60
     ref = run_experiment(load_task(ROOT / "config" / "discrete_2d.yaml"), variant, seed=4, updates=updates,
                          lambda_init=100.0, with_optimum=False)
@@ -337,6 +386,7 @@ def test_a_killed_learner_resumes_from_its_checkpoint_with_the_same_costs(varian
     assert _alive(ns) == []
     done = json.loads((tmp_path / "learner.ckpt.json").read_text())["completed_iteration"]
     assert 19 <= done < updates - 1
+    assert ck.stat().st_mode & 0o777 == 0o600
     res = tmp_path / "r.json"
     p = _run(common + ["--resume", "--result", str(res)], ros_env)
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr
@@ -390,7 +440,8 @@ def test_without_an_executor_the_learner_waits_says_so_and_does_not_spin(ros_env
         out, _ = learner.communicate(timeout=10)
         coord.wait(timeout=10)
     assert "waiting: 1/2 subscriber(s) of 'rollouts'" in out, out
-    assert cpu < 1.0  # a busy loop would use about 6 s of CPU in these 6 s
+    print(f"the waiting learner used {cpu:.2f} s of CPU in 6 s")
+    assert cpu < 1.0  # a busy loop would use about 6 s of CPU in these 6 s (measured idle: ~0.1 s)
     assert learner.returncode == 130
 
 

@@ -171,8 +171,14 @@ def test_recordings_are_written_with_the_users_permissions_only(recorded):
     assert path.stat().st_mode & 0o777 == 0o600
 
 
-@pytest.mark.parametrize("delay", [0.3, 1.5])
-def test_a_stop_during_start_up_ends_every_process_and_leaves_a_readable_file(delay, ros_env, tmp_path):
+@pytest.mark.parametrize("stage", ["launch", "recording"])
+def test_a_stop_during_start_up_ends_every_process_and_leaves_a_readable_file(stage, ros_env, tmp_path):
+    """SIGINT during start-up, before the run starts.  "launch": 0.3 s after the launcher announced
+    the run and began starting its nodes, while they are still importing (no file to speak of yet:
+    this case is about the processes).  "recording": as soon as the recorder says it records (the
+    learner is still waiting for its subscribers or just starting): the file must be there,
+    finalized, and say it was interrupted.  (A signal in the launcher's own first few hundred ms,
+    before it announces the run, can still end it with an import traceback: not covered here.)"""
     import uuid
 
     from mcap.reader import make_reader
@@ -181,12 +187,22 @@ def test_a_stop_during_start_up_ends_every_process_and_leaves_a_readable_file(de
     path = tmp_path / "early.mcap"
     run = subprocess.Popen(RUN + ["--task", "discrete_2d", "--updates", "1000", "--record", str(path), "--namespace", ns],
                            env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    time.sleep(delay)
+    for line in run.stdout:
+        if stage == "launch" and line.startswith("run: "):
+            time.sleep(0.3)
+            break
+        if stage == "recording" and line.startswith("[recorder]") and " topics to " in line:
+            break
     t0 = time.monotonic()
     run.send_signal(signal.SIGINT)
     rc = run.wait(timeout=10)
-    assert time.monotonic() - t0 < 5.0 and rc == 128 + signal.SIGINT
+    took = time.monotonic() - t0
+    print(f"stopped {took:.2f} s after the signal")
+    # the launcher SIGKILLs what is left after its 4 s stop_timeout, so 5 s holds under load too
+    assert took < 5.0 and rc == 128 + signal.SIGINT
     assert subprocess.run(["pgrep", "-f", ns], capture_output=True, text=True).stdout.split() == []
-    if path.exists():  # the recorder may not have been started yet at 0.3 s
+    if stage == "recording":
         with open(path, "rb") as f:
-            assert make_reader(f).get_summary() is not None
+            assert make_reader(f).get_summary() is not None  # a seeking reader: summary and footer
+        run_md = read_metadata(path)["pi2_run"]
+        assert run_md["end"] == "interrupted" and "ended_at" in run_md
