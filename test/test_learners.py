@@ -117,11 +117,18 @@ def test_all_equal_costs_leave_the_mean_unchanged(variant):
     mean = learner.mean.copy()
     cov = learner.covariance.copy()
     s = learner.ask()
+    if variant == "cma-es":  # pycma's ask() may refresh its decomposition of C: compare from there
+        cov = learner.covariance.copy()
+        generation = learner.es.countiter
     learner.tell(s, np.full((8, learner.n_steps), 5.0))
     assert np.array_equal(learner.mean, mean), (
         f"{variant}: equal costs moved the mean by {np.max(np.abs(learner.mean - mean)):.3g}")
-    if variant in ("pi2", "pi2-cma", "pibb-cma"):
+    if variant == "pibb":  # its schedule, not the costs, sets the exploration: Σ ← γ Σ regardless
+        np.testing.assert_allclose(learner.covariance, learner.decay * cov, rtol=1e-15, atol=0)
+    else:  # the others adapt Σ from the costs: with no information, Σ stays
         np.testing.assert_array_equal(learner.covariance, cov)
+    if variant == "cma-es":
+        assert learner.es.countiter == generation  # the adapter skipped pycma's tell
 
 
 def _ref_probabilities(S, h):

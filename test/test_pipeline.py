@@ -362,7 +362,8 @@ def _assert_rate_limited_drop_logs(log: str, learner_dropped: dict[str, int]) ->
 
 
 @pytest.mark.parametrize("variant,victim", [("pibb-cma", "learner"), ("cma-es", "learner"),
-                                            ("pi2-cma", "learner"), ("pi2-cma", "coordinator")])
+                                            pytest.param("pi2-cma", "learner", marks=pytest.mark.slow),
+                                            ("pi2-cma", "coordinator")])
 def test_a_killed_learner_resumes_from_its_checkpoint_with_the_same_costs(variant, victim, ros_env, tmp_path):
     """kill -9 of the learner (or the coordinator) mid-run, then the run again with --resume: it
     continues after the last completed iteration and gives the costs of an undisturbed run.  The

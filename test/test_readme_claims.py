@@ -86,6 +86,7 @@ def test_an_idle_executor_repeats_its_ready_message_every_second(ros_env):
     assert costs == []  # no work was handed out, so none was done
 
 
+@pytest.mark.slow  # ~16 s: the run must last long enough for a late start
 def test_an_executor_joins_a_running_run_and_pulls_its_share(ros_env, tmp_path):
     """The launcher starts one slow executor; once the run is under way a second one is started by
     hand (same task file, the run id): it gets work from the next iterations on, every rollout is
