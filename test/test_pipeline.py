@@ -38,6 +38,8 @@ def _alive(marker: str) -> list[str]:
 
 
 def _run(args, env, timeout=120):
+    if "--record" not in args and "--no-record" not in args:  # the default is runs/…: tests write to tmp only
+        args = [*args, "--no-record"]
     return run_launcher(RUN + args, env, timeout)
 
 
@@ -81,7 +83,7 @@ def test_every_iteration_gets_exactly_k_costs(ros_env, tmp_path):
 def test_learned_trajectory_is_latched_for_a_late_subscriber(ros_env, tmp_path):
     ns = f"late_{uuid.uuid4().hex[:8]}"
     run = subprocess.Popen(RUN + ["--task", "discrete_2d", "--updates", "100000", "--namespace", ns,
-                                  "--progress-every", "20"],
+                                  "--progress-every", "20", "--no-record"],
                            env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         for line in run.stdout:  # wait until the run is well under way
@@ -164,7 +166,7 @@ def test_unknown_variant_is_refused_by_the_launcher_with_the_allowed_values(ros_
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_signal_to_the_launcher_stops_every_node_within_5_s(sig, ros_env):
     ns = f"stop_{uuid.uuid4().hex[:8]}"
-    run = subprocess.Popen(RUN + ["--task", "discrete_2d", "--updates", "100000", "--namespace", ns],
+    run = subprocess.Popen(RUN + ["--task", "discrete_2d", "--updates", "100000", "--namespace", ns, "--no-record"],
                            env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     for line in run.stdout:
         if "update 50/" in line:
