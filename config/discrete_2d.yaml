@@ -7,6 +7,7 @@
     task:
       name: discrete_2d
       kind: discrete
+      cost: via_point          # the paper's eq. (1) (dmp_executor/cost_plugins.py)
       joint_names: [joint_x, joint_y]
       start: [0.0, 0.0]        # y0 (m or rad)
       goal: [1.0, 1.0]         # g

@@ -4,6 +4,7 @@
     task:
       name: discrete_3d
       kind: discrete
+      cost: via_point          # the paper's eq. (1) (dmp_executor/cost_plugins.py)
       joint_names: [joint_x, joint_y, joint_z]
       start: [0.0, 0.0, 0.0]
       goal: [1.0, 0.5, 0.8]

@@ -5,6 +5,7 @@
     task:
       name: rhythmic_2d
       kind: rhythmic
+      cost: amplitude          # the paper's eq. (2) (dmp_executor/cost_plugins.py)
       joint_names: [joint_x, joint_y]
       baseline: [0.0, 0.0]     # g
       amplitude: [1.0, 0.5]    # A (peak to peak)

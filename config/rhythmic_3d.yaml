@@ -4,6 +4,7 @@
     task:
       name: rhythmic_3d
       kind: rhythmic
+      cost: amplitude          # the paper's eq. (2) (dmp_executor/cost_plugins.py)
       joint_names: [joint_x, joint_y, joint_z]
       baseline: [0.0, 0.5, -0.5]
       amplitude: [1.0, 0.6, 0.4]

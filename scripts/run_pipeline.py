@@ -24,7 +24,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from dmp_executor.optimum import exact_optimum
+from dmp_executor.optimum import known_optimum
 from dmp_executor.task import TaskError, load_task
 from pi2_learner.launcher import DISCOVERY_RANGES, EXIT_COMPLETED, Launcher, NodeSpec, run_env
 from pi2_learner.summary import summary_table
@@ -169,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"interrupted (signal {code - 128}); every node stopped", file=sys.stderr)
         return code
     runs = json.loads(result_file.read_text())["runs"]
-    print("\n" + summary_table(runs, {task.name: exact_optimum(task).cost}))
+    print("\n" + summary_table(runs, {task.name: known_optimum(task)}))
     print(f"\nresult: {result_file}")
     if args.record:
         print(f"recording: {args.record}")

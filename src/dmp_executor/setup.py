@@ -38,5 +38,10 @@ setup(
     maintainer_email='pi2-maintainers@example.com',
     description='DMP integration, the PI2 paper cost functions and the ROS 2 rollout executor node.',
     license='Apache-2.0',
-    entry_points={'console_scripts': [f'{e} = {m}:main' for e, m in executables.items()]},
+    entry_points={'console_scripts': [f'{e} = {m}:main' for e, m in executables.items()],
+                  # the costs a task file can name by task.cost (dmp_executor/cost_plugins.py); other
+                  # packages register theirs in the same group
+                  'dmp_executor.costs': ['via_point = dmp_executor.via_point_cost:ViaPointCost',
+                                         'amplitude = dmp_executor.amplitude_cost:AmplitudeCost',
+                                         'terms = dmp_executor.weighted_terms:WeightedTerms']},
 )

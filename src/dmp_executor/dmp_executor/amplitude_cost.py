@@ -41,7 +41,21 @@ def phase_steps(phase: np.ndarray, target: float) -> np.ndarray:
 
 
 class AmplitudeCost:
-    """Per-step cost of eq. (2); calling it gives a (K, N) matrix."""
+    """Per-step cost of eq. (2); calling it gives a (K, N) matrix.
+
+    As the plug-in ``amplitude`` (the paper's rhythmic tasks) it reads the task fields
+    ``task.baseline``, ``task.amplitude``, ``task.q_e``, ``task.r_e`` and ``task.penalty``.
+    """
+
+    PARAMS = ()
+    TASK_FIELDS = ("amplitude",)
+    KINDS = ("rhythmic",)
+
+    @classmethod
+    def from_task(cls, context) -> "AmplitudeCost":
+        f = context.fields
+        return cls(baseline=f["baseline"], amplitude=f["amplitude"], phases=context.dmp.phase(context.times),
+                   q_e=f["q_e"], r_e=f["r_e"], penalty=f["penalty"], n_dofs=context.n_dofs)
 
     def __init__(
         self,

@@ -1,10 +1,13 @@
-"""Terms shared by the paper's cost functions, computed so that every rollout's numbers are
-independent of the other rollouts in the batch (fixed-order sums over the last axis)."""
+"""Cost terms: the paper's and those users expect, each a small pure function of (K, N, J) arrays
+giving (K, N), computed so that every rollout's numbers are independent of the other rollouts in
+the batch (elementwise over K, fixed-order sums over the last axis).  Combined by weights in
+:mod:`dmp_executor.weighted_terms` (the cost ``terms``)."""
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["sum_of_squares", "control_and_acceleration_cost", "theta_per_step"]
+__all__ = ["sum_of_squares", "control_and_acceleration_cost", "theta_per_step", "box_hinge", "magnitude_hinge",
+           "region_hinge", "normalised_distance"]
 
 
 def sum_of_squares(x: np.ndarray) -> np.ndarray:
@@ -38,3 +41,35 @@ def control_and_acceleration_cost(
     else:
         tt = sum_of_squares(th)
     return 0.5 * q_e * sum_of_squares(accelerations) + 0.5 * r_e * tt
+
+
+def box_hinge(values: np.ndarray, low: np.ndarray | None, high: np.ndarray | None, margin: float = 0.0) -> np.ndarray:
+    """Σ_j max(0, v_j − (high_j − m))² + max(0, (low_j + m) − v_j)²: a squared hinge that starts a
+    margin m inside the box [low, high] (either side may be None: unbounded); (K, N, J) → (K, N)."""
+    acc = np.zeros(values.shape[:-1])
+    for j in range(values.shape[-1]):
+        v = values[..., j]
+        if high is not None:
+            over = np.maximum(v - (high[j] - margin), 0.0)
+            acc = acc + over * over
+        if low is not None:
+            under = np.maximum((low[j] + margin) - v, 0.0)
+            acc = acc + under * under
+    return acc
+
+
+def magnitude_hinge(values: np.ndarray, bound: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    """Σ_j max(0, |v_j| − (bound_j − m))², for the velocity and acceleration limits; (K, N)."""
+    return box_hinge(values, -np.asarray(bound, dtype=float), np.asarray(bound, dtype=float), margin)
+
+
+def normalised_distance(positions: np.ndarray, center: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """d = ‖(q − c) / r‖ per step, (K, N): 1 on the border of the ellipsoid of semi-axes r."""
+    return np.sqrt(sum_of_squares((positions - center) / radius))
+
+
+def region_hinge(positions: np.ndarray, center: np.ndarray, radius: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    """max(0, 1 + m − d)² with d = ‖(q − c) / r‖: zero outside the forbidden ellipsoid (grown by
+    the relative margin m), growing towards its centre; (K, N)."""
+    depth = np.maximum(1.0 + margin - normalised_distance(positions, center, radius), 0.0)
+    return depth * depth

@@ -14,6 +14,9 @@ The active set of the rhythmic limits is found by the usual iteration (solve, re
 steps beyond the limits, repeat until it no longer changes), which terminates on these convex
 piecewise-quadratic problems.  Least squares is solved with QR (``lstsq``), not the normal
 equations: the 1e10 penalty rows would square the condition number.
+
+J* is known only for these built-in convex costs (``via_point``, ``amplitude``); for any other
+cost :func:`known_optimum` is None and :func:`exact_optimum` raises :class:`NoExactOptimum`.
 """
 from __future__ import annotations
 
@@ -21,9 +24,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .amplitude_cost import AmplitudeCost
 from .task import Task
+from .via_point_cost import ViaPointCost
 
-__all__ = ["Optimum", "exact_optimum"]
+__all__ = ["Optimum", "NoExactOptimum", "exact_optimum", "has_exact_optimum", "known_optimum"]
+
+
+class NoExactOptimum(ValueError):
+    """The task's cost is not one whose optimum this module can compute."""
+
+
+def has_exact_optimum(task: Task) -> bool:
+    """True for the paper's costs (eq. 1 on a discrete, eq. 2 on a rhythmic task)."""
+    return (task.kind == "discrete" and type(task.cost) is ViaPointCost) or \
+        (task.kind == "rhythmic" and type(task.cost) is AmplitudeCost)
 
 
 @dataclass(frozen=True)
@@ -50,7 +65,7 @@ def _solve_dof(task: Task, j: int, max_iter: int = 100) -> tuple[np.ndarray, int
         b = np.concatenate(b0 + [sp * (targets - free[0][rows_idx])])
         return np.linalg.lstsq(A, b, rcond=None)[0]
 
-    if task.kind == "discrete":
+    if isinstance(cost, ViaPointCost):
         i = cost.via_index
         return solve(np.array([i]), np.array([cost.via_point[j]])), 1
     qmax, qmin = cost.q_max[j], cost.q_min[j]
@@ -72,6 +87,9 @@ def _solve_dof(task: Task, j: int, max_iter: int = 100) -> tuple[np.ndarray, int
 
 def exact_optimum(task: Task) -> Optimum:
     """θ* and J* of ``task`` for a θ constant over the movement (what the noiseless rollout runs)."""
+    if not has_exact_optimum(task):
+        raise NoExactOptimum(f"J* is known only for the costs via_point (eq. 1) and amplitude (eq. 2); "
+                             f"task {task.name!r} has cost {task.cost_name!r}")
     parts, iters = [], 0
     for j in range(task.dmp.n_dofs):
         th, it = _solve_dof(task, j)
@@ -80,3 +98,8 @@ def exact_optimum(task: Task) -> Optimum:
     theta = np.concatenate(parts)
     _, c = task.evaluate(theta[None])
     return Optimum(theta=theta, cost=float(c.sum()), active_set_iterations=iters)
+
+
+def known_optimum(task: Task) -> float | None:
+    """J* of ``task`` where it is known (the paper's costs), else None."""
+    return exact_optimum(task).cost if has_exact_optimum(task) else None

@@ -7,7 +7,9 @@ runner and ``--params-file`` of the nodes::
       ros__parameters:
         task:
           name: discrete_2d
-          kind: discrete            # discrete: eq. (1) | rhythmic: eq. (2)
+          kind: discrete            # discrete | rhythmic
+          cost: via_point           # eq. (1) (the default of discrete; rhythmic: amplitude, eq. (2)),
+                                    # terms, or package.module:Class; its parameters: cost_params.*
           joint_names: [x, y]
           start: [0.0, 0.0]         # discrete: y0, g, q_v, t_v
           goal: [1.0, 1.0]
@@ -19,6 +21,7 @@ runner and ``--params-file`` of the nodes::
         lambda_init: 100.0          # learner parameters may sit beside the task
 
 ``Task.to_params()`` gives the flat ``task.*`` fields back, so a recording can rebuild its task.
+The fields, their defaults and their ROS parameter descriptions are one table, :data:`TASK_FIELDS`.
 """
 from __future__ import annotations
 
@@ -28,27 +31,94 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .amplitude_cost import AmplitudeCost
+from . import cost_plugins
+from .cost_plugins import CostContext, CostError
 from .discrete_dmp import DiscreteDmp
 from .joint_limits import LIMIT_FIELDS, JointLimits
 from .rhythmic_dmp import RhythmicDmp
 from .transformation_system import Rollouts, TransformationSystem
-from .via_point_cost import ViaPointCost
 
-__all__ = ["Task", "TaskError", "load_task", "learner_params", "read_params_file", "TASK_KINDS", "LEARNER_PARAMS"]
+__all__ = ["Task", "TaskError", "TaskField", "TASK_FIELDS", "load_task", "learner_params", "read_params_file",
+           "TASK_KINDS", "DEFAULT_COSTS", "LEARNER_PARAMS"]
 
 TASK_KINDS = ("discrete", "rhythmic")
-_COMMON = {"name": str, "kind": str, "joint_names": list, "n_kernels": int, "n_steps": int,
-           "duration": float, "q_e": float, "r_e": float, "penalty": float, "substeps": int,
-           **{name: list for name in LIMIT_FIELDS}}
-_FIELDS = {
-    "discrete": {"start": list, "goal": list, "via_point": list, "via_time": float},
-    "rhythmic": {"baseline": list, "amplitude": list, "amplitude_scale": list},
-}
-_REQUIRED = {"discrete": ("start", "goal", "via_point", "via_time"),
-             "rhythmic": ("baseline", "amplitude")}
-_DEFAULTS = {"n_kernels": 10, "n_steps": 100, "duration": 1.0, "q_e": 1000.0, "r_e": 1.0,
-             "penalty": 1e10, "substeps": 10}
+#: the cost of a task that names none: the paper's eq. (1) or eq. (2)
+DEFAULT_COSTS = {"discrete": "via_point", "rhythmic": "amplitude"}
+_BOTH = TASK_KINDS
+
+
+@dataclass(frozen=True)
+class TaskField:
+    """One task field ``task.<name>``: its type (str, int, float, list of numbers, or "names", a
+    list of strings), the kinds that take it, its default when not given (None: unset), the value
+    a node declares when no params file sets it (``ros_default``: the discrete 3-D task), and the
+    description and range of its ROS parameter.  ``cost_field``: read by a cost (the paper's
+    eq. (1)/(2)), allowed only when the task's cost lists it in its ``TASK_FIELDS``; ``required``:
+    a task (or its cost) cannot do without it."""
+
+    name: str
+    type: Any
+    description: str
+    kinds: tuple[str, ...] = _BOTH
+    default: Any = None
+    ros_default: Any = None
+    low: float | None = None
+    high: float | None = None
+    required: bool = False
+    cost_field: bool = False
+
+
+def _f(name, type_, description, kinds=_BOTH, default=None, ros_default=..., **kw) -> TaskField:
+    return TaskField(name, type_, description, kinds, default, default if ros_default is ... else ros_default, **kw)
+
+
+#: The one table of the task's fields: validation (Task.from_params) and the nodes' ROS
+#: parameter declarations (task_params.declare_task) both read it.  task.kind and the cost's own
+#: task.cost_params.* (cost_plugins) are not in it.
+TASK_FIELDS: tuple[TaskField, ...] = (
+    _f("name", str, "task name (for logs and recordings; default <kind>_<J>d)", ros_default="discrete_3d"),
+    _f("cost", str, "the cost: a registered name (via_point = eq. 1, amplitude = eq. 2, terms) or "
+                    "'package.module:Class' (default: eq. 1 for discrete, eq. 2 for rhythmic)", ros_default=""),
+    _f("joint_names", "names", "one joint name per DOF (J; default joint_0 …)",
+       ros_default=["joint_x", "joint_y", "joint_z"]),
+    _f("start", list, "discrete: start position y0, J values", ("discrete",), ros_default=[0.0, 0.0, 0.0],
+       required=True),
+    _f("goal", list, "discrete: goal g, J values (must differ from start)", ("discrete",),
+       ros_default=[1.0, 0.5, 0.8], required=True),
+    _f("tau", float, "discrete: time constant τ of the DMP (s; default 1)", ("discrete",), low=1e-6, high=1e6),
+    _f("via_point", list, "discrete, eq. 1: via-point q_v, J values", ("discrete",),
+       ros_default=[0.3, 0.7, 0.2], required=True, cost_field=True),
+    _f("via_time", float, "discrete, eq. 1: via-point time t_v (s), a sample time", ("discrete",),
+       ros_default=0.3, low=0.0, high=1e6, required=True, cost_field=True),
+    _f("baseline", list, "rhythmic: baseline g of the oscillation, J values", ("rhythmic",),
+       ros_default=[0.0, 0.5, -0.5], required=True),
+    _f("amplitude", list, "rhythmic, eq. 2: amplitude A (peak to peak), J values", ("rhythmic",),
+       ros_default=[1.0, 0.6, 0.4], required=True, cost_field=True),
+    _f("amplitude_scale", list, "rhythmic: amplitude scaling r of the forcing, J values (default all 1)",
+       ("rhythmic",)),
+    _f("period", float, "rhythmic: period of the oscillation (s; default 1/3, ω = 6π at τ = 1)", ("rhythmic",),
+       low=1e-6, high=1e6),
+    _f("n_kernels", int, "D, kernels per DOF", default=10, low=1, high=1000),
+    _f("n_steps", int, "N, time steps of the movement", default=100, low=2, high=100000),
+    _f("duration", float, "movement duration T (s)", default=1.0, low=1e-6, high=1e6),
+    _f("substeps", int, "RK4 substeps per time step", default=10, low=1, high=10000),
+    _f("q_e", float, "eq. 1/2: Q_e, weight of the squared acceleration", default=1000.0, low=0.0, high=1e300,
+       cost_field=True),
+    _f("r_e", float, "eq. 1/2: R_e, weight of θᵀθ", default=1.0, low=0.0, high=1e300, cost_field=True),
+    _f("penalty", float, "eq. 1/2: weight of the via-point / amplitude penalties", default=1e10, low=0.0,
+       high=1e300, cost_field=True),
+    _f("position_min", list, "joint position lower limits, J values (default: none)"),
+    _f("position_max", list, "joint position upper limits, J values (default: none)"),
+    _f("velocity_max", list, "joint speed limits |q̇|, J values (default: none)"),
+    _f("acceleration_max", list, "joint acceleration limits |q̈|, J values (default: none)"),
+    _f("demo_source", str, "the demonstration θ_init was fitted to (scripts/fit_demo.py; default: none)"),
+    _f("demo_rms_error", list, "the fit's RMS error per joint, relative to the joint's amplitude"),
+    _f("demo_max_error", list, "the fit's largest error per joint, relative to the joint's amplitude"),
+)
+assert {f.name for f in TASK_FIELDS} >= set(LIMIT_FIELDS)
+FIELDS_BY_NAME = {f.name: f for f in TASK_FIELDS}
+_LENGTH_OF = {"discrete": "start", "rhythmic": "baseline"}  # the field that fixes J
+_PER_DOF = ("goal", "via_point", "amplitude", "amplitude_scale")
 
 
 class TaskError(ValueError):
@@ -87,17 +157,42 @@ def read_params_file(path: str | Path) -> dict[str, Any]:
     return flat
 
 
+def resolve_task_cost(kind: str, spec: Any) -> tuple[str, type]:
+    """The cost name and class of a task of ``kind`` (``spec`` empty: the kind's paper cost)."""
+    name = DEFAULT_COSTS[kind] if _empty(spec) else spec
+    try:
+        cls = cost_plugins.resolve_cost(name)
+    except CostError as exc:
+        raise TaskError(str(exc)) from None
+    kinds = getattr(cls, "KINDS", TASK_KINDS)
+    if kind not in kinds:
+        raise TaskError(f"task.cost {name!r} is for {' or '.join(kinds)} tasks, not {kind}")
+    return name, cls
+
+
+def allowed_fields(kind: str, cost_cls: type) -> dict[str, TaskField]:
+    """The task fields a task of ``kind`` with this cost takes."""
+    reads = set(getattr(cost_cls, "TASK_FIELDS", ()))
+    if reads & {"via_point", "amplitude"}:  # the paper's costs read their weights from the task too
+        reads |= {"q_e", "r_e", "penalty"}
+    return {f.name: f for f in TASK_FIELDS if kind in f.kinds and (not f.cost_field or f.name in reads)}
+
+
 @dataclass
 class Task:
-    """A DMP (``dmp``) and its cost (``cost``); ``evaluate`` turns θ samples into (K, N) costs."""
+    """A DMP (``dmp``) and its cost (``cost``); ``evaluate`` turns θ samples into (K, N) costs.
+
+    ``cost(rollouts, theta) -> (K, N)`` is the contract of :mod:`dmp_executor.cost_plugins`;
+    ``cost_name`` is what ``task.cost`` named."""
 
     name: str
     kind: str
     joint_names: tuple[str, ...]
     dmp: TransformationSystem
-    cost: ViaPointCost | AmplitudeCost
+    cost: Any
     params: dict[str, Any] = field(default_factory=dict)
     limits: JointLimits | None = None  # the joint limits (task.position_min …); None: unbounded
+    cost_name: str = ""
 
     @property
     def n_params(self) -> int:
@@ -113,12 +208,19 @@ class Task:
         return r, self.cost(r, theta)
 
     def constraint_report(self, positions: np.ndarray) -> dict[str, float]:
-        """How well one movement (N, J) meets the task: via-point distance or amplitude limits."""
+        """How well one movement (N, J) meets the task: via-point distance or amplitude limits for
+        the paper's costs, the cost's own ``constraint_report`` for others ({} if it has none)."""
+        from .amplitude_cost import AmplitudeCost
+        from .via_point_cost import ViaPointCost
+
         p = np.asarray(positions, dtype=float)[None]
-        if self.kind == "discrete":
+        if isinstance(self.cost, ViaPointCost):
             return {"via_point_distance": float(self.cost.via_point_distance(p)[0])}
-        return {"limit_violation": float(self.cost.limit_violation(p)[0]),
-                "extremum_error": float(self.cost.extremum_error(p)[0])}
+        if isinstance(self.cost, AmplitudeCost):
+            return {"limit_violation": float(self.cost.limit_violation(p)[0]),
+                    "extremum_error": float(self.cost.extremum_error(p)[0])}
+        report = getattr(self.cost, "constraint_report", None)
+        return {str(k): float(v) for k, v in report(p[0]).items()} if report else {}
 
     def to_params(self) -> dict[str, Any]:
         """The flat ``task.*`` fields that rebuild this task with :meth:`from_params`."""
@@ -126,46 +228,56 @@ class Task:
 
     @classmethod
     def from_params(cls, params: Mapping[str, Any]) -> "Task":
-        """Build from flat ``task.*`` parameters (or a mapping of the fields without the prefix)."""
+        """Build from flat ``task.*`` parameters (or a mapping of the fields without the prefix).
+
+        The cost is imported, built from its parameters and dry-evaluated on the noiseless
+        rollout (:func:`cost_plugins.check_cost`); TaskError names what is wrong."""
         fields = {k[5:]: v for k, v in params.items() if k.startswith("task.")}
         if not fields:
             fields = dict(params)
+        given_cost_params = dict(fields.pop("cost_params", None) or {})
+        for key in [k for k in fields if k.startswith("cost_params.")]:
+            given_cost_params[key[len("cost_params."):]] = fields.pop(key)
         kind = fields.get("kind")
         if kind not in TASK_KINDS:
             raise TaskError(f"task.kind must be one of {', '.join(TASK_KINDS)}; got {kind!r}")
-        allowed = {**_COMMON, **_FIELDS[kind]}
-        unknown = sorted(set(fields) - set(allowed))
+        cost_name, cost_cls = resolve_task_cost(kind, fields.get("cost"))
+        allowed = allowed_fields(kind, cost_cls)
+        unknown = sorted(set(fields) - set(allowed) - {"kind"})
         if unknown:
             raise TaskError(f"unknown task field(s) {', '.join('task.' + u for u in unknown)} for a "
-                            f"{kind} task; allowed: {', '.join('task.' + a for a in sorted(allowed))}")
-        missing = [f for f in _REQUIRED[kind] if _empty(fields.get(f))]
+                            f"{kind} task with cost {cost_name!r}; allowed: "
+                            f"{', '.join('task.' + a for a in sorted(allowed))}")
+        missing = [n for n, spec in allowed.items() if spec.required and _empty(fields.get(n))]
         if missing:
-            raise TaskError(f"missing task field(s) {', '.join('task.' + m for m in missing)} for a {kind} task")
-        f = {**_DEFAULTS, **{k: v for k, v in fields.items() if not _empty(v)}}
+            raise TaskError(f"missing task field(s) {', '.join('task.' + m for m in missing)} for a {kind} task"
+                            + (f" with cost {cost_name!r}" if cost_name != DEFAULT_COSTS[kind] else ""))
+        f = {n: spec.default for n, spec in allowed.items() if spec.default is not None}
+        f.update({k: v for k, v in fields.items() if not _empty(v)})
+        f["cost"] = cost_name
         try:
-            for name, typ in allowed.items():  # types first, so that errors name the field
-                if name in f and name != "joint_names":
-                    f[name] = _typed(name, f[name], typ)
-            n_dofs = len(f["start" if kind == "discrete" else "baseline"])
-            for name in ("goal", "via_point") if kind == "discrete" else ("amplitude", "amplitude_scale"):
+            for name, spec in allowed.items():  # types first, so that errors name the field
+                if name in f and spec.type != "names":
+                    f[name] = _typed(name, f[name], spec.type)
+            n_dofs = len(f[_LENGTH_OF[kind]])
+            for name in _PER_DOF:
                 if name in f and len(f[name]) != n_dofs:
-                    first = "start" if kind == "discrete" else "baseline"
                     raise TaskError(f"task.{name} must have {n_dofs} values (one per DOF, as many as "
-                                    f"task.{first}), got {len(f[name])}: {f[name]}")
+                                    f"task.{_LENGTH_OF[kind]}), got {len(f[name])}: {f[name]}")
             names = tuple(str(n) for n in f.get("joint_names") or [f"joint_{j}" for j in range(n_dofs)])
             if len(names) != n_dofs:
                 raise TaskError(f"task.joint_names must have {n_dofs} names (one per DOF), got {list(names)}")
             limits = JointLimits.from_fields(n_dofs, f)
             common = dict(n_kernels=f["n_kernels"], n_steps=f["n_steps"], duration=f["duration"],
                           substeps=f["substeps"])
-            weights = dict(q_e=f["q_e"], r_e=f["r_e"], penalty=f["penalty"], n_dofs=n_dofs)
             if kind == "discrete":
+                if "tau" in f:
+                    common["tau"] = f["tau"]
                 dmp = DiscreteDmp(start=f["start"], goal=f["goal"], **common)
-                cost = ViaPointCost(via_point=f["via_point"], via_time=f["via_time"], times=dmp.times, **weights)
             else:
+                if "period" in f:  # φ = ω t / τ = 2π t / period
+                    common["tau"] = 3.0 * f["period"]  # τ = ω·period/2π with the paper's ω = 6π
                 dmp = RhythmicDmp(goal=f["baseline"], amplitude_scale=f.get("amplitude_scale"), **common)
-                cost = AmplitudeCost(baseline=f["baseline"], amplitude=f["amplitude"],
-                                     phases=dmp.phase(dmp.times), **weights)
         except TaskError:
             raise
         except (ValueError, TypeError) as exc:
@@ -174,8 +286,16 @@ class Task:
                  for k, v in f.items()}
         canon["joint_names"] = list(names)
         canon.setdefault("name", f"{kind}_{n_dofs}d")
+        try:
+            cparams = cost_plugins.validated_params(cost_name, cost_cls, given_cost_params)
+            context = CostContext(kind=kind, dmp=dmp, joint_names=names, limits=limits, fields=dict(canon))
+            cost = cost_plugins.build_cost(cost_name, cost_cls, context, cparams)
+            cost_plugins.check_cost(cost_name, cost, dmp)
+        except CostError as exc:
+            raise TaskError(str(exc)) from None
+        canon.update({f"cost_params.{k}": v for k, v in cparams.items()})
         return cls(name=canon["name"], kind=kind, joint_names=names, dmp=dmp, cost=cost, params=canon,
-                   limits=limits)
+                   limits=limits, cost_name=cost_name)
 
 
 def _empty(value: Any) -> bool:

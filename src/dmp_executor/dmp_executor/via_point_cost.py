@@ -18,7 +18,21 @@ __all__ = ["ViaPointCost"]
 
 
 class ViaPointCost:
-    """Per-step cost of eq. (1); calling it gives a (K, N) matrix."""
+    """Per-step cost of eq. (1); calling it gives a (K, N) matrix.
+
+    As the plug-in ``via_point`` (the paper's discrete tasks) it reads the task fields
+    ``task.via_point``, ``task.via_time``, ``task.q_e``, ``task.r_e`` and ``task.penalty``.
+    """
+
+    PARAMS = ()
+    TASK_FIELDS = ("via_point", "via_time")
+    KINDS = ("discrete",)
+
+    @classmethod
+    def from_task(cls, context) -> "ViaPointCost":
+        f = context.fields
+        return cls(via_point=f["via_point"], via_time=f["via_time"], times=context.times, q_e=f["q_e"],
+                   r_e=f["r_e"], penalty=f["penalty"], n_dofs=context.n_dofs)
 
     def __init__(
         self,

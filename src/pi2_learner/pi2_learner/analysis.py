@@ -37,7 +37,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from dmp_executor.optimum import exact_optimum
+from dmp_executor.optimum import known_optimum
 from dmp_executor.task import Task, TaskError
 from pi2_msgs_py import contract as c
 from pi2_msgs_py.bag import MCAP_MAGIC, iter_raw, read_metadata
@@ -128,8 +128,9 @@ class RecordedRun:
         return self.updates_planned is not None and bool(np.any(self.iterations == self.updates_planned))
 
     @functools.cached_property
-    def optimum(self) -> float:
-        """J*: the exact optimum of the task (``dmp_executor.optimum.exact_optimum``), cached."""
+    def optimum(self) -> float | None:
+        """J*: the exact optimum of the task (``dmp_executor.optimum``), cached; None when the
+        task's cost has none (a plug-in)."""
         return _optimum(json.dumps(self.task.to_params(), sort_keys=True, default=str))
 
     @property
@@ -198,8 +199,8 @@ class RecordedRun:
 
 
 @functools.lru_cache(maxsize=64)
-def _optimum(task_json: str) -> float:
-    return float(exact_optimum(Task.from_params(json.loads(task_json))).cost)
+def _optimum(task_json: str) -> float | None:
+    return known_optimum(Task.from_params(json.loads(task_json)))
 
 
 def _short(topic: str) -> str:
@@ -458,8 +459,8 @@ def summary(runs: Iterable[RecordedRun | str | os.PathLike[str]]) -> list[dict[s
                        final_over_optimum=float(cst[-1] / opt) if opt else None,
                        converged_at=at(conv.update), decrease_95_at=at(conv.decrease_95),
                        settled_1pct_at=at(conv.settled_1pct),
-                       within_5pct_at=at(first_within(cst, opt, 0.05)),
-                       within_1pct_at=at(first_within(cst, opt, 0.01)))
+                       within_5pct_at=at(first_within(cst, opt, 0.05)) if opt else None,
+                       within_1pct_at=at(first_within(cst, opt, 0.01)) if opt else None)
         try:
             row.update(r.task.constraint_report(r.learned_trajectory().positions))
         except LookupError:
@@ -623,7 +624,7 @@ def plot_costs(runs: Iterable[RecordedRun | str | os.PathLike[str]], path: str |
                         color=style["color"], linestyle="none")
         if optimum and group:
             opt = group[0].optimum
-            if opt > 0:
+            if opt is not None and opt > 0:
                 ax.axhline(opt, color="0.55", linewidth=0.8, zorder=0, label=f"J* = {opt:.6g}")
         _update_axis(ax, task, "cost (log scale)", [r for r in group if r.costs.size])
         ax.grid(True, which="minor", alpha=0.1)
@@ -685,10 +686,12 @@ def plot_trajectory(run: RecordedRun | str | os.PathLike[str], path: str | os.Pa
     fig, axes = _figure(len(names), width=7.5, height=2.6, ncols=1)
     report = task.constraint_report(traj.positions)
     cost = dict(zip(r.iterations.tolist(), r.costs.tolist())).get(traj.iteration)
-    if task.kind == "discrete":
+    if "via_point_distance" in report and task.kind == "discrete":
         info = f"via-point distance {report['via_point_distance']:.3g}"
-    else:
+    elif "extremum_error" in report:
         info = f"limit violation {report['limit_violation']:.3g}, extremum error {report['extremum_error']:.3g}"
+    else:  # a plug-in cost: its own report, if any
+        info = ", ".join(f"{k.replace('_', ' ')} {v:.3g}" for k, v in report.items()) or f"cost {task.cost_name}"
     head = f"{task.name} — {VARIANT_STYLES.get(r.variant, {}).get('label', r.variant)}, run {r.run_id}, " \
            f"iteration {traj.iteration}" + ("" if r.complete else " [incomplete run]")
     sub = info + (f"; cost {cost:.6g} = {cost / r.optimum:.6f} J*" if cost is not None and r.optimum else "")
@@ -700,13 +703,13 @@ def plot_trajectory(run: RecordedRun | str | os.PathLike[str], path: str | os.Pa
             ax.plot(first.times, first.positions[:, j], color="0.6", linestyle="--", linewidth=1.0,
                     label="initial (iteration 0)")
         ax.plot(t, traj.positions[:, j], color=color, linewidth=2.0, label=f"learned (iteration {traj.iteration})")
-        if task.kind == "discrete":
+        if hasattr(task.cost, "via_index"):  # eq. (1)
             cst = task.cost
             ax.plot([cst.via_time], [cst.via_point[j]], marker="X", markersize=10, color="black",
                     linestyle="none", label=f"via-point (t_v = {cst.via_time:g} s, q_v = {cst.via_point[j]:g})")
             ax.plot([t[-1]], [task.dmp.goal[j]], marker="s", markersize=6, markerfacecolor="none",
                     color="0.3", linestyle="none", label="goal g")
-        else:
+        elif hasattr(task.cost, "max_steps"):  # eq. (2)
             cst = task.cost
             ax.axhline(cst.q_max[j], color="#d62728", linestyle="--", linewidth=1.0, label="q_max = g + A/2")
             ax.axhline(cst.q_min[j], color="#1f77b4", linestyle="--", linewidth=1.0, label="q_min = g − A/2")

@@ -16,7 +16,7 @@ from typing import Callable
 
 import numpy as np
 
-from dmp_executor.optimum import exact_optimum
+from dmp_executor.optimum import known_optimum
 from dmp_executor.task import Task
 
 from .convergence import convergence, first_within
@@ -99,8 +99,8 @@ def run_experiment(
                        constraints=task.constraint_report(final.positions[0]),
                        wall_time=time.perf_counter() - t0)
     result.convergence = convergence_fields(costs)
-    if with_optimum:
-        result.optimum = exact_optimum(task).cost
+    if with_optimum and (opt := known_optimum(task)) is not None:  # J*: only for the paper's costs
+        result.optimum = opt
         result.convergence.update(within_5pct_at=first_within(costs, result.optimum, 0.05),
                                   within_1pct_at=first_within(costs, result.optimum, 0.01))
     return result

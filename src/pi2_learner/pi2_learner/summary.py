@@ -22,8 +22,11 @@ def summary_table(runs: Iterable[Mapping], optima: Mapping[str, float] | None = 
         con = r.get("constraints", {})
         if "via_point_distance" in con:
             text = f"via dist {con['via_point_distance']:.4f}"
-        elif con:
+        elif "extremum_error" in con:
             text = f"limits +{con['limit_violation']:.3f} ext {con['extremum_error']:.3f}"
+        elif con:  # a plug-in cost's own report: its first entry
+            k, v = next(iter(con.items()))
+            text = f"{k} {v:.4g}"
         else:
             text = "-"
         conv = convergence(c).update
