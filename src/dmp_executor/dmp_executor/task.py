@@ -336,7 +336,8 @@ def load_task(path: str | Path) -> Task:
     return Task.from_params(read_params_file(path))
 
 
-LEARNER_PARAMS = ("lambda_init", "h", "decay", "eigenvalue_floor", "eigenvalue_floor_relative", "n_rollouts")
+LEARNER_PARAMS = ("lambda_init", "h", "decay", "eigenvalue_floor", "eigenvalue_floor_relative", "n_rollouts",
+                  "theta_init")
 
 
 def learner_params(path: str | Path) -> dict[str, Any]:

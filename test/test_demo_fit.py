@@ -1,0 +1,208 @@
+"""A DMP fitted to a demonstration (demo_fit.py, demonstration.py, scripts/fit_demo.py): fitted
+back to a known θ, a minimum-jerk movement within the README's error, a recording's learned
+trajectory fitted back to the same cost, irregular times, MCAP/rosbag2 input, bad demonstrations."""
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dmp_executor.demo_fit import dominant_period, fit_discrete, fit_rhythmic, fit_to_task, fit_theta
+from dmp_executor.demonstration import Demonstration, DemoError, read_bag, read_csv, resample
+from dmp_executor.discrete_dmp import DiscreteDmp
+from dmp_executor.rhythmic_dmp import RhythmicDmp
+from dmp_executor.task import learner_params, load_task
+
+ROOT = Path(__file__).resolve().parent.parent
+FIT_DEMO = ROOT / "scripts" / "fit_demo.py"
+# The README's figures for a minimum-jerk reach with D = 10 (section "Your own movement")
+MIN_JERK_D10_RMS, MIN_JERK_D10_MAX = 0.0035, 0.011
+
+
+def _dmp_demo(dmp, theta, *, derivatives=True, names=None):
+    r = dmp.rollouts(theta)
+    names = names or tuple(f"j{j}" for j in range(dmp.n_dofs))
+    return Demonstration(dmp.times, r.positions[0], tuple(names), "dmp",
+                         r.velocities[0] if derivatives else None, r.accelerations[0] if derivatives else None)
+
+
+def test_discrete_dmp_demonstration_is_fitted_back_to_its_theta():
+    rng = np.random.default_rng(0)
+    dmp = DiscreteDmp(start=[0.0, 0.2, -0.1], goal=[1.0, -0.5, 0.3], n_kernels=10)
+    theta = rng.normal(0, 100, dmp.n_params)
+    fit = fit_discrete(_dmp_demo(dmp, theta), start=dmp.start, goal=dmp.goal, time_origin=0.0)
+    assert np.max(np.abs(fit.theta - theta)) <= 1e-6 * np.max(np.abs(theta))
+    assert fit.max_error.max() < 1e-9 and fit.fields["tau"] == 1.0 and fit.fields["duration"] == 1.0
+
+
+def test_rhythmic_dmp_demonstration_is_fitted_back_to_its_theta():
+    rng = np.random.default_rng(1)
+    dmp = RhythmicDmp(goal=[0.0, 0.5], n_kernels=12, tau=1.5)  # period 2π·1.5/6π = 0.5 s
+    theta = rng.normal(0, 100, dmp.n_params)
+    fit = fit_rhythmic(_dmp_demo(dmp, theta), period=0.5, baseline=dmp.goal, n_kernels=12, time_origin=0.0)
+    assert np.max(np.abs(fit.theta - theta)) <= 1e-6 * np.max(np.abs(theta))
+    # both fit methods agree when the demonstration is a DMP's
+    y, v, a = resample(_dmp_demo(dmp, theta), dmp.times)
+    np.testing.assert_allclose(fit_theta(dmp, y, v, a, method="trajectory"), theta, rtol=0, atol=1e-6 * 100)
+
+
+def _min_jerk(times, start, goal):
+    s = np.asarray(times) / times[-1]
+    return start + np.outer(10 * s**3 - 15 * s**4 + 6 * s**5, np.asarray(goal) - start)
+
+
+def test_minimum_jerk_demonstration_is_reproduced_within_the_readme_error_for_d10():
+    rng = np.random.default_rng(2)  # irregular sample times, positions only: derivatives are derived
+    t = np.sort(np.concatenate([[0.0, 1.2], rng.uniform(0, 1.2, 250)]))
+    demo = Demonstration(t, _min_jerk(t, np.array([0.0, 0.2]), [1.0, -0.4]), ("a", "b"), "min-jerk")
+    fit = fit_discrete(demo, n_kernels=10)
+    assert fit.dmp.duration == pytest.approx(1.2) and fit.dmp.tau == pytest.approx(1.2)
+    assert np.all(fit.rms_error < MIN_JERK_D10_RMS) and np.all(fit.max_error < MIN_JERK_D10_MAX)
+    finer = fit_discrete(demo, n_kernels=30)  # more kernels, smaller error
+    assert np.all(finer.max_error < 0.1 * fit.max_error)
+    # the error reported is the one of the DMP the executors run
+    np.testing.assert_allclose(fit.reproduced, fit.dmp.rollouts(fit.theta).positions[0], rtol=0, atol=0)
+
+
+def test_resampling_derives_velocities_and_accelerations_of_a_polynomial_exactly():
+    t = np.sort(np.random.default_rng(3).uniform(0, 2, 60))
+    q = np.stack([1 + 2 * t - t**2 + 0.5 * t**3, -t**3], axis=1)
+    at = np.linspace(t[0], t[-1], 17)
+    y, v, a = resample(Demonstration(t, q, ("a", "b")), at)
+    np.testing.assert_allclose(y, np.stack([1 + 2 * at - at**2 + 0.5 * at**3, -at**3], 1), atol=1e-10)
+    np.testing.assert_allclose(v, np.stack([2 - 2 * at + 1.5 * at**2, -3 * at**2], 1), atol=1e-8)
+    np.testing.assert_allclose(a, np.stack([-2 + 3 * at, -6 * at], 1), atol=1e-6)
+
+
+def test_dominant_period_of_an_irregularly_sampled_oscillation():
+    t = np.sort(np.random.default_rng(4).uniform(0, 3, 500))
+    q = np.stack([0.3 + 0.5 * np.sin(2 * np.pi * t / 0.45), np.cos(2 * np.pi * t / 0.45)], 1)
+    assert dominant_period(Demonstration(t, q, ("a", "b"))) == pytest.approx(0.45, rel=2e-3)
+
+
+@pytest.mark.parametrize("times, positions, pattern", [
+    ([0.0, 0.1, 0.2], [[0.0], [0.5], [1.0]], r"too few samples: 3; at least 4"),
+    ([0.0, 0.1, 0.2, 0.3, 0.4], [[0.0], [0.2], [np.nan], [0.8], [1.0]], r"positions not finite .* sample 2 "
+                                                                        r"\(t = 0\.2 s\)"),
+    ([0.0, 0.1, 0.1, 0.3, 0.4], [[0.0], [0.2], [0.5], [0.8], [1.0]], r"times must increase strictly; sample 2 "
+                                                                     r"\(t = 0\.1 s\) does not come after"),
+    ([0.0, 0.1, 0.2, 0.3, 0.4], [[0.5]] * 5, r"joint\(s\) a end where they start"),
+])
+def test_bad_demonstrations_are_refused(times, positions, pattern):
+    with pytest.raises(DemoError, match=pattern):
+        fit_discrete(Demonstration(np.array(times), np.array(positions, dtype=float), ("a",), "bad"))
+
+
+def _write_csv(path, times, q, names):
+    path.write_text(",".join(["time", *names]) + "\n"
+                    + "".join(",".join(repr(float(x)) for x in [t, *row]) + "\n" for t, row in zip(times, q)))
+    return path
+
+
+def test_csv_joints_by_name_and_a_missing_joint(tmp_path):
+    t = np.linspace(0, 1, 50)
+    q = _min_jerk(t, np.zeros(3), [1.0, 2.0, 3.0])
+    path = _write_csv(tmp_path / "d.csv", t, q, ["x", "y", "z"])
+    demo = read_csv(path, joints=["z", "x"])
+    np.testing.assert_array_equal(demo.positions, q[:, [2, 0]])
+    with pytest.raises(DemoError, match=r"joint\(s\) w missing; it has x, y, z"):
+        read_csv(path, joints=["x", "w"])
+
+
+def _write_joint_states(path, samples, topic="/robot/joint_states"):
+    """An MCAP of sensor_msgs/msg/JointState: samples = [(stamp s, {name: position})]."""
+    from mcap.writer import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    JointState, Header = store.types["sensor_msgs/msg/JointState"], store.types["std_msgs/msg/Header"]
+    Time = store.types["builtin_interfaces/msg/Time"]
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start(profile="ros2", library="test")
+        sid = w.register_schema("sensor_msgs/msg/JointState", "ros2msg", b"")
+        cid = w.register_channel(topic, "cdr", sid)
+        for i, (stamp, joints) in enumerate(samples):
+            sec = int(np.floor(stamp))
+            msg = JointState(header=Header(stamp=Time(sec=sec, nanosec=int(round((stamp - sec) * 1e9))), frame_id=""),
+                             name=list(joints), position=np.array(list(joints.values()), dtype=float),
+                             velocity=np.zeros(0), effort=np.zeros(0))
+            data = bytes(store.serialize_cdr(msg, "sensor_msgs/msg/JointState"))
+            w.add_message(cid, log_time=10**9 + i, data=data, publish_time=10**9 + i)
+        w.finish()
+    return path
+
+
+def test_joint_states_from_an_mcap_by_name_in_any_order(tmp_path):
+    rng = np.random.default_rng(5)
+    t = 100.0 + np.sort(np.concatenate([[0.0, 1.0], rng.uniform(0, 1, 120)]))
+    q = _min_jerk(t - t[0], np.array([0.1, -0.2]), [0.9, 0.4])
+    samples = []
+    for k, (s, row) in enumerate(zip(t, q)):
+        joints = {"gripper": 0.0, "elbow": row[1], "shoulder": row[0]}
+        if k % 2:  # another order in every other message
+            joints = dict(reversed(list(joints.items())))
+        samples.append((float(s), joints))
+    path = _write_joint_states(tmp_path / "states.mcap", samples)
+    demo = read_bag(path, "joint_states", joints=["shoulder", "elbow"])
+    np.testing.assert_allclose(demo.times, t, atol=2e-9)
+    np.testing.assert_array_equal(demo.positions, q)
+    fit = fit_discrete(demo)
+    assert np.all(fit.max_error < MIN_JERK_D10_MAX)
+    with pytest.raises(DemoError, match=r"joint\(s\) wrist missing from a JointState"):
+        read_bag(path, "joint_states", joints=["shoulder", "wrist"])
+    with pytest.raises(DemoError, match=r"no topic 'nope'; topics: /robot/joint_states \(sensor_msgs/msg/JointState\)"):
+        read_bag(path, "nope")
+
+
+def _run_fit_demo(*args):
+    return subprocess.run([sys.executable, str(FIT_DEMO), *map(str, args)], capture_output=True, text=True,
+                          timeout=120)
+
+
+def test_a_recordings_learned_trajectory_fitted_back_starts_the_next_run_at_the_same_cost(tmp_path):
+    sys.path.insert(0, str(ROOT / "test" / "tools"))
+    from make_recording import make_recording
+
+    rec = make_recording(tmp_path / "run.mcap", task="discrete_2d", updates=15, n_rollouts=8)
+    out = tmp_path / "next.yaml"
+    p = _run_fit_demo(rec.path, "--topic", "learned_trajectory", "--like", rec.path, "--out", out)
+    assert p.returncode == 0, p.stderr
+    assert "RMS" in p.stdout and "wrote" in p.stdout
+    task = load_task(out)
+    assert task.cost_name == "via_point" and task.params["via_point"] == [0.5, 0.2]  # the recorded task
+    theta = np.asarray(learner_params(out)["theta_init"])
+    _, c = task.evaluate(theta[None])
+    assert float(c.sum()) == pytest.approx(rec.costs[-1], rel=1e-9)
+    assert task.params["demo_source"].endswith("run.mcap:/learned_trajectory[15]")  # the last of U + 1 = 16
+    assert max(task.params["demo_max_error"]) < 1e-9
+
+
+def test_fit_demo_script_writes_a_task_file_and_refuses_bad_input(tmp_path):
+    t = np.linspace(0, 0.8, 81)
+    path = _write_csv(tmp_path / "reach.csv", t, _min_jerk(t, np.array([0.0, 0.0]), [1.0, 0.5]), ["s", "e"])
+    out = tmp_path / "reach.yaml"
+    p = _run_fit_demo(path, "--out", out)
+    assert p.returncode == 0, p.stderr
+    task = load_task(out)
+    assert (task.name, task.kind, task.cost_name, task.joint_names) == ("reach", "discrete", "terms", ("s", "e"))
+    assert task.params["duration"] == pytest.approx(0.8) and len(learner_params(out)["theta_init"]) == 20
+    bad = _write_csv(tmp_path / "bad.csv", [0.0, 0.1, 0.05, 0.3, 0.4], [[0.0]] * 5, ["s"])
+    p = _run_fit_demo(bad, "--out", tmp_path / "x.yaml")
+    assert p.returncode == 2 and "times must increase strictly" in p.stderr and "Traceback" not in p.stderr
+    p = _run_fit_demo(path, "--joints", "s", "w", "--out", tmp_path / "x.yaml")
+    assert p.returncode == 2 and "joint(s) w missing" in p.stderr
+    assert not (tmp_path / "x.yaml").exists()
+
+
+def test_fit_to_task_refits_a_paper_task_to_its_own_movement():
+    from core_helpers import task_params
+
+    params = task_params("rhythmic_2d")
+    dmp = load_task(ROOT / "config" / "rhythmic_2d.yaml").dmp
+    theta = np.random.default_rng(6).normal(0, 50, dmp.n_params)
+    fit = fit_to_task(_dmp_demo(dmp, theta, names=params["task.joint_names"]), params, time_origin=0.0)
+    np.testing.assert_allclose(fit.theta, theta, rtol=0, atol=1e-6 * 50)
