@@ -4,6 +4,8 @@
 
     python scripts/fit_demo.py demo.csv --out config/mine.yaml                      # discrete, D = 10
     python scripts/fit_demo.py wave.csv --kind rhythmic --period 0.5 --out config/wave.yaml
+    python scripts/fit_demo.py config/demos/reach_demo.csv --like config/reach_around_2d.yaml \
+        --cost-param control_weight:=0.0 --out config/reach_around_2d_demo.yaml
     python scripts/fit_demo.py robot.mcap --topic /joint_states --joints shoulder elbow --out config/mine.yaml
     python scripts/fit_demo.py runs/last.mcap --topic learned_trajectory --like runs/last.mcap --out config/next.yaml
 
@@ -26,6 +28,8 @@ for pkg in ("dmp_executor", "pi2_msgs_py", "pi2_learner"):
 from dmp_executor.demo_fit import METHODS, fit_discrete, fit_rhythmic, fit_to_task, fitted_task_fields  # noqa: E402
 from dmp_executor.demonstration import DemoError, read_demonstration  # noqa: E402
 from dmp_executor.task import Task, TaskError, learner_params, read_params_file  # noqa: E402
+
+import yaml  # noqa: E402
 
 
 def recorded_task(path: Path) -> tuple[dict, dict]:
@@ -85,6 +89,8 @@ def main(argv=None) -> int:
                     help="forcing: least squares on the forcing term (default); trajectory: on the positions")
     ap.add_argument("--regularisation", type=float, default=0.0, help="ridge λ on ‖θ_j‖² (default 0)")
     ap.add_argument("--like", help="keep this task (a task file or a recording): fit θ only")
+    ap.add_argument("--cost-param", action="append", default=[], metavar="NAME:=VALUE",
+                    help="set task.cost_params.NAME in the file written (a YAML value; repeatable)")
     ap.add_argument("--name", help="task name (default: the output file's stem)")
     ap.add_argument("--lambda-init", type=float, default=None, help="λ_init written beside the task (default 100)")
     ap.add_argument("--out", required=True, help="the task file to write")
@@ -109,12 +115,16 @@ def main(argv=None) -> int:
             else:
                 fit = fit_rhythmic(demo, period=args.period, baseline=args.baseline, **common)
         fields = fitted_task_fields(fit, base, name=args.name or (None if base else Path(args.out).stem))
+        for item in args.cost_param:
+            key, sep, value = item.partition(":=")
+            if not sep or not key:
+                raise ValueError(f"--cost-param must be NAME:=VALUE, got {item!r}")
+            fields[f"cost_params.{key}"] = yaml.safe_load(value)
         task = Task.from_params({f"task.{k}": v for k, v in fields.items()})  # the file must load
     except (DemoError, TaskError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     import numpy as np
-    import yaml
 
     params = {"task": nested(task.params | {k: v for k, v in fields.items() if k.startswith("demo_")}),
               "lambda_init": float(args.lambda_init or learner.get("lambda_init", 100.0)),

@@ -206,3 +206,18 @@ def test_fit_to_task_refits_a_paper_task_to_its_own_movement():
     theta = np.random.default_rng(6).normal(0, 50, dmp.n_params)
     fit = fit_to_task(_dmp_demo(dmp, theta, names=params["task.joint_names"]), params, time_origin=0.0)
     np.testing.assert_allclose(fit.theta, theta, rtol=0, atol=1e-6 * 50)
+
+
+def test_the_committed_demo_task_starts_around_the_region_and_learns():
+    """config/reach_around_2d_demo.yaml: config/demos/reach_demo.csv fitted onto reach_around_2d."""
+    from pi2_learner.experiment import run_experiment
+
+    path = ROOT / "config" / "reach_around_2d_demo.yaml"
+    task, theta = load_task(path), learner_params(path)["theta_init"]
+    zero = float(task.evaluate(np.zeros((1, task.n_params)))[1].sum())
+    start = task.dmp.rollouts(np.asarray(theta))
+    assert task.constraint_report(start.positions[0])["region_clearance"] > 0  # the demonstration goes around
+    assert float(task.evaluate(np.asarray(theta)[None])[1].sum()) < 0.01 * zero
+    assert max(task.params["demo_max_error"]) < 0.02
+    res = run_experiment(task, "pibb-cma", seed=1, updates=30, lambda_init=100.0, theta_init=theta)
+    assert res.costs[-1] < res.costs[0] and res.constraints["limit_violation"] == 0.0
