@@ -90,3 +90,15 @@ def test_a_node_refuses_a_bad_cost_at_start(node, args, words, ros_env, tmp_path
     assert "Traceback" not in p.stderr
     for w in words:
         assert w in p.stderr, (w, p.stderr)
+
+
+def test_the_launcher_refuses_a_bad_cost_before_any_node_starts(ros_env, tmp_path):
+    import sys
+
+    bad = tmp_path / "bad_cost.yaml"
+    bad.write_text(Path(REACH).read_text().replace("cost: terms", "cost: my_missing_pkg.costs:Reach"))
+    p = subprocess.run([sys.executable, str(ROOT / "scripts" / "run_pipeline.py"), "--task", str(bad),
+                        "--updates", "2", "--no-record"], env=ros_env, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2, p.stdout + p.stderr
+    assert "task.cost 'my_missing_pkg.costs:Reach': cannot import module 'my_missing_pkg.costs'" in p.stderr
+    assert "Traceback" not in p.stderr and "run:" not in p.stdout  # nothing was started

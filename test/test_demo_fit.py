@@ -221,3 +221,22 @@ def test_the_committed_demo_task_starts_around_the_region_and_learns():
     assert max(task.params["demo_max_error"]) < 0.02
     res = run_experiment(task, "pibb-cma", seed=1, updates=30, lambda_init=100.0, theta_init=theta)
     assert res.costs[-1] < res.costs[0] and res.constraints["limit_violation"] == 0.0
+
+
+def test_a_rhythmic_demonstration_becomes_a_task_with_its_period(tmp_path):
+    dmp = RhythmicDmp(goal=[0.2, -0.1], n_kernels=10, tau=3 * 0.4, duration=1.6, n_steps=160)
+    theta = np.random.default_rng(7).normal(0, 80, dmp.n_params)
+    r = dmp.rollouts(theta)
+    t = np.concatenate([[0.0], dmp.times])
+    q = np.vstack([dmp.goal[None], r.positions[0]])  # from rest on the baseline, as the DMP starts
+    path = _write_csv(tmp_path / "wave.csv", t, q, ["a", "b"])
+    out = tmp_path / "wave.yaml"
+    p = _run_fit_demo(path, "--kind", "rhythmic", "--period", "0.4", "--baseline", "0.2", "-0.1", "--steps", "160",
+                      "--method", "trajectory", "--out", out)
+    assert p.returncode == 0, p.stderr
+    task = load_task(out)
+    assert (task.kind, task.cost_name, task.params["period"]) == ("rhythmic", "amplitude", 0.4)
+    assert task.dmp.tau == pytest.approx(1.2) and task.dmp.duration == pytest.approx(1.6)
+    fitted = task.dmp.rollouts(np.asarray(learner_params(out)["theta_init"])).positions[0]
+    # positions only, resampled: the movement comes back to a small fraction of its amplitude
+    assert np.max(np.abs(fitted - r.positions[0])) < 0.01 * np.ptp(q, axis=0).min()

@@ -37,7 +37,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .joint_limits import JointLimits
-from .transformation_system import TransformationSystem
+from .transformation_system import Rollouts, TransformationSystem
 
 __all__ = ["ENTRY_POINT_GROUP", "CostParam", "CostContext", "CostError", "resolve_cost", "cost_params",
            "build_cost", "check_cost", "registered_costs"]
@@ -119,7 +119,7 @@ class CostContext:
 
 
 def registered_costs() -> dict[str, str]:
-    """name -> "module:Class" of every registered cost (entry points, then the built-ins)."""
+    """name -> "module:Class" of every registered cost (the built-ins and the entry points)."""
     out = dict(BUILTIN)
     try:
         for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
@@ -135,7 +135,8 @@ def resolve_cost(spec: str) -> type:
         raise CostError(f"task.cost must be a registered cost ({', '.join(sorted(registered_costs()))}) "
                         f"or 'package.module:Class'; got {spec!r}")
     spec = spec.strip()
-    registry = registered_costs()
+    # a built-in name needs no scan of every installed distribution's entry points (~0.1 s)
+    registry = BUILTIN if spec in BUILTIN or ":" in spec else registered_costs()
     path = registry.get(spec, spec)
     if ":" not in path:
         raise CostError(f"task.cost {spec!r} is neither a registered cost ({', '.join(sorted(registry))}) "
@@ -198,13 +199,15 @@ def build_cost(spec: str, cls: type, context: CostContext, params: Mapping[str, 
 
 def check_cost(spec: str, cost, dmp: TransformationSystem) -> None:
     """Dry evaluation at start: θ = 0 (the noiseless rollout of an untrained policy) alone and as
-    row 0 of a batch of two must give a finite (K, N) array, the same bits both times."""
+    row 0 of a batch of two must give a finite (K, N) array, the same bits both times.  The
+    second row is the noiseless movement shifted by 0.01 (any other movement will do): the θ = 0
+    movement is integrated once, nothing more, so the check costs a node almost nothing."""
     n, p = dmp.n_steps, dmp.n_params
-    theta1 = np.zeros((1, p))
-    theta2 = np.vstack([theta1, np.full((1, p), 1.0)])
+    free = dmp._free  # (3, N, J): the θ = 0 movement, which every evaluation needs anyway
+    one = Rollouts(free[0][None], free[1][None], free[2][None])
+    two = Rollouts(*(np.stack([x, x + 0.01]) for x in (free[0], free[1], free[2])))
     results = []
-    for theta in (theta1, theta2):
-        rollouts = dmp.rollouts(theta)
+    for rollouts, theta in ((one, np.zeros((1, p))), (two, np.vstack([np.zeros(p), np.ones(p)]))):
         try:
             with np.errstate(all="ignore"):
                 c = cost(rollouts, theta)
