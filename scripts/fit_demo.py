@@ -97,10 +97,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     try:
         demo = read_demonstration(args.demo, topic=args.topic, joints=args.joints, message=args.message)
-        origin = args.time_origin
-        trajectory_msg = args.topic is not None and demo.source.endswith("]")  # a JointTrajectory message
-        if origin is None and trajectory_msg:
-            origin = 0.0
+        origin = args.time_origin  # None: the demonstration's (0 for a JointTrajectory, else its first sample)
         learner = {}
         if args.like:
             base, learner = base_task(args.like)

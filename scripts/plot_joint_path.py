@@ -4,7 +4,8 @@ position limits and the forbidden region of its ``terms`` cost; and the joint sp
 speed limits.  θ comes from a result JSON (run_experiment.py --out, run_pipeline.py --result), or
 the run is made in process.
 
-    python scripts/plot_joint_path.py --task config/reach_around_2d.yaml --updates 300 --out docs/own_task/reach_around_2d.png
+    python scripts/plot_joint_path.py --task config/reach_around_2d.yaml --updates 300 \
+        --out docs/own_task/reach_around_2d.png
     python scripts/plot_joint_path.py --task config/reach_around_2d.yaml --result runs/reach.json --out reach.png
 """
 from __future__ import annotations
@@ -44,7 +45,8 @@ def main(argv=None) -> int:
     theta0 = np.asarray(params.get("theta_init") or np.zeros(task.n_params), dtype=float)
     if args.result:
         run = json.loads(args.result.read_text())["runs"][0]
-        theta, label, costs = np.asarray(run["final_theta"]), f"{run['variant']}, {run['updates']} updates", run["costs"]
+        theta, costs = np.asarray(run["final_theta"]), run["costs"]
+        label = f"{run['variant']}, {run['updates']} updates"
     else:
         from pi2_learner.experiment import run_experiment
 

@@ -47,7 +47,8 @@ def test_paper_config_files_name_their_cost_and_cost_what_the_classes_cost(name)
         np.testing.assert_array_equal(c, direct(r, theta))
     # a task without task.cost is the same task (recordings made before the plug-ins)
     old = {k: v for k, v in task.to_params().items() if k != "task.cost"}
-    np.testing.assert_array_equal(Task.from_params(old).evaluate(_thetas(task)[0])[1], task.evaluate(_thetas(task)[0])[1])
+    theta = _thetas(task)[0]
+    np.testing.assert_array_equal(Task.from_params(old).evaluate(theta)[1], task.evaluate(theta)[1])
 
 
 def test_builtin_costs_are_registered_as_entry_points():

@@ -12,7 +12,8 @@ The contract of a cost (a class):
 - ``PARAMS``: a tuple of :class:`CostParam`, its parameter schema (names, types, defaults,
   descriptions, ranges).  Nodes declare exactly these as ``task.cost_params.*``; a parameter it
   does not declare is refused.  ``TASK_FIELDS``: task fields it reads (the paper's costs read
-  ``task.via_point``… as before); these are required.
+  ``task.via_point``… as before); these are required.  ``KINDS``: the task kinds it is for
+  (default both).
 - Construction, once per node: ``Cost(context, **params)`` with a :class:`CostContext` (the
   DMP, the step times t_i = (i + 1)·T/N, J, the joint names and limits, the task fields) and the
   validated parameters (a class may define ``from_task(context, **params)`` instead).

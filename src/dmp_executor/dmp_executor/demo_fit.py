@@ -102,9 +102,16 @@ def fit_theta(dmp: TransformationSystem, y: np.ndarray, v: np.ndarray, a: np.nda
     return np.concatenate(parts)
 
 
+def _origin(demo: Demonstration, time_origin: float | None) -> float:
+    """t = 0 of the movement: given, else the demonstration's own (0 for time_from_start), else its first sample."""
+    if time_origin is not None:
+        return float(time_origin)
+    return float(demo.times[0] if demo.time_origin is None else demo.time_origin)
+
+
 def _relative(demo: Demonstration, t0: float) -> Demonstration:
     return Demonstration(demo.times - t0, demo.positions, demo.joint_names, demo.source, demo.velocities,
-                         demo.accelerations)
+                         demo.accelerations, 0.0)
 
 
 def _with_start(demo: Demonstration, start: np.ndarray) -> Demonstration:
@@ -113,7 +120,7 @@ def _with_start(demo: Demonstration, start: np.ndarray) -> Demonstration:
     pad = (lambda a, first: None if a is None else np.vstack([first, a]))  # noqa: E731
     return Demonstration(np.concatenate([[0.0], demo.times]), np.vstack([start[None], demo.positions]),
                          demo.joint_names, demo.source, pad(demo.velocities, np.zeros((1, demo.n_joints))),
-                         pad(demo.accelerations, None if demo.accelerations is None else demo.accelerations[:1]))
+                         pad(demo.accelerations, None if demo.accelerations is None else demo.accelerations[:1]), 0.0)
 
 
 def _amplitude(demo: Demonstration) -> np.ndarray:
@@ -135,12 +142,13 @@ def _finish(kind, dmp, demo, fields, regularisation, amplitude, window, method) 
 
 def fit_discrete(demo: Demonstration, *, n_kernels: int = 10, n_steps: int = 100, start=None, goal=None,
                  duration: float | None = None, tau: float | None = None, substeps: int = 10,
-                 time_origin: float | None = None, regularisation: float = 0.0, window: int = 7, method: str = "forcing") -> DemoFit:
-    """A discrete DMP fitted to ``demo``.  Times count from ``time_origin`` (default: the first
-    sample; 0 for a JointTrajectory's time_from_start).  ``start`` is needed when the demonstration
-    has no sample at the origin; ``duration`` (default: to the last sample) and ``tau`` (default:
-    the duration) fix the DMP's time axis."""
-    t0 = float(demo.times[0] if time_origin is None else time_origin)
+                 time_origin: float | None = None, regularisation: float = 0.0, window: int = 7,
+                 method: str = "forcing") -> DemoFit:
+    """A discrete DMP fitted to ``demo``.  Times count from ``time_origin`` (default: the
+    demonstration's, 0 for a JointTrajectory's time_from_start, else its first sample).  ``start``
+    is needed when the demonstration has no sample at the origin; ``duration`` (default: to the
+    last sample) and ``tau`` (default: the duration) fix the DMP's time axis."""
+    t0 = _origin(demo, time_origin)
     rel = _relative(demo, t0)
     if rel.times[0] < -1e-9:
         raise DemoError(f"demonstration ({demo.source}): samples before the time origin {t0:g} s")
@@ -197,7 +205,7 @@ def fit_rhythmic(demo: Demonstration, *, n_kernels: int = 10, n_steps: int = 100
                  baseline=None, duration: float | None = None, substeps: int = 10, time_origin: float | None = None,
                  regularisation: float = 0.0, window: int = 7, method: str = "forcing") -> DemoFit:
     """A rhythmic DMP fitted to ``demo`` (φ = 0 at the time origin, default the first sample)."""
-    t0 = float(demo.times[0] if time_origin is None else time_origin)
+    t0 = _origin(demo, time_origin)
     rel = _relative(demo, t0)
     period = dominant_period(rel) if period is None else float(period)
     g = rel.positions.mean(axis=0) if baseline is None else np.asarray(baseline, dtype=float)
@@ -211,7 +219,8 @@ def fit_rhythmic(demo: Demonstration, *, n_kernels: int = 10, n_steps: int = 100
 
 
 def fit_to_task(demo: Demonstration, task_params: Mapping[str, Any], *, n_kernels: int | None = None,
-                time_origin: float | None = None, regularisation: float = 0.0, window: int = 7, method: str = "forcing") -> DemoFit:
+                time_origin: float | None = None, regularisation: float = 0.0, window: int = 7,
+                method: str = "forcing") -> DemoFit:
     """θ fitted on the DMP of an existing task (its start, goal or baseline, times, D unless
     ``n_kernels``): the task stays, the demonstration gives the shape."""
     from .task import Task
@@ -223,7 +232,7 @@ def fit_to_task(demo: Demonstration, task_params: Mapping[str, Any], *, n_kernel
     if tuple(demo.joint_names) != tuple(task.joint_names):
         demo = demo.select(task.joint_names)
     dmp = task.dmp
-    rel = _relative(demo, float(demo.times[0] if time_origin is None else time_origin))
+    rel = _relative(demo, _origin(demo, time_origin))
     if task.kind == "discrete" and abs(rel.times[0]) > 1e-9:
         rel = _with_start(rel, dmp.start)
     fields = {k[5:]: v for k, v in task.to_params().items()}

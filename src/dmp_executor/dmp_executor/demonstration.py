@@ -44,6 +44,7 @@ class Demonstration:
     source: str = ""
     velocities: np.ndarray | None = None
     accelerations: np.ndarray | None = None
+    time_origin: float | None = None  # t = 0 of the movement (None: the first sample); 0 for time_from_start
 
     def __post_init__(self) -> None:
         t = np.asarray(self.times, dtype=float)
@@ -90,7 +91,7 @@ class Demonstration:
         idx = [self.joint_names.index(j) for j in joints]
         pick = (lambda a: None if a is None else np.asarray(a)[:, idx])  # noqa: E731
         return Demonstration(self.times, self.positions[:, idx], tuple(joints), self.source,
-                             pick(self.velocities), pick(self.accelerations))
+                             pick(self.velocities), pick(self.accelerations), self.time_origin)
 
 
 def read_csv(path: str | Path, joints: Sequence[str] | None = None) -> Demonstration:
@@ -197,7 +198,7 @@ def read_bag(path: str | Path, topic: str, joints: Sequence[str] | None = None, 
     if q is None:
         raise DemoError(f"demonstration ({source}): not every point has {len(have)} positions")
     return Demonstration(t, q, tuple(names), f"{source}[{message if message >= 0 else len(raw) + message}]",
-                         column("velocities"), column("accelerations"))
+                         column("velocities"), column("accelerations"), time_origin=0.0)
 
 
 def read_demonstration(path: str | Path, *, topic: str | None = None, joints: Sequence[str] | None = None,
