@@ -36,6 +36,8 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from machine import machine_line  # noqa: E402
+
 from dmp_executor.optimum import exact_optimum  # noqa: E402
 from dmp_executor.task import load_task, learner_params  # noqa: E402
 from pi2_learner.convergence import first_within  # noqa: E402
@@ -133,9 +135,8 @@ def _aggregate(runs: list[dict], tasks: list[str], variants: list[str]) -> list[
 def _markdown(rows: list[dict], runs: list[dict], meta: dict) -> str:
     out = [f"# Quality bench: final cost / J* ({meta['updates']} updates, K = {meta['n_rollouts']}, "
            f"seeds {', '.join(map(str, meta['seeds']))})", ""]
-    out += [f"OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']} (also OMP/MKL = 1, set before numpy "
-            f"was imported), {meta['workers']} worker processes, numpy {np.__version__}, "
-            f"Python {platform.python_version()}. Total wall time {meta['total_wall_time']:.1f} s; "
+    out += [f"{machine_line()}. OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']} (also OMP/MKL = 1, "
+            f"set before numpy was imported), {meta['workers']} worker processes. Total wall time {meta['total_wall_time']:.1f} s; "
             f"load average before/after {meta['loadavg_start']} / {meta['loadavg_end']}.", ""]
     out += ["final/J*: median and worst (largest) over the seeds. Updates: median over seeds (lower median "
             "for an even count) of the first update u with c_u ≤ (1 + tol)·J*; '-' if the median seed never "
