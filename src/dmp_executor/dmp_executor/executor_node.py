@@ -73,10 +73,10 @@ class ExecutorNode(Node):
                                f"J={self.task.dmp.n_dofs}, D={self.task.dmp.n_kernels}, N={self.task.n_steps})")
 
     def _on_rollouts(self, data: bytes) -> None:
-        try:
-            msg = c.decode_rollouts(data, n_params=self.task.n_params, n_steps=self.task.n_steps)
-        except c.MessageError as exc:
-            return self.drops.drop(t.ROLLOUTS.name, "malformed", str(exc))
+        msg = self.drops.decode(t.ROLLOUTS, c.decode_rollouts, data, n_params=self.task.n_params,
+                                n_steps=self.task.n_steps)
+        if msg is None:
+            return
         if not self.run_id:
             self.run_id = msg.run
         if msg.run != self.run_id:
@@ -93,10 +93,9 @@ class ExecutorNode(Node):
         self._tick()
 
     def _on_request(self, data: bytes) -> None:
-        try:
-            req = c.decode_rollout_request(data)
-        except c.MessageError as exc:
-            return self.drops.drop(t.ROLLOUT_REQUESTS.name, "malformed", str(exc))
+        req = self.drops.decode(t.ROLLOUT_REQUESTS, c.decode_rollout_request, data)
+        if req is None:
+            return
         if req.executor != self.executor_id:
             return  # another executor's share
         cur = self._current

@@ -26,6 +26,7 @@ from rclpy.parameter import Parameter
 from rclpy.duration import Duration
 from rclpy.qos import HistoryPolicy, QoSProfile
 
+from .contract import MessageError
 from .qos import qos_for
 from .topics import Topic
 
@@ -145,6 +146,14 @@ class DropCounter:
     def __init__(self, node: Node, period: float = 5.0) -> None:
         self._node, self._period = node, period
         self.counts: Counter[tuple[str, str]] = Counter()
+
+    def decode(self, topic: Topic, decoder: Callable[..., Any], data: bytes, **limits: Any) -> Any:
+        """``decoder(data, **limits)``, or None after counting and logging a malformed message."""
+        try:
+            return decoder(data, **limits)
+        except MessageError as exc:
+            self.drop(topic.name, "malformed", str(exc))
+            return None
 
     def drop(self, topic: str, reason: str, detail: str = "") -> None:
         self.counts[(topic, reason)] += 1
