@@ -19,10 +19,10 @@ import sys
 from pathlib import Path
 
 try:
-    from pi2_msgs_py import bag
+    import pi2_recording as bag
 except ImportError:  # run from a checkout without PYTHONPATH
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "pi2_msgs_py"))
-    from pi2_msgs_py import bag
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "pi2_recording"))
+    import pi2_recording as bag
 
 
 def default_output(src: Path) -> Path:

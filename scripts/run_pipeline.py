@@ -43,7 +43,7 @@ def build_nodes(args, task_file: Path, result_file: Path) -> list[NodeSpec]:
     # rollout_costs (which the recorder only subscribes to with --record-intermediate)
     on_rollouts = on_costs = args.extra_subscribers
     if args.record:
-        nodes.append(NodeSpec("recorder", "pi2_learner", "recorder",
+        nodes.append(NodeSpec("recorder", "pi2_recording", "recorder",
                               ["-p", f"path:={args.record}", "-p", f"run_id:={args.run_id}",
                                "-p", f"record_trajectories:={str(args.record_trajectories).lower()}",
                                "-p", f"record_intermediate:={str(args.record_intermediate).lower()}"],

@@ -22,7 +22,7 @@ from pi2_learner.convergence import convergence, first_within
 from pi2_learner.experiment import run_experiment
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
-from pi2_msgs_py.bag import BagWriter, recover
+from pi2_recording import BagWriter, recover
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "tools"))
 from make_recording import TASKS, make_foreign, make_recording  # noqa: E402

@@ -43,7 +43,7 @@ CASES = [  # node, arguments, words the message must contain
 
 @pytest.mark.parametrize("node,args,words", CASES, ids=[f"{n}:{' '.join(a)[-40:]}" for n, a, _ in CASES])
 def test_a_node_refuses_a_bad_parameter_at_start(node, args, words, ros_env):
-    pkg = "dmp_executor" if node == "executor" else "pi2_learner"
+    pkg = {"executor": "dmp_executor", "recorder": "pi2_recording"}.get(node, "pi2_learner")
     p = subprocess.run([str(find_executable(pkg, node)), "--ros-args", *args], env=ros_env,
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 2, p.stdout + p.stderr

@@ -1,4 +1,4 @@
-"""Behaviour tests of pi2_msgs_py.bag on the files it writes, read back with three independent
+"""Behaviour tests of pi2_recording (writer, reader, recovery) on the files it writes, read back with three independent
 readers (mcap's own, mcap-ros2-support's decoder, rosbags' AnyReader), plus crash recovery.
 
 Message bytes are made with rosbags' CDR serializer, never with pi2_msgs_py code.
@@ -23,8 +23,8 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from pi2_msgs_py import bag
-from pi2_msgs_py.bag import BagWriter
+import pi2_recording as bag
+from pi2_recording import BagWriter
 
 REPO = Path(__file__).resolve().parents[1]
 SHARE = Path(sys.prefix) / "share"
@@ -396,7 +396,7 @@ def test_qos_profile_conversion():
 CHILD = r"""
 import sys, time
 from rosbags.typesys import Stores, get_typestore
-from pi2_msgs_py.bag import BagWriter
+from pi2_recording import BagWriter
 ts = get_typestore(Stores.ROS2_JAZZY)
 String = ts.types["std_msgs/msg/String"]
 w = BagWriter(sys.argv[1], chunk_size=16 * 1024)
@@ -449,7 +449,7 @@ def killed(tmp_path_factory):
 def test_killed_writer_has_no_index(killed):
     path, _ = killed
     with open(path, "rb") as f:
-        assert not bag._is_finalized(f)
+        assert not bag.is_finalized(f)
         try:
             summary = make_reader(f).get_summary()
         except Exception:  # noqa: BLE001 - the seeking reader fails: fine

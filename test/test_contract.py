@@ -366,22 +366,24 @@ def test_qos_profiles_and_dict():
     assert qos.WORK.reliability == ReliabilityPolicy.RELIABLE
     assert qos.WORK.durability == DurabilityPolicy.VOLATILE
     assert qos.qos_for(topics.ROLLOUTS) is qos.LATCHED and qos.qos_for("WORK") is qos.WORK
+    # the contract's profiles as a recording stores them (pi2_recording.qos_yaml, the one serializer)
+    from pi2_recording.qos_yaml import normalize_qos, qos_profile_to_dict
     inf = {"sec": 9223372036, "nsec": 854775807}
-    assert qos.qos_to_dict(qos.LATCHED) == {
+    assert qos_profile_to_dict(qos.LATCHED) == {
         "history": 1, "depth": 1, "reliability": 1, "durability": 1, "deadline": inf,
         "lifespan": inf, "liveliness": 1, "liveliness_lease_duration": inf,
         "avoid_ros_namespace_conventions": False}
-    d = qos.qos_to_dict(qos.WORK)
+    d = qos_profile_to_dict(qos.WORK)
     assert (d["history"], d["depth"], d["reliability"], d["durability"]) == (2, 0, 1, 2)
     assert list(d) == ["history", "depth", "reliability", "durability", "deadline", "lifespan",
                        "liveliness", "liveliness_lease_duration", "avoid_ros_namespace_conventions"]
-    names = qos.qos_to_dict(qos.LATCHED, enum_names=True)
+    names = normalize_qos(qos.LATCHED)
     assert (names["history"], names["reliability"], names["durability"], names["liveliness"]) == (
         "keep_last", "reliable", "transient_local", "automatic")
     from rclpy.duration import Duration
     from rclpy.qos import QoSProfile
     p = QoSProfile(depth=5, deadline=Duration(seconds=1, nanoseconds=5))
-    assert qos.qos_to_dict(p)["deadline"] == {"sec": 1, "nsec": 5}
+    assert qos_profile_to_dict(p)["deadline"] == {"sec": 1, "nsec": 5}
 
 
 def test_all_decoders_only_raise_message_error():

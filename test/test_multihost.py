@@ -44,7 +44,7 @@ from pi2_learner.analysis import load_run
 from pi2_learner.experiment import run_experiment
 from pi2_learner.launcher import find_executable
 from pi2_msgs_py import contract as c
-from pi2_msgs_py.bag import iter_raw
+from pi2_recording.reader import iter_raw
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

@@ -8,12 +8,12 @@ from pathlib import Path
 
 import pytest
 
-PACKAGES = ('pi2_msgs_py', 'dmp_executor', 'pi2_learner')
+PACKAGES = ('pi2_msgs_py', 'dmp_executor', 'pi2_recording', 'pi2_learner')
 EXECUTABLES = {  # package -> {executable: module that the console script and the wrapper run}
     'dmp_executor': {'executor': 'dmp_executor.executor_node'},
     'pi2_learner': {'learner': 'pi2_learner.learner_node',
-                    'coordinator': 'pi2_learner.coordinator_node',
-                    'recorder': 'pi2_learner.recorder_node'},
+                    'coordinator': 'pi2_learner.coordinator_node'},
+    'pi2_recording': {'recorder': 'pi2_recording.recorder_node'},
 }
 # exec_depend keys that are not ROS packages -> the module that provides them
 PYTHON_DEPS = {'python3-numpy': 'numpy', 'python3-yaml': 'yaml',

@@ -22,7 +22,7 @@ from dmp_executor.task import load_task
 from pi2_learner.analysis import load_run
 from pi2_learner.experiment import run_experiment
 from pi2_learner.launcher import find_executable
-from pi2_msgs_py.bag import iter_raw
+from pi2_recording.reader import iter_raw
 from pi2_msgs_py.contract import decode_rollout_request
 
 pytestmark = pytest.mark.ros

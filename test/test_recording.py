@@ -16,7 +16,7 @@ import yaml
 
 from dmp_executor.task import Task
 from pi2_msgs_py import contract as c
-from pi2_msgs_py.bag import iter_raw, message_definition, read_metadata
+from pi2_recording import iter_raw, message_definition, read_metadata
 
 pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parent.parent

@@ -3,12 +3,13 @@
 <package format="3">
   <name>pi2_learner</name>
   <version>0.1.0</version>
-  <description>PI2, PIBB and CMA-ES learners for DMP parameters, with ROS 2 learner, coordinator and recorder nodes.</description>
+  <description>PI2, PIBB and CMA-ES learners for DMP parameters, with ROS 2 learner and coordinator nodes, and the analysis of recorded runs.</description>
   <maintainer email="pi2-maintainers@example.com">PI2 maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>dmp_executor</exec_depend>
   <exec_depend>pi2_msgs_py</exec_depend>
+  <exec_depend>pi2_recording</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

@@ -7,7 +7,6 @@ package_name = 'pi2_learner'
 executables = {
     'learner': 'pi2_learner.learner_node',
     'coordinator': 'pi2_learner.coordinator_node',
-    'recorder': 'pi2_learner.recorder_node',
 }
 
 data_files = [

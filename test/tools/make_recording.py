@@ -2,7 +2,7 @@
 """A test tool: write a synthetic run recording (one MCAP file) in the recorder's layout.
 
 The in-process learner runs the real loop (``learner.ask()`` → ``task.evaluate`` → ``tell``) and
-every message the ROS pipeline would carry is written with :class:`pi2_msgs_py.bag.BagWriter` and
+every message the ROS pipeline would carry is written with :class:`pi2_recording.BagWriter` and
 the contract's encoders, so the expected numbers are known exactly:
 
 * per iteration u = 0 … U−1: /rollouts, /rollout_costs (``executors`` chunks), /noiseless_trajectory,
@@ -35,7 +35,7 @@ from dmp_executor.task import Task
 from pi2_learner.experiment import learner_for_task
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
-from pi2_msgs_py.bag import BagWriter
+from pi2_recording import BagWriter
 from pi2_msgs_py.qos import qos_for
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # test/: the suite's shared helpers

@@ -5,7 +5,7 @@
     print(to_markdown(summary(runs)))
     plot_costs(runs, "costs.png")
 
-What is read (see ``pi2_learner.recorder_node`` and ``pi2_msgs_py.topics``/``contract``):
+What is read (see ``pi2_recording.format`` and ``pi2_msgs_py.topics``/``contract``):
 
 * topics, matched by their last path component (``/ns/progress`` is the progress topic):
   ``progress`` (per iteration u = 0 … U: noiseless cost, exploration λ, best rollout cost; U is the
@@ -40,7 +40,8 @@ import numpy as np
 from dmp_executor.optimum import exact_optimum
 from dmp_executor.task import Task, TaskError
 from pi2_msgs_py import contract as c
-from pi2_msgs_py.bag import MCAP_MAGIC, iter_raw, read_metadata
+from pi2_recording import format as fmt
+from pi2_recording.reader import MCAP_MAGIC, channel_topics, iter_raw, read_metadata
 
 from .convergence import convergence, first_within
 

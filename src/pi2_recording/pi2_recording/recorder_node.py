@@ -10,11 +10,10 @@ got what), are left out unless ``record_intermediate:=true``.
 
 The file: profile ``ros2``, schemas ``pkg/msg/Type`` in ``ros2msg`` with their dependencies,
 ``cdr`` messages, ``offered_qos_profiles`` per channel, zstd chunks, indexes and a summary
-(see ``pi2_msgs_py.bag``).  Metadata records: ``pi2_run`` (run_id, config — the learner's, from
-``run_status`` —, started_at, ended_at, end: completed | interrupted | failed, versions,
-recorded_topics; written when the run starts and again, final, at the end: the last one counts)
-and ``parameters:<node>`` (every node's parameters, read through the standard parameter
-services once the run is running).
+(see :mod:`.writer`).  What a recording holds -- the metadata records ``pi2_run`` and
+``parameters:<node>``, the topics, their QoS, the totals recorded instead of the per-step costs of
+a black-box variant -- is :mod:`.format`; every node's parameters are read through the standard
+parameter services once the run is running.
 
 On SIGINT/SIGTERM the file is finalized; after SIGKILL ``scripts/recover_mcap.py`` recovers
 every finished chunk.
@@ -35,11 +34,12 @@ from rclpy.parameter_client import AsyncParameterClient
 
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
-from pi2_msgs_py.bag import BagWriter
-from pi2_msgs_py.qos import qos_for
 from pi2_msgs_py.ros_io import StartupError, declare, subscription
 
-VERSIONS = ("pi2_learner", "dmp_executor", "pi2_msgs_py", "ros-jazzy-rclpy", "ros-jazzy-rmw-fastrtps-cpp",
+from . import format as fmt
+from .writer import BagWriter
+
+VERSIONS = ("pi2_learner", "dmp_executor", "pi2_msgs_py", "pi2_recording", "ros-jazzy-rclpy", "ros-jazzy-rmw-fastrtps-cpp",
             "numpy", "mcap", "cma")
 
 
@@ -84,16 +84,14 @@ class RecorderNode(Node):
         self.last_activity = time.monotonic()
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._writer = threading.Thread(target=self._write_loop, name="mcap-writer", daemon=True)
-        skip = set() if self.record_intermediate else {t.ROLLOUT_COSTS, t.NOISELESS_TRAJECTORY, t.EXECUTOR_READY}
-        if not self.record_trajectories:
-            skip.add(t.ROLLOUT_TRAJECTORIES)
-        self.topics = [tp for tp in t.ALL_TOPICS if tp not in skip]
+        self.topics = fmt.recorded_topics(trajectories=self.record_trajectories,
+                                          intermediate=self.record_intermediate)
         # rollouts last: the learner starts when the recorder subscribes to it, and by then every
         # other topic must have its publisher matched, or the run's first messages would be missed
         self._subs = []
         for tp in self.topics:
             name = self.resolve_topic_name(tp.name)
-            self.bag.add_topic(name, tp.type_name, qos=qos_for(tp))
+            self.bag.add_topic(name, tp.type_name, qos=fmt.offered_qos(tp))
             if tp is not t.ROLLOUTS:
                 self._subs.append((tp, subscription(self, tp, self._callback(name, tp))))
         self._since = time.monotonic()
@@ -186,7 +184,7 @@ class RecorderNode(Node):
         if result is None or len(result.values) != len(names):
             return
         values = {n: json.dumps(parameter_value_to_python(v)) for n, v in zip(names, result.values)}
-        self.bag.add_metadata(f"parameters:{fq}", {**values, **unset})
+        self.bag.add_metadata(f"{fmt.PARAMETERS_PREFIX}{fq}", {**values, **unset})
 
     # -- metadata and the end -----------------------------------------------------------------------
     def _write_run_metadata(self, *, final: bool) -> None:
@@ -194,9 +192,8 @@ class RecorderNode(Node):
                 "versions": json.dumps(package_versions()),
                 "recorded_topics": json.dumps([self.resolve_topic_name(tp.name) for tp in self.topics])}
         if final:
-            end = {"done": "completed", "failed": "failed"}.get(self.state, "interrupted")
-            data.update(ended_at=_now_iso(), end=end)
-        self.bag.add_metadata("pi2_run", data)
+            data.update(ended_at=_now_iso(), end=fmt.end_of(self.state))
+        self.bag.add_metadata(fmt.RUN_METADATA, data)
 
     def on_shutdown(self) -> None:
         """Write what is queued, the final metadata, and finish the file."""
