@@ -9,9 +9,12 @@ shared by several executors the rollouts the coordinator handed to each. Writes 
 cost, exploration, best rollout cost, cost/J*), costs.png and exploration.png (all runs, one panel
 per task, log scale), <stem>_trajectory.png per run (the last learned trajectory with the
 via-point or the amplitude limits). A directory argument stands for the *.mcap files in it.
+Files of the same run (same run id: a run resumed into a second recording) are analysed as one run.
+A file that cannot be read (missing, not a recording of this project, no configuration) is skipped
+and listed, with the reason, on stderr and in summary.md.
 
-Exit status: 0 done (incomplete runs are analysed and noted); 2 a file is missing or is not a
-recording of this project (nothing is written).
+Exit status: 0 at least one run analysed (incomplete runs are analysed and noted, unreadable
+files skipped); 2 nothing could be analysed (nothing is written) or bad usage.
 """
 from __future__ import annotations
 
@@ -20,8 +23,7 @@ import sys
 from pathlib import Path
 
 from pi2_learner.analysis import (
-    RecordingError,
-    load_run,
+    load_runs,
     per_update_table,
     plot_costs,
     plot_exploration,
@@ -63,13 +65,14 @@ def _shares(runs) -> list[str]:
         counts = run.rollouts_per_executor()
         if len(counts) > 1:
             total = sum(counts.values())
-            lines.append(f"{run.path.name}: " + ", ".join(f"{e} {n} ({100 * n / total:.0f}%)" for e, n in counts.items()))
+            lines.append(f"{run.file}: " + ", ".join(f"{e} {n} ({100 * n / total:.0f}%)" for e, n in counts.items()))
     return lines
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                 epilog="exit status: 0 done, 2 missing file or not a recording (or bad usage)")
+                                 epilog="exit status: 0 at least one run analysed (unreadable files are skipped "
+                                        "and listed), 2 nothing could be analysed (or bad usage)")
     ap.add_argument("files", nargs="+", type=Path, metavar="FILE.mcap",
                     help="recordings (a directory: its *.mcap files)")
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "analysis", help="output directory")
@@ -82,17 +85,12 @@ def main(argv: list[str] | None = None) -> int:
     if not paths:
         print(f"analyse_runs: error: no .mcap file in {', '.join(map(str, args.files))}", file=sys.stderr)
         return 2
-    runs, errors = [], []
-    for p in paths:
-        try:
-            runs.append(load_run(p))
-        except FileNotFoundError:
-            errors.append(f"{p}: no such file")
-        except RecordingError as exc:
-            errors.append(str(exc))
-    if errors:
-        for e in errors:
-            print(f"analyse_runs: error: {e}", file=sys.stderr)
+    runs, skipped = load_runs(paths)
+    skipped_lines = [f"{p}: {reason}" for p, reason in skipped]
+    for line in skipped_lines:
+        print(f"analyse_runs: skipped {line}", file=sys.stderr)
+    if not runs:
+        print(f"analyse_runs: error: none of the {len(paths)} file(s) could be analysed", file=sys.stderr)
         return 2
 
     rows = summary(runs)
@@ -115,11 +113,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.format in ("md", "both"):
         md = table + ("\nNotes:\n\n" + "".join(f"- {n}\n" for n in notes) if notes else "")
         md += ("\nRollouts handed to each executor:\n\n" + "".join(f"- {n}\n" for n in shares) if shares else "")
+        md += ("\nSkipped files:\n\n" + "".join(f"- {n}\n" for n in skipped_lines) if skipped_lines else "")
         (out / "summary.md").write_text(md, encoding="utf-8")
         written.append(out / "summary.md")
     if args.format in ("csv", "both"):
         written.append(to_csv(rows, out / "summary.csv"))
-    stems = _stems(paths)
+    stems = _stems([run.path for run in runs])
     for run, stem in zip(runs, stems):
         written.append(to_csv(per_update_table(run), out / f"{stem}_updates.csv"))
     if not args.no_plots:
@@ -129,7 +128,7 @@ def main(argv: list[str] | None = None) -> int:
             try:
                 written.append(plot_trajectory(run, out / f"{stem}_trajectory.png"))
             except LookupError as exc:
-                print(f"analyse_runs: {run.path.name}: no trajectory plot: {exc}", file=sys.stderr)
+                print(f"analyse_runs: {run.file}: no trajectory plot: {exc}", file=sys.stderr)
     print(f"\nwrote {len(written)} files to {out}", file=sys.stderr)
     return 0
 

@@ -441,7 +441,7 @@ def test_script_exit_codes(discrete, tmp_path):
     assert p.returncode == 2 and "missing.mcap: no such file" in p.stderr
     assert not (tmp_path / "o1").exists()
     foreign = make_foreign(tmp_path / "foreign.mcap")
-    p = _script(str(discrete.path), str(foreign), "--out", str(tmp_path / "o2"))
+    p = _script(str(foreign), "--out", str(tmp_path / "o2"))
     assert p.returncode == 2 and "foreign.mcap: not a recording of a pi2 run" in p.stderr
     assert not (tmp_path / "o2").exists()
     text = tmp_path / "x.mcap"

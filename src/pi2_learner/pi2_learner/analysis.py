@@ -49,6 +49,8 @@ __all__ = [
     "RecordingError",
     "RecordedRun",
     "load_run",
+    "load_runs",
+    "merge_resumed",
     "per_update_table",
     "summary",
     "run_notes",
@@ -62,13 +64,11 @@ __all__ = [
     "UPDATE_COLUMNS",
 ]
 
-RUN_METADATA = "pi2_run"
-PARAMETERS_PREFIX = "parameters:"
-ENDS = ("completed", "interrupted", "failed")
-_READ = ("progress", "run_status", "learned_trajectory", "noiseless_trajectory")
-_PROJECT_TOPICS = frozenset({"rollouts", "rollout_costs", "rollout_trajectories", "noiseless_trajectory",
-                             "rollout_requests", "executor_ready", "iteration_costs", "learned_trajectory", "learned_cost",
-                             "progress", "run_status"})
+RUN_METADATA = fmt.RUN_METADATA
+PARAMETERS_PREFIX = fmt.PARAMETERS_PREFIX
+ENDS = fmt.ENDS
+_READ = fmt.ANALYSED_TOPICS
+_PROJECT_TOPICS = fmt.PROJECT_TOPICS
 
 
 class RecordingError(ValueError):
@@ -105,13 +105,19 @@ class RecordedRun:
     topics: dict[str, str] = field(default_factory=dict)  # short name -> stored topic name
     parameters: dict[str, dict[str, Any]] = field(default_factory=dict)  # node -> {name: value}
     notes: list[str] = field(default_factory=list)  # what is missing or odd, for the reader
+    parts: list[Path] = field(default_factory=list)  # the files of a resumed run (merge_resumed); else []
     _raw_trajectories: dict[str, list[bytes]] = field(default_factory=dict, repr=False)
     _trajectories: dict[str, dict[int, c.Trajectory]] = field(default_factory=dict, repr=False)
 
     @property
     def name(self) -> str:
-        """The file's stem (used for output file names)."""
+        """The file's stem (used for output file names; a resumed run's: its first file's)."""
         return self.path.stem
+
+    @property
+    def file(self) -> str:
+        """The file's name, or the names of a resumed run's files joined by '+'."""
+        return "+".join(p.name for p in self.parts) if self.parts else self.path.name
 
     @property
     def seed(self) -> Any:
@@ -145,13 +151,14 @@ class RecordedRun:
         if base is None:
             return {}
         counts: Counter[str] = Counter()
-        for _topic, _type, _t, data in iter_raw(self.path, topics=[_namespace(base) + "/rollout_requests"]):
-            try:
-                req = c.decode_rollout_request(data)
-            except c.MessageError:
-                continue
-            if not self.run_id or req.run == self.run_id:
-                counts[req.executor] += len(req.rollouts)
+        for path in self.parts or [self.path]:
+            for _topic, _type, _t, data in iter_raw(path, topics=[_namespace(base) + "/rollout_requests"]):
+                try:
+                    req = c.decode_rollout_request(data)
+                except c.MessageError:
+                    continue
+                if not self.run_id or req.run == self.run_id:
+                    counts[req.executor] += len(req.rollouts)
         return dict(sorted(counts.items()))
 
     def _decoded(self, topic: str) -> dict[int, c.Trajectory]:
@@ -211,20 +218,6 @@ def _namespace(topic: str) -> str:
     return topic.rstrip("/").rsplit("/", 1)[0]
 
 
-def _channel_topics(path: Path) -> list[str] | None:
-    """Topics of a finalized file from its summary (no message is read); None when unfinished."""
-    from mcap.reader import make_reader
-
-    try:
-        with open(path, "rb") as f:
-            summary = make_reader(f).get_summary()
-    except Exception:  # noqa: BLE001 - no footer/summary: the caller scans
-        return None
-    if summary is None:
-        return None
-    return sorted({ch.topic for ch in summary.channels.values()})
-
-
 def _resolve(candidates: Iterable[str], recorded: Sequence[str]) -> tuple[dict[str, str], list[str]]:
     """short name -> the stored topic to read.  Several namespaces: the recorder's own (its
     ``recorded_topics``), else the one holding ``progress`` (then the most wanted topics)."""
@@ -261,6 +254,35 @@ def load_run(path: str | os.PathLike[str]) -> RecordedRun:
     """Read one recording.  FileNotFoundError when it does not exist, RecordingError when it is not
     an MCAP recording of a run of this project (or its configuration cannot be rebuilt)."""
     p = Path(path)
+    metadata = _read_metadata(p)
+    run_meta = metadata.get(RUN_METADATA, {})
+    notes: list[str] = []
+    raw, chosen, all_topics, finalized = _read_topics(p, _recorded_topics(run_meta), notes)
+    _check_ours(p, run_meta, all_topics, finalized, notes)
+    statuses = _statuses(raw.get(chosen.get("run_status", ""), ()), notes)
+    config = _config(p, run_meta, statuses)
+    run_id = _run_id(run_meta, config, statuses)
+    mine = [s for s in statuses if not run_id or s.get("run") == run_id]
+    task = _task(p, config)
+    planned = _planned_updates(config)
+    progress, run_id = _progress(raw.get(chosen.get("progress", ""), ()), run_id, notes)
+    its, costs, expl, best = _curves(progress, planned, notes)
+    end = run_meta.get("end") or None
+    state = mine[-1]["state"] if mine else None
+    has_final = planned is not None and bool(np.any(its == planned))
+    _completeness_notes(its, planned, has_final, end, state, notes)
+    traj_raw = {short: raw.get(chosen[short], []) for short in ("learned_trajectory", "noiseless_trajectory")
+                if short in chosen}
+    return RecordedRun(
+        path=p, run_id=run_id, config=config, variant=str(config.get("variant", "?")), task=task, iterations=its,
+        costs=costs, exploration=expl, best_rollout_cost=best, complete=has_final and end == "completed", end=end,
+        metadata=metadata, updates_planned=planned, state=state, started_at=run_meta.get("started_at"),
+        ended_at=run_meta.get("ended_at"), finalized=finalized, topics=dict(chosen),
+        parameters=_parameters(metadata), notes=notes, _raw_trajectories=traj_raw)
+
+
+def _read_metadata(p: Path) -> dict[str, dict[str, str]]:
+    """The file's metadata records, once it is known to be an MCAP file."""
     if not p.exists():
         raise FileNotFoundError(f"{p}: no such file")
     if not p.is_file():
@@ -269,21 +291,27 @@ def load_run(path: str | os.PathLike[str]) -> RecordedRun:
         if f.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
             raise RecordingError(f"{p}: not an MCAP file (no MCAP magic at the start)")
     try:
-        metadata = read_metadata(p)
+        return read_metadata(p)
     except Exception as exc:  # noqa: BLE001
         raise RecordingError(f"{p}: unreadable MCAP file: {exc}") from None
-    run_meta = metadata.get(RUN_METADATA, {})
-    recorded = _json(run_meta.get("recorded_topics"), []) or []
-    if not isinstance(recorded, list):
-        recorded = []
 
-    channels = _channel_topics(p)
-    finalized = channels is not None
+
+def _recorded_topics(run_meta: Mapping[str, str]) -> list[str]:
+    """The recorder's own topics (its ``recorded_topics``), [] when unknown."""
+    recorded = _json(run_meta.get("recorded_topics"), []) or []
+    return recorded if isinstance(recorded, list) else []
+
+
+def _read_topics(p: Path, recorded: list[str], notes: list[str]
+                 ) -> tuple[dict[str, list[bytes]], dict[str, str], list[str], bool]:
+    """The raw messages of the analysed topics: (messages by stored topic, short name -> stored topic,
+    every topic of the file, finalized).  A finalized file is read through its index (only the
+    analysed topics' chunks), an unfinished one in one scan."""
+    channels = channel_topics(p)
     raw: dict[str, list[bytes]] = {}
-    notes: list[str] = []
     try:
-        if finalized:
-            chosen, notes = _resolve(channels, recorded)
+        if channels is not None:
+            chosen, more = _resolve(channels, recorded)
             if chosen:
                 for topic, _type, _t, data in iter_raw(p, topics=list(chosen.values())):
                     raw.setdefault(topic, []).append(data)
@@ -294,11 +322,17 @@ def load_run(path: str | os.PathLike[str]) -> RecordedRun:
                 seen.add(topic)
                 if _short(topic) in _READ:
                     raw.setdefault(topic, []).append(data)
-            chosen, notes = _resolve(seen | set(raw), recorded)
+            chosen, more = _resolve(seen | set(raw), recorded)
             all_topics = sorted(seen)
     except Exception as exc:  # noqa: BLE001 - mcap raises many kinds
         raise RecordingError(f"{p}: unreadable MCAP file: {exc}") from None
+    notes.extend(more)
+    return raw, chosen, all_topics, channels is not None
 
+
+def _check_ours(p: Path, run_meta: Mapping[str, str], all_topics: list[str], finalized: bool,
+                notes: list[str]) -> None:
+    """RecordingError unless the file is a recording of a run of this project."""
     ours = {_short(t) for t in all_topics} & _PROJECT_TOPICS
     if not run_meta and not ({"progress", "run_status"} & ours):
         shown = ", ".join(all_topics[:8]) + (" ..." if len(all_topics) > 8 else "") or "none"
@@ -308,42 +342,59 @@ def load_run(path: str | os.PathLike[str]) -> RecordedRun:
         notes.append("the file has no footer (recorder killed, or still recording): read up to the damage; "
                      "scripts/recover_mcap.py makes a finalized copy")
 
-    # run_status: the last configuration and state
+
+def _statuses(messages: Iterable[bytes], notes: list[str]) -> list[dict]:
+    """The decoded run_status messages, in order."""
     statuses: list[dict] = []
-    bad_status = 0
-    for data in raw.get(chosen.get("run_status", ""), ()):
+    bad = 0
+    for data in messages:
         try:
             statuses.append(c.decode_status(data))
         except c.MessageError:
-            bad_status += 1
-    if bad_status:
-        notes.append(f"{bad_status} malformed run_status message(s) skipped")
+            bad += 1
+    if bad:
+        notes.append(f"{bad} malformed run_status message(s) skipped")
+    return statuses
 
+
+def _config(p: Path, run_meta: Mapping[str, str], statuses: list[dict]) -> dict[str, Any]:
+    """The learner's configuration: the metadata's, else the last run_status message's."""
     config = _json(run_meta.get("config"))
     if not isinstance(config, dict):
         config = next((s["config"] for s in reversed(statuses) if isinstance(s.get("config"), dict)), None)
     if not isinstance(config, dict):
         raise RecordingError(f"{p}: the run's configuration is missing (no 'config' in the '{RUN_METADATA}' "
                              "metadata or in any run_status message)")
+    return config
+
+
+def _run_id(run_meta: Mapping[str, str], config: Mapping[str, Any], statuses: list[dict]) -> str:
     run_id = str(run_meta.get("run_id") or config.get("run_id") or "")
     if not run_id and statuses:
         run_id = str(statuses[-1].get("run", ""))
-    mine = [s for s in statuses if not run_id or s.get("run") == run_id]
-    state = mine[-1]["state"] if mine else None
+    return run_id
 
+
+def _task(p: Path, config: Mapping[str, Any]) -> Task:
     try:
-        task = Task.from_params(config.get("task") or {})
+        return Task.from_params(config.get("task") or {})
     except TaskError as exc:
         raise RecordingError(f"{p}: the recorded task cannot be rebuilt: {exc}") from None
-    variant = str(config.get("variant", "?"))
-    planned = config.get("updates")
-    planned = int(planned) if isinstance(planned, (int, float)) and not isinstance(planned, bool) else None
 
-    # progress: one entry per iteration (a repeated one: the last counts)
+
+def _planned_updates(config: Mapping[str, Any]) -> int | None:
+    """U of the configuration (None when it is not a number)."""
+    planned = config.get("updates")
+    return int(planned) if isinstance(planned, (int, float)) and not isinstance(planned, bool) else None
+
+
+def _progress(messages: Iterable[bytes], run_id: str, notes: list[str]) -> tuple[dict[int, c.Progress], str]:
+    """The run's progress messages by iteration (a repeated one: the last counts), and the run id
+    (with no id anywhere else: the run with the most messages)."""
     progress: dict[int, c.Progress] = {}
     runs_seen: Counter[str] = Counter()
     bad = 0
-    for data in raw.get(chosen.get("progress", ""), ()):
+    for data in messages:
         try:
             m = c.decode_progress(data)
         except c.MessageError:
@@ -352,7 +403,7 @@ def load_run(path: str | os.PathLike[str]) -> RecordedRun:
         runs_seen[m.run] += 1
         if not run_id or m.run == run_id:
             progress[m.iteration] = m
-    if not run_id and runs_seen:  # no id anywhere else: the run with the most messages
+    if not run_id and runs_seen:
         run_id = runs_seen.most_common(1)[0][0]
         progress = {k: v for k, v in progress.items() if v.run == run_id}
     if bad:
@@ -360,6 +411,11 @@ def load_run(path: str | os.PathLike[str]) -> RecordedRun:
     other = sum(n for r, n in runs_seen.items() if r != run_id)
     if other:
         notes.append(f"{other} progress message(s) of other runs ignored")
+    return progress, run_id
+
+
+def _curves(progress: Mapping[int, c.Progress], planned: int | None, notes: list[str]):
+    """(iterations, costs, exploration, best rollout costs), aligned, iterations beyond U dropped."""
     its = np.array(sorted(progress), dtype=int)
     if planned is not None and its.size and its[-1] > planned:
         notes.append(f"progress iterations beyond U = {planned} ignored")
@@ -367,12 +423,14 @@ def load_run(path: str | os.PathLike[str]) -> RecordedRun:
     costs = np.array([progress[u].cost for u in its], dtype=float)
     expl = np.array([progress[u].exploration for u in its], dtype=float)
     best = np.array([progress[u].best_cost for u in its], dtype=float)
+    return its, costs, expl, best
 
-    end = run_meta.get("end") or None
+
+def _completeness_notes(its: np.ndarray, planned: int | None, has_final: bool, end: str | None,
+                        state: str | None, notes: list[str]) -> None:
+    """Say what is missing: iterations, the final evaluation, the end of the recording."""
     if end is not None and end not in ENDS:
         notes.append(f"unknown end value {end!r}")
-    has_final = planned is not None and bool(np.any(its == planned))
-    complete = has_final and end == "completed"
     if its.size == 0:
         notes.append("no progress message: the run recorded no iteration")
     elif its[0] != 0 or np.any(np.diff(its) != 1):
@@ -390,20 +448,83 @@ def load_run(path: str | os.PathLike[str]) -> RecordedRun:
     elif not has_final:
         notes.append("end says completed, but the final evaluation is missing")
 
-    parameters: dict[str, dict[str, Any]] = {}
-    for name, values in metadata.items():
-        if name.startswith(PARAMETERS_PREFIX):
-            parameters[name[len(PARAMETERS_PREFIX):]] = {k: _json(v, v) for k, v in values.items()}
 
-    traj_raw = {short: raw.get(chosen[short], []) for short in ("learned_trajectory", "noiseless_trajectory")
-                if short in chosen}
+def _parameters(metadata: Mapping[str, Mapping[str, str]]) -> dict[str, dict[str, Any]]:
+    """node -> {parameter: value} of the ``parameters:<node>`` records."""
+    return {name[len(PARAMETERS_PREFIX):]: {k: _json(v, v) for k, v in values.items()}
+            for name, values in metadata.items() if name.startswith(PARAMETERS_PREFIX)}
+
+
+def load_runs(paths: Iterable[str | os.PathLike[str]]) -> tuple[list[RecordedRun], list[tuple[Path, str]]]:
+    """Every readable recording of ``paths``, a resumed run's files merged (:func:`merge_resumed`),
+    and the skipped files with the reason: ``(runs, [(path, reason), ...])``."""
+    runs: list[RecordedRun] = []
+    skipped: list[tuple[Path, str]] = []
+    for path in paths:
+        try:
+            runs.append(load_run(path))
+        except FileNotFoundError:
+            skipped.append((Path(path), "no such file"))
+        except RecordingError as exc:
+            reason = str(exc)
+            prefix = f"{Path(path)}: "
+            skipped.append((Path(path), reason[len(prefix):] if reason.startswith(prefix) else reason))
+    return merge_resumed(runs), skipped
+
+
+_PART_NOTES = ("incomplete:", "the run ended", "no end in", "end says completed", "iteration(s) missing")
+
+
+def merge_resumed(runs: Sequence[RecordedRun]) -> list[RecordedRun]:
+    """Recordings of the same run (same run id, e.g. a run resumed with ``--resume`` into a second
+    file) as one run: the union of their iterations (where two files hold an iteration, the later
+    file's counts: a resumed run repeats the iterations after its last checkpoint, with the same
+    numbers), the configuration and end of the file that got furthest, the trajectories of all.
+    Its convergence is then that of the whole run.  Other runs are returned as they are, in order."""
+    groups: dict[str, list[RecordedRun]] = {}
+    out: list[RecordedRun | str] = []
+    for r in runs:
+        if not r.run_id:
+            out.append(r)
+        elif r.run_id not in groups:
+            groups[r.run_id] = [r]
+            out.append(r.run_id)
+        else:
+            groups[r.run_id].append(r)
+    return [item if isinstance(item, RecordedRun) else _merge(groups[item]) for item in out]
+
+
+def _merge(parts: list[RecordedRun]) -> RecordedRun:
+    if len(parts) == 1:
+        return parts[0]
+    parts = sorted(parts, key=lambda r: (int(r.iterations[-1]) if r.iterations.size else -1, r.started_at or ""))
+    last = parts[-1]
+    rows: dict[int, tuple[float, float, float]] = {}
+    for r in parts:
+        rows.update({int(u): (c_, e, b) for u, c_, e, b in zip(r.iterations, r.costs, r.exploration,
+                                                                r.best_rollout_cost)})
+    its = np.array(sorted(rows), dtype=int)
+    costs, expl, best = (np.array([rows[u][k] for u in its], dtype=float) for k in range(3))
+    planned = last.updates_planned
+    has_final = planned is not None and bool(np.any(its == planned))
+    spans = ", ".join(f"{r.path.name}: {r.iterations[0]}..{r.iterations[-1]}" if r.iterations.size
+                      else f"{r.path.name}: none" for r in parts)
+    notes = [f"one run in {len(parts)} files (iterations {spans})"]
+    notes += [f"{r.path.name}: {n}" for r in parts for n in r.notes if not any(k in n for k in _PART_NOTES)]
+    _completeness_notes(its, planned, has_final, last.end, last.state, notes)
+    raw: dict[str, list[bytes]] = {}
+    for r in parts:
+        for topic, messages in r._raw_trajectories.items():
+            raw.setdefault(topic, []).extend(messages)
+    metadata = {k: v for r in parts for k, v in r.metadata.items()}
+    parameters = {k: v for r in parts for k, v in r.parameters.items()}
     return RecordedRun(
-        path=p, run_id=run_id, config=config, variant=variant, task=task, iterations=its, costs=costs,
-        exploration=expl, best_rollout_cost=best, complete=complete, end=end, metadata=metadata,
-        updates_planned=planned, state=state, started_at=run_meta.get("started_at"),
-        ended_at=run_meta.get("ended_at"), finalized=finalized,
-        topics={k: v for k, v in chosen.items()}, parameters=parameters, notes=notes,
-        _raw_trajectories=traj_raw)
+        path=parts[0].path, run_id=last.run_id, config=last.config, variant=last.variant, task=last.task,
+        iterations=its, costs=costs, exploration=expl, best_rollout_cost=best,
+        complete=has_final and last.end == "completed", end=last.end, metadata=metadata, updates_planned=planned,
+        state=last.state, started_at=parts[0].started_at, ended_at=last.ended_at,
+        finalized=all(r.finalized for r in parts), topics=dict(last.topics), parameters=parameters, notes=notes,
+        parts=[r.path for r in parts], _raw_trajectories=raw)
 
 
 def _as_run(run: RecordedRun | str | os.PathLike[str]) -> RecordedRun:
@@ -448,7 +569,7 @@ def summary(runs: Iterable[RecordedRun | str | os.PathLike[str]]) -> list[dict[s
         cst = r.costs
         opt = r.optimum
         row: dict[str, Any] = {k: None for k in SUMMARY_COLUMNS}
-        row.update(file=r.path.name, run_id=r.run_id, task=r.task.name, variant=r.variant, seed=r.seed,
+        row.update(file=r.file, run_id=r.run_id, task=r.task.name, variant=r.variant, seed=r.seed,
                    updates=r.updates_done, planned=r.updates_planned, complete=r.complete, end=r.end,
                    optimum=opt)
         if cst.size:
@@ -471,7 +592,7 @@ def summary(runs: Iterable[RecordedRun | str | os.PathLike[str]]) -> list[dict[s
 
 def run_notes(runs: Iterable[RecordedRun]) -> list[str]:
     """``"<file>: <note>"`` for every note of every run (incomplete, crashed, skipped messages)."""
-    return [f"{r.path.name}: {n}" for r in runs for n in r.notes]
+    return [f"{r.file}: {n}" for r in runs for n in r.notes]
 
 
 def _columns(rows: Sequence[Mapping[str, Any]], columns: Sequence[str] | None) -> list[str]:
@@ -579,8 +700,14 @@ def _by_task(runs: Sequence[RecordedRun]) -> dict[str, list[RecordedRun]]:
 def _label(r: RecordedRun, group: Sequence[RecordedRun]) -> str:
     style = VARIANT_STYLES.get(r.variant, {})
     label = style.get("label", r.variant)
-    if sum(1 for o in group if o.variant == r.variant) > 1:
-        label += f" (seed {r.seed})" if r.seed is not None else f" ({r.name})"
+    same_variant = [o for o in group if o.variant == r.variant]
+    same_seed = [o for o in same_variant if o.seed == r.seed]
+    if len(same_seed) > 1:  # the same task, variant and seed: told apart by run id, else by file
+        ids = [o.run_id for o in same_seed]
+        which = f"run {r.run_id}" if r.run_id and ids.count(r.run_id) == 1 else r.file
+        label += f" (seed {r.seed}, {which})" if r.seed is not None else f" ({which})"
+    elif len(same_variant) > 1:
+        label += f" (seed {r.seed})" if r.seed is not None else f" ({r.file})"
     if not r.complete:
         label += f" [incomplete: {r.updates_done}/{r.updates_planned}]"
     return label
@@ -626,7 +753,7 @@ def plot_costs(runs: Iterable[RecordedRun | str | os.PathLike[str]], path: str |
             opt = group[0].optimum
             if opt > 0:
                 ax.axhline(opt, color="0.55", linewidth=0.8, zorder=0, label=f"J* = {opt:.6g}")
-        _update_axis(ax, task, "cost (log scale)", [r for r in group if r.costs.size])
+        _update_axis(ax, task, "noiseless cost J (task cost units, log scale)", [r for r in group if r.costs.size])
         ax.grid(True, which="minor", alpha=0.1)
         ax.legend(fontsize="small")
     if title:
@@ -640,7 +767,7 @@ def _update_axis(ax, task: str, ylabel: str, shown: list[RecordedRun]) -> None:
 
     ax.set_yscale("log")
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_xlabel("update")
+    ax.set_xlabel("update u (number of updates of θ)")
     ax.set_ylabel(ylabel)
     ax.set_title(task)
     ax.grid(True, which="major", alpha=0.3)
@@ -660,7 +787,7 @@ def plot_exploration(runs: Iterable[RecordedRun | str | os.PathLike[str]], path:
             if r.exploration.size:
                 ax.plot(r.iterations, _positive(r.exploration), label=_label(r, group), **style)
         shown = [r for r in group if r.exploration.size]
-        _update_axis(ax, task, "exploration λ (log scale)", shown)
+        _update_axis(ax, task, "exploration λ = trace(Σ)/P (θ units², log scale)", shown)
         if shown:
             ax.legend(fontsize="small")
     if title:
@@ -706,7 +833,8 @@ def plot_trajectory(run: RecordedRun | str | os.PathLike[str], path: str | os.Pa
             ax.plot([cst.via_time], [cst.via_point[j]], marker="X", markersize=10, color="black",
                     linestyle="none", label=f"via-point (t_v = {cst.via_time:g} s, q_v = {cst.via_point[j]:g})")
             ax.plot([t[-1]], [task.dmp.goal[j]], marker="s", markersize=6, markerfacecolor="none",
-                    color="0.3", linestyle="none", label="goal g")
+                    color="0.3", linestyle="none", label=f"goal g = {task.dmp.goal[j]:g}", clip_on=False,
+                    zorder=5)
         else:
             cst = task.cost
             ax.axhline(cst.q_max[j], color="#d62728", linestyle="--", linewidth=1.0, label="q_max = g + A/2")
@@ -720,10 +848,9 @@ def plot_trajectory(run: RecordedRun | str | os.PathLike[str], path: str | os.Pa
                     linestyle="none", label="phase 0 samples")
             ax.plot(t[cst.min_steps], traj.positions[cst.min_steps, j], marker="v", color="#1f77b4",
                     linestyle="none", label="phase π samples")
-        ax.set_ylabel(names[j])
+        ax.set_ylabel(f"{names[j]} position q (m or rad)")
         ax.grid(True, alpha=0.3)
         ax.set_xlim(0.0, float(t[-1]))
-        if j == 0:
-            ax.legend(fontsize="x-small", loc="best", ncols=2)
+        ax.legend(fontsize="x-small", loc="best", ncols=2)  # every panel: the via-point/limits are per joint
     axes[-1].set_xlabel("time (s)")
     return _save(fig, path)
