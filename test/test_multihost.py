@@ -268,7 +268,9 @@ def test_a_run_across_network_namespaces_gives_the_single_host_costs(star, ros_e
     rec = load_run(record)
     assert rec.complete and rec.end == "completed" and rec.notes == [], rec.notes
     assert rec.run_id == run_id and rec.costs.tolist() == mh["costs"]
-    closed = [c.decode_iteration_costs(d, n_steps=n) for _, _, _, d in iter_raw(record, topics=["iteration_costs"])]
+    # pibb-cma: the recording holds each closed iteration's K totals (pi2_recording.format)
+    closed = [c.decode_iteration_costs(d, n_steps=1)
+              for _, _, _, d in iter_raw(record, topics=["iteration_total_costs"])]
     assert [x.iteration for x in closed] == list(range(UPDATES + 1))
     assert all(x.run == run_id for x in closed)
     assert [x.costs.shape[0] for x in closed] == [k] * UPDATES + [1]

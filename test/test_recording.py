@@ -53,7 +53,8 @@ def test_the_file_is_a_ros2_bag_with_the_installed_schemas_and_qos(recorded):
         assert s.encoding == "ros2msg" and s.data.decode() == message_definition(name)
     assert "MSG: trajectory_msgs/JointTrajectoryPoint" in schemas["trajectory_msgs/msg/JointTrajectory"].data.decode()
     channels = {ch.topic: ch for ch in summary.channels.values()}
-    assert {"/rollouts", "/iteration_costs", "/learned_trajectory", "/learned_cost", "/progress", "/run_status",
+    # pibb-cma: the K totals of each closed iteration instead of its K x N costs (pi2_recording.format)
+    assert {"/rollouts", "/iteration_total_costs", "/learned_trajectory", "/learned_cost", "/progress", "/run_status",
             "/rollout_trajectories"} <= set(channels)
     for topic, ch in channels.items():
         assert ch.message_encoding == "cdr"
@@ -96,7 +97,7 @@ def test_decoded_values_equal_what_was_published(recorded):
     assert costs == result["costs"]  # iteration 0 … U, bit for bit
     assert [m.data[1] for m in progress] == result["exploration"]
     with AnyReader([path]) as reader:
-        conns = [x for x in reader.connections if x.topic == "/iteration_costs"]
+        conns = [x for x in reader.connections if x.topic == "/iteration_total_costs"]
         closed = [reader.deserialize(raw, conn.msgtype) for conn, _, raw in reader.messages(connections=conns)]
         conns = [x for x in reader.connections if x.topic == "/rollout_trajectories"]
         trajs = [reader.deserialize(raw, conn.msgtype) for conn, _, raw in reader.messages(connections=conns)]

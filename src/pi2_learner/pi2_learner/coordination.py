@@ -214,7 +214,9 @@ class CoordinatorProtocol:
             # the learner asks again for an iteration closed already: it was restarted (resume)
             # after the costs went out, or the sample came again; the learner drops a repeat
             it = self.recent.get(key)
-            return [SendIterationCosts(it.run, it.iteration, it.costs)] if it is not None and it.costs is not None else []
+            if it is not None and it.costs is not None:
+                return [SendIterationCosts(it.run, it.iteration, it.costs)]
+            return []
         if self.open is not None and self.open.key == key:
             return []  # the latched sample again (e.g. after a reconnect)
         if self.open is not None and msg.iteration < self.open.iteration:

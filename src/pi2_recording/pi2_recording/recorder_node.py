@@ -39,8 +39,8 @@ from pi2_msgs_py.ros_io import StartupError, declare, subscription
 from . import format as fmt
 from .writer import BagWriter
 
-VERSIONS = ("pi2_learner", "dmp_executor", "pi2_msgs_py", "pi2_recording", "ros-jazzy-rclpy", "ros-jazzy-rmw-fastrtps-cpp",
-            "numpy", "mcap", "cma")
+VERSIONS = ("pi2_learner", "dmp_executor", "pi2_msgs_py", "pi2_recording", "ros-jazzy-rclpy",
+            "ros-jazzy-rmw-fastrtps-cpp", "numpy", "mcap", "cma")
 
 
 def _now_iso() -> str:
@@ -66,7 +66,8 @@ class RecorderNode(Node):
                                            "also record every rollout's trajectory (rollout_trajectories)")
         self.record_intermediate = declare(self, "record_intermediate", False,
                                            "also record rollout_costs and noiseless_trajectory (they repeat "
-                                           "iteration_costs and learned_trajectory) and executor_ready")
+                                           "iteration_costs and learned_trajectory) and executor_ready, and "
+                                           "the per-step iteration_costs of a black-box variant (else its totals)")
         compression = declare(self, "compression", "zstd", "chunk compression", choices=("zstd", "none"))
         chunk = declare(self, "chunk_size", 1 << 20, "bytes per chunk (a SIGKILL loses at most one)",
                         low=1 << 12, high=1 << 30)
@@ -89,6 +90,8 @@ class RecorderNode(Node):
         # rollouts last: the learner starts when the recorder subscribes to it, and by then every
         # other topic must have its publisher matched, or the run's first messages would be missed
         self._subs = []
+        self._costs_name = self.resolve_topic_name(t.ITERATION_COSTS.name)
+        self._totals_name: str | None = None  # registered when the first totals are written
         for tp in self.topics:
             name = self.resolve_topic_name(tp.name)
             self.bag.add_topic(name, tp.type_name, qos=fmt.offered_qos(tp))
@@ -131,7 +134,26 @@ class RecorderNode(Node):
             if item is None:
                 return
             name, data, stamp = item
+            if name == self._costs_name and self._totals_only():
+                name, data = self._totals(data)
             self.bag.write(name, data, log_time_ns=stamp)
+
+    def _totals_only(self) -> bool:
+        """Record a closed iteration's K totals instead of its K × N costs (see :mod:`.format`)."""
+        config = self.config
+        return (not self.record_intermediate and isinstance(config, dict)
+                and not fmt.uses_step_costs(config.get("variant")))
+
+    def _totals(self, data: bytes) -> tuple[str, bytes]:
+        try:
+            totals = fmt.encode_total_costs(data)
+        except c.MessageError:
+            return self._costs_name, data  # recorded as it came
+        if self._totals_name is None:
+            name = self.resolve_topic_name(fmt.ITERATION_TOTAL_COSTS)
+            self.bag.add_topic(name, t.ITERATION_COSTS.type_name, qos=fmt.offered_qos(t.ITERATION_COSTS))
+            self._totals_name = name
+        return self._totals_name, totals
 
     def _on_status(self, data: bytes) -> None:
         try:
@@ -190,7 +212,8 @@ class RecorderNode(Node):
     def _write_run_metadata(self, *, final: bool) -> None:
         data = {"run_id": self.run_id, "config": json.dumps(self.config), "started_at": self.started_at,
                 "versions": json.dumps(package_versions()),
-                "recorded_topics": json.dumps([self.resolve_topic_name(tp.name) for tp in self.topics])}
+                "recorded_topics": json.dumps([self.resolve_topic_name(tp.name) for tp in self.topics]
+                                              + ([self._totals_name] if self._totals_name else []))}
         if final:
             data.update(ended_at=_now_iso(), end=fmt.end_of(self.state))
         self.bag.add_metadata(fmt.RUN_METADATA, data)
