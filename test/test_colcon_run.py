@@ -127,8 +127,8 @@ def test_emulated_environment_is_what_the_setup_script_gives(install, ros_env):
 # -- (c) the packages come from the install --------------------------------------------------------------
 def test_installed_interpreter_imports_the_packages_from_the_install(install, user_env):
     script = exe(install, "pi2_learner", "learner")
-    code = ("import importlib.metadata as m, pi2_learner, dmp_executor, pi2_msgs_py\n"
-            "for mod in (pi2_learner, dmp_executor, pi2_msgs_py): print(mod.__name__, mod.__file__)\n"
+    code = ("import importlib.metadata as m, pi2_learner, dmp_executor, pi2_msgs_py, pi2_recording\n"
+            "for mod in (pi2_learner, dmp_executor, pi2_msgs_py, pi2_recording): print(mod.__name__, mod.__file__)\n"
             "print('dist', m.distribution('pi2-learner')._path)\n")
     p = subprocess.run([interpreter(script), "-c", code], env=user_env, capture_output=True, text=True,
                        timeout=START_TIMEOUT)
@@ -146,7 +146,7 @@ def test_installed_learner_itself_runs_the_installed_code(install, user_env):
     p = subprocess.run([str(exe(install, "pi2_learner", "learner")), "--ros-args", "-p", "variant:=foo"],
                        env=env, capture_output=True, text=True, timeout=START_TIMEOUT)
     assert p.returncode != 0
-    for pkg in PACKAGES:
+    for pkg in (p_ for p_ in PACKAGES if p_ != "pi2_recording"):  # the learner needs no recording code
         paths = set(re.findall(rf"(/\S*/{pkg}/(?:__pycache__/)?__init__\.\S*?)'?(?:\s|$)", p.stderr))
         assert paths, f"no import of {pkg} in the verbose output"
         outside = [q for q in paths if not Path(q).is_relative_to(site_packages(install, pkg))]
