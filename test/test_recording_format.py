@@ -2,16 +2,22 @@
 from __future__ import annotations
 
 import copy
+import json
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
+from pi2_learner import analysis as an
 from pi2_learner.experiment import learner_for_task
 from pi2_learner.variants import VARIANTS
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
 from pi2_recording import format as fmt
+from pi2_recording import iter_raw, read_metadata
 from pi2_recording.qos_yaml import normalize_qos, qos_profiles_yaml
 
 import core_helpers as H
@@ -82,3 +88,40 @@ def test_the_black_box_variants_need_only_the_totals(variant):
     assert same == (not fmt.uses_step_costs(variant)), variant
     if same:
         assert np.array_equal(learner.ask(), twin.ask())
+
+
+# -- through ROS 2: what the recorder writes for each kind of variant ---------------------------------------
+
+RUN = [sys.executable, str(Path(__file__).resolve().parent.parent / "scripts" / "run_pipeline.py")]
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("variant, options, per_step, totals", [
+    ("pi2-cma", [], True, False),  # its update uses the per-step costs: the K x N matrix
+    ("cma-es", [], False, True),  # totals only
+    ("pibb", ["--record-intermediate"], True, False),  # the matrix on request (the totals would repeat it)
+])
+def test_the_recorder_keeps_what_the_variant_needs(variant, options, per_step, totals, ros_env, tmp_path):
+    path, result = tmp_path / "run.mcap", tmp_path / "result.json"
+    p = subprocess.run(RUN + ["--task", "discrete_2d", "--variant", variant, "--updates", "4", "-p", "n_rollouts:=6",
+                              "--record", str(path), "--result", str(result), *options],
+                       env=ros_env, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    res = json.loads(result.read_text())["runs"][0]
+    full = [c.decode_iteration_costs(d) for _, _, _, d in iter_raw(path, topics=["iteration_costs"])]
+    sums = [c.decode_iteration_costs(d, n_steps=1) for _, _, _, d in iter_raw(path, topics=["iteration_total_costs"])]
+    assert bool(full) == per_step and bool(sums) == totals
+    for closed in (full, sums):
+        if closed:
+            assert [x.iteration for x in closed] == list(range(5))
+            assert [x.costs.shape[0] for x in closed] == [6] * 4 + [1]
+    for x in full:
+        assert x.costs.shape[1] == 100 and x.costs[0].sum() == res["costs"][x.iteration]
+    for x in sums:  # the learner's own totals, bit for bit
+        assert x.costs[0, 0] == res["costs"][x.iteration]
+        if x.iteration < 4:
+            assert x.costs[:, 0].min() == res["best_rollout_cost"][x.iteration]
+    recorded = json.loads(read_metadata(path)["pi2_run"]["recorded_topics"])
+    assert ("/iteration_total_costs" in recorded) == totals
+    run = an.load_run(path)
+    assert run.complete and run.costs.tolist() == res["costs"]
