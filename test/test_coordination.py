@@ -217,3 +217,17 @@ def test_stop_gives_up_the_gaps():
         assert [a.iteration for a in of(PublishLearned, out)] == ([0] if u == 0 else [])
     assert [a.iteration for a in p.on_timer(now=1.0, retry_timeout=2.0)] == []  # within LEARNED_WAIT
     assert [a.iteration for a in p.on_stop(now=1.0)] == [2]
+
+
+def test_a_trajectory_that_comes_after_the_next_iteration_opened_is_still_published_first():
+    """Topics are not ordered with each other: iteration 0's noiseless trajectory may arrive after its
+    costs closed it and iteration 1 opened.  It still goes out, before iteration 1's."""
+    p = CoordinatorProtocol()
+    p.on_rollouts(rollouts(0, k=1), now=0.0)
+    assert of(PublishLearned, p.on_costs(costs(0, 0, matrix(1)), now=0.0)) == []
+    p.on_rollouts(rollouts(1, k=1), now=0.1)
+    traj1, data1 = trajectory(1)
+    p.on_trajectory(traj1, data1, now=0.1)
+    assert of(PublishLearned, p.on_costs(costs(1, 0, matrix(1)), now=0.2)) == []  # 1 waits for 0
+    traj0, data0 = trajectory(0)
+    assert [a.iteration for a in p.on_trajectory(traj0, data0, now=0.3)] == [0, 1]

@@ -152,11 +152,14 @@ class LearnedSequencer:
     def __init__(self, *, wait: float = LEARNED_WAIT) -> None:
         self.wait = wait
         self.last = -1
+        self._started = False
         self._queue: dict[int, Iteration] = {}  # complete, waiting for their turn
 
     def start_at(self, iteration: int) -> None:
-        """The first iteration this node sees is ``iteration`` (0, or later after a resume)."""
-        if self.last < 0 and not self._queue:
+        """An iteration opens; the first one this node sees (0, or later after a resume) starts the
+        sequence.  Only the first: iteration 0's trajectory may come after iteration 1 opened."""
+        if not self._started:
+            self._started = True
             self.last = iteration - 1
 
     def offer(self, it: Iteration) -> None:
