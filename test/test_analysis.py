@@ -22,7 +22,7 @@ from pi2_learner.convergence import convergence, first_within
 from pi2_learner.experiment import run_experiment
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
-from pi2_msgs_py.bag import BagWriter, recover
+from pi2_recording import BagWriter, recover
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "tools"))
 from make_recording import TASKS, make_foreign, make_recording  # noqa: E402
@@ -441,7 +441,7 @@ def test_script_exit_codes(discrete, tmp_path):
     assert p.returncode == 2 and "missing.mcap: no such file" in p.stderr
     assert not (tmp_path / "o1").exists()
     foreign = make_foreign(tmp_path / "foreign.mcap")
-    p = _script(str(discrete.path), str(foreign), "--out", str(tmp_path / "o2"))
+    p = _script(str(foreign), "--out", str(tmp_path / "o2"))
     assert p.returncode == 2 and "foreign.mcap: not a recording of a pi2 run" in p.stderr
     assert not (tmp_path / "o2").exists()
     text = tmp_path / "x.mcap"
