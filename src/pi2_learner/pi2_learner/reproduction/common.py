@@ -1,0 +1,119 @@
+"""What every step of the reproduction shares: the paper's tasks and variants, the repository's
+paths, the machine and code a run used, and the report's number formats."""
+from __future__ import annotations
+
+import datetime as dt
+import math
+import os
+import platform
+import subprocess
+from pathlib import Path
+from typing import Any
+
+
+def _repository_root() -> Path:
+    """The checkout: $PI2_ROOT (scripts/env.sh sets it), else the tree this file lies in."""
+    env = os.environ.get("PI2_ROOT")
+    if env and (Path(env) / "config").is_dir():
+        return Path(env).resolve()
+    here = Path(__file__).resolve().parents[4]  # src/pi2_learner/pi2_learner/reproduction/common.py
+    return here if (here / "config").is_dir() else Path.cwd().resolve()
+
+
+ROOT = _repository_root()
+PAPER_TASKS = ("discrete_2d", "discrete_3d", "rhythmic_2d", "rhythmic_3d")
+ALL_VARIANTS = ("pi2", "pi2-cma", "pibb", "pibb-cma", "cma-es")
+PI2_FAMILY = ("pi2", "pi2-cma", "pibb", "pibb-cma")  # the paper's four; cma-es is our baseline
+CMA_VARIANTS = ("pi2-cma", "pibb-cma")  # the variants with an eigenvalue floor
+NAMES = {"pi2": "PI²", "pi2-cma": "PI²-CMA", "pibb": "PI^BB", "pibb-cma": "PI^BB-CMA", "cma-es": "CMA-ES"}
+
+
+def now() -> str:
+    return dt.datetime.now().astimezone().isoformat(timespec="seconds")
+
+
+def loadavg() -> str:
+    try:
+        return " ".join(Path("/proc/loadavg").read_text().split()[:3])
+    except OSError:
+        return "?"
+
+
+def cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "?"
+
+
+def git_state() -> dict[str, Any]:
+    """The code the runs used: HEAD and the modified files under src/, config/ (read-only git calls)."""
+    def git(*a: str) -> str:
+        try:
+            return subprocess.run(["git", "--no-optional-locks", *a], cwd=ROOT, capture_output=True, text=True,
+                                  timeout=20).stdout.rstrip("\n")
+        except (OSError, subprocess.SubprocessError):
+            return ""
+    return {"head": git("rev-parse", "--short=10", "HEAD").strip() or "?",
+            "modified": [ln[3:] for ln in git("status", "--porcelain", "--", "src", "config",
+                                                "scripts/run_pipeline.py").splitlines() if ln.strip()]}
+
+
+def code(g: dict[str, Any] | None) -> str:
+    """A git_state() in words."""
+    if not g:
+        return "?"
+    return f"commit `{g['head']}`" + (f" with local changes to {', '.join(g['modified'])}" if g["modified"]
+                                     else " (src/, config/ and scripts/run_pipeline.py unmodified)")
+
+
+def size(n: int | None) -> str:
+    if n is None:
+        return "-"
+    for unit, f in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= f:
+            return f"{n / f:.3g} {unit}"
+    return f"{n} B"
+
+
+def rel(p: Path) -> str:
+    """``p`` relative to the repository when it lies inside it."""
+    try:
+        return str(Path(p).resolve().relative_to(ROOT))
+    except ValueError:
+        return str(p)
+
+
+def task_file(task: str) -> Path:
+    """A paper task's file under config/, or ``task`` itself (a task file)."""
+    return ROOT / "config" / f"{task}.yaml" if task in PAPER_TASKS else Path(task)
+
+
+def task_name(task: str) -> str:
+    return task if task in PAPER_TASKS else Path(task).stem
+
+
+def fmt(v: Any, spec: str = ".6g") -> str:
+    """A number for the report; '-' for a missing one."""
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    return format(v, spec)
+
+
+def upd(v: Any) -> str:
+    """An update index for the report; 'never' for a missing one."""
+    return "never" if v is None else str(v)
+
+
+def order_key(v: Any) -> float:
+    """An update index to compare ('never' is after every update)."""
+    return math.inf if v is None else float(v)
+
+
+def ordered_tasks(names) -> list[str]:
+    """The paper's tasks in the paper's order, then any others sorted."""
+    names = set(names)
+    return [t for t in PAPER_TASKS if t in names] + sorted(names - set(PAPER_TASKS))
