@@ -212,12 +212,14 @@ def main(argv: list[str] | None = None) -> int:
     executed = sum(j.status in ("done", "failed") for j in jobs)
     if executed and timing["git_after_runs"] != timing["git_start"]:
         problems.append(f"the code changed while the runs were made: {code(timing['git_start'])} at the start, "
-                        f"{code(timing['git_after_runs'])} after the last run — the runs may not all use the same code")
+                        f"{code(timing['git_after_runs'])} after the last run — the runs may not all use the same "
+                        "code")
     timing["total"] = time.perf_counter() - t_start
     making = record_history(args, jobs, timing)
     path = report.write_report(args.out, args, jobs, rows, figs, verify, timing, problems, making, sweep, sweep_fig)
     n_figs = len(figures.figure_paths(figs)) + (sweep_fig is not None)
-    print(f"\nwrote {path}, summary.csv and {n_figs} figure(s) to {args.out}; total {timing['total']:.0f} s", flush=True)
+    print(f"\nwrote {path}, summary.csv and {n_figs} figure(s) to {args.out}; total {timing['total']:.0f} s",
+          flush=True)
     for p in problems:
         print(f"problem: {p}", file=sys.stderr)
     ok = all(j.status in ("done", "reused") for j in jobs) and all(r.complete for r in runs.values()) \

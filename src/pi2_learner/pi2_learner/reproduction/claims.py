@@ -97,7 +97,8 @@ def _cma_lower_than_pibb(rows: Rows, tasks: Sequence[str]) -> list[Case]:
         if _have(rows, t, ("pi2-cma", "pibb")):
             a, b = _fin(rows, t, "pi2-cma"), _fin(rows, t, "pibb")
             h = lower(a, b)
-            out.append(Case(t, h, f"final/J* PI²-CMA {a:.6f} vs PI^BB {b:.6f} — PI²-CMA {_word(h, 'lower', 'higher')}"))
+            out.append(Case(t, h, f"final/J* PI²-CMA {a:.6f} vs PI^BB {b:.6f} — "
+                                  f"PI²-CMA {_word(h, 'lower', 'higher')}"))
     return out
 
 
@@ -190,8 +191,8 @@ def _pibb_cma_converges_first(rows: Rows, tasks: Sequence[str]) -> list[Case]:
             me = _conv(rows, t, "pibb-cma")
             h = me < math.inf and all(me <= _conv(rows, t, v) for v in PI2_FAMILY)
             f = _first(rows, t, lambda v: _conv(rows, t, v))
-            out.append(Case(t, h, f"first to converge {NAMES[f]} ({upd(rows[(t, f)]['converged_at'])})"
-                                  + ("" if f == "pibb-cma" else f"; PI^BB-CMA {upd(rows[(t, 'pibb-cma')]['converged_at'])}")))
+            mine = "" if f == "pibb-cma" else f"; PI^BB-CMA {upd(rows[(t, 'pibb-cma')]['converged_at'])}"
+            out.append(Case(t, h, f"first to converge {NAMES[f]} ({upd(rows[(t, f)]['converged_at'])}){mine}"))
     return out
 
 
@@ -214,8 +215,8 @@ def _pibb_cma_first_within_1pct(rows: Rows, tasks: Sequence[str]) -> list[Case]:
             me = _w1(rows, t, "pibb-cma")
             h = me < math.inf and all(me <= _w1(rows, t, v) for v in PI2_FAMILY)
             f = _first(rows, t, lambda v: _w1(rows, t, v))
-            out.append(Case(t, h, f"first within 1 % of J* {NAMES[f]} ({upd(rows[(t, f)]['within_1pct_at'])})"
-                                  + ("" if f == "pibb-cma" else f"; PI^BB-CMA {upd(rows[(t, 'pibb-cma')]['within_1pct_at'])}")))
+            mine = "" if f == "pibb-cma" else f"; PI^BB-CMA {upd(rows[(t, 'pibb-cma')]['within_1pct_at'])}"
+            out.append(Case(t, h, f"first within 1 % of J* {NAMES[f]} ({upd(rows[(t, f)]['within_1pct_at'])}){mine}"))
     return out
 
 
@@ -313,6 +314,7 @@ def _notes_5(rows: Rows, tasks: Sequence[str], results: dict[str, list[Case]]) -
              "optimum does not have the full amplitude — a property of the task, not of the learners"
              if ext and ext_opt else ""]
     if via or lim:
+        out.append("")
         out.append("In absolute terms: " + "; ".join(p for p in parts if p) + ".")
     return out
 
@@ -330,7 +332,8 @@ CLAIMS: tuple[Claim, ...] = (
     Claim(1, "Looking only at PI^{BB} and PI^2 -CMA, we see that the latter achieves a lower cost in all cases, "
              "despite showing slower convergence speed in discrete problems.",
           (Check("1a", "PI²-CMA ends lower than PI^BB (all tasks)", _cma_lower_than_pibb),
-           Check("1b", "PI²-CMA converges later than PI^BB (discrete tasks, paper's criteria)", _cma_slower_than_pibb)),
+           Check("1b", "PI²-CMA converges later than PI^BB (discrete tasks, paper's criteria)",
+                 _cma_slower_than_pibb)),
           _notes_1),
     Claim(2, "Moreover, the PI^{BB} variant showed particularly poor results in rhythmic movement learning, which can "
              "be explained by the lack of specificity of the cost function (eq. 2 only imposes maximum and minimum "

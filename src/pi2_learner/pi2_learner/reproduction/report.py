@@ -97,7 +97,8 @@ def _how(args, jobs, rows, timing, tasks, history) -> list[str]:
     n_repeated = sum(len(j.info.get("earlier_attempts") or []) for j in jobs)
     L.append(f"- seed {args.seed}, {args.updates} updates, tasks {', '.join(tasks)}, variants "
              f"{', '.join(args.variants)}; `--jobs {args.jobs}` (runs at once), ROS domain id"
-             + (f" {args.domain_base}" if args.jobs == 1 else f"s {args.domain_base}–{args.domain_base + args.jobs - 1}")
+             + (f" {args.domain_base}" if args.jobs == 1
+                else f"s {args.domain_base}–{args.domain_base + args.jobs - 1}")
              + ", localhost-only discovery.")
     L.append(f"- each run: `scripts/run_pipeline.py --task T --variant V --updates {args.updates} --seed {args.seed} "
              "--record RUNS_DIR/T_V.mcap --publish-trajectories none --domain-id D` — recorder, coordinator, one "
@@ -118,12 +119,14 @@ def _how(args, jobs, rows, timing, tasks, history) -> list[str]:
                      + ("" if g2 in (None, g) else f" at the start, {code(g2)} after the last run (see Problems)")
                      + ".")
     if timing["git_end"] != (made[-1].get("git_after_runs") or made[-1].get("git_start") or timing["git_end"]):
-        L.append(f"- the code changed after the last run, while the recordings were analysed: {code(timing['git_end'])} "
+        L.append("- the code changed after the last run, while the recordings were analysed: "
+                 f"{code(timing['git_end'])} "
                  "at the end (the recordings are not affected; the in-process check and the analysis ran on that "
                  "tree).")
     if n_reused == 0:
         L.append(f"- date {timing['started_at']} – {timing['ended_at']}; **total wall time of the reproduction "
-                 f"{timing['total']:.0f} s ({timing['total'] / 60:.1f} min)**: runs {timing['runs']:.0f} s, reading the "
+                 f"{timing['total']:.0f} s ({timing['total'] / 60:.1f} min)**: runs {timing['runs']:.0f} s, "
+                 "reading the "
                  f"recordings {timing['load']:.0f} s, the in-process check {timing['verify']:.0f} s, figures and "
                  f"report {timing['report']:.0f} s" + (f", the λ_init sweep {timing['sweep']:.0f} s"
                                                       if timing.get("sweep") is not None else "") + ".")
@@ -211,7 +214,8 @@ def _results_table(rows: dict, tasks: list[str]) -> list[str]:
     for t in tasks:
         rs = [r for r in rows.values() if r["task"] == t]
         L.append(f"**{t}** — J* = {rs[0]['optimum']:.10g}, initial cost c_0 = {rs[0]['initial_cost']:.6g}\n")
-        L.append("| variant | final cost | final/J* | conv (−95 % / <1 % Δ) | ≤ 5 % J* | ≤ 1 % J* | constraint | "
+        L.append("| variant | final cost | final/J* | conv (−95 % / <1 % Δ) | ≤ 5 % J* | ≤ 1 % J* | "
+                 "constraint | "
                  "recording | run (loop) | read |")
         L.append("|---|---:|---:|---:|---:|---:|---|---:|---:|---:|")
         for r in rs:
@@ -290,7 +294,8 @@ def sweep_section(data: dict, figure: Path | None) -> list[str]:
                      for v, t in sorted(sw.timings(data).items(), key=lambda x: -x[1]["median"])) + ".",
          ""]
     if figure is not None:
-        L += ["Updates to 1 % of J* (top; × : never) and final/J* − 1 (bottom, log) against λ_init, per variant and "
+        L += ["Updates to 1 % of J* (top; × : never) and final/J* − 1 (bottom, log) against λ_init, per variant "
+              "and "
               "task: median over the seeds, bars from the best to the worst seed.\n",
               f"![λ_init sweep]({figure.name})\n"]
     L += ["Per variant and λ_init, per task: median first update within 1 % of J* over the seeds / the worst "

@@ -351,7 +351,8 @@ def plot(data: dict, path: Path) -> Path:
             shift = 10 ** (0.06 * (i - (n - 1) / 2))  # side by side, not on top of each other
             xs, w_med, w_lo, w_hi, never, f_med, f_lo, f_hi = [], [], [], [], [], [], [], []
             for lam in lambdas:
-                rs = [r for r in data["runs"] if r["task"] == t and r["variant"] == v and float(r["lambda_init"]) == lam]
+                rs = [r for r in data["runs"]
+                      if r["task"] == t and r["variant"] == v and float(r["lambda_init"]) == lam]
                 if not rs:
                     continue
                 w = sorted(order_key(r["within_1pct_at"]) for r in rs)
