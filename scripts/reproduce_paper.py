@@ -81,13 +81,18 @@ def parser() -> argparse.ArgumentParser:
     g = ap.add_argument_group("the claims across λ_init (in process, numpy only; --tasks and --variants apply)")
     g.add_argument("--lambda-sweep", action="store_true",
                    help="also run the λ_init sweep and add it to the report (4 tasks x 5 variants x 5 λ_init x 3 "
-                        "seeds = 300 runs: about 20-40 min on 2 cores, vanilla pi2 most of it)")
+                        "seeds, vanilla pi2 on seed 1 only: 260 runs of 1000 updates; measured ~30 min on 2 "
+                        "shared cores, about half that on idle ones)")
     g.add_argument("--sweep-lambdas", type=float, nargs="+", default=list(sw.LAMBDAS), metavar="L",
                    help=f"λ_init values (default {' '.join(f'{x:g}' for x in sw.LAMBDAS)})")
     g.add_argument("--sweep-seeds", type=int, nargs="+", default=list(sw.SEEDS), metavar="S",
                    help=f"seeds (default {' '.join(map(str, sw.SEEDS))})")
     g.add_argument("--sweep-updates", type=int, default=None, help="updates per sweep run (default: --updates)")
     g.add_argument("--sweep-workers", type=int, default=2, help="worker processes (default 2)")
+    g.add_argument("--sweep-pi2-seeds", default=str(sw.DEFAULT_SLOW_SEEDS), metavar="N|all",
+                   help=f"vanilla pi2 (per-step exploration, ~10x slower than the others) runs only the first N of "
+                        f"--sweep-seeds (default {sw.DEFAULT_SLOW_SEEDS}; 'all': every seed, about twice the time); "
+                        "its other seeds are left out, never shortened")
     g.add_argument("--sweep-floor", choices=sw.FLOOR_SCALINGS, default="proportional",
                    help="the CMA variants' absolute eigenvalue floor against λ_init: proportional (default; keeps "
                         "its ratio to λ_init) or fixed (the task file's value at its own λ_init)")
@@ -109,6 +114,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     if not (0 <= args.domain_base and args.domain_base + args.jobs - 1 <= 232):
         ap.error("--domain-base .. --domain-base + jobs − 1 must lie in 0..232")
     args.sweep_updates = args.updates if args.sweep_updates is None else args.sweep_updates
+    if args.sweep_pi2_seeds != "all":
+        try:
+            args.sweep_pi2_seeds = int(args.sweep_pi2_seeds)
+        except ValueError:
+            ap.error(f"--sweep-pi2-seeds: {args.sweep_pi2_seeds!r} is neither a number of seeds nor 'all'")
     try:
         sweep_config(args).check()
     except ValueError as exc:
@@ -122,7 +132,8 @@ def sweep_config(args: argparse.Namespace) -> sw.SweepConfig:
     return sw.SweepConfig(tasks=tuple(args.tasks), variants=tuple(args.variants),
                           lambdas=tuple(float(x) for x in args.sweep_lambdas),
                           seeds=tuple(args.sweep_seeds), updates=args.sweep_updates,
-                          floor_scaling=args.sweep_floor, workers=args.sweep_workers)
+                          floor_scaling=args.sweep_floor, workers=args.sweep_workers,
+                          slow_seeds=None if args.sweep_pi2_seeds == "all" else args.sweep_pi2_seeds)
 
 
 def record_history(args, jobs, timing: dict[str, Any]) -> list[dict]:

@@ -3,6 +3,7 @@ the paper's claims as data on synthetic rows, the default output directory, the 
 tiny configuration."""
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import json
 from pathlib import Path
@@ -193,3 +194,34 @@ def test_sweep_step_tiny(tmp_path):
     again = sw.run_sweep(cfg, tmp_path, reuse=True)
     assert again["reused"] == len(saved["runs"])
     assert [r["final_cost"] for r in again["runs"]] == [r["final_cost"] for r in saved["runs"]]
+
+
+def test_slow_variant_runs_fewer_seeds():
+    cfg = sw.SweepConfig(tasks=("discrete_2d",), variants=("pi2", "pibb"), lambdas=(10.0,), seeds=(1, 2, 3),
+                         updates=5, slow_seeds=1)
+    seeds = lambda c, v: sorted(j.seed for j in sw.sweep_jobs(c) if j.variant == v)  # noqa: E731
+    assert seeds(cfg, "pi2") == [1] and seeds(cfg, "pibb") == [1, 2, 3]
+    every = dataclasses.replace(cfg, slow_seeds=None)
+    assert seeds(every, "pi2") == [1, 2, 3]
+    with pytest.raises(ValueError, match="pi2"):
+        dataclasses.replace(cfg, slow_seeds=0).check()
+
+
+def test_sweep_claims_use_the_seeds_each_check_can_use():
+    runs = []
+    for seed in (1, 2):
+        for (t, v), row in _rows().items():
+            if v == "pi2" and seed == 2:
+                continue  # the slow variant ran seed 1 only
+            runs.append({**row, "lambda_init": 10.0, "seed": seed})
+    by = sw.claims_by_lambda({"runs": runs})[10.0]
+    assert [c.label for c in by["1a"]] == [f"seed {s} {t}" for s in (1, 2) for t in TASKS]  # no pi2 in it
+    assert [c.label for c in by["4a"]] == [f"seed 1 {t}" for t in TASKS]  # needs all four: seed 1 only
+    assert C.verdict(by["4a"]) == "**agrees**"
+
+
+def test_bad_pi2_seeds_exit_2(capsys):
+    with pytest.raises(SystemExit) as e:
+        _script().parse_args(["--sweep-pi2-seeds", "some"])
+    assert e.value.code == 2 and "--sweep-pi2-seeds" in capsys.readouterr().err
+    assert _script().parse_args(["--sweep-pi2-seeds", "all"]).sweep_pi2_seeds == "all"

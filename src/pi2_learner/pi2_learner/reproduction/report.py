@@ -272,8 +272,8 @@ def sweep_section(data: dict, figure: Path | None) -> list[str]:
          "(the runs above use the task files' λ_init). Here the in-process runner "
          "(`pi2_learner.experiment.run_experiment`, the same code the pipeline runs bit for bit) ran every λ_init "
          f"in {{{', '.join(f'{x:g}' for x in lambdas)}}} × tasks {', '.join(cfg['tasks'])} × variants "
-         f"{', '.join(cfg['variants'])} × seeds {', '.join(map(str, cfg['seeds']))}, {cfg['updates']} updates, "
-         "the task files' other parameters (K = 100). Every run's numbers are in "
+         f"{', '.join(cfg['variants'])} × seeds {', '.join(map(str, cfg['seeds']))}{_slow_seeds(data)}, "
+         f"{cfg['updates']} updates, the task files' other parameters (K = 100). Every run's numbers are in "
          f"[{sw.SWEEP_JSON}]({sw.SWEEP_JSON}) (`--skip-existing` re-makes this section from it).",
          "- The CMA variants' absolute eigenvalue floor: **" + cfg["floor_scaling"] + "** — " +
          ("it keeps its ratio to λ_init: the task file's `eigenvalue_floor` (rhythmic tasks) × λ_init / the "
@@ -303,6 +303,17 @@ def sweep_section(data: dict, figure: Path | None) -> list[str]:
     L += ["Each check of the paper's claims (above) on each λ_init's runs, every seed's cases together "
           "('agrees': in every case of every seed):\n"] + sw.claims_table(data) + [""]
     return L
+
+
+def _slow_seeds(data: dict) -> str:
+    """Which seeds the slow variant ran, when not all."""
+    seeds = sorted({int(r["seed"]) for r in data["runs"]})
+    mine = sorted({int(r["seed"]) for r in data["runs"] if r["variant"] == sw.SLOW_VARIANT})
+    if not mine or mine == seeds:
+        return ""
+    return (f" ({NAMES[sw.SLOW_VARIANT]}: seed{'s' if len(mine) > 1 else ''} {', '.join(map(str, mine))} only — it "
+            "explores per time step and a run takes ~10× the time of the others'; its other seeds are left out, "
+            "never shortened, so the checks that compare with it are made on those seeds only)")
 
 
 def _floors_used(data: dict) -> str:

@@ -24,7 +24,9 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import os
+import signal
 import statistics
+import threading
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -48,6 +50,13 @@ SWEEP_FIGURE = "lambda_sweep.png"
 SCHEMA = "pi2-lambda-sweep/1"
 #: rough relative cost of one run per variant (measured: vanilla pi2 explores per time step and is
 #: 15-30x slower than pibb); only the order of the jobs depends on it (slowest first: 2 workers finish together)
+#: the slow variant, and how many of the sweep's seeds it runs by default.  Vanilla PI² explores per
+#: time step: its K rollouts are K × N different θ, and evaluating them is most of its time (measured with
+#: 1000 updates on the 3-D tasks, 2 workers on 2 shared cores: pi2 ~100 s a run, pi2-cma ~11 s, cma-es
+#: ~13 s, pibb and pibb-cma ~4 s; all 300 runs would take ~1 h there, ~30 min with pi2 on one seed).
+#: Its other seeds are left out, not shortened: every run that is made is the full algorithm.
+SLOW_VARIANT = "pi2"
+DEFAULT_SLOW_SEEDS = 1
 _RELATIVE_COST = {"pi2": 30.0, "pi2-cma": 8.0, "cma-es": 5.0, "pibb": 1.0, "pibb-cma": 1.0}
 
 
@@ -60,6 +69,14 @@ class SweepConfig:
     updates: int = 1000
     floor_scaling: str = "proportional"
     workers: int = 2
+    #: vanilla pi2 runs only the first this many of ``seeds`` (None: all); see SLOW_VARIANT
+    slow_seeds: int | None = DEFAULT_SLOW_SEEDS
+
+    def seeds_of(self, variant: str) -> tuple[int, ...]:
+        """The seeds ``variant`` runs."""
+        if variant == SLOW_VARIANT and self.slow_seeds is not None:
+            return self.seeds[:self.slow_seeds]
+        return self.seeds
 
     def check(self) -> None:
         """A clear error for a value that cannot be run."""
@@ -67,6 +84,8 @@ class SweepConfig:
             raise ValueError(f"floor_scaling must be one of {', '.join(FLOOR_SCALINGS)}, got {self.floor_scaling!r}")
         if any(not (np.isfinite(x) and x > 0) for x in self.lambdas):
             raise ValueError(f"lambda values must be finite and > 0, got {list(self.lambdas)}")
+        if self.slow_seeds is not None and self.slow_seeds < 1:
+            raise ValueError(f"the seeds of {SLOW_VARIANT} must be >= 1 (or all), got {self.slow_seeds}")
         if self.updates < 1 or self.workers < 1:
             raise ValueError(f"updates and workers must be >= 1, got {self.updates} and {self.workers}")
         if not (self.tasks and self.variants and self.lambdas and self.seeds):
@@ -130,7 +149,7 @@ def sweep_jobs(cfg: SweepConfig) -> list[SweepJob]:
         for v in cfg.variants:
             for lam in cfg.lambdas:
                 opts, k = learner_options(t, v, float(lam), cfg.floor_scaling)
-                for s in cfg.seeds:
+                for s in cfg.seeds_of(v):
                     jobs.append(SweepJob(t, v, float(lam), int(s), cfg.updates, k, opts, j_star, cons))
     return jobs
 
@@ -186,6 +205,7 @@ def machine() -> dict[str, Any]:
 
 
 def _same_config(saved: dict, cfg: SweepConfig) -> bool:
+    """The saved runs are runs of ``cfg`` (which of them are wanted is decided run by run)."""
     c = saved.get("config") or {}
     return c.get("updates") == cfg.updates and c.get("floor_scaling") == cfg.floor_scaling
 
@@ -225,25 +245,48 @@ def run_sweep(cfg: SweepConfig, out: Path, *, reuse: bool = False) -> dict[str, 
     todo = sorted((j for j in jobs if j.key not in done), key=lambda j: -_RELATIVE_COST.get(j.variant, 1.0))
     meta = {"machine": machine(), "code": git_state(), "started_at": now(), "reused": len(done)}
     print(f"lambda sweep: {len(jobs)} runs ({len(done)} reused), λ_init {', '.join(f'{x:g}' for x in cfg.lambdas)}, "
-          f"{len(cfg.tasks)} task(s) × {len(cfg.variants)} variant(s) × {len(cfg.seeds)} seed(s), {cfg.updates} "
-          f"updates, {cfg.workers} worker(s)", flush=True)
+          f"{len(cfg.tasks)} task(s) × {len(cfg.variants)} variant(s) × {len(cfg.seeds)} seed(s)"
+          + (f" ({SLOW_VARIANT}: {len(cfg.seeds_of(SLOW_VARIANT))})" if SLOW_VARIANT in cfg.variants
+             and cfg.seeds_of(SLOW_VARIANT) != cfg.seeds else "")
+          + f", {cfg.updates} updates, {cfg.workers} worker(s)", flush=True)
     t0 = time.perf_counter()
     runs = list(done.values())
     if todo:
         ctx = mp.get_context("spawn")  # no fork of a process that may hold threads (the ROS runs' pool)
-        with ctx.Pool(processes=min(cfg.workers, len(todo))) as pool:
-            for n, row in enumerate(pool.imap_unordered(run_one, todo, chunksize=1), 1):
-                runs.append(row)
-                el = time.perf_counter() - t0
-                if n % 10 == 0 or n == len(todo):
-                    _save(path, cfg, runs, {**meta, "complete": False})
-                    left = el / n * (len(todo) - n)  # the slow runs go first: an upper estimate
-                    print(f"lambda sweep: {n}/{len(todo)} runs in {el:.0f} s (≤ ~{left / 60:.1f} min left); "
-                          f"last {row['task']} {row['variant']} λ_init={row['lambda_init']:g} seed {row['seed']}: "
-                          f"{row['wall_time']:.1f} s", flush=True)
+        main = threading.current_thread() is threading.main_thread()  # signal handlers only there
+        old_term = signal.signal(signal.SIGTERM, _raise_interrupt) if main else None
+        try:
+            with ctx.Pool(processes=min(cfg.workers, len(todo)), initializer=_worker_init) as pool:
+                _collect(pool.imap_unordered(run_one, todo, chunksize=1), len(todo), path, cfg, runs, meta, t0)
+        finally:  # an interrupt: the pool's exit terminated its workers; the runs so far are saved
+            if main:
+                signal.signal(signal.SIGTERM, old_term)
+            _save(path, cfg, runs, {**meta, "complete": False})
     meta.update(ended_at=now(), wall_time=time.perf_counter() - t0, complete=True)
     _save(path, cfg, runs, meta)
     return load_sweep(path)
+
+
+def _worker_init() -> None:
+    """A worker leaves Ctrl-C to the parent (which stops the pool): no traceback from every worker."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _raise_interrupt(signum, _frame) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+def _collect(results, total: int, path: Path, cfg: SweepConfig, runs: list, meta: dict, t0: float) -> None:
+    """Gather the rows as they come, saving every 10 and saying how long is left."""
+    for n, row in enumerate(results, 1):
+        runs.append(row)
+        el = time.perf_counter() - t0
+        if n % 10 == 0 or n == total:
+            _save(path, cfg, runs, {**meta, "complete": False})
+            left = el / n * (total - n)  # the slow runs go first: an upper estimate
+            print(f"lambda sweep: {n}/{total} runs in {el:.0f} s (≤ ~{left / 60:.1f} min left); "
+                  f"last {row['task']} {row['variant']} λ_init={row['lambda_init']:g} seed {row['seed']}: "
+                  f"{row['wall_time']:.1f} s", flush=True)
 
 
 # -- what the report shows ----------------------------------------------------------------------------
