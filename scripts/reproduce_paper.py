@@ -81,18 +81,19 @@ def parser() -> argparse.ArgumentParser:
     g = ap.add_argument_group("the claims across λ_init (in process, numpy only; --tasks and --variants apply)")
     g.add_argument("--lambda-sweep", action="store_true",
                    help="also run the λ_init sweep and add it to the report (4 tasks x 5 variants x 5 λ_init x 3 "
-                        "seeds, vanilla pi2 on seed 1 only: 260 runs of 1000 updates; measured ~30 min on 2 "
-                        "shared cores, about half that on idle ones)")
+                        "seeds = 300 runs of 1000 updates: ~1900 CPU-s, measured per run; ~16 min on 2 idle cores, "
+                        "~1 h on 2 cores shared at load 7; vanilla pi2 three quarters of it)")
     g.add_argument("--sweep-lambdas", type=float, nargs="+", default=list(sw.LAMBDAS), metavar="L",
                    help=f"λ_init values (default {' '.join(f'{x:g}' for x in sw.LAMBDAS)})")
     g.add_argument("--sweep-seeds", type=int, nargs="+", default=list(sw.SEEDS), metavar="S",
                    help=f"seeds (default {' '.join(map(str, sw.SEEDS))})")
     g.add_argument("--sweep-updates", type=int, default=None, help="updates per sweep run (default: --updates)")
     g.add_argument("--sweep-workers", type=int, default=2, help="worker processes (default 2)")
-    g.add_argument("--sweep-pi2-seeds", default=str(sw.DEFAULT_SLOW_SEEDS), metavar="N|all",
-                   help=f"vanilla pi2 (per-step exploration, ~10x slower than the others) runs only the first N of "
-                        f"--sweep-seeds (default {sw.DEFAULT_SLOW_SEEDS}; 'all': every seed, about twice the time); "
-                        "its other seeds are left out, never shortened")
+    g.add_argument("--sweep-pi2-seeds", default="all" if sw.DEFAULT_SLOW_SEEDS is None else str(sw.DEFAULT_SLOW_SEEDS),
+                   metavar="N|all",
+                   help="vanilla pi2 (per-step exploration, ~10x slower than the others) runs only the first N of "
+                        "--sweep-seeds (default all; 1 halves the sweep's time on a busy machine); its other seeds "
+                        "are left out, never shortened")
     g.add_argument("--sweep-floor", choices=sw.FLOOR_SCALINGS, default="proportional",
                    help="the CMA variants' absolute eigenvalue floor against λ_init: proportional (default; keeps "
                         "its ratio to λ_init) or fixed (the task file's value at its own λ_init)")

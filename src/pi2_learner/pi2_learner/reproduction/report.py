@@ -265,7 +265,7 @@ TIE_TEXT = f"{TIE:g} J*"
 
 def sweep_section(data: dict, figure: Path | None) -> list[str]:
     """The claims across λ_init: how, the figure, the table, each check's verdict per λ_init, timings."""
-    cfg, m = data["config"], data.get("machine") or {}
+    cfg, m, tm = data["config"], data.get("machine") or {}, sw.timings(data)
     lambdas = sorted({float(r["lambda_init"]) for r in data["runs"]})
     L = ["## The claims across λ_init\n",
          "The paper: λ_init (Σ_init = λ_init·I) is \"the only open parameter of the algorithm\"; it gives no value "
@@ -289,9 +289,11 @@ def sweep_section(data: dict, figure: Path | None) -> list[str]:
          + (f"{data['wall_time']:.0f} s ({data['wall_time'] / 60:.1f} min) wall time for the "
             f"{len(data['runs']) - data.get('reused', 0)} runs made"
             if data.get("wall_time") is not None else "wall time not recorded")
-         + (f" ({data['reused']} reused)" if data.get("reused") else "") + ". Per run, by variant: "
-         + "; ".join(f"{NAMES.get(v, v)} median {t['median']:.1f} s (max {t['max']:.1f} s, {t['runs']} runs)"
-                     for v, t in sorted(sw.timings(data).items(), key=lambda x: -x[1]["median"])) + ".",
+         + (f" ({data['reused']} reused)" if data.get("reused") else "") + "; the CPU time of all runs "
+         + f"{sum(t['cpu_sum'] for t in tm.values()):.0f} s (on 2 idle cores the sweep takes about half that). "
+         + "Per run, by variant, wall (CPU) time: "
+         + "; ".join(f"{NAMES.get(v, v)} median {t['median']:.1f} s ({t['cpu_median']:.1f} s), max {t['max']:.1f} s, "
+                     f"{t['runs']} runs" for v, t in sorted(tm.items(), key=lambda x: -x[1]["median"])) + ".",
          ""]
     if figure is not None:
         L += ["Updates to 1 % of J* (top; × : never) and final/J* − 1 (bottom, log) against λ_init, per variant "

@@ -18,10 +18,16 @@ The CMA variants' absolute eigenvalue floor and λ_init (``floor_scaling``):
 The relative bound ``eigenvalue_floor_relative`` (eigenvalues ≥ r · the largest) is scale-free: the
 task file's value, or the learner's default, at every λ_init.  The floors actually used are read back
 from the learner code (``resolve_floor``, ``resolve_relative_floor``) and saved with every run.
+
+Time: vanilla PI² (per-step exploration) takes ~10× as long per run as the others (SLOW_VARIANT).  On a
+busy machine it can run the first seeds only (``SweepConfig.slow_seeds``, ``--sweep-pi2-seeds 1``): its
+other seeds are then left out, never shortened, and the checks that compare with it are made on the
+seeds it ran.  The runs go slowest first; the progress line gives an upper estimate of the time left.
 """
 from __future__ import annotations
 
 import json
+import math
 import multiprocessing as mp
 import os
 import signal
@@ -48,15 +54,16 @@ FLOOR_SCALINGS = ("proportional", "fixed")
 SWEEP_JSON = "lambda_sweep.json"
 SWEEP_FIGURE = "lambda_sweep.png"
 SCHEMA = "pi2-lambda-sweep/1"
-#: rough relative cost of one run per variant (measured: vanilla pi2 explores per time step and is
-#: 15-30x slower than pibb); only the order of the jobs depends on it (slowest first: 2 workers finish together)
-#: the slow variant, and how many of the sweep's seeds it runs by default.  Vanilla PI² explores per
-#: time step: its K rollouts are K × N different θ, and evaluating them is most of its time (measured with
-#: 1000 updates on the 3-D tasks, 2 workers on 2 shared cores: pi2 ~100 s a run, pi2-cma ~11 s, cma-es
-#: ~13 s, pibb and pibb-cma ~4 s; all 300 runs would take ~1 h there, ~30 min with pi2 on one seed).
-#: Its other seeds are left out, not shortened: every run that is made is the full algorithm.
+#: the slow variant, and how many of the sweep's seeds it runs by default (None: all).  Vanilla PI²
+#: explores per time step: its K rollouts are K × N different θ, and evaluating them is most of its time.
+#: Measured CPU time of one 1000-update run (Intel Xeon, numpy's OpenBLAS, one thread): pi2 21-22 s (2-D
+#: tasks) and 25-28 s (3-D), pi2-cma 3.2-3.7 s, cma-es 2.4-2.9 s, pibb 0.6-0.7 s, pibb-cma 0.7-1.0 s: the
+#: 300 runs ~1900 CPU-s (~16 min on 2 idle cores, pi2 three quarters of it), ~950 CPU-s with pi2 on one
+#: seed.  Its other seeds are then left out, not shortened: every run that is made is the full algorithm.
 SLOW_VARIANT = "pi2"
-DEFAULT_SLOW_SEEDS = 1
+DEFAULT_SLOW_SEEDS: int | None = None
+#: rough relative cost of one run per variant (above); only the order of the jobs depends on it (slowest
+#: first, so that the workers finish together)
 _RELATIVE_COST = {"pi2": 30.0, "pi2-cma": 8.0, "cma-es": 5.0, "pibb": 1.0, "pibb-cma": 1.0}
 
 
@@ -367,11 +374,14 @@ def claims_table(data: dict) -> list[str]:
 
 
 def timings(data: dict) -> dict[str, dict[str, float]]:
-    """Per variant: runs, median and largest wall time of one run, and the sum (s)."""
+    """Per variant: runs, median and largest wall time of one run, their sum, and the median and sum of
+    their CPU time (s; the wall time grows with what else runs on the machine, the CPU time hardly)."""
     out = {}
     for v in {r["variant"] for r in data["runs"]}:
-        w = [r["wall_time"] for r in data["runs"] if r["variant"] == v]
-        out[v] = {"runs": len(w), "median": statistics.median(w), "max": max(w), "sum": sum(w)}
+        rs = [r for r in data["runs"] if r["variant"] == v]
+        w, c = [r["wall_time"] for r in rs], [r.get("cpu_time", math.nan) for r in rs]
+        out[v] = {"runs": len(w), "median": statistics.median(w), "max": max(w), "sum": sum(w),
+                  "cpu_median": statistics.median(c), "cpu_sum": sum(c)}
     return out
 
 
