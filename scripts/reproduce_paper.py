@@ -40,7 +40,7 @@ from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
-os.environ.setdefault("PI2_ROOT", str(ROOT))  # pi2_learner.reproduction.common finds the checkout by it
+os.environ.setdefault("PI2_ROOT", str(ROOT))  # the checkout, for pi2_learner.reproduction when not installed editable
 
 from pi2_learner.reproduction import sweep as sw  # noqa: E402
 from pi2_learner.reproduction.common import (ALL_VARIANTS, PAPER_TASKS, code, git_state, loadavg, now,  # noqa: E402

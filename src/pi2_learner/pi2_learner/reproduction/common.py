@@ -12,12 +12,12 @@ from typing import Any
 
 
 def _repository_root() -> Path:
-    """The checkout: $PI2_ROOT (scripts/env.sh sets it), else the tree this file lies in."""
-    env = os.environ.get("PI2_ROOT")
-    if env and (Path(env) / "config").is_dir():
-        return Path(env).resolve()
+    """The checkout this file lies in (an editable install); else $PI2_ROOT (scripts/env.sh sets it)."""
     here = Path(__file__).resolve().parents[4]  # src/pi2_learner/pi2_learner/reproduction/common.py
-    return here if (here / "config").is_dir() else Path.cwd().resolve()
+    if (here / "config").is_dir() and (here / "scripts").is_dir():
+        return here
+    env = os.environ.get("PI2_ROOT")
+    return Path(env).resolve() if env and (Path(env) / "config").is_dir() else Path.cwd().resolve()
 
 
 ROOT = _repository_root()
