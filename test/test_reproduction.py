@@ -149,20 +149,32 @@ def test_bad_sweep_options_exit_2(bad, capsys):
     assert bad[0] in capsys.readouterr().err
 
 
-def test_floor_scaling_follows_the_task_file():
-    p = learner_params(task_file("rhythmic_2d"))
-    assert "eigenvalue_floor" in p  # the rhythmic task files set the absolute floor
-    f, lam = float(p["eigenvalue_floor"]), float(p["lambda_init"])
-    opts, _ = sw.learner_options("rhythmic_2d", "pibb-cma", 10 * lam, "proportional")
-    assert opts["eigenvalue_floor"] == pytest.approx(10 * f)
-    opts, _ = sw.learner_options("rhythmic_2d", "pibb-cma", 10 * lam, "fixed")
-    assert opts["eigenvalue_floor"] == f
-    assert "eigenvalue_floor" not in sw.learner_options("rhythmic_2d", "pibb", 10 * lam, "fixed")[0]
-    # the discrete files set none: proportional leaves the learner's default, fixed pins it at the file's λ_init
-    pd = learner_params(task_file("discrete_2d"))
-    assert "eigenvalue_floor" not in sw.learner_options("discrete_2d", "pi2-cma", 1.0, "proportional")[0]
-    fixed = sw.learner_options("discrete_2d", "pi2-cma", 1.0, "fixed")[0]["eigenvalue_floor"]
-    assert fixed == resolve_floor(None, float(pd["lambda_init"]))
+def _task_copy(tmp_path, task: str, floor: float | None) -> str:
+    """A copy of a paper task file without a floor of its own, or with ``eigenvalue_floor: floor``."""
+    lines = [ln for ln in task_file(task).read_text().splitlines() if "eigenvalue_floor" not in ln]
+    lam = next(ln for ln in lines if ln.strip().startswith("lambda_init:"))
+    if floor is not None:
+        lines.append(lam[:len(lam) - len(lam.lstrip())] + f"eigenvalue_floor: {floor}")
+    path = tmp_path / f"{task}_{'floor' if floor is not None else 'nofloor'}.yaml"
+    path.write_text("\n".join(lines) + "\n")
+    return str(path)
+
+
+def test_floor_scaling_follows_the_task_file(tmp_path):
+    own = _task_copy(tmp_path, "rhythmic_2d", 0.02)
+    p = learner_params(own)
+    assert p["eigenvalue_floor"] == 0.02
+    lam = float(p["lambda_init"])
+    opts, _ = sw.learner_options(own, "pibb-cma", 10 * lam, "proportional")
+    assert opts["eigenvalue_floor"] == pytest.approx(10 * 0.02)
+    opts, _ = sw.learner_options(own, "pibb-cma", 10 * lam, "fixed")
+    assert opts["eigenvalue_floor"] == 0.02
+    assert "eigenvalue_floor" not in sw.learner_options(own, "pibb", 10 * lam, "fixed")[0]
+    # a file without a floor: proportional leaves the learner's default, fixed pins it at the file's λ_init
+    none = _task_copy(tmp_path, "discrete_2d", None)
+    assert "eigenvalue_floor" not in sw.learner_options(none, "pi2-cma", 1.0, "proportional")[0]
+    fixed = sw.learner_options(none, "pi2-cma", 1.0, "fixed")[0]["eigenvalue_floor"]
+    assert fixed == resolve_floor(None, float(learner_params(none)["lambda_init"]))
 
 
 def test_sweep_step_tiny(tmp_path):
@@ -177,7 +189,8 @@ def test_sweep_step_tiny(tmp_path):
         assert len(r) > 10 and r["updates"] == 4 and r["final_over_optimum"] >= 1.0 - 1e-9
         if r["variant"] == "pibb-cma":  # the floors used, as the learner resolves them
             assert r["eigenvalue_floor"] == resolve_floor(r["options"].get("eigenvalue_floor"), r["lambda_init"])
-            assert r["eigenvalue_floor_relative"] == resolve_relative_floor(None)
+            assert r["eigenvalue_floor_relative"] == resolve_relative_floor(
+                r["options"].get("eigenvalue_floor_relative"))
     floors = {(r["task"], r["lambda_init"]): r["eigenvalue_floor"] for r in saved["runs"] if "eigenvalue_floor" in r}
     for t in cfg.tasks:  # proportional: ×100 in λ_init gives ×100 in the floor
         assert floors[(t, 1000.0)] == pytest.approx(100 * floors[(t, 10.0)])
