@@ -40,7 +40,7 @@ from dmp_executor.optimum import exact_optimum  # noqa: E402
 from dmp_executor.task import load_task, learner_params  # noqa: E402
 from pi2_learner.convergence import first_within  # noqa: E402
 from pi2_learner.experiment import run_experiment  # noqa: E402
-from pi2_learner.variants import VARIANTS  # noqa: E402
+from pi2_learner.variants import DEFAULT_LAMBDA_INIT, VARIANTS, variant_options  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "bench" / "results"
@@ -57,7 +57,7 @@ def _task(name: str):
     if name not in _TASKS:
         path = ROOT / "config" / f"{name}.yaml"
         task = load_task(path)
-        params = {"lambda_init": 100.0, **learner_params(path)}
+        params = {"lambda_init": DEFAULT_LAMBDA_INIT, **learner_params(path)}  # filtered per variant in _run
         params.pop("n_rollouts", None)
         _TASKS[name] = (task, params, exact_optimum(task).cost)
     return _TASKS[name]
@@ -70,7 +70,7 @@ def _run(job: tuple[str, str, int, int, int]) -> dict:
     lam = params["lambda_init"]
     t0 = time.perf_counter()
     r = run_experiment(task, variant, seed=seed, updates=updates, n_rollouts=rollouts, with_optimum=False,
-                       **params)
+                       **variant_options(variant, params))
     total = time.perf_counter() - t0
     c = np.asarray(r.costs)
     best_u = int(np.argmin(c))

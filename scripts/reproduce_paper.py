@@ -306,11 +306,12 @@ def _reusable(job: Job, args: argparse.Namespace) -> bool:
 
 
 def _in_process(task: str, variant: str, updates: int, seed: int):
-    from dmp_executor.task import learner_params, load_task
+    from dmp_executor.task import load_task
     from pi2_learner.experiment import run_experiment
+    from pi2_learner.variants import task_file_options
 
     path = _task_file(task)
-    params = {"lambda_init": 100.0, **learner_params(path)}
+    params = task_file_options(path, variant)
     k = params.pop("n_rollouts", 100)
     return run_experiment(load_task(path), variant, seed=seed, updates=updates, n_rollouts=k,
                           with_optimum=False, **params)

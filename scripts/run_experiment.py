@@ -19,10 +19,10 @@ import sys
 from dataclasses import asdict
 from pathlib import Path
 
-from dmp_executor.task import TaskError, learner_params, load_task
+from dmp_executor.task import TaskError, load_task
 from pi2_learner.experiment import run_experiment, write_results
 from pi2_learner.summary import summary_table
-from pi2_learner.variants import VARIANTS
+from pi2_learner.variants import VARIANTS, task_file_options
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER_TASKS = ["discrete_2d", "discrete_3d", "rhythmic_2d", "rhythmic_3d"]
@@ -63,13 +63,12 @@ def main(argv: list[str] | None = None) -> int:
     try:
         for path in _task_files(args.task):
             task = load_task(path)
-            params = {"lambda_init": 100.0, **learner_params(path)}
-            params.pop("n_rollouts", None)
-            if args.lambda_init:
-                params["lambda_init"] = args.lambda_init
             for v in variants:
+                params = {**task_file_options(path, v), "n_rollouts": args.rollouts}
+                if args.lambda_init:
+                    params["lambda_init"] = args.lambda_init
                 for seed in args.seeds:
-                    r = run_experiment(task, v, seed=seed, updates=args.updates, n_rollouts=args.rollouts,
+                    r = run_experiment(task, v, seed=seed, updates=args.updates,
                                        progress=None if args.quiet else print, **params)
                     results.append(r)
     except (TaskError, ValueError) as exc:

@@ -26,6 +26,7 @@ from pathlib import Path
 
 from dmp_executor.optimum import exact_optimum
 from dmp_executor.task import TaskError, load_task
+from pi2_learner.learning_run import CheckpointError, read_checkpoint, resume_point
 from pi2_learner.launcher import DISCOVERY_RANGES, EXIT_COMPLETED, Launcher, NodeSpec, run_env
 from pi2_learner.summary import summary_table
 from pi2_learner.variants import VARIANTS
@@ -146,12 +147,12 @@ def main(argv: list[str] | None = None) -> int:
         if not args.checkpoint:
             ap.error("--resume needs --checkpoint FILE")
         try:
-            saved = json.loads(args.checkpoint.with_name(args.checkpoint.name + ".json").read_text())
-        except (OSError, ValueError) as exc:
-            print(f"error: --resume: cannot read the checkpoint {args.checkpoint}: {exc}", file=sys.stderr)
+            saved = read_checkpoint(args.checkpoint)
+        except CheckpointError as exc:
+            print(f"error: --resume: {exc}", file=sys.stderr)
             return 2
         args.run_id = saved["run_id"]
-        print(f"resuming run {args.run_id} after update {saved['completed_iteration'] + 1} of {saved['updates']}")
+        print(f"resuming run {args.run_id}: {resume_point(saved['completed_updates'], saved['config']['updates'])}")
     if args.no_record:
         args.record = None
     elif args.record is None:

@@ -335,8 +335,8 @@ def test_a_killed_learner_resumes_from_its_checkpoint_with_the_same_costs(varian
     run.communicate(timeout=30)
     assert run.returncode == 1  # the launcher reports the dead node and stops the others
     assert _alive(ns) == []
-    done = json.loads((tmp_path / "learner.ckpt.json").read_text())["completed_iteration"]
-    assert 19 <= done < updates - 1
+    done = json.loads(ck.read_text())["completed_updates"]  # the checkpoint is one JSON file
+    assert 20 <= done < updates
     res = tmp_path / "r.json"
     p = _run(common + ["--resume", "--result", str(res)], ros_env)
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr

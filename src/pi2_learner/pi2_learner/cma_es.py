@@ -11,6 +11,9 @@ unchanged then.
 """
 from __future__ import annotations
 
+import base64
+import pickle
+
 import numpy as np
 
 from .learner import Learner
@@ -88,4 +91,23 @@ class CmaEs(Learner):
         self.mean = np.asarray(self.es.mean, dtype=float).copy()
 
     def state_dict(self) -> dict:
-        raise NotImplementedError("cma-es checkpoints are pycma pickles; use pickle.dumps(learner.es)")
+        """The base state plus pycma's strategy, pickled (base64): pycma has no other exact
+        serialisation.  Its sampler draws from this learner's Generator, pickled with it, so a
+        loaded state continues the same random stream.  Load only states of your own."""
+        state = super().state_dict()
+        del state["covariance"]  # pycma's C and σ, inside "es"
+        state["es"] = base64.b64encode(pickle.dumps(self.es)).decode("ascii")
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        if state.get("variant") != self.variant:
+            raise ValueError(f"state is of variant {state.get('variant')!r}, this learner is {self.variant!r}")
+        es = pickle.loads(base64.b64decode(state["es"]))
+        randn = es.opts["randn"]
+        if not isinstance(randn, _Randn):
+            raise ValueError("state of cma-es: its pycma strategy does not draw from a learner's Generator")
+        self.es, self.rng = es, randn.rng
+        self.rng.bit_generator.state = state["rng"]
+        self.updates = int(state["updates"])
+        self.mean = np.asarray(state["mean"], dtype=float)
+        self._generation = None

@@ -1,0 +1,290 @@
+"""One learning run, pure (numpy only): the learner, the open iteration, the records, checkpoints and
+the result.  Both drivers use it: ``experiment.run_experiment`` (in process) and the learner node
+(through ROS), which only turns messages into its calls.
+
+Iteration u = 0 … U−1 samples K rollouts around θ_u (rollout 0 is θ_u itself) and updates to
+θ_{u+1}; iteration U evaluates θ_U alone (K = 1).  Per iteration the run records the noiseless
+cost S_{0,1} (``costs``, U + 1 entries), the exploration λ = trace(Σ)/P before the update
+(``exploration``, U + 1) and the best of the K total costs (``best_rollout_cost``, U).
+
+    run = LearningRun(task, "pibb-cma", updates=U, options={"lambda_init": 100.0, "seed": 1})
+    samples = run.next_samples()
+    while not run.done:
+        _, costs = task.evaluate(samples)       # (K, N) per-step costs
+        run.tell(costs)
+        if not run.done:
+            samples = run.next_samples()
+    result = run.result()
+
+A checkpoint (:meth:`save_checkpoint`) is one JSON file holding the run's configuration, its
+records and the learner's ``state_dict``; :meth:`resume` continues after its last completed update
+with the same random stream, so the same costs as an undisturbed run.
+"""
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from dmp_executor.task import Task
+
+from .convergence import convergence, first_within
+from .learner import Learner
+from .variants import make_learner, options_of
+
+__all__ = ["RunResult", "Step", "LearningRun", "CheckpointError", "CHECKPOINT_FORMAT", "convergence_fields",
+           "learner_for_task", "read_checkpoint", "resume_point", "format_duration"]
+
+CHECKPOINT_FORMAT = "pi2-learning-run/1"
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be resumed from: unreadable, of another format, or of another run."""
+
+
+@dataclass
+class RunResult:
+    task: str
+    variant: str
+    seed: int | None
+    updates: int
+    n_rollouts: int
+    lambda_init: float
+    costs: list[float]  # noiseless cost after u updates, u = 0 … U
+    exploration: list[float]  # λ = trace(Σ)/P before update u
+    best_rollout_cost: list[float]  # lowest total cost among the K rollouts of iteration u (u < U)
+    final_theta: list[float]
+    constraints: dict[str, float]  # via-point distance or amplitude limits of the final movement
+    optimum: float | None = None  # J*
+    wall_time: float = 0.0
+    convergence: dict = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        c = self.costs
+        s = {"task": self.task, "variant": self.variant, "seed": self.seed, "updates": self.updates,
+             "initial_cost": c[0], "final_cost": c[-1], **self.constraints, **self.convergence}
+        if self.optimum is not None:
+            s.update(optimum=self.optimum, final_over_optimum=c[-1] / self.optimum)
+        return s
+
+
+@dataclass(frozen=True)
+class Step:
+    """What one closed iteration gave: its noiseless cost, the exploration before its update, its
+    best rollout's total cost; ``final`` for iteration U (the mean alone, no update)."""
+
+    iteration: int
+    cost: float
+    exploration: float
+    best_cost: float
+    final: bool
+
+
+def convergence_fields(costs) -> dict:
+    """The paper's convergence updates of a cost curve, as stored in a result file."""
+    conv = convergence(costs)
+    return {"converged_at": conv.update, "decrease_95_at": conv.decrease_95, "settled_1pct_at": conv.settled_1pct}
+
+
+def learner_for_task(task: Task, variant: str, **options) -> Learner:
+    """A learner of ``variant`` sized for ``task`` (P = J·D, N, and pi2's basis); ``options`` as
+    :data:`~pi2_learner.variants.LEARNER_OPTIONS` (``lambda_init`` required), checked against the variant."""
+    return make_learner(variant, n_params=task.n_params, n_steps=task.n_steps, basis=task.dmp.basis(), **options)
+
+
+def format_duration(seconds: float) -> str:
+    """``42 s``, ``3 min 05 s``, ``1 h 02 min``."""
+    s = int(round(max(0.0, seconds)))
+    if s < 60:
+        return f"{s} s"
+    if s < 3600:
+        return f"{s // 60} min {s % 60:02d} s"
+    return f"{s // 3600} h {s % 3600 // 60:02d} min"
+
+
+def resume_point(completed_updates: int, updates: int) -> str:
+    """The resume point in the words the launcher and the learner both use."""
+    return f"{completed_updates} of {updates} updates done, continuing with update {completed_updates + 1}" \
+        if completed_updates < updates else f"all {updates} updates done, continuing with the final evaluation"
+
+
+def _jsonable(value):
+    return value.tolist() if isinstance(value, np.ndarray) else value
+
+
+class LearningRun:
+    """A run of ``updates`` updates of ``variant`` on ``task``; see the module docstring.
+
+    ``options`` are the learner's (checked: an option the variant does not take is a ValueError
+    naming the ones it takes).  ``clock`` (seconds, monotonic) times the run for ``wall_time``
+    and the progress line's estimate of the time left.
+    """
+
+    def __init__(self, task: Task, variant: str, *, updates: int, options: Mapping[str, Any],
+                 run_id: str = "", clock: Callable[[], float] = time.perf_counter) -> None:
+        if isinstance(updates, bool) or int(updates) != updates or updates < 1:
+            raise ValueError(f"updates must be an integer >= 1, got {updates!r}")
+        self.task, self.variant, self.updates, self.run_id = task, variant, int(updates), run_id
+        self.learner = learner_for_task(task, variant, **options)
+        self._clock = clock
+        lr = self.learner
+        effective = {"n_rollouts": lr.n_rollouts, "lambda_init": lr.lambda_init, "h": lr.h,
+                     "decay": getattr(lr, "decay", None), "eigenvalue_floor": getattr(lr, "eigenvalue_floor", None),
+                     "eigenvalue_floor_relative": getattr(lr, "eigenvalue_floor_relative", None),
+                     "seed": options.get("seed"), "theta_init": _jsonable(options.get("theta_init"))}
+        #: what a resume must match (JSON-able; the run_status message carries it too)
+        self.config: dict[str, Any] = {"variant": variant, "task": task.to_params(), "updates": self.updates,
+                                       **{k: effective[k] for k in options_of(variant)}}
+        self.iteration = -1  # the open iteration; -1 before the first
+        self.samples: np.ndarray | None = None  # the open iteration's θ samples
+        self.costs: list[float] = []
+        self.exploration: list[float] = []
+        self.best_rollout_cost: list[float] = []
+        self._started: float | None = None
+        self._resumed_at = 0  # updates done when this process took the run over (for the estimate)
+        self.wall_time = 0.0
+
+    # -- the loop -----------------------------------------------------------------------------
+    @property
+    def completed_updates(self) -> int:
+        return len(self.best_rollout_cost)
+
+    @property
+    def done(self) -> bool:
+        """The final evaluation (iteration U) is recorded."""
+        return len(self.costs) == self.updates + 1
+
+    def next_samples(self) -> np.ndarray:
+        """Open the next iteration and return its samples: K around the mean, or the mean alone (1, P)
+        for the final evaluation."""
+        if self.done:
+            raise RuntimeError("the run is done: no iteration to open")
+        if self._started is None:
+            self._started = self._clock()
+        self.iteration = len(self.costs)
+        if self.iteration < self.updates:
+            self.samples = self.learner.ask()
+        else:
+            self.samples = self.learner.mean[None].copy()
+        return self.samples
+
+    def tell(self, costs: np.ndarray) -> Step:
+        """Close the open iteration with its per-step costs C (K, N): record it and update the
+        learner (not after the final evaluation).  ValueError, and nothing changed, for costs of
+        another shape or not finite."""
+        if self.samples is None:
+            raise RuntimeError("tell() without an open iteration (call next_samples() first)")
+        costs = np.asarray(costs, dtype=float)
+        if costs.shape != (self.samples.shape[0], self.task.n_steps):
+            raise ValueError(f"costs must have shape {(self.samples.shape[0], self.task.n_steps)} (rollouts of "
+                             f"iteration {self.iteration}, steps), got {costs.shape}")
+        if not np.all(np.isfinite(costs)):
+            raise ValueError("costs must be finite (no NaN or inf)")
+        totals = costs.sum(axis=1)
+        exploration = self.learner.exploration
+        final = self.iteration == self.updates
+        if not final:
+            self.learner.tell(self.samples, costs)
+            self.best_rollout_cost.append(float(totals.min()))
+        self.costs.append(float(totals[0]))
+        self.exploration.append(exploration)
+        self.samples = None
+        if self.done:
+            self.wall_time = self._clock() - (self._started or self._clock())
+        return Step(self.iteration, float(totals[0]), exploration, float(totals.min()), final)
+
+    # -- reporting ----------------------------------------------------------------------------
+    def time_left(self) -> float | None:
+        """Estimated seconds to the end, from this process's pace so far (None before an update)."""
+        done_here = self.completed_updates - self._resumed_at
+        if self._started is None or done_here < 1:
+            return None
+        pace = (self._clock() - self._started) / done_here
+        return pace * (self.updates - self.completed_updates)
+
+    def progress_line(self) -> str:
+        """``update u/U: cost …, exploration …, best rollout …, ~T left`` for the last closed iteration."""
+        u = self.completed_updates
+        left = self.time_left()
+        eta = "" if left is None else f", ~{format_duration(left)} left"
+        return (f"update {u}/{self.updates}: cost {self.costs[-1]:.6g}, exploration {self.exploration[-1]:.4g}, "
+                f"best rollout {self.best_rollout_cost[-1]:.6g}{eta}")
+
+    def result(self, *, optimum: float | None = None) -> RunResult:
+        """The run's result (after the final evaluation); ``optimum`` J* adds the within-5 %/1 % updates."""
+        if not self.done:
+            raise RuntimeError(f"the run is not done ({len(self.costs)} of {self.updates + 1} costs)")
+        lr = self.learner
+        final, _ = self.task.evaluate(lr.mean[None])
+        conv = convergence_fields(self.costs)
+        if optimum is not None:
+            conv.update(within_5pct_at=first_within(self.costs, optimum, 0.05),
+                        within_1pct_at=first_within(self.costs, optimum, 0.01))
+        return RunResult(task=self.task.name, variant=self.variant, seed=self.config.get("seed"),
+                         updates=self.updates, n_rollouts=lr.n_rollouts, lambda_init=lr.lambda_init,
+                         costs=list(self.costs), exploration=list(self.exploration),
+                         best_rollout_cost=list(self.best_rollout_cost), final_theta=lr.mean.tolist(),
+                         constraints=self.task.constraint_report(final.positions[0]), optimum=optimum,
+                         wall_time=self.wall_time, convergence=conv)
+
+    # -- checkpoints --------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        """The state after the last closed iteration (JSON-able; floats round-trip exactly)."""
+        return {"format": CHECKPOINT_FORMAT, "run_id": self.run_id, "config": self.config,
+                "completed_updates": self.completed_updates, "costs": list(self.costs),
+                "exploration": list(self.exploration), "best_rollout_cost": list(self.best_rollout_cost),
+                "learner": self.learner.state_dict()}
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        """Continue from ``state`` (of a run of the same configuration; CheckpointError otherwise)."""
+        if state.get("format") != CHECKPOINT_FORMAT:
+            raise CheckpointError(f"not a checkpoint of this version (format {state.get('format')!r}, "
+                                  f"expected {CHECKPOINT_FORMAT!r})")
+        saved = state.get("config") or {}
+        diff = sorted(k for k in set(saved) | set(self.config) if saved.get(k) != self.config.get(k))
+        if diff:
+            raise CheckpointError(f"the checkpoint is of another run configuration (differs in {', '.join(diff)})")
+        costs, best = list(state["costs"]), list(state["best_rollout_cost"])
+        if len(best) != int(state["completed_updates"]) or len(costs) != len(best) or len(best) > self.updates:
+            raise CheckpointError("the checkpoint's records are inconsistent")
+        try:
+            self.learner.load_state_dict(state["learner"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise CheckpointError(f"the checkpoint's learner state cannot be loaded: {exc}") from None
+        self.costs, self.best_rollout_cost = costs, best
+        self.exploration = list(state["exploration"])
+        self.run_id = str(state.get("run_id", self.run_id))
+        self.iteration, self.samples = len(costs) - 1, None
+        self._resumed_at = len(best)
+
+    def save_checkpoint(self, path: str | Path) -> None:
+        """Write :meth:`state_dict` to ``path`` atomically (a kill leaves the previous one or this
+        one), readable by the user only (mode 0600)."""
+        path = Path(path)
+        tmp = path.with_name(path.name + ".tmp")
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+        with open(fd, "w") as f:
+            json.dump(self.state_dict(), f)
+        os.replace(tmp, path)
+
+    def resume(self, path: str | Path) -> None:
+        """Continue after the last completed update saved in ``path`` (see :meth:`load_state_dict`)."""
+        self.load_state_dict(read_checkpoint(path))
+
+
+def read_checkpoint(path: str | Path) -> dict:
+    """The state saved in ``path``; CheckpointError naming the file when it cannot be read.
+    (cma-es states hold a pickle of pycma's strategy: resume only from files of your own.)"""
+    try:
+        state = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as exc:
+        raise CheckpointError(f"cannot read the checkpoint {str(path)!r}: {exc}") from None
+    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+        raise CheckpointError(f"{str(path)!r} is not a checkpoint of this version (expected format "
+                              f"{CHECKPOINT_FORMAT!r})")
+    return state

@@ -1,0 +1,202 @@
+"""The pure learning run (pi2_learner/learning_run.py) under both drivers: its records equal the plain
+ask/evaluate/tell loop bit for bit, a resume from its JSON checkpoint (the learners' state_dict, cma-es
+included) continues exactly, bad costs change nothing, the learner options are checked per variant,
+and the start rule (start_gate.py) with time passed in."""
+from __future__ import annotations
+
+import json
+import os
+import stat
+
+import numpy as np
+import pytest
+
+import core_helpers as H
+from pi2_learner.learning_run import (CheckpointError, LearningRun, format_duration, read_checkpoint,
+                                      resume_point)
+from pi2_learner.start_gate import StartGate
+from pi2_learner.variants import (DEFAULT_LAMBDA_INIT, LEARNER_OPTIONS, VARIANTS, check_options, make_learner,
+                                  options_of, variant_options)
+
+U, K = 6, 8
+ALL = list(VARIANTS)
+
+
+def _run(name="discrete_2d", variant="pibb-cma", updates=U, seed=0, **options):
+    return LearningRun(H.cached_task(name), variant, updates=updates,
+                       options={"n_rollouts": K, "lambda_init": DEFAULT_LAMBDA_INIT, "seed": seed, **options})
+
+
+def _drive(run, stop_after=None):
+    """The in-process driver; stops (like a kill) once ``stop_after`` updates are done."""
+    while not run.done and (stop_after is None or run.completed_updates < stop_after):
+        _, costs = run.task.evaluate(run.next_samples())
+        run.tell(costs)
+    return run
+
+
+@pytest.mark.parametrize("variant", ALL)
+def test_records_equal_the_plain_loop_bit_for_bit(variant):
+    run = _drive(_run(variant=variant))
+    ref = H.learning_loop(run.task, variant, updates=U, n_rollouts=K, lambda_init=DEFAULT_LAMBDA_INIT, seed=0)
+    np.testing.assert_array_equal(run.costs, ref["costs"])
+    np.testing.assert_array_equal(run.learner.mean, ref["mean"])
+    assert len(run.costs) == len(run.exploration) == U + 1 and len(run.best_rollout_cost) == U
+    assert all(b <= c for b, c in zip(run.best_rollout_cost, run.costs))
+    res = run.result()
+    assert res.costs == run.costs and res.final_theta == run.learner.mean.tolist()
+    assert res.convergence["converged_at"] is None or 0 <= res.convergence["converged_at"] <= U
+
+
+@pytest.mark.parametrize("variant", ALL)
+@pytest.mark.parametrize("stop_after", [1, 3, U])
+def test_a_resume_from_the_json_checkpoint_continues_exactly(variant, stop_after, tmp_path):
+    whole = _drive(_run("rhythmic_2d", variant))
+    part = _drive(_run("rhythmic_2d", variant), stop_after=stop_after)
+    ck = tmp_path / "run.ckpt"
+    part.save_checkpoint(ck)
+    assert stat.S_IMODE(os.stat(ck).st_mode) == 0o600 and not (tmp_path / "run.ckpt.tmp").exists()
+    resumed = _run("rhythmic_2d", variant, seed=12345)  # the seed is in the configuration ...
+    with pytest.raises(CheckpointError, match="differs in seed"):
+        resumed.resume(ck)
+    resumed = _run("rhythmic_2d", variant)
+    resumed.resume(ck)
+    assert resumed.completed_updates == stop_after
+    _drive(resumed)
+    assert resumed.costs == whole.costs and resumed.exploration == whole.exploration
+    assert resumed.best_rollout_cost == whole.best_rollout_cost
+    assert resumed.learner.mean.tolist() == whole.learner.mean.tolist()
+
+
+def test_cma_es_state_dict_continues_pycma_exactly():
+    def make(seed):
+        return make_learner("cma-es", n_params=6, n_steps=4, n_rollouts=7, lambda_init=2.0, seed=seed)
+
+    def costs(s):
+        return np.repeat(((s - 1.5) ** 2).sum(axis=1, keepdims=True), 4, axis=1)
+
+    a = make(3)
+    for _ in range(4):
+        s = a.ask()
+        a.tell(s, costs(s))
+    state = json.loads(json.dumps(a.state_dict()))
+    b = make(99)
+    b.load_state_dict(state)
+    for _ in range(5):
+        sa, sb = a.ask(), b.ask()
+        np.testing.assert_array_equal(sa, sb)
+        a.tell(sa, costs(sa))
+        b.tell(sb, costs(sb))
+    np.testing.assert_array_equal(a.mean, b.mean)
+    np.testing.assert_array_equal(a.covariance, b.covariance)
+    assert b.rng is b.es.opts["randn"].rng  # one random stream, not two
+
+
+def test_bad_costs_change_nothing():
+    good, bad = _drive(_run(), stop_after=2), _drive(_run(), stop_after=2)
+    samples = bad.next_samples()
+    _, costs = bad.task.evaluate(samples)
+    before = (list(bad.costs), bad.learner.mean.copy())
+    for wrong, msg in [(costs[:-1], "shape"), (np.where(np.arange(costs.size).reshape(costs.shape) == 5, np.nan,
+                                                        costs), "finite")]:
+        with pytest.raises(ValueError, match=msg):
+            bad.tell(wrong)
+        assert bad.costs == before[0] and np.array_equal(bad.learner.mean, before[1])
+    bad.tell(costs)
+    _drive(bad)
+    _drive(good)
+    assert bad.costs == good.costs
+
+
+def test_the_run_refuses_calls_out_of_order():
+    run = _run(updates=1)
+    with pytest.raises(RuntimeError, match="next_samples"):
+        run.tell(np.zeros((K, run.task.n_steps)))
+    with pytest.raises(RuntimeError, match="not done"):
+        run.result()
+    _drive(run)
+    with pytest.raises(RuntimeError, match="done"):
+        run.next_samples()
+
+
+def test_checkpoint_errors_name_the_file_and_the_reason(tmp_path):
+    bad = tmp_path / "garbage.ckpt"
+    bad.write_bytes(b"\x80\x04not json")
+    with pytest.raises(CheckpointError, match="cannot read the checkpoint .*garbage.ckpt"):
+        read_checkpoint(bad)
+    bad.write_text(json.dumps({"format": "something else"}))
+    with pytest.raises(CheckpointError, match="not a checkpoint of this version"):
+        read_checkpoint(bad)
+    ck = tmp_path / "a.ckpt"
+    _drive(_run(variant="pibb"), stop_after=2).save_checkpoint(ck)
+    other = _run(variant="pibb", updates=U + 1)
+    with pytest.raises(CheckpointError, match=r"another run configuration \(differs in updates\)"):
+        other.resume(ck)
+
+
+def test_resume_point_is_said_in_one_way():
+    assert resume_point(20, 60) == "20 of 60 updates done, continuing with update 21"
+    assert resume_point(60, 60) == "all 60 updates done, continuing with the final evaluation"
+
+
+def test_progress_line_estimates_the_time_left_from_the_pace():
+    now = [100.0]
+    run = LearningRun(H.cached_task("discrete_2d"), "pibb", updates=10,
+                      options={"n_rollouts": K, "lambda_init": 1.0, "seed": 0}, clock=lambda: now[0])
+    for _ in range(4):  # 2.5 s per update
+        _, c = run.task.evaluate(run.next_samples())
+        now[0] += 2.5
+        run.tell(c)
+    assert run.time_left() == pytest.approx(6 * 2.5)
+    line = run.progress_line()
+    assert line.startswith("update 4/10: cost ") and line.endswith(", ~15 s left")
+    assert format_duration(125) == "2 min 05 s" and format_duration(3 * 3600 + 120) == "3 h 02 min"
+
+
+# -- the learner options, per variant ------------------------------------------------------------
+def test_an_option_the_variant_does_not_take_is_refused_naming_those_it_takes():
+    with pytest.raises(ValueError) as info:
+        _run(variant="pibb-cma", decay=0.5)
+    msg = str(info.value)
+    assert "'decay'" in msg and "pibb only" in msg and "'pibb-cma'" in msg
+    for name in options_of("pibb-cma"):
+        assert name in msg
+    with pytest.raises(ValueError, match="'eigenvalue_floor' is an option of pi2-cma, pibb-cma only"):
+        check_options("pibb", {"eigenvalue_floor": 0.1})
+    with pytest.raises(ValueError, match="'sigma' is not a learner option; variant 'pi2' takes n_rollouts"):
+        check_options("pi2", {"sigma": 0.1})
+
+
+def test_every_variant_takes_the_common_options_and_only_its_own():
+    common = {"n_rollouts", "lambda_init", "h", "seed", "theta_init"}
+    assert set(LEARNER_OPTIONS) == common | {"decay", "eigenvalue_floor", "eigenvalue_floor_relative"}
+    assert set(options_of("pibb")) == common | {"decay"}
+    assert set(options_of("pi2-cma")) == set(options_of("pibb-cma")) == \
+        common | {"eigenvalue_floor", "eigenvalue_floor_relative"}
+    assert set(options_of("pi2")) == set(options_of("cma-es")) == common
+    # a task file's settings apply to the variants that take them
+    settings = {"lambda_init": 5.0, "eigenvalue_floor": 0.01}
+    assert variant_options("pibb", settings) == {"lambda_init": 5.0}
+    assert variant_options("pibb-cma", settings) == settings
+
+
+# -- the start rule ------------------------------------------------------------------------------
+def test_start_gate_waits_for_subscribers_coordinator_and_watchers():
+    gate = StartGate(expected=3, watchers=1, start_timeout=0.0, now=0.0)
+    assert not gate.check(subscribers=3, coordinators=0, watchers=1, now=1.0).start
+    assert not gate.check(subscribers=3, coordinators=1, watchers=0, now=2.0).start
+    said = gate.check(subscribers=2, coordinators=1, watchers=1, now=6.0)
+    assert not said.start and said.message == "waiting: 2/3 subscriber(s) of 'rollouts', 1 coordinator(s), 1/1 watcher(s)"
+    assert gate.check(subscribers=2, coordinators=1, watchers=1, now=7.0).message == ""  # every 5 s only
+    assert not gate.check(subscribers=2, coordinators=1, watchers=1, now=10**6).start  # 0: no limit
+    ok = gate.check(subscribers=3, coordinators=1, watchers=1, now=10**6 + 1)
+    assert ok.start and ok.message == ""
+
+
+def test_start_gate_starts_without_late_executors_after_the_timeout_never_without_the_coordinator():
+    gate = StartGate(expected=3, watchers=0, start_timeout=2.0, now=0.0)
+    assert not gate.check(subscribers=1, coordinators=1, watchers=0, now=1.9).start
+    assert not gate.check(subscribers=1, coordinators=0, watchers=0, now=50.0).start
+    d = gate.check(subscribers=2, coordinators=1, watchers=0, now=50.0)
+    assert d.start and d.message.startswith("starting with 2/3 subscriber(s) of 'rollouts' after 2 s (start_timeout)")
+    assert gate.started and gate.check(subscribers=0, coordinators=0, watchers=0, now=51.0).start
