@@ -25,14 +25,19 @@ import time
 from pathlib import Path
 
 from dmp_executor.optimum import exact_optimum
+from dmp_executor.paper_tasks import PAPER_TASKS
+from dmp_executor.paper_tasks import task_file as paper_task_file
 from dmp_executor.task import TaskError, load_task
 from pi2_learner.learning_run import CheckpointError, read_checkpoint, resume_point
 from pi2_learner.launcher import DISCOVERY_RANGES, EXIT_COMPLETED, Launcher, NodeSpec, run_env
+from pi2_learner.paths import PathError, check_output_path
+from pi2_learner.preflight import check_nodes
 from pi2_learner.summary import summary_table
+from pi2_msgs_py.params import ParamError, parse_assignment
 from pi2_learner.variants import VARIANTS
 
 ROOT = Path(__file__).resolve().parent.parent
-PAPER_TASKS = ("discrete_2d", "discrete_3d", "rhythmic_2d", "rhythmic_3d")
+RUNS_DIR = Path(os.environ.get("PI2_RUNS_DIR") or ROOT / "runs")  # default place of recordings (tests: a temp dir)
 
 
 def build_nodes(args, task_file: Path, result_file: Path) -> list[NodeSpec]:
@@ -103,7 +108,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="nodes of your own that must see the run from its first message (monitors): "
                          "the run starts once they subscribe to rollouts and rollout_costs")
     ap.add_argument("--record", type=Path, default=None, metavar="FILE.mcap",
-                    help="record the run to this MCAP file (default: runs/<task>_<variant>_s<seed>_<time>.mcap)")
+                    help="record the run to this MCAP file, in an existing directory (default: "
+                         "runs/<task>_<variant>_s<seed>_<time>.mcap, or under $PI2_RUNS_DIR); the result "
+                         "JSON goes beside it (FILE.json) unless --result says otherwise")
     ap.add_argument("--no-record", action="store_true", help="do not record the run")
     ap.add_argument("--record-trajectories", action="store_true",
                     help="also record every rollout's trajectory (large: about 0.7 KB x K x U x J)")
@@ -124,7 +131,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--discovery-range", default="LOCALHOST", choices=DISCOVERY_RANGES,
                     help="ROS_AUTOMATIC_DISCOVERY_RANGE; anything but LOCALHOST lets DDS leave this machine")
     ap.add_argument("--namespace", default="", help="run all nodes in this namespace")
-    ap.add_argument("--result", type=Path, default=None, help="write the run's result JSON here")
+    ap.add_argument("--result", type=Path, default=None,
+                    help="write the run's result JSON here (default: beside the recording; with --no-record, "
+                         "nowhere: a temporary file removed at the end)")
     ap.add_argument("--progress-every", type=int, default=50)
     args = ap.parse_args(argv)
     if args.variant not in VARIANTS:
@@ -134,34 +143,55 @@ def main(argv: list[str] | None = None) -> int:
                  f"got {args.executors} and {args.remote_executors}")
     if args.run_id is not None and not re.fullmatch(r"[A-Za-z][A-Za-z0-9_-]{0,63}", args.run_id):
         ap.error(f"--run-id must be 1-64 characters of [A-Za-z0-9_-] starting with a letter; got {args.run_id!r}")
-    task_file = ROOT / "config" / f"{args.task}.yaml" if args.task in PAPER_TASKS else Path(args.task)
     try:
+        task_file = paper_task_file(args.task, ROOT / "config")
         task = load_task(task_file)
         env = run_env(domain_id=args.domain_id, discovery_range=args.discovery_range)
     except (TaskError, ValueError) as exc:
+        print(f"error: --task: {exc}" if isinstance(exc, TaskError) else f"error: {exc}", file=sys.stderr)
+        return 2
+    args.run_id = args.run_id or "r" + secrets.token_hex(4)  # every node serves only this run (a letter first: -p would read digits as an integer)
+    saved = None
+    try:  # everything is checked before any file is made or any process started
+        if args.resume:
+            if not args.checkpoint:
+                ap.error("--resume needs --checkpoint FILE")
+            saved = read_checkpoint(args.checkpoint)
+            args.run_id = saved["run_id"]
+        elif args.checkpoint:
+            check_output_path(args.checkpoint, "--checkpoint")
+        default_record = not args.no_record and args.record is None
+        if args.no_record:
+            args.record = None
+        elif args.record is None:
+            stamp = time.strftime("%Y%m%d_%H%M%S")
+            args.record = RUNS_DIR / f"{task.name}_{args.variant}_s{args.seed}_{stamp}.mcap"
+        else:
+            check_output_path(args.record, "--record")
+        check_output_path(args.result, "--result")
+        # the result beside the recording, else a temporary directory removed at the end
+        result_file = args.result or (args.record.with_suffix(".json") if args.record else None)
+        nodes = build_nodes(args, task_file, result_file or Path("result.json"))
+        check_nodes(nodes, {"learner": [parse_assignment(p)[0] for p in args.param]})
+    except (CheckpointError, PathError, ParamError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    result_file = args.result or Path(tempfile.mkdtemp(prefix="pi2_run_")) / "result.json"
-    args.run_id = args.run_id or "r" + secrets.token_hex(4)  # every node serves only this run (a letter first: -p would read digits as an integer)
-    if args.resume:
-        if not args.checkpoint:
-            ap.error("--resume needs --checkpoint FILE")
-        try:
-            saved = read_checkpoint(args.checkpoint)
-        except CheckpointError as exc:
-            print(f"error: --resume: {exc}", file=sys.stderr)
-            return 2
-        args.run_id = saved["run_id"]
+    if saved is not None:
         print(f"resuming run {args.run_id}: {resume_point(saved['completed_updates'], saved['config']['updates'])}")
-    if args.no_record:
-        args.record = None
-    elif args.record is None:
-        stamp = time.strftime("%Y%m%d_%H%M%S")
-        args.record = ROOT / "runs" / f"{task.name}_{args.variant}_s{args.seed}_{stamp}.mcap"
+    if default_record:
+        args.record.parent.mkdir(parents=True, exist_ok=True)  # runs/ of the checkout (or $PI2_RUNS_DIR), the default place
+    with tempfile.TemporaryDirectory(prefix="pi2_run_") as tmp:
+        if result_file is None:
+            result_file = Path(tmp) / "result.json"
+        nodes = build_nodes(args, task_file, result_file)
+        return _run(args, nodes, env, task, result_file, keep_result=args.result is not None or args.record is not None)
+
+
+def _run(args, nodes, env, task, result_file: Path, *, keep_result: bool) -> int:
     print(f"run: {args.variant} on {task.name}, {args.updates} updates, seed {args.seed}, "
           f"{args.executors} executor(s) here, {args.remote_executors} elsewhere; run_id {args.run_id}; ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, "
           f"ROS_AUTOMATIC_DISCOVERY_RANGE={env['ROS_AUTOMATIC_DISCOVERY_RANGE']}", flush=True)
-    launcher = Launcher(build_nodes(args, task_file, result_file), env=env, namespace=args.namespace)
+    launcher = Launcher(nodes, env=env, namespace=args.namespace)
     code = launcher.run()
     if launcher.failure:
         print(f"error: {launcher.failure}", file=sys.stderr)
@@ -171,7 +201,8 @@ def main(argv: list[str] | None = None) -> int:
         return code
     runs = json.loads(result_file.read_text())["runs"]
     print("\n" + summary_table(runs, {task.name: exact_optimum(task).cost}))
-    print(f"\nresult: {result_file}")
+    if keep_result:
+        print(f"\nresult: {result_file}")
     if args.record:
         print(f"recording: {args.record}")
     return code

@@ -8,13 +8,20 @@ At import (before any test module imports rclpy):
 - AMENT_PREFIX_PATH includes sys.prefix (the venv), so ament_index_python finds the packages.
 - src/<pkg> goes on sys.path for any of the three packages that is not installed, so the numpy-only tests
   run without scripts/bootstrap.sh as well.
+- PI2_RUNS_DIR: a temporary directory of the session, where run_pipeline.py puts the recordings it
+  makes by default (instead of the checkout's runs/); removed at the end of the session.
+At the end of the session the Fast DDS shared-memory files in /dev/shm that appeared during it and
+that no process uses any more (participants killed with SIGKILL leave them) are removed
+(test/tools/shm.py); files of other runs on the machine are never touched.
 """
 import importlib.util
 import itertools
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -50,6 +57,21 @@ for _pkg in PACKAGES:
         sys.path.insert(0, str(REPO_ROOT / 'src' / _pkg))
 
 _test_domains = itertools.count(1)
+
+sys.path.insert(0, str(REPO_ROOT / 'test' / 'tools'))
+import shm  # noqa: E402  (test/tools/shm.py)
+
+_SHM_BEFORE = shm.fastdds_files()
+_OWN_RUNS_DIR = 'PI2_RUNS_DIR' not in os.environ
+if _OWN_RUNS_DIR:
+    os.environ['PI2_RUNS_DIR'] = tempfile.mkdtemp(prefix='pi2_test_runs_')
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """Remove the session's recordings directory and the stale Fast DDS files it left."""
+    if _OWN_RUNS_DIR:
+        shutil.rmtree(os.environ['PI2_RUNS_DIR'], ignore_errors=True)
+    shm.remove_stale(_SHM_BEFORE)
 
 
 def run_launcher(cmd, env, timeout):

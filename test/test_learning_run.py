@@ -158,12 +158,12 @@ def test_an_option_the_variant_does_not_take_is_refused_naming_those_it_takes():
     with pytest.raises(ValueError) as info:
         _run(variant="pibb-cma", decay=0.5)
     msg = str(info.value)
-    assert "'decay'" in msg and "pibb only" in msg and "'pibb-cma'" in msg
+    assert "'decay'" in msg and "pibb only, not of variant 'pibb-cma'" in msg
     for name in options_of("pibb-cma"):
         assert name in msg
-    with pytest.raises(ValueError, match="'eigenvalue_floor' is an option of pi2-cma, pibb-cma only"):
+    with pytest.raises(ValueError, match="'eigenvalue_floor' is an option of pi2-cma, pibb-cma only, not of variant 'pibb'"):
         check_options("pibb", {"eigenvalue_floor": 0.1})
-    with pytest.raises(ValueError, match="'sigma' is not a learner option; variant 'pi2' takes n_rollouts"):
+    with pytest.raises(ValueError, match="'sigma' is not a learner option, not of variant 'pi2'; 'pi2' takes n_rollouts"):
         check_options("pi2", {"sigma": 0.1})
 
 

@@ -125,20 +125,21 @@ def test_ros2_run_layout_starts_the_learner_and_refuses_an_unknown_variant(ros_e
 
 @pytest.mark.parametrize("param,needle", [("n_rollouts:=1", "n_rollouts"), ("lambda_init:=-1.0", "lambda_init"),
                                           ("theta_init:=[1.0,2.0]", "theta_init")])
-def test_launcher_reports_a_node_that_fails_at_start_and_leaves_nothing_running(param, needle, ros_env):
+def test_launcher_refuses_a_bad_learner_parameter_before_starting_anything(param, needle, ros_env):
     ns = f"fail_{uuid.uuid4().hex[:8]}"
-    p = _run(["--task", "discrete_2d", "--updates", "5", "--namespace", ns, "-p", param], ros_env, timeout=60)
-    assert p.returncode == 1
-    assert "node 'learner' exited with code 2" in p.stderr and needle in p.stderr, p.stderr
+    p = _run(["--task", "discrete_2d", "--updates", "5", "--no-record", "--namespace", ns, "-p", param], ros_env,
+             timeout=60)
+    assert p.returncode == 2
+    assert needle in p.stderr and "[learner]" not in p.stdout, p.stdout + p.stderr
     assert _alive(ns) == []
 
 
-def test_an_executor_refusing_its_parameters_fails_the_run_though_executors_are_not_essential(ros_env):
+def test_a_bad_parameter_of_one_executor_is_refused_before_starting_anything(ros_env):
     ns = f"fail_{uuid.uuid4().hex[:8]}"
-    p = _run(["--task", "discrete_2d", "--updates", "5", "--namespace", ns, "--executors", "2",
+    p = _run(["--task", "discrete_2d", "--updates", "5", "--no-record", "--namespace", ns, "--executors", "2",
               "--executor-param", "1:batch:=-1"], ros_env, timeout=60)
-    assert p.returncode == 1
-    assert "node 'executor_1' exited with code 2" in p.stderr and "batch" in p.stderr, p.stderr
+    assert p.returncode == 2
+    assert "parameter 'batch' must be an integer in [0, 1000000]; got -1" in p.stderr, p.stderr
     assert _alive(ns) == []
 
 

@@ -23,11 +23,10 @@ from rclpy.node import Node
 
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
-from pi2_msgs_py.ros_io import DropCounter, StartupError, declare, publisher, run_node, subscription
+from pi2_msgs_py.ros_io import DropCounter, StartupError, declare_table, publisher, run_node, subscription
 
+from .executor_params import EXECUTOR_PARAMS, TRAJECTORY_POLICIES  # noqa: F401 (TRAJECTORY_POLICIES: re-exported)
 from .task_params import declare_task
-
-TRAJECTORY_POLICIES = ("all", "none")
 READY_REPEAT = 1.0  # s between ready messages of an idle executor
 
 
@@ -35,20 +34,9 @@ class ExecutorNode(Node):
     def __init__(self) -> None:
         super().__init__("executor")
         self.task = declare_task(self)
-        self.trajectories = declare(self, "publish_trajectories", "all",
-                                    "publish every rollout's trajectory on rollout_trajectories (all) or not (none); "
-                                    "the noiseless one always goes to noiseless_trajectory", choices=TRAJECTORY_POLICIES)
-        self.latency = declare(self, "latency", 0.0,
-                               "added seconds per rollout, standing in for a robot or simulator", low=0.0, high=3600.0)
-        self.expected = declare(self, "expected_subscribers", 1,
-                                "start computing when this many nodes subscribe to rollout_costs "
-                                "(coordinator + recorder + monitors)", low=1, high=10**6)
-        self.batch = declare(self, "batch", 0,
-                             "rollouts asked for at a time (0: the coordinator's share, which shrinks "
-                             "as the iteration fills up)", low=0, high=10**6)
-        self.executor_id = declare(self, "executor_id", "",
-                                   "this executor's name towards the coordinator, 1-64 characters of "
-                                   "[A-Za-z0-9_-] (default: the node name and a random suffix)")
+        p = declare_table(self, EXECUTOR_PARAMS)
+        self.trajectories, self.latency, self.expected = p["publish_trajectories"], p["latency"], p["expected_subscribers"]
+        self.batch, self.executor_id, self.run_id = p["batch"], p["executor_id"], p["run_id"]
         if not self.executor_id:
             self.executor_id = f"{self.get_name()}-{secrets.token_hex(3)}"
         try:
@@ -56,7 +44,6 @@ class ExecutorNode(Node):
         except c.MessageError:
             raise StartupError(f"parameter 'executor_id' must be 1-64 characters of [A-Za-z0-9_-], "
                                f"got {self.executor_id!r}") from None
-        self.run_id = declare(self, "run_id", "", "serve only this run (default: the first run heard of)")
         self.drops = DropCounter(self)
         self._costs = publisher(self, t.ROLLOUT_COSTS)
         self._trajs = publisher(self, t.ROLLOUT_TRAJECTORIES)

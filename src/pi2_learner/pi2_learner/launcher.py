@@ -27,7 +27,7 @@ from typing import Callable, Sequence
 __all__ = ["NodeSpec", "Launcher", "find_executable", "run_env", "EXIT_COMPLETED", "EXIT_FAILED"]
 
 EXIT_COMPLETED, EXIT_FAILED = 0, 1
-EXIT_REFUSED = 2  # a node refused its parameters at start: a configuration error, the run fails
+EXIT_REFUSED = 2  # a node refused its parameters at start (ros_io.run_node): a configuration error, the run fails
 DISCOVERY_RANGES = ("LOCALHOST", "SUBNET", "SYSTEM_DEFAULT", "OFF")
 
 
@@ -160,7 +160,8 @@ class Launcher:
                 self._drain(out)
                 why = "\n".join(f"    {line}" for line in child.tail) or "    (no output)"
                 if child.spec.essential or child.spec.name == self.until or rc == EXIT_REFUSED:
-                    self.failure = f"node {child.spec.name!r} exited with code {rc}:\n{why}"
+                    what = "refused its parameters (exit code 2)" if rc == EXIT_REFUSED else f"exited with code {rc}"
+                    self.failure = f"node {child.spec.name!r} {what}:\n{why}"
                     return EXIT_FAILED
                 child.reported = True
                 self.echo("launcher", f"node {child.spec.name!r} exited with code {rc}; the run goes on without it")

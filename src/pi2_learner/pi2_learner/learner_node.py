@@ -21,17 +21,18 @@ from dataclasses import asdict
 from pathlib import Path
 
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 
 from dmp_executor.task_params import declare_task
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
-from pi2_msgs_py.ros_io import DropCounter, LatchedPublisher, flush, StartupError, declare, publisher, run_node, subscription
+from pi2_msgs_py.ros_io import (DropCounter, LatchedPublisher, StartupError, command_line_parameters, declare_table,
+                                flush, publisher, run_node, subscription)
 
-from .learner import DEFAULT_RELATIVE_FLOOR
 from .learning_run import CheckpointError, LearningRun, resume_point
+from .node_params import LEARNER_PARAMS
+from .paths import PathError, check_output_path
 from .start_gate import StartGate
-from .variants import VARIANTS, variant_options
+from .variants import LEARNER_OPTIONS, check_options, variant_options
 
 STALL_WARNING = 10.0  # s without the open iteration's costs before the learner says so (then every 10 s)
 LINGER = 0.5  # s the learner keeps spinning after the end, so that its last messages are delivered
@@ -40,46 +41,31 @@ LINGER = 0.5  # s the learner keeps spinning after the end, so that its last mes
 class LearnerNode(Node):
     def __init__(self) -> None:
         super().__init__("learner")
-        variant = declare(self, "variant", "pibb-cma", f"learner: {', '.join(VARIANTS)}", choices=tuple(VARIANTS))
+        p = declare_table(self, LEARNER_PARAMS)
         task = declare_task(self)
-        updates = declare(self, "updates", 1000, "number of updates U", low=1, high=10**8)
-        k = declare(self, "n_rollouts", 100, "K rollouts per update (one noiseless)", low=2, high=10**6)
-        lam = declare(self, "lambda_init", 100.0, "initial exploration: Σ_init = λ_init·I", low=1e-300, high=1e300)
-        h = declare(self, "h", 10.0, "eliteness h of the probabilities exp(−h·normalised cost)", low=1e-9, high=1e9)
-        decay = declare(self, "decay", 0.99, "pibb: exploration decay Σ ← decay·Σ per update", low=1e-9, high=1.0)
-        floor = declare(self, "eigenvalue_floor", 0.0,
-                        "pi2-cma, pibb-cma: absolute lower bound of Σ's eigenvalues (0: 1e-3·λ_init)", low=0.0, high=1e300)
-        floor_rel = declare(self, "eigenvalue_floor_relative", DEFAULT_RELATIVE_FLOOR,
-                            "pi2-cma, pibb-cma: lower bound of Σ's eigenvalues relative to its largest "
-                            "(Stulp & Sigaud; 0: the absolute floor only)", low=0.0, high=0.999)
-        seed = declare(self, "seed", 1, "seed of the numpy Generator (same seed, same costs)", low=0, high=2**63 - 1)
-        theta = declare(self, "theta_init", None, "initial mean θ, J·D values (default zeros)",
-                        type_=Parameter.Type.DOUBLE_ARRAY)
-        run_id = declare(self, "run_id", "", "run id in every message (default: random)") or secrets.token_hex(4)
-        expected = declare(self, "expected_subscribers", 2,
-                           "start when this many nodes subscribe to rollouts (executors + coordinator + recorder)",
-                           low=1, high=10**6)
-        start_timeout = declare(self, "start_timeout", 30.0,
-                                "seconds to wait for expected_subscribers before starting with those there "
-                                "(the coordinator and the watchers are always waited for; 0: no limit)",
-                                low=0.0, high=10.0**6)
-        watchers = declare(self, "watchers", 0,
-                           "nodes that must see the whole run (a recorder, monitors): the run starts when they "
-                           "subscribe to every output topic too", low=0, high=10**6)
-        self.progress_every = declare(self, "progress_every", 50, "log progress every this many updates", low=1, high=10**8)
-        self.result_file = declare(self, "result_file", "", "write the run's costs as JSON here at the end")
-        self.checkpoint = declare(self, "checkpoint", "",
-                                  "save the run's state here (JSON) after every update")
-        resume = declare(self, "resume", False, "continue from the checkpoint (same run id, same random stream)")
-        options = variant_options(variant, {
-            "n_rollouts": k, "lambda_init": lam, "h": h, "decay": decay, "eigenvalue_floor": floor or None,
-            "eigenvalue_floor_relative": floor_rel, "seed": seed,
-            "theta_init": None if theta is None else list(theta)})
+        variant, updates, seed = p["variant"], p["updates"], p["seed"]
+        self.progress_every, self.result_file, self.checkpoint = p["progress_every"], p["result_file"], p["checkpoint"]
+        try:  # an option given on the command line that the variant does not take is an error ...
+            check_options(variant, {k: v for k, v in command_line_parameters().items() if k in LEARNER_OPTIONS})
+        except ValueError as exc:
+            raise StartupError(str(exc).replace("option ", "parameter ", 1)) from None
+        # ... a task file's setting for other variants (a CMA eigenvalue floor) is not
+        options = variant_options(variant, {k: p[k] for k in LEARNER_OPTIONS})
+        if options.get("theta_init") is not None:
+            options["theta_init"] = list(options["theta_init"])
+        if options.get("eigenvalue_floor") == 0.0:
+            options["eigenvalue_floor"] = None  # 0: the default, 1e-3·λ_init
+        run_id = p["run_id"] or secrets.token_hex(4)
+        for name in ("result_file", "checkpoint"):
+            try:
+                check_output_path(p[name], f"parameter {name!r}", exists_ok=name == "checkpoint")
+            except PathError as exc:
+                raise StartupError(str(exc)) from None
         try:
             self.run = LearningRun(task, variant, updates=updates, options=options, run_id=run_id)
         except ValueError as exc:
             raise StartupError(str(exc)) from None
-        if resume:
+        if p["resume"]:
             self._resume()
         self.drops = DropCounter(self)
         self._rollouts = LatchedPublisher(self, t.ROLLOUTS)
@@ -87,7 +73,8 @@ class LearnerNode(Node):
         self._status = LatchedPublisher(self, t.RUN_STATUS)
         subscription(self, t.ITERATION_COSTS, self._on_costs)
         self.finished = False  # run_node's hook: the node is done
-        self._gate = StartGate(expected=expected, watchers=watchers, start_timeout=start_timeout,
+        expected = p["expected_subscribers"]
+        self._gate = StartGate(expected=expected, watchers=p["watchers"], start_timeout=p["start_timeout"],
                                now=time.monotonic())
         self._iteration_sent = self._stall_said = 0.0
         self._send_status("waiting")

@@ -78,7 +78,8 @@ def check_options(variant: str, options: Mapping[str, Any]) -> dict[str, Any]:
         if name not in takes:
             who = (f"is an option of {', '.join(LEARNER_OPTIONS[name].variants)} only"
                    if name in LEARNER_OPTIONS else "is not a learner option")
-            raise ValueError(f"option {name!r} {who}; variant {variant!r} takes {', '.join(takes)}")
+            raise ValueError(f"option {name!r} {who}, not of variant {variant!r}; {variant!r} takes "
+                             f"{', '.join(takes)}")
     return dict(options)
 
 

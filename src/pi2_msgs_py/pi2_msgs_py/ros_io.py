@@ -4,17 +4,18 @@ standard ``main`` that turns start-up errors into a clear message and an exit co
 
 Every topic is published as pre-serialized CDR bytes and subscribed ``raw=True``: the contract
 (:mod:`pi2_msgs_py.contract`) encodes and decodes with numpy, which is about 50 times cheaper
-than building rclpy message objects (see ``../shared/notes``).
+than building rclpy message objects (measured: 20–40 µs against 1–2 ms per message).
 """
 from __future__ import annotations
 
 import importlib
+import math
 import os
 import signal
 import sys
 import time
 from collections import Counter
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Mapping, Protocol, Sequence
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -26,10 +27,12 @@ from rclpy.parameter import Parameter
 from rclpy.duration import Duration
 from rclpy.qos import HistoryPolicy, QoSProfile
 
+from .params import ParamError, ParamSpec, check_value, parse_assignment
 from .qos import qos_for
 from .topics import Topic
 
-__all__ = ["message_class", "publisher", "LatchedPublisher", "flush", "subscription", "declare", "DropCounter", "run_node",
+__all__ = ["message_class", "publisher", "LatchedPublisher", "flush", "subscription", "declare", "declare_spec",
+           "declare_table", "command_line_parameters", "DropCounter", "run_node", "NodeHooks", "hooks_of",
            "StartupError"]
 
 
@@ -105,38 +108,95 @@ def subscription(node: Node, topic: Topic, callback: Callable[[bytes], None], *,
     return node.create_subscription(message_class(topic.type_name), topic.name, callback, qos, raw=True)
 
 
-_TYPES = {bool: Parameter.Type.BOOL, int: Parameter.Type.INTEGER, float: Parameter.Type.DOUBLE,
-          str: Parameter.Type.STRING}
+_ROS_TYPES = {"bool": Parameter.Type.BOOL, "integer": Parameter.Type.INTEGER, "double": Parameter.Type.DOUBLE,
+              "string": Parameter.Type.STRING, "double_array": Parameter.Type.DOUBLE_ARRAY,
+              "string_array": Parameter.Type.STRING_ARRAY}
+_SPEC_TYPES = {bool: "bool", int: "integer", float: "double", str: "string"}
+
+
+def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    d = ParameterDescriptor(description=spec.description, read_only=True)
+    if spec.type == "integer" and (spec.low is not None or spec.high is not None):
+        d.integer_range = [IntegerRange(from_value=int(spec.low if spec.low is not None else -2**63),
+                                        to_value=int(spec.high if spec.high is not None else 2**63 - 1), step=0)]
+    elif spec.type == "double" and (spec.low is not None or spec.high is not None):
+        low = -1e308 if spec.low is None else math.nextafter(spec.low, math.inf) if spec.low_open else spec.low
+        d.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(
+            spec.high if spec.high is not None else 1e308), step=0.0)]
+    if spec.choices or spec.low is not None or spec.high is not None:
+        d.additional_constraints = spec.allowed()
+    return d
+
+
+def declare_spec(node: Node, spec: ParamSpec) -> Any:
+    """Declare a read-only parameter from its :class:`ParamSpec` and return its value.
+
+    The value given (``-p``, params file) is checked against the spec first, so that the message is
+    the launcher's (:func:`pi2_msgs_py.params.check_value`: the parameter, the value, what is
+    allowed); an integer given for a double parameter is taken as that number.
+    """
+    overrides = getattr(node, "_parameter_overrides", {})  # rclpy: the -p and params-file values
+    given = overrides.get(spec.name)
+    if given is not None:
+        try:
+            value = check_value(spec, given.value)
+        except ParamError as exc:
+            raise StartupError(str(exc)) from None
+        if spec.type in ("double", "double_array") and given.type_ != _ROS_TYPES[spec.type]:
+            overrides[spec.name] = Parameter(spec.name, _ROS_TYPES[spec.type], value)
+    default = spec.default if spec.default is not None else _ROS_TYPES[spec.type]
+    try:
+        p = node.declare_parameter(spec.name, default, _descriptor(spec))
+    except ParameterException as exc:
+        raise StartupError(f"parameter {spec.name!r}: {exc}") from None
+    return p.value
+
+
+def declare_table(node: Node, table: Mapping[str, ParamSpec]) -> dict[str, Any]:
+    """Declare every parameter of ``table`` (name → ParamSpec); their values by name."""
+    return {name: declare_spec(node, spec) for name, spec in table.items()}
 
 
 def declare(node: Node, name: str, default: Any, description: str, *,
             low: float | None = None, high: float | None = None,
             choices: Sequence[str] | None = None, type_: Parameter.Type | None = None) -> Any:
-    """Declare a read-only parameter with a descriptor and return its value.
+    """Declare one read-only parameter (see :func:`declare_spec`) and return its value.
 
-    ``low``/``high`` become an IntegerRange or FloatingPointRange (inclusive); ``choices`` is
-    checked here, since ROS descriptors cannot express it.  ``default=None`` with ``type_``
-    declares a typed parameter without a default (its value is then None unless given).
+    ``low``/``high`` are inclusive; ``choices`` a list of allowed strings.  ``default=None`` with
+    ``type_`` declares a typed parameter without a default (its value is then None unless given).
     """
-    d = ParameterDescriptor(description=description, read_only=True)
-    if low is not None or high is not None:
-        if isinstance(default, int) and not isinstance(default, bool) or type_ == Parameter.Type.INTEGER:
-            d.integer_range = [IntegerRange(from_value=int(low if low is not None else -2**63),
-                                            to_value=int(high if high is not None else 2**63 - 1), step=0)]
-        else:
-            d.floating_point_range = [FloatingPointRange(from_value=float(low if low is not None else -1e308),
-                                                         to_value=float(high if high is not None else 1e308),
-                                                         step=0.0)]
-    if choices:
-        d.additional_constraints = f"one of: {', '.join(choices)}"
-    try:
-        p = node.declare_parameter(name, default if default is not None else type_, d)
-    except ParameterException as exc:
-        raise StartupError(f"parameter {name!r}: {exc}") from None
-    value = p.value
-    if choices and value not in choices:
-        raise StartupError(f"parameter {name!r} must be one of {', '.join(choices)}; got {value!r}")
-    return value
+    if default is None:
+        kind = {v: k for k, v in _ROS_TYPES.items()}[type_]
+    elif type_ == Parameter.Type.INTEGER:
+        kind = "integer"
+    elif isinstance(default, (list, tuple)):
+        kind = "string_array" if default and all(isinstance(v, str) for v in default) else "double_array"
+    else:
+        kind = _SPEC_TYPES[type(default)]
+    return declare_spec(node, ParamSpec(name, kind, default, description, low, high,
+                                        choices=tuple(choices) if choices else None))
+
+
+_COMMAND_LINE: list[str] = []
+
+
+def command_line_parameters() -> dict[str, Any]:
+    """The parameters this process was given with ``-p NAME:=VALUE`` (not from params files), by name."""
+    out: dict[str, Any] = {}
+    args = _COMMAND_LINE
+    in_ros = False
+    for i, a in enumerate(args):
+        if a == "--ros-args":
+            in_ros = True
+        elif a == "--":
+            in_ros = False
+        elif in_ros and a in ("-p", "--param") and i + 1 < len(args):
+            try:
+                name, value = parse_assignment(args[i + 1])
+            except ParamError:
+                continue
+            out[name] = value
+    return out
 
 
 class DropCounter:
@@ -185,16 +245,45 @@ def use_fastdds_profile(environ: dict | None = None) -> None:
         env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", FASTDDS_PROFILE)
 
 
+class NodeHooks(Protocol):
+    """What :func:`run_node` asks of a node, besides being an rclpy ``Node``; every hook is optional
+    (:func:`hooks_of` fills in the defaults).
+
+    - ``finished`` (bool, default False): the node is done; ``run_node`` stops spinning and returns
+      ``exit_code`` (int, default 0).
+    - ``linger_after_stop`` (s, default 0) and ``last_activity`` (monotonic time of the last
+      message): after a stop request keep spinning until no message came for 0.25 s, at most that
+      long (a recorder draining its readers).
+    - ``on_shutdown()``: called once before the node is destroyed, however the spin ended (flush files).
+    """
+
+    finished: bool
+    exit_code: int
+    linger_after_stop: float
+    last_activity: float
+
+    def on_shutdown(self) -> None: ...
+
+
+def hooks_of(node: Node) -> dict[str, Any]:
+    """The node's :class:`NodeHooks`, with their defaults where it has none."""
+    return {"finished": bool(getattr(node, "finished", False)), "exit_code": int(getattr(node, "exit_code", 0)),
+            "linger_after_stop": float(getattr(node, "linger_after_stop", 0.0)),
+            "last_activity": float(getattr(node, "last_activity", 0.0)),
+            "on_shutdown": getattr(node, "on_shutdown", None)}
+
+
+EXIT_REFUSED, EXIT_FAILED = 2, 1
+
+
 def run_node(make_node: Callable[[], Node], args: Sequence[str] | None = None) -> int:
-    """Create the node, spin until it says it is finished or the process is told to stop.
+    """Create the node, spin until it is finished (:class:`NodeHooks`) or the process is told to stop.
 
-    Nodes with ``linger_after_stop`` (seconds) and ``last_activity`` (monotonic time of their
-    last message) keep spinning after a stop request until no message came for 0.25 s, at most
-    that long.
-
-    Returns the exit code: 0 when the node finished (``node.exit_code``, default 0), 2 when it
-    could not start (the reason is printed to stderr, naming the parameter), 130/143 after
-    SIGINT/SIGTERM.  Nodes may define ``finished`` (bool) and ``on_shutdown()`` (flush files).
+    Returns the exit code: the node's ``exit_code`` (default 0) when it finished; 2 when it refused
+    its parameters (:class:`StartupError`, or rclpy refusing ``--ros-args``/``--params-file``: one
+    line ``error: …`` on stderr naming the parameter); 1 when its construction failed otherwise
+    (``error: could not create the node: …``, not reported as a parameter); 130/143 after
+    SIGINT/SIGTERM, at any moment, without a traceback.
     """
     stop = {"signal": None}
 
@@ -202,38 +291,46 @@ def run_node(make_node: Callable[[], Node], args: Sequence[str] | None = None) -
         stop["signal"] = signum
 
     old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    argv = list(sys.argv if args is None else args)
+    _COMMAND_LINE[:] = argv
     use_fastdds_profile()
     try:
-        rclpy.init(args=list(sys.argv if args is None else args), signal_handler_options=SignalHandlerOptions.NO)
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # RCLError: a missing or malformed --params-file, bad --ros-args
         text = str(exc).split(", at /")[0]
         print(f"error: {text}", file=sys.stderr, flush=True)
-        return 2
+        return EXIT_REFUSED
     node = None
     code = 0
     try:
         try:
             node = make_node()
-        except (StartupError, ValueError) as exc:
+        except StartupError as exc:
             print(f"error: {exc}", file=sys.stderr, flush=True)
-            return 2
+            return EXIT_REFUSED
+        except (KeyboardInterrupt, ExternalShutdownException):
+            raise
+        except Exception as exc:  # a bug or an environment problem, not a parameter
+            print(f"error: could not create the node: {type(exc).__name__}: {exc}", file=sys.stderr, flush=True)
+            return EXIT_FAILED
         executor = make_executor()
         executor.add_node(node)
-        while rclpy.ok() and stop["signal"] is None and not getattr(node, "finished", False):
+        while rclpy.ok() and stop["signal"] is None and not hooks_of(node)["finished"]:
             executor.spin_once(timeout_sec=0.1)
-        linger = float(getattr(node, "linger_after_stop", 0.0))
-        if linger > 0 and rclpy.ok():  # a recorder: take what is still queued in its readers
-            end = time.monotonic() + linger
-            while time.monotonic() < end and time.monotonic() - node.last_activity < 0.25:
+        hooks = hooks_of(node)
+        if hooks["linger_after_stop"] > 0 and rclpy.ok():  # a recorder: take what is still queued in its readers
+            end = time.monotonic() + hooks["linger_after_stop"]
+            while time.monotonic() < end and time.monotonic() - hooks_of(node)["last_activity"] < 0.25:
                 executor.spin_once(timeout_sec=0.05)
-        code = int(getattr(node, "exit_code", 0))
+        code = hooks["exit_code"]
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         if node is not None:
             try:
-                if hasattr(node, "on_shutdown"):
-                    node.on_shutdown()
+                on_shutdown = hooks_of(node)["on_shutdown"]
+                if on_shutdown is not None:
+                    on_shutdown()
             finally:
                 node.destroy_node()
         rclpy.try_shutdown()

@@ -1,0 +1,115 @@
+"""The launcher's check of every node's parameters before it starts any process (no rclpy).
+
+Each node's ``--ros-args`` (``--params-file`` files and ``-p NAME:=VALUE``) are read as ROS 2 would
+give them to that node and checked against the node's table, the one its declarations use
+(:mod:`pi2_learner.node_params`, :mod:`dmp_executor.executor_params`), so the messages are the
+nodes' own.  The ``task.*`` parameters are checked by building the task (``Task.from_params``), the
+learner's options by building the learner.  A ``-p`` name the node does not know is refused with
+the nearest known one; a params-file name that no node knows likewise (a params file is shared by
+all nodes, so a name of another node is fine).
+"""
+from __future__ import annotations
+
+from typing import Any, Iterable, Mapping, Sequence
+
+from dmp_executor.executor_params import EXECUTOR_PARAMS
+from dmp_executor.task import Task, TaskError
+from pi2_msgs_py.params import ParamError, ParamSpec, check_value, parse_assignment, read_params_files, unknown_message
+
+from .learning_run import learner_for_task
+from .node_params import COORDINATOR_PARAMS, LEARNER_PARAMS, RECORDER_PARAMS
+from .variants import LEARNER_OPTIONS, check_options, variant_options
+
+__all__ = ["NODE_TABLES", "TASK_NODES", "parse_ros_args", "check_node_args", "check_nodes"]
+
+NODE_TABLES: dict[tuple[str, str], Mapping[str, ParamSpec]] = {
+    ("pi2_learner", "learner"): LEARNER_PARAMS,
+    ("pi2_learner", "coordinator"): COORDINATOR_PARAMS,
+    ("pi2_learner", "recorder"): RECORDER_PARAMS,
+    ("dmp_executor", "executor"): EXECUTOR_PARAMS,
+}
+TASK_NODES = {("pi2_learner", "learner"), ("pi2_learner", "coordinator"), ("dmp_executor", "executor")}
+_ALL_NAMES = {name for table in NODE_TABLES.values() for name in table}
+
+
+def parse_ros_args(ros_args: Sequence[str]) -> tuple[list[str], list[tuple[str, Any]]]:
+    """The params files and the ``-p`` assignments (in order) of a ``--ros-args`` list; remaps
+    (``-r``) are skipped."""
+    files, assignments = [], []
+    it = iter(ros_args)
+    for a in it:
+        if a == "--params-file":
+            files.append(next(it, ""))
+        elif a in ("-p", "--param"):
+            assignments.append(parse_assignment(next(it, "")))
+        elif a in ("-r", "--remap"):
+            next(it, None)
+    return files, assignments
+
+
+def check_node_args(package: str, executable: str, node: str, ros_args: Sequence[str], *,
+                    user_params: Iterable[str] = ()) -> dict[str, Any]:
+    """Check the parameters node ``node`` (an ``executable`` of ``package``) will get from
+    ``ros_args``; ParamError with the node's message.  ``user_params`` are the names given by the
+    user with ``-p`` (a learner option the variant does not take is refused among them).  Returns
+    the checked values by name."""
+    table = NODE_TABLES.get((package, executable))
+    if table is None:
+        return {}
+    files, assignments = parse_ros_args(ros_args)
+    from_files = read_params_files(files, node)
+    values: dict[str, Any] = {}
+    task: dict[str, Any] = {}
+    where = f"{node} ({package}/{executable})"
+    for name, value in from_files.items():
+        if name.startswith("task."):
+            task[name] = value
+        elif name in table:
+            values[name] = value
+        elif name not in _ALL_NAMES:
+            raise ParamError(f"params file {', '.join(files)}: {unknown_message(name, 'nodes', _ALL_NAMES)}")
+    for name, value in assignments:
+        if name.startswith("task.") and (package, executable) in TASK_NODES:
+            task[name] = value
+        elif name in table:
+            values[name] = value
+        else:
+            raise ParamError(unknown_message(name, where, list(table) + (
+                ["task.<field>"] if (package, executable) in TASK_NODES else [])))
+    checked = {name: check_value(table[name], v) for name, v in values.items()}
+    built = None
+    if (package, executable) in TASK_NODES and task:
+        try:
+            built = Task.from_params(task)
+        except TaskError as exc:
+            raise ParamError(str(exc)) from None
+    if (package, executable) == ("pi2_learner", "learner"):
+        _check_learner(checked, built, set(user_params))
+    return checked
+
+
+def _check_learner(values: dict[str, Any], task: Task | None, user_params: set[str]) -> None:
+    """The learner as the node would build it: the variant's options, θ_init's size, K for cma-es."""
+    full = {name: values.get(name, spec.default) for name, spec in LEARNER_PARAMS.items()}
+    variant = full["variant"]
+    try:
+        check_options(variant, {k: full[k] for k in user_params if k in LEARNER_OPTIONS})
+    except ValueError as exc:
+        raise ParamError(str(exc).replace("option ", "parameter ", 1)) from None
+    options = variant_options(variant, {k: full[k] for k in LEARNER_OPTIONS})
+    if options.get("eigenvalue_floor") == 0.0:
+        options["eigenvalue_floor"] = None
+    if task is None:  # the node's default task: nothing more to check here
+        return
+    try:
+        learner_for_task(task, variant, **options)
+    except ValueError as exc:
+        raise ParamError(str(exc)) from None
+
+
+def check_nodes(specs: Sequence[Any], user_params: Mapping[str, Iterable[str]] | None = None) -> None:
+    """Check every :class:`~pi2_learner.launcher.NodeSpec` (``user_params``: node name → the names the
+    user gave it with ``-p``); ParamError naming the node's parameter, the value and what is allowed."""
+    for spec in specs:
+        check_node_args(spec.package, spec.executable, spec.name, spec.ros_args,
+                        user_params=(user_params or {}).get(spec.name, ()))

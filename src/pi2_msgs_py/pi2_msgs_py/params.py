@@ -1,0 +1,185 @@
+"""Node parameters as data (no rclpy): one table per node that both its ROS declarations
+(:func:`pi2_msgs_py.ros_io.declare_table`) and the launcher's check before anything starts use,
+so that a bad value gets the same message from both.
+
+A :class:`ParamSpec` is a name, a type, a default, a description and what is allowed (an
+inclusive range ``low``/``high``, ``low_open`` for "> low", or ``choices``).  Values come as ROS
+gives them: ``-p name:=value`` is read as YAML (``5`` an integer, ``5.0`` a double, ``[1, 2]`` a
+list), and an integer is accepted for a double parameter (``-p lambda_init:=100``).
+"""
+from __future__ import annotations
+
+import difflib
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+__all__ = ["ParamSpec", "ParamError", "check_value", "parse_value", "parse_assignment", "nearest", "unknown_message",
+           "read_params_files", "TYPES", "RUN_ID_PATTERN",
+           "RUN_ID_TEXT"]
+
+RUN_ID_PATTERN = r"[A-Za-z0-9_-]{0,64}"  # run and executor ids (contract.py's, or empty for the default)
+RUN_ID_TEXT = "1-64 characters of [A-Za-z0-9_-] (or empty: the default)"
+TYPES = ("bool", "integer", "double", "string", "double_array", "string_array")
+
+
+class ParamError(ValueError):
+    """A parameter value or name that is not allowed; the message names the parameter, the value
+    and what is allowed."""
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    name: str
+    type: str  # one of TYPES
+    default: Any  # None: no default (the parameter is unset unless given)
+    description: str
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False  # "> low" rather than ">= low"
+    choices: tuple[str, ...] | None = None
+    pattern: str | None = None  # a string parameter: a regular expression it must match in full
+    pattern_text: str = ""  # what ``pattern`` allows, in words
+
+    def __post_init__(self) -> None:
+        if self.type not in TYPES:
+            raise ValueError(f"ParamSpec {self.name!r}: type must be one of {', '.join(TYPES)}")
+
+    def allowed(self) -> str:
+        """What is allowed, in words: 'an integer in [2, 1000000]', 'a number > 0', 'one of a, b'."""
+        if self.choices:
+            return f"one of {', '.join(self.choices)}"
+        if self.pattern:
+            return self.pattern_text or f"a string matching {self.pattern}"
+        what = {"bool": "true or false", "integer": "an integer", "double": "a number", "string": "a string",
+                "double_array": "a list of numbers", "string_array": "a list of strings"}[self.type]
+        if self.type not in ("integer", "double"):
+            return what
+        lo, hi, big = self.low, self.high, 1e15
+        if lo is not None and hi is not None and abs(hi) < big:
+            return f"{what} in {'(' if self.low_open else '['}{_num(lo)}, {_num(hi)}]"
+        if lo is not None:
+            return f"{what} {'>' if self.low_open else '>='} {_num(lo)}"
+        if hi is not None and abs(hi) < big:
+            return f"{what} <= {_num(hi)}"
+        return what
+
+
+def _num(x: float) -> str:
+    return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:g}"
+
+
+def _fail(spec: ParamSpec, value: Any) -> ParamError:
+    return ParamError(f"parameter {spec.name!r} must be {spec.allowed()}; got {value!r}")
+
+
+def check_value(spec: ParamSpec, value: Any) -> Any:
+    """``value`` as the parameter's type (an integer becomes a float for a double), or ParamError."""
+    if value is None:
+        return None
+    given, t = value, spec.type
+    if t == "bool":
+        if not isinstance(value, bool):
+            raise _fail(spec, value)
+        return value
+    if t == "string":
+        if not isinstance(value, str):
+            raise _fail(spec, value)
+        if spec.choices and value not in spec.choices:
+            raise _fail(spec, value)
+        if spec.pattern and not re.fullmatch(spec.pattern, value):
+            raise _fail(spec, value)
+        return value
+    if t in ("double_array", "string_array"):
+        items = list(value) if isinstance(value, (list, tuple)) else None
+        if items is None:
+            raise _fail(spec, value)
+        if t == "string_array":
+            if not all(isinstance(v, str) for v in items):
+                raise _fail(spec, value)
+            return items
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in items):
+            raise _fail(spec, value)
+        return [float(v) for v in items]
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise _fail(spec, value)
+    if t == "integer":
+        if not isinstance(value, int):
+            raise _fail(spec, value)
+    else:
+        value = float(value)
+        if math.isnan(value):
+            raise _fail(spec, value)
+    if spec.low is not None and (value < spec.low or (spec.low_open and value == spec.low)):
+        raise _fail(spec, given)
+    if spec.high is not None and value > spec.high:
+        raise _fail(spec, given)
+    return value
+
+
+def parse_value(text: str) -> Any:
+    """A command-line value as ROS reads it (YAML): ``5`` → 5, ``5.0`` → 5.0, ``true``, ``[1, 2]``, else the text."""
+    import yaml
+
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError:
+        return text
+    return text if value is None or isinstance(value, dict) else value
+
+
+def parse_assignment(arg: str) -> tuple[str, Any]:
+    """``name:=value`` → (name, value); ParamError if there is no ``:=``."""
+    name, sep, text = arg.partition(":=")
+    if not sep or not name:
+        raise ParamError(f"a parameter is given as NAME:=VALUE; got {arg!r}")
+    return name, parse_value(text)
+
+
+def nearest(name: str, known: Iterable[str]) -> str | None:
+    """The known name closest to ``name`` (difflib), if any is close."""
+    match = difflib.get_close_matches(name, list(known), n=1, cutoff=0.6)
+    return match[0] if match else None
+
+
+def unknown_message(name: str, node: str, known: Iterable[str]) -> str:
+    """'unknown parameter 'lamda_init' of the learner; did you mean 'lambda_init'?'."""
+    near = nearest(name, known)
+    hint = f"; did you mean {near!r}?" if near else f"; its parameters are {', '.join(sorted(known))}"
+    return f"unknown parameter {name!r} of the {node}{hint}"
+
+
+def _flatten(prefix: str, value: Any, out: dict) -> None:
+    if isinstance(value, Mapping):
+        for k, v in value.items():
+            _flatten(f"{prefix}.{k}" if prefix else str(k), v, out)
+    else:
+        out[prefix] = value
+
+
+def read_params_files(paths: Sequence[str | Path], node: str) -> dict[str, Any]:
+    """The parameters ROS 2 gives node ``node`` from these params files (``/**`` and ``node``
+    or ``/node`` sections, later files win), flattened to dotted names; ParamError naming the file."""
+    import yaml
+
+    out: dict[str, Any] = {}
+    for path in paths:
+        path = Path(path)
+        try:
+            doc = yaml.safe_load(path.read_text())
+        except FileNotFoundError:
+            raise ParamError(f"params file {str(path)!r} does not exist") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ParamError(f"params file {str(path)!r} cannot be read: {exc}") from None
+        except yaml.YAMLError as exc:
+            raise ParamError(f"params file {str(path)!r} is not valid YAML: {exc}") from None
+        if not isinstance(doc, Mapping):
+            raise ParamError(f"params file {str(path)!r} must map node names to 'ros__parameters'")
+        for key, section in doc.items():
+            if not isinstance(section, Mapping) or "ros__parameters" not in section:
+                raise ParamError(f"params file {str(path)!r}: section {key!r} has no 'ros__parameters'")
+            if str(key) in ("/**", node, f"/{node}") or str(key).endswith(f"/{node}"):
+                _flatten("", section["ros__parameters"], out)
+    return out
