@@ -19,64 +19,65 @@ import sys
 from dataclasses import asdict
 from pathlib import Path
 
+from dmp_executor.paper_tasks import PAPER_TASKS
+from dmp_executor.paper_tasks import task_file as paper_task_file
 from dmp_executor.task import TaskError, load_task
-from pi2_learner.experiment import run_experiment, write_results
+from pi2_learner.experiment import learner_for_task, run_experiment, write_results
+from pi2_learner.paths import PathError, check_output_path
 from pi2_learner.summary import summary_table
-from pi2_learner.variants import VARIANTS, task_file_options
+from pi2_learner.variants import DEFAULT_LAMBDA_INIT, DEFAULT_VARIANT, VARIANTS, task_file_options
 
 ROOT = Path(__file__).resolve().parent.parent
-PAPER_TASKS = ["discrete_2d", "discrete_3d", "rhythmic_2d", "rhythmic_3d"]
 
 
 def _task_files(names: list[str]) -> list[Path]:
-    out = []
-    for n in names:
-        if n == "all":
-            out += [ROOT / "config" / f"{t}.yaml" for t in PAPER_TASKS]
-        elif n in PAPER_TASKS:
-            out.append(ROOT / "config" / f"{n}.yaml")
-        else:
-            out.append(Path(n))
-    return out
+    """Task files of paper task names, paths, or 'all' (TaskError listing the names for anything else)."""
+    return [paper_task_file(t, ROOT / "config") for n in names for t in (PAPER_TASKS if n == "all" else [n])]
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--task", nargs="+", default=["config/discrete_3d.yaml"],
-                    help="task files, paper task names, or 'all'")
-    ap.add_argument("--variant", nargs="+", default=["pibb-cma"],
+                    help=f"task files, paper task names ({', '.join(PAPER_TASKS)}), or 'all'")
+    ap.add_argument("--variant", nargs="+", default=[DEFAULT_VARIANT],
                     help=f"one or more of {', '.join(VARIANTS)}, or 'all'")
     ap.add_argument("--seeds", nargs="+", type=int, default=[1])
     ap.add_argument("--updates", type=int, default=1000)
     ap.add_argument("--rollouts", type=int, default=100, help="K (one of them noiseless)")
     ap.add_argument("--lambda-init", type=float, default=None,
-                    help="initial exploration λ_init (default: the task file's lambda_init, else 100); the "
-                         "file's other learner parameters (eigenvalue_floor, h, decay) apply too")
-    ap.add_argument("--out", type=Path, default=ROOT / "runs" / "experiment.json")
+                    help=f"initial exploration λ_init (default: the task file's lambda_init, else "
+                         f"{DEFAULT_LAMBDA_INIT:g}); the file's other learner settings apply to the variants that take them")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="the result JSON, in an existing directory (default: runs/experiment.json)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     args = ap.parse_args(argv)
     variants = list(VARIANTS) if args.variant == ["all"] else args.variant
     for v in variants:
         if v not in VARIANTS:
             ap.error(f"--variant must be one of {', '.join(VARIANTS)} or 'all'; got {v!r}")
-    results = []
-    try:
+    out = args.out or ROOT / "runs" / "experiment.json"
+    try:  # everything checked before anything is computed
+        if args.out is not None:
+            check_output_path(out, "--out")
+        jobs = []
         for path in _task_files(args.task):
             task = load_task(path)
             for v in variants:
-                params = {**task_file_options(path, v), "n_rollouts": args.rollouts}
+                options = {**task_file_options(path, v), "n_rollouts": args.rollouts}
                 if args.lambda_init:
-                    params["lambda_init"] = args.lambda_init
-                for seed in args.seeds:
-                    r = run_experiment(task, v, seed=seed, updates=args.updates,
-                                       progress=None if args.quiet else print, **params)
-                    results.append(r)
-    except (TaskError, ValueError) as exc:
+                    options["lambda_init"] = args.lambda_init
+                learner_for_task(task, v, seed=0, **options)  # the options, checked
+                jobs += [(task, v, seed, options) for seed in args.seeds]
+        results = [run_experiment(task, v, seed=seed, updates=args.updates, progress=None if args.quiet else print,
+                                  **options) for task, v, seed, options in jobs]
+    except (TaskError, PathError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    write_results(results, args.out)
+    if args.out is None:
+        out.parent.mkdir(exist_ok=True)  # runs/ of the checkout, the default place
+    write_results(results, out)
     print("\n" + summary_table([asdict(r) for r in results]))
-    print(f"\nwrote {args.out}")
+    print(f"\nwrote {out}")
     return 0
 
 

@@ -12,7 +12,17 @@ Ctrl-C or SIGTERM stops every node within 5 s.  Exit 0 only for a completed run.
 from __future__ import annotations
 
 import os
+import signal
 
+
+def _stopped_before_start(signum, _frame):  # a Ctrl-C while this script imports or checks: one line
+    os.write(2, f"interrupted before any node started (signal {signum})\n".encode())
+    os._exit(128 + signum)
+
+
+if __name__ == "__main__":
+    signal.signal(signal.SIGINT, _stopped_before_start)
+    signal.signal(signal.SIGTERM, _stopped_before_start)
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: small matrices, threads only cost
 
 import argparse
@@ -184,10 +194,17 @@ def main(argv: list[str] | None = None) -> int:
         if result_file is None:
             result_file = Path(tmp) / "result.json"
         nodes = build_nodes(args, task_file, result_file)
-        return _run(args, nodes, env, task, result_file, keep_result=args.result is not None or args.record is not None)
+        try:
+            return _run(args, nodes, env, task, result_file,
+                        keep_result=args.result is not None or args.record is not None)
+        except KeyboardInterrupt:  # after the run, while the summary is made
+            print("interrupted", file=sys.stderr)
+            return 128 + signal.SIGINT
 
 
 def _run(args, nodes, env, task, result_file: Path, *, keep_result: bool) -> int:
+    for sig in (signal.SIGINT, signal.SIGTERM):  # from here on the launcher stops the nodes it starts
+        signal.signal(sig, signal.default_int_handler if sig == signal.SIGINT else signal.SIG_DFL)
     print(f"run: {args.variant} on {task.name}, {args.updates} updates, seed {args.seed}, "
           f"{args.executors} executor(s) here, {args.remote_executors} elsewhere; run_id {args.run_id}; ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, "
           f"ROS_AUTOMATIC_DISCOVERY_RANGE={env['ROS_AUTOMATIC_DISCOVERY_RANGE']}", flush=True)

@@ -177,13 +177,15 @@ class Launcher:
             pass
 
     def stop(self, timeout: float | None = None) -> None:
-        """SIGINT to every node's process group (``stop_last`` nodes once the others are gone),
-        SIGKILL to what is left after ``timeout`` (default ``stop_timeout``) in all."""
+        """SIGTERM to every node's process group (``stop_last`` nodes once the others are gone),
+        SIGKILL to what is left after ``timeout`` (default ``stop_timeout``) in all.  SIGTERM, not
+        SIGINT: a node still in Python's start-up (before any project code runs) then ends without a
+        KeyboardInterrupt traceback; later every node takes either as a stop (``ros_io.run_node``)."""
         deadline = time.monotonic() + (self.stop_timeout if timeout is None else timeout)
         for last in (False, True):
             alive = [c for c in self.children if c.proc.poll() is None and c.spec.stop_last == last]
             for c in alive:
-                c.signal(signal.SIGINT)
+                c.signal(signal.SIGTERM)
             for c in alive:
                 share = deadline - time.monotonic() if last else 0.6 * (deadline - time.monotonic())
                 try:
