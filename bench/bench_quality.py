@@ -37,6 +37,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 from dmp_executor.optimum import exact_optimum  # noqa: E402
+from dmp_executor.paper_tasks import PAPER_TASKS as PAPER_TASK_NAMES  # noqa: E402
 from dmp_executor.task import load_task, learner_params  # noqa: E402
 from pi2_learner.convergence import first_within  # noqa: E402
 from pi2_learner.experiment import run_experiment  # noqa: E402
@@ -44,7 +45,7 @@ from pi2_learner.variants import DEFAULT_LAMBDA_INIT, VARIANTS, variant_options 
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "bench" / "results"
-PAPER_TASKS = ["discrete_2d", "discrete_3d", "rhythmic_2d", "rhythmic_3d"]
+PAPER_TASKS = list(PAPER_TASK_NAMES)
 ALL_VARIANTS = ["pi2", "pi2-cma", "pibb", "pibb-cma", "cma-es"]
 TARGET_VARIANT, TARGET_TOL = "pibb-cma", 1e-3  # the issue: pibb-cma within 0.1 % of J* on all tasks
 BASELINE_VARIANT = "cma-es"

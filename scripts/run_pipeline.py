@@ -44,7 +44,7 @@ from pi2_learner.paths import PathError, check_output_path
 from pi2_learner.preflight import check_nodes
 from pi2_learner.summary import summary_table
 from pi2_msgs_py.params import ParamError, parse_assignment
-from pi2_learner.variants import VARIANTS
+from pi2_learner.variants import DEFAULT_VARIANT, VARIANTS
 
 ROOT = Path(__file__).resolve().parent.parent
 RUNS_DIR = Path(os.environ.get("PI2_RUNS_DIR") or ROOT / "runs")  # default place of recordings (tests: a temp dir)
@@ -97,10 +97,10 @@ def build_nodes(args, task_file: Path, result_file: Path) -> list[NodeSpec]:
     return nodes
 
 
-def main(argv: list[str] | None = None) -> int:
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--task", default="discrete_3d", help=f"a task file or one of {', '.join(PAPER_TASKS)}")
-    ap.add_argument("--variant", default="pibb-cma", help=f"one of {', '.join(VARIANTS)}")
+    ap.add_argument("--variant", default=DEFAULT_VARIANT, help=f"one of {', '.join(VARIANTS)}")
     ap.add_argument("--updates", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--lambda-init", type=float, default=None, help="default: the task file's lambda_init")
@@ -145,6 +145,39 @@ def main(argv: list[str] | None = None) -> int:
                     help="write the run's result JSON here (default: beside the recording; with --no-record, "
                          "nowhere: a temporary file removed at the end)")
     ap.add_argument("--progress-every", type=int, default=50)
+    return ap
+
+
+def _check_before_start(ap, args, task, task_file: Path):
+    """The checkpoint to resume from, the output paths and every node's parameters, before anything
+    starts; returns (the saved checkpoint or None, whether the recording goes to the default place,
+    the result file or None for a temporary one)."""
+    saved = None
+    if args.resume:
+        if not args.checkpoint:
+            ap.error("--resume needs --checkpoint FILE")
+        saved = read_checkpoint(args.checkpoint)
+        args.run_id = saved["run_id"]
+    elif args.checkpoint:
+        check_output_path(args.checkpoint, "--checkpoint")
+    default_record = not args.no_record and args.record is None
+    if args.no_record:
+        args.record = None
+    elif args.record is None:
+        stamp = time.strftime("%Y%m%d_%H%M%S")
+        args.record = RUNS_DIR / f"{task.name}_{args.variant}_s{args.seed}_{stamp}.mcap"
+    else:
+        check_output_path(args.record, "--record")
+    check_output_path(args.result, "--result")
+    # the result beside the recording, else a temporary directory removed at the end
+    result_file = args.result or (args.record.with_suffix(".json") if args.record else None)
+    nodes = build_nodes(args, task_file, result_file or Path("result.json"))
+    check_nodes(nodes, {"learner": [parse_assignment(p)[0] for p in args.param]})
+    return saved, default_record, result_file
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = _parser()
     args = ap.parse_args(argv)
     if args.variant not in VARIANTS:
         ap.error(f"--variant must be one of {', '.join(VARIANTS)}; got {args.variant!r}")
@@ -161,28 +194,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: --task: {exc}" if isinstance(exc, TaskError) else f"error: {exc}", file=sys.stderr)
         return 2
     args.run_id = args.run_id or "r" + secrets.token_hex(4)  # every node serves only this run (a letter first: -p would read digits as an integer)
-    saved = None
     try:  # everything is checked before any file is made or any process started
-        if args.resume:
-            if not args.checkpoint:
-                ap.error("--resume needs --checkpoint FILE")
-            saved = read_checkpoint(args.checkpoint)
-            args.run_id = saved["run_id"]
-        elif args.checkpoint:
-            check_output_path(args.checkpoint, "--checkpoint")
-        default_record = not args.no_record and args.record is None
-        if args.no_record:
-            args.record = None
-        elif args.record is None:
-            stamp = time.strftime("%Y%m%d_%H%M%S")
-            args.record = RUNS_DIR / f"{task.name}_{args.variant}_s{args.seed}_{stamp}.mcap"
-        else:
-            check_output_path(args.record, "--record")
-        check_output_path(args.result, "--result")
-        # the result beside the recording, else a temporary directory removed at the end
-        result_file = args.result or (args.record.with_suffix(".json") if args.record else None)
-        nodes = build_nodes(args, task_file, result_file or Path("result.json"))
-        check_nodes(nodes, {"learner": [parse_assignment(p)[0] for p in args.param]})
+        saved, default_record, result_file = _check_before_start(ap, args, task, task_file)
     except (CheckpointError, PathError, ParamError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
