@@ -46,7 +46,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rollouts", type=int, default=100, help="K (one of them noiseless)")
     ap.add_argument("--lambda-init", type=float, default=None,
                     help=f"initial exploration λ_init (default: the task file's lambda_init, else "
-                         f"{DEFAULT_LAMBDA_INIT:g}); the file's other learner settings apply to the variants that take them")
+                         f"{DEFAULT_LAMBDA_INIT:g}); the file's other learner settings apply to the variants "
+                         f"that take them")
     ap.add_argument("--out", type=Path, default=None,
                     help="the result JSON, in an existing directory (default: runs/experiment.json)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")

@@ -202,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
     if saved is not None:
         print(f"resuming run {args.run_id}: {resume_point(saved['completed_updates'], saved['config']['updates'])}")
     if default_record:
-        args.record.parent.mkdir(parents=True, exist_ok=True)  # runs/ of the checkout (or $PI2_RUNS_DIR), the default place
+        args.record.parent.mkdir(parents=True, exist_ok=True)  # the default place: runs/ (or $PI2_RUNS_DIR)
     with tempfile.TemporaryDirectory(prefix="pi2_run_") as tmp:
         if result_file is None:
             result_file = Path(tmp) / "result.json"

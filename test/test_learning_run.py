@@ -161,9 +161,11 @@ def test_an_option_the_variant_does_not_take_is_refused_naming_those_it_takes():
     assert "'decay'" in msg and "pibb only, not of variant 'pibb-cma'" in msg
     for name in options_of("pibb-cma"):
         assert name in msg
-    with pytest.raises(ValueError, match="'eigenvalue_floor' is an option of pi2-cma, pibb-cma only, not of variant 'pibb'"):
+    with pytest.raises(ValueError,
+                       match="'eigenvalue_floor' is an option of pi2-cma, pibb-cma only, not of variant 'pibb'"):
         check_options("pibb", {"eigenvalue_floor": 0.1})
-    with pytest.raises(ValueError, match="'sigma' is not a learner option, not of variant 'pi2'; 'pi2' takes n_rollouts"):
+    with pytest.raises(ValueError,
+                       match="'sigma' is not a learner option, not of variant 'pi2'; 'pi2' takes n_rollouts"):
         check_options("pi2", {"sigma": 0.1})
 
 
@@ -186,7 +188,8 @@ def test_start_gate_waits_for_subscribers_coordinator_and_watchers():
     assert not gate.check(subscribers=3, coordinators=0, watchers=1, now=1.0).start
     assert not gate.check(subscribers=3, coordinators=1, watchers=0, now=2.0).start
     said = gate.check(subscribers=2, coordinators=1, watchers=1, now=6.0)
-    assert not said.start and said.message == "waiting: 2/3 subscriber(s) of 'rollouts', 1 coordinator(s), 1/1 watcher(s)"
+    assert not said.start
+    assert said.message == "waiting: 2/3 subscriber(s) of 'rollouts', 1 coordinator(s), 1/1 watcher(s)"
     assert gate.check(subscribers=2, coordinators=1, watchers=1, now=7.0).message == ""  # every 5 s only
     assert not gate.check(subscribers=2, coordinators=1, watchers=1, now=10**6).start  # 0: no limit
     ok = gate.check(subscribers=3, coordinators=1, watchers=1, now=10**6 + 1)

@@ -4,7 +4,6 @@ message from both; unknown names refused with the nearest; an integer accepted f
 learner's options checked per variant; nothing started and no file made when the launcher refuses."""
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 import uuid
@@ -31,7 +30,8 @@ R2 = str(ROOT / "config" / "rhythmic_2d.yaml")
      "parameter 'lambda_init' must be a number > 0; got -1"),
     (ParamSpec("lambda_init", "double", 1.0, "", 0.0, 1e300, low_open=True), 0.0,
      "parameter 'lambda_init' must be a number > 0; got 0.0"),
-    (ParamSpec("latency", "double", 0.0, "", 0.0, 3600.0), -1, "parameter 'latency' must be a number in [0, 3600]; got -1"),
+    (ParamSpec("latency", "double", 0.0, "", 0.0, 3600.0), -1,
+     "parameter 'latency' must be a number in [0, 3600]; got -1"),
     (ParamSpec("n", "integer", 2, "", 2, 10), 1.5, "parameter 'n' must be an integer in [2, 10]; got 1.5"),
     (ParamSpec("n", "integer", 2, "", 2), True, "parameter 'n' must be an integer >= 2; got True"),
     (ParamSpec("v", "string", "a", "", choices=("a", "b")), "c", "parameter 'v' must be one of a, b; got 'c'"),
@@ -187,7 +187,8 @@ def test_every_node_declares_what_its_table_says(tmp_path):
         for cls, table in cases:
             node = cls()
             try:
-                names = {n for n in node._parameters if not n.startswith("task.")} - {"use_sim_time", "start_type_description_service"}
+                names = {n for n in node._parameters if not n.startswith("task.")}
+                names -= {"use_sim_time", "start_type_description_service"}  # rclpy's own
                 assert names == set(table), cls.__name__
                 for name, spec in table.items():
                     d = node.describe_parameter(name)

@@ -59,5 +59,6 @@ def test_a_node_process_stopped_while_importing_says_one_line(sig):
 
 
 def test_other_programs_keep_keyboard_interrupt():
-    code = "import sys, pi2_learner, signal; sys.exit(0 if signal.getsignal(signal.SIGINT) is signal.default_int_handler else 1)"
+    code = ("import sys, pi2_learner, signal\n"
+            "sys.exit(0 if signal.getsignal(signal.SIGINT) is signal.default_int_handler else 1)")
     assert subprocess.run([sys.executable, "-c", code], timeout=30).returncode == 0

@@ -25,7 +25,7 @@ from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
 from pi2_msgs_py.ros_io import DropCounter, StartupError, declare_table, publisher, run_node, subscription
 
-from .executor_params import EXECUTOR_PARAMS, TRAJECTORY_POLICIES  # noqa: F401 (TRAJECTORY_POLICIES: re-exported)
+from .executor_params import EXECUTOR_PARAMS
 from .task_params import declare_task
 READY_REPEAT = 1.0  # s between ready messages of an idle executor
 
@@ -35,7 +35,8 @@ class ExecutorNode(Node):
         super().__init__("executor")
         self.task = declare_task(self)
         p = declare_table(self, EXECUTOR_PARAMS)
-        self.trajectories, self.latency, self.expected = p["publish_trajectories"], p["latency"], p["expected_subscribers"]
+        self.trajectories, self.latency = p["publish_trajectories"], p["latency"]
+        self.expected = p["expected_subscribers"]
         self.batch, self.executor_id, self.run_id = p["batch"], p["executor_id"], p["run_id"]
         if not self.executor_id:
             self.executor_id = f"{self.get_name()}-{secrets.token_hex(3)}"

@@ -8,8 +8,7 @@ from __future__ import annotations
 
 from pi2_msgs_py.params import RUN_ID_PATTERN, RUN_ID_TEXT, ParamSpec
 
-from .learner import DEFAULT_RELATIVE_FLOOR
-from .variants import DEFAULT_LAMBDA_INIT, DEFAULT_VARIANT, LEARNER_OPTIONS, VARIANTS
+from .variants import DEFAULT_VARIANT, LEARNER_OPTIONS, VARIANTS
 
 __all__ = ["LEARNER_PARAMS", "COORDINATOR_PARAMS", "RECORDER_PARAMS", "by_name"]
 
@@ -24,16 +23,21 @@ def _opt(name: str) -> str:
     return LEARNER_OPTIONS[name].description
 
 
+def _default(name: str):
+    return LEARNER_OPTIONS[name].default
+
+
 LEARNER_PARAMS = by_name(
     ParamSpec("variant", "string", DEFAULT_VARIANT, "learner: " + ", ".join(VARIANTS), choices=tuple(VARIANTS)),
     ParamSpec("updates", "integer", 1000, "number of updates U", 1, 10**8),
-    ParamSpec("n_rollouts", "integer", 100, _opt("n_rollouts"), 2, _BIG),
-    ParamSpec("lambda_init", "double", DEFAULT_LAMBDA_INIT, _opt("lambda_init"), 0.0, 1e300, low_open=True),
-    ParamSpec("h", "double", 10.0, _opt("h"), 0.0, 1e9, low_open=True),
-    ParamSpec("decay", "double", 0.99, _opt("decay"), 0.0, 1.0, low_open=True),
+    ParamSpec("n_rollouts", "integer", _default("n_rollouts"), _opt("n_rollouts"), 2, _BIG),
+    ParamSpec("lambda_init", "double", _default("lambda_init"), _opt("lambda_init"), 0.0, 1e300, low_open=True),
+    ParamSpec("h", "double", _default("h"), _opt("h"), 0.0, 1e9, low_open=True),
+    ParamSpec("decay", "double", _default("decay"), _opt("decay"), 0.0, 1.0, low_open=True),
     ParamSpec("eigenvalue_floor", "double", 0.0, "pi2-cma, pibb-cma: absolute lower bound of Σ's eigenvalues "
               "(0: 1e-3·λ_init)", 0.0, 1e300),
-    ParamSpec("eigenvalue_floor_relative", "double", DEFAULT_RELATIVE_FLOOR, _opt("eigenvalue_floor_relative"),
+    ParamSpec("eigenvalue_floor_relative", "double", _default("eigenvalue_floor_relative"),
+              _opt("eigenvalue_floor_relative"),
               0.0, 0.999),
     ParamSpec("seed", "integer", 1, _opt("seed"), 0, 2**63 - 1),
     ParamSpec("theta_init", "double_array", None, _opt("theta_init")),

@@ -120,7 +120,8 @@ def check_value(spec: ParamSpec, value: Any) -> Any:
 
 
 def parse_value(text: str) -> Any:
-    """A command-line value as ROS reads it (YAML): ``5`` → 5, ``5.0`` → 5.0, ``true``, ``[1, 2]``, else the text."""
+    """A command-line value as ROS reads it (YAML): ``5`` → 5, ``5.0`` → 5.0, ``true``, ``[1, 2]``;
+    else the text itself."""
     import yaml
 
     try:
