@@ -23,7 +23,7 @@ from dmp_executor.paper_tasks import PAPER_TASKS
 from dmp_executor.paper_tasks import task_file as paper_task_file
 from dmp_executor.task import TaskError, load_task
 from pi2_learner.experiment import learner_for_task, run_experiment, write_results
-from pi2_learner.paths import PathError, check_output_path
+from pi2_learner.paths import PathError, check_output_path, make_missing_directory
 from pi2_learner.summary import summary_table
 from pi2_learner.variants import DEFAULT_LAMBDA_INIT, DEFAULT_VARIANT, VARIANTS, task_file_options
 
@@ -58,8 +58,7 @@ def main(argv: list[str] | None = None) -> int:
             ap.error(f"--variant must be one of {', '.join(VARIANTS)} or 'all'; got {v!r}")
     out = args.out or ROOT / "runs" / "experiment.json"
     try:  # everything checked before anything is computed
-        if args.out is not None:
-            check_output_path(out, "--out")
+        new_dir = check_output_path(out, "--out", one_new_directory=True)
         jobs = []
         for path in _task_files(args.task):
             task = load_task(path)
@@ -74,8 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     except (TaskError, PathError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    if args.out is None:
-        out.parent.mkdir(exist_ok=True)  # runs/ of the checkout, the default place
+    make_missing_directory(new_dir, "--out")
     write_results(results, out)
     print("\n" + summary_table([asdict(r) for r in results]))
     print(f"\nwrote {out}")

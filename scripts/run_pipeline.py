@@ -40,7 +40,7 @@ from dmp_executor.paper_tasks import task_file as paper_task_file
 from dmp_executor.task import TaskError, load_task
 from pi2_learner.learning_run import CheckpointError, read_checkpoint, resume_point
 from pi2_learner.launcher import DISCOVERY_RANGES, EXIT_COMPLETED, Launcher, NodeSpec, run_env
-from pi2_learner.paths import PathError, check_output_path
+from pi2_learner.paths import PathError, check_output_path, make_missing_directory
 from pi2_learner.preflight import check_nodes
 from pi2_learner.summary import summary_table
 from pi2_msgs_py.params import ParamError, parse_assignment
@@ -150,30 +150,32 @@ def _parser() -> argparse.ArgumentParser:
 
 def _check_before_start(ap, args, task, task_file: Path):
     """The checkpoint to resume from, the output paths and every node's parameters, before anything
-    starts; returns (the saved checkpoint or None, whether the recording goes to the default place,
-    the result file or None for a temporary one)."""
+    starts; returns (the saved checkpoint or None, the missing directories to make, the result file
+    or None for a temporary one)."""
     saved = None
     if args.resume:
         if not args.checkpoint:
             ap.error("--resume needs --checkpoint FILE")
         saved = read_checkpoint(args.checkpoint)
         args.run_id = saved["run_id"]
-    elif args.checkpoint:
-        check_output_path(args.checkpoint, "--checkpoint")
-    default_record = not args.no_record and args.record is None
+    new_dirs = []  # at most one missing level each (runs/ of a fresh checkout), made once all is checked
+    if args.checkpoint and not args.resume:
+        new_dirs.append(("--checkpoint", check_output_path(args.checkpoint, "--checkpoint", one_new_directory=True)))
     if args.no_record:
         args.record = None
     elif args.record is None:
         stamp = time.strftime("%Y%m%d_%H%M%S")
         args.record = RUNS_DIR / f"{task.name}_{args.variant}_s{args.seed}_{stamp}.mcap"
+        new_dirs.append(("the recording", check_output_path(args.record, "the default recording (runs/ or "
+                                                            "$PI2_RUNS_DIR)", one_new_directory=True)))
     else:
-        check_output_path(args.record, "--record")
-    check_output_path(args.result, "--result")
+        new_dirs.append(("--record", check_output_path(args.record, "--record", one_new_directory=True)))
+    new_dirs.append(("--result", check_output_path(args.result, "--result", one_new_directory=True)))
     # the result beside the recording, else a temporary directory removed at the end
     result_file = args.result or (args.record.with_suffix(".json") if args.record else None)
     nodes = build_nodes(args, task_file, result_file or Path("result.json"))
     check_nodes(nodes, {"learner": [parse_assignment(p)[0] for p in args.param]})
-    return saved, default_record, result_file
+    return saved, new_dirs, result_file
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -195,14 +197,14 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     args.run_id = args.run_id or "r" + secrets.token_hex(4)  # every node serves only this run (a letter first: -p would read digits as an integer)
     try:  # everything is checked before any file is made or any process started
-        saved, default_record, result_file = _check_before_start(ap, args, task, task_file)
+        saved, new_dirs, result_file = _check_before_start(ap, args, task, task_file)
     except (CheckpointError, PathError, ParamError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     if saved is not None:
         print(f"resuming run {args.run_id}: {resume_point(saved['completed_updates'], saved['config']['updates'])}")
-    if default_record:
-        args.record.parent.mkdir(parents=True, exist_ok=True)  # the default place: runs/ (or $PI2_RUNS_DIR)
+    for what, directory in new_dirs:
+        make_missing_directory(directory, what)
     with tempfile.TemporaryDirectory(prefix="pi2_run_") as tmp:
         if result_file is None:
             result_file = Path(tmp) / "result.json"

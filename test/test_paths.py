@@ -40,6 +40,10 @@ def test_check_output_path(tmp_path):
         check_output_path(tmp_path / "f" / "x.json", "--result")  # a file is no directory
     with pytest.raises(PathError, match="exists already"):
         check_output_path(tmp_path / "f", "--x", exists_ok=False)
+    # one missing level may be made (runs/ of a fresh checkout), by the caller once all is checked
+    assert check_output_path(tmp_path / "runs" / "x.mcap", "--record", one_new_directory=True) == tmp_path / "runs"
+    with pytest.raises(PathError, match="does not exist"):
+        check_output_path(tmp_path / "a" / "b" / "x.mcap", "--record", one_new_directory=True)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["f"]  # nothing was created
 
 
@@ -57,7 +61,7 @@ def test_the_launcher_refuses_an_output_path_in_a_missing_directory(option, ros_
 def test_run_experiment_refuses_its_output_before_computing(tmp_path):
     t0 = time.monotonic()
     p = subprocess.run(EXPERIMENT + ["--task", "all", "--variant", "all", "--updates", "1000",
-                                     "--out", str(tmp_path / "missing" / "all.json")],
+                                     "--out", str(tmp_path / "missing" / "deeper" / "all.json")],
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and "error: --out: the directory" in p.stderr and "Traceback" not in p.stderr
     assert p.stdout == "" and time.monotonic() - t0 < 20  # 20 runs x 1000 updates were not computed
@@ -83,6 +87,15 @@ def test_the_result_goes_beside_the_recording_and_nothing_stays_in_the_temp_dir(
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr
     assert "result:" not in p.stdout  # read from a temporary directory ...
     assert list((tmp_path / "tmp").iterdir()) == []  # ... removed at the end
+
+
+@pytest.mark.ros
+def test_one_missing_directory_level_is_made_and_said(ros_env, tmp_path):
+    p = run_launcher(RUN + ["--task", "discrete_2d", "--updates", "2", "--record", str(tmp_path / "runs" / "x.mcap"),
+                            "--namespace", f"newdir_{uuid.uuid4().hex[:6]}"], ros_env, timeout=120)
+    assert p.returncode == 0, p.stdout[-2000:] + p.stderr
+    assert f"--record: created the directory {str(tmp_path / 'runs')!r}" in p.stdout
+    assert sorted(f.name for f in (tmp_path / "runs").iterdir()) == ["x.json", "x.mcap"]
 
 
 @pytest.mark.ros
