@@ -39,14 +39,15 @@ import numpy as np  # noqa: E402
 from machine import machine_line  # noqa: E402
 
 from dmp_executor.optimum import exact_optimum  # noqa: E402
+from dmp_executor.paper_tasks import PAPER_TASKS as PAPER_TASK_NAMES  # noqa: E402
 from dmp_executor.task import load_task, learner_params  # noqa: E402
 from pi2_learner.convergence import first_within  # noqa: E402
 from pi2_learner.experiment import run_experiment  # noqa: E402
-from pi2_learner.variants import VARIANTS  # noqa: E402
+from pi2_learner.variants import DEFAULT_LAMBDA_INIT, VARIANTS, variant_options  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "bench" / "results"
-PAPER_TASKS = ["discrete_2d", "discrete_3d", "rhythmic_2d", "rhythmic_3d"]
+PAPER_TASKS = list(PAPER_TASK_NAMES)
 ALL_VARIANTS = ["pi2", "pi2-cma", "pibb", "pibb-cma", "cma-es"]
 TARGET_VARIANT, TARGET_TOL = "pibb-cma", 1e-3  # the issue: pibb-cma within 0.1 % of J* on all tasks
 BASELINE_VARIANT = "cma-es"
@@ -59,7 +60,7 @@ def _task(name: str):
     if name not in _TASKS:
         path = ROOT / "config" / f"{name}.yaml"
         task = load_task(path)
-        params = {"lambda_init": 100.0, **learner_params(path)}
+        params = {"lambda_init": DEFAULT_LAMBDA_INIT, **learner_params(path)}  # filtered per variant in _run
         params.pop("n_rollouts", None)
         _TASKS[name] = (task, params, exact_optimum(task).cost)
     return _TASKS[name]
@@ -72,7 +73,7 @@ def _run(job: tuple[str, str, int, int, int]) -> dict:
     lam = params["lambda_init"]
     t0 = time.perf_counter()
     r = run_experiment(task, variant, seed=seed, updates=updates, n_rollouts=rollouts, with_optimum=False,
-                       **params)
+                       **variant_options(variant, params))
     total = time.perf_counter() - t0
     c = np.asarray(r.costs)
     best_u = int(np.argmin(c))

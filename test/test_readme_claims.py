@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import run_launcher
 from dmp_executor.task import load_task
 from pi2_learner.experiment import run_experiment
 from pi2_learner.launcher import find_executable

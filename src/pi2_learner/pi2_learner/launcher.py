@@ -27,7 +27,7 @@ from typing import Callable, Sequence
 __all__ = ["NodeSpec", "Launcher", "find_executable", "run_env", "EXIT_COMPLETED", "EXIT_FAILED"]
 
 EXIT_COMPLETED, EXIT_FAILED = 0, 1
-EXIT_REFUSED = 2  # a node refused its parameters at start: a configuration error, the run fails
+EXIT_REFUSED = 2  # a node refused its parameters at start (ros_io.run_node): a configuration error, the run fails
 DISCOVERY_RANGES = ("LOCALHOST", "SUBNET", "SYSTEM_DEFAULT", "OFF")
 
 
@@ -160,7 +160,8 @@ class Launcher:
                 self._drain(out)
                 why = "\n".join(f"    {line}" for line in child.tail) or "    (no output)"
                 if child.spec.essential or child.spec.name == self.until or rc == EXIT_REFUSED:
-                    self.failure = f"node {child.spec.name!r} exited with code {rc}:\n{why}"
+                    what = "refused its parameters (exit code 2)" if rc == EXIT_REFUSED else f"exited with code {rc}"
+                    self.failure = f"node {child.spec.name!r} {what}:\n{why}"
                     return EXIT_FAILED
                 child.reported = True
                 self.echo("launcher", f"node {child.spec.name!r} exited with code {rc}; the run goes on without it")
@@ -176,13 +177,15 @@ class Launcher:
             pass
 
     def stop(self, timeout: float | None = None) -> None:
-        """SIGINT to every node's process group (``stop_last`` nodes once the others are gone),
-        SIGKILL to what is left after ``timeout`` (default ``stop_timeout``) in all."""
+        """SIGTERM to every node's process group (``stop_last`` nodes once the others are gone),
+        SIGKILL to what is left after ``timeout`` (default ``stop_timeout``) in all.  SIGTERM, not
+        SIGINT: a node still in Python's start-up (before any project code runs) then ends without a
+        KeyboardInterrupt traceback; later every node takes either as a stop (``ros_io.run_node``)."""
         deadline = time.monotonic() + (self.stop_timeout if timeout is None else timeout)
         for last in (False, True):
             alive = [c for c in self.children if c.proc.poll() is None and c.spec.stop_last == last]
             for c in alive:
-                c.signal(signal.SIGINT)
+                c.signal(signal.SIGTERM)
             for c in alive:
                 share = deadline - time.monotonic() if last else 0.6 * (deadline - time.monotonic())
                 try:

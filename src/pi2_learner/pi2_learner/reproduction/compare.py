@@ -7,21 +7,21 @@ from typing import Any
 
 import numpy as np
 
+
 from .common import task_file
 
 __all__ = ["in_process", "compare", "verify_keys", "verify"]
 
-#: λ_init when a task file does not set it (the task files all do)
-FALLBACK_LAMBDA_INIT = 100.0
 
 
 def in_process(task: str, variant: str, updates: int, seed: int):
     """The in-process run with the task file's learner parameters (as the learner node reads them)."""
-    from dmp_executor.task import learner_params, load_task
+    from dmp_executor.task import load_task
     from pi2_learner.experiment import run_experiment
+    from pi2_learner.variants import task_file_options
 
     path = task_file(task)
-    params = {"lambda_init": FALLBACK_LAMBDA_INIT, **learner_params(path)}
+    params = task_file_options(path, variant)
     k = params.pop("n_rollouts", 100)
     return run_experiment(load_task(path), variant, seed=seed, updates=updates, n_rollouts=k,
                           with_optimum=False, **params)
