@@ -13,7 +13,17 @@ Ctrl-C or SIGTERM stops every node within 5 s.  Exit 0 only for a completed run.
 from __future__ import annotations
 
 import os
+import signal
 
+
+def _stopped_before_start(signum, _frame):  # a Ctrl-C while this script imports or checks: one line
+    os.write(2, f"interrupted before any node started (signal {signum})\n".encode())
+    os._exit(128 + signum)
+
+
+if __name__ == "__main__":
+    signal.signal(signal.SIGINT, _stopped_before_start)
+    signal.signal(signal.SIGTERM, _stopped_before_start)
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: small matrices, threads only cost
 
 import argparse
@@ -25,14 +35,20 @@ import tempfile
 import time
 from pathlib import Path
 
-from dmp_executor.optimum import exact_optimum
+from dmp_executor.optimum import known_optimum
+from dmp_executor.paper_tasks import PAPER_TASKS
+from dmp_executor.paper_tasks import task_file as paper_task_file
 from dmp_executor.task import TaskError, load_task
+from pi2_learner.learning_run import CheckpointError, read_checkpoint, resume_point
 from pi2_learner.launcher import DISCOVERY_RANGES, EXIT_COMPLETED, Launcher, NodeSpec, run_env
+from pi2_learner.paths import PathError, check_output_path, make_missing_directory
+from pi2_learner.preflight import check_nodes
 from pi2_learner.summary import summary_table
-from pi2_learner.variants import VARIANTS
+from pi2_msgs_py.params import ParamError, parse_assignment
+from pi2_learner.variants import DEFAULT_VARIANT, VARIANTS
 
 ROOT = Path(__file__).resolve().parent.parent
-PAPER_TASKS = ("discrete_2d", "discrete_3d", "rhythmic_2d", "rhythmic_3d")
+RUNS_DIR = Path(os.environ.get("PI2_RUNS_DIR") or ROOT / "runs")  # default place of recordings (tests: a temp dir)
 
 
 def build_nodes(args, task_file: Path, result_file: Path) -> list[NodeSpec]:
@@ -44,7 +60,7 @@ def build_nodes(args, task_file: Path, result_file: Path) -> list[NodeSpec]:
     # rollout_costs (which the recorder only subscribes to with --record-intermediate)
     on_rollouts = on_costs = args.extra_subscribers
     if args.record:
-        nodes.append(NodeSpec("recorder", "pi2_learner", "recorder",
+        nodes.append(NodeSpec("recorder", "pi2_recording", "recorder",
                               ["-p", f"path:={args.record}", "-p", f"run_id:={args.run_id}",
                                "-p", f"record_trajectories:={str(args.record_trajectories).lower()}",
                                "-p", f"record_intermediate:={str(args.record_intermediate).lower()}"],
@@ -123,10 +139,10 @@ def robot_nodes(args, common: list[str], on_costs: int) -> list[NodeSpec]:
     return nodes
 
 
-def main(argv: list[str] | None = None) -> int:
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--task", default="discrete_3d", help=f"a task file or one of {', '.join(PAPER_TASKS)}")
-    ap.add_argument("--variant", default="pibb-cma", help=f"one of {', '.join(VARIANTS)}")
+    ap.add_argument("--variant", default=DEFAULT_VARIANT, help=f"one of {', '.join(VARIANTS)}")
     ap.add_argument("--updates", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--lambda-init", type=float, default=None, help="default: the task file's lambda_init")
@@ -145,7 +161,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="nodes of your own that must see the run from its first message (monitors): "
                          "the run starts once they subscribe to rollouts and rollout_costs")
     ap.add_argument("--record", type=Path, default=None, metavar="FILE.mcap",
-                    help="record the run to this MCAP file (default: runs/<task>_<variant>_s<seed>_<time>.mcap)")
+                    help="record the run to this MCAP file, in an existing directory (default: "
+                         "runs/<task>_<variant>_s<seed>_<time>.mcap, or under $PI2_RUNS_DIR); the result "
+                         "JSON goes beside it (FILE.json) unless --result says otherwise")
     ap.add_argument("--no-record", action="store_true", help="do not record the run")
     ap.add_argument("--record-trajectories", action="store_true",
                     help="also record every rollout's trajectory (large: about 0.7 KB x K x U x J)")
@@ -184,8 +202,45 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--discovery-range", default="LOCALHOST", choices=DISCOVERY_RANGES,
                     help="ROS_AUTOMATIC_DISCOVERY_RANGE; anything but LOCALHOST lets DDS leave this machine")
     ap.add_argument("--namespace", default="", help="run all nodes in this namespace")
-    ap.add_argument("--result", type=Path, default=None, help="write the run's result JSON here")
+    ap.add_argument("--result", type=Path, default=None,
+                    help="write the run's result JSON here (default: beside the recording; with --no-record, "
+                         "nowhere: a temporary file removed at the end)")
     ap.add_argument("--progress-every", type=int, default=50)
+    return ap
+
+
+def _check_before_start(ap, args, task, task_file: Path):
+    """The checkpoint to resume from, the output paths and every node's parameters, before anything
+    starts; returns (the saved checkpoint or None, the missing directories to make, the result file
+    or None for a temporary one)."""
+    saved = None
+    if args.resume:
+        if not args.checkpoint:
+            ap.error("--resume needs --checkpoint FILE")
+        saved = read_checkpoint(args.checkpoint)
+        args.run_id = saved["run_id"]
+    new_dirs = []  # at most one missing level each (runs/ of a fresh checkout), made once all is checked
+    if args.checkpoint and not args.resume:
+        new_dirs.append(("--checkpoint", check_output_path(args.checkpoint, "--checkpoint", one_new_directory=True)))
+    if args.no_record:
+        args.record = None
+    elif args.record is None:
+        stamp = time.strftime("%Y%m%d_%H%M%S")
+        args.record = RUNS_DIR / f"{task.name}_{args.variant}_s{args.seed}_{stamp}.mcap"
+        new_dirs.append(("the recording", check_output_path(args.record, "the default recording (runs/ or "
+                                                            "$PI2_RUNS_DIR)", one_new_directory=True)))
+    else:
+        new_dirs.append(("--record", check_output_path(args.record, "--record", one_new_directory=True)))
+    new_dirs.append(("--result", check_output_path(args.result, "--result", one_new_directory=True)))
+    # the result beside the recording, else a temporary directory removed at the end
+    result_file = args.result or (args.record.with_suffix(".json") if args.record else None)
+    nodes = build_nodes(args, task_file, result_file or Path("result.json"))
+    check_nodes(nodes, {"learner": [parse_assignment(p)[0] for p in args.param]})
+    return saved, new_dirs, result_file
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = _parser()
     args = ap.parse_args(argv)
     if args.variant not in VARIANTS:
         ap.error(f"--variant must be one of {', '.join(VARIANTS)}; got {args.variant!r}")
@@ -203,8 +258,8 @@ def main(argv: list[str] | None = None) -> int:
                  f"got {args.executors} and {args.remote_executors}")
     if args.run_id is not None and not re.fullmatch(r"[A-Za-z][A-Za-z0-9_-]{0,63}", args.run_id):
         ap.error(f"--run-id must be 1-64 characters of [A-Za-z0-9_-] starting with a letter; got {args.run_id!r}")
-    task_file = ROOT / "config" / f"{args.task}.yaml" if args.task in PAPER_TASKS else Path(args.task)
     try:
+        task_file = paper_task_file(args.task, ROOT / "config")
         task = load_task(task_file)
         env = run_env(domain_id=args.domain_id, discovery_range=args.discovery_range)
         args.sim_model = args.sim_model or {2: "arm_2dof", 3: "arm_3dof"}.get(task.dmp.n_dofs, "")
@@ -217,30 +272,38 @@ def main(argv: list[str] | None = None) -> int:
             start = dict(zip(task.joint_names, task.dmp.start))
             args.initial_positions = "[" + ", ".join(repr(float(start.get(n, 0.0))) for n in arm.joint_names) + "]"
     except (TaskError, ValueError) as exc:
+        print(f"error: --task: {exc}" if isinstance(exc, TaskError) else f"error: {exc}", file=sys.stderr)
+        return 2
+    args.run_id = args.run_id or "r" + secrets.token_hex(4)  # every node serves only this run (a letter first: -p would read digits as an integer)
+    try:  # everything is checked before any file is made or any process started
+        saved, new_dirs, result_file = _check_before_start(ap, args, task, task_file)
+    except (CheckpointError, PathError, ParamError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    result_file = args.result or Path(tempfile.mkdtemp(prefix="pi2_run_")) / "result.json"
-    args.run_id = args.run_id or "r" + secrets.token_hex(4)  # every node serves only this run (a letter first: -p would read digits as an integer)
-    if args.resume:
-        if not args.checkpoint:
-            ap.error("--resume needs --checkpoint FILE")
+    if saved is not None:
+        print(f"resuming run {args.run_id}: {resume_point(saved['completed_updates'], saved['config']['updates'])}")
+    for what, directory in new_dirs:
+        make_missing_directory(directory, what)
+    with tempfile.TemporaryDirectory(prefix="pi2_run_") as tmp:
+        if result_file is None:
+            result_file = Path(tmp) / "result.json"
+        nodes = build_nodes(args, task_file, result_file)
         try:
-            saved = json.loads(args.checkpoint.with_name(args.checkpoint.name + ".json").read_text())
-        except (OSError, ValueError) as exc:
-            print(f"error: --resume: cannot read the checkpoint {args.checkpoint}: {exc}", file=sys.stderr)
-            return 2
-        args.run_id = saved["run_id"]
-        print(f"resuming run {args.run_id} after update {saved['completed_iteration'] + 1} of {saved['updates']}")
-    if args.no_record:
-        args.record = None
-    elif args.record is None:
-        stamp = time.strftime("%Y%m%d_%H%M%S")
-        args.record = ROOT / "runs" / f"{task.name}_{args.variant}_s{args.seed}_{stamp}.mcap"
+            return _run(args, nodes, env, task, result_file,
+                        keep_result=args.result is not None or args.record is not None)
+        except KeyboardInterrupt:  # after the run, while the summary is made
+            print("interrupted", file=sys.stderr)
+            return 128 + signal.SIGINT
+
+
+def _run(args, nodes, env, task, result_file: Path, *, keep_result: bool) -> int:
+    for sig in (signal.SIGINT, signal.SIGTERM):  # from here on the launcher stops the nodes it starts
+        signal.signal(sig, signal.default_int_handler if sig == signal.SIGINT else signal.SIG_DFL)
     print(f"run: {args.variant} on {task.name}, {args.updates} updates, seed {args.seed}, "
           f"{args.executors} executor(s) here, {args.remote_executors} elsewhere"
           f"{f', {args.robots} robot(s) ({args.robot})' if args.robots else ''}; run_id {args.run_id}; ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, "
           f"ROS_AUTOMATIC_DISCOVERY_RANGE={env['ROS_AUTOMATIC_DISCOVERY_RANGE']}", flush=True)
-    launcher = Launcher(build_nodes(args, task_file, result_file), env=env, namespace=args.namespace)
+    launcher = Launcher(nodes, env=env, namespace=args.namespace)
     code = launcher.run()
     if launcher.failure:
         print(f"error: {launcher.failure}", file=sys.stderr)
@@ -249,8 +312,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"interrupted (signal {code - 128}); every node stopped", file=sys.stderr)
         return code
     runs = json.loads(result_file.read_text())["runs"]
-    print("\n" + summary_table(runs, {task.name: exact_optimum(task).cost}))
-    print(f"\nresult: {result_file}")
+    print("\n" + summary_table(runs, {task.name: known_optimum(task)}))
+    if keep_result:
+        print(f"\nresult: {result_file}")
     if args.record:
         print(f"recording: {args.record}")
     return code

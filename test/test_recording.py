@@ -16,7 +16,7 @@ import yaml
 
 from dmp_executor.task import Task
 from pi2_msgs_py import contract as c
-from pi2_msgs_py.bag import iter_raw, message_definition, read_metadata
+from pi2_recording import iter_raw, message_definition, read_metadata
 
 pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parent.parent
@@ -53,7 +53,8 @@ def test_the_file_is_a_ros2_bag_with_the_installed_schemas_and_qos(recorded):
         assert s.encoding == "ros2msg" and s.data.decode() == message_definition(name)
     assert "MSG: trajectory_msgs/JointTrajectoryPoint" in schemas["trajectory_msgs/msg/JointTrajectory"].data.decode()
     channels = {ch.topic: ch for ch in summary.channels.values()}
-    assert {"/rollouts", "/iteration_costs", "/learned_trajectory", "/learned_cost", "/progress", "/run_status",
+    # pibb-cma: the K totals of each closed iteration instead of its K x N costs (pi2_recording.format)
+    assert {"/rollouts", "/iteration_total_costs", "/learned_trajectory", "/learned_cost", "/progress", "/run_status",
             "/rollout_trajectories"} <= set(channels)
     for topic, ch in channels.items():
         assert ch.message_encoding == "cdr"
@@ -96,7 +97,7 @@ def test_decoded_values_equal_what_was_published(recorded):
     assert costs == result["costs"]  # iteration 0 … U, bit for bit
     assert [m.data[1] for m in progress] == result["exploration"]
     with AnyReader([path]) as reader:
-        conns = [x for x in reader.connections if x.topic == "/iteration_costs"]
+        conns = [x for x in reader.connections if x.topic == "/iteration_total_costs"]
         closed = [reader.deserialize(raw, conn.msgtype) for conn, _, raw in reader.messages(connections=conns)]
         conns = [x for x in reader.connections if x.topic == "/rollout_trajectories"]
         trajs = [reader.deserialize(raw, conn.msgtype) for conn, _, raw in reader.messages(connections=conns)]
@@ -171,8 +172,14 @@ def test_recordings_are_written_with_the_users_permissions_only(recorded):
     assert path.stat().st_mode & 0o777 == 0o600
 
 
-@pytest.mark.parametrize("delay", [0.3, 1.5])
-def test_a_stop_during_start_up_ends_every_process_and_leaves_a_readable_file(delay, ros_env, tmp_path):
+@pytest.mark.parametrize("stage", ["launch", "recording"])
+def test_a_stop_during_start_up_ends_every_process_and_leaves_a_readable_file(stage, ros_env, tmp_path):
+    """SIGINT during start-up, before the run starts.  "launch": 0.3 s after the launcher announced
+    the run and began starting its nodes, while they are still importing (no file to speak of yet:
+    this case is about the processes).  "recording": as soon as the recorder says it records (the
+    learner is still waiting for its subscribers or just starting): the file must be there,
+    finalized, and say it was interrupted.  (A signal in the launcher's own first few hundred ms,
+    before it announces the run, can still end it with an import traceback: not covered here.)"""
     import uuid
 
     from mcap.reader import make_reader
@@ -181,12 +188,22 @@ def test_a_stop_during_start_up_ends_every_process_and_leaves_a_readable_file(de
     path = tmp_path / "early.mcap"
     run = subprocess.Popen(RUN + ["--task", "discrete_2d", "--updates", "1000", "--record", str(path), "--namespace", ns],
                            env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    time.sleep(delay)
+    for line in run.stdout:
+        if stage == "launch" and line.startswith("run: "):
+            time.sleep(0.3)
+            break
+        if stage == "recording" and line.startswith("[recorder]") and " topics to " in line:
+            break
     t0 = time.monotonic()
     run.send_signal(signal.SIGINT)
     rc = run.wait(timeout=10)
-    assert time.monotonic() - t0 < 5.0 and rc == 128 + signal.SIGINT
+    took = time.monotonic() - t0
+    print(f"stopped {took:.2f} s after the signal")
+    # the launcher SIGKILLs what is left after its 4 s stop_timeout, so 5 s holds under load too
+    assert took < 5.0 and rc == 128 + signal.SIGINT
     assert subprocess.run(["pgrep", "-f", ns], capture_output=True, text=True).stdout.split() == []
-    if path.exists():  # the recorder may not have been started yet at 0.3 s
+    if stage == "recording":
         with open(path, "rb") as f:
-            assert make_reader(f).get_summary() is not None
+            assert make_reader(f).get_summary() is not None  # a seeking reader: summary and footer
+        run_md = read_metadata(path)["pi2_run"]
+        assert run_md["end"] == "interrupted" and "ended_at" in run_md

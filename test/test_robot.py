@@ -19,7 +19,7 @@ from conftest import run_launcher
 from dmp_executor.task import load_task
 from pi2_learner.analysis import load_run, summary
 from pi2_learner.launcher import find_executable
-from pi2_msgs_py.bag import iter_raw
+from pi2_recording.reader import iter_raw
 from pi2_msgs_py.contract import decode_trajectory
 
 pytestmark = pytest.mark.ros

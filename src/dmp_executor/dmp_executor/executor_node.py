@@ -23,11 +23,10 @@ from rclpy.node import Node
 
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
-from pi2_msgs_py.ros_io import DropCounter, StartupError, declare, publisher, run_node, subscription
+from pi2_msgs_py.ros_io import DropCounter, StartupError, declare_table, publisher, run_node, subscription
 
+from .executor_params import EXECUTOR_PARAMS
 from .task_params import declare_task
-
-TRAJECTORY_POLICIES = ("all", "none")
 READY_REPEAT = 1.0  # s between ready messages of an idle executor
 
 
@@ -36,26 +35,15 @@ class ExecutorNode(Node):
     ``_execute`` and ``_busy``: a share may then take its time, and the executor says it is free
     only when ``_busy()`` is false (after calling ``_share_done``)."""
 
-    SIMULATED_LATENCY = True  # declare the 'latency' parameter (a robot has latency of its own)
+    PARAMS = EXECUTOR_PARAMS  # a robot executor's table has no 'latency' (a robot has latency of its own)
 
     def __init__(self, node_name: str = "executor") -> None:
         super().__init__(node_name)
         self.task = declare_task(self)
-        self.trajectories = declare(self, "publish_trajectories", "all",
-                                    "publish every rollout's trajectory on rollout_trajectories (all) or not (none); "
-                                    "the noiseless one always goes to noiseless_trajectory", choices=TRAJECTORY_POLICIES)
-        self.latency = declare(self, "latency", 0.0,
-                               "added seconds per rollout, standing in for a robot or simulator", low=0.0,
-                               high=3600.0) if self.SIMULATED_LATENCY else 0.0
-        self.expected = declare(self, "expected_subscribers", 1,
-                                "start computing when this many nodes subscribe to rollout_costs "
-                                "(coordinator + recorder + monitors)", low=1, high=10**6)
-        self.batch = declare(self, "batch", 0,
-                             "rollouts asked for at a time (0: the coordinator's share, which shrinks "
-                             "as the iteration fills up)", low=0, high=10**6)
-        self.executor_id = declare(self, "executor_id", "",
-                                   "this executor's name towards the coordinator, 1-64 characters of "
-                                   "[A-Za-z0-9_-] (default: the node name and a random suffix)")
+        p = declare_table(self, self.PARAMS)
+        self.trajectories, self.latency = p["publish_trajectories"], p.get("latency", 0.0)
+        self.expected = p["expected_subscribers"]
+        self.batch, self.executor_id, self.run_id = p["batch"], p["executor_id"], p["run_id"]
         if not self.executor_id:
             self.executor_id = f"{self.get_name()}-{secrets.token_hex(3)}"
         try:
@@ -63,7 +51,6 @@ class ExecutorNode(Node):
         except c.MessageError:
             raise StartupError(f"parameter 'executor_id' must be 1-64 characters of [A-Za-z0-9_-], "
                                f"got {self.executor_id!r}") from None
-        self.run_id = declare(self, "run_id", "", "serve only this run (default: the first run heard of)")
         self.drops = DropCounter(self)
         self._costs = publisher(self, t.ROLLOUT_COSTS)
         self._trajs = publisher(self, t.ROLLOUT_TRAJECTORIES)
@@ -80,10 +67,10 @@ class ExecutorNode(Node):
                                f"J={self.task.dmp.n_dofs}, D={self.task.dmp.n_kernels}, N={self.task.n_steps})")
 
     def _on_rollouts(self, data: bytes) -> None:
-        try:
-            msg = c.decode_rollouts(data, n_params=self.task.n_params, n_steps=self.task.n_steps)
-        except c.MessageError as exc:
-            return self.drops.drop(t.ROLLOUTS.name, "malformed", str(exc))
+        msg = self.drops.decode(t.ROLLOUTS, c.decode_rollouts, data, n_params=self.task.n_params,
+                                n_steps=self.task.n_steps)
+        if msg is None:
+            return
         if not self.run_id:
             self.run_id = msg.run
         if msg.run != self.run_id:
@@ -100,10 +87,9 @@ class ExecutorNode(Node):
         self._tick()
 
     def _on_request(self, data: bytes) -> None:
-        try:
-            req = c.decode_rollout_request(data)
-        except c.MessageError as exc:
-            return self.drops.drop(t.ROLLOUT_REQUESTS.name, "malformed", str(exc))
+        req = self.drops.decode(t.ROLLOUT_REQUESTS, c.decode_rollout_request, data)
+        if req is None:
+            return
         if req.executor != self.executor_id:
             return  # another executor's share
         cur = self._current

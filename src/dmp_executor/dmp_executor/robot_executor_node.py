@@ -38,43 +38,26 @@ from pi2_msgs_py import cdr
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
 from pi2_msgs_py.qos import qos_for
-from pi2_msgs_py.ros_io import StartupError, declare, message_class, publisher, run_node
+from pi2_msgs_py.ros_io import declare_table, message_class, publisher, run_node
 
 from .executor_node import ExecutorNode
+from .executor_params import EXECUTOR_PARAMS, ROBOT_EXECUTOR_PARAMS
 from .measured_motion import JointSelection, MeasurementError
 from .robot_execution import CallReset, Fault, JointSample, Measured, RobotSession, RobotSettings, Send
 from .transformation_system import Rollouts
 
-RELIABILITIES = ("reliable", "best_effort")
-
 
 class RobotExecutorNode(ExecutorNode):
-    SIMULATED_LATENCY = False
+    PARAMS = {n: spec for n, spec in EXECUTOR_PARAMS.items() if n in ROBOT_EXECUTOR_PARAMS}
 
     def __init__(self) -> None:
         super().__init__("robot_executor")
-        self.controller = declare(self, "controller", "joint_trajectory_controller",
-                                  "the robot's joint_trajectory_controller: trajectories go to <controller>/joint_trajectory")
-        self.states_topic = declare(self, "joint_states_topic", "joint_states", "the robot's sensor_msgs/JointState topic")
-        reliability = declare(self, "joint_states_reliability", "reliable",
-                              "QoS of the joint_states reader (best_effort for a robot that publishes so)",
-                              choices=RELIABILITIES)
-        self.reset_name = declare(self, "reset_service", "",
-                                  "std_srvs/Trigger service that puts the robot exactly at the start at rest "
-                                  "(a simulator's, e.g. arm0/reset_simulation); empty: a reset trajectory")
-        f = lambda name, default, text, low, high: declare(self, name, default, text, low=low, high=high)  # noqa: E731
-        settings = dict(
-            position_tolerance=f("position_tolerance", 0.01, "at the start: |q - start| below this (rad)", 1e-9, 10.0),
-            velocity_tolerance=f("velocity_tolerance", 0.01, "at rest: |q̇| below this (rad/s)", 1e-9, 10.0),
-            joint_state_timeout=f("joint_state_timeout", 2.0, "s of wall time without a joint state = a fault",
-                                  0.01, 3600.0),
-            reset_timeout=f("reset_timeout", 10.0, "s of wall time to reach the start", 0.01, 3600.0),
-            start_delay=f("start_delay", 0.0, "s on the robot's clock between the state at the start and the "
-                          "trajectory's header.stamp (a real robot: enough for the message to arrive)", 0.0, 60.0),
-            reset_velocity=f("reset_velocity", 0.5, "peak joint speed of a reset trajectory (rad/s)", 1e-6, 100.0))
-        self.startup_timeout = f("startup_timeout", 30.0, "s to wait for the robot's first joint state", 0.1, 3600.0)
-        self.max_attempts = declare(self, "max_attempts", 2, "executions of a rollout before it is given up",
-                                    low=1, high=100)
+        p = declare_table(self, {n: spec for n, spec in ROBOT_EXECUTOR_PARAMS.items() if n not in EXECUTOR_PARAMS})
+        self.controller, self.states_topic = p["controller"], p["joint_states_topic"]
+        reliability, self.reset_name = p["joint_states_reliability"], p["reset_service"]
+        settings = {k: p[k] for k in ("position_tolerance", "velocity_tolerance", "joint_state_timeout",
+                                      "reset_timeout", "start_delay", "reset_velocity")}
+        self.startup_timeout, self.max_attempts = p["startup_timeout"], p["max_attempts"]
         self.states_name = self.resolve_topic_name(self.states_topic)
         self.traj_name = self.resolve_topic_name(f"{self.controller}/joint_trajectory")
         dmp = self.task.dmp
