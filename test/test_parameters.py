@@ -171,17 +171,19 @@ def test_an_integer_literal_is_taken_for_a_double_by_the_node_itself(ros_env, tm
 
 @pytest.mark.ros
 def test_every_node_declares_what_its_table_says(tmp_path):
-    """The four nodes' declared parameters (names, defaults, ranges, choices) are their tables'."""
+    """The five nodes' declared parameters (names, defaults, ranges, choices) are their tables'."""
     import rclpy
     from rcl_interfaces.msg import ParameterType
 
     from dmp_executor.executor_node import ExecutorNode
+    from dmp_executor.executor_params import ROBOT_EXECUTOR_PARAMS
+    from dmp_executor.robot_executor_node import RobotExecutorNode
     from pi2_learner.coordinator_node import CoordinatorNode
     from pi2_learner.learner_node import LearnerNode
     from pi2_learner.recorder_node import RecorderNode
 
     cases = [(LearnerNode, LEARNER_PARAMS), (ExecutorNode, EXECUTOR_PARAMS), (CoordinatorNode, COORDINATOR_PARAMS),
-             (RecorderNode, RECORDER_PARAMS)]
+             (RecorderNode, RECORDER_PARAMS), (RobotExecutorNode, ROBOT_EXECUTOR_PARAMS)]
     rclpy.init(args=["x", "--ros-args", "-p", f"path:={tmp_path / 'r.mcap'}"])
     try:
         for cls, table in cases:
