@@ -42,7 +42,7 @@ import numpy as np
 
 from .claims import CHECKS, Case, evaluate, plain, verdict
 from .common import CMA_VARIANTS, NAMES, cpu_model, git_state, now, order_key, task_file, task_name
-from .compare import FALLBACK_LAMBDA_INIT
+from pi2_learner.variants import DEFAULT_LAMBDA_INIT as FALLBACK_LAMBDA_INIT  # λ_init where a task file sets none
 
 __all__ = ["LAMBDAS", "SEEDS", "FLOOR_SCALINGS", "SweepConfig", "SweepJob", "learner_options", "sweep_jobs",
            "run_one", "run_sweep", "load_sweep", "rows_at", "claims_by_lambda", "table", "plot", "SWEEP_JSON",
