@@ -51,8 +51,10 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from dmp_executor.task import learner_params, load_task  # noqa: E402
+from dmp_executor.task import load_task  # noqa: E402
+from machine import machine_line  # noqa: E402
 from pi2_learner.experiment import run_experiment  # noqa: E402
+from pi2_learner.variants import task_file_options  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "bench" / "results"
@@ -174,7 +176,7 @@ def main(argv=None) -> int:
 
     task_file = ROOT / "config" / f"{args.task}.yaml"
     task = load_task(task_file)
-    params = learner_params(task_file)
+    params = task_file_options(task_file, "pibb-cma")
     configs = [{"key": "no_record", "label": "pipeline, --no-record", "record": False, "executors": 1},
                {"key": "record", "label": "pipeline, recording (default topics)", "record": True, "executors": 1}]
     if args.extra_executors > 1:
@@ -240,7 +242,7 @@ def main(argv=None) -> int:
     # -- the tables ---------------------------------------------------------------------------------------
     head = (f"pibb-cma on {task.name}, U = {args.updates}, K = 100, seed {SEED}, every rollout's trajectory "
             f"published (`--publish-trajectories all`); medians of {args.repeats} run(s), interleaved. "
-            f"Load average at start {' '.join(f'{x:.2f}' for x in load0)}, {os.cpu_count()} CPUs.")
+            f"{machine_line()}; load average at start {' '.join(f'{x:.2f}' for x in load0)}.")
     lines = ["# Pipeline bench: separate ROS 2 processes vs the in-process runner", "", head, "",
              "| configuration | learning (s) | command (s) | start-up + shutdown (s) | learning / in-process "
              "| command / in-process | ≤ 30 s (learning / command) | costs bit for bit |",

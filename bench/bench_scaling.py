@@ -31,6 +31,8 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from machine import machine_line  # noqa: E402
+
 from dmp_executor.task import Task  # noqa: E402
 from pi2_learner.experiment import learner_for_task  # noqa: E402
 
@@ -107,7 +109,7 @@ def main() -> int:
     def names(r):
         return " + ".join(f"{x * 1e3:g} ms" for x in r["latencies"])
 
-    lines = ["# Scaling bench", "",
+    lines = ["# Scaling bench", "", machine_line() + ".", "",
              f"## Executors pulling work (pibb-cma, discrete_3d, K = 100, {args.updates} updates + the final "
              "evaluation, through ROS 2)", "",
              "| executors (latency per rollout) | learning (s) | ideal (s) | whole command (s) | rollouts/s "

@@ -37,6 +37,8 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from machine import machine_line  # noqa: E402
+
 from dmp_executor.task import load_task, read_params_file  # noqa: E402
 from pi2_learner.experiment import run_experiment  # noqa: E402
 from pi2_learner.variants import VARIANTS  # noqa: E402
@@ -152,7 +154,7 @@ def _ms(s: float) -> str:
 
 def markdown(res: dict) -> str:
     m, ig, rb = res["meta"], res.get("integration"), res.get("runs")
-    out = ["# Speed bench (discrete 3-D, one process)", "",
+    out = ["# Speed bench (discrete 3-D, one process)", "", machine_line() + ".", "",
            f"OPENBLAS_NUM_THREADS={m['openblas_num_threads']} (also OMP/MKL = 1, set before numpy was imported). "
            f"{m['blas']}.", "",
            f"numpy {m['numpy']}, Python {m['python']}, {m['machine']}, os.cpu_count() = {m['cpu_count']}; "
