@@ -19,6 +19,7 @@ from dmp_executor.task import load_task
 from pi2_learner.experiment import run_experiment
 from pi2_learner.learning_run import LearningRun, resume_point
 from pi2_learner.paths import PathError, check_output_path
+from pi2_learner.variants import LEARNER_OPTIONS, variant_options
 
 ROOT = Path(__file__).resolve().parent.parent
 RUN = [sys.executable, str(ROOT / "scripts" / "run_pipeline.py")]
@@ -115,8 +116,7 @@ def test_a_checkpoint_made_in_process_resumes_through_ros_with_the_same_words_an
     """The one checkpoint format: 3 of 5 updates in this process, the rest through ROS 2, the costs of
     an undisturbed run; launcher and learner describe the resume point alike."""
     task, updates = load_task(D2), 5
-    options = {"n_rollouts": 100, "lambda_init": 100.0, "h": 10.0, "eigenvalue_floor": None,
-               "eigenvalue_floor_relative": 0.0, "seed": 4, "theta_init": None}
+    options = variant_options("pibb-cma", {**{n: o.default for n, o in LEARNER_OPTIONS.items()}, "seed": 4})
     run = LearningRun(task, "pibb-cma", updates=updates, options=options, run_id="rckpt")
     while run.completed_updates < 3:
         _, c = task.evaluate(run.next_samples())

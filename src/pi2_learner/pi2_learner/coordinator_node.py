@@ -27,19 +27,25 @@ from rclpy.node import Node
 from dmp_executor.task_params import declare_task
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
-from pi2_msgs_py.ros_io import DropCounter, LatchedPublisher, flush, declare, publisher, run_node, subscription
+from pi2_msgs_py.ros_io import DropCounter, LatchedPublisher, declare_table, flush, publisher, run_node, subscription
 
-from .coordination import (Action, CoordinatorProtocol, Drop, PublishLearned, RequestRollouts, RetryNotice,
-                           SendIterationCosts)
+from .coordination import (
+    Action,
+    CoordinatorProtocol,
+    Drop,
+    PublishLearned,
+    RequestRollouts,
+    RetryNotice,
+    SendIterationCosts,
+)
+from .node_params import COORDINATOR_PARAMS
 
 
 class CoordinatorNode(Node):
     def __init__(self) -> None:
         super().__init__("coordinator")
-        self.retry_timeout = declare(self, "retry_timeout", 2.0,
-                                     "seconds without progress before missing rollouts are requested again",
-                                     low=0.01, high=3600.0)
-        run_id = declare(self, "run_id", "", "serve only this run (default: the first run heard of)")
+        p = declare_table(self, COORDINATOR_PARAMS)
+        self.retry_timeout, run_id = p["retry_timeout"], p["run_id"]
         self.n_steps = declare_task(self).n_steps  # costs of any other length are malformed
         self.drops = DropCounter(self)
         self._closed_pub = publisher(self, t.ITERATION_COSTS)

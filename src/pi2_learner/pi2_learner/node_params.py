@@ -1,7 +1,7 @@
-"""The parameters of the learner, coordinator and recorder nodes, as data (no rclpy): the learner
-declares its table with ``ros_io.declare_table``; the launcher checks every node's parameters against
-these tables before it starts anything (the coordinator and recorder declare the same names,
-defaults and bounds with ``ros_io.declare``; test/test_node_params.py holds the two together).
+"""The parameters of the learner and coordinator nodes, as data (no rclpy): each node declares its
+table with ``ros_io.declare_table``, and the launcher checks every node's parameters against the same
+tables before it starts anything (the recorder's is ``pi2_recording.recorder_params``, the
+executor's ``dmp_executor.executor_params``).
 The ``task.*`` parameters are the task's (``dmp_executor.task_params``), checked by building the task.
 """
 from __future__ import annotations
@@ -11,7 +11,7 @@ from pi2_msgs_py.params import RUN_ID_PATTERN, RUN_ID_TEXT, ParamSpec
 from .learner import DEFAULT_FLOOR
 from .variants import DEFAULT_VARIANT, LEARNER_OPTIONS, VARIANTS
 
-__all__ = ["LEARNER_PARAMS", "COORDINATOR_PARAMS", "RECORDER_PARAMS", "by_name"]
+__all__ = ["LEARNER_PARAMS", "COORDINATOR_PARAMS", "by_name"]
 
 _BIG = 10**6
 
@@ -61,14 +61,4 @@ COORDINATOR_PARAMS = by_name(
     ParamSpec("retry_timeout", "double", 2.0, "seconds without progress before missing rollouts are requested "
               "again", 0.01, 3600.0),
     ParamSpec("run_id", "string", "", "serve only this run (default: the first run heard of)"),
-)
-
-RECORDER_PARAMS = by_name(
-    ParamSpec("path", "string", None, "the .mcap file to write (default: runs/run_<time>.mcap)"),
-    ParamSpec("record_trajectories", "bool", False, "also record every rollout's trajectory (rollout_trajectories)"),
-    ParamSpec("record_intermediate", "bool", False, "also record rollout_costs and noiseless_trajectory (they "
-              "repeat iteration_costs and learned_trajectory) and executor_ready"),
-    ParamSpec("compression", "string", "zstd", "chunk compression", choices=("zstd", "none")),
-    ParamSpec("chunk_size", "integer", 1 << 20, "bytes per chunk (a SIGKILL loses at most one)", 1 << 12, 1 << 30),
-    ParamSpec("run_id", "string", "", "the run whose run_status fills the metadata (default: the first)"),
 )

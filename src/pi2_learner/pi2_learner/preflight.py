@@ -12,12 +12,14 @@ from __future__ import annotations
 
 from typing import Any, Iterable, Mapping, Sequence
 
+from pi2_recording.recorder_params import RECORDER_PARAMS
+
 from dmp_executor.executor_params import EXECUTOR_PARAMS
 from dmp_executor.task import Task, TaskError
 from pi2_msgs_py.params import ParamError, ParamSpec, check_value, parse_assignment, read_params_files, unknown_message
 
 from .learning_run import learner_for_task
-from .node_params import COORDINATOR_PARAMS, LEARNER_PARAMS, RECORDER_PARAMS
+from .node_params import COORDINATOR_PARAMS, LEARNER_PARAMS
 from .variants import LEARNER_OPTIONS, check_options, variant_options
 
 __all__ = ["NODE_TABLES", "TASK_NODES", "parse_ros_args", "check_node_args", "check_nodes"]
@@ -25,7 +27,7 @@ __all__ = ["NODE_TABLES", "TASK_NODES", "parse_ros_args", "check_node_args", "ch
 NODE_TABLES: dict[tuple[str, str], Mapping[str, ParamSpec]] = {
     ("pi2_learner", "learner"): LEARNER_PARAMS,
     ("pi2_learner", "coordinator"): COORDINATOR_PARAMS,
-    ("pi2_learner", "recorder"): RECORDER_PARAMS,
+    ("pi2_recording", "recorder"): RECORDER_PARAMS,
     ("dmp_executor", "executor"): EXECUTOR_PARAMS,
 }
 TASK_NODES = {("pi2_learner", "learner"), ("pi2_learner", "coordinator"), ("dmp_executor", "executor")}

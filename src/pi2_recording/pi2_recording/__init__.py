@@ -11,8 +11,14 @@ from __future__ import annotations
 from .qos_yaml import INFINITE_DURATION, normalize_qos, qos_profile_to_dict, qos_profiles_yaml
 from .reader import MCAP_MAGIC, NotMcapError, is_finalized, iter_raw, read_metadata
 from .recovery import RecoveryReport, recover
-from .schema import (MessageDefinitionNotFound, default_share_dirs, message_definition, normalize_topic,
-                     normalize_type_name, type_description_hash)
+from .schema import (
+                     MessageDefinitionNotFound,
+                     default_share_dirs,
+                     message_definition,
+                     normalize_topic,
+                     normalize_type_name,
+                     type_description_hash,
+)
 from .writer import BagWriter
 
 __all__ = ["BagWriter", "INFINITE_DURATION", "MCAP_MAGIC", "MessageDefinitionNotFound", "NotMcapError",

@@ -34,9 +34,10 @@ from rclpy.parameter_client import AsyncParameterClient
 
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
-from pi2_msgs_py.ros_io import StartupError, declare, subscription
+from pi2_msgs_py.ros_io import StartupError, declare_table, subscription
 
 from . import format as fmt
+from .recorder_params import RECORDER_PARAMS
 from .writer import BagWriter
 
 VERSIONS = ("pi2_learner", "dmp_executor", "pi2_msgs_py", "pi2_recording", "ros-jazzy-rclpy",
@@ -60,17 +61,10 @@ def package_versions() -> dict[str, str]:
 class RecorderNode(Node):
     def __init__(self) -> None:
         super().__init__("recorder")
-        default = f"runs/run_{_dt.datetime.now().strftime('%Y%m%d_%H%M%S')}.mcap"
-        path = Path(declare(self, "path", default, "the .mcap file to write (directories are created)"))
-        self.record_trajectories = declare(self, "record_trajectories", False,
-                                           "also record every rollout's trajectory (rollout_trajectories)")
-        self.record_intermediate = declare(self, "record_intermediate", False,
-                                           "also record rollout_costs and noiseless_trajectory (they repeat "
-                                           "iteration_costs and learned_trajectory) and executor_ready, and "
-                                           "the per-step iteration_costs of a black-box variant (else its totals)")
-        compression = declare(self, "compression", "zstd", "chunk compression", choices=("zstd", "none"))
-        chunk = declare(self, "chunk_size", 1 << 20, "bytes per chunk (a SIGKILL loses at most one)",
-                        low=1 << 12, high=1 << 30)
+        p = declare_table(self, RECORDER_PARAMS)
+        path = Path(p["path"] or f"runs/run_{_dt.datetime.now().strftime('%Y%m%d_%H%M%S')}.mcap")
+        self.record_trajectories, self.record_intermediate = p["record_trajectories"], p["record_intermediate"]
+        compression, chunk = p["compression"], p["chunk_size"]
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
             self.bag = BagWriter(path, compression=compression, chunk_size=chunk)
@@ -79,7 +73,7 @@ class RecorderNode(Node):
         self.path = path
         self.started_at = _now_iso()
         self.config: dict | None = None
-        self.run_id = declare(self, "run_id", "", "the run whose run_status fills the metadata (default: the first)")
+        self.run_id = p["run_id"]
         self.state = "waiting"
         self.linger_after_stop = 1.5  # see ros_io.run_node: drain the readers before closing
         self.last_activity = time.monotonic()

@@ -12,7 +12,7 @@ from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
 from mcap.stream_reader import breakup_chunk
 
 from .reader import ScanState, opcode_name, parse_record, scan
-from .writer import MiB, ROSBAG2_METADATA_NAME, BagWriter, _Topic
+from .writer import ROSBAG2_METADATA_NAME, BagWriter, MiB, _Topic
 
 __all__ = ["RecoveryReport", "recover"]
 
