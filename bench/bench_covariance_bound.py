@@ -26,13 +26,11 @@ import statistics  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-
-from machine import machine_line  # noqa: E402
-
 from dmp_executor.optimum import exact_optimum  # noqa: E402
 from dmp_executor.task import load_task  # noqa: E402
 from pi2_learner.convergence import first_within  # noqa: E402
 from pi2_learner.experiment import run_experiment  # noqa: E402
+from pi2_learner.machine import machine_line  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "bench" / "results"

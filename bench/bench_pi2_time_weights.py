@@ -22,13 +22,12 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from machine import machine_line  # noqa: E402
-
 from dmp_executor.discrete_dmp import DiscreteDmp  # noqa: E402
 from dmp_executor.optimum import exact_optimum  # noqa: E402
 from dmp_executor.task import load_task  # noqa: E402
 from pi2_learner.convergence import first_within  # noqa: E402
 from pi2_learner.experiment import learner_for_task  # noqa: E402
+from pi2_learner.machine import machine_line  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 TASKS = ["discrete_2d", "discrete_3d", "rhythmic_2d", "rhythmic_3d"]

@@ -52,8 +52,8 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 from dmp_executor.task import load_task  # noqa: E402
-from machine import machine_line  # noqa: E402
 from pi2_learner.experiment import run_experiment  # noqa: E402
+from pi2_learner.machine import machine_line  # noqa: E402
 from pi2_learner.variants import task_file_options  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -36,13 +36,12 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from machine import machine_line  # noqa: E402
-
 from dmp_executor.optimum import exact_optimum  # noqa: E402
 from dmp_executor.paper_tasks import PAPER_TASKS as PAPER_TASK_NAMES  # noqa: E402
-from dmp_executor.task import load_task, learner_params  # noqa: E402
+from dmp_executor.task import learner_params, load_task  # noqa: E402
 from pi2_learner.convergence import first_within  # noqa: E402
 from pi2_learner.experiment import run_experiment  # noqa: E402
+from pi2_learner.machine import machine_line  # noqa: E402
 from pi2_learner.variants import DEFAULT_LAMBDA_INIT, VARIANTS, variant_options  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent

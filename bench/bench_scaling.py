@@ -31,10 +31,9 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from machine import machine_line  # noqa: E402
-
 from dmp_executor.task import Task  # noqa: E402
 from pi2_learner.experiment import learner_for_task  # noqa: E402
+from pi2_learner.machine import machine_line  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 

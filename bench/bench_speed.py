@@ -37,10 +37,9 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from machine import machine_line  # noqa: E402
-
 from dmp_executor.task import load_task, read_params_file  # noqa: E402
 from pi2_learner.experiment import run_experiment  # noqa: E402
+from pi2_learner.machine import machine_line  # noqa: E402
 from pi2_learner.variants import VARIANTS  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -5,10 +5,11 @@ from __future__ import annotations
 import datetime as dt
 import math
 import os
-import platform
 import subprocess
 from pathlib import Path
 from typing import Any
+
+from pi2_learner.machine import cpu_model  # noqa: F401  (re-exported for the steps)
 
 
 def _repository_root() -> Path:
@@ -37,16 +38,6 @@ def loadavg() -> str:
         return " ".join(Path("/proc/loadavg").read_text().split()[:3])
     except OSError:
         return "?"
-
-
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "?"
 
 
 def git_state() -> dict[str, Any]:

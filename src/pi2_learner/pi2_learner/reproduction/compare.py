@@ -7,7 +7,6 @@ from typing import Any
 
 import numpy as np
 
-
 from .common import task_file
 
 __all__ = ["in_process", "compare", "verify_keys", "verify"]

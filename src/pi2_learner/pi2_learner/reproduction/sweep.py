@@ -40,9 +40,11 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
+from pi2_learner.machine import blas
+from pi2_learner.variants import DEFAULT_LAMBDA_INIT as FALLBACK_LAMBDA_INIT  # λ_init where a task file sets none
+
 from .claims import CHECKS, Case, evaluate, plain, verdict
 from .common import CMA_VARIANTS, NAMES, cpu_model, git_state, now, order_key, task_file, task_name
-from pi2_learner.variants import DEFAULT_LAMBDA_INIT as FALLBACK_LAMBDA_INIT  # λ_init where a task file sets none
 
 __all__ = ["LAMBDAS", "SEEDS", "FLOOR_SCALINGS", "SweepConfig", "SweepJob", "learner_options", "sweep_jobs",
            "run_one", "run_sweep", "load_sweep", "rows_at", "claims_by_lambda", "table", "plot", "SWEEP_JSON",
@@ -197,17 +199,8 @@ def _run_key(r: dict[str, Any]) -> tuple:
     return r["task"], r["variant"], float(r["lambda_init"]), int(r["seed"])
 
 
-def _blas() -> str:
-    try:
-        cfg = np.show_config(mode="dicts")
-        b = cfg["Build Dependencies"]["blas"]
-        return f"{b.get('name', '?')} {b.get('version', '')}".strip()
-    except Exception:  # noqa: BLE001 - older numpy: no dict mode
-        return "?"
-
-
 def machine() -> dict[str, Any]:
-    return {"cpu": cpu_model(), "cores": os.cpu_count(), "numpy": np.__version__, "blas": _blas(),
+    return {"cpu": cpu_model(), "cores": os.cpu_count(), "numpy": np.__version__, "blas": blas(),
             "openblas_num_threads": os.environ.get("OPENBLAS_NUM_THREADS")}
 
 
@@ -388,9 +381,10 @@ def timings(data: dict) -> dict[str, dict[str, float]]:
 def plot(data: dict, path: Path) -> Path:
     """Updates to 1 % of J* (top) and final/J* − 1 (bottom) against λ_init, per variant, one column per
     task: the median over the seeds, bars from the best to the worst seed; 'never' drawn at U as ×."""
-    from pi2_learner.analysis import VARIANT_STYLES
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
+
+    from pi2_learner.analysis import VARIANT_STYLES
 
     lambdas, seeds, tasks, variants = _axes(data)
     updates = max(int(r["updates"]) for r in data["runs"])

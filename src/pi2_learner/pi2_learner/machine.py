@@ -12,10 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["machine_line"]
+__all__ = ["cpu_model", "blas", "machine_line"]
 
 
-def _cpu_model() -> str:
+def cpu_model() -> str:
+    """The CPU's model name (from /proc/cpuinfo)."""
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
             if line.startswith("model name"):
@@ -25,7 +26,8 @@ def _cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
-def _blas() -> str:
+def blas() -> str:
+    """numpy's BLAS: name and version (and the kernel OpenBLAS chose, where threadpoolctl says it)."""
     try:
         from threadpoolctl import threadpool_info  # optional: names the kernel OpenBLAS chose
 
@@ -42,5 +44,5 @@ def _blas() -> str:
 def machine_line() -> str:
     """One line: 'CPU: <model>, <n> cores; Python x.y; numpy x.y with <BLAS>'."""
     core = os.environ.get("OPENBLAS_CORETYPE")
-    return (f"CPU: {_cpu_model()}, {os.cpu_count()} cores; Python {platform.python_version()}; "
-            f"numpy {np.__version__} with {_blas()}" + (f"; OPENBLAS_CORETYPE={core}" if core else ""))
+    return (f"CPU: {cpu_model()}, {os.cpu_count()} cores; Python {platform.python_version()}; "
+            f"numpy {np.__version__} with {blas()}" + (f"; OPENBLAS_CORETYPE={core}" if core else ""))
