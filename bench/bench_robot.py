@@ -15,8 +15,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
-import re
 import subprocess
 import sys
 import tempfile
@@ -27,16 +25,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "src" / "dmp_executor"))
 from dmp_executor.optimum import exact_optimum  # noqa: E402
 from dmp_executor.task import load_task  # noqa: E402
-
-
-def cpu() -> str:
-    try:
-        out = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
-        name = re.search(r"Model name:\s*(.+)", out).group(1).strip()
-        cores = re.search(r"^CPU\(s\):\s*(\d+)", out, re.M).group(1)
-        return f"{name}, {cores} cores"
-    except Exception:
-        return platform.processor() or "unknown"
+from pi2_learner.machine import machine_line  # noqa: E402
 
 
 def run(task: str, updates: int, robots: int, k: int = 100) -> dict:
@@ -63,8 +52,6 @@ def main() -> int:
     ap.add_argument("--updates-learn", type=int, default=100)
     ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results")
     args = ap.parse_args()
-    import numpy
-    blas = "OpenBLAS" if "openblas" in json.dumps(numpy.show_config(mode="dicts")).lower() else "?"
     load_before = os.getloadavg()
     one = run("discrete_3d", args.updates_speed, 1)
     two = run("discrete_3d", args.updates_speed, 2)
@@ -74,13 +61,13 @@ def main() -> int:
     learn["final_over_J*"] = learn["final_cost"] / jstar
     same = one["costs"] == two["costs"]
     load = [round(x, 2) for x in load_before + os.getloadavg()]
-    out = {"cpu": cpu(), "blas": f"numpy {numpy.__version__}, {blas}", "load_average_before_after": load,
+    out = {"machine": machine_line(), "load_average_before_after": load,
            "one_arm": one, "two_arms": two,
            "speedup_two_arms": two["rollouts_per_s"] / one["rollouts_per_s"], "two_arms_same_costs": same,
            "learned": learn}
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "robot.json").write_text(json.dumps(out, indent=1))
-    md = [f"# bench_robot ({out['cpu']}; {out['blas']})", "",
+    md = ["# bench_robot", "", out["machine"], "",
           f"Load average (1, 5, 15 min) before: {load[:3]}, after: {load[3:]} (other work on the machine slows "
           "every figure down).", "",
           "| configuration | rollouts | learning (s) | rollouts/s | speed-up |", "|---|---:|---:|---:|---:|",
