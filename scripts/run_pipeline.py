@@ -131,6 +131,8 @@ def robot_nodes(args, common: list[str], on_costs: int) -> list[NodeSpec]:
                       "reset_service": args.reset_service}
         ex = list(common) + ["-p", f"publish_trajectories:={args.publish_trajectories}",
                              "-p", f"expected_subscribers:={1 + on_costs}", "-p", f"executor_id:={name}"]
+        if args.robot == "sim" and args.real_time_factor > 0:  # the arm's clock runs on: start a little ahead
+            ex += ["-p", "start_delay:=0.1"]  # so that the trajectory arrives before its stamp
         for key, value in topics.items():
             ex += ["-p", f"{key}:={value.replace('{i}', str(i))}"]
         # not essential: the coordinator hands a dead robot's rollouts to another (retry_timeout)

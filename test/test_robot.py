@@ -183,3 +183,17 @@ def test_launcher_refuses_bad_robot_options_before_starting(args, words, ros_env
     for w in words:
         assert w in p.stderr, p.stderr
     assert "[learner]" not in p.stdout
+
+
+@pytest.mark.slow
+def test_real_time_gives_the_costs_of_as_fast_as_it_can(ros_env, tmp_path):
+    """real_time_factor 1 (the arm's clock runs on while the executor waits; start_delay 0.1 s) and 0
+    (time stands still): the same costs bit for bit."""
+    res = {}
+    for rtf in ("1", "0"):
+        res[rtf] = tmp_path / f"rtf{rtf}.json"
+        p = run_launcher(RUN + ["--task", "discrete_2d", "--robot", "sim", "--real-time-factor", rtf, "--updates", "1",
+                                "-p", "n_rollouts:=3", "--seed", "2", "--no-record", "--result", str(res[rtf]),
+                                "--coordinator-param", "retry_timeout:=5.0"], ros_env, 120)
+        assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    assert _costs(res["1"]) == _costs(res["0"])
