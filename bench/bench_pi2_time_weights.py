@@ -9,6 +9,7 @@ PI² averages the per-step updates δθ_i over time with weights (N − i)·w_{d
 activation ψ_{d,i}.  Both runs of a pair share seed and samples up to the first update; the table gives
 c_U/J* and the first update within 5 % of J*.  Writes bench/results/pi2_time_weights.{md,json}.
 """
+
 from __future__ import annotations
 
 import os
@@ -58,8 +59,14 @@ def _run(job):
         costs.append(float(c[0].sum()))
         learner.tell(s, c)
     costs.append(float(task.evaluate(learner.mean[None])[1].sum()))
-    return {"task": task_name, "variant": variant, "reading": reading, "final_over_optimum": costs[-1] / opt,
-            "within_5pct_at": first_within(costs, opt, 0.05), "time": time.perf_counter() - t0}
+    return {
+        "task": task_name,
+        "variant": variant,
+        "reading": reading,
+        "final_over_optimum": costs[-1] / opt,
+        "within_5pct_at": first_within(costs, opt, 0.05),
+        "time": time.perf_counter() - t0,
+    }
 
 
 def main() -> None:
@@ -68,16 +75,31 @@ def main() -> None:
     t0 = time.perf_counter()
     with mp.Pool(2) as pool:
         rows = pool.map(_run, jobs, chunksize=1)
-    head = (f"{machine_line()}; {updates} updates, K = 100, λ_init = 100, seed {seed}; "
-            f"wall {time.perf_counter() - t0:.0f} s.")
-    lines = ["# PI² time weights: (N − i)·|g| (the code) against (N − i)·ψ (raw kernels)", "", head, "",
-             "Cells: c_U/J* (first update within 5 % of J*, '-' never).", "",
-             "| task | pi2, |g| | pi2, ψ | pi2-cma, |g| | pi2-cma, ψ |", "|---|---:|---:|---:|---:|"]
+    head = (
+        f"{machine_line()}; {updates} updates, K = 100, λ_init = 100, seed {seed}; "
+        f"wall {time.perf_counter() - t0:.0f} s."
+    )
+    lines = [
+        "# PI² time weights: (N − i)·|g| (the code) against (N − i)·ψ (raw kernels)",
+        "",
+        head,
+        "",
+        "Cells: c_U/J* (first update within 5 % of J*, '-' never).",
+        "",
+        "| task | pi2, |g| | pi2, ψ | pi2-cma, |g| | pi2-cma, ψ |",
+        "|---|---:|---:|---:|---:|",
+    ]
     for t in TASKS:
         cell = {(x["variant"], x["reading"]): x for x in rows if x["task"] == t}
-        lines.append(f"| {t} | " + " | ".join(
-            f"{cell[(v, r)]['final_over_optimum']:.4f} ({cell[(v, r)]['within_5pct_at'] or '-'})"
-            for v in ("pi2", "pi2-cma") for r in ("basis", "kernel")) + " |")
+        lines.append(
+            f"| {t} | "
+            + " | ".join(
+                f"{cell[(v, r)]['final_over_optimum']:.4f} ({cell[(v, r)]['within_5pct_at'] or '-'})"
+                for v in ("pi2", "pi2-cma")
+                for r in ("basis", "kernel")
+            )
+            + " |"
+        )
     out = ROOT / "bench" / "results"
     out.mkdir(parents=True, exist_ok=True)
     (out / "pi2_time_weights.md").write_text("\n".join(lines) + "\n")

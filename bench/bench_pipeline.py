@@ -30,6 +30,7 @@ Every child gets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a ``ROS_DOMAIN_
 in turn from ``--domain-ids`` (default 151-165).  Writes bench/results/pipeline.md and pipeline.json,
 prints the tables; asserts nothing.
 """
+
 from __future__ import annotations
 
 import os
@@ -83,10 +84,30 @@ def child_env(domain_id: int) -> dict[str, str]:
 def run_pipeline(cfg: dict, args, domain_id: int, workdir: Path, tag: str) -> dict:
     """One ``run_pipeline.py`` subprocess; returns its timings, result and (if any) recording size."""
     result = workdir / f"{tag}.json"
-    cmd = [sys.executable, str(RUN_PIPELINE), "--task", args.task, "--variant", VARIANT, "--seed", str(SEED),
-           "--updates", str(args.updates), "--publish-trajectories", "all", "--executors", str(cfg["executors"]),
-           "--domain-id", str(domain_id), "--discovery-range", "LOCALHOST", "--result", str(result),
-           "--progress-every", str(max(args.updates, 1))]
+    cmd = [
+        sys.executable,
+        str(RUN_PIPELINE),
+        "--task",
+        args.task,
+        "--variant",
+        VARIANT,
+        "--seed",
+        str(SEED),
+        "--updates",
+        str(args.updates),
+        "--publish-trajectories",
+        "all",
+        "--executors",
+        str(cfg["executors"]),
+        "--domain-id",
+        str(domain_id),
+        "--discovery-range",
+        "LOCALHOST",
+        "--result",
+        str(result),
+        "--progress-every",
+        str(max(args.updates, 1)),
+    ]
     mcap = None
     if cfg["record"]:
         mcap = workdir / f"{tag}.mcap"
@@ -96,16 +117,28 @@ def run_pipeline(cfg: dict, args, domain_id: int, workdir: Path, tag: str) -> di
     log = workdir / f"{tag}.log"
     t0 = time.perf_counter()
     with open(log, "w") as out:
-        proc = subprocess.run(cmd, env=child_env(domain_id), stdin=subprocess.DEVNULL, stdout=out,
-                              stderr=subprocess.STDOUT, timeout=args.timeout)
+        proc = subprocess.run(
+            cmd,
+            env=child_env(domain_id),
+            stdin=subprocess.DEVNULL,
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            timeout=args.timeout,
+        )
     command = time.perf_counter() - t0
     row = {"config": cfg["key"], "domain_id": domain_id, "returncode": proc.returncode, "command_s": command}
     if proc.returncode != 0 or not result.exists():
         row["error"] = log.read_text()[-3000:]
         return row
     run = json.loads(result.read_text())["runs"][0]
-    row.update(learning_s=run["wall_time"], costs=run["costs"], exploration=run["exploration"],
-               final_theta=run["final_theta"], dropped=run.get("dropped", {}), final_cost=run["costs"][-1])
+    row.update(
+        learning_s=run["wall_time"],
+        costs=run["costs"],
+        exploration=run["exploration"],
+        final_theta=run["final_theta"],
+        dropped=run.get("dropped", {}),
+        final_cost=run["costs"][-1],
+    )
     if mcap is not None:
         row["record_bytes"] = mcap.stat().st_size
         row["record_topics"] = mcap_counts(mcap)
@@ -131,8 +164,15 @@ def run_in_process(task, params: dict, updates: int) -> dict:
     t0 = time.perf_counter()
     r = run_experiment(task, VARIANT, seed=SEED, updates=updates, with_optimum=False, **params)
     call = time.perf_counter() - t0
-    return {"config": "in_process", "wall_s": r.wall_time, "call_s": call, "costs": r.costs,
-            "exploration": r.exploration, "final_theta": r.final_theta, "final_cost": r.costs[-1]}
+    return {
+        "config": "in_process",
+        "wall_s": r.wall_time,
+        "call_s": call,
+        "costs": r.costs,
+        "exploration": r.exploration,
+        "final_theta": r.final_theta,
+        "final_cost": r.costs[-1],
+    }
 
 
 def compare(row: dict, ref: dict) -> dict:
@@ -166,10 +206,18 @@ def main(argv=None) -> int:
     ap.add_argument("--task", default="discrete_3d")
     ap.add_argument("--updates", type=int, default=1000)
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--extra-executors", type=int, default=2,
-                    help="also run without recording with this many executors, for information (0: skip)")
-    ap.add_argument("--domain-ids", type=domain_range, default=domain_range("151-165"),
-                    help="ROS_DOMAIN_IDs to use in turn, one per pipeline run (default 151-165)")
+    ap.add_argument(
+        "--extra-executors",
+        type=int,
+        default=2,
+        help="also run without recording with this many executors, for information (0: skip)",
+    )
+    ap.add_argument(
+        "--domain-ids",
+        type=domain_range,
+        default=domain_range("151-165"),
+        help="ROS_DOMAIN_IDs to use in turn, one per pipeline run (default 151-165)",
+    )
     ap.add_argument("--timeout", type=float, default=600.0, help="per pipeline run, seconds")
     ap.add_argument("--out", type=Path, default=RESULTS)
     args = ap.parse_args(argv)
@@ -177,16 +225,26 @@ def main(argv=None) -> int:
     task_file = ROOT / "config" / f"{args.task}.yaml"
     task = load_task(task_file)
     params = task_file_options(task_file, "pibb-cma")
-    configs = [{"key": "no_record", "label": "pipeline, --no-record", "record": False, "executors": 1},
-               {"key": "record", "label": "pipeline, recording (default topics)", "record": True, "executors": 1}]
+    configs = [
+        {"key": "no_record", "label": "pipeline, --no-record", "record": False, "executors": 1},
+        {"key": "record", "label": "pipeline, recording (default topics)", "record": True, "executors": 1},
+    ]
     if args.extra_executors > 1:
-        configs.append({"key": f"no_record_x{args.extra_executors}",
-                        "label": f"pipeline, --no-record, --executors {args.extra_executors} (info)",
-                        "record": False, "executors": args.extra_executors})
+        configs.append(
+            {
+                "key": f"no_record_x{args.extra_executors}",
+                "label": f"pipeline, --no-record, --executors {args.extra_executors} (info)",
+                "record": False,
+                "executors": args.extra_executors,
+            }
+        )
     load0 = os.getloadavg()
-    print(f"pipeline bench: {VARIANT} on {task.name}, U={args.updates}, K=100, seed {SEED}, learner params "
-          f"{params}; {args.repeats} repeat(s); {os.cpu_count()} CPU(s); load average "
-          f"{' '.join(f'{x:.2f}' for x in load0)}", flush=True)
+    print(
+        f"pipeline bench: {VARIANT} on {task.name}, U={args.updates}, K=100, seed {SEED}, learner params "
+        f"{params}; {args.repeats} repeat(s); {os.cpu_count()} CPU(s); load average "
+        f"{' '.join(f'{x:.2f}' for x in load0)}",
+        flush=True,
+    )
 
     rows: dict[str, list[dict]] = {c["key"]: [] for c in configs}
     rows["in_process"] = []
@@ -197,84 +255,128 @@ def main(argv=None) -> int:
         for rep in range(args.repeats):
             ip = run_in_process(task, params, args.updates)
             rows["in_process"].append(ip)
-            print(f"[{rep + 1}/{args.repeats}] in-process: {ip['wall_s']:.3f} s (call {ip['call_s']:.3f} s)", flush=True)
+            print(
+                f"[{rep + 1}/{args.repeats}] in-process: {ip['wall_s']:.3f} s (call {ip['call_s']:.3f} s)", flush=True
+            )
             for cfg in configs:
                 row = run_pipeline(cfg, args, next(domains), workdir, f"{cfg['key']}_{rep}")
                 rows[cfg["key"]].append(row)
                 if row["returncode"] != 0 or "learning_s" not in row:
-                    print(f"[{rep + 1}/{args.repeats}] {cfg['label']}: FAILED (exit {row['returncode']})\n"
-                          f"{row.get('error', '')}", flush=True)
+                    print(
+                        f"[{rep + 1}/{args.repeats}] {cfg['label']}: FAILED (exit {row['returncode']})\n"
+                        f"{row.get('error', '')}",
+                        flush=True,
+                    )
                     continue
                 extra = f", recording {row['record_bytes'] / 1e6:.2f} MB" if "record_bytes" in row else ""
-                print(f"[{rep + 1}/{args.repeats}] {cfg['label']}: learning {row['learning_s']:.2f} s, "
-                      f"command {row['command_s']:.2f} s{extra} (domain {row['domain_id']})", flush=True)
+                print(
+                    f"[{rep + 1}/{args.repeats}] {cfg['label']}: learning {row['learning_s']:.2f} s, "
+                    f"command {row['command_s']:.2f} s{extra} (domain {row['domain_id']})",
+                    flush=True,
+                )
     bench_s = time.perf_counter() - t_bench
 
     # bit for bit: every pipeline run against the first in-process run (the in-process runs agree too)
     ref = rows["in_process"][0]
     in_process_repeatable = all(compare(r, ref)["all_equal"] for r in rows["in_process"][1:])
     checks = {key: [compare(r, ref) for r in rs if "costs" in r] for key, rs in rows.items() if key != "in_process"}
-    all_equal = all(ch["all_equal"] for chs in checks.values() for ch in chs) and \
-        all("costs" in r for key, rs in rows.items() for r in rs if key != "in_process")
+    all_equal = all(ch["all_equal"] for chs in checks.values() for ch in chs) and all(
+        "costs" in r for key, rs in rows.items() for r in rs if key != "in_process"
+    )
 
     ip_wall = med([r["wall_s"] for r in rows["in_process"]])
     ip_call = med([r["call_s"] for r in rows["in_process"]])
-    summary = {"in_process": {"wall_s": ip_wall, "call_s": ip_call,
-                              "wall_all": [r["wall_s"] for r in rows["in_process"]]}}
+    summary = {
+        "in_process": {"wall_s": ip_wall, "call_s": ip_call, "wall_all": [r["wall_s"] for r in rows["in_process"]]}
+    }
     for cfg in configs:
         rs = rows[cfg["key"]]
         ok = [r for r in rs if "learning_s" in r]
         learn, command = med([r["learning_s"] for r in ok]), med([r["command_s"] for r in ok])
-        s = {"label": cfg["label"], "executors": cfg["executors"], "record": cfg["record"], "runs_ok": len(ok),
-             "runs": len(rs), "learning_s": learn, "command_s": command,
-             "learning_all": [r["learning_s"] for r in ok], "command_all": [r["command_s"] for r in ok],
-             "learning_ratio": learn / ip_wall if learn else None,
-             "command_ratio": command / ip_wall if command else None,
-             "startup_shutdown_s": command - learn if learn else None,
-             "bit_for_bit": all(ch["all_equal"] for ch in checks[cfg["key"]]) and len(ok) == len(rs),
-             "dropped": [r.get("dropped") for r in ok]}
+        s = {
+            "label": cfg["label"],
+            "executors": cfg["executors"],
+            "record": cfg["record"],
+            "runs_ok": len(ok),
+            "runs": len(rs),
+            "learning_s": learn,
+            "command_s": command,
+            "learning_all": [r["learning_s"] for r in ok],
+            "command_all": [r["command_s"] for r in ok],
+            "learning_ratio": learn / ip_wall if learn else None,
+            "command_ratio": command / ip_wall if command else None,
+            "startup_shutdown_s": command - learn if learn else None,
+            "bit_for_bit": all(ch["all_equal"] for ch in checks[cfg["key"]]) and len(ok) == len(rs),
+            "dropped": [r.get("dropped") for r in ok],
+        }
         if cfg["record"] and ok:
             b = med([r["record_bytes"] for r in ok])
-            s.update(record_bytes=b, record_MB=b / 1e6, record_MiB=b / 2**20,
-                     record_bytes_all=[r["record_bytes"] for r in ok], record_topics=ok[0]["record_topics"])
+            s.update(
+                record_bytes=b,
+                record_MB=b / 1e6,
+                record_MiB=b / 2**20,
+                record_bytes_all=[r["record_bytes"] for r in ok],
+                record_topics=ok[0]["record_topics"],
+            )
         summary[cfg["key"]] = s
 
     # -- the tables ---------------------------------------------------------------------------------------
-    head = (f"pibb-cma on {task.name}, U = {args.updates}, K = 100, seed {SEED}, every rollout's trajectory "
-            f"published (`--publish-trajectories all`); medians of {args.repeats} run(s), interleaved. "
-            f"{machine_line()}; load average at start {' '.join(f'{x:.2f}' for x in load0)}.")
-    lines = ["# Pipeline bench: separate ROS 2 processes vs the in-process runner", "", head, "",
-             "| configuration | learning (s) | command (s) | start-up + shutdown (s) | learning / in-process "
-             "| command / in-process | ≤ 30 s (learning / command) | costs bit for bit |",
-             "| --- | ---: | ---: | ---: | ---: | ---: | --- | --- |"]
+    head = (
+        f"pibb-cma on {task.name}, U = {args.updates}, K = 100, seed {SEED}, every rollout's trajectory "
+        f"published (`--publish-trajectories all`); medians of {args.repeats} run(s), interleaved. "
+        f"{machine_line()}; load average at start {' '.join(f'{x:.2f}' for x in load0)}."
+    )
+    lines = [
+        "# Pipeline bench: separate ROS 2 processes vs the in-process runner",
+        "",
+        head,
+        "",
+        "| configuration | learning (s) | command (s) | start-up + shutdown (s) | learning / in-process "
+        "| command / in-process | ≤ 30 s (learning / command) | costs bit for bit |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | --- | --- |",
+    ]
     for cfg in configs:
         s = summary[cfg["key"]]
         tl = "-" if s["learning_s"] is None else ("yes" if s["learning_s"] <= TARGET_S else "no")
         tc = "-" if s["command_s"] is None else ("yes" if s["command_s"] <= TARGET_S else "no")
-        lines.append(f"| {s['label']} | {fmt(s['learning_s'])} | {fmt(s['command_s'])} | "
-                     f"{fmt(s['startup_shutdown_s'])} | {fmt(s['learning_ratio'], '.1f')}× | "
-                     f"{fmt(s['command_ratio'], '.1f')}× | {tl} / {tc} | "
-                     f"{'yes' if s['bit_for_bit'] else 'NO'} ({s['runs_ok']}/{s['runs']} runs) |")
-    lines.append(f"| in-process `run_experiment` | {fmt(ip_wall, '.3f')} | (call {fmt(ip_call, '.3f')}) | - | 1.0× | - "
-                 f"| - | reference |")
-    lines += ["", "*learning*: the learner's `wall_time` in the result JSON, from the first `rollouts` message to "
-              "the costs of the final evaluation; *command*: `run_pipeline.py` process start to exit. Ratios are "
-              "against the in-process runner's `wall_time` (first `ask` to the final evaluation) measured in "
-              "the same bench run."]
+        lines.append(
+            f"| {s['label']} | {fmt(s['learning_s'])} | {fmt(s['command_s'])} | "
+            f"{fmt(s['startup_shutdown_s'])} | {fmt(s['learning_ratio'], '.1f')}× | "
+            f"{fmt(s['command_ratio'], '.1f')}× | {tl} / {tc} | "
+            f"{'yes' if s['bit_for_bit'] else 'NO'} ({s['runs_ok']}/{s['runs']} runs) |"
+        )
+    lines.append(
+        f"| in-process `run_experiment` | {fmt(ip_wall, '.3f')} | (call {fmt(ip_call, '.3f')}) | - | 1.0× | - "
+        f"| - | reference |"
+    )
+    lines += [
+        "",
+        "*learning*: the learner's `wall_time` in the result JSON, from the first `rollouts` message to "
+        "the costs of the final evaluation; *command*: `run_pipeline.py` process start to exit. Ratios are "
+        "against the in-process runner's `wall_time` (first `ask` to the final evaluation) measured in "
+        "the same bench run.",
+    ]
     if "record" in summary and "record_bytes" in summary["record"]:
         s = summary["record"]
         topics = ", ".join(f"{k} {v}" for k, v in s["record_topics"].items())
-        lines += ["", f"Recording (`--record`, default topics; rollout trajectories are not recorded without "
-                  f"`--record-trajectories`): {s['record_bytes']:,} bytes = {s['record_MB']:.2f} MB = "
-                  f"{s['record_MiB']:.2f} MiB (median; all runs: "
-                  f"{', '.join(f'{b:,}' for b in s['record_bytes_all'])} bytes). Messages per topic: {topics}."]
-    lines += ["", f"Bit for bit: costs, exploration and final θ of every pipeline run `==` the in-process run's: "
-              f"**{'yes' if all_equal else 'NO'}** (in-process repeats identical: "
-              f"{'yes' if in_process_repeatable else 'NO'}). Final cost {ref['final_cost']!r}.",
-              "", f"Bench wall time {bench_s:.0f} s; load average at the end "
-              f"{' '.join(f'{x:.2f}' for x in os.getloadavg())} (the machine is shared: other work inflates "
-              f"every figure, so read the times and ratios with the load); "
-              f"Python {platform.python_version()}, {platform.machine()}."]
+        lines += [
+            "",
+            f"Recording (`--record`, default topics; rollout trajectories are not recorded without "
+            f"`--record-trajectories`): {s['record_bytes']:,} bytes = {s['record_MB']:.2f} MB = "
+            f"{s['record_MiB']:.2f} MiB (median; all runs: "
+            f"{', '.join(f'{b:,}' for b in s['record_bytes_all'])} bytes). Messages per topic: {topics}.",
+        ]
+    lines += [
+        "",
+        f"Bit for bit: costs, exploration and final θ of every pipeline run `==` the in-process run's: "
+        f"**{'yes' if all_equal else 'NO'}** (in-process repeats identical: "
+        f"{'yes' if in_process_repeatable else 'NO'}). Final cost {ref['final_cost']!r}.",
+        "",
+        f"Bench wall time {bench_s:.0f} s; load average at the end "
+        f"{' '.join(f'{x:.2f}' for x in os.getloadavg())} (the machine is shared: other work inflates "
+        f"every figure, so read the times and ratios with the load); "
+        f"Python {platform.python_version()}, {platform.machine()}.",
+    ]
     if not all_equal:
         for key, chs in checks.items():
             for i, ch in enumerate(chs):
@@ -288,16 +390,38 @@ def main(argv=None) -> int:
         for r in rs:
             for k in ("costs", "exploration", "final_theta"):
                 r.pop(k, None)
-    meta = {"task": task.name, "variant": VARIANT, "seed": SEED, "updates": args.updates, "n_rollouts": 100,
-            "learner_params": params, "repeats": args.repeats, "target_s": TARGET_S,
-            "load_average_start": load0, "load_average_end": os.getloadavg(), "cpus": os.cpu_count(),
-            "python": platform.python_version(), "bench_s": bench_s, "domain_ids": args.domain_ids,
-            "date": time.strftime("%Y-%m-%d %H:%M:%S")}
-    (args.out / "pipeline.json").write_text(json.dumps(
-        {"meta": meta, "summary": summary, "bit_for_bit": {"all_equal": all_equal,
-                                                           "in_process_repeatable": in_process_repeatable,
-                                                           "checks": checks},
-         "runs": rows}, indent=1))
+    meta = {
+        "task": task.name,
+        "variant": VARIANT,
+        "seed": SEED,
+        "updates": args.updates,
+        "n_rollouts": 100,
+        "learner_params": params,
+        "repeats": args.repeats,
+        "target_s": TARGET_S,
+        "load_average_start": load0,
+        "load_average_end": os.getloadavg(),
+        "cpus": os.cpu_count(),
+        "python": platform.python_version(),
+        "bench_s": bench_s,
+        "domain_ids": args.domain_ids,
+        "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+    }
+    (args.out / "pipeline.json").write_text(
+        json.dumps(
+            {
+                "meta": meta,
+                "summary": summary,
+                "bit_for_bit": {
+                    "all_equal": all_equal,
+                    "in_process_repeatable": in_process_repeatable,
+                    "checks": checks,
+                },
+                "runs": rows,
+            },
+            indent=1,
+        )
+    )
     print("\n" + md)
     print(f"wrote {args.out / 'pipeline.md'} and {args.out / 'pipeline.json'}")
     return 0

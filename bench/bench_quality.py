@@ -14,6 +14,7 @@ over seeds of the updates ('-' where the median seed never gets there).
 Writes bench/results/quality.md and bench/results/quality.json (per-seed numbers; the cost curves are
 reduced to a few checkpoints).  Nothing here asserts anything: it measures and reports.
 """
+
 from __future__ import annotations
 
 import os
@@ -71,17 +72,32 @@ def _run(job: tuple[str, str, int, int, int]) -> dict:
     task, params, opt = _task(task_name)
     lam = params["lambda_init"]
     t0 = time.perf_counter()
-    r = run_experiment(task, variant, seed=seed, updates=updates, n_rollouts=rollouts, with_optimum=False,
-                       **variant_options(variant, params))
+    r = run_experiment(
+        task,
+        variant,
+        seed=seed,
+        updates=updates,
+        n_rollouts=rollouts,
+        with_optimum=False,
+        **variant_options(variant, params),
+    )
     total = time.perf_counter() - t0
     c = np.asarray(r.costs)
     best_u = int(np.argmin(c))
     return {
-        "task": task_name, "variant": variant, "seed": seed, "updates": updates, "n_rollouts": rollouts,
-        "lambda_init": lam, "eigenvalue_floor": params.get("eigenvalue_floor"), "optimum": opt,
-        "initial_cost": float(c[0]), "final_cost": float(c[-1]),
+        "task": task_name,
+        "variant": variant,
+        "seed": seed,
+        "updates": updates,
+        "n_rollouts": rollouts,
+        "lambda_init": lam,
+        "eigenvalue_floor": params.get("eigenvalue_floor"),
+        "optimum": opt,
+        "initial_cost": float(c[0]),
+        "final_cost": float(c[-1]),
         "final_over_optimum": float(c[-1] / opt),
-        "best_cost": float(c[best_u]), "best_cost_update": best_u,
+        "best_cost": float(c[best_u]),
+        "best_cost_update": best_u,
         "best_over_optimum": float(c[best_u] / opt),
         "within_5pct_at": first_within(c, opt, 0.05),
         "within_1pct_at": first_within(c, opt, 0.01),
@@ -118,45 +134,64 @@ def _aggregate(runs: list[dict], tasks: list[str], variants: list[str]) -> list[
             if not rs:
                 continue
             ratios = [r["final_over_optimum"] for r in rs]
-            rows.append({
-                "task": t, "variant": v, "seeds": [r["seed"] for r in rs], "optimum": rs[0]["optimum"],
-                "final_over_optimum_median": float(np.median(ratios)),
-                "final_over_optimum_worst": float(max(ratios)),
-                "final_over_optimum_per_seed": ratios,
-                "within_5pct_at": [r["within_5pct_at"] for r in rs],
-                "within_1pct_at": [r["within_1pct_at"] for r in rs],
-                "within_0.1pct_at": [r["within_0.1pct_at"] for r in rs],
-                "converged_at": [r["converged_at"] for r in rs],
-                "wall_time_median": float(np.median([r["wall_time"] for r in rs])),
-            })
+            rows.append(
+                {
+                    "task": t,
+                    "variant": v,
+                    "seeds": [r["seed"] for r in rs],
+                    "optimum": rs[0]["optimum"],
+                    "final_over_optimum_median": float(np.median(ratios)),
+                    "final_over_optimum_worst": float(max(ratios)),
+                    "final_over_optimum_per_seed": ratios,
+                    "within_5pct_at": [r["within_5pct_at"] for r in rs],
+                    "within_1pct_at": [r["within_1pct_at"] for r in rs],
+                    "within_0.1pct_at": [r["within_0.1pct_at"] for r in rs],
+                    "converged_at": [r["converged_at"] for r in rs],
+                    "wall_time_median": float(np.median([r["wall_time"] for r in rs])),
+                }
+            )
     return rows
 
 
 def _markdown(rows: list[dict], runs: list[dict], meta: dict) -> str:
-    out = [f"# Quality bench: final cost / J* ({meta['updates']} updates, K = {meta['n_rollouts']}, "
-           f"seeds {', '.join(map(str, meta['seeds']))})", ""]
-    out += [f"{machine_line()}. OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']} (also OMP/MKL = 1, "
-            f"set before numpy was imported), {meta['workers']} worker processes. Total wall time {meta['total_wall_time']:.1f} s; "
-            f"load average before/after {meta['loadavg_start']} / {meta['loadavg_end']}.", ""]
-    out += ["final/J*: median and worst (largest) over the seeds. Updates: median over seeds (lower median "
-            "for an even count) of the first update u with c_u ≤ (1 + tol)·J*; '-' if the median seed never "
-            "gets there, '(n/m)' if only n of m seeds do. conv: the paper's convergence update "
-            "(95 % decrease from c_0, or settled to < 1 % changes; convergence.py). time: median wall time "
-            "of one run (2 runs share the 2 cores).", ""]
+    out = [
+        f"# Quality bench: final cost / J* ({meta['updates']} updates, K = {meta['n_rollouts']}, "
+        f"seeds {', '.join(map(str, meta['seeds']))})",
+        "",
+    ]
+    out += [
+        f"{machine_line()}. OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']} (also OMP/MKL = 1, "
+        f"set before numpy was imported), {meta['workers']} worker processes. "
+        f"Total wall time {meta['total_wall_time']:.1f} s; "
+        f"load average before/after {meta['loadavg_start']} / {meta['loadavg_end']}.",
+        "",
+    ]
+    out += [
+        "final/J*: median and worst (largest) over the seeds. Updates: median over seeds (lower median "
+        "for an even count) of the first update u with c_u ≤ (1 + tol)·J*; '-' if the median seed never "
+        "gets there, '(n/m)' if only n of m seeds do. conv: the paper's convergence update "
+        "(95 % decrease from c_0, or settled to < 1 % changes; convergence.py). time: median wall time "
+        "of one run (2 runs share the 2 cores).",
+        "",
+    ]
     by_task: dict[str, list[dict]] = {}
     for r in rows:
         by_task.setdefault(r["task"], []).append(r)
     for t, rs in by_task.items():
         lam = next(r["lambda_init"] for r in runs if r["task"] == t)
         out += [f"## {t} (J* = {rs[0]['optimum']:.10g}, λ_init = {lam:g})", ""]
-        out += ["| variant | final/J* median | final/J* worst | ≤ 5 % J* at | ≤ 1 % J* at | ≤ 0.1 % J* at "
-                "| conv | time (s) |",
-                "|---|---:|---:|---:|---:|---:|---:|---:|"]
+        out += [
+            "| variant | final/J* median | final/J* worst | ≤ 5 % J* at | ≤ 1 % J* at | ≤ 0.1 % J* at "
+            "| conv | time (s) |",
+            "|---|---:|---:|---:|---:|---:|---:|---:|",
+        ]
         for r in rs:
-            out.append(f"| {r['variant']} | {r['final_over_optimum_median']:.6f} | "
-                       f"{r['final_over_optimum_worst']:.6f} | {_fmt_update(r['within_5pct_at'])} | "
-                       f"{_fmt_update(r['within_1pct_at'])} | {_fmt_update(r['within_0.1pct_at'])} | "
-                       f"{_fmt_update(r['converged_at'])} | {r['wall_time_median']:.1f} |")
+            out.append(
+                f"| {r['variant']} | {r['final_over_optimum_median']:.6f} | "
+                f"{r['final_over_optimum_worst']:.6f} | {_fmt_update(r['within_5pct_at'])} | "
+                f"{_fmt_update(r['within_1pct_at'])} | {_fmt_update(r['within_0.1pct_at'])} | "
+                f"{_fmt_update(r['converged_at'])} | {r['wall_time_median']:.1f} |"
+            )
         out.append("")
     out += _target_lines(rows)
     return "\n".join(out) + "\n"
@@ -168,9 +203,11 @@ def _target_lines(rows: list[dict]) -> list[str]:
     out = []
     if any(v == TARGET_VARIANT for _, v in get):
         out += [f"## Target: {TARGET_VARIANT} within {100 * TARGET_TOL:g} % of J* (worst seed)", ""]
-        out += [f"| task | {TARGET_VARIANT} worst final/J* − 1 | met | {TARGET_VARIANT} ≤ 1 % at "
-                f"| {BASELINE_VARIANT} ≤ 1 % at | ratio {TARGET_VARIANT}/{BASELINE_VARIANT} |",
-                "|---|---:|:---:|---:|---:|---:|"]
+        out += [
+            f"| task | {TARGET_VARIANT} worst final/J* − 1 | met | {TARGET_VARIANT} ≤ 1 % at "
+            f"| {BASELINE_VARIANT} ≤ 1 % at | ratio {TARGET_VARIANT}/{BASELINE_VARIANT} |",
+            "|---|---:|:---:|---:|---:|---:|",
+        ]
         for t in tasks:
             a = get.get((t, TARGET_VARIANT))
             if a is None:
@@ -184,7 +221,7 @@ def _target_lines(rows: list[dict]) -> list[str]:
             else:
                 mb = _median_update(b["within_1pct_at"])
                 fb = _fmt_update(b["within_1pct_at"])
-                ratio = (f"{ma / mb:.2f}" if not (math.isinf(ma) or math.isinf(mb)) and mb > 0 else "-")
+                ratio = f"{ma / mb:.2f}" if not (math.isinf(ma) or math.isinf(mb)) and mb > 0 else "-"
             out.append(f"| {t} | {excess:.2e} | {met} | {_fmt_update(a['within_1pct_at'])} | {fb} | {ratio} |")
         out.append("")
     return out
@@ -201,9 +238,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=RESULTS, help="directory for quality.md and quality.json")
     args = ap.parse_args(argv)
 
-    print(f"OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']} (set before importing numpy; also "
-          f"OMP_NUM_THREADS=MKL_NUM_THREADS=1), workers={args.workers}, os.cpu_count()={os.cpu_count()}",
-          flush=True)
+    print(
+        f"OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']} (set before importing numpy; also "
+        f"OMP_NUM_THREADS=MKL_NUM_THREADS=1), workers={args.workers}, os.cpu_count()={os.cpu_count()}",
+        flush=True,
+    )
     load0 = " ".join(f"{x:.2f}" for x in os.getloadavg())
     # longest runs first (pi2 is ~10x the others) so that the two workers finish together
     order = {"pi2": 0, "pi2-cma": 1, "cma-es": 2, "pibb-cma": 3, "pibb": 4}
@@ -228,27 +267,42 @@ def main(argv: list[str] | None = None) -> int:
     rank_v = {v: i for i, v in enumerate(args.variants)}
     runs.sort(key=lambda r: (rank_t[r["task"]], rank_v[r["variant"]], r["seed"]))
     rows = _aggregate(runs, args.tasks, args.variants)
-    meta = {"updates": args.updates, "n_rollouts": args.rollouts, "seeds": args.seeds,
-            "variants": args.variants, "tasks": args.tasks, "workers": args.workers,
-            "openblas_num_threads": os.environ["OPENBLAS_NUM_THREADS"], "numpy": np.__version__,
-            "python": platform.python_version(), "cpu_count": os.cpu_count(),
-            "total_wall_time": total, "loadavg_start": load0, "loadavg_end": load1,
-            "sum_of_run_wall_times": float(sum(r["wall_time"] for r in runs))}
+    meta = {
+        "updates": args.updates,
+        "n_rollouts": args.rollouts,
+        "seeds": args.seeds,
+        "variants": args.variants,
+        "tasks": args.tasks,
+        "workers": args.workers,
+        "openblas_num_threads": os.environ["OPENBLAS_NUM_THREADS"],
+        "numpy": np.__version__,
+        "python": platform.python_version(),
+        "cpu_count": os.cpu_count(),
+        "total_wall_time": total,
+        "loadavg_start": load0,
+        "loadavg_end": load1,
+        "sum_of_run_wall_times": float(sum(r["wall_time"] for r in runs)),
+    }
     md = _markdown(rows, runs, meta)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "quality.md").write_text(md)
     (args.out / "quality.json").write_text(json.dumps({"meta": meta, "summary": rows, "runs": runs}, indent=1))
     print("\n" + md)
     print(f"wrote {args.out / 'quality.md'} and {args.out / 'quality.json'}")
-    print(f"total wall time {total:.1f} s ({len(jobs)} runs, {args.workers} workers; sum of run times "
-          f"{meta['sum_of_run_wall_times']:.1f} s)")
+    print(
+        f"total wall time {total:.1f} s ({len(jobs)} runs, {args.workers} workers; sum of run times "
+        f"{meta['sum_of_run_wall_times']:.1f} s)"
+    )
     return 0
 
 
 def _progress(i: int, n: int, r: dict, t0: float) -> None:
-    print(f"[{i:3d}/{n}] {time.perf_counter() - t0:7.1f}s  {r['task']:12} {r['variant']:9} seed={r['seed']} "
-          f"final/J*={r['final_over_optimum']:.6f} ≤1%@{r['within_1pct_at']} conv@{r['converged_at']} "
-          f"({r['wall_time']:.1f} s)", flush=True)
+    print(
+        f"[{i:3d}/{n}] {time.perf_counter() - t0:7.1f}s  {r['task']:12} {r['variant']:9} seed={r['seed']} "
+        f"final/J*={r['final_over_optimum']:.6f} ≤1%@{r['within_1pct_at']} conv@{r['converged_at']} "
+        f"({r['wall_time']:.1f} s)",
+        flush=True,
+    )
 
 
 if __name__ == "__main__":

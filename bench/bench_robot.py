@@ -10,6 +10,7 @@
 
 Writes bench/results/robot.json and robot.md.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -32,18 +33,47 @@ def run(task: str, updates: int, robots: int, k: int = 100) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         res = Path(tmp) / "r.json"
         t0 = time.monotonic()
-        p = subprocess.run([sys.executable, str(ROOT / "scripts" / "run_pipeline.py"), "--task", task,
-                            "--robot", "sim", "--robots", str(robots), "--updates", str(updates),
-                            "-p", f"n_rollouts:={k}", "--no-record", "--publish-trajectories", "none",
-                            "--result", str(res)], capture_output=True, text=True)
+        p = subprocess.run(
+            [
+                sys.executable,
+                str(ROOT / "scripts" / "run_pipeline.py"),
+                "--task",
+                task,
+                "--robot",
+                "sim",
+                "--robots",
+                str(robots),
+                "--updates",
+                str(updates),
+                "-p",
+                f"n_rollouts:={k}",
+                "--no-record",
+                "--publish-trajectories",
+                "none",
+                "--result",
+                str(res),
+            ],
+            capture_output=True,
+            text=True,
+        )
         wall = time.monotonic() - t0
         if p.returncode != 0:
             raise SystemExit(p.stdout[-3000:] + p.stderr[-3000:])
         r = json.loads(res.read_text())["runs"][0]
     n = updates * k + 1
-    return {"task": task, "robots": robots, "updates": updates, "K": k, "rollouts": n,
-            "learning_s": r["wall_time"], "command_s": wall, "rollouts_per_s": n / r["wall_time"],
-            "initial_cost": r["costs"][0], "final_cost": r["costs"][-1], "costs": r["costs"]}
+    return {
+        "task": task,
+        "robots": robots,
+        "updates": updates,
+        "K": k,
+        "rollouts": n,
+        "learning_s": r["wall_time"],
+        "command_s": wall,
+        "rollouts_per_s": n / r["wall_time"],
+        "initial_cost": r["costs"][0],
+        "final_cost": r["costs"][-1],
+        "costs": r["costs"],
+    }
 
 
 def main() -> int:
@@ -61,25 +91,39 @@ def main() -> int:
     learn["final_over_J*"] = learn["final_cost"] / jstar
     same = one["costs"] == two["costs"]
     load = [round(x, 2) for x in load_before + os.getloadavg()]
-    out = {"machine": machine_line(), "load_average_before_after": load,
-           "one_arm": one, "two_arms": two,
-           "speedup_two_arms": two["rollouts_per_s"] / one["rollouts_per_s"], "two_arms_same_costs": same,
-           "learned": learn}
+    out = {
+        "machine": machine_line(),
+        "load_average_before_after": load,
+        "one_arm": one,
+        "two_arms": two,
+        "speedup_two_arms": two["rollouts_per_s"] / one["rollouts_per_s"],
+        "two_arms_same_costs": same,
+        "learned": learn,
+    }
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "robot.json").write_text(json.dumps(out, indent=1))
-    md = ["# bench_robot", "", out["machine"], "",
-          f"Load average (1, 5, 15 min) before: {load[:3]}, after: {load[3:]} (other work on the machine slows "
-          "every figure down).", "",
-          "| configuration | rollouts | learning (s) | rollouts/s | speed-up |", "|---|---:|---:|---:|---:|",
-          f"| discrete_3d, 1 arm, K = 100, {args.updates_speed} updates | {one['rollouts']} | "
-          f"{one['learning_s']:.2f} | "
-          f"{one['rollouts_per_s']:.1f} | 1.00x |",
-          f"| discrete_3d, 2 arms | {two['rollouts']} | {two['learning_s']:.2f} | {two['rollouts_per_s']:.1f} | "
-          f"{out['speedup_two_arms']:.2f}x |", "",
-          f"1 and 2 arms, same costs bit for bit: {same}.", "",
-          f"discrete_2d learned on 1 arm, {args.updates_learn} updates, K = 100: {learn['learning_s']:.1f} s learning "
-          f"({learn['command_s']:.1f} s whole command), measured cost {learn['initial_cost']:.4g} -> "
-          f"{learn['final_cost']:.4g}; kinematic J* {jstar:.4g}; final / J* = {learn['final_over_J*']:.3f}."]
+    md = [
+        "# bench_robot",
+        "",
+        out["machine"],
+        "",
+        f"Load average (1, 5, 15 min) before: {load[:3]}, after: {load[3:]} (other work on the machine slows "
+        "every figure down).",
+        "",
+        "| configuration | rollouts | learning (s) | rollouts/s | speed-up |",
+        "|---|---:|---:|---:|---:|",
+        f"| discrete_3d, 1 arm, K = 100, {args.updates_speed} updates | {one['rollouts']} | "
+        f"{one['learning_s']:.2f} | "
+        f"{one['rollouts_per_s']:.1f} | 1.00x |",
+        f"| discrete_3d, 2 arms | {two['rollouts']} | {two['learning_s']:.2f} | {two['rollouts_per_s']:.1f} | "
+        f"{out['speedup_two_arms']:.2f}x |",
+        "",
+        f"1 and 2 arms, same costs bit for bit: {same}.",
+        "",
+        f"discrete_2d learned on 1 arm, {args.updates_learn} updates, K = 100: {learn['learning_s']:.1f} s learning "
+        f"({learn['command_s']:.1f} s whole command), measured cost {learn['initial_cost']:.4g} -> "
+        f"{learn['final_cost']:.4g}; kinematic J* {jstar:.4g}; final / J* = {learn['final_over_J*']:.3f}.",
+    ]
     (args.out / "robot.md").write_text("\n".join(md) + "\n")
     print("\n".join(md))
     return 0

@@ -14,6 +14,7 @@ pibb-cma update) against K, N, J and D, as ratios against the paper's K=100, N=1
 
     .venv/bin/python bench/bench_scaling.py [--latency 0.05] [--updates 6]
 """
+
 from __future__ import annotations
 
 import os
@@ -43,9 +44,23 @@ def executors(configs: list[list[float]], updates: int) -> list[dict]:
     rows = []
     for lat, domain in zip(configs, range(171, 171 + len(configs))):
         res = Path(tempfile.mkdtemp()) / "r.json"
-        cmd = [sys.executable, str(ROOT / "scripts" / "run_pipeline.py"), "--task", "discrete_3d",
-               "--updates", str(updates), "--executors", str(len(lat)), "--no-record", "--domain-id", str(domain),
-               "--publish-trajectories", "none", "--result", str(res)]
+        cmd = [
+            sys.executable,
+            str(ROOT / "scripts" / "run_pipeline.py"),
+            "--task",
+            "discrete_3d",
+            "--updates",
+            str(updates),
+            "--executors",
+            str(len(lat)),
+            "--no-record",
+            "--domain-id",
+            str(domain),
+            "--publish-trajectories",
+            "none",
+            "--result",
+            str(res),
+        ]
         for i, latency in enumerate(lat):
             cmd += ["--executor-param", f"{i}:latency:={latency}"]
         t0 = time.perf_counter()
@@ -57,8 +72,16 @@ def executors(configs: list[list[float]], updates: int) -> list[dict]:
         handed = re.search(r"rollouts handed out: (.*)", p.stdout + p.stderr)
         shares = dict(re.findall(r"(executor(?:_\d+)?)-\w+ (\d+)", handed.group(1))) if handed else {}
         ideal = (100 * updates + 1) / sum(1 / x for x in lat)
-        rows.append({"latencies": lat, "learning_s": run["wall_time"], "command_s": total, "ideal_s": ideal,
-                     "shares": {k: int(v) for k, v in sorted(shares.items())}, "costs": run["costs"]})
+        rows.append(
+            {
+                "latencies": lat,
+                "learning_s": run["wall_time"],
+                "command_s": total,
+                "ideal_s": ideal,
+                "shares": {k: int(v) for k, v in sorted(shares.items())},
+                "costs": run["costs"],
+            }
+        )
     base = rows[0]["learning_s"]
     for r in rows:
         r["speedup"] = base / r["learning_s"]
@@ -67,9 +90,17 @@ def executors(configs: list[list[float]], updates: int) -> list[dict]:
 
 
 def _task(J: int, D: int, N: int) -> Task:
-    return Task.from_params({"kind": "discrete", "start": [0.0] * J, "goal": list(np.linspace(0.5, 1.0, J)),
-                             "via_point": list(np.linspace(0.2, 0.7, J)), "via_time": 0.3, "n_kernels": D,
-                             "n_steps": N})
+    return Task.from_params(
+        {
+            "kind": "discrete",
+            "start": [0.0] * J,
+            "goal": list(np.linspace(0.5, 1.0, J)),
+            "via_point": list(np.linspace(0.2, 0.7, J)),
+            "via_time": 0.3,
+            "n_kernels": D,
+            "n_steps": N,
+        }
+    )
 
 
 def one_iteration(K: int, N: int, J: int, D: int, repeats: int = 30) -> float:
@@ -99,39 +130,68 @@ def main() -> int:
     base = dict(K=100, N=100, J=3, D=10)
     t_base = one_iteration(**base)
     sizes = []
-    for name, values in (("K", [25, 50, 100, 200, 400]), ("N", [50, 100, 200, 400]), ("J", [1, 3, 6, 12]),
-                         ("D", [5, 10, 20, 40])):
+    for name, values in (
+        ("K", [25, 50, 100, 200, 400]),
+        ("N", [50, 100, 200, 400]),
+        ("J", [1, 3, 6, 12]),
+        ("D", [5, 10, 20, 40]),
+    ):
         for v in values:
             p = dict(base, **{name: v})
             t = t_base if p == base else one_iteration(**p)
             sizes.append({"vary": name, **p, "ms": t * 1e3, "ratio": t / t_base})
+
     def names(r):
         return " + ".join(f"{x * 1e3:g} ms" for x in r["latencies"])
 
-    lines = ["# Scaling bench", "", machine_line() + ".", "",
-             f"## Executors pulling work (pibb-cma, discrete_3d, K = 100, {args.updates} updates + the final "
-             "evaluation, through ROS 2)", "",
-             "| executors (latency per rollout) | learning (s) | ideal (s) | whole command (s) | rollouts/s "
-             "| speed-up vs 1 | rollouts handed to each |", "|---|---:|---:|---:|---:|---:|---|"]
-    lines += [f"| {names(r)} | {r['learning_s']:.2f} | {r['ideal_s']:.2f} | {r['command_s']:.2f} | "
-              f"{(100 * args.updates + 1) / r['learning_s']:.1f} | "
-              f"{r['speedup']:.2f}× | {' / '.join(map(str, r['shares'].values()))} |" for r in ex]
-    lines += ["", "Costs bit-identical to the 1-executor run: "
-              + ", ".join(f"{names(r)}: {'yes' if r['same_costs_as_1'] else 'NO'}" for r in ex)]
+    lines = [
+        "# Scaling bench",
+        "",
+        machine_line() + ".",
+        "",
+        f"## Executors pulling work (pibb-cma, discrete_3d, K = 100, {args.updates} updates + the final "
+        "evaluation, through ROS 2)",
+        "",
+        "| executors (latency per rollout) | learning (s) | ideal (s) | whole command (s) | rollouts/s "
+        "| speed-up vs 1 | rollouts handed to each |",
+        "|---|---:|---:|---:|---:|---:|---|",
+    ]
+    lines += [
+        f"| {names(r)} | {r['learning_s']:.2f} | {r['ideal_s']:.2f} | {r['command_s']:.2f} | "
+        f"{(100 * args.updates + 1) / r['learning_s']:.1f} | "
+        f"{r['speedup']:.2f}× | {' / '.join(map(str, r['shares'].values()))} |"
+        for r in ex
+    ]
+    lines += [
+        "",
+        "Costs bit-identical to the 1-executor run: "
+        + ", ".join(f"{names(r)}: {'yes' if r['same_costs_as_1'] else 'NO'}" for r in ex),
+    ]
     for r in ex:
         r.pop("costs")
-    lines += ["", "Ideal: the rollouts (K per iteration, one in the final one) divided by the executors' summed "
-              "speed (1 / latency). A fixed half-and-half partition of the mixed pair would take "
-              f"{(50 * args.updates) * L + L:.1f} s (the slow executor's half).", "",
-              "## One iteration in one process (integration + costs of K rollouts, one pibb-cma update)", "",
-              f"Baseline K=100, N=100, J=3, D=10: {t_base * 1e3:.2f} ms.", "",
-              "| vary | K | N | J | D | ms | vs baseline |", "|---|---:|---:|---:|---:|---:|---:|"]
-    lines += [f"| {r['vary']} | {r['K']} | {r['N']} | {r['J']} | {r['D']} | {r['ms']:.2f} | {r['ratio']:.2f}× |"
-              for r in sizes]
+    lines += [
+        "",
+        "Ideal: the rollouts (K per iteration, one in the final one) divided by the executors' summed "
+        "speed (1 / latency). A fixed half-and-half partition of the mixed pair would take "
+        f"{(50 * args.updates) * L + L:.1f} s (the slow executor's half).",
+        "",
+        "## One iteration in one process (integration + costs of K rollouts, one pibb-cma update)",
+        "",
+        f"Baseline K=100, N=100, J=3, D=10: {t_base * 1e3:.2f} ms.",
+        "",
+        "| vary | K | N | J | D | ms | vs baseline |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    lines += [
+        f"| {r['vary']} | {r['K']} | {r['N']} | {r['J']} | {r['D']} | {r['ms']:.2f} | {r['ratio']:.2f}× |"
+        for r in sizes
+    ]
     text = "\n".join(lines) + "\n"
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "scaling.md").write_text(text)
-    (args.out / "scaling.json").write_text(json.dumps({"executors": ex, "sizes": sizes, "latency": args.latency}, indent=1))
+    (args.out / "scaling.json").write_text(
+        json.dumps({"executors": ex, "sizes": sizes, "latency": args.latency}, indent=1)
+    )
     print(text)
     return 0
 

@@ -17,6 +17,7 @@ Writes bench/results/speed.md and bench/results/speed.json.  Targets (fast path 
 updates ≤ 1 s) are reported, never asserted: absolute times depend on the machine and its load, so
 read the ratios against the in-process baselines first.
 """
+
 from __future__ import annotations
 
 import os
@@ -58,17 +59,25 @@ def blas_info() -> str:
         pass
     else:
         pools = threadpool_info()
-        return "threadpoolctl: " + "; ".join(
-            f"{p.get('internal_api')} {p.get('version')} threads={p.get('num_threads')} "
-            f"({p.get('threading_layer', '?')}, {p.get('architecture', '?')})" for p in pools) if pools \
+        return (
+            "threadpoolctl: "
+            + "; ".join(
+                f"{p.get('internal_api')} {p.get('version')} threads={p.get('num_threads')} "
+                f"({p.get('threading_layer', '?')}, {p.get('architecture', '?')})"
+                for p in pools
+            )
+            if pools
             else "threadpoolctl: no BLAS/OpenMP pool loaded"
+        )
     try:
         cfg = np.show_config(mode="dicts")
         blas = cfg.get("Build Dependencies", {}).get("blas", {})
         simd = cfg.get("SIMD Extensions", {}).get("found", [])
-        return (f"threadpoolctl not importable; numpy BLAS: {blas.get('name')} {blas.get('version')} "
-                f"({blas.get('openblas configuration', '').strip() or 'no config string'}); "
-                f"SIMD found: {', '.join(simd) if simd else '?'}")
+        return (
+            f"threadpoolctl not importable; numpy BLAS: {blas.get('name')} {blas.get('version')} "
+            f"({blas.get('openblas configuration', '').strip() or 'no config string'}); "
+            f"SIMD found: {', '.join(simd) if simd else '?'}"
+        )
     except Exception:  # older numpy: show_config only prints
         buf = io.StringIO()
         with contextlib.redirect_stdout(buf):
@@ -97,8 +106,14 @@ def timed_block(fn, arg, calls: int, repeats: int) -> dict:
         meds.append(float(np.median(t)))
         p10.append(float(np.percentile(t, 10)))
         p90.append(float(np.percentile(t, 90)))
-    return {"calls_per_repeat": calls, "repeats": repeats, "median_s": float(np.median(meds)),
-            "repeat_medians_s": meds, "p10_s": float(np.median(p10)), "p90_s": float(np.median(p90))}
+    return {
+        "calls_per_repeat": calls,
+        "repeats": repeats,
+        "median_s": float(np.median(meds)),
+        "repeat_medians_s": meds,
+        "p10_s": float(np.median(p10)),
+        "p90_s": float(np.median(p90)),
+    }
 
 
 def integration_bench(task, calls: int, ref_calls: int, step_calls: int, repeats: int) -> dict:
@@ -111,8 +126,10 @@ def integration_bench(task, calls: int, ref_calls: int, step_calls: int, repeats
     # agreement of the fast path with the reference (not a bench figure, a sanity check)
     for key, th in (("constant", theta), ("per_step", theta_step)):
         a, b = dmp.rollouts(th), dmp.integrate(th)
-        res[f"max_abs_diff_{key}"] = {f: float(np.max(np.abs(getattr(a, f) - getattr(b, f))))
-                                      for f in ("positions", "velocities", "accelerations")}
+        res[f"max_abs_diff_{key}"] = {
+            f: float(np.max(np.abs(getattr(a, f) - getattr(b, f))))
+            for f in ("positions", "velocities", "accelerations")
+        }
     res["fast"] = timed_block(dmp.rollouts, theta, calls, repeats)
     res["evaluate"] = timed_block(task.evaluate, theta, calls, repeats)
     res["reference"] = timed_block(dmp.integrate, theta, ref_calls, repeats)
@@ -120,8 +137,7 @@ def integration_bench(task, calls: int, ref_calls: int, step_calls: int, repeats
     res["evaluate_per_step"] = timed_block(task.evaluate, theta_step, step_calls, repeats)
     res["reference_per_step"] = timed_block(dmp.integrate, theta_step, ref_calls, repeats)
     res["ratio_fast_over_reference"] = res["fast"]["median_s"] / res["reference"]["median_s"]
-    res["ratio_fast_over_reference_per_step"] = (res["fast_per_step"]["median_s"]
-                                                 / res["reference_per_step"]["median_s"])
+    res["ratio_fast_over_reference_per_step"] = res["fast_per_step"]["median_s"] / res["reference_per_step"]["median_s"]
     return res
 
 
@@ -140,10 +156,16 @@ def run_bench(task, variants: list[str], updates: int, repeats: int, progress=pr
             loops[v].append(r.wall_time)
             finals[v] = r.costs[-1]
             progress(f"  repeat {rep + 1}/{repeats} {v:9} {times[v][-1]:7.3f} s", flush=True)
-    out = {v: {"wall_s": times[v], "median_s": float(np.median(times[v])),
-               "loop_median_s": float(np.median(loops[v])),
-               "per_update_ms": 1e3 * float(np.median(times[v])) / updates,
-               "final_cost": finals[v]} for v in variants}
+    out = {
+        v: {
+            "wall_s": times[v],
+            "median_s": float(np.median(times[v])),
+            "loop_median_s": float(np.median(loops[v])),
+            "per_update_ms": 1e3 * float(np.median(times[v])) / updates,
+            "final_cost": finals[v],
+        }
+        for v in variants
+    }
     return {"updates": updates, "repeats": repeats, "seed": 1, "lambda_init": lam, "variants": out}
 
 
@@ -153,64 +175,96 @@ def _ms(s: float) -> str:
 
 def markdown(res: dict) -> str:
     m, ig, rb = res["meta"], res.get("integration"), res.get("runs")
-    out = ["# Speed bench (discrete 3-D, one process)", "", machine_line() + ".", "",
-           f"OPENBLAS_NUM_THREADS={m['openblas_num_threads']} (also OMP/MKL = 1, set before numpy was imported). "
-           f"{m['blas']}.", "",
-           f"numpy {m['numpy']}, Python {m['python']}, {m['machine']}, os.cpu_count() = {m['cpu_count']}; "
-           f"load average before/after {m['loadavg_start']} / {m['loadavg_end']}; "
-           f"bench wall time {m['total_wall_time']:.1f} s.", ""]
+    out = [
+        "# Speed bench (discrete 3-D, one process)",
+        "",
+        machine_line() + ".",
+        "",
+        f"OPENBLAS_NUM_THREADS={m['openblas_num_threads']} (also OMP/MKL = 1, set before numpy was imported). "
+        f"{m['blas']}.",
+        "",
+        f"numpy {m['numpy']}, Python {m['python']}, {m['machine']}, os.cpu_count() = {m['cpu_count']}; "
+        f"load average before/after {m['loadavg_start']} / {m['loadavg_end']}; "
+        f"bench wall time {m['total_wall_time']:.1f} s.",
+        "",
+    ]
     if ig:
         f, e, r = ig["fast"], ig["evaluate"], ig["reference"]
         fs, es, rs = ig["fast_per_step"], ig["evaluate_per_step"], ig["reference_per_step"]
-        out += ["## (1) One iteration's integration: K = 100 rollouts × 3 DOF × N = 100", "",
-                f"Median per call (ms); each row: {f['repeats']} blocks of n timed calls, median of the block "
-                "medians; p10/p90 within a block (median over blocks). vs reference: this median divided by "
-                "the RK4 reference's median for the same θ shape (smaller is faster).", "",
-                f"| θ | call | n calls × {f['repeats']} | median (ms) | p10 (ms) | p90 (ms) | vs reference |",
-                "|---|---|---:|---:|---:|---:|---:|"]
-        for label, row, ref in (("(100, 30)", ("dmp.rollouts (fast path)", f), r),
-                                ("(100, 30)", ("task.evaluate (fast path + costs)", e), r),
-                                ("(100, 30)", ("dmp.integrate (RK4 reference)", r), r),
-                                ("(100, 100, 30)", ("dmp.rollouts (fast path)", fs), rs),
-                                ("(100, 100, 30)", ("task.evaluate (fast path + costs)", es), rs),
-                                ("(100, 100, 30)", ("dmp.integrate (RK4 reference)", rs), rs)):
+        out += [
+            "## (1) One iteration's integration: K = 100 rollouts × 3 DOF × N = 100",
+            "",
+            f"Median per call (ms); each row: {f['repeats']} blocks of n timed calls, median of the block "
+            "medians; p10/p90 within a block (median over blocks). vs reference: this median divided by "
+            "the RK4 reference's median for the same θ shape (smaller is faster).",
+            "",
+            f"| θ | call | n calls × {f['repeats']} | median (ms) | p10 (ms) | p90 (ms) | vs reference |",
+            "|---|---|---:|---:|---:|---:|---:|",
+        ]
+        for label, row, ref in (
+            ("(100, 30)", ("dmp.rollouts (fast path)", f), r),
+            ("(100, 30)", ("task.evaluate (fast path + costs)", e), r),
+            ("(100, 30)", ("dmp.integrate (RK4 reference)", r), r),
+            ("(100, 100, 30)", ("dmp.rollouts (fast path)", fs), rs),
+            ("(100, 100, 30)", ("task.evaluate (fast path + costs)", es), rs),
+            ("(100, 100, 30)", ("dmp.integrate (RK4 reference)", rs), rs),
+        ):
             name, t = row
-            out.append(f"| {label} | {name} | {t['calls_per_repeat']} | {_ms(t['median_s'])} | "
-                       f"{_ms(t['p10_s'])} | {_ms(t['p90_s'])} | {t['median_s'] / ref['median_s']:.4f} |")
+            out.append(
+                f"| {label} | {name} | {t['calls_per_repeat']} | {_ms(t['median_s'])} | "
+                f"{_ms(t['p10_s'])} | {_ms(t['p90_s'])} | {t['median_s'] / ref['median_s']:.4f} |"
+            )
         met = "met" if f["median_s"] <= TARGET_FAST_MS * 1e-3 else "NOT met"
-        out += ["", f"Target fast path ≤ {TARGET_FAST_MS} ms for θ (100, 30): {_ms(f['median_s'])} ms, {met} "
-                f"(fast/reference = {ig['ratio_fast_over_reference']:.4f}, i.e. "
-                f"{1 / ig['ratio_fast_over_reference']:.0f}× faster). Per-step θ: fast/reference = "
-                f"{ig['ratio_fast_over_reference_per_step']:.3f} "
-                f"({1 / ig['ratio_fast_over_reference_per_step']:.1f}× faster).", "",
-                "Fast path vs reference, max |difference| (θ (100, 30) / (100, 100, 30)): " + ", ".join(
-                    f"{k} {ig['max_abs_diff_constant'][k]:.1e} / {ig['max_abs_diff_per_step'][k]:.1e}"
-                    for k in ("positions", "velocities", "accelerations")) + ".", ""]
+        out += [
+            "",
+            f"Target fast path ≤ {TARGET_FAST_MS} ms for θ (100, 30): {_ms(f['median_s'])} ms, {met} "
+            f"(fast/reference = {ig['ratio_fast_over_reference']:.4f}, i.e. "
+            f"{1 / ig['ratio_fast_over_reference']:.0f}× faster). Per-step θ: fast/reference = "
+            f"{ig['ratio_fast_over_reference_per_step']:.3f} "
+            f"({1 / ig['ratio_fast_over_reference_per_step']:.1f}× faster).",
+            "",
+            "Fast path vs reference, max |difference| (θ (100, 30) / (100, 100, 30)): "
+            + ", ".join(
+                f"{k} {ig['max_abs_diff_constant'][k]:.1e} / {ig['max_abs_diff_per_step'][k]:.1e}"
+                for k in ("positions", "velocities", "accelerations")
+            )
+            + ".",
+            "",
+        ]
     if rb:
         vs = rb["variants"]
-        out += [f"## (2) {rb['updates']} updates on discrete 3-D (run_experiment, with_optimum=False, seed "
-                f"{rb['seed']}, K = 100, λ_init = {rb['lambda_init']:g})", "",
-                f"Wall time of the whole call; {rb['repeats']} repetitions interleaved across variants, median.",
-                ""]
+        out += [
+            f"## (2) {rb['updates']} updates on discrete 3-D (run_experiment, with_optimum=False, seed "
+            f"{rb['seed']}, K = 100, λ_init = {rb['lambda_init']:g})",
+            "",
+            f"Wall time of the whole call; {rb['repeats']} repetitions interleaved across variants, median.",
+            "",
+        ]
         base = vs.get("cma-es")
         out += ["| variant | median (s) | runs (s) | ms / update | vs cma-es |", "|---|---:|---:|---:|---:|"]
         for v, t in vs.items():
             ratio = f"{t['median_s'] / base['median_s']:.3f}" if base else "-"
-            out.append(f"| {v} | {t['median_s']:.3f} | {' '.join(f'{x:.3f}' for x in t['wall_s'])} | "
-                       f"{t['per_update_ms']:.3f} | {ratio} |")
+            out.append(
+                f"| {v} | {t['median_s']:.3f} | {' '.join(f'{x:.3f}' for x in t['wall_s'])} | "
+                f"{t['per_update_ms']:.3f} | {ratio} |"
+            )
         out.append("")
         p = vs.get("pibb-cma")
         if p:
             met = "met" if p["median_s"] <= TARGET_RUN_S else "NOT met"
             if rb["updates"] != 1000:
                 met = "(the target is for 1000 updates)"
-            line = f"Target 1000 pibb-cma updates ≤ {TARGET_RUN_S:g} s: {rb['updates']} took {p['median_s']:.3f} s, {met}"
+            line = (
+                f"Target 1000 pibb-cma updates ≤ {TARGET_RUN_S:g} s: {rb['updates']} took {p['median_s']:.3f} s, {met}"
+            )
             if base:
                 line += f"; pibb-cma / cma-es = {p['median_s'] / base['median_s']:.3f}"
             if ig:
                 share = rb["updates"] * ig["evaluate"]["median_s"] / p["median_s"]
-                line += (f"; task.evaluate accounts for ≈ {100 * share:.0f} % of it "
-                         f"({rb['updates']} × {_ms(ig['evaluate']['median_s'])} ms)")
+                line += (
+                    f"; task.evaluate accounts for ≈ {100 * share:.0f} % of it "
+                    f"({rb['updates']} × {_ms(ig['evaluate']['median_s'])} ms)"
+                )
             out += [line + ".", ""]
     return "\n".join(out) + "\n"
 
@@ -222,8 +276,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--step-calls", type=int, default=100, help="timed per-step fast-path calls per repeat")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--updates", type=int, default=1000)
-    ap.add_argument("--variants", nargs="+", default=ALL_VARIANTS, choices=list(VARIANTS),
-                    help="variants for (2); cma-es is the baseline of the ratios")
+    ap.add_argument(
+        "--variants",
+        nargs="+",
+        default=ALL_VARIANTS,
+        choices=list(VARIANTS),
+        help="variants for (2); cma-es is the baseline of the ratios",
+    )
     ap.add_argument("--skip-integration", action="store_true")
     ap.add_argument("--skip-runs", action="store_true")
     ap.add_argument("--out", type=Path, default=RESULTS, help="directory for speed.md and speed.json")
@@ -242,11 +301,18 @@ def main(argv: list[str] | None = None) -> int:
     if not args.skip_runs:
         print(f"(2) {args.updates} updates per variant, {args.repeats} repeats ...", flush=True)
         res["runs"] = run_bench(task, args.variants, args.updates, args.repeats)
-    res["meta"] = {"openblas_num_threads": os.environ["OPENBLAS_NUM_THREADS"], "blas": info,
-                   "numpy": np.__version__, "python": platform.python_version(),
-                   "machine": platform.machine(), "cpu_count": os.cpu_count(),
-                   "loadavg_start": load0, "loadavg_end": " ".join(f"{x:.2f}" for x in os.getloadavg()),
-                   "total_wall_time": time.perf_counter() - t_start, "task": TASK.name}
+    res["meta"] = {
+        "openblas_num_threads": os.environ["OPENBLAS_NUM_THREADS"],
+        "blas": info,
+        "numpy": np.__version__,
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "cpu_count": os.cpu_count(),
+        "loadavg_start": load0,
+        "loadavg_end": " ".join(f"{x:.2f}" for x in os.getloadavg()),
+        "total_wall_time": time.perf_counter() - t_start,
+        "task": TASK.name,
+    }
     md = markdown(res)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "speed.md").write_text(md)

@@ -16,6 +16,7 @@ and listed, with the reason, on stderr and in summary.md.
 Exit status: 0 at least one run analysed (incomplete runs are analysed and noted, unreadable
 files skipped); 2 nothing could be analysed (nothing is written) or bad usage.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -70,14 +71,18 @@ def _shares(runs) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                 epilog="exit status: 0 at least one run analysed (unreadable files are skipped "
-                                        "and listed), 2 nothing could be analysed (or bad usage)")
-    ap.add_argument("files", nargs="+", type=Path, metavar="FILE.mcap",
-                    help="recordings (a directory: its *.mcap files)")
+    ap = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0],
+        epilog="exit status: 0 at least one run analysed (unreadable files are skipped "
+        "and listed), 2 nothing could be analysed (or bad usage)",
+    )
+    ap.add_argument(
+        "files", nargs="+", type=Path, metavar="FILE.mcap", help="recordings (a directory: its *.mcap files)"
+    )
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "analysis", help="output directory")
-    ap.add_argument("--format", choices=("md", "csv", "both"), default="both",
-                    help="summary file format(s) (default both)")
+    ap.add_argument(
+        "--format", choices=("md", "csv", "both"), default="both", help="summary file format(s) (default both)"
+    )
     ap.add_argument("--no-plots", action="store_true", help="tables only")
     args = ap.parse_args(argv)
 
@@ -112,8 +117,8 @@ def main(argv: list[str] | None = None) -> int:
     written: list[Path] = []
     if args.format in ("md", "both"):
         md = table + ("\nNotes:\n\n" + "".join(f"- {n}\n" for n in notes) if notes else "")
-        md += ("\nRollouts handed to each executor:\n\n" + "".join(f"- {n}\n" for n in shares) if shares else "")
-        md += ("\nSkipped files:\n\n" + "".join(f"- {n}\n" for n in skipped_lines) if skipped_lines else "")
+        md += "\nRollouts handed to each executor:\n\n" + "".join(f"- {n}\n" for n in shares) if shares else ""
+        md += "\nSkipped files:\n\n" + "".join(f"- {n}\n" for n in skipped_lines) if skipped_lines else ""
         (out / "summary.md").write_text(md, encoding="utf-8")
         written.append(out / "summary.md")
     if args.format in ("csv", "both"):

@@ -14,6 +14,7 @@ start, goal or baseline and times; only θ is fitted.  The fit error (RMS and ma
 relative to the joint's amplitude) is printed and stored in the task (task.demo_*), so it goes
 into the recording of every run from the file.  Exit 2 on a bad demonstration or option.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -25,11 +26,11 @@ ROOT = Path(__file__).resolve().parent.parent
 for pkg in ("dmp_executor", "pi2_msgs_py", "pi2_learner"):
     sys.path.insert(0, str(ROOT / "src" / pkg))
 
+import yaml  # noqa: E402
+
 from dmp_executor.demo_fit import METHODS, fit_discrete, fit_rhythmic, fit_to_task, fitted_task_fields  # noqa: E402
 from dmp_executor.demonstration import DemoError, read_demonstration  # noqa: E402
 from dmp_executor.task import Task, TaskError, learner_params, read_params_file  # noqa: E402
-
-import yaml  # noqa: E402
 
 
 def recorded_task(path: Path) -> tuple[dict, dict]:
@@ -82,15 +83,28 @@ def main(argv=None) -> int:
     ap.add_argument("--goal", type=float, nargs="+", help="discrete: g (default: the last position)")
     ap.add_argument("--period", type=float, help="rhythmic: the period in s (default: the dominant one)")
     ap.add_argument("--baseline", type=float, nargs="+", help="rhythmic: g (default: the mean position)")
-    ap.add_argument("--time-origin", type=float, default=None,
-                    help="t = 0 of the movement in the demonstration's clock (default: its first sample; "
-                         "0 for a JointTrajectory, whose times are time_from_start)")
-    ap.add_argument("--method", choices=METHODS, default="forcing",
-                    help="forcing: least squares on the forcing term (default); trajectory: on the positions")
+    ap.add_argument(
+        "--time-origin",
+        type=float,
+        default=None,
+        help="t = 0 of the movement in the demonstration's clock (default: its first sample; "
+        "0 for a JointTrajectory, whose times are time_from_start)",
+    )
+    ap.add_argument(
+        "--method",
+        choices=METHODS,
+        default="forcing",
+        help="forcing: least squares on the forcing term (default); trajectory: on the positions",
+    )
     ap.add_argument("--regularisation", type=float, default=0.0, help="ridge λ on ‖θ_j‖² (default 0)")
     ap.add_argument("--like", help="keep this task (a task file or a recording): fit θ only")
-    ap.add_argument("--cost-param", action="append", default=[], metavar="NAME:=VALUE",
-                    help="set task.cost_params.NAME in the file written (a YAML value; repeatable)")
+    ap.add_argument(
+        "--cost-param",
+        action="append",
+        default=[],
+        metavar="NAME:=VALUE",
+        help="set task.cost_params.NAME in the file written (a YAML value; repeatable)",
+    )
     ap.add_argument("--name", help="task name (default: the output file's stem)")
     ap.add_argument("--lambda-init", type=float, default=None, help="λ_init written beside the task (default 100)")
     ap.add_argument("--out", required=True, help="the task file to write")
@@ -101,12 +115,23 @@ def main(argv=None) -> int:
         learner = {}
         if args.like:
             base, learner = base_task(args.like)
-            fit = fit_to_task(demo, base, n_kernels=args.kernels, time_origin=origin,
-                              regularisation=args.regularisation, method=args.method)
+            fit = fit_to_task(
+                demo,
+                base,
+                n_kernels=args.kernels,
+                time_origin=origin,
+                regularisation=args.regularisation,
+                method=args.method,
+            )
         else:
             base = None
-            common = dict(n_kernels=args.kernels or 10, n_steps=args.steps, time_origin=origin,
-                          regularisation=args.regularisation, method=args.method)
+            common = dict(
+                n_kernels=args.kernels or 10,
+                n_steps=args.steps,
+                time_origin=origin,
+                regularisation=args.regularisation,
+                method=args.method,
+            )
             if args.kind == "discrete":
                 fit = fit_discrete(demo, start=args.start, goal=args.goal, **common)
             else:
@@ -123,17 +148,21 @@ def main(argv=None) -> int:
         return 2
     import numpy as np
 
-    params = {"task": nested(task.params | {k: v for k, v in fields.items() if k.startswith("demo_")}),
-              "lambda_init": float(args.lambda_init or learner.get("lambda_init", 100.0)),
-              "theta_init": [float(x) for x in fit.theta]}
+    params = {
+        "task": nested(task.params | {k: v for k, v in fields.items() if k.startswith("demo_")}),
+        "lambda_init": float(args.lambda_init or learner.get("lambda_init", 100.0)),
+        "theta_init": [float(x) for x in fit.theta],
+    }
     for k in ("eigenvalue_floor", "eigenvalue_floor_relative", "h", "decay"):
         if k in learner:
             params[k] = learner[k]
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    head = (f"# Task fitted by scripts/fit_demo.py to {fit.source} ({fit.kind} DMP, D = {fit.dmp.n_kernels}, "
-            f"method {args.method}).\n# Fit error relative to each joint's amplitude: RMS "
-            f"{', '.join(f'{x:.3g}' for x in fit.rms_error)}; max {', '.join(f'{x:.3g}' for x in fit.max_error)}.\n")
+    head = (
+        f"# Task fitted by scripts/fit_demo.py to {fit.source} ({fit.kind} DMP, D = {fit.dmp.n_kernels}, "
+        f"method {args.method}).\n# Fit error relative to each joint's amplitude: RMS "
+        f"{', '.join(f'{x:.3g}' for x in fit.rms_error)}; max {', '.join(f'{x:.3g}' for x in fit.max_error)}.\n"
+    )
     out.write_text(head + yaml.safe_dump({"/**": {"ros__parameters": params}}, sort_keys=False, width=110))
     print(fit.report())
     _, c = task.evaluate(np.asarray(fit.theta)[None])

@@ -8,6 +8,7 @@ the run is made in process.
         --out docs/own_task/reach_around_2d.png
     python scripts/plot_joint_path.py --task config/reach_around_2d.yaml --result runs/reach.json --out reach.png
 """
+
 from __future__ import annotations
 
 import argparse
@@ -70,11 +71,24 @@ def main(argv=None) -> int:
         c, r, m = region
         ax.add_patch(Ellipse(c, 2 * r[0], 2 * r[1], color="#d62728", alpha=0.3, label="forbidden region"))
         if m > 0:
-            ax.add_patch(Ellipse(c, 2 * r[0] * (1 + m), 2 * r[1] * (1 + m), fill=False, color="#d62728",
-                                 linestyle=":", label="its margin"))
+            ax.add_patch(
+                Ellipse(
+                    c,
+                    2 * r[0] * (1 + m),
+                    2 * r[1] * (1 + m),
+                    fill=False,
+                    color="#d62728",
+                    linestyle=":",
+                    label="its margin",
+                )
+            )
     start = task.dmp.start
-    ax.plot(*np.vstack([start, first.positions[0]]).T, color="0.55", linestyle="--",
-            label="initial (θ_init)" if params.get("theta_init") else "initial (θ = 0)")
+    ax.plot(
+        *np.vstack([start, first.positions[0]]).T,
+        color="0.55",
+        linestyle="--",
+        label="initial (θ_init)" if params.get("theta_init") else "initial (θ = 0)",
+    )
     ax.plot(*np.vstack([start, learned.positions[0]]).T, color="#1f77b4", linewidth=2, label=f"learned ({label})")
     ax.plot(*task.dmp.start, "o", color="k")
     ax.plot(*task.dmp.goal, "s", color="k", markerfacecolor="none", label="start, goal")
@@ -96,8 +110,10 @@ def main(argv=None) -> int:
     av.grid(alpha=0.3)
     av.legend(fontsize="x-small")
     report = task.constraint_report(learned.positions[0])
-    av.set_title(f"cost {costs[0]:.4g} → {costs[-1]:.4g}\n" + ", ".join(f"{k} {v:.3g}" for k, v in report.items()),
-                 fontsize="small")
+    av.set_title(
+        f"cost {costs[0]:.4g} → {costs[-1]:.4g}\n" + ", ".join(f"{k} {v:.3g}" for k, v in report.items()),
+        fontsize="small",
+    )
     fig.tight_layout()
     args.out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out, dpi=110)

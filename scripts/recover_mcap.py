@@ -35,8 +35,9 @@ def main(argv: list[str] | None = None) -> int:
         epilog="exit status: 0 recovered, 2 MCAP but no messages, 1 not MCAP / unreadable",
     )
     ap.add_argument("input", type=Path, metavar="BROKEN.mcap")
-    ap.add_argument("-o", "--output", type=Path, metavar="OUT.mcap",
-                    help="default: BROKEN.recovered.mcap next to the input")
+    ap.add_argument(
+        "-o", "--output", type=Path, metavar="OUT.mcap", help="default: BROKEN.recovered.mcap next to the input"
+    )
     ap.add_argument("--compression", choices=["zstd", "lz4", "none"], default="zstd")
     args = ap.parse_args(argv)
 
@@ -48,8 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         report = bag.recover(src, dst, compression=args.compression)
     except bag.NotMcapError:
-        print(f"recover_mcap: {src} is not an MCAP file (no MCAP magic); nothing written",
-              file=sys.stderr)
+        print(f"recover_mcap: {src} is not an MCAP file (no MCAP magic); nothing written", file=sys.stderr)
         return 1
     except (OSError, ValueError) as exc:
         print(f"recover_mcap: {src}: {exc}", file=sys.stderr)
@@ -63,9 +63,11 @@ def main(argv: list[str] | None = None) -> int:
     if lost > 0:
         print(f"        the last {lost} bytes (an unfinished record) are dropped")
     print(f"output: {dst} ({dst.stat().st_size} bytes)")
-    print(f"recovered {report.messages} messages from {report.chunks} chunks"
-          f" ({report.corrupt_chunks} corrupt chunks skipped), {report.metadata} metadata records,"
-          f" {report.attachments} attachments")
+    print(
+        f"recovered {report.messages} messages from {report.chunks} chunks"
+        f" ({report.corrupt_chunks} corrupt chunks skipped), {report.metadata} metadata records,"
+        f" {report.attachments} attachments"
+    )
     if report.skipped_messages:
         print(f"skipped {report.skipped_messages} messages on channels that were never defined")
     width = max((len(t) for t in report.topics), default=0)

@@ -25,6 +25,7 @@ The steps are the modules of ``pi2_learner.reproduction``.
 Exit status: 0 every run complete and every verified run identical; 1 otherwise (the report is still
 written, with what failed); 2 bad usage; 130 interrupted.
 """
+
 from __future__ import annotations
 
 import os
@@ -43,60 +44,105 @@ ROOT = Path(__file__).resolve().parent.parent
 os.environ.setdefault("PI2_ROOT", str(ROOT))  # the checkout, for pi2_learner.reproduction when not installed editable
 
 from pi2_learner.reproduction import sweep as sw  # noqa: E402
-from pi2_learner.reproduction.common import (ALL_VARIANTS, PAPER_TASKS, code, git_state, loadavg, now,  # noqa: E402
-                                             rel, task_file)
+from pi2_learner.reproduction.common import ALL_VARIANTS, PAPER_TASKS, code, git_state, loadavg, now, rel, task_file  # noqa: E402
 
 DEFAULT_OUT = ROOT / "runs" / "reproduction" / "report"
 DEFAULT_RUNS = ROOT / "runs" / "reproduction"
 
 
 def parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter,
-                                 epilog="exit status: 0 all complete and identical, 1 a run failed or differs, "
-                                        "2 bad usage, 130 interrupted")
+    ap = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="exit status: 0 all complete and identical, 1 a run failed or differs, 2 bad usage, 130 interrupted",
+    )
     ap.add_argument("--updates", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--tasks", nargs="+", default=list(PAPER_TASKS), help=f"paper tasks ({', '.join(PAPER_TASKS)})")
     ap.add_argument("--variants", nargs="+", default=list(ALL_VARIANTS), help=f"of {', '.join(ALL_VARIANTS)}")
-    ap.add_argument("--out", type=Path, default=DEFAULT_OUT,
-                    help=f"the report's directory (default {rel(DEFAULT_OUT)}/, not committed; the committed report "
-                         "is overwritten only with an explicit --out docs/reproduction)")
-    ap.add_argument("--runs-dir", type=Path, default=DEFAULT_RUNS,
-                    help=f"where the recordings (.mcap), logs and run timings go (default {rel(DEFAULT_RUNS)}/, "
-                         "not committed)")
-    ap.add_argument("--jobs", type=int, default=1, help="runs at once (each uses 4 processes; the machine has "
-                                                        f"{os.cpu_count()} cores)")
-    ap.add_argument("--domain-base", type=int, default=100,
-                    help="ROS_DOMAIN_ID of job slot 0; slot i uses base + i (default 100)")
-    ap.add_argument("--skip-existing", action="store_true",
-                    help="reuse a recording that is complete (same task, variant, updates and seed), and the "
-                         "λ_init sweep's runs saved in --out/lambda_sweep.json (same updates and floor scaling)")
-    ap.add_argument("--verify", default="all", metavar="all|none|fast|TASK:VARIANT,...",
-                    help="runs to re-run in process and compare bit for bit (fast: all but pi2; default all)")
-    ap.add_argument("--retries", type=int, default=4,
-                    help="run again when a run ends but its recording is incomplete (default 4; every attempt "
-                         "is kept and reported)")
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=DEFAULT_OUT,
+        help=f"the report's directory (default {rel(DEFAULT_OUT)}/, not committed; the committed report "
+        "is overwritten only with an explicit --out docs/reproduction)",
+    )
+    ap.add_argument(
+        "--runs-dir",
+        type=Path,
+        default=DEFAULT_RUNS,
+        help=f"where the recordings (.mcap), logs and run timings go (default {rel(DEFAULT_RUNS)}/, not committed)",
+    )
+    ap.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        help=f"runs at once (each uses 4 processes; the machine has {os.cpu_count()} cores)",
+    )
+    ap.add_argument(
+        "--domain-base", type=int, default=100, help="ROS_DOMAIN_ID of job slot 0; slot i uses base + i (default 100)"
+    )
+    ap.add_argument(
+        "--skip-existing",
+        action="store_true",
+        help="reuse a recording that is complete (same task, variant, updates and seed), and the "
+        "λ_init sweep's runs saved in --out/lambda_sweep.json (same updates and floor scaling)",
+    )
+    ap.add_argument(
+        "--verify",
+        default="all",
+        metavar="all|none|fast|TASK:VARIANT,...",
+        help="runs to re-run in process and compare bit for bit (fast: all but pi2; default all)",
+    )
+    ap.add_argument(
+        "--retries",
+        type=int,
+        default=4,
+        help="run again when a run ends but its recording is incomplete (default 4; every attempt "
+        "is kept and reported)",
+    )
     ap.add_argument("--timeout", type=float, default=3600.0, help="seconds per run before it is stopped")
     g = ap.add_argument_group("the claims across λ_init (in process, numpy only; --tasks and --variants apply)")
-    g.add_argument("--lambda-sweep", action="store_true",
-                   help="also run the λ_init sweep and add it to the report (4 tasks x 5 variants x 5 λ_init x 3 "
-                        "seeds = 300 runs of 1000 updates: ~1900 CPU-s, measured per run; ~16 min on 2 idle cores, "
-                        "~1 h on 2 cores shared at load 7; vanilla pi2 three quarters of it)")
-    g.add_argument("--sweep-lambdas", type=float, nargs="+", default=list(sw.LAMBDAS), metavar="L",
-                   help=f"λ_init values (default {' '.join(f'{x:g}' for x in sw.LAMBDAS)})")
-    g.add_argument("--sweep-seeds", type=int, nargs="+", default=list(sw.SEEDS), metavar="S",
-                   help=f"seeds (default {' '.join(map(str, sw.SEEDS))})")
+    g.add_argument(
+        "--lambda-sweep",
+        action="store_true",
+        help="also run the λ_init sweep and add it to the report (4 tasks x 5 variants x 5 λ_init x 3 "
+        "seeds = 300 runs of 1000 updates: ~1900 CPU-s, measured per run; ~16 min on 2 idle cores, "
+        "~1 h on 2 cores shared at load 7; vanilla pi2 three quarters of it)",
+    )
+    g.add_argument(
+        "--sweep-lambdas",
+        type=float,
+        nargs="+",
+        default=list(sw.LAMBDAS),
+        metavar="L",
+        help=f"λ_init values (default {' '.join(f'{x:g}' for x in sw.LAMBDAS)})",
+    )
+    g.add_argument(
+        "--sweep-seeds",
+        type=int,
+        nargs="+",
+        default=list(sw.SEEDS),
+        metavar="S",
+        help=f"seeds (default {' '.join(map(str, sw.SEEDS))})",
+    )
     g.add_argument("--sweep-updates", type=int, default=None, help="updates per sweep run (default: --updates)")
     g.add_argument("--sweep-workers", type=int, default=2, help="worker processes (default 2)")
-    g.add_argument("--sweep-pi2-seeds", default="all" if sw.DEFAULT_SLOW_SEEDS is None else str(sw.DEFAULT_SLOW_SEEDS),
-                   metavar="N|all",
-                   help="vanilla pi2 (per-step exploration, ~10x slower than the others) runs only the first N of "
-                        "--sweep-seeds (default all; 1 halves the sweep's time on a busy machine); its other seeds "
-                        "are left out, never shortened")
-    g.add_argument("--sweep-floor", choices=sw.FLOOR_SCALINGS, default="proportional",
-                   help="the CMA variants' absolute eigenvalue floor against λ_init: proportional (default; keeps "
-                        "its ratio to λ_init) or fixed (the task file's value at its own λ_init)")
+    g.add_argument(
+        "--sweep-pi2-seeds",
+        default="all" if sw.DEFAULT_SLOW_SEEDS is None else str(sw.DEFAULT_SLOW_SEEDS),
+        metavar="N|all",
+        help="vanilla pi2 (per-step exploration, ~10x slower than the others) runs only the first N of "
+        "--sweep-seeds (default all; 1 halves the sweep's time on a busy machine); its other seeds "
+        "are left out, never shortened",
+    )
+    g.add_argument(
+        "--sweep-floor",
+        choices=sw.FLOOR_SCALINGS,
+        default="proportional",
+        help="the CMA variants' absolute eigenvalue floor against λ_init: proportional (default; keeps "
+        "its ratio to λ_init) or fixed (the task file's value at its own λ_init)",
+    )
     return ap
 
 
@@ -130,11 +176,16 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 
 def sweep_config(args: argparse.Namespace) -> sw.SweepConfig:
-    return sw.SweepConfig(tasks=tuple(args.tasks), variants=tuple(args.variants),
-                          lambdas=tuple(float(x) for x in args.sweep_lambdas),
-                          seeds=tuple(args.sweep_seeds), updates=args.sweep_updates,
-                          floor_scaling=args.sweep_floor, workers=args.sweep_workers,
-                          slow_seeds=None if args.sweep_pi2_seeds == "all" else args.sweep_pi2_seeds)
+    return sw.SweepConfig(
+        tasks=tuple(args.tasks),
+        variants=tuple(args.variants),
+        lambdas=tuple(float(x) for x in args.sweep_lambdas),
+        seeds=tuple(args.sweep_seeds),
+        updates=args.sweep_updates,
+        floor_scaling=args.sweep_floor,
+        workers=args.sweep_workers,
+        slow_seeds=None if args.sweep_pi2_seeds == "all" else args.sweep_pi2_seeds,
+    )
 
 
 def record_history(args, jobs, timing: dict[str, Any]) -> list[dict]:
@@ -146,11 +197,21 @@ def record_history(args, jobs, timing: dict[str, Any]) -> list[dict]:
     except (OSError, ValueError):
         history = []
     executed = sum(j.status in ("done", "failed") for j in jobs)
-    history.append({"started_at": timing["started_at"], "ended_at": timing["ended_at"], "total": timing["total"],
-                    "executed": executed, "reused": sum(j.status == "reused" for j in jobs),
-                    "updates": args.updates, "seed": args.seed, "command": timing["command"],
-                    "git": timing["git_start"], "git_after_runs": timing["git_after_runs"],
-                    **{k: timing[k] for k in ("runs", "load", "verify", "report")}})
+    history.append(
+        {
+            "started_at": timing["started_at"],
+            "ended_at": timing["ended_at"],
+            "total": timing["total"],
+            "executed": executed,
+            "reused": sum(j.status == "reused" for j in jobs),
+            "updates": args.updates,
+            "seed": args.seed,
+            "command": timing["command"],
+            "git": timing["git_start"],
+            "git_after_runs": timing["git_after_runs"],
+            **{k: timing[k] for k in ("runs", "load", "verify", "report")},
+        }
+    )
     hist_path.write_text(json.dumps(history, indent=1))
     if not any(j.status == "reused" for j in jobs):
         return []
@@ -165,12 +226,18 @@ def main(argv: list[str] | None = None) -> int:
     args.runs_dir.mkdir(parents=True, exist_ok=True)
     args.out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
-    timing: dict[str, Any] = {"started_at": now(), "load_start": loadavg(), "git_start": git_state(),
-                              "command": shlex.join(["python", rel(Path(__file__))]
-                                                    + (sys.argv[1:] if argv is None else list(argv)))}
-    print(f"reproduce_paper: {len(args.tasks)} task(s) × {len(args.variants)} variant(s), {args.updates} updates, "
-          f"seed {args.seed}, {args.jobs} job(s); recordings in {args.runs_dir}; report in {args.out}; load average "
-          f"{timing['load_start']}", flush=True)
+    timing: dict[str, Any] = {
+        "started_at": now(),
+        "load_start": loadavg(),
+        "git_start": git_state(),
+        "command": shlex.join(["python", rel(Path(__file__))] + (sys.argv[1:] if argv is None else list(argv))),
+    }
+    print(
+        f"reproduce_paper: {len(args.tasks)} task(s) × {len(args.variants)} variant(s), {args.updates} updates, "
+        f"seed {args.seed}, {args.jobs} job(s); recordings in {args.runs_dir}; report in {args.out}; load average "
+        f"{timing['load_start']}",
+        flush=True,
+    )
 
     # 1. the runs
     jobs = runner.make_jobs(args.tasks, args.variants, args.runs_dir)
@@ -211,9 +278,11 @@ def main(argv: list[str] | None = None) -> int:
         try:
             sweep, sweep_fig, _ = sw.sweep_step(sweep_config(args), args.out, reuse=args.skip_existing)
         except KeyboardInterrupt:
-            print(f"reproduce_paper: interrupted in the λ_init sweep; the runs so far are in "
-                  f"{args.out / sw.SWEEP_JSON} (--skip-existing continues from them); no report written",
-                  file=sys.stderr)
+            print(
+                f"reproduce_paper: interrupted in the λ_init sweep; the runs so far are in "
+                f"{args.out / sw.SWEEP_JSON} (--skip-existing continues from them); no report written",
+                file=sys.stderr,
+            )
             return 130
         figures.check_sizes([sweep_fig], problems)
         timing["sweep"] = time.perf_counter() - t1
@@ -223,19 +292,26 @@ def main(argv: list[str] | None = None) -> int:
     timing["ended_at"], timing["load_end"], timing["git_end"] = now(), loadavg(), git_state()
     executed = sum(j.status in ("done", "failed") for j in jobs)
     if executed and timing["git_after_runs"] != timing["git_start"]:
-        problems.append(f"the code changed while the runs were made: {code(timing['git_start'])} at the start, "
-                        f"{code(timing['git_after_runs'])} after the last run — the runs may not all use the same "
-                        "code")
+        problems.append(
+            f"the code changed while the runs were made: {code(timing['git_start'])} at the start, "
+            f"{code(timing['git_after_runs'])} after the last run — the runs may not all use the same "
+            "code"
+        )
     timing["total"] = time.perf_counter() - t_start
     making = record_history(args, jobs, timing)
     path = report.write_report(args.out, args, jobs, rows, figs, verify, timing, problems, making, sweep, sweep_fig)
     n_figs = len(figures.figure_paths(figs)) + (sweep_fig is not None)
-    print(f"\nwrote {path}, summary.csv and {n_figs} figure(s) to {args.out}; total {timing['total']:.0f} s",
-          flush=True)
+    print(
+        f"\nwrote {path}, summary.csv and {n_figs} figure(s) to {args.out}; total {timing['total']:.0f} s", flush=True
+    )
     for p in problems:
         print(f"problem: {p}", file=sys.stderr)
-    ok = all(j.status in ("done", "reused") for j in jobs) and all(r.complete for r in runs.values()) \
-        and all(v["identical"] for v in verify.values()) and len(runs) == len(jobs)
+    ok = (
+        all(j.status in ("done", "reused") for j in jobs)
+        and all(r.complete for r in runs.values())
+        and all(v["identical"] for v in verify.values())
+        and len(runs) == len(jobs)
+    )
     return 0 if ok else 1
 
 

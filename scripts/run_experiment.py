@@ -8,6 +8,7 @@ Writes JSON ({"runs": [...]}, fields in README "Result files") and prints a prog
 100 updates and a summary table: initial and final cost, J*, via-point distance or amplitude
 limits, and the convergence update by the paper's two criteria and within 5 % / 1 % of J*.
 """
+
 from __future__ import annotations
 
 import os
@@ -37,19 +38,32 @@ def _task_files(names: list[str]) -> list[Path]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--task", nargs="+", default=["config/discrete_3d.yaml"],
-                    help=f"task files, paper task names ({', '.join(PAPER_TASKS)}), or 'all'")
-    ap.add_argument("--variant", nargs="+", default=[DEFAULT_VARIANT],
-                    help=f"one or more of {', '.join(VARIANTS)}, or 'all'")
+    ap.add_argument(
+        "--task",
+        nargs="+",
+        default=["config/discrete_3d.yaml"],
+        help=f"task files, paper task names ({', '.join(PAPER_TASKS)}), or 'all'",
+    )
+    ap.add_argument(
+        "--variant", nargs="+", default=[DEFAULT_VARIANT], help=f"one or more of {', '.join(VARIANTS)}, or 'all'"
+    )
     ap.add_argument("--seeds", nargs="+", type=int, default=[1])
     ap.add_argument("--updates", type=int, default=1000)
     ap.add_argument("--rollouts", type=int, default=100, help="K (one of them noiseless)")
-    ap.add_argument("--lambda-init", type=float, default=None,
-                    help=f"initial exploration λ_init (default: the task file's lambda_init, else "
-                         f"{DEFAULT_LAMBDA_INIT:g}); the file's other learner settings apply to the variants "
-                         f"that take them")
-    ap.add_argument("--out", type=Path, default=None,
-                    help="the result JSON, in an existing directory (default: runs/experiment.json)")
+    ap.add_argument(
+        "--lambda-init",
+        type=float,
+        default=None,
+        help=f"initial exploration λ_init (default: the task file's lambda_init, else "
+        f"{DEFAULT_LAMBDA_INIT:g}); the file's other learner settings apply to the variants "
+        f"that take them",
+    )
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="the result JSON, in an existing directory (default: runs/experiment.json)",
+    )
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     args = ap.parse_args(argv)
     variants = list(VARIANTS) if args.variant == ["all"] else args.variant
@@ -68,8 +82,10 @@ def main(argv: list[str] | None = None) -> int:
                     options["lambda_init"] = args.lambda_init
                 learner_for_task(task, v, seed=0, **options)  # the options, checked
                 jobs += [(task, v, seed, options) for seed in args.seeds]
-        results = [run_experiment(task, v, seed=seed, updates=args.updates, progress=None if args.quiet else print,
-                                  **options) for task, v, seed, options in jobs]
+        results = [
+            run_experiment(task, v, seed=seed, updates=args.updates, progress=None if args.quiet else print, **options)
+            for task, v, seed, options in jobs
+        ]
     except (TaskError, PathError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -10,6 +10,7 @@ Nodes are started from their installed executables (lib/<pkg>/<exe>), each in it
 group, with localhost-only discovery and a domain id of the run's own unless told otherwise.
 Ctrl-C or SIGTERM stops every node within 5 s.  Exit 0 only for a completed run.
 """
+
 from __future__ import annotations
 
 import os
@@ -29,8 +30,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: small matric
 import argparse
 import json
 import re
-import sys
 import secrets
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -39,13 +40,13 @@ from dmp_executor.optimum import known_optimum
 from dmp_executor.paper_tasks import PAPER_TASKS
 from dmp_executor.paper_tasks import task_file as paper_task_file
 from dmp_executor.task import TaskError, load_task
-from pi2_learner.learning_run import CheckpointError, read_checkpoint, resume_point
 from pi2_learner.launcher import DISCOVERY_RANGES, EXIT_COMPLETED, Launcher, NodeSpec, run_env
+from pi2_learner.learning_run import CheckpointError, read_checkpoint, resume_point
 from pi2_learner.paths import PathError, check_output_path, make_missing_directory
 from pi2_learner.preflight import check_nodes
 from pi2_learner.summary import summary_table
-from pi2_msgs_py.params import ParamError, parse_assignment
 from pi2_learner.variants import DEFAULT_VARIANT, VARIANTS
+from pi2_msgs_py.params import ParamError, parse_assignment
 
 ROOT = Path(__file__).resolve().parent.parent
 RUNS_DIR = Path(os.environ.get("PI2_RUNS_DIR") or ROOT / "runs")  # default place of recordings (tests: a temp dir)
@@ -60,11 +61,24 @@ def build_nodes(args, task_file: Path, result_file: Path) -> list[NodeSpec]:
     # rollout_costs (which the recorder only subscribes to with --record-intermediate)
     on_rollouts = on_costs = args.extra_subscribers
     if args.record:
-        nodes.append(NodeSpec("recorder", "pi2_recording", "recorder",
-                              ["-p", f"path:={args.record}", "-p", f"run_id:={args.run_id}",
-                               "-p", f"record_trajectories:={str(args.record_trajectories).lower()}",
-                               "-p", f"record_intermediate:={str(args.record_intermediate).lower()}"],
-                              stop_last=True))
+        nodes.append(
+            NodeSpec(
+                "recorder",
+                "pi2_recording",
+                "recorder",
+                [
+                    "-p",
+                    f"path:={args.record}",
+                    "-p",
+                    f"run_id:={args.run_id}",
+                    "-p",
+                    f"record_trajectories:={str(args.record_trajectories).lower()}",
+                    "-p",
+                    f"record_intermediate:={str(args.record_intermediate).lower()}",
+                ],
+                stop_last=True,
+            )
+        )
         on_rollouts += 1
         on_costs += int(args.record_intermediate)
     coord = list(common)
@@ -73,8 +87,12 @@ def build_nodes(args, task_file: Path, result_file: Path) -> list[NodeSpec]:
     nodes.append(NodeSpec("coordinator", "pi2_learner", "coordinator", coord))
     for i in range(args.executors):
         name = "executor" if args.executors == 1 else f"executor_{i}"
-        ex = list(common) + ["-p", f"publish_trajectories:={args.publish_trajectories}",
-                             "-p", f"expected_subscribers:={1 + on_costs}"]
+        ex = list(common) + [
+            "-p",
+            f"publish_trajectories:={args.publish_trajectories}",
+            "-p",
+            f"expected_subscribers:={1 + on_costs}",
+        ]
         # not essential: the coordinator hands a dead executor's rollouts to another (retry_timeout)
         for extra in args.executor_param:
             index, sep, rest = extra.partition(":")
@@ -86,9 +104,21 @@ def build_nodes(args, task_file: Path, result_file: Path) -> list[NodeSpec]:
         nodes.append(NodeSpec(name, "dmp_executor", "executor", ex, essential=False))
     nodes += robot_nodes(args, common, on_costs)
     learner = list(common) + [
-        "-p", f"variant:={args.variant}", "-p", f"updates:={args.updates}", "-p", f"seed:={args.seed}",
-        "-p", f"expected_subscribers:={args.executors + args.robots + args.remote_executors + 1 + on_rollouts}", "-p", f"watchers:={on_rollouts}", "-p", f"result_file:={result_file}",
-        "-p", f"progress_every:={args.progress_every}"]
+        "-p",
+        f"variant:={args.variant}",
+        "-p",
+        f"updates:={args.updates}",
+        "-p",
+        f"seed:={args.seed}",
+        "-p",
+        f"expected_subscribers:={args.executors + args.robots + args.remote_executors + 1 + on_rollouts}",
+        "-p",
+        f"watchers:={on_rollouts}",
+        "-p",
+        f"result_file:={result_file}",
+        "-p",
+        f"progress_every:={args.progress_every}",
+    ]
     if args.lambda_init is not None:
         learner += ["-p", f"lambda_init:={float(args.lambda_init)!r}"]
     if args.checkpoint:
@@ -120,24 +150,49 @@ def robot_nodes(args, common: list[str], on_costs: int) -> list[NodeSpec]:
         name = "robot_executor" if args.robots == 1 else f"robot_executor_{i}"
         if args.robot == "sim":
             ns = f"arm{i}"
-            arm = ["-p", f"model:={args.sim_model}", "-p", f"real_time_factor:={float(args.real_time_factor)!r}",
-                   "-p", f"initial_positions:={args.initial_positions}"] + _for(i, args.sim_param)
-            nodes.append(NodeSpec("sim_arm" if args.robots == 1 else f"sim_arm_{i}", "sim_robot", "sim_arm", arm,
-                                  essential=False, sub_namespace=ns))
-            topics = {"controller": f"{ns}/joint_trajectory_controller", "joint_states_topic": f"{ns}/joint_states",
-                      "reset_service": f"{ns}/reset_simulation"}
+            arm = [
+                "-p",
+                f"model:={args.sim_model}",
+                "-p",
+                f"real_time_factor:={float(args.real_time_factor)!r}",
+                "-p",
+                f"initial_positions:={args.initial_positions}",
+            ] + _for(i, args.sim_param)
+            nodes.append(
+                NodeSpec(
+                    "sim_arm" if args.robots == 1 else f"sim_arm_{i}",
+                    "sim_robot",
+                    "sim_arm",
+                    arm,
+                    essential=False,
+                    sub_namespace=ns,
+                )
+            )
+            topics = {
+                "controller": f"{ns}/joint_trajectory_controller",
+                "joint_states_topic": f"{ns}/joint_states",
+                "reset_service": f"{ns}/reset_simulation",
+            }
         else:
-            topics = {"controller": args.controller, "joint_states_topic": args.joint_states_topic,
-                      "reset_service": args.reset_service}
-        ex = list(common) + ["-p", f"publish_trajectories:={args.publish_trajectories}",
-                             "-p", f"expected_subscribers:={1 + on_costs}", "-p", f"executor_id:={name}"]
+            topics = {
+                "controller": args.controller,
+                "joint_states_topic": args.joint_states_topic,
+                "reset_service": args.reset_service,
+            }
+        ex = list(common) + [
+            "-p",
+            f"publish_trajectories:={args.publish_trajectories}",
+            "-p",
+            f"expected_subscribers:={1 + on_costs}",
+            "-p",
+            f"executor_id:={name}",
+        ]
         if args.robot == "sim" and args.real_time_factor > 0:  # the arm's clock runs on: start a little ahead
             ex += ["-p", "start_delay:=0.1"]  # so that the trajectory arrives before its stamp
         for key, value in topics.items():
             ex += ["-p", f"{key}:={value.replace('{i}', str(i))}"]
         # not essential: the coordinator hands a dead robot's rollouts to another (retry_timeout)
-        nodes.append(NodeSpec(name, "dmp_executor", "robot_executor", ex + _for(i, args.robot_param),
-                              essential=False))
+        nodes.append(NodeSpec(name, "dmp_executor", "robot_executor", ex + _for(i, args.robot_param), essential=False))
     return nodes
 
 
@@ -148,65 +203,152 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--updates", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--lambda-init", type=float, default=None, help="default: the task file's lambda_init")
-    ap.add_argument("--executors", type=int, default=None,
-                    help="executors started here (default 1; with --robot 0: kinematic ones would beside the robots)")
-    ap.add_argument("--remote-executors", type=int, default=0, metavar="N",
-                    help="executors started elsewhere (other hosts) that the learner waits for before it starts")
-    ap.add_argument("--run-id", default=None, metavar="NAME",
-                    help="the run's name, 1-64 characters of [A-Za-z0-9_-] starting with a letter (default: random)")
-    ap.add_argument("--publish-trajectories", default="all", choices=("all", "none"),
-                    help="executors publish every rollout's trajectory on rollout_trajectories (default) or not")
+    ap.add_argument(
+        "--executors",
+        type=int,
+        default=None,
+        help="executors started here (default 1; with --robot 0: kinematic ones would beside the robots)",
+    )
+    ap.add_argument(
+        "--remote-executors",
+        type=int,
+        default=0,
+        metavar="N",
+        help="executors started elsewhere (other hosts) that the learner waits for before it starts",
+    )
+    ap.add_argument(
+        "--run-id",
+        default=None,
+        metavar="NAME",
+        help="the run's name, 1-64 characters of [A-Za-z0-9_-] starting with a letter (default: random)",
+    )
+    ap.add_argument(
+        "--publish-trajectories",
+        default="all",
+        choices=("all", "none"),
+        help="executors publish every rollout's trajectory on rollout_trajectories (default) or not",
+    )
     ap.add_argument("--params-file", action="append", default=[], type=Path, help="more params files for every node")
-    ap.add_argument("-p", "--param", action="append", default=[], metavar="NAME:=VALUE",
-                    help="a learner parameter (repeatable)")
-    ap.add_argument("--extra-subscribers", type=int, default=0, metavar="N",
-                    help="nodes of your own that must see the run from its first message (monitors): "
-                         "the run starts once they subscribe to rollouts and rollout_costs")
-    ap.add_argument("--record", type=Path, default=None, metavar="FILE.mcap",
-                    help="record the run to this MCAP file, in an existing directory (default: "
-                         "runs/<task>_<variant>_s<seed>_<time>.mcap, or under $PI2_RUNS_DIR); the result "
-                         "JSON goes beside it (FILE.json) unless --result says otherwise")
+    ap.add_argument(
+        "-p", "--param", action="append", default=[], metavar="NAME:=VALUE", help="a learner parameter (repeatable)"
+    )
+    ap.add_argument(
+        "--extra-subscribers",
+        type=int,
+        default=0,
+        metavar="N",
+        help="nodes of your own that must see the run from its first message (monitors): "
+        "the run starts once they subscribe to rollouts and rollout_costs",
+    )
+    ap.add_argument(
+        "--record",
+        type=Path,
+        default=None,
+        metavar="FILE.mcap",
+        help="record the run to this MCAP file, in an existing directory (default: "
+        "runs/<task>_<variant>_s<seed>_<time>.mcap, or under $PI2_RUNS_DIR); the result "
+        "JSON goes beside it (FILE.json) unless --result says otherwise",
+    )
     ap.add_argument("--no-record", action="store_true", help="do not record the run")
-    ap.add_argument("--record-trajectories", action="store_true",
-                    help="also record every rollout's trajectory (large: about 0.7 KB x K x U x J)")
-    ap.add_argument("--record-intermediate", action="store_true",
-                    help="also record rollout_costs and noiseless_trajectory (repeats of iteration_costs and "
-                         "learned_trajectory) and executor_ready (the executors' requests for work)")
-    ap.add_argument("--executor-param", action="append", default=[], metavar="NAME:=VALUE",
-                    help="an executor parameter, e.g. latency:=0.05, for every executor; I:NAME:=VALUE for "
-                         "executor I (0-based) only, e.g. 0:latency:=0.01 (repeatable)")
-    ap.add_argument("--robot", default="none", choices=("none", "sim", "external"),
-                    help="execute the rollouts on robots: sim = simulated arms (MuJoCo) started here, each with a "
-                         "robot executor; external = robot executors only, for robots already running")
+    ap.add_argument(
+        "--record-trajectories",
+        action="store_true",
+        help="also record every rollout's trajectory (large: about 0.7 KB x K x U x J)",
+    )
+    ap.add_argument(
+        "--record-intermediate",
+        action="store_true",
+        help="also record rollout_costs and noiseless_trajectory (repeats of iteration_costs and "
+        "learned_trajectory) and executor_ready (the executors' requests for work)",
+    )
+    ap.add_argument(
+        "--executor-param",
+        action="append",
+        default=[],
+        metavar="NAME:=VALUE",
+        help="an executor parameter, e.g. latency:=0.05, for every executor; I:NAME:=VALUE for "
+        "executor I (0-based) only, e.g. 0:latency:=0.01 (repeatable)",
+    )
+    ap.add_argument(
+        "--robot",
+        default="none",
+        choices=("none", "sim", "external"),
+        help="execute the rollouts on robots: sim = simulated arms (MuJoCo) started here, each with a "
+        "robot executor; external = robot executors only, for robots already running",
+    )
     ap.add_argument("--robots", type=int, default=1, metavar="N", help="robots (and robot executors) with --robot")
-    ap.add_argument("--real-time-factor", type=float, default=0.0,
-                    help="--robot sim: simulated s per wall s (1: real time; 0, the default: as fast as it can)")
-    ap.add_argument("--sim-model", default=None, help="--robot sim: arm_2dof, arm_3dof (default: by the task's "
-                    "number of joints) or an MJCF file")
-    ap.add_argument("--sim-param", action="append", default=[], metavar="NAME:=VALUE",
-                    help="a sim_arm parameter for every arm, or I:NAME:=VALUE for arm I (repeatable)")
-    ap.add_argument("--robot-param", action="append", default=[], metavar="NAME:=VALUE",
-                    help="a robot_executor parameter, e.g. position_tolerance:=0.005; I:NAME:=VALUE for robot I")
-    ap.add_argument("--controller", default="joint_trajectory_controller",
-                    help="--robot external: the joint_trajectory_controller ({i}: the robot's index)")
+    ap.add_argument(
+        "--real-time-factor",
+        type=float,
+        default=0.0,
+        help="--robot sim: simulated s per wall s (1: real time; 0, the default: as fast as it can)",
+    )
+    ap.add_argument(
+        "--sim-model",
+        default=None,
+        help="--robot sim: arm_2dof, arm_3dof (default: by the task's number of joints) or an MJCF file",
+    )
+    ap.add_argument(
+        "--sim-param",
+        action="append",
+        default=[],
+        metavar="NAME:=VALUE",
+        help="a sim_arm parameter for every arm, or I:NAME:=VALUE for arm I (repeatable)",
+    )
+    ap.add_argument(
+        "--robot-param",
+        action="append",
+        default=[],
+        metavar="NAME:=VALUE",
+        help="a robot_executor parameter, e.g. position_tolerance:=0.005; I:NAME:=VALUE for robot I",
+    )
+    ap.add_argument(
+        "--controller",
+        default="joint_trajectory_controller",
+        help="--robot external: the joint_trajectory_controller ({i}: the robot's index)",
+    )
     ap.add_argument("--joint-states-topic", default="joint_states", help="--robot external: the JointState topic")
-    ap.add_argument("--reset-service", default="",
-                    help="--robot external: a std_srvs/Trigger exact reset, if the robot has one (default: none, a "
-                         "reset trajectory)")
-    ap.add_argument("--coordinator-param", action="append", default=[], metavar="NAME:=VALUE",
-                    help="a coordinator parameter, e.g. retry_timeout:=0.5 (repeatable)")
-    ap.add_argument("--checkpoint", type=Path, default=None, metavar="FILE",
-                    help="the learner saves its state here after every update")
-    ap.add_argument("--resume", action="store_true",
-                    help="continue the run saved in --checkpoint (after a crash or a kill): same run id, "
-                         "same random stream, so the same costs as an undisturbed run")
+    ap.add_argument(
+        "--reset-service",
+        default="",
+        help="--robot external: a std_srvs/Trigger exact reset, if the robot has one (default: none, a "
+        "reset trajectory)",
+    )
+    ap.add_argument(
+        "--coordinator-param",
+        action="append",
+        default=[],
+        metavar="NAME:=VALUE",
+        help="a coordinator parameter, e.g. retry_timeout:=0.5 (repeatable)",
+    )
+    ap.add_argument(
+        "--checkpoint",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="the learner saves its state here after every update",
+    )
+    ap.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run saved in --checkpoint (after a crash or a kill): same run id, "
+        "same random stream, so the same costs as an undisturbed run",
+    )
     ap.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: one of the run's own)")
-    ap.add_argument("--discovery-range", default="LOCALHOST", choices=DISCOVERY_RANGES,
-                    help="ROS_AUTOMATIC_DISCOVERY_RANGE; anything but LOCALHOST lets DDS leave this machine")
+    ap.add_argument(
+        "--discovery-range",
+        default="LOCALHOST",
+        choices=DISCOVERY_RANGES,
+        help="ROS_AUTOMATIC_DISCOVERY_RANGE; anything but LOCALHOST lets DDS leave this machine",
+    )
     ap.add_argument("--namespace", default="", help="run all nodes in this namespace")
-    ap.add_argument("--result", type=Path, default=None,
-                    help="write the run's result JSON here (default: beside the recording; with --no-record, "
-                         "nowhere: a temporary file removed at the end)")
+    ap.add_argument(
+        "--result",
+        type=Path,
+        default=None,
+        help="write the run's result JSON here (default: beside the recording; with --no-record, "
+        "nowhere: a temporary file removed at the end)",
+    )
     ap.add_argument("--progress-every", type=int, default=50)
     return ap
 
@@ -229,8 +371,14 @@ def _check_before_start(ap, args, task, task_file: Path):
     elif args.record is None:
         stamp = time.strftime("%Y%m%d_%H%M%S")
         args.record = RUNS_DIR / f"{task.name}_{args.variant}_s{args.seed}_{stamp}.mcap"
-        new_dirs.append(("the recording", check_output_path(args.record, "the default recording (runs/ or "
-                                                            "$PI2_RUNS_DIR)", one_new_directory=True)))
+        new_dirs.append(
+            (
+                "the recording",
+                check_output_path(
+                    args.record, "the default recording (runs/ or $PI2_RUNS_DIR)", one_new_directory=True
+                ),
+            )
+        )
     else:
         new_dirs.append(("--record", check_output_path(args.record, "--record", one_new_directory=True)))
     new_dirs.append(("--result", check_output_path(args.result, "--result", one_new_directory=True)))
@@ -256,8 +404,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.executors is None:
         args.executors = 0 if args.robot != "none" else 1
     if args.executors < 0 or args.remote_executors < 0 or args.executors + args.remote_executors + args.robots < 1:
-        ap.error(f"--executors plus --remote-executors must be >= 1 (neither negative); "
-                 f"got {args.executors} and {args.remote_executors}")
+        ap.error(
+            f"--executors plus --remote-executors must be >= 1 (neither negative); "
+            f"got {args.executors} and {args.remote_executors}"
+        )
     if args.run_id is not None and not re.fullmatch(r"[A-Za-z][A-Za-z0-9_-]{0,63}", args.run_id):
         ap.error(f"--run-id must be 1-64 characters of [A-Za-z0-9_-] starting with a letter; got {args.run_id!r}")
     try:
@@ -267,6 +417,7 @@ def main(argv: list[str] | None = None) -> int:
         args.sim_model = args.sim_model or {2: "arm_2dof", 3: "arm_3dof"}.get(task.dmp.n_dofs, "")
         if args.robot == "sim":
             from sim_robot.simulator import ArmSimulator
+
             arm = ArmSimulator(args.sim_model)
             missing = [n for n in task.joint_names if n not in arm.joint_names]
             if missing:
@@ -276,7 +427,9 @@ def main(argv: list[str] | None = None) -> int:
     except (TaskError, ValueError) as exc:
         print(f"error: --task: {exc}" if isinstance(exc, TaskError) else f"error: {exc}", file=sys.stderr)
         return 2
-    args.run_id = args.run_id or "r" + secrets.token_hex(4)  # every node serves only this run (a letter first: -p would read digits as an integer)
+    args.run_id = args.run_id or "r" + secrets.token_hex(
+        4
+    )  # every node serves only this run (a letter first: -p would read digits as an integer)
     try:  # everything is checked before any file is made or any process started
         saved, new_dirs, result_file = _check_before_start(ap, args, task, task_file)
     except (CheckpointError, PathError, ParamError) as exc:
@@ -291,8 +444,9 @@ def main(argv: list[str] | None = None) -> int:
             result_file = Path(tmp) / "result.json"
         nodes = build_nodes(args, task_file, result_file)
         try:
-            return _run(args, nodes, env, task, result_file,
-                        keep_result=args.result is not None or args.record is not None)
+            return _run(
+                args, nodes, env, task, result_file, keep_result=args.result is not None or args.record is not None
+            )
         except KeyboardInterrupt:  # after the run, while the summary is made
             print("interrupted", file=sys.stderr)
             return 128 + signal.SIGINT
@@ -301,10 +455,14 @@ def main(argv: list[str] | None = None) -> int:
 def _run(args, nodes, env, task, result_file: Path, *, keep_result: bool) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):  # from here on the launcher stops the nodes it starts
         signal.signal(sig, signal.default_int_handler if sig == signal.SIGINT else signal.SIG_DFL)
-    print(f"run: {args.variant} on {task.name}, {args.updates} updates, seed {args.seed}, "
-          f"{args.executors} executor(s) here, {args.remote_executors} elsewhere"
-          f"{f', {args.robots} robot(s) ({args.robot})' if args.robots else ''}; run_id {args.run_id}; ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, "
-          f"ROS_AUTOMATIC_DISCOVERY_RANGE={env['ROS_AUTOMATIC_DISCOVERY_RANGE']}", flush=True)
+    print(
+        f"run: {args.variant} on {task.name}, {args.updates} updates, seed {args.seed}, "
+        f"{args.executors} executor(s) here, {args.remote_executors} elsewhere"
+        f"{f', {args.robots} robot(s) ({args.robot})' if args.robots else ''}; run_id {args.run_id}; "
+        f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, "
+        f"ROS_AUTOMATIC_DISCOVERY_RANGE={env['ROS_AUTOMATIC_DISCOVERY_RANGE']}",
+        flush=True,
+    )
     launcher = Launcher(nodes, env=env, namespace=args.namespace)
     code = launcher.run()
     if launcher.failure:

@@ -14,6 +14,7 @@ At the end of the session the Fast DDS shared-memory files in /dev/shm that appe
 that no process uses any more (participants killed with SIGKILL leave them) are removed
 (test/tools/shm.py); files of other runs on the machine are never touched.
 """
+
 import importlib.util
 import itertools
 import os
@@ -27,7 +28,7 @@ from pathlib import Path
 import pytest
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ('pi2_msgs_py', 'dmp_executor', 'pi2_recording', 'pi2_learner', 'sim_robot')
+PACKAGES = ("pi2_msgs_py", "dmp_executor", "pi2_recording", "pi2_learner", "sim_robot")
 _MAX_DOMAIN_ID = 232  # Fast DDS of these wheels exits inside node creation above 232
 
 
@@ -39,38 +40,38 @@ def _domain_from(value):
         return None
 
 
-os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-if _domain_from(os.environ.get('ROS_DOMAIN_ID')) is None:
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+if _domain_from(os.environ.get("ROS_DOMAIN_ID")) is None:
     # 143 is coprime with 232: consecutive pids (runs started together) land far apart.
-    os.environ['ROS_DOMAIN_ID'] = str((os.getpid() * 143) % _MAX_DOMAIN_ID + 1)
-SESSION_DOMAIN_ID = int(os.environ['ROS_DOMAIN_ID'])
-if not os.environ.get('HOME') and not os.environ.get('ROS_LOG_DIR'):
+    os.environ["ROS_DOMAIN_ID"] = str((os.getpid() * 143) % _MAX_DOMAIN_ID + 1)
+SESSION_DOMAIN_ID = int(os.environ["ROS_DOMAIN_ID"])
+if not os.environ.get("HOME") and not os.environ.get("ROS_LOG_DIR"):
     # rclpy.init fails ("Failed to get logging directory") without either
-    os.environ['ROS_LOG_DIR'] = str(REPO_ROOT / 'log' / 'ros')
+    os.environ["ROS_LOG_DIR"] = str(REPO_ROOT / "log" / "ros")
 
-_ament = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
+_ament = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
 if sys.prefix not in _ament:
-    os.environ['AMENT_PREFIX_PATH'] = os.pathsep.join([sys.prefix] + _ament)
+    os.environ["AMENT_PREFIX_PATH"] = os.pathsep.join([sys.prefix] + _ament)
 
 for _pkg in PACKAGES:
     if importlib.util.find_spec(_pkg) is None:
-        sys.path.insert(0, str(REPO_ROOT / 'src' / _pkg))
+        sys.path.insert(0, str(REPO_ROOT / "src" / _pkg))
 
 _test_domains = itertools.count(1)
 
-sys.path.insert(0, str(REPO_ROOT / 'test' / 'tools'))
+sys.path.insert(0, str(REPO_ROOT / "test" / "tools"))
 import shm  # noqa: E402  (test/tools/shm.py)
 
 _SHM_BEFORE = shm.fastdds_files()
-_OWN_RUNS_DIR = 'PI2_RUNS_DIR' not in os.environ
+_OWN_RUNS_DIR = "PI2_RUNS_DIR" not in os.environ
 if _OWN_RUNS_DIR:
-    os.environ['PI2_RUNS_DIR'] = tempfile.mkdtemp(prefix='pi2_test_runs_')
+    os.environ["PI2_RUNS_DIR"] = tempfile.mkdtemp(prefix="pi2_test_runs_")
 
 
 def pytest_sessionfinish(session, exitstatus):
     """Remove the session's recordings directory and the stale Fast DDS files it left."""
     if _OWN_RUNS_DIR:
-        shutil.rmtree(os.environ['PI2_RUNS_DIR'], ignore_errors=True)
+        shutil.rmtree(os.environ["PI2_RUNS_DIR"], ignore_errors=True)
     shm.remove_stale(_SHM_BEFORE)
 
 
@@ -108,7 +109,7 @@ def ros_env():
     """Environment for child processes that start ROS 2 nodes: the whole os.environ (children need
     LD_LIBRARY_PATH together with _ROS_WHEELS_BOOTSTRAP_COMPLETE) with a ROS_DOMAIN_ID of its own."""
     env = dict(os.environ)
-    env['ROS_DOMAIN_ID'] = str(next_domain_id())
+    env["ROS_DOMAIN_ID"] = str(next_domain_id())
     return env
 
 

@@ -13,6 +13,7 @@ With u = y − g and v = ẏ = z/τ this is the linear system
 
     d/dt [u, v] = A [u, v] + [0, f(t)/τ²],   A = [[0, 1], [−α_y β/τ², −α_y/τ]].
 """
+
 from __future__ import annotations
 
 import copy
@@ -29,24 +30,43 @@ from dmp_executor.task import Task
 # ---------------------------------------------------------------------------------------------
 TASK_PARAMS: dict[str, dict] = {
     "discrete_2d": {
-        "task.name": "discrete_2d", "task.kind": "discrete", "task.joint_names": ["joint_x", "joint_y"],
-        "task.start": [0.0, 0.0], "task.goal": [1.0, 1.0],
-        "task.via_point": [0.5, 0.2], "task.via_time": 0.3, "task.n_kernels": 10, "task.n_steps": 100,
+        "task.name": "discrete_2d",
+        "task.kind": "discrete",
+        "task.joint_names": ["joint_x", "joint_y"],
+        "task.start": [0.0, 0.0],
+        "task.goal": [1.0, 1.0],
+        "task.via_point": [0.5, 0.2],
+        "task.via_time": 0.3,
+        "task.n_kernels": 10,
+        "task.n_steps": 100,
     },
     "discrete_3d": {
-        "task.name": "discrete_3d", "task.kind": "discrete",
+        "task.name": "discrete_3d",
+        "task.kind": "discrete",
         "task.joint_names": ["joint_x", "joint_y", "joint_z"],
-        "task.start": [0.0, 0.0, 0.0], "task.goal": [1.0, 0.5, 0.8],
-        "task.via_point": [0.3, 0.7, 0.2], "task.via_time": 0.3, "task.n_kernels": 10, "task.n_steps": 100,
+        "task.start": [0.0, 0.0, 0.0],
+        "task.goal": [1.0, 0.5, 0.8],
+        "task.via_point": [0.3, 0.7, 0.2],
+        "task.via_time": 0.3,
+        "task.n_kernels": 10,
+        "task.n_steps": 100,
     },
     "rhythmic_2d": {
-        "task.name": "rhythmic_2d", "task.kind": "rhythmic", "task.joint_names": ["joint_x", "joint_y"],
-        "task.baseline": [0.0, 0.0], "task.amplitude": [1.0, 0.5], "task.n_kernels": 10, "task.n_steps": 100,
+        "task.name": "rhythmic_2d",
+        "task.kind": "rhythmic",
+        "task.joint_names": ["joint_x", "joint_y"],
+        "task.baseline": [0.0, 0.0],
+        "task.amplitude": [1.0, 0.5],
+        "task.n_kernels": 10,
+        "task.n_steps": 100,
     },
     "rhythmic_3d": {
-        "task.name": "rhythmic_3d", "task.kind": "rhythmic",
+        "task.name": "rhythmic_3d",
+        "task.kind": "rhythmic",
         "task.joint_names": ["joint_x", "joint_y", "joint_z"],
-        "task.baseline": [0.0, 0.5, -0.5], "task.amplitude": [1.0, 0.6, 0.4], "task.n_kernels": 10,
+        "task.baseline": [0.0, 0.5, -0.5],
+        "task.amplitude": [1.0, 0.6, 0.4],
+        "task.n_kernels": 10,
         "task.n_steps": 100,
     },
 }
@@ -61,7 +81,7 @@ def task_params(name: str) -> dict:
     return copy.deepcopy(TASK_PARAMS[name])
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def cached_task(name: str) -> Task:
     """A reference task, built once per test session (its fast-path matrices are cached on the
     DMP, so sharing it saves most of the suite's set-up time).  Do not mutate it."""
@@ -96,8 +116,8 @@ def expm2(A: np.ndarray, t) -> np.ndarray:
         sh = t * (1.0 + qt**2 / 6.0)  # series of sinh(qt)/q
     else:
         sh = np.sinh(qt) / q
-    I = np.eye(2)
-    M = ch[..., None, None] * I + sh[..., None, None] * (A - s * I)
+    eye = np.eye(2)
+    M = ch[..., None, None] * eye + sh[..., None, None] * (A - s * eye)
     return np.real(np.exp(s * t)[..., None, None] * M)
 
 
@@ -213,8 +233,9 @@ def _theta_at(theta, k, i):
     return th[k] if th.ndim == 2 else th[k, i]
 
 
-def reference_via_point_cost(positions, accelerations, theta, *, via_index, via_point,
-                             q_e=1000.0, r_e=1.0, penalty=1e10) -> np.ndarray:
+def reference_via_point_cost(
+    positions, accelerations, theta, *, via_index, via_point, q_e=1000.0, r_e=1.0, penalty=1e10
+) -> np.ndarray:
     """Eq. (1) by loops: (K, N)."""
     K, N, J = positions.shape
     out = np.zeros((K, N))
@@ -230,8 +251,9 @@ def reference_via_point_cost(positions, accelerations, theta, *, via_index, via_
     return out
 
 
-def reference_amplitude_cost(positions, accelerations, theta, *, q_max, q_min, max_steps, min_steps,
-                             q_e=1000.0, r_e=1.0, penalty=1e10) -> np.ndarray:
+def reference_amplitude_cost(
+    positions, accelerations, theta, *, q_max, q_min, max_steps, min_steps, q_e=1000.0, r_e=1.0, penalty=1e10
+) -> np.ndarray:
     """Eq. (2) as amplitude_cost.py reads it, by loops: (K, N)."""
     K, N, J = positions.shape
     out = np.zeros((K, N))
@@ -259,15 +281,23 @@ LEARN_ROLLOUTS = 50
 LEARN_LAMBDA = 100.0
 
 
-def learning_loop(task: Task, variant: str, *, updates: int, n_rollouts: int, lambda_init: float,
-                  seed, keep_samples: bool = False, **kwargs) -> dict:
+def learning_loop(
+    task: Task,
+    variant: str,
+    *,
+    updates: int,
+    n_rollouts: int,
+    lambda_init: float,
+    seed,
+    keep_samples: bool = False,
+    **kwargs,
+) -> dict:
     """Run ``updates`` updates; returns the noiseless cost of every iteration (U + 1 entries, the
     last from evaluating the final mean alone), the final mean, the learner, and optionally every
     batch of samples and costs."""
     from pi2_learner.experiment import learner_for_task
 
-    learner = learner_for_task(task, variant, n_rollouts=n_rollouts, lambda_init=lambda_init,
-                               seed=seed, **kwargs)
+    learner = learner_for_task(task, variant, n_rollouts=n_rollouts, lambda_init=lambda_init, seed=seed, **kwargs)
     noiseless, samples_log, costs_log = [], [], []
     for _ in range(updates):
         samples = learner.ask()
@@ -278,13 +308,24 @@ def learning_loop(task: Task, variant: str, *, updates: int, n_rollouts: int, la
             costs_log.append(c)
         learner.tell(samples, c)
     noiseless.append(float(task.evaluate(learner.mean[None])[1].sum()))
-    return {"costs": np.array(noiseless), "mean": learner.mean.copy(), "learner": learner,
-            "samples": samples_log, "batch_costs": costs_log}
+    return {
+        "costs": np.array(noiseless),
+        "mean": learner.mean.copy(),
+        "learner": learner,
+        "samples": samples_log,
+        "batch_costs": costs_log,
+    }
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def short_run(task_name: str, variant: str) -> dict:
     """The suite's standard short run (50 updates, K = 50, λ_init = 100, seed 0), shared by the
     learner, optimum and experiment tests."""
-    return learning_loop(cached_task(task_name), variant, updates=LEARN_UPDATES,
-                         n_rollouts=LEARN_ROLLOUTS, lambda_init=LEARN_LAMBDA, seed=0)
+    return learning_loop(
+        cached_task(task_name),
+        variant,
+        updates=LEARN_UPDATES,
+        n_rollouts=LEARN_ROLLOUTS,
+        lambda_init=LEARN_LAMBDA,
+        seed=0,
+    )

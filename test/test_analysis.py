@@ -4,6 +4,7 @@ Recordings are synthetic but exact: test/tools/make_recording.py runs the in-pro
 writes every message in the recorder's layout with BagWriter and the contract's encoders, so the
 expected numbers are known.  No timed assertions: the 1000-update test prints its time.
 """
+
 from __future__ import annotations
 
 import csv
@@ -40,27 +41,60 @@ def rec_dir(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def discrete(rec_dir):
-    return make_recording(rec_dir / "discrete.mcap", task="discrete_2d", variant="pibb-cma", updates=U,
-                          n_rollouts=K, seed=3, run_id="disc-run")
+    return make_recording(
+        rec_dir / "discrete.mcap",
+        task="discrete_2d",
+        variant="pibb-cma",
+        updates=U,
+        n_rollouts=K,
+        seed=3,
+        run_id="disc-run",
+    )
 
 
 @pytest.fixture(scope="module")
 def rhythmic(rec_dir):
-    return make_recording(rec_dir / "rhythmic.mcap", task="rhythmic_2d", variant="pi2", updates=U,
-                          n_rollouts=K, seed=4, run_id="rhy-run", namespace="/exp1", rollout_trajectories=True)
+    return make_recording(
+        rec_dir / "rhythmic.mcap",
+        task="rhythmic_2d",
+        variant="pi2",
+        updates=U,
+        n_rollouts=K,
+        seed=4,
+        run_id="rhy-run",
+        namespace="/exp1",
+        rollout_trajectories=True,
+    )
 
 
 @pytest.fixture(scope="module")
 def interrupted(rec_dir):
-    return make_recording(rec_dir / "interrupted.mcap", task="discrete_2d", variant="pibb", updates=U,
-                          n_rollouts=K, seed=5, run_id="int-run", stop_after=8)
+    return make_recording(
+        rec_dir / "interrupted.mcap",
+        task="discrete_2d",
+        variant="pibb",
+        updates=U,
+        n_rollouts=K,
+        seed=5,
+        run_id="int-run",
+        stop_after=8,
+    )
 
 
 @pytest.fixture(scope="module")
 def crashed(rec_dir):
-    return make_recording(rec_dir / "crashed.mcap", task="discrete_2d", variant="pi2-cma", updates=U,
-                          n_rollouts=K, seed=6, run_id="crash-run", stop_after=12, crash=True,
-                          chunk_size=4096)
+    return make_recording(
+        rec_dir / "crashed.mcap",
+        task="discrete_2d",
+        variant="pi2-cma",
+        updates=U,
+        n_rollouts=K,
+        seed=6,
+        run_id="crash-run",
+        stop_after=12,
+        crash=True,
+        chunk_size=4096,
+    )
 
 
 def _check_png(path: Path, min_bytes: int = 15_000) -> tuple[int, int]:
@@ -160,8 +194,11 @@ def test_summary_row(which, request):
     assert row["initial_cost"] == costs[0] and row["final_cost"] == costs[-1]
     assert row["final_over_optimum"] >= 1 - 1e-9
     assert row["final_over_optimum"] == costs[-1] / opt
-    assert (row["converged_at"], row["decrease_95_at"], row["settled_1pct_at"]) == \
-        (conv.update, conv.decrease_95, conv.settled_1pct)
+    assert (row["converged_at"], row["decrease_95_at"], row["settled_1pct_at"]) == (
+        conv.update,
+        conv.decrease_95,
+        conv.settled_1pct,
+    )
     assert row["within_5pct_at"] == first_within(costs, opt, 0.05)
     assert row["within_1pct_at"] == first_within(costs, opt, 0.01)
     for key, value in exp.final_constraints.items():
@@ -304,9 +341,18 @@ def test_interrupted_run_is_reported_incomplete(interrupted, tmp_path):
 def test_crashed_recorder_file(stop_after, rec_dir, tmp_path):
     """No footer, no final metadata (a SIGKILLed recorder): read by scanning, reported incomplete;
     the recovered copy reads the same."""
-    exp = make_recording(rec_dir / f"crash_{stop_after}.mcap", task="discrete_2d", variant="pi2-cma",
-                         updates=U, n_rollouts=K, seed=6, run_id="crash-run", stop_after=stop_after,
-                         crash=True, chunk_size=4096)
+    exp = make_recording(
+        rec_dir / f"crash_{stop_after}.mcap",
+        task="discrete_2d",
+        variant="pi2-cma",
+        updates=U,
+        n_rollouts=K,
+        seed=6,
+        run_id="crash-run",
+        stop_after=stop_after,
+        crash=True,
+        chunk_size=4096,
+    )
     run = an.load_run(exp.path)
     assert not run.finalized and run.end is None and not run.complete
     n = len(run.costs)
@@ -355,8 +401,11 @@ def test_recording_without_configuration(tmp_path):
     path = tmp_path / "noconfig.mcap"
     with BagWriter(path) as bag:
         bag.add_topic("/progress", t.FLOAT64_MULTIARRAY)
-        bag.write("/progress", c.encode_progress(run="r", iteration=0, cost=1.0, exploration=1.0, best_cost=1.0),
-                  log_time_ns=1)
+        bag.write(
+            "/progress",
+            c.encode_progress(run="r", iteration=0, cost=1.0, exploration=1.0, best_cost=1.0),
+            log_time_ns=1,
+        )
     with pytest.raises(an.RecordingError, match="configuration is missing"):
         an.load_run(path)
 
@@ -374,17 +423,29 @@ def test_repeated_and_foreign_messages(tmp_path):
             bag.add_topic(tp.name, tp.type_name)
         bag.add_metadata("pi2_run", {"run_id": "mine", "config": json.dumps(config), "end": "completed"})
         n = 0
-        for run, u, cost in [("mine", 0, 3.0), ("other", 0, 9.0), ("mine", 1, 2.0), ("mine", 1, 2.5),
-                             ("mine", 2, 2.2)]:
+        for run, u, cost in [("mine", 0, 3.0), ("other", 0, 9.0), ("mine", 1, 2.0), ("mine", 1, 2.5), ("mine", 2, 2.2)]:
             n += 1
-            bag.write("progress", c.encode_progress(run=run, iteration=u, cost=cost, exploration=1.0,
-                                                    best_cost=cost), log_time_ns=n)
+            bag.write(
+                "progress",
+                c.encode_progress(run=run, iteration=u, cost=cost, exploration=1.0, best_cost=cost),
+                log_time_ns=n,
+            )
         r, cst = tk.evaluate(np.zeros((1, tk.n_params)))
         for _ in range(2):
             n += 1
-            bag.write("learned_trajectory", c.encode_trajectory(
-                run="mine", iteration=2, rollout=0, stamp_ns=0, joint_names=tk.joint_names,
-                times=tk.dmp.times, positions=r.positions[0]), log_time_ns=n)
+            bag.write(
+                "learned_trajectory",
+                c.encode_trajectory(
+                    run="mine",
+                    iteration=2,
+                    rollout=0,
+                    stamp_ns=0,
+                    joint_names=tk.joint_names,
+                    times=tk.dmp.times,
+                    positions=r.positions[0],
+                ),
+                log_time_ns=n,
+            )
     run = an.load_run(path)
     np.testing.assert_array_equal(run.iterations, [0, 1, 2])
     np.testing.assert_array_equal(run.costs, [3.0, 2.5, 2.2])
@@ -407,9 +468,18 @@ def test_script_writes_everything(discrete, rhythmic, interrupted, tmp_path):
     head, body = _parse_markdown(p.stdout.split("\nNotes:")[0])
     assert len(body) == 3 and "final/J*" in head
     assert "interrupted.mcap: incomplete" in p.stdout
-    for name in ("summary.md", "summary.csv", "costs.png", "exploration.png",
-                 "discrete_updates.csv", "rhythmic_updates.csv", "interrupted_updates.csv",
-                 "discrete_trajectory.png", "rhythmic_trajectory.png", "interrupted_trajectory.png"):
+    for name in (
+        "summary.md",
+        "summary.csv",
+        "costs.png",
+        "exploration.png",
+        "discrete_updates.csv",
+        "rhythmic_updates.csv",
+        "interrupted_updates.csv",
+        "discrete_trajectory.png",
+        "rhythmic_trajectory.png",
+        "interrupted_trajectory.png",
+    ):
         assert (out / name).is_file(), name
     for png in out.glob("*.png"):
         _check_png(png)
@@ -464,8 +534,9 @@ def test_1000_update_recording(tmp_path_factory, capsys):
     rollout_costs too). The time is printed, not asserted."""
     d = tmp_path_factory.mktemp("big")
     t0 = time.perf_counter()
-    exp = make_recording(d / "big.mcap", task="discrete_3d", variant="pibb", updates=1000, n_rollouts=100,
-                         seed=1, run_id="big")
+    exp = make_recording(
+        d / "big.mcap", task="discrete_3d", variant="pibb", updates=1000, n_rollouts=100, seed=1, run_id="big"
+    )
     made = time.perf_counter() - t0
     size = exp.path.stat().st_size
     out = d / "out"
@@ -486,5 +557,7 @@ def test_1000_update_recording(tmp_path_factory, capsys):
     for png in out.glob("*.png"):
         _check_png(png)
     with capsys.disabled():
-        print(f"\n[1000-update recording: {size / 1e6:.0f} MB, {exp.messages} messages, written in {made:.1f} s] "
-              f"load_run {t_load:.2f} s, + summary/tables {t_tables:.2f} s, + 3 plots {total:.2f} s total")
+        print(
+            f"\n[1000-update recording: {size / 1e6:.0f} MB, {exp.messages} messages, written in {made:.1f} s] "
+            f"load_run {t_load:.2f} s, + summary/tables {t_tables:.2f} s, + 3 plots {total:.2f} s total"
+        )

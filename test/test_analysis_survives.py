@@ -1,5 +1,6 @@
 """Analysis that survives (issue 12 §3): unreadable files skipped and listed, a resumed run recorded in
 two files analysed as one run, plots that tell runs apart and say their units."""
+
 from __future__ import annotations
 
 import subprocess
@@ -28,8 +29,9 @@ def rec_dir(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def whole(rec_dir):
-    return make_recording(rec_dir / "whole.mcap", task="discrete_2d", variant="pibb", updates=U, n_rollouts=K,
-                          seed=2, run_id="res-run")
+    return make_recording(
+        rec_dir / "whole.mcap", task="discrete_2d", variant="pibb", updates=U, n_rollouts=K, seed=2, run_id="res-run"
+    )
 
 
 def _tail(src: Path, dst: Path, first: int) -> Path:
@@ -50,8 +52,16 @@ def _tail(src: Path, dst: Path, first: int) -> Path:
 
 
 def test_a_resumed_run_in_two_files_is_one_run(whole, rec_dir):
-    head = make_recording(rec_dir / "head.mcap", task="discrete_2d", variant="pibb", updates=U, n_rollouts=K,
-                          seed=2, run_id="res-run", stop_after=12)  # interrupted after iteration 11
+    head = make_recording(
+        rec_dir / "head.mcap",
+        task="discrete_2d",
+        variant="pibb",
+        updates=U,
+        n_rollouts=K,
+        seed=2,
+        run_id="res-run",
+        stop_after=12,
+    )  # interrupted after iteration 11
     tail = _tail(whole.path, rec_dir / "tail.mcap", first=9)  # resumed from the checkpoint of update 9
     runs, skipped = an.load_runs([tail, head.path])
     assert skipped == [] and len(runs) == 1
@@ -77,25 +87,45 @@ def test_analyse_runs_skips_unreadable_files_and_says_why(whole, tmp_path):
     text = tmp_path / "broken.mcap"
     text.write_text("not mcap")
     out = tmp_path / "out"
-    p = subprocess.run([sys.executable, str(SCRIPT), str(whole.path), str(foreign), str(text),
-                        str(tmp_path / "missing.mcap"), "--out", str(out)], capture_output=True, text=True,
-                       timeout=120)
+    p = subprocess.run(
+        [
+            sys.executable,
+            str(SCRIPT),
+            str(whole.path),
+            str(foreign),
+            str(text),
+            str(tmp_path / "missing.mcap"),
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert p.returncode == 0, p.stderr
     assert "res-run" in p.stdout
-    for name, reason in (("foreign.mcap", "not a recording of a pi2 run"), ("broken.mcap", "not an MCAP file"),
-                         ("missing.mcap", "no such file")):
+    for name, reason in (
+        ("foreign.mcap", "not a recording of a pi2 run"),
+        ("broken.mcap", "not an MCAP file"),
+        ("missing.mcap", "no such file"),
+    ):
         assert f"skipped {tmp_path / name}: {reason}" in p.stderr
         assert f"{name}: {reason}" in (out / "summary.md").read_text()
     assert (out / "costs.png").is_file() and (out / "whole_updates.csv").is_file()
-    p = subprocess.run([sys.executable, str(SCRIPT), str(foreign), str(text), "--out", str(tmp_path / "none")],
-                       capture_output=True, text=True, timeout=120)
+    p = subprocess.run(
+        [sys.executable, str(SCRIPT), str(foreign), str(text), "--out", str(tmp_path / "none")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert p.returncode == 2 and "none of the 2 file(s) could be analysed" in p.stderr
     assert not (tmp_path / "none").exists()
 
 
 def test_plots_tell_runs_apart_and_say_their_units(whole, rec_dir, monkeypatch, tmp_path):
-    twin = make_recording(rec_dir / "twin.mcap", task="discrete_2d", variant="pibb", updates=U, n_rollouts=K,
-                          seed=2, run_id="twin-run")  # the same task, variant and seed, another run
+    twin = make_recording(
+        rec_dir / "twin.mcap", task="discrete_2d", variant="pibb", updates=U, n_rollouts=K, seed=2, run_id="twin-run"
+    )  # the same task, variant and seed, another run
     figures = []
     monkeypatch.setattr(an, "_save", lambda fig, path: figures.append(fig) or Path(path))
     runs = [an.load_run(whole.path), an.load_run(twin.path)]

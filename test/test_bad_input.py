@@ -1,6 +1,7 @@
 """Bad parameters at start, for every node and the launcher: a non-zero exit and a message that
 names the parameter, the value and what is allowed; the launcher reports it and leaves nothing
 running."""
+
 from __future__ import annotations
 
 import subprocess
@@ -9,8 +10,8 @@ import uuid
 from pathlib import Path
 
 import pytest
-
 from conftest import run_launcher
+
 from pi2_learner.launcher import find_executable
 
 pytestmark = pytest.mark.ros
@@ -45,8 +46,9 @@ CASES = [  # node, arguments, words the message must contain
 @pytest.mark.parametrize("node,args,words", CASES, ids=[f"{n}:{' '.join(a)[-40:]}" for n, a, _ in CASES])
 def test_a_node_refuses_a_bad_parameter_at_start(node, args, words, ros_env):
     pkg = {"executor": "dmp_executor", "recorder": "pi2_recording"}.get(node, "pi2_learner")
-    p = subprocess.run([str(find_executable(pkg, node)), "--ros-args", *args], env=ros_env,
-                       capture_output=True, text=True, timeout=60)
+    p = subprocess.run(
+        [str(find_executable(pkg, node)), "--ros-args", *args], env=ros_env, capture_output=True, text=True, timeout=60
+    )
     assert p.returncode == 2, p.stdout + p.stderr
     assert "Traceback" not in p.stderr
     for w in words:
@@ -56,22 +58,44 @@ def test_a_node_refuses_a_bad_parameter_at_start(node, args, words, ros_env):
 def test_a_malformed_params_file_is_refused(ros_env, tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("/**:\n  ros__parameters:\n    lambda_init: [oops\n")
-    p = subprocess.run([str(find_executable("pi2_learner", "learner")), "--ros-args", "--params-file", str(bad)],
-                       env=ros_env, capture_output=True, text=True, timeout=60)
+    p = subprocess.run(
+        [str(find_executable("pi2_learner", "learner")), "--ros-args", "--params-file", str(bad)],
+        env=ros_env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert p.returncode == 2 and str(bad) in p.stderr and "Traceback" not in p.stderr
 
 
-@pytest.mark.parametrize("args,words", [
-    (["--params-file", "BAD"], ["params file", "bad.yaml", "not valid YAML"]),
-    (["-p", "updates:=0"], ["parameter 'updates'", "got 0", "an integer in [1, 100000000]"]),
-])
+@pytest.mark.parametrize(
+    "args,words",
+    [
+        (["--params-file", "BAD"], ["params file", "bad.yaml", "not valid YAML"]),
+        (["-p", "updates:=0"], ["parameter 'updates'", "got 0", "an integer in [1, 100000000]"]),
+    ],
+)
 def test_the_launcher_refuses_a_bad_parameter_before_any_node_starts(args, words, ros_env, tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("/**:\n  ros__parameters: {lambda_init: [oops\n")
     ns = f"bad_{uuid.uuid4().hex[:8]}"
     args = [str(bad) if a == "BAD" else a for a in args]
-    p = run_launcher([sys.executable, str(ROOT / "scripts" / "run_pipeline.py"), "--task", "discrete_2d",
-                      "--updates", "5", "--no-record", "--namespace", ns, *args], ros_env, timeout=60)
+    p = run_launcher(
+        [
+            sys.executable,
+            str(ROOT / "scripts" / "run_pipeline.py"),
+            "--task",
+            "discrete_2d",
+            "--updates",
+            "5",
+            "--no-record",
+            "--namespace",
+            ns,
+            *args,
+        ],
+        ros_env,
+        timeout=60,
+    )
     assert p.returncode == 2
     for w in words:
         assert w in p.stderr, (w, p.stderr)
@@ -80,15 +104,23 @@ def test_the_launcher_refuses_a_bad_parameter_before_any_node_starts(args, words
     assert left == []
 
 
-@pytest.mark.parametrize("args,words", [
-    (["--task", "/no/such/task.yaml"], ["/no/such/task.yaml", "no such file", "discrete_2d, discrete_3d"]),
-    (["--variant", "foo"], ["--variant", "foo", "pibb-cma"]),
-    (["--executors", "0"], ["--executors", "0"]),
-    (["--domain-id", "250"], ["domain_id", "0..232", "250"]),
-])
+@pytest.mark.parametrize(
+    "args,words",
+    [
+        (["--task", "/no/such/task.yaml"], ["/no/such/task.yaml", "no such file", "discrete_2d, discrete_3d"]),
+        (["--variant", "foo"], ["--variant", "foo", "pibb-cma"]),
+        (["--executors", "0"], ["--executors", "0"]),
+        (["--domain-id", "250"], ["domain_id", "0..232", "250"]),
+    ],
+)
 def test_the_launcher_refuses_bad_arguments_before_starting_anything(args, words, ros_env):
-    p = subprocess.run([sys.executable, str(ROOT / "scripts" / "run_pipeline.py"), *args], env=ros_env,
-                       capture_output=True, text=True, timeout=60)
+    p = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "run_pipeline.py"), *args],
+        env=ros_env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert p.returncode == 2
     for w in words:
         assert w in p.stderr, (w, p.stderr)

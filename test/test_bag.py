@@ -112,20 +112,27 @@ def recorded(tmp_path_factory):
         for i in range(N_TRAJ):
             if i < N_THETA:
                 m = make_theta(i)
-                expected.append(("/theta", "std_msgs/msg/Float64MultiArray", t0 + k, m,
-                                 ser(m, "std_msgs/msg/Float64MultiArray")))
+                expected.append(
+                    ("/theta", "std_msgs/msg/Float64MultiArray", t0 + k, m, ser(m, "std_msgs/msg/Float64MultiArray"))
+                )
                 k += 1
             m = make_traj(i)
-            expected.append(("/trajectory", "trajectory_msgs/msg/JointTrajectory", t0 + k, m,
-                             ser(m, "trajectory_msgs/msg/JointTrajectory")))
+            expected.append(
+                (
+                    "/trajectory",
+                    "trajectory_msgs/msg/JointTrajectory",
+                    t0 + k,
+                    m,
+                    ser(m, "trajectory_msgs/msg/JointTrajectory"),
+                )
+            )
             k += 1
             if i % 8 == 0:
                 m = make_log(i)
                 expected.append(("/log", "std_msgs/msg/String", t0 + k, m, ser(m, "std_msgs/msg/String")))
                 k += 1
         for topic, _typ, t, _m, data in expected:
-            w.write(topic.lstrip("/") if topic == "/log" else topic, data, log_time_ns=t,
-                    publish_time_ns=t - 5)
+            w.write(topic.lstrip("/") if topic == "/log" else topic, data, log_time_ns=t, publish_time_ns=t - 5)
         w.add_metadata("learner", {"variant": "PI2", "n_updates": 100, "ok": True})
         assert w.message_count == len(expected)
     assert sum(1 for e in expected if e[0] == "/log") == N_LOG
@@ -151,23 +158,33 @@ def test_file_layout(recorded):
 
     channels = {c.topic: c for c in summary.channels.values()}
     assert set(channels) == {"/theta", "/trajectory", "/log"}
-    for topic, c in channels.items():
+    for _topic, c in channels.items():
         assert c.message_encoding == "cdr"
         assert set(c.metadata) == {"offered_qos_profiles", "topic_type_hash"}
         assert c.metadata["topic_type_hash"].startswith("RIHS01_")
     assert summary.schemas[channels["/trajectory"].schema_id].name == "trajectory_msgs/msg/JointTrajectory"
 
     theta_qos = yaml.safe_load(channels["/theta"].metadata["offered_qos_profiles"])
-    assert theta_qos == [{
-        "history": "keep_last", "depth": 1, "reliability": "reliable",
-        "durability": "transient_local", "deadline": INF, "lifespan": INF,
-        "liveliness": "automatic", "liveliness_lease_duration": INF,
-        "avoid_ros_namespace_conventions": False,
-    }]
+    assert theta_qos == [
+        {
+            "history": "keep_last",
+            "depth": 1,
+            "reliability": "reliable",
+            "durability": "transient_local",
+            "deadline": INF,
+            "lifespan": INF,
+            "liveliness": "automatic",
+            "liveliness_lease_duration": INF,
+            "avoid_ros_namespace_conventions": False,
+        }
+    ]
     work_qos = yaml.safe_load(channels["/trajectory"].metadata["offered_qos_profiles"])
     assert len(work_qos) == 1
     assert (work_qos[0]["history"], work_qos[0]["reliability"], work_qos[0]["durability"]) == (
-        "keep_all", "reliable", "volatile")
+        "keep_all",
+        "reliable",
+        "volatile",
+    )
     log_qos = yaml.safe_load(channels["/log"].metadata["offered_qos_profiles"])
     # rclpy QoSProfile(depth=10): defaults resolved as the middleware reports them
     assert log_qos[0]["history"] == "keep_last" and log_qos[0]["depth"] == 10
@@ -198,8 +215,10 @@ def test_file_layout(recorded):
 def test_raw_messages_roundtrip(recorded):
     path, expected = recorded
     with open(path, "rb") as f:
-        got = [(c.topic, s.name, m.log_time, m.publish_time, m.sequence, m.data)
-               for s, c, m in make_reader(f).iter_messages()]
+        got = [
+            (c.topic, s.name, m.log_time, m.publish_time, m.sequence, m.data)
+            for s, c, m in make_reader(f).iter_messages()
+        ]
     assert [(g[0], g[1], g[2], g[5]) for g in got] == [(e[0], e[1], e[2], e[4]) for e in expected]
     assert all(g[3] == g[2] - 5 for g in got)
     for topic in ("/theta", "/trajectory", "/log"):
@@ -212,7 +231,8 @@ def test_raw_messages_roundtrip(recorded):
 def _check_theta(got, want, as_list=lambda x: list(x)):
     assert as_list(got.data) == pytest.approx(list(want.data))
     assert [(d.label, d.size, d.stride) for d in got.layout.dim] == [
-        (d.label, d.size, d.stride) for d in want.layout.dim]
+        (d.label, d.size, d.stride) for d in want.layout.dim
+    ]
     assert got.layout.data_offset == 0
 
 
@@ -227,7 +247,9 @@ def _check_traj(got, want):
         assert list(gp.accelerations) == list(wp.accelerations)
         assert list(gp.effort) == []
         assert (gp.time_from_start.sec, gp.time_from_start.nanosec) == (
-            wp.time_from_start.sec, wp.time_from_start.nanosec)
+            wp.time_from_start.sec,
+            wp.time_from_start.nanosec,
+        )
 
 
 def _check(topic, got, want):
@@ -262,8 +284,7 @@ def test_rosbags_anyreader_bare_mcap(recorded):
         assert (qos[0].deadline.sec, qos[0].deadline.nsec) == (INF["sec"], INF["nsec"])
         work = conns["/trajectory"].ext.offered_qos_profiles[0]
         assert work.history.name == "KEEP_ALL" and work.durability.name == "VOLATILE"
-        got = [(c.topic, c.msgtype, t, reader.deserialize(raw, c.msgtype))
-               for c, t, raw in reader.messages()]
+        got = [(c.topic, c.msgtype, t, reader.deserialize(raw, c.msgtype)) for c, t, raw in reader.messages()]
         # the schema text rosbags parsed gives the same RIHS01 type hash the .json files carry
         for c in reader.connections:
             assert reader.typestore.hash_rihs01(c.msgtype) == bag.type_description_hash(c.msgtype)
@@ -306,21 +327,25 @@ def test_schema_text_is_installed_definitions(recorded):
 def test_definition_dependency_rules(tmp_path):
     """rosbag2's rules: sorted dependencies, depth first, each once; same-package names; comments,
     builtins, bounded strings and constants are no dependencies."""
+
     def msg(pkg, name, text):
         d = tmp_path / pkg / "msg"
         d.mkdir(parents=True, exist_ok=True)
         (d / f"{name}.msg").write_text(text, encoding="utf-8")
 
-    msg("zz_msgs", "Root", "# Header h is a comment, not a field\n"
+    msg(
+        "zz_msgs",
+        "Root",
+        "# Header h is a comment, not a field\n"
         "Leaf[<=3] leaves\nstring<=8 name\nwstring w\nuint8 K=3\n"
-        "aa_msgs/Shared[] shared  # trailing comment\nbool[2] flags\n")
+        "aa_msgs/Shared[] shared  # trailing comment\nbool[2] flags\n",
+    )
     msg("zz_msgs", "Leaf", "aa_msgs/Shared s\nfloat64 x\n")
     msg("aa_msgs", "Shared", "int32 v\n")
     text = bag.message_definition("zz_msgs/msg/Root", share_dirs=[tmp_path])
     root = (tmp_path / "zz_msgs/msg/Root.msg").read_text()
     sep = "\n" + "=" * 80 + "\nMSG: "
-    assert text == (root + sep + "aa_msgs/Shared\nint32 v\n" + sep + "zz_msgs/Leaf\n"
-                    + "aa_msgs/Shared s\nfloat64 x\n")
+    assert text == (root + sep + "aa_msgs/Shared\nint32 v\n" + sep + "zz_msgs/Leaf\n" + "aa_msgs/Shared s\nfloat64 x\n")
     with pytest.raises(bag.MessageDefinitionNotFound):
         bag.message_definition("zz_msgs/msg/Missing", share_dirs=[tmp_path])
     with pytest.raises(ValueError):
@@ -376,7 +401,8 @@ def test_qos_profile_conversion():
     from rclpy.duration import Duration
 
     p = rclpy_qos.QoSProfile(
-        history=rclpy_qos.HistoryPolicy.KEEP_LAST, depth=1,
+        history=rclpy_qos.HistoryPolicy.KEEP_LAST,
+        depth=1,
         reliability=rclpy_qos.ReliabilityPolicy.RELIABLE,
         durability=rclpy_qos.DurabilityPolicy.TRANSIENT_LOCAL,
         lifespan=Duration(seconds=2, nanoseconds=5),
@@ -416,16 +442,14 @@ while True:
 
 def _env():
     env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join(
-        [str(REPO / "src" / "pi2_msgs_py"), *filter(None, [env.get("PYTHONPATH")])])
+    env["PYTHONPATH"] = os.pathsep.join([str(REPO / "src" / "pi2_msgs_py"), *filter(None, [env.get("PYTHONPATH")])])
     return env
 
 
 @pytest.fixture(scope="module")
 def killed(tmp_path_factory):
     path = tmp_path_factory.mktemp("killed") / "broken.mcap"
-    proc = subprocess.Popen([sys.executable, "-c", CHILD, str(path)], stdout=subprocess.PIPE,
-                            text=True, env=_env())
+    proc = subprocess.Popen([sys.executable, "-c", CHILD, str(path)], stdout=subprocess.PIPE, text=True, env=_env())
     durable = 0
     try:
         deadline = time.monotonic() + 60
@@ -455,7 +479,7 @@ def test_killed_writer_has_no_index(killed):
         except Exception:  # noqa: BLE001 - the seeking reader fails: fine
             summary = None
         assert summary is None
-    with pytest.raises(Exception):
+    with pytest.raises(Exception):  # noqa: B017 - rosbags fails in one of several ways on a truncated file
         with AnyReader([Path(path)]) as reader:
             list(reader.messages())
 
@@ -499,22 +523,29 @@ def test_recover_cli(killed, tmp_path):
     local = tmp_path / "crash.mcap"
     local.write_bytes(path.read_bytes())
     script = REPO / "scripts" / "recover_mcap.py"
-    r = subprocess.run([sys.executable, str(script), str(local)], capture_output=True, text=True,
-                       env=_env(), timeout=120)
+    r = subprocess.run(
+        [sys.executable, str(script), str(local)], capture_output=True, text=True, env=_env(), timeout=120
+    )
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "crash.recovered.mcap").is_file()
     assert f"recovered {report.messages} messages from {report.chunks} chunks" in r.stdout
     assert "truncated" in r.stdout
     assert "/count" in r.stdout and str(report.messages) in r.stdout
 
-    r = subprocess.run([sys.executable, str(script), str(local), "-o", str(tmp_path / "o.mcap")],
-                       capture_output=True, text=True, env=_env(), timeout=120)
+    r = subprocess.run(
+        [sys.executable, str(script), str(local), "-o", str(tmp_path / "o.mcap")],
+        capture_output=True,
+        text=True,
+        env=_env(),
+        timeout=120,
+    )
     assert r.returncode == 0 and (tmp_path / "o.mcap").is_file()
 
     junk = tmp_path / "notes.mcap"
     junk.write_text("this is not an mcap file\n")
-    r = subprocess.run([sys.executable, str(script), str(junk)], capture_output=True, text=True,
-                       env=_env(), timeout=120)
+    r = subprocess.run(
+        [sys.executable, str(script), str(junk)], capture_output=True, text=True, env=_env(), timeout=120
+    )
     assert r.returncode == 1
     assert "not an MCAP file" in r.stderr
     assert not (tmp_path / "notes.recovered.mcap").exists()
@@ -532,7 +563,8 @@ def test_recover_intact_file_copies_everything(recorded, tmp_path):
     with open(path, "rb") as a, open(out, "rb") as b:
         sa, sb = make_reader(a).get_summary(), make_reader(b).get_summary()
         assert {c.topic: c.metadata for c in sa.channels.values()} == {
-            c.topic: c.metadata for c in sb.channels.values()}
+            c.topic: c.metadata for c in sb.channels.values()
+        }
         assert {s.name: s.data for s in sa.schemas.values()} == {s.name: s.data for s in sb.schemas.values()}
         seq_a = [(m.sequence, m.publish_time) for _, _, m in make_reader(a).iter_messages()]
         seq_b = [(m.sequence, m.publish_time) for _, _, m in make_reader(b).iter_messages()]

@@ -1,4 +1,5 @@
 """pi2_msgs_py.cdr against real CDR implementations (rosbags, rclpy/Fast CDR), plus robustness."""
+
 import re
 import subprocess
 import sys
@@ -24,9 +25,10 @@ def _rb_multiarray(ts, dims, data, data_offset=0):
     F = ts.types["std_msgs/msg/Float64MultiArray"]
     L = ts.types["std_msgs/msg/MultiArrayLayout"]
     D = ts.types["std_msgs/msg/MultiArrayDimension"]
-    return F(layout=L(dim=[D(label=l, size=s, stride=st) for l, s, st in dims],
-                      data_offset=data_offset),
-             data=np.asarray(data, dtype=np.float64).ravel())
+    return F(
+        layout=L(dim=[D(label=lab, size=s, stride=st) for lab, s, st in dims], data_offset=data_offset),
+        data=np.asarray(data, dtype=np.float64).ravel(),
+    )
 
 
 def _rb_trajectory(ts, stamp_ns, frame_id, names, times, pos, vel, acc):
@@ -37,12 +39,21 @@ def _rb_trajectory(ts, stamp_ns, frame_id, names, times, pos, vel, acc):
     Du = ts.types["builtin_interfaces/msg/Duration"]
     ns = np.rint(np.asarray(times) * 1e9).astype(np.int64)
     empty = np.zeros(0)
-    pts = [P(positions=pos[k], velocities=empty if vel is None else vel[k],
-             accelerations=empty if acc is None else acc[k], effort=empty,
-             time_from_start=Du(sec=int(ns[k] // 10**9), nanosec=int(ns[k] % 10**9)))
-           for k in range(len(times))]
-    return JT(header=H(stamp=T(sec=stamp_ns // 10**9, nanosec=stamp_ns % 10**9), frame_id=frame_id),
-              joint_names=list(names), points=pts)
+    pts = [
+        P(
+            positions=pos[k],
+            velocities=empty if vel is None else vel[k],
+            accelerations=empty if acc is None else acc[k],
+            effort=empty,
+            time_from_start=Du(sec=int(ns[k] // 10**9), nanosec=int(ns[k] % 10**9)),
+        )
+        for k in range(len(times))
+    ]
+    return JT(
+        header=H(stamp=T(sec=stamp_ns // 10**9, nanosec=stamp_ns % 10**9), frame_id=frame_id),
+        joint_names=list(names),
+        points=pts,
+    )
 
 
 MULTIARRAY_CASES = [
@@ -62,8 +73,7 @@ MULTIARRAY_CASES = [
 @pytest.mark.parametrize("data_offset", [0, 3])
 def test_multiarray_matches_rosbags(ts, dims, data, data_offset):
     ours = cdr.encode_float64_multiarray(dims, np.asarray(data, dtype=float), data_offset)
-    ref = bytes(ts.serialize_cdr(_rb_multiarray(ts, dims, data, data_offset),
-                                 "std_msgs/msg/Float64MultiArray"))
+    ref = bytes(ts.serialize_cdr(_rb_multiarray(ts, dims, data, data_offset), "std_msgs/msg/Float64MultiArray"))
     assert ours == ref
     back = ts.deserialize_cdr(ours, "std_msgs/msg/Float64MultiArray")
     assert [(d.label, d.size, d.stride) for d in back.layout.dim] == list(dims)
@@ -89,6 +99,7 @@ def test_multiarray_data_is_copy():
 def test_multiarray_rclpy_interop():
     from rclpy.serialization import deserialize_message, serialize_message
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
     for dims, data in MULTIARRAY_CASES:
         data = np.asarray(data, dtype=float)
         msg = deserialize_message(cdr.encode_float64_multiarray(dims, data, 2), Float64MultiArray)
@@ -97,7 +108,7 @@ def test_multiarray_rclpy_interop():
         np.testing.assert_array_equal(np.asarray(msg.data), data)
         # and the other way: rclpy's serialize_message puts junk in the padding and after the end
         m = Float64MultiArray()
-        m.layout.dim = [MultiArrayDimension(label=l, size=s, stride=st) for l, s, st in dims]
+        m.layout.dim = [MultiArrayDimension(label=lab, size=s, stride=st) for lab, s, st in dims]
         m.layout.data_offset = 2
         m.data = data.tolist()
         dims2, off2, data2 = cdr.decode_float64_multiarray(serialize_message(m))
@@ -123,11 +134,20 @@ def test_trajectory_matches_rosbags(ts, frame_id, n_joints, n_points, with_vel_a
     vel = rng.normal(size=(n_points, n_joints)) if with_vel_acc else None
     acc = rng.normal(size=(n_points, n_joints)) if with_vel_acc else None
     stamp = 1_700_000_000_123_456_789
-    ours = cdr.encode_joint_trajectory(stamp_ns=stamp, frame_id=frame_id, joint_names=names,
-                                       times=times, positions=pos, velocities=vel,
-                                       accelerations=acc)
-    ref = bytes(ts.serialize_cdr(_rb_trajectory(ts, stamp, frame_id, names, times, pos, vel, acc),
-                                 "trajectory_msgs/msg/JointTrajectory"))
+    ours = cdr.encode_joint_trajectory(
+        stamp_ns=stamp,
+        frame_id=frame_id,
+        joint_names=names,
+        times=times,
+        positions=pos,
+        velocities=vel,
+        accelerations=acc,
+    )
+    ref = bytes(
+        ts.serialize_cdr(
+            _rb_trajectory(ts, stamp, frame_id, names, times, pos, vel, acc), "trajectory_msgs/msg/JointTrajectory"
+        )
+    )
     assert ours == ref
     d = cdr.decode_joint_trajectory(ref)
     assert (d.stamp_ns, d.frame_id, d.joint_names) == (stamp, frame_id, tuple(names))
@@ -147,10 +167,15 @@ def test_trajectory_mixed_lengths_matches_rosbags(ts):
     """Velocities only, accelerations with another length: still byte-equal and decodable."""
     pos = np.arange(8.0).reshape(4, 2)
     vel = np.arange(4.0).reshape(4, 1) + 10
-    b = cdr.encode_joint_trajectory(stamp_ns=5, frame_id="f", joint_names=["a", "b"],
-                                    times=np.arange(4) * 0.5, positions=pos, velocities=vel)
-    ref = bytes(ts.serialize_cdr(_rb_trajectory(ts, 5, "f", ["a", "b"], np.arange(4) * 0.5, pos,
-                                                vel, None), "trajectory_msgs/msg/JointTrajectory"))
+    b = cdr.encode_joint_trajectory(
+        stamp_ns=5, frame_id="f", joint_names=["a", "b"], times=np.arange(4) * 0.5, positions=pos, velocities=vel
+    )
+    ref = bytes(
+        ts.serialize_cdr(
+            _rb_trajectory(ts, 5, "f", ["a", "b"], np.arange(4) * 0.5, pos, vel, None),
+            "trajectory_msgs/msg/JointTrajectory",
+        )
+    )
     assert b == ref
     d = cdr.decode_joint_trajectory(b)
     np.testing.assert_array_equal(d.velocities, vel)
@@ -159,10 +184,10 @@ def test_trajectory_mixed_lengths_matches_rosbags(ts):
 
 def test_trajectory_duration_rounding_and_negative_times():
     times = np.array([-1.25, 0.0, 1e-10, 4e-10, 6e-10, 1.9999999996, 2**31 - 1.0])
-    b = cdr.encode_joint_trajectory(stamp_ns=0, frame_id="", joint_names=["a"], times=times,
-                                    positions=np.zeros((7, 1)))
+    b = cdr.encode_joint_trajectory(stamp_ns=0, frame_id="", joint_names=["a"], times=times, positions=np.zeros((7, 1)))
     from rclpy.serialization import deserialize_message
     from trajectory_msgs.msg import JointTrajectory
+
     msg = deserialize_message(b, JointTrajectory)
     got = [(p.time_from_start.sec, p.time_from_start.nanosec) for p in msg.points]
     assert got == [(-2, 750_000_000), (0, 0), (0, 0), (0, 0), (0, 1), (2, 0), (2**31 - 1, 0)]
@@ -171,13 +196,18 @@ def test_trajectory_duration_rounding_and_negative_times():
 
 
 def test_trajectory_bad_inputs():
-    ok = dict(stamp_ns=0, frame_id="", joint_names=["a"], times=np.zeros(2),
-              positions=np.zeros((2, 1)))
+    ok = dict(stamp_ns=0, frame_id="", joint_names=["a"], times=np.zeros(2), positions=np.zeros((2, 1)))
     cdr.encode_joint_trajectory(**ok)
-    for change in ({"times": np.array([0.0, np.nan])}, {"times": np.array([0.0, 2.0**31])},
-                   {"positions": np.zeros((3, 1))}, {"velocities": np.zeros((1, 1))},
-                   {"frame_id": "a\x00b"}, {"joint_names": "ab"}, {"stamp_ns": 2**31 * 10**9},
-                   {"stamp_ns": 1.5}):
+    for change in (
+        {"times": np.array([0.0, np.nan])},
+        {"times": np.array([0.0, 2.0**31])},
+        {"positions": np.zeros((3, 1))},
+        {"velocities": np.zeros((1, 1))},
+        {"frame_id": "a\x00b"},
+        {"joint_names": "ab"},
+        {"stamp_ns": 2**31 * 10**9},
+        {"stamp_ns": 1.5},
+    ):
         with pytest.raises(CdrError):
             cdr.encode_joint_trajectory(**{**ok, **change})
 
@@ -185,12 +215,19 @@ def test_trajectory_bad_inputs():
 def test_trajectory_rclpy_interop():
     from rclpy.serialization import deserialize_message, serialize_message
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
     rng = np.random.default_rng(3)
     pos, vel, acc = rng.normal(size=(3, 50, 3))
     times = np.linspace(0, 1, 50)
-    b = cdr.encode_joint_trajectory(stamp_ns=3 * 10**9 + 7, frame_id="r/1/2",
-                                    joint_names=["a", "b", "c"], times=times, positions=pos,
-                                    velocities=vel, accelerations=acc)
+    b = cdr.encode_joint_trajectory(
+        stamp_ns=3 * 10**9 + 7,
+        frame_id="r/1/2",
+        joint_names=["a", "b", "c"],
+        times=times,
+        positions=pos,
+        velocities=vel,
+        accelerations=acc,
+    )
     msg = deserialize_message(b, JointTrajectory)
     assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (3, 7)
     assert msg.header.frame_id == "r/1/2" and list(msg.joint_names) == ["a", "b", "c"]
@@ -229,6 +266,7 @@ def test_trajectory_rclpy_interop():
 def test_string_matches_rosbags_and_rclpy(ts):
     from rclpy.serialization import deserialize_message, serialize_message
     from std_msgs.msg import String
+
     S = ts.types["std_msgs/msg/String"]
     for s in ["", "a", "abcd", '{"run": "x"}', "ünïcode ✓"]:
         b = cdr.encode_string(s)
@@ -257,8 +295,9 @@ def test_specific_errors():
             cdr.decode_float64_multiarray(buf)
     with pytest.raises(CdrError, match="expected bytes"):
         cdr.decode_float64_multiarray("text")
-    traj = cdr.encode_joint_trajectory(stamp_ns=0, frame_id="", joint_names=["a"],
-                                       times=np.zeros(3), positions=np.zeros((3, 1)))
+    traj = cdr.encode_joint_trajectory(
+        stamp_ns=0, frame_id="", joint_names=["a"], times=np.zeros(3), positions=np.zeros((3, 1))
+    )
     with pytest.raises(CdrError, match="nanosec"):
         cdr.decode_joint_trajectory(traj[:-4] + b"\xff\xff\xff\xff")
     with pytest.raises(CdrError, match="points length"):
@@ -267,21 +306,37 @@ def test_specific_errors():
 
 def _valid_messages():
     rng = np.random.default_rng(1)
-    yield "multiarray", cdr.encode_float64_multiarray(
-        [("run/1/0", 4, 12), ("step", 1, 3), ("theta", 3, 3)], rng.normal(size=12))
+    yield (
+        "multiarray",
+        cdr.encode_float64_multiarray([("run/1/0", 4, 12), ("step", 1, 3), ("theta", 3, 3)], rng.normal(size=12)),
+    )
     yield "multiarray", cdr.encode_float64_multiarray([("a", 0, 0)], np.zeros(0))
-    yield "trajectory", cdr.encode_joint_trajectory(
-        stamp_ns=12345, frame_id="run/1/2", joint_names=["a", "bb", "ccc"],
-        times=np.linspace(0, 1, 20), positions=rng.normal(size=(20, 3)),
-        velocities=rng.normal(size=(20, 3)), accelerations=rng.normal(size=(20, 3)))
-    yield "trajectory", cdr.encode_joint_trajectory(
-        stamp_ns=1, frame_id="x", joint_names=["a"], times=np.linspace(0, 1, 5),
-        positions=rng.normal(size=(5, 1)))
+    yield (
+        "trajectory",
+        cdr.encode_joint_trajectory(
+            stamp_ns=12345,
+            frame_id="run/1/2",
+            joint_names=["a", "bb", "ccc"],
+            times=np.linspace(0, 1, 20),
+            positions=rng.normal(size=(20, 3)),
+            velocities=rng.normal(size=(20, 3)),
+            accelerations=rng.normal(size=(20, 3)),
+        ),
+    )
+    yield (
+        "trajectory",
+        cdr.encode_joint_trajectory(
+            stamp_ns=1, frame_id="x", joint_names=["a"], times=np.linspace(0, 1, 5), positions=rng.normal(size=(5, 1))
+        ),
+    )
     yield "string", cdr.encode_string('{"run": "r", "state": "running"}')
 
 
-_DECODERS = {"multiarray": cdr.decode_float64_multiarray,
-             "trajectory": cdr.decode_joint_trajectory, "string": cdr.decode_string}
+_DECODERS = {
+    "multiarray": cdr.decode_float64_multiarray,
+    "trajectory": cdr.decode_joint_trajectory,
+    "string": cdr.decode_string,
+}
 
 
 def test_fuzz_truncations_and_flips():
@@ -302,7 +357,7 @@ def test_fuzz_truncations_and_flips():
         for _ in range(100):  # random lengths written into random aligned positions
             b = bytearray(msg)
             i = 4 + 4 * int(rng.integers((len(b) - 8) // 4))
-            b[i:i + 4] = int(rng.choice([0, 1, 2, 7, 2**31, 2**32 - 1])).to_bytes(4, "little")
+            b[i : i + 4] = int(rng.choice([0, 1, 2, 7, 2**31, 2**32 - 1])).to_bytes(4, "little")
             candidates.append(bytes(b))
         for b in candidates:
             try:
@@ -314,7 +369,9 @@ def test_fuzz_truncations_and_flips():
 
 
 def test_no_rclpy_import():
-    code = ("import sys; import pi2_msgs_py, pi2_msgs_py.cdr, pi2_msgs_py.contract, "
-            "pi2_msgs_py.topics; assert 'rclpy' not in sys.modules, 'rclpy imported'")
+    code = (
+        "import sys; import pi2_msgs_py, pi2_msgs_py.cdr, pi2_msgs_py.contract, "
+        "pi2_msgs_py.topics; assert 'rclpy' not in sys.modules, 'rclpy imported'"
+    )
     src = Path(__file__).resolve().parent.parent / "src" / "pi2_msgs_py"
     subprocess.run([sys.executable, "-c", code], check=True, cwd=str(src))

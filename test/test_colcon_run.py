@@ -10,6 +10,7 @@ executor and coordinator refuse a bad parameter naming it.
 
 Every process gets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (conftest) and a domain id of its own.
 """
+
 from __future__ import annotations
 
 import os
@@ -23,7 +24,6 @@ import threading
 from pathlib import Path
 
 import pytest
-
 from test_packaging import EXECUTABLES, PACKAGES, assert_ament_layout
 
 pytestmark = [pytest.mark.slow, pytest.mark.ros]
@@ -43,9 +43,20 @@ def install(tmp_path_factory) -> Path:
     if not colcon.exists():
         pytest.fail("colcon not installed in this venv (bash scripts/bootstrap.sh)")
     base = tmp_path_factory.mktemp("colcon_ws")
-    cmd = [str(colcon), "--log-base", str(base / "log"), "build", "--base-paths", str(repo / "src"),
-           "--build-base", str(base / "build"), "--install-base", str(base / "install"),
-           "--event-handlers", "console_direct-"]
+    cmd = [
+        str(colcon),
+        "--log-base",
+        str(base / "log"),
+        "build",
+        "--base-paths",
+        str(repo / "src"),
+        "--build-base",
+        str(base / "build"),
+        "--install-base",
+        str(base / "install"),
+        "--event-handlers",
+        "console_direct-",
+    ]
     proc = subprocess.run(cmd, cwd=base, capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]
     return base / "install"
@@ -106,7 +117,9 @@ def test_colcon_installs_every_executable_under_lib(install):
         for name in exes:  # console scripts of this venv's interpreter (where rclpy is)
             assert Path(interpreter(exe(install, pkg, name))).parent == Path(sys.executable).parent
     # the Fast DDS profile every node loads (pi2_msgs_py.ros_io.FASTDDS_PROFILE) is installed with it
-    assert "leaseDuration" in (site_packages(install, "pi2_msgs_py") / "pi2_msgs_py" / "fastdds_profile.xml").read_text()
+    assert (
+        "leaseDuration" in (site_packages(install, "pi2_msgs_py") / "pi2_msgs_py" / "fastdds_profile.xml").read_text()
+    )
 
 
 def test_emulated_environment_is_what_the_setup_script_gives(install, ros_env):
@@ -128,11 +141,14 @@ def test_emulated_environment_is_what_the_setup_script_gives(install, ros_env):
 # -- (c) the packages come from the install --------------------------------------------------------------
 def test_installed_interpreter_imports_the_packages_from_the_install(install, user_env):
     script = exe(install, "pi2_learner", "learner")
-    code = ("import importlib.metadata as m, pi2_learner, dmp_executor, pi2_msgs_py, pi2_recording\n"
-            "for mod in (pi2_learner, dmp_executor, pi2_msgs_py, pi2_recording): print(mod.__name__, mod.__file__)\n"
-            "print('dist', m.distribution('pi2-learner')._path)\n")
-    p = subprocess.run([interpreter(script), "-c", code], env=user_env, capture_output=True, text=True,
-                       timeout=START_TIMEOUT)
+    code = (
+        "import importlib.metadata as m, pi2_learner, dmp_executor, pi2_msgs_py, pi2_recording\n"
+        "for mod in (pi2_learner, dmp_executor, pi2_msgs_py, pi2_recording): print(mod.__name__, mod.__file__)\n"
+        "print('dist', m.distribution('pi2-learner')._path)\n"
+    )
+    p = subprocess.run(
+        [interpreter(script), "-c", code], env=user_env, capture_output=True, text=True, timeout=START_TIMEOUT
+    )
     assert p.returncode == 0, p.stdout + p.stderr
     where = dict(line.split(" ", 1) for line in p.stdout.splitlines())
     for pkg in LEARNER_IMPORTS:
@@ -144,8 +160,13 @@ def test_installed_interpreter_imports_the_packages_from_the_install(install, us
 def test_installed_learner_itself_runs_the_installed_code(install, user_env):
     """The executable, not just its interpreter: python -v names the file each package came from."""
     env = dict(user_env, PYTHONVERBOSE="1")
-    p = subprocess.run([str(exe(install, "pi2_learner", "learner")), "--ros-args", "-p", "variant:=foo"],
-                       env=env, capture_output=True, text=True, timeout=START_TIMEOUT)
+    p = subprocess.run(
+        [str(exe(install, "pi2_learner", "learner")), "--ros-args", "-p", "variant:=foo"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=START_TIMEOUT,
+    )
     assert p.returncode != 0
     for pkg in LEARNER_IMPORTS:  # the learner needs no recording or simulator code
         paths = set(re.findall(rf"(/\S*/{pkg}/(?:__pycache__/)?__init__\.\S*?)'?(?:\s|$)", p.stderr))
@@ -156,19 +177,25 @@ def test_installed_learner_itself_runs_the_installed_code(install, user_env):
 
 # -- (a), (b) the learner ------------------------------------------------------------------------------
 def test_learner_refuses_an_unknown_variant_and_lists_the_allowed_ones(install, user_env):
-    p = subprocess.run([str(exe(install, "pi2_learner", "learner")), "--ros-args", "-p", "variant:=foo"],
-                       env=user_env, capture_output=True, text=True, timeout=START_TIMEOUT)
+    p = subprocess.run(
+        [str(exe(install, "pi2_learner", "learner")), "--ros-args", "-p", "variant:=foo"],
+        env=user_env,
+        capture_output=True,
+        text=True,
+        timeout=START_TIMEOUT,
+    )
     assert p.returncode != 0
     assert "'variant'" in p.stderr and "'foo'" in p.stderr, p.stderr
     listed = re.search(r"one of ([^;\n]+)", p.stderr)
     assert listed, p.stderr
     assert {v.strip() for v in listed.group(1).split(",")} == set(ALLOWED_VARIANTS), p.stderr
     from pi2_learner.variants import VARIANTS
+
     assert set(VARIANTS) == set(ALLOWED_VARIANTS)
 
 
-def _lines(proc: subprocess.Popen) -> "queue.Queue[str | None]":
-    q: "queue.Queue[str | None]" = queue.Queue()
+def _lines(proc: subprocess.Popen) -> queue.Queue[str | None]:
+    q: queue.Queue[str | None] = queue.Queue()
 
     def read():
         for line in proc.stdout:
@@ -180,9 +207,15 @@ def _lines(proc: subprocess.Popen) -> "queue.Queue[str | None]":
 
 
 def test_learner_starts_with_pi2_cma_and_stops_on_sigint(install, user_env):
-    proc = subprocess.Popen([str(exe(install, "pi2_learner", "learner")), "--ros-args", "-p", "variant:=pi2-cma"],
-                            env=user_env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    proc = subprocess.Popen(
+        [str(exe(install, "pi2_learner", "learner")), "--ros-args", "-p", "variant:=pi2-cma"],
+        env=user_env,
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
     seen = []
     try:
         lines = _lines(proc)
@@ -205,13 +238,21 @@ def test_learner_starts_with_pi2_cma_and_stops_on_sigint(install, user_env):
 
 
 # -- (d) the executor and the coordinator --------------------------------------------------------------
-@pytest.mark.parametrize("pkg,name,param,needles", [
-    ("dmp_executor", "executor", "task.kind:=spiral", ("task.kind", "spiral", "discrete", "rhythmic")),
-    ("pi2_learner", "coordinator", "retry_timeout:=-1.0", ("retry_timeout",)),
-])
+@pytest.mark.parametrize(
+    "pkg,name,param,needles",
+    [
+        ("dmp_executor", "executor", "task.kind:=spiral", ("task.kind", "spiral", "discrete", "rhythmic")),
+        ("pi2_learner", "coordinator", "retry_timeout:=-1.0", ("retry_timeout",)),
+    ],
+)
 def test_installed_node_refuses_a_bad_parameter_naming_it(install, user_env, pkg, name, param, needles):
-    p = subprocess.run([str(exe(install, pkg, name)), "--ros-args", "-p", param], env=user_env,
-                       capture_output=True, text=True, timeout=START_TIMEOUT)
+    p = subprocess.run(
+        [str(exe(install, pkg, name)), "--ros-args", "-p", param],
+        env=user_env,
+        capture_output=True,
+        text=True,
+        timeout=START_TIMEOUT,
+    )
     assert p.returncode != 0, p.stdout + p.stderr
     for needle in needles:
         assert needle in p.stderr, p.stderr

@@ -1,4 +1,5 @@
 """pi2_msgs_py.contract: round trips for every topic, validation errors, the id grammar."""
+
 import json
 import re
 
@@ -22,30 +23,63 @@ def _raises(match, fn, *args, **kwargs):
 
 # ------------------------------------------------------------------------------------------ ids
 
-@pytest.mark.parametrize("run,it,ro", [("a", 0, 0), ("A-z_09", 12, 3), ("x" * 64, 2**31 - 1, 5),
-                                       (RUN, np.int64(4), np.uint8(2))])
+
+@pytest.mark.parametrize(
+    "run,it,ro", [("a", 0, 0), ("A-z_09", 12, 3), ("x" * 64, 2**31 - 1, 5), (RUN, np.int64(4), np.uint8(2))]
+)
 def test_id_roundtrip(run, it, ro):
     text = contract.format_id(run, it, ro)
     assert text == f"{run}/{int(it)}/{int(ro)}"
     assert contract.parse_id(text) == (run, int(it), int(ro))
 
 
-@pytest.mark.parametrize("text", ["", "a/1", "a/1/2/3", "/1/2", "a b/1/2", "a.b/1/2", "a/-1/2",
-                                  "a/+1/2", "a/01/2", "a/1/02", "a/1/2 ", "a/1/2\n", "x" * 65 + "/1/2",
-                                  "a/2147483648/0", "a/0/99999999999", "ä/1/2", "a/1.0/2", 5, None])
+@pytest.mark.parametrize(
+    "text",
+    [
+        "",
+        "a/1",
+        "a/1/2/3",
+        "/1/2",
+        "a b/1/2",
+        "a.b/1/2",
+        "a/-1/2",
+        "a/+1/2",
+        "a/01/2",
+        "a/1/02",
+        "a/1/2 ",
+        "a/1/2\n",
+        "x" * 65 + "/1/2",
+        "a/2147483648/0",
+        "a/0/99999999999",
+        "ä/1/2",
+        "a/1.0/2",
+        5,
+        None,
+    ],
+)
 def test_parse_id_rejects(text):
     _raises("id", contract.parse_id, text)
 
 
-@pytest.mark.parametrize("args,match", [(("", 0, 0), "run"), (("a/b", 0, 0), "run"),
-                                        (("x" * 65, 0, 0), "run"), ((5, 0, 0), "run"),
-                                        (("a", -1, 0), "iteration"), (("a", 0, 2**31), "rollout"),
-                                        (("a", 1.0, 0), "iteration"), (("a", True, 0), "iteration")])
+@pytest.mark.parametrize(
+    "args,match",
+    [
+        (("", 0, 0), "run"),
+        (("a/b", 0, 0), "run"),
+        (("x" * 65, 0, 0), "run"),
+        ((5, 0, 0), "run"),
+        (("a", -1, 0), "iteration"),
+        (("a", 0, 2**31), "rollout"),
+        (("a", 1.0, 0), "iteration"),
+        (("a", True, 0), "iteration"),
+    ],
+)
 def test_format_id_rejects(args, match):
     _raises(match, contract.format_id, *args)
 
 
 # ------------------------------------------------------------------------------------- rollouts
+
 
 def test_rollouts_constant_roundtrip():
     s = np.random.default_rng(0).normal(size=(10, 4))
@@ -60,8 +94,7 @@ def test_rollouts_constant_roundtrip():
 def test_rollouts_per_step_roundtrip():
     s = np.random.default_rng(1).normal(size=(5, 7, 3))
     b = contract.encode_rollouts(run=RUN, iteration=0, samples=s)
-    assert cdr.decode_float64_multiarray(b)[0] == [(f"{RUN}/0/0", 5, 105), ("step", 7, 21),
-                                                   ("theta", 3, 3)]
+    assert cdr.decode_float64_multiarray(b)[0] == [(f"{RUN}/0/0", 5, 105), ("step", 7, 21), ("theta", 3, 3)]
     r = contract.decode_rollouts(b, n_steps=7)
     assert r.per_step and r.samples.shape == (5, 7, 3)
     np.testing.assert_array_equal(r.samples, s)
@@ -72,10 +105,15 @@ def test_rollouts_per_step_roundtrip():
 
 
 def test_rollouts_encode_rejects():
-    for samples, match in [(np.zeros(3), "2-D or 3-D"), (np.zeros((2, 2, 2, 2)), "2-D or 3-D"),
-                           (np.zeros((0, 3)), "empty"), (np.zeros((2, 0)), "empty"),
-                           (np.array([[1.0, np.nan]]), "non-finite"),
-                           (np.array([[1.0, np.inf]]), "non-finite"), ([["a"]], "float64")]:
+    for samples, match in [
+        (np.zeros(3), "2-D or 3-D"),
+        (np.zeros((2, 2, 2, 2)), "2-D or 3-D"),
+        (np.zeros((0, 3)), "empty"),
+        (np.zeros((2, 0)), "empty"),
+        (np.array([[1.0, np.nan]]), "non-finite"),
+        (np.array([[1.0, np.inf]]), "non-finite"),
+        ([["a"]], "float64"),
+    ]:
         _raises(match, contract.encode_rollouts, run=RUN, iteration=0, samples=samples)
     _raises("run", contract.encode_rollouts, run="bad run", iteration=0, samples=np.zeros((1, 1)))
 
@@ -90,24 +128,30 @@ def test_rollouts_decode_rejects():
         (_ma(good_dims[:2], np.zeros(6)), "expected 3 layout dims, got 2"),
         (_ma([("x", 2, 6)] + good_dims[1:], np.zeros(6)), r"dim\[0\].label: id 'x'"),
         (_ma([(f"{RUN}/1/1", 2, 6)] + good_dims[1:], np.zeros(6)), "id rollout is 1, expected 0"),
-        (_ma([good_dims[0], ("steps", 1, 3), good_dims[2]], np.zeros(6)),
-         r"dim\[1\].label is 'steps', expected 'step'"),
+        (
+            _ma([good_dims[0], ("steps", 1, 3), good_dims[2]], np.zeros(6)),
+            r"dim\[1\].label is 'steps', expected 'step'",
+        ),
         (_ma(good_dims[:2] + [("theta", 3, 4)], np.zeros(6)), r"dim\[2\].stride is 4, expected 3"),
         (_ma([(f"{RUN}/1/0", 2, 7)] + good_dims[1:], np.zeros(6)), r"dim\[0\].stride is 7"),
         (_ma([(f"{RUN}/1/0", 0, 0), ("step", 1, 3), ("theta", 3, 3)], []), r"dim\[0\].*size 0"),
         (_ma(good_dims, [0, 0, np.nan, 0, 0, 0]), "non-finite value nan at index .2"),
-        (_ma([(f"{RUN}/1/0", 2**31, 2**32 - 2), ("step", 1, 3), ("theta", 3, 3)], np.zeros(6)),
-         "stride"),
+        (_ma([(f"{RUN}/1/0", 2**31, 2**32 - 2), ("step", 1, 3), ("theta", 3, 3)], np.zeros(6)), "stride"),
         (b"\x00\x01\x00\x00\x01", "malformed CDR"),
         (b"garbage!" * 3, "malformed CDR"),
     ]
     for buf, match in bad:
         _raises(match, contract.decode_rollouts, buf)
-    _raises("number of parameters .theta size. is 3, expected 4",
-            contract.decode_rollouts, _ma(good_dims, np.zeros(6)), n_params=4)
+    _raises(
+        "number of parameters .theta size. is 3, expected 4",
+        contract.decode_rollouts,
+        _ma(good_dims, np.zeros(6)),
+        n_params=4,
+    )
 
 
 # ----------------------------------------------------------------------------------------- costs
+
 
 def test_costs_roundtrip():
     c = np.random.default_rng(2).random((3, 20))
@@ -117,14 +161,15 @@ def test_costs_roundtrip():
     assert (chunk.run, chunk.iteration, chunk.first, chunk.rollouts) == (RUN, 5, 6, range(6, 9))
     np.testing.assert_array_equal(chunk.costs, c)
     _raises("number of steps is 20, expected 21", contract.decode_costs, b, n_steps=21)
-    _raises("non-finite", contract.encode_costs, run=RUN, iteration=0, first=0,
-            costs=np.array([[1.0, np.nan]]))
+    _raises("non-finite", contract.encode_costs, run=RUN, iteration=0, first=0, costs=np.array([[1.0, np.nan]]))
     _raises("2-D", contract.encode_costs, run=RUN, iteration=0, first=0, costs=np.zeros(3))
     _raises("rollout", contract.encode_costs, run=RUN, iteration=0, first=-1, costs=np.zeros((1, 1)))
-    _raises(r"dim\[1\].label is 'theta'", contract.decode_costs,
-            _ma([(f"{RUN}/0/0", 1, 1), ("theta", 1, 1)], [0.0]))
-    _raises("expected 2 layout dims", contract.decode_costs,
-            contract.encode_rollouts(run=RUN, iteration=0, samples=np.zeros((1, 1))))
+    _raises(r"dim\[1\].label is 'theta'", contract.decode_costs, _ma([(f"{RUN}/0/0", 1, 1), ("theta", 1, 1)], [0.0]))
+    _raises(
+        "expected 2 layout dims",
+        contract.decode_costs,
+        contract.encode_rollouts(run=RUN, iteration=0, samples=np.zeros((1, 1))),
+    )
 
 
 def test_iteration_costs_roundtrip():
@@ -133,13 +178,13 @@ def test_iteration_costs_roundtrip():
     ic = contract.decode_iteration_costs(b, n_rollouts=10, n_steps=4)
     assert (ic.run, ic.iteration) == (RUN, 9)
     np.testing.assert_array_equal(ic.costs, c)
-    _raises("number of rollouts is 10, expected 11", contract.decode_iteration_costs, b,
-            n_rollouts=11)
+    _raises("number of rollouts is 10, expected 11", contract.decode_iteration_costs, b, n_rollouts=11)
     chunk = contract.encode_costs(run=RUN, iteration=9, first=2, costs=c)
     _raises("id rollout is 2, expected 0", contract.decode_iteration_costs, chunk)
 
 
 # -------------------------------------------------------------------------------------- requests
+
 
 def test_rollout_request_roundtrip():
     b = contract.encode_rollout_request(run=RUN, iteration=2, executor="robot_1-ab", rollouts=[7, 0, np.int32(3)])
@@ -150,16 +195,26 @@ def test_rollout_request_roundtrip():
 
 
 def test_rollout_request_rejects():
-    for rollouts, match in [([], "no rollouts"), ([1, 1], "duplicate"), ([-1], r"outside \[0"),
-                            ([2**31], r"outside \[0"), ([1.5], "integer"), ([True], "bool"),
-                            ("12", "sequence")]:
+    for rollouts, match in [
+        ([], "no rollouts"),
+        ([1, 1], "duplicate"),
+        ([-1], r"outside \[0"),
+        ([2**31], r"outside \[0"),
+        ([1.5], "integer"),
+        ([True], "bool"),
+        ("12", "sequence"),
+    ]:
         _raises(match, contract.encode_rollout_request, run=RUN, iteration=0, executor="e", rollouts=rollouts)
     for who in ["", "a b", "x" * 65, None]:
         _raises("executor", contract.encode_rollout_request, run=RUN, iteration=0, executor=who, rollouts=[1])
     ident = f"{RUN}/0/0"
-    for data, match in [([1.5], "1.5 is not an integer"), ([-1.0], "-1 is outside"),
-                        ([2.0**31], "2147483648 is outside"), ([1.0, 1.0], "duplicate"),
-                        ([np.inf], "non-finite")]:
+    for data, match in [
+        ([1.5], "1.5 is not an integer"),
+        ([-1.0], "-1 is outside"),
+        ([2.0**31], "2147483648 is outside"),
+        ([1.0, 1.0], "duplicate"),
+        ([np.inf], "non-finite"),
+    ]:
         _raises(match, contract.decode_rollout_request, _ma([(ident, len(data), len(data)), ("e", 1, 1)], data))
     _raises("executor", contract.decode_rollout_request, _ma([(ident, 1, 1), ("no/slash", 1, 1)], [1.0]))
     _raises("expected 2 layout dims", contract.decode_rollout_request, _ma([(ident, 1, 1)], [1.0]))
@@ -169,27 +224,37 @@ def test_executor_ready_roundtrip_and_rejects():
     b = contract.encode_executor_ready(run=RUN, iteration=4, executor="ex-0", batch=np.int64(5))
     assert cdr.decode_float64_multiarray(b)[0] == [(f"{RUN}/4/0", 1, 1), ("ex-0", 1, 1)]
     assert contract.decode_executor_ready(b) == contract.ExecutorReady(run=RUN, iteration=4, executor="ex-0", batch=5)
-    assert contract.decode_executor_ready(
-        contract.encode_executor_ready(run=RUN, iteration=0, executor="e")).batch == 0
+    assert contract.decode_executor_ready(contract.encode_executor_ready(run=RUN, iteration=0, executor="e")).batch == 0
     for batch, match in [(-1, "outside"), (1.5, "integer"), (True, "bool")]:
         _raises(match, contract.encode_executor_ready, run=RUN, iteration=0, executor="e", batch=batch)
     _raises("executor", contract.encode_executor_ready, run=RUN, iteration=0, executor="a/b")
     ident = f"{RUN}/0/0"
     for data, match in [([0.5], "batch 0.5"), ([-2.0], "batch -2.0"), ([2.0**31], "batch")]:
         _raises(match, contract.decode_executor_ready, _ma([(ident, 1, 1), ("e", 1, 1)], data))
-    _raises("dim\\[0\\] size is 2, expected 1", contract.decode_executor_ready,
-            _ma([(ident, 2, 2), ("e", 1, 1)], [1.0, 2.0]))
+    _raises(
+        "dim\\[0\\] size is 2, expected 1",
+        contract.decode_executor_ready,
+        _ma([(ident, 2, 2), ("e", 1, 1)], [1.0, 2.0]),
+    )
     _raises("expected 0", contract.decode_executor_ready, _ma([(f"{RUN}/0/3", 1, 1), ("e", 1, 1)], [1.0]))
 
 
 # ---------------------------------------------------------------------------------- trajectories
 
+
 def _traj(n=100, j=3, seed=4):
     rng = np.random.default_rng(seed)
-    return dict(run=RUN, iteration=11, rollout=4, stamp_ns=1_700_000_000_000_000_001,
-                joint_names=[f"j{i}" for i in range(j)], times=np.arange(n) / 100,
-                positions=rng.normal(size=(n, j)), velocities=rng.normal(size=(n, j)),
-                accelerations=rng.normal(size=(n, j)))
+    return dict(
+        run=RUN,
+        iteration=11,
+        rollout=4,
+        stamp_ns=1_700_000_000_000_000_001,
+        joint_names=[f"j{i}" for i in range(j)],
+        times=np.arange(n) / 100,
+        positions=rng.normal(size=(n, j)),
+        velocities=rng.normal(size=(n, j)),
+        accelerations=rng.normal(size=(n, j)),
+    )
 
 
 def test_trajectory_roundtrip():
@@ -207,13 +272,13 @@ def test_trajectory_without_derivatives():
     tr = contract.decode_trajectory(contract.encode_trajectory(**kw))
     assert tr.velocities.shape == (5, 0) and tr.accelerations.shape == (5, 0)
     del kw["velocities"], kw["accelerations"]  # they default to None
-    assert contract.encode_trajectory(**kw) == contract.encode_trajectory(
-        **kw, velocities=None, accelerations=None)
+    assert contract.encode_trajectory(**kw) == contract.encode_trajectory(**kw, velocities=None, accelerations=None)
 
 
 def test_trajectory_readable_by_rclpy():
     from rclpy.serialization import deserialize_message
     from trajectory_msgs.msg import JointTrajectory
+
     kw = _traj()
     msg = deserialize_message(contract.encode_trajectory(**kw), JointTrajectory)
     assert isinstance(msg, JointTrajectory)
@@ -229,37 +294,45 @@ def test_trajectory_readable_by_rclpy():
     assert ns == [k * 10_000_000 for k in range(100)]
 
 
-@pytest.mark.parametrize("change,match", [
-    ({"joint_names": ["a", "b"]}, r"positions has shape \(100, 3\), expected \(100, 2\)"),
-    ({"joint_names": ["a", "a", "b"]}, "duplicate joint names"),
-    ({"joint_names": ["a", "", "b"]}, "joint name '' is not"),
-    ({"joint_names": "abc"}, "single string"),
-    ({"joint_names": []}, "no joint names"),
-    ({"times": np.zeros(0), "positions": np.zeros((0, 3)), "velocities": None,
-      "accelerations": None}, "no points"),
-    ({"times": np.arange(100) / 100 - 0.5}, "negative"),
-    ({"times": np.r_[0.0, np.zeros(99) + 1]}, "not strictly increasing at index 2"),
-    ({"times": np.r_[0.0, 1e-10, np.arange(2, 100)]}, "closer than 1 ns"),
-    ({"times": np.r_[np.arange(99) / 100, np.nan]}, "times: non-finite"),
-    ({"times": np.arange(100) + 2.0**31 - 99}, "does not fit"),
-    ({"times": np.zeros((100, 1))}, "1-D"),
-    ({"positions": np.zeros((99, 3))}, "positions has shape"),
-    ({"velocities": np.zeros((100, 2))}, "velocities has shape"),
-    ({"accelerations": np.full((100, 3), np.inf)}, "accelerations: non-finite"),
-    ({"stamp_ns": -1}, "stamp_ns"),
-    ({"stamp_ns": 1.0}, "stamp_ns must be an integer"),
-    ({"rollout": -2}, "rollout"),
-    ({"run": "a/b"}, "run"),
-])
+@pytest.mark.parametrize(
+    "change,match",
+    [
+        ({"joint_names": ["a", "b"]}, r"positions has shape \(100, 3\), expected \(100, 2\)"),
+        ({"joint_names": ["a", "a", "b"]}, "duplicate joint names"),
+        ({"joint_names": ["a", "", "b"]}, "joint name '' is not"),
+        ({"joint_names": "abc"}, "single string"),
+        ({"joint_names": []}, "no joint names"),
+        ({"times": np.zeros(0), "positions": np.zeros((0, 3)), "velocities": None, "accelerations": None}, "no points"),
+        ({"times": np.arange(100) / 100 - 0.5}, "negative"),
+        ({"times": np.r_[0.0, np.zeros(99) + 1]}, "not strictly increasing at index 2"),
+        ({"times": np.r_[0.0, 1e-10, np.arange(2, 100)]}, "closer than 1 ns"),
+        ({"times": np.r_[np.arange(99) / 100, np.nan]}, "times: non-finite"),
+        ({"times": np.arange(100) + 2.0**31 - 99}, "does not fit"),
+        ({"times": np.zeros((100, 1))}, "1-D"),
+        ({"positions": np.zeros((99, 3))}, "positions has shape"),
+        ({"velocities": np.zeros((100, 2))}, "velocities has shape"),
+        ({"accelerations": np.full((100, 3), np.inf)}, "accelerations: non-finite"),
+        ({"stamp_ns": -1}, "stamp_ns"),
+        ({"stamp_ns": 1.0}, "stamp_ns must be an integer"),
+        ({"rollout": -2}, "rollout"),
+        ({"run": "a/b"}, "run"),
+    ],
+)
 def test_trajectory_encode_rejects(change, match):
     _raises(match, contract.encode_trajectory, **{**_traj(), **change})
 
 
 def test_trajectory_decode_rejects():
     def raw(**kw):
-        base = dict(stamp_ns=1, frame_id=f"{RUN}/0/1", joint_names=["a", "b"],
-                    times=np.arange(3) * 0.1, positions=np.zeros((3, 2)))
+        base = dict(
+            stamp_ns=1,
+            frame_id=f"{RUN}/0/1",
+            joint_names=["a", "b"],
+            times=np.arange(3) * 0.1,
+            positions=np.zeros((3, 2)),
+        )
         return cdr.encode_joint_trajectory(**{**base, **kw})
+
     contract.decode_trajectory(raw())
     for buf, match in [
         (raw(frame_id="map"), "header.frame_id: id 'map'"),
@@ -280,16 +353,19 @@ def test_trajectory_decode_rejects():
 
 # ------------------------------------------------------------------------- learned cost, progress
 
+
 def test_learned_cost_roundtrip():
     b = contract.encode_learned_cost(run=RUN, iteration=8, cost=np.float64(12.5))
     assert cdr.decode_float64_multiarray(b)[0] == [(f"{RUN}/8/0", 1, 1), ("value", 1, 1)]
     assert contract.decode_learned_cost(b) == contract.LearnedCost(RUN, 8, 12.5)
     _raises("not finite", contract.encode_learned_cost, run=RUN, iteration=0, cost=np.nan)
     _raises("real number", contract.encode_learned_cost, run=RUN, iteration=0, cost="x")
-    _raises(r"layout sizes are \[1, 3\], expected \[1, 1\]", contract.decode_learned_cost,
-            contract.encode_progress(run=RUN, iteration=0, cost=1, exploration=1, best_cost=1))
-    _raises("non-finite", contract.decode_learned_cost,
-            _ma([(f"{RUN}/0/0", 1, 1), ("value", 1, 1)], [np.inf]))
+    _raises(
+        r"layout sizes are \[1, 3\], expected \[1, 1\]",
+        contract.decode_learned_cost,
+        contract.encode_progress(run=RUN, iteration=0, cost=1, exploration=1, best_cost=1),
+    )
+    _raises("non-finite", contract.decode_learned_cost, _ma([(f"{RUN}/0/0", 1, 1), ("value", 1, 1)], [np.inf]))
 
 
 def test_progress_roundtrip():
@@ -297,17 +373,38 @@ def test_progress_roundtrip():
     dims, _, data = cdr.decode_float64_multiarray(b)
     assert dims == [(f"{RUN}/3/0", 1, 3), ("value", 3, 3)] and data.tolist() == [5.0, 0.25, 4.0]
     assert contract.decode_progress(b) == contract.Progress(RUN, 3, 5.0, 0.25, 4.0)
-    _raises("exploration = -1.0 is negative", contract.encode_progress, run=RUN, iteration=0,
-            cost=1, exploration=-1, best_cost=1)
-    _raises("best_cost = inf is not finite", contract.encode_progress, run=RUN, iteration=0,
-            cost=1, exploration=1, best_cost=np.inf)
-    _raises("exploration = -2.0 is negative", contract.decode_progress,
-            _ma([(f"{RUN}/0/0", 1, 3), ("value", 3, 3)], [1, -2, 3]))
-    _raises(r"dim\[1\].label is 'values'", contract.decode_progress,
-            _ma([(f"{RUN}/0/0", 1, 3), ("values", 3, 3)], [1, 2, 3]))
+    _raises(
+        "exploration = -1.0 is negative",
+        contract.encode_progress,
+        run=RUN,
+        iteration=0,
+        cost=1,
+        exploration=-1,
+        best_cost=1,
+    )
+    _raises(
+        "best_cost = inf is not finite",
+        contract.encode_progress,
+        run=RUN,
+        iteration=0,
+        cost=1,
+        exploration=1,
+        best_cost=np.inf,
+    )
+    _raises(
+        "exploration = -2.0 is negative",
+        contract.decode_progress,
+        _ma([(f"{RUN}/0/0", 1, 3), ("value", 3, 3)], [1, -2, 3]),
+    )
+    _raises(
+        r"dim\[1\].label is 'values'",
+        contract.decode_progress,
+        _ma([(f"{RUN}/0/0", 1, 3), ("values", 3, 3)], [1, 2, 3]),
+    )
 
 
 # ----------------------------------------------------------------------------------------- status
+
 
 def test_status_roundtrip():
     st = {"run": RUN, "state": "running", "iteration": 4, "variant": "PI2-CMA", "extra": [1, 2.5]}
@@ -319,29 +416,40 @@ def test_status_roundtrip():
         assert contract.decode_status(b)["state"] == state
 
 
-@pytest.mark.parametrize("status,match", [
-    ([], "JSON object"), ({"state": "running"}, "missing key 'run'"),
-    ({"run": "r"}, "missing key 'state'"), ({"run": "r r", "state": "done"}, "run 'r r'"),
-    ({"run": "r", "state": "paused"}, "state 'paused' is not one of"),
-    ({"run": "r", "state": "done", "x": float("nan")}, "not JSON-serialisable"),
-    ({"run": "r", "state": "done", "x": object()}, "not JSON-serialisable"),
-])
+@pytest.mark.parametrize(
+    "status,match",
+    [
+        ([], "JSON object"),
+        ({"state": "running"}, "missing key 'run'"),
+        ({"run": "r"}, "missing key 'state'"),
+        ({"run": "r r", "state": "done"}, "run 'r r'"),
+        ({"run": "r", "state": "paused"}, "state 'paused' is not one of"),
+        ({"run": "r", "state": "done", "x": float("nan")}, "not JSON-serialisable"),
+        ({"run": "r", "state": "done", "x": object()}, "not JSON-serialisable"),
+    ],
+)
 def test_status_encode_rejects(status, match):
     _raises(match, contract.encode_status, status)
 
 
-@pytest.mark.parametrize("text,match", [
-    ("not json", "invalid JSON"), ('["run", "state"]', "JSON object"),
-    ('{"run": "r", "state": "done", "x": NaN}', "NaN is not allowed"),
-    ('{"run": "r"}', "missing key 'state'"), ('{"run": 3, "state": "done"}', "run 3"),
-    ("[" * 100000, "invalid JSON|nested too deeply"),
-])
+@pytest.mark.parametrize(
+    "text,match",
+    [
+        ("not json", "invalid JSON"),
+        ('["run", "state"]', "JSON object"),
+        ('{"run": "r", "state": "done", "x": NaN}', "NaN is not allowed"),
+        ('{"run": "r"}', "missing key 'state'"),
+        ('{"run": 3, "state": "done"}', "run 3"),
+        ("[" * 100000, "invalid JSON|nested too deeply"),
+    ],
+)
 def test_status_decode_rejects(text, match):
     _raises(match, contract.decode_status, cdr.encode_string(text))
     _raises("malformed CDR", contract.decode_status, b"\x00\x01\x00\x00\xff\xff\xff\xff")
 
 
 # ------------------------------------------------------------------------------- topics, robustness
+
 
 def test_topics_table():
     names = [t.name for t in topics.ALL_TOPICS]
@@ -363,8 +471,10 @@ def test_joint_state_and_clock_round_trip_and_checks():
     from rclpy.serialization import deserialize_message, serialize_message
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
-    data = contract.encode_joint_state(stamp_ns=12_345_000_001, names=["b", "a", "extra"],
-                                       positions=[1.0, 2.0, 3.5], velocities=[0.1, 0.2, 0.3])
+
+    data = contract.encode_joint_state(
+        stamp_ns=12_345_000_001, names=["b", "a", "extra"], positions=[1.0, 2.0, 3.5], velocities=[0.1, 0.2, 0.3]
+    )
     msg = deserialize_message(data, JointState)  # rclpy reads our bytes
     assert list(msg.name) == ["b", "a", "extra"] and list(msg.velocity) == [0.1, 0.2, 0.3]
     assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (12, 345000001) and len(msg.effort) == 0
@@ -372,11 +482,17 @@ def test_joint_state_and_clock_round_trip_and_checks():
     back = contract.decode_joint_state(serialize_message(msg))  # and we read rclpy's (with its junk tail)
     assert back.stamp_ns == 12_345_000_001 and back.names == ("b", "a", "extra")
     np.testing.assert_array_equal(back.efforts, [4.0, 5.0, 6.0])
-    _raises("2 position values for 3 joints", contract.decode_joint_state,
-            serialize_message(JointState(name=["a", "b", "c"], position=[1.0, 2.0])))
-    _raises("non-finite", contract.decode_joint_state,
-            serialize_message(JointState(name=["a"], position=[float("nan")])))
-    _raises("duplicate", contract.decode_joint_state, serialize_message(JointState(name=["a", "a"], position=[1., 2.])))
+    _raises(
+        "2 position values for 3 joints",
+        contract.decode_joint_state,
+        serialize_message(JointState(name=["a", "b", "c"], position=[1.0, 2.0])),
+    )
+    _raises(
+        "non-finite", contract.decode_joint_state, serialize_message(JointState(name=["a"], position=[float("nan")]))
+    )
+    _raises(
+        "duplicate", contract.decode_joint_state, serialize_message(JointState(name=["a", "a"], position=[1.0, 2.0]))
+    )
     _raises("malformed CDR", contract.decode_joint_state, b"\x00\x01\x00\x00\xff")
     clock = deserialize_message(contract.encode_clock(7_000_000_123), Clock)
     assert (clock.clock.sec, clock.clock.nanosec) == (7, 123)
@@ -385,7 +501,9 @@ def test_joint_state_and_clock_round_trip_and_checks():
 
 def test_qos_profiles_and_dict():
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
+
     from pi2_msgs_py import qos
+
     assert qos.LATCHED.history == HistoryPolicy.KEEP_LAST and qos.LATCHED.depth == 1
     assert qos.LATCHED.reliability == ReliabilityPolicy.RELIABLE
     assert qos.LATCHED.durability == DurabilityPolicy.TRANSIENT_LOCAL
@@ -395,20 +513,42 @@ def test_qos_profiles_and_dict():
     assert qos.qos_for(topics.ROLLOUTS) is qos.LATCHED and qos.qos_for("WORK") is qos.WORK
     # the contract's profiles as a recording stores them (pi2_recording.qos_yaml, the one serializer)
     from pi2_recording.qos_yaml import normalize_qos, qos_profile_to_dict
+
     inf = {"sec": 9223372036, "nsec": 854775807}
     assert qos_profile_to_dict(qos.LATCHED) == {
-        "history": 1, "depth": 1, "reliability": 1, "durability": 1, "deadline": inf,
-        "lifespan": inf, "liveliness": 1, "liveliness_lease_duration": inf,
-        "avoid_ros_namespace_conventions": False}
+        "history": 1,
+        "depth": 1,
+        "reliability": 1,
+        "durability": 1,
+        "deadline": inf,
+        "lifespan": inf,
+        "liveliness": 1,
+        "liveliness_lease_duration": inf,
+        "avoid_ros_namespace_conventions": False,
+    }
     d = qos_profile_to_dict(qos.WORK)
     assert (d["history"], d["depth"], d["reliability"], d["durability"]) == (2, 0, 1, 2)
-    assert list(d) == ["history", "depth", "reliability", "durability", "deadline", "lifespan",
-                       "liveliness", "liveliness_lease_duration", "avoid_ros_namespace_conventions"]
+    assert list(d) == [
+        "history",
+        "depth",
+        "reliability",
+        "durability",
+        "deadline",
+        "lifespan",
+        "liveliness",
+        "liveliness_lease_duration",
+        "avoid_ros_namespace_conventions",
+    ]
     names = normalize_qos(qos.LATCHED)
     assert (names["history"], names["reliability"], names["durability"], names["liveliness"]) == (
-        "keep_last", "reliable", "transient_local", "automatic")
+        "keep_last",
+        "reliable",
+        "transient_local",
+        "automatic",
+    )
     from rclpy.duration import Duration
     from rclpy.qos import QoSProfile
+
     p = QoSProfile(depth=5, deadline=Duration(seconds=1, nanoseconds=5))
     assert qos_profile_to_dict(p)["deadline"] == {"sec": 1, "nsec": 5}
 
@@ -418,19 +558,14 @@ def test_all_decoders_only_raise_message_error():
     rng = np.random.default_rng(7)
     enc = contract
     msgs = [
-        (enc.decode_rollouts,
-         enc.encode_rollouts(run=RUN, iteration=1, samples=rng.normal(size=(4, 2, 3)))),
-        (enc.decode_costs,
-         enc.encode_costs(run=RUN, iteration=1, first=2, costs=rng.random((2, 5)))),
-        (enc.decode_iteration_costs,
-         enc.encode_iteration_costs(run=RUN, iteration=1, costs=rng.random((3, 4)))),
-        (enc.decode_rollout_request,
-         enc.encode_rollout_request(run=RUN, iteration=1, executor="ex", rollouts=[3, 1])),
+        (enc.decode_rollouts, enc.encode_rollouts(run=RUN, iteration=1, samples=rng.normal(size=(4, 2, 3)))),
+        (enc.decode_costs, enc.encode_costs(run=RUN, iteration=1, first=2, costs=rng.random((2, 5)))),
+        (enc.decode_iteration_costs, enc.encode_iteration_costs(run=RUN, iteration=1, costs=rng.random((3, 4)))),
+        (enc.decode_rollout_request, enc.encode_rollout_request(run=RUN, iteration=1, executor="ex", rollouts=[3, 1])),
         (enc.decode_executor_ready, enc.encode_executor_ready(run=RUN, iteration=1, executor="ex", batch=2)),
         (enc.decode_trajectory, enc.encode_trajectory(**_traj(n=10, j=2))),
         (enc.decode_learned_cost, enc.encode_learned_cost(run=RUN, iteration=1, cost=2.0)),
-        (enc.decode_progress,
-         enc.encode_progress(run=RUN, iteration=1, cost=1, exploration=2, best_cost=0)),
+        (enc.decode_progress, enc.encode_progress(run=RUN, iteration=1, cost=1, exploration=2, best_cost=0)),
         (enc.decode_status, enc.encode_status({"run": RUN, "state": "done"})),
     ]
     for decode, msg in msgs:
@@ -464,8 +599,9 @@ def test_joint_state_fast_paths_equal_the_general_ones():
     for i in range(4):
         q, v, e = rng.normal(size=(3, 3))
         data = enc.encode(123_456_789_012 + i, q, v, e)
-        assert data == cdr.encode_joint_state(stamp_ns=123_456_789_012 + i, names=names, positions=q,
-                                              velocities=v, efforts=e)
+        assert data == cdr.encode_joint_state(
+            stamp_ns=123_456_789_012 + i, names=names, positions=q, velocities=v, efforts=e
+        )
         d = read(data)
         assert d.stamp_ns == 123_456_789_012 + i and d.names == tuple(names)
         np.testing.assert_array_equal(d.positions, q)

@@ -1,10 +1,21 @@
 """The coordinator's protocol (pi2_learner.coordination) without DDS: one test per rule, times passed in."""
+
 from __future__ import annotations
 
 import numpy as np
 
-from pi2_learner.coordination import (LEARNED_WAIT, CoordinatorProtocol, Drop, EarlyMessages, LearnedSequencer,
-                                      PublishLearned, RequestRollouts, RetryNotice, SendIterationCosts, Iteration)
+from pi2_learner.coordination import (
+    LEARNED_WAIT,
+    CoordinatorProtocol,
+    Drop,
+    EarlyMessages,
+    Iteration,
+    LearnedSequencer,
+    PublishLearned,
+    RequestRollouts,
+    RetryNotice,
+    SendIterationCosts,
+)
 from pi2_msgs_py import contract as c
 
 RUN, N = "r1", 5
@@ -19,14 +30,23 @@ def costs(iteration: int, first: int, rows: np.ndarray, run: str = RUN) -> c.Cos
 
 
 def ready(iteration: int, executor: str = "e1", batch: int = 0, run: str = RUN) -> c.ExecutorReady:
-    return c.decode_executor_ready(c.encode_executor_ready(run=run, iteration=iteration, executor=executor,
-                                                           batch=batch))
+    return c.decode_executor_ready(
+        c.encode_executor_ready(run=run, iteration=iteration, executor=executor, batch=batch)
+    )
 
 
 def trajectory(iteration: int, rollout: int = 0, run: str = RUN) -> tuple[c.Trajectory, bytes]:
-    data = c.encode_trajectory(run=run, iteration=iteration, rollout=rollout, stamp_ns=1, joint_names=["a"],
-                               times=np.array([0.5, 1.0]), positions=np.zeros((2, 1)),
-                               velocities=np.zeros((2, 1)), accelerations=np.zeros((2, 1)))
+    data = c.encode_trajectory(
+        run=run,
+        iteration=iteration,
+        rollout=rollout,
+        stamp_ns=1,
+        joint_names=["a"],
+        times=np.array([0.5, 1.0]),
+        positions=np.zeros((2, 1)),
+        velocities=np.zeros((2, 1)),
+        accelerations=np.zeros((2, 1)),
+    )
     return c.decode_trajectory(data), data
 
 
@@ -74,9 +94,11 @@ def test_other_runs_are_dropped_once_a_run_is_served():
     p = CoordinatorProtocol()
     p.on_rollouts(rollouts(0), now=0.0)
     assert p.run_id == RUN
-    for out in (p.on_rollouts(rollouts(1, run="other"), now=0.1),
-                p.on_costs(costs(0, 0, matrix(1), run="other"), now=0.1),
-                p.on_ready(ready(0, run="other"), now=0.1)):
+    for out in (
+        p.on_rollouts(rollouts(1, run="other"), now=0.1),
+        p.on_costs(costs(0, 0, matrix(1), run="other"), now=0.1),
+        p.on_ready(ready(0, run="other"), now=0.1),
+    ):
         assert [(d.reason, d.detail) for d in of(Drop, out)] == [("unknown run", "other")]
     assert p.open.iteration == 0
     given = CoordinatorProtocol(run_id="mine")

@@ -1,15 +1,16 @@
 """Cost plug-ins (cost_plugins.py), the one table of task fields (task.py), the composable cost
 terms (cost_terms.py, weighted_terms.py) and the example task config/reach_around_2d.yaml."""
+
 from __future__ import annotations
 
 import textwrap
 from importlib import metadata
 from pathlib import Path
 
+import core_helpers as H
 import numpy as np
 import pytest
 
-import core_helpers as H
 from dmp_executor import AmplitudeCost, ViaPointCost
 from dmp_executor.cost_plugins import ENTRY_POINT_GROUP, registered_costs
 from dmp_executor.cost_terms import box_hinge, magnitude_hinge, region_hinge
@@ -36,12 +37,23 @@ def test_paper_config_files_name_their_cost_and_cost_what_the_classes_cost(name)
     assert task.to_params()["task.cost"] == task.cost_name
     p = task.params
     if task.kind == "discrete":  # the class constructed directly, as before the plug-ins
-        direct = ViaPointCost(via_point=p["via_point"], via_time=p["via_time"], times=task.dmp.times,
-                              q_e=p["q_e"], r_e=p["r_e"], penalty=p["penalty"])
+        direct = ViaPointCost(
+            via_point=p["via_point"],
+            via_time=p["via_time"],
+            times=task.dmp.times,
+            q_e=p["q_e"],
+            r_e=p["r_e"],
+            penalty=p["penalty"],
+        )
     else:
-        direct = AmplitudeCost(baseline=p["baseline"], amplitude=p["amplitude"],
-                               phases=task.dmp.phase(task.dmp.times), q_e=p["q_e"], r_e=p["r_e"],
-                               penalty=p["penalty"])
+        direct = AmplitudeCost(
+            baseline=p["baseline"],
+            amplitude=p["amplitude"],
+            phases=task.dmp.phase(task.dmp.times),
+            q_e=p["q_e"],
+            r_e=p["r_e"],
+            penalty=p["penalty"],
+        )
     for theta in _thetas(task):
         r, c = task.evaluate(theta)
         np.testing.assert_array_equal(c, direct(r, theta))
@@ -59,8 +71,12 @@ def test_builtin_costs_are_registered_as_entry_points():
 
 def test_one_table_has_every_field_and_the_paper_defaults():
     by = {f.name: f for f in TASK_FIELDS}
-    assert (by["n_kernels"].default, by["n_steps"].default, by["q_e"].default, by["penalty"].default) == \
-        (10, 100, 1000.0, 1e10)
+    assert (by["n_kernels"].default, by["n_steps"].default, by["q_e"].default, by["penalty"].default) == (
+        10,
+        100,
+        1000.0,
+        1e10,
+    )
     assert by["via_point"].required and by["via_point"].kinds == ("discrete",) and by["via_point"].cost_field
     for f in TASK_FIELDS:
         assert f.description and f.type in (str, int, float, list, "names")
@@ -127,7 +143,7 @@ def test_plugin_by_import_path_gets_its_parameters_and_round_trips(plugin):
     assert task.cost_name == "my_costs:Reach" and task.cost.weight == 1e4
     theta = _thetas(task)[0]
     r, c = task.evaluate(theta)
-    expected = 0.5 * (r.accelerations ** 2).sum(-1)
+    expected = 0.5 * (r.accelerations**2).sum(-1)
     expected[:, -1] += 1e4 * ((r.positions[:, -1] - [1.0, 0.5]) ** 2).sum(-1)
     np.testing.assert_allclose(c, expected, rtol=1e-12)
     again = Task.from_params(task.to_params())
@@ -138,22 +154,37 @@ def test_plugin_by_import_path_gets_its_parameters_and_round_trips(plugin):
     assert task.constraint_report(r.positions[0]) == {}
 
 
-@pytest.mark.parametrize("cost, params, pattern", [
-    ("no_such_module:Reach", {}, r"task\.cost 'no_such_module:Reach': cannot import module 'no_such_module'"),
-    ("my_costs:Missing", {}, r"module 'my_costs' has no 'Missing'"),
-    ("nonsense", {}, r"task\.cost 'nonsense' is neither a registered cost \(amplitude, terms, via_point"),
-    ("my_costs:Reach", {"target": [1.0, 0.5], "speed": 2.0}, r"cost 'my_costs:Reach' has no parameter\(s\) "
-                                                             r"task\.cost_params\.speed; it takes: .*weight"),
-    ("my_costs:Reach", {"target": "far"}, r"task\.cost_params\.target \(cost 'my_costs:Reach'\) must be a list"),
-    ("my_costs:Reach", {"target": [1.0, 0.5], "weight": -1.0}, r"task\.cost_params\.weight .* must lie in \[0"),
-    ("my_costs:Reach", {}, r"cost 'my_costs:Reach' refused its parameters: .*target"),
-    ("my_costs:Raises", {"target": [1.0, 0.5]}, r"cost 'my_costs:Raises' refused its parameters: target out of reach"),
-    ("my_costs:WrongShape", {"target": [1.0, 0.5]}, r"cost 'my_costs:WrongShape' returned ndarray of shape "
-                                                    r"\(1,\) .* must return \(K, N\) = \(1, 100\)"),
-    ("my_costs:Nan", {"target": [1.0, 0.5]}, r"cost 'my_costs:Nan' returned 1 NaN or inf value"),
-    ("my_costs:Batchy", {"target": [1.0, 0.5]}, r"cost 'my_costs:Batchy': rollout 0's costs change"),
-    ("amplitude", {}, r"task\.cost 'amplitude' is for rhythmic tasks, not discrete"),
-])
+@pytest.mark.parametrize(
+    "cost, params, pattern",
+    [
+        ("no_such_module:Reach", {}, r"task\.cost 'no_such_module:Reach': cannot import module 'no_such_module'"),
+        ("my_costs:Missing", {}, r"module 'my_costs' has no 'Missing'"),
+        ("nonsense", {}, r"task\.cost 'nonsense' is neither a registered cost \(amplitude, terms, via_point"),
+        (
+            "my_costs:Reach",
+            {"target": [1.0, 0.5], "speed": 2.0},
+            r"cost 'my_costs:Reach' has no parameter\(s\) "
+            r"task\.cost_params\.speed; it takes: .*weight",
+        ),
+        ("my_costs:Reach", {"target": "far"}, r"task\.cost_params\.target \(cost 'my_costs:Reach'\) must be a list"),
+        ("my_costs:Reach", {"target": [1.0, 0.5], "weight": -1.0}, r"task\.cost_params\.weight .* must lie in \[0"),
+        ("my_costs:Reach", {}, r"cost 'my_costs:Reach' refused its parameters: .*target"),
+        (
+            "my_costs:Raises",
+            {"target": [1.0, 0.5]},
+            r"cost 'my_costs:Raises' refused its parameters: target out of reach",
+        ),
+        (
+            "my_costs:WrongShape",
+            {"target": [1.0, 0.5]},
+            r"cost 'my_costs:WrongShape' returned ndarray of shape "
+            r"\(1,\) .* must return \(K, N\) = \(1, 100\)",
+        ),
+        ("my_costs:Nan", {"target": [1.0, 0.5]}, r"cost 'my_costs:Nan' returned 1 NaN or inf value"),
+        ("my_costs:Batchy", {"target": [1.0, 0.5]}, r"cost 'my_costs:Batchy': rollout 0's costs change"),
+        ("amplitude", {}, r"task\.cost 'amplitude' is for rhythmic tasks, not discrete"),
+    ],
+)
 def test_a_bad_cost_is_refused_at_construction_naming_it(plugin, cost, params, pattern):
     with pytest.raises(TaskError, match=pattern):
         Task.from_params(_own(cost, **params))
@@ -174,8 +205,9 @@ def test_hinges_against_their_closed_forms():
     ref = (np.maximum(v - (hi - m), 0) ** 2 + np.maximum((lo + m) - v, 0) ** 2).sum(-1)
     np.testing.assert_allclose(box_hinge(v, lo, hi, m), ref, rtol=1e-14)
     np.testing.assert_allclose(box_hinge(v, None, hi), (np.maximum(v - hi, 0) ** 2).sum(-1), rtol=1e-14)
-    np.testing.assert_allclose(magnitude_hinge(v, hi + 2, m), (np.maximum(np.abs(v) - (hi + 2 - m), 0) ** 2).sum(-1),
-                               rtol=1e-14)
+    np.testing.assert_allclose(
+        magnitude_hinge(v, hi + 2, m), (np.maximum(np.abs(v) - (hi + 2 - m), 0) ** 2).sum(-1), rtol=1e-14
+    )
     inside = np.zeros((1, 1, 3))
     assert box_hinge(inside, lo, hi, m)[0, 0] == 0.0
     c, r = np.array([0.2, 0.0, 0.0]), np.array([0.5, 1.0, 2.0])
@@ -186,24 +218,44 @@ def test_hinges_against_their_closed_forms():
 
 def _terms_task(**cost_params):
     p = _own("terms", **cost_params)
-    p.update({"task.position_min": [-0.1, -0.1], "task.position_max": [1.05, 1.05], "task.velocity_max": [4.0, 4.0],
-              "task.acceleration_max": [60.0, 60.0]})
+    p.update(
+        {
+            "task.position_min": [-0.1, -0.1],
+            "task.position_max": [1.05, 1.05],
+            "task.velocity_max": [4.0, 4.0],
+            "task.acceleration_max": [60.0, 60.0],
+        }
+    )
     return Task.from_params(p)
 
 
 def test_weighted_terms_add_up_to_their_parts():
-    weights = dict(acceleration_weight=1000.0, control_weight=1.0, position_limit_weight=1e6, position_margin=0.05,
-                   velocity_limit_weight=1e4, velocity_margin=0.1, acceleration_limit_weight=10.0,
-                   region_weight=1e5, region_center=[0.5, 0.5], region_radius=[0.2, 0.3], region_margin=0.1,
-                   via_weight=1e7, via_point=[0.4, 0.1], via_time=0.3, goal_weight=1e6)
+    weights = dict(
+        acceleration_weight=1000.0,
+        control_weight=1.0,
+        position_limit_weight=1e6,
+        position_margin=0.05,
+        velocity_limit_weight=1e4,
+        velocity_margin=0.1,
+        acceleration_limit_weight=10.0,
+        region_weight=1e5,
+        region_center=[0.5, 0.5],
+        region_radius=[0.2, 0.3],
+        region_margin=0.1,
+        via_weight=1e7,
+        via_point=[0.4, 0.1],
+        via_time=0.3,
+        goal_weight=1e6,
+    )
     task = _terms_task(**weights)
     theta = _thetas(task)[0]
     r, c = task.evaluate(theta)
     q, v, a = r.positions, r.velocities, r.accelerations
     lim = task.limits
-    ref = 0.5 * 1000.0 * (a ** 2).sum(-1) + 0.5 * (theta ** 2).sum(-1)[:, None]
-    ref += 1e6 * (np.maximum(q - (lim.position_max - 0.05), 0) ** 2
-                  + np.maximum((lim.position_min + 0.05) - q, 0) ** 2).sum(-1)
+    ref = 0.5 * 1000.0 * (a**2).sum(-1) + 0.5 * (theta**2).sum(-1)[:, None]
+    ref += 1e6 * (
+        np.maximum(q - (lim.position_max - 0.05), 0) ** 2 + np.maximum((lim.position_min + 0.05) - q, 0) ** 2
+    ).sum(-1)
     ref += 1e4 * (np.maximum(np.abs(v) - 3.9, 0) ** 2).sum(-1)
     ref += 10.0 * (np.maximum(np.abs(a) - 60.0, 0) ** 2).sum(-1)
     d = np.sqrt((((q - [0.5, 0.5]) / [0.2, 0.3]) ** 2).sum(-1))
@@ -213,22 +265,25 @@ def test_weighted_terms_add_up_to_their_parts():
     np.testing.assert_allclose(c, ref, rtol=1e-10)
     # each rollout's costs do not depend on the batch (rollout by rollout, bit for bit)
     for k in range(theta.shape[0]):
-        np.testing.assert_array_equal(task.evaluate(theta[k:k + 1])[1][0], c[k])
+        np.testing.assert_array_equal(task.evaluate(theta[k : k + 1])[1][0], c[k])
     # with every extra weight 0 it is the paper's eq. (1) without the via-point
     plain = _terms_task()
-    ref0 = 0.5 * 1000.0 * (a ** 2).sum(-1) + 0.5 * (theta ** 2).sum(-1)[:, None]
+    ref0 = 0.5 * 1000.0 * (a**2).sum(-1) + 0.5 * (theta**2).sum(-1)[:, None]
     np.testing.assert_allclose(plain.evaluate(theta)[1], ref0, rtol=1e-12)
     report = task.constraint_report(q[0])
     assert set(report) == {"region_clearance", "limit_violation", "via_point_distance", "goal_distance"}
     assert report["goal_distance"] == pytest.approx(np.linalg.norm(q[0, -1] - 1.0))
 
 
-@pytest.mark.parametrize("params, pattern", [
-    ({"position_limit_weight": 1.0, "_nolimits": True}, r"position_limit_weight > 0 needs task\.position_min"),
-    ({"region_weight": 1.0}, r"region_weight > 0 needs task\.cost_params\.region_center"),
-    ({"region_weight": 1.0, "region_center": [0.0, 0.0], "region_radius": [0.1]}, r"region_radius must have 2"),
-    ({"via_weight": 1.0, "via_point": [0.0, 0.0], "via_time": 3.0}, r"via_time must lie within"),
-])
+@pytest.mark.parametrize(
+    "params, pattern",
+    [
+        ({"position_limit_weight": 1.0, "_nolimits": True}, r"position_limit_weight > 0 needs task\.position_min"),
+        ({"region_weight": 1.0}, r"region_weight > 0 needs task\.cost_params\.region_center"),
+        ({"region_weight": 1.0, "region_center": [0.0, 0.0], "region_radius": [0.1]}, r"region_radius must have 2"),
+        ({"via_weight": 1.0, "via_point": [0.0, 0.0], "via_time": 3.0}, r"via_time must lie within"),
+    ],
+)
 def test_weighted_terms_refuse_a_term_without_its_data(params, pattern):
     params = dict(params)
     if params.pop("_nolimits", False):

@@ -1,11 +1,12 @@
 """The paper's cost functions: eq. (1) (via_point_cost.py) and eq. (2) as read in
 amplitude_cost.py, checked against loop-by-loop recomputations (core_helpers) and invariants."""
+
 from __future__ import annotations
 
+import core_helpers as H
 import numpy as np
 import pytest
 
-import core_helpers as H
 from dmp_executor import AmplitudeCost, RhythmicDmp, Rollouts, ViaPointCost
 from dmp_executor.amplitude_cost import phase_steps
 from dmp_executor.cost_terms import control_and_acceleration_cost, sum_of_squares
@@ -30,19 +31,18 @@ def test_via_point_cost_matches_eq1_recomputed(theta_kind):
     task = _via_task()
     rng = np.random.default_rng(0)
     K, N, P = 3, task.n_steps, task.n_params
-    theta = {"zero": np.zeros((K, P)), "constant": rng.normal(0, 50, (K, P)),
-             "per_step": rng.normal(0, 50, (K, N, P))}[theta_kind]
+    theta = {"zero": np.zeros((K, P)), "constant": rng.normal(0, 50, (K, P)), "per_step": rng.normal(0, 50, (K, N, P))}[
+        theta_kind
+    ]
     r, c = task.evaluate(theta)
     ref_r = task.dmp.integrate(theta)  # the reference integration, not the fast path
     np.testing.assert_allclose(r.positions, ref_r.positions, rtol=1e-9, atol=1e-12)
-    ref = H.reference_via_point_cost(ref_r.positions, ref_r.accelerations, theta,
-                                     via_index=29, via_point=[0.5, 0.2])
+    ref = H.reference_via_point_cost(ref_r.positions, ref_r.accelerations, theta, via_index=29, via_point=[0.5, 0.2])
     assert c.shape == (K, N)
     np.testing.assert_allclose(c, ref, rtol=1e-7)
     # away from the via-point step there is no penalty at all
     mask = np.arange(N) != 29
-    no_penalty = H.reference_via_point_cost(r.positions, r.accelerations, theta, via_index=-1,
-                                            via_point=[0.5, 0.2])
+    no_penalty = H.reference_via_point_cost(r.positions, r.accelerations, theta, via_index=-1, via_point=[0.5, 0.2])
     np.testing.assert_allclose(c[:, mask], no_penalty[:, mask], rtol=1e-12)
     # at the via-point step the penalty is 1e10 |q − q_v|² on top
     miss = r.positions[:, 29] - np.array([0.5, 0.2])
@@ -115,9 +115,9 @@ def test_phase_steps_with_the_papers_numbers():
     np.testing.assert_array_equal(c.min_steps, [16, 49, 82])
 
 
-@pytest.mark.parametrize("omega, tau, n_steps, duration", [(2 * np.pi, 1.0, 100, 1.0),
-                                                           (6 * np.pi, 1.3, 130, 2.0),
-                                                           (4 * np.pi, 0.5, 77, 1.0)])
+@pytest.mark.parametrize(
+    "omega, tau, n_steps, duration", [(2 * np.pi, 1.0, 100, 1.0), (6 * np.pi, 1.3, 130, 2.0), (4 * np.pi, 0.5, 77, 1.0)]
+)
 def test_phase_steps_are_the_samples_nearest_to_every_crossing(omega, tau, n_steps, duration):
     d = RhythmicDmp(goal=[0.0], omega=omega, tau=tau, n_steps=n_steps, duration=duration)
     phases = d.phase(d.times)
@@ -138,8 +138,9 @@ def test_phase_steps_are_the_samples_nearest_to_every_crossing(omega, tau, n_ste
 
 def _synthetic_cost(penalty=1.0):
     d = RhythmicDmp(goal=[0.0, 2.0])
-    cost = AmplitudeCost(baseline=[0.0, 2.0], amplitude=[1.0, 0.4], phases=d.phase(d.times),
-                         penalty=penalty, q_e=1000.0, r_e=1.0)
+    cost = AmplitudeCost(
+        baseline=[0.0, 2.0], amplitude=[1.0, 0.4], phases=d.phase(d.times), penalty=penalty, q_e=1000.0, r_e=1.0
+    )
     return d, cost
 
 
@@ -183,8 +184,9 @@ def test_amplitude_penalties_exercise_every_branch():
     acc = rng.normal(0, 1, (1, N, 2))
     theta = rng.normal(0, 1, (1, d.n_params))
     full = cost(Rollouts(q, np.zeros_like(q), acc), theta)
-    ref = H.reference_amplitude_cost(q, acc, theta, q_max=cost.q_max, q_min=cost.q_min, max_steps=mx,
-                                     min_steps=mn, penalty=1.0)
+    ref = H.reference_amplitude_cost(
+        q, acc, theta, q_max=cost.q_max, q_min=cost.q_min, max_steps=mx, min_steps=mn, penalty=1.0
+    )
     np.testing.assert_allclose(full, ref, rtol=1e-12)
 
 
@@ -215,8 +217,15 @@ def test_amplitude_cost_matches_recomputation_on_real_rollouts():
     theta = np.random.default_rng(5).normal(0, 150, (4, task.n_params))
     r, c = task.evaluate(theta)
     cost = task.cost
-    ref = H.reference_amplitude_cost(r.positions, r.accelerations, theta, q_max=cost.q_max,
-                                     q_min=cost.q_min, max_steps=cost.max_steps, min_steps=cost.min_steps)
+    ref = H.reference_amplitude_cost(
+        r.positions,
+        r.accelerations,
+        theta,
+        q_max=cost.q_max,
+        q_min=cost.q_min,
+        max_steps=cost.max_steps,
+        min_steps=cost.min_steps,
+    )
     np.testing.assert_allclose(c, ref, rtol=1e-10)
 
 

@@ -1,6 +1,7 @@
 """A DMP fitted to a demonstration (demo_fit.py, demonstration.py, scripts/fit_demo.py): fitted
 back to a known θ, a minimum-jerk movement within the README's error, a recording's learned
 trajectory fitted back to the same cost, irregular times, MCAP/rosbag2 input, bad demonstrations."""
+
 from __future__ import annotations
 
 import subprocess
@@ -10,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dmp_executor.demo_fit import dominant_period, fit_discrete, fit_rhythmic, fit_to_task, fit_theta
-from dmp_executor.demonstration import Demonstration, DemoError, read_bag, read_csv, resample
+from dmp_executor.demo_fit import dominant_period, fit_discrete, fit_rhythmic, fit_theta, fit_to_task
+from dmp_executor.demonstration import DemoError, Demonstration, read_bag, read_csv, resample
 from dmp_executor.discrete_dmp import DiscreteDmp
 from dmp_executor.rhythmic_dmp import RhythmicDmp
 from dmp_executor.task import learner_params, load_task
@@ -25,8 +26,14 @@ MIN_JERK_D10_RMS, MIN_JERK_D10_MAX = 0.0035, 0.011
 def _dmp_demo(dmp, theta, *, derivatives=True, names=None):
     r = dmp.rollouts(theta)
     names = names or tuple(f"j{j}" for j in range(dmp.n_dofs))
-    return Demonstration(dmp.times, r.positions[0], tuple(names), "dmp",
-                         r.velocities[0] if derivatives else None, r.accelerations[0] if derivatives else None)
+    return Demonstration(
+        dmp.times,
+        r.positions[0],
+        tuple(names),
+        "dmp",
+        r.velocities[0] if derivatives else None,
+        r.accelerations[0] if derivatives else None,
+    )
 
 
 def test_discrete_dmp_demonstration_is_fitted_back_to_its_theta():
@@ -69,10 +76,10 @@ def test_minimum_jerk_demonstration_is_reproduced_within_the_readme_error_for_d1
 
 def test_resampling_derives_velocities_and_accelerations_of_a_polynomial_exactly():
     t = np.sort(np.random.default_rng(3).uniform(0, 2, 60))
-    q = np.stack([1 + 2 * t - t**2 + 0.5 * t**3, -t**3], axis=1)
+    q = np.stack([1 + 2 * t - t**2 + 0.5 * t**3, -(t**3)], axis=1)
     at = np.linspace(t[0], t[-1], 17)
     y, v, a = resample(Demonstration(t, q, ("a", "b")), at)
-    np.testing.assert_allclose(y, np.stack([1 + 2 * at - at**2 + 0.5 * at**3, -at**3], 1), atol=1e-10)
+    np.testing.assert_allclose(y, np.stack([1 + 2 * at - at**2 + 0.5 * at**3, -(at**3)], 1), atol=1e-10)
     np.testing.assert_allclose(v, np.stack([2 - 2 * at + 1.5 * at**2, -3 * at**2], 1), atol=1e-8)
     np.testing.assert_allclose(a, np.stack([-2 + 3 * at, -6 * at], 1), atol=1e-6)
 
@@ -83,22 +90,36 @@ def test_dominant_period_of_an_irregularly_sampled_oscillation():
     assert dominant_period(Demonstration(t, q, ("a", "b"))) == pytest.approx(0.45, rel=2e-3)
 
 
-@pytest.mark.parametrize("times, positions, pattern", [
-    ([0.0, 0.1, 0.2], [[0.0], [0.5], [1.0]], r"too few samples: 3; at least 4"),
-    ([0.0, 0.1, 0.2, 0.3, 0.4], [[0.0], [0.2], [np.nan], [0.8], [1.0]], r"positions not finite .* sample 2 "
-                                                                        r"\(t = 0\.2 s\)"),
-    ([0.0, 0.1, 0.1, 0.3, 0.4], [[0.0], [0.2], [0.5], [0.8], [1.0]], r"times must increase strictly; sample 2 "
-                                                                     r"\(t = 0\.1 s\) does not come after"),
-    ([0.0, 0.1, 0.2, 0.3, 0.4], [[0.5]] * 5, r"joint\(s\) a end where they start"),
-])
+@pytest.mark.parametrize(
+    "times, positions, pattern",
+    [
+        ([0.0, 0.1, 0.2], [[0.0], [0.5], [1.0]], r"too few samples: 3; at least 4"),
+        (
+            [0.0, 0.1, 0.2, 0.3, 0.4],
+            [[0.0], [0.2], [np.nan], [0.8], [1.0]],
+            r"positions not finite .* sample 2 "
+            r"\(t = 0\.2 s\)",
+        ),
+        (
+            [0.0, 0.1, 0.1, 0.3, 0.4],
+            [[0.0], [0.2], [0.5], [0.8], [1.0]],
+            r"times must increase strictly; sample 2 "
+            r"\(t = 0\.1 s\) does not come after",
+        ),
+        ([0.0, 0.1, 0.2, 0.3, 0.4], [[0.5]] * 5, r"joint\(s\) a end where they start"),
+    ],
+)
 def test_bad_demonstrations_are_refused(times, positions, pattern):
     with pytest.raises(DemoError, match=pattern):
         fit_discrete(Demonstration(np.array(times), np.array(positions, dtype=float), ("a",), "bad"))
 
 
 def _write_csv(path, times, q, names):
-    path.write_text(",".join(["time", *names]) + "\n"
-                    + "".join(",".join(repr(float(x)) for x in [t, *row]) + "\n" for t, row in zip(times, q)))
+    path.write_text(
+        ",".join(["time", *names])
+        + "\n"
+        + "".join(",".join(repr(float(x)) for x in [t, *row]) + "\n" for t, row in zip(times, q))
+    )
     return path
 
 
@@ -127,9 +148,13 @@ def _write_joint_states(path, samples, topic="/robot/joint_states"):
         cid = w.register_channel(topic, "cdr", sid)
         for i, (stamp, joints) in enumerate(samples):
             sec = int(np.floor(stamp))
-            msg = JointState(header=Header(stamp=Time(sec=sec, nanosec=int(round((stamp - sec) * 1e9))), frame_id=""),
-                             name=list(joints), position=np.array(list(joints.values()), dtype=float),
-                             velocity=np.zeros(0), effort=np.zeros(0))
+            msg = JointState(
+                header=Header(stamp=Time(sec=sec, nanosec=int(round((stamp - sec) * 1e9))), frame_id=""),
+                name=list(joints),
+                position=np.array(list(joints.values()), dtype=float),
+                velocity=np.zeros(0),
+                effort=np.zeros(0),
+            )
             data = bytes(store.serialize_cdr(msg, "sensor_msgs/msg/JointState"))
             w.add_message(cid, log_time=10**9 + i, data=data, publish_time=10**9 + i)
         w.finish()
@@ -159,8 +184,7 @@ def test_joint_states_from_an_mcap_by_name_in_any_order(tmp_path):
 
 
 def _run_fit_demo(*args):
-    return subprocess.run([sys.executable, str(FIT_DEMO), *map(str, args)], capture_output=True, text=True,
-                          timeout=120)
+    return subprocess.run([sys.executable, str(FIT_DEMO), *map(str, args)], capture_output=True, text=True, timeout=120)
 
 
 def test_a_recordings_learned_trajectory_fitted_back_starts_the_next_run_at_the_same_cost(tmp_path):
@@ -231,8 +255,22 @@ def test_a_rhythmic_demonstration_becomes_a_task_with_its_period(tmp_path):
     q = np.vstack([dmp.goal[None], r.positions[0]])  # from rest on the baseline, as the DMP starts
     path = _write_csv(tmp_path / "wave.csv", t, q, ["a", "b"])
     out = tmp_path / "wave.yaml"
-    p = _run_fit_demo(path, "--kind", "rhythmic", "--period", "0.4", "--baseline", "0.2", "-0.1", "--steps", "160",
-                      "--method", "trajectory", "--out", out)
+    p = _run_fit_demo(
+        path,
+        "--kind",
+        "rhythmic",
+        "--period",
+        "0.4",
+        "--baseline",
+        "0.2",
+        "-0.1",
+        "--steps",
+        "160",
+        "--method",
+        "trajectory",
+        "--out",
+        out,
+    )
     assert p.returncode == 0, p.stderr
     task = load_task(out)
     assert (task.kind, task.cost_name, task.params["period"]) == ("rhythmic", "amplitude", 0.4)

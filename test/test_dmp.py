@@ -1,11 +1,12 @@
 """DMP integration (transformation_system.py, discrete_dmp.py, rhythmic_dmp.py) against closed
 forms of the linear ODE  τ ż = α_y(β(g − y) − z) + f,  τ ẏ = z  (see core_helpers)."""
+
 from __future__ import annotations
 
+import core_helpers as H
 import numpy as np
 import pytest
 
-import core_helpers as H
 from dmp_executor import DiscreteDmp, RhythmicDmp
 
 ALPHA_Y, BETA = 25.0, 25.0 / 4.0
@@ -164,7 +165,7 @@ def test_rhythmic_is_periodic_after_the_transient(tau):
     assert lag * d.dt == pytest.approx(d.period, rel=1e-12)
     theta = np.random.default_rng(7).normal(0, 100, d.n_params)
     y = d.rollouts(theta).positions[0]
-    amplitude = 0.5 * np.ptp(y[n_steps // 2:], axis=0)
+    amplitude = 0.5 * np.ptp(y[n_steps // 2 :], axis=0)
     late = d.times >= 2.0
     idx = np.flatnonzero(late)[: len(d.times) - lag - np.flatnonzero(late)[0]]
     shifted = np.max(np.abs(y[idx + lag] - y[idx]) / amplitude)
@@ -173,7 +174,7 @@ def test_rhythmic_is_periodic_after_the_transient(tau):
     if half is not None:
         assert half > 0.1
     # early on, the transient is visible: the movement started at rest on its baseline
-    early = np.max(np.abs(y[lag: 2 * lag] - y[:lag]) / amplitude)
+    early = np.max(np.abs(y[lag : 2 * lag] - y[:lag]) / amplitude)
     assert early > 10 * shifted
 
 
@@ -206,10 +207,10 @@ def test_rhythmic_mean_over_a_late_period_is_baseline_plus_mean_forcing_over_alp
 # ---------------------------------------------------------------------------------------------
 def _make(kind, J, D, **kw):
     if kind == "discrete":
-        return DiscreteDmp(start=np.linspace(0, 1, J), goal=np.linspace(0, 1, J) + np.arange(1, J + 1),
-                           n_kernels=D, **kw)
-    return RhythmicDmp(goal=np.linspace(-0.5, 0.5, J), amplitude_scale=np.arange(1, J + 1) * 0.7,
-                       n_kernels=D, **kw)
+        return DiscreteDmp(
+            start=np.linspace(0, 1, J), goal=np.linspace(0, 1, J) + np.arange(1, J + 1), n_kernels=D, **kw
+        )
+    return RhythmicDmp(goal=np.linspace(-0.5, 0.5, J), amplitude_scale=np.arange(1, J + 1) * 0.7, n_kernels=D, **kw)
 
 
 def _assert_close_rollouts(a, b, tol):
@@ -269,7 +270,7 @@ def _bitwise_rows(d, theta):
     full = d.rollouts(theta)
     bad = []
     for i in range(theta.shape[0]):
-        one = d.rollouts(theta[i:i + 1])
+        one = d.rollouts(theta[i : i + 1])
         for name in ("positions", "velocities", "accelerations"):
             if not np.array_equal(getattr(one, name)[0], getattr(full, name)[i]):
                 bad.append((i, name))
@@ -316,7 +317,7 @@ def test_task_costs_are_batch_invariant_bit_for_bit(name, per_step):
         shape = (K, task.n_steps, task.n_params) if per_step else (K, task.n_params)
         theta = rng.normal(0, 100, shape)
         _, full = task.evaluate(theta)
-        single = np.concatenate([task.evaluate(theta[i:i + 1])[1] for i in range(K)])
+        single = np.concatenate([task.evaluate(theta[i : i + 1])[1] for i in range(K)])
         n_diff = int(np.sum(single != full))
         assert n_diff == 0, f"K={K}: {n_diff} of {single.size} costs differ when evaluated one by one"
 
@@ -364,8 +365,10 @@ def test_basis_is_the_forcing_per_unit_weight():
         np.testing.assert_allclose(f, H.forcing_on_grid(d, theta, d.times), rtol=1e-13, atol=1e-13)
 
 
-@pytest.mark.parametrize("bad", [dict(tau=0.0), dict(tau=-1.0), dict(duration=float("nan")),
-                                 dict(n_steps=1), dict(n_kernels=0), dict(substeps=0)])
+@pytest.mark.parametrize(
+    "bad",
+    [dict(tau=0.0), dict(tau=-1.0), dict(duration=float("nan")), dict(n_steps=1), dict(n_kernels=0), dict(substeps=0)],
+)
 def test_bad_dmp_arguments_raise_naming_the_argument(bad):
     name = next(iter(bad))
     with pytest.raises(ValueError, match=name):

@@ -19,14 +19,15 @@ Rhythmic DMP (limit cycle), the paper's ω = 6π, α_y = 25/3, β = 25/4:
 
 Both:  τ ż = α_y (β (g − y) − z) + f,  τ ẏ = z, started at rest at y0 (rhythmic: at g).
 """
+
 from __future__ import annotations
 
 import math
 
+import core_helpers as H
 import numpy as np
 import pytest
 
-import core_helpers as H
 from dmp_executor import DiscreteDmp, RhythmicDmp
 from dmp_executor.optimum import exact_optimum
 
@@ -126,8 +127,7 @@ def test_discrete_phase_is_the_canonical_systems_solution_for_any_tau(tau):
 
 @pytest.mark.parametrize("tau, T, D", DISCRETE_CASES)
 def test_discrete_centres_and_widths_follow_the_definition(tau, T, D):
-    d = DiscreteDmp(start=[0.0, 1.0], goal=[1.0, -1.0], tau=tau, duration=T, n_steps=int(round(100 * T)),
-                    n_kernels=D)
+    d = DiscreteDmp(start=[0.0, 1.0], goal=[1.0, -1.0], tau=tau, duration=T, n_steps=int(round(100 * T)), n_kernels=D)
     c, h = ref_discrete_centres_widths(tau, T, D)
     np.testing.assert_allclose(d.centers, c, rtol=1e-14, atol=0)
     np.testing.assert_allclose(d.widths, h, rtol=1e-12, atol=0)
@@ -154,8 +154,15 @@ def test_one_discrete_forcing_term_and_its_trajectory_follow_the_definition(tau)
     ref_f = np.array([ref_discrete_forcing(s, tau, T, start, goal, theta) for s in d.times])
     pkg_f = np.einsum("ijd,jd->ij", d.basis(), theta.reshape(3, 10))
     np.testing.assert_allclose(pkg_f, ref_f, rtol=1e-11, atol=1e-11 * np.abs(ref_f).max())
-    y = ref_trajectory(lambda s: ref_discrete_forcing(s, tau, T, start, goal, theta), y0=start, g=goal, tau=tau,
-                       alpha_y=ALPHA_Y_DISCRETE, T=T, n_steps=N)
+    y = ref_trajectory(
+        lambda s: ref_discrete_forcing(s, tau, T, start, goal, theta),
+        y0=start,
+        g=goal,
+        tau=tau,
+        alpha_y=ALPHA_Y_DISCRETE,
+        T=T,
+        n_steps=N,
+    )
     span = np.ptp(y, axis=0)
     assert np.all(span > 0.1)  # the weights shape the movement visibly
     assert np.max(np.abs(d.rollouts(theta).positions[0] - y) / span) < 1e-7
@@ -191,8 +198,9 @@ def test_one_rhythmic_forcing_term_and_its_trajectory_follow_the_definition(tau)
     ref_f = np.array([ref_rhythmic_forcing(s, tau, r, theta) for s in d.times])
     pkg_f = np.einsum("ijd,jd->ij", d.basis(), theta.reshape(2, 10))
     np.testing.assert_allclose(pkg_f, ref_f, rtol=1e-11, atol=1e-11 * np.abs(ref_f).max())
-    y = ref_trajectory(lambda s: ref_rhythmic_forcing(s, tau, r, theta), y0=g, g=g, tau=tau,
-                       alpha_y=ALPHA_Y_RHYTHMIC, T=T, n_steps=N)
+    y = ref_trajectory(
+        lambda s: ref_rhythmic_forcing(s, tau, r, theta), y0=g, g=g, tau=tau, alpha_y=ALPHA_Y_RHYTHMIC, T=T, n_steps=N
+    )
     span = np.ptp(y, axis=0)
     assert np.all(span > 0.1)
     assert np.max(np.abs(d.rollouts(theta).positions[0] - y) / span) < 1e-7

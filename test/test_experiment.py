@@ -1,14 +1,15 @@
 """The in-process experiment runner (pi2_learner/experiment.py): the cost curve's bookkeeping,
 reproducibility, the constraints report, the optimum, and the JSON results file."""
+
 from __future__ import annotations
 
 import dataclasses
 import json
 
+import core_helpers as H
 import numpy as np
 import pytest
 
-import core_helpers as H
 from dmp_executor.optimum import exact_optimum
 from pi2_learner.experiment import RunResult, run_experiment, write_results
 
@@ -28,13 +29,24 @@ def _initial_cost_by_hand(name):
     r = task.dmp.integrate(np.zeros((1, task.n_params)))
     p = H.TASK_PARAMS[name]
     if task.kind == "discrete":
-        c = H.reference_via_point_cost(r.positions, r.accelerations, np.zeros(task.n_params),
-                                       via_index=task.cost.via_index, via_point=p["task.via_point"])
+        c = H.reference_via_point_cost(
+            r.positions,
+            r.accelerations,
+            np.zeros(task.n_params),
+            via_index=task.cost.via_index,
+            via_point=p["task.via_point"],
+        )
     else:
         g, A = np.asarray(p["task.baseline"]), np.asarray(p["task.amplitude"])
-        c = H.reference_amplitude_cost(r.positions, r.accelerations, np.zeros(task.n_params),
-                                       q_max=g + A / 2, q_min=g - A / 2, max_steps=task.cost.max_steps,
-                                       min_steps=task.cost.min_steps)
+        c = H.reference_amplitude_cost(
+            r.positions,
+            r.accelerations,
+            np.zeros(task.n_params),
+            q_max=g + A / 2,
+            q_min=g - A / 2,
+            max_steps=task.cost.max_steps,
+            min_steps=task.cost.min_steps,
+        )
     return float(c.sum())
 
 
@@ -44,8 +56,14 @@ def test_cost_curve_bookkeeping(name, variant):
     res = _run(name, variant)
     task = H.cached_task(name)
     assert isinstance(res, RunResult)
-    assert (res.task, res.variant, res.seed, res.updates, res.n_rollouts, res.lambda_init) == \
-        (name, variant, 0, U, K, 100.0)
+    assert (res.task, res.variant, res.seed, res.updates, res.n_rollouts, res.lambda_init) == (
+        name,
+        variant,
+        0,
+        U,
+        K,
+        100.0,
+    )
     assert len(res.costs) == U + 1 and len(res.exploration) == U + 1 and len(res.best_rollout_cost) == U
     assert res.costs[0] == pytest.approx(_initial_cost_by_hand(name), rel=1e-9)
     # costs[U] is the final mean evaluated alone
@@ -66,8 +84,9 @@ def test_cost_curve_bookkeeping(name, variant):
     assert res.constraints == report
     keys = {"via_point_distance"} if task.kind == "discrete" else {"limit_violation", "extremum_error"}
     assert set(res.constraints) == keys and all(np.isfinite(v) and v >= 0 for v in res.constraints.values())
-    assert {"converged_at", "decrease_95_at", "settled_1pct_at", "within_5pct_at",
-            "within_1pct_at"} <= set(res.convergence)
+    assert {"converged_at", "decrease_95_at", "settled_1pct_at", "within_5pct_at", "within_1pct_at"} <= set(
+        res.convergence
+    )
 
 
 def test_seeds_reproduce_and_differ():
@@ -89,8 +108,19 @@ def test_without_optimum():
 def test_summary_fields():
     res = _run("rhythmic_3d", "pibb")
     s = res.summary()
-    for k in ("task", "variant", "seed", "updates", "initial_cost", "final_cost", "limit_violation",
-              "extremum_error", "converged_at", "optimum", "final_over_optimum"):
+    for k in (
+        "task",
+        "variant",
+        "seed",
+        "updates",
+        "initial_cost",
+        "final_cost",
+        "limit_violation",
+        "extremum_error",
+        "converged_at",
+        "optimum",
+        "final_over_optimum",
+    ):
         assert k in s
     assert s["final_over_optimum"] == pytest.approx(res.costs[-1] / res.optimum)
     assert s["final_over_optimum"] >= 1.0
@@ -122,9 +152,22 @@ def test_write_results_round_trip(tmp_path):
         doc = json.load(fh)
     assert list(doc) == ["runs"] and len(doc["runs"]) == 2
     fields = {f.name for f in dataclasses.fields(RunResult)}
-    assert fields == {"task", "variant", "seed", "updates", "n_rollouts", "lambda_init", "costs",
-                      "exploration", "best_rollout_cost", "final_theta", "constraints", "optimum",
-                      "wall_time", "convergence"}
+    assert fields == {
+        "task",
+        "variant",
+        "seed",
+        "updates",
+        "n_rollouts",
+        "lambda_init",
+        "costs",
+        "exploration",
+        "best_rollout_cost",
+        "final_theta",
+        "constraints",
+        "optimum",
+        "wall_time",
+        "convergence",
+    }
     for rec, run in zip(doc["runs"], runs):
         assert set(rec) == fields
         assert rec["costs"] == run.costs and rec["final_theta"] == run.final_theta

@@ -1,10 +1,11 @@
 """Joint limits of a task: parsed from the task fields, checked per movement."""
+
 import numpy as np
 import pytest
+from core_helpers import TASK_PARAMS
 
 from dmp_executor.joint_limits import JointLimits
 from dmp_executor.task import Task, TaskError
-from core_helpers import TASK_PARAMS
 
 
 def _limits(**fields):
@@ -22,21 +23,24 @@ def test_each_bound_flags_only_the_movement_beyond_it():
     lim = _limits(position_min=[-1, -2], position_max=[1, 2], velocity_max=[3, 3], acceleration_max=[10, 10])
     K, N = 5, 4
     p, v, a = np.zeros((K, N, 2)), np.zeros((K, N, 2)), np.zeros((K, N, 2))
-    p[1, 2, 0] = -1.0001    # below position_min of DOF 0
-    p[2, 3, 1] = 2.0001     # above position_max of DOF 1
-    v[3, 0, 1] = -3.5       # |q̇| beyond velocity_max
-    a[4, 1, 0] = 10.5       # |q̈| beyond acceleration_max
+    p[1, 2, 0] = -1.0001  # below position_min of DOF 0
+    p[2, 3, 1] = 2.0001  # above position_max of DOF 1
+    v[3, 0, 1] = -3.5  # |q̇| beyond velocity_max
+    a[4, 1, 0] = 10.5  # |q̈| beyond acceleration_max
     assert lim.violations(p, v, a).tolist() == [False, True, True, True, True]
-    p[0, 0] = [1.0, 2.0]    # on the bound is inside
+    p[0, 0] = [1.0, 2.0]  # on the bound is inside
     assert not lim.violations(p)[0]
     assert lim.violations(p).tolist() == [False, True, True, False, False]  # positions only
 
 
-@pytest.mark.parametrize("fields, words", [
-    ({"position_min": [0.0]}, "task.position_min must have 2"),
-    ({"position_min": [1, 0], "position_max": [0, 1]}, "below task.position_max"),
-    ({"velocity_max": [1, 0]}, "task.velocity_max must be > 0"),
-])
+@pytest.mark.parametrize(
+    "fields, words",
+    [
+        ({"position_min": [0.0]}, "task.position_min must have 2"),
+        ({"position_min": [1, 0], "position_max": [0, 1]}, "below task.position_max"),
+        ({"velocity_max": [1, 0]}, "task.velocity_max must be > 0"),
+    ],
+)
 def test_bad_limits_name_the_field(fields, words):
     with pytest.raises(ValueError, match=words):
         _limits(**fields)

@@ -2,14 +2,15 @@
 sampling, the update rules against independent re-implementations of the published equations
 (Theodorou et al. 2010; Stulp & Sigaud 2012; André, Santos, Costa), exploration schedules,
 reproducibility, learning on the four tasks, argument validation, and convergence.py."""
+
 from __future__ import annotations
 
 import math
 
+import core_helpers as H
 import numpy as np
 import pytest
 
-import core_helpers as H
 from dmp_executor import DiscreteDmp
 from pi2_learner import VARIANTS, make_learner
 from pi2_learner.convergence import convergence, first_within
@@ -29,8 +30,16 @@ def _small_dmp():
 
 def _make(variant, *, K=8, lam=4.0, seed=0, dmp=None, **kw):
     dmp = dmp or _small_dmp()
-    return make_learner(variant, n_params=dmp.n_params, n_steps=dmp.n_steps, n_rollouts=K,
-                        lambda_init=lam, seed=seed, basis=dmp.basis(), **kw)
+    return make_learner(
+        variant,
+        n_params=dmp.n_params,
+        n_steps=dmp.n_steps,
+        n_rollouts=K,
+        lambda_init=lam,
+        seed=seed,
+        basis=dmp.basis(),
+        **kw,
+    )
 
 
 def _quadratic_costs(samples, n_steps, target=3.0):
@@ -111,7 +120,7 @@ def test_all_equal_costs_leave_the_mean_unchanged(variant):
     """learner.py: 'Where all K costs are equal they carry no information: ... leaves the mean
     unchanged'.  (pycma recombines the samples anyway — see the report.)"""
     learner = _make(variant, K=8)
-    for u in range(3):
+    for _u in range(3):
         s = learner.ask()
         learner.tell(s, _quadratic_costs(s, learner.n_steps))  # move away from 0 first
     mean = learner.mean.copy()
@@ -122,7 +131,8 @@ def test_all_equal_costs_leave_the_mean_unchanged(variant):
         generation = learner.es.countiter
     learner.tell(s, np.full((8, learner.n_steps), 5.0))
     assert np.array_equal(learner.mean, mean), (
-        f"{variant}: equal costs moved the mean by {np.max(np.abs(learner.mean - mean)):.3g}")
+        f"{variant}: equal costs moved the mean by {np.max(np.abs(learner.mean - mean)):.3g}"
+    )
     if variant == "pibb":  # its schedule, not the costs, sets the exploration: Σ ← γ Σ regardless
         np.testing.assert_allclose(learner.covariance, learner.decay * cov, rtol=1e-15, atol=0)
     else:  # the others adapt Σ from the costs: with no information, Σ stays
@@ -226,7 +236,7 @@ def test_pi2_cma_update_matches_its_documented_equations(flat_tail):
     s, c = _random_batch(learner, rng)
     N, P = learner.n_steps, learner.n_params
     if flat_tail:  # the last 8 steps' costs-to-go are the same for every rollout
-        c[:, N - 8:] = 1.0
+        c[:, N - 8 :] = 1.0
     eps = s - mean
     S = np.array([[c[k, i:].sum() for i in range(N)] for k in range(30)])
     theta_new = mean + _ref_pi2_mean_step(dmp, eps.reshape(30, dmp.n_dofs, dmp.n_kernels), S)
@@ -286,6 +296,7 @@ def test_pi2_noise_orthogonal_to_the_basis_does_not_move_the_mean():
 def test_update_does_not_depend_on_the_order_of_the_rollouts(variant):
     """tell(samples, costs) pairs each sample with its cost: permuting the rollouts (as an
     executor pool returning them out of order would) must give the same update."""
+
     def run(perm):
         learner = _make(variant, K=8, seed=5)
         s = learner.ask()
@@ -295,8 +306,9 @@ def test_update_does_not_depend_on_the_order_of_the_rollouts(variant):
 
     perm = np.array([0, 3, 1, 7, 2, 6, 4, 5])
     a, b = run(np.arange(8)), run(perm)
-    np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-12,
-                               err_msg=f"{variant}: the update depends on the order of the rollouts")
+    np.testing.assert_allclose(
+        b, a, rtol=1e-12, atol=1e-12, err_msg=f"{variant}: the update depends on the order of the rollouts"
+    )
 
 
 @pytest.mark.parametrize("variant", ["pi2-cma", "pibb-cma"])
@@ -314,8 +326,7 @@ def test_eigenvalue_floor_holds_after_many_updates(variant, floor):
         vals = np.linalg.eigvalsh(learner.covariance)
         assert vals.min() >= f * (1 - 1e-9) - 1e-15 * vals.max()
         floored |= bool(np.isclose(vals.min(), f, rtol=1e-6, atol=0.0))
-        np.testing.assert_allclose(learner.covariance, learner.covariance.T, rtol=0,
-                                   atol=1e-12 * vals.max())
+        np.testing.assert_allclose(learner.covariance, learner.covariance.T, rtol=0, atol=1e-12 * vals.max())
     assert floored  # the floor was actually reached
 
 
@@ -386,8 +397,7 @@ def test_pibb_exploration_decays_geometrically(decay):
     for u in range(1, 41):
         learner.tell(*_random_batch(learner, rng))
         assert learner.exploration == pytest.approx(5.0 * decay**u, rel=1e-12)
-        np.testing.assert_allclose(learner.covariance, 5.0 * decay**u * np.eye(learner.n_params),
-                                   rtol=1e-12)
+        np.testing.assert_allclose(learner.covariance, 5.0 * decay**u * np.eye(learner.n_params), rtol=1e-12)
 
 
 def test_pi2_exploration_stays_lambda_init_identity():
@@ -458,8 +468,15 @@ def test_probabilities_uninformative_columns_are_uniform():
 # Reproducibility and checkpoints
 # ---------------------------------------------------------------------------------------------
 def _trace(variant, seed, task_name="discrete_2d", updates=8):
-    r = H.learning_loop(H.cached_task(task_name), variant, updates=updates, n_rollouts=10,
-                        lambda_init=100.0, seed=seed, keep_samples=True)
+    r = H.learning_loop(
+        H.cached_task(task_name),
+        variant,
+        updates=updates,
+        n_rollouts=10,
+        lambda_init=100.0,
+        seed=seed,
+        keep_samples=True,
+    )
     return np.stack(r["samples"]), np.stack(r["batch_costs"]), r["mean"]
 
 
@@ -668,7 +685,7 @@ def test_convergence_settles_without_95_percent():
     assert want is not None and r.settled_1pct == want and r.update == want
     # the 1 % changes stop exactly there
     rel = np.abs(np.diff(c)) / c[:-1]
-    assert rel[want - 2] >= 0.01 and np.all(rel[want - 1:] < 0.01)
+    assert rel[want - 2] >= 0.01 and np.all(rel[want - 1 :] < 0.01)
 
 
 def test_convergence_never():
@@ -681,7 +698,7 @@ def test_convergence_never():
 
 
 def test_convergence_takes_the_earlier_criterion():
-    c = [100.0] + [100.0 * 0.5 ** u for u in range(1, 6)] + [1.0] * 10  # 95 % at u = 5 (3.125)
+    c = [100.0] + [100.0 * 0.5**u for u in range(1, 6)] + [1.0] * 10  # 95 % at u = 5 (3.125)
     r = convergence(c)
     assert r.decrease_95 == 5
     assert r.settled_1pct == _settled_by_definition(c) == 7  # the change into u = 6 is 3.125 → 1

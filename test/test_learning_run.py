@@ -2,29 +2,40 @@
 ask/evaluate/tell loop bit for bit, a resume from its JSON checkpoint (the learners' state_dict, cma-es
 included) continues exactly, bad costs change nothing, the learner options are checked per variant,
 and the start rule (start_gate.py) with time passed in."""
+
 from __future__ import annotations
 
 import json
 import os
 import stat
 
+import core_helpers as H
 import numpy as np
 import pytest
 
-import core_helpers as H
-from pi2_learner.learning_run import (CheckpointError, LearningRun, format_duration, read_checkpoint,
-                                      resume_point)
+from pi2_learner.learning_run import CheckpointError, LearningRun, format_duration, read_checkpoint, resume_point
 from pi2_learner.start_gate import StartGate
-from pi2_learner.variants import (DEFAULT_LAMBDA_INIT, LEARNER_OPTIONS, VARIANTS, check_options, make_learner,
-                                  options_of, variant_options)
+from pi2_learner.variants import (
+    DEFAULT_LAMBDA_INIT,
+    LEARNER_OPTIONS,
+    VARIANTS,
+    check_options,
+    make_learner,
+    options_of,
+    variant_options,
+)
 
 U, K = 6, 8
 ALL = list(VARIANTS)
 
 
 def _run(name="discrete_2d", variant="pibb-cma", updates=U, seed=0, **options):
-    return LearningRun(H.cached_task(name), variant, updates=updates,
-                       options={"n_rollouts": K, "lambda_init": DEFAULT_LAMBDA_INIT, "seed": seed, **options})
+    return LearningRun(
+        H.cached_task(name),
+        variant,
+        updates=updates,
+        options={"n_rollouts": K, "lambda_init": DEFAULT_LAMBDA_INIT, "seed": seed, **options},
+    )
 
 
 def _drive(run, stop_after=None):
@@ -97,8 +108,10 @@ def test_bad_costs_change_nothing():
     samples = bad.next_samples()
     _, costs = bad.task.evaluate(samples)
     before = (list(bad.costs), bad.learner.mean.copy())
-    for wrong, msg in [(costs[:-1], "shape"), (np.where(np.arange(costs.size).reshape(costs.shape) == 5, np.nan,
-                                                        costs), "finite")]:
+    for wrong, msg in [
+        (costs[:-1], "shape"),
+        (np.where(np.arange(costs.size).reshape(costs.shape) == 5, np.nan, costs), "finite"),
+    ]:
         with pytest.raises(ValueError, match=msg):
             bad.tell(wrong)
         assert bad.costs == before[0] and np.array_equal(bad.learner.mean, before[1])
@@ -141,8 +154,13 @@ def test_resume_point_is_said_in_one_way():
 
 def test_progress_line_estimates_the_time_left_from_the_pace():
     now = [100.0]
-    run = LearningRun(H.cached_task("discrete_2d"), "pibb", updates=10,
-                      options={"n_rollouts": K, "lambda_init": 1.0, "seed": 0}, clock=lambda: now[0])
+    run = LearningRun(
+        H.cached_task("discrete_2d"),
+        "pibb",
+        updates=10,
+        options={"n_rollouts": K, "lambda_init": 1.0, "seed": 0},
+        clock=lambda: now[0],
+    )
     for _ in range(4):  # 2.5 s per update
         _, c = run.task.evaluate(run.next_samples())
         now[0] += 2.5
@@ -161,11 +179,13 @@ def test_an_option_the_variant_does_not_take_is_refused_naming_those_it_takes():
     assert "'decay'" in msg and "pibb only, not of variant 'pibb-cma'" in msg
     for name in options_of("pibb-cma"):
         assert name in msg
-    with pytest.raises(ValueError,
-                       match="'eigenvalue_floor' is an option of pi2-cma, pibb-cma only, not of variant 'pibb'"):
+    with pytest.raises(
+        ValueError, match="'eigenvalue_floor' is an option of pi2-cma, pibb-cma only, not of variant 'pibb'"
+    ):
         check_options("pibb", {"eigenvalue_floor": 0.1})
-    with pytest.raises(ValueError,
-                       match="'sigma' is not a learner option, not of variant 'pi2'; 'pi2' takes n_rollouts"):
+    with pytest.raises(
+        ValueError, match="'sigma' is not a learner option, not of variant 'pi2'; 'pi2' takes n_rollouts"
+    ):
         check_options("pi2", {"sigma": 0.1})
 
 
@@ -173,8 +193,11 @@ def test_every_variant_takes_the_common_options_and_only_its_own():
     common = {"n_rollouts", "lambda_init", "h", "seed", "theta_init"}
     assert set(LEARNER_OPTIONS) == common | {"decay", "eigenvalue_floor", "eigenvalue_floor_relative"}
     assert set(options_of("pibb")) == common | {"decay"}
-    assert set(options_of("pi2-cma")) == set(options_of("pibb-cma")) == \
-        common | {"eigenvalue_floor", "eigenvalue_floor_relative"}
+    assert (
+        set(options_of("pi2-cma"))
+        == set(options_of("pibb-cma"))
+        == common | {"eigenvalue_floor", "eigenvalue_floor_relative"}
+    )
     assert set(options_of("pi2")) == set(options_of("cma-es")) == common
     # a task file's settings apply to the variants that take them
     settings = {"lambda_init": 5.0, "eigenvalue_floor": 0.01}

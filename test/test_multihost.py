@@ -21,6 +21,7 @@ executor): both robots must have been given work, between them every rollout of 
 robot's veth must have carried at least the costs of its share.  The test prints the shares, the
 byte counts, the kernel's UDP receive-buffer drops in each namespace and the coordinator's retries.
 """
+
 from __future__ import annotations
 
 import importlib.util
@@ -37,14 +38,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import run_launcher
+from pi2_recording.reader import iter_raw
+
 from dmp_executor.task import load_task
 from pi2_learner.analysis import load_run
 from pi2_learner.experiment import run_experiment
 from pi2_learner.launcher import find_executable
 from pi2_msgs_py import contract as c
-from pi2_recording.reader import iter_raw
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -124,8 +125,9 @@ class _Watch(threading.Thread):
             self.stop.wait(0.1)
 
     def nodes(self, role: str) -> set[str]:
-        return {m.group(1) for r, cmd in self.seen.values() if r == role
-                for m in [re.search(r"__node:=(\w+)", cmd)] if m}
+        return {
+            m.group(1) for r, cmd in self.seen.values() if r == role for m in [re.search(r"__node:=(\w+)", cmd)] if m
+        }
 
 
 def _launch(cmd: list[str], env: dict, timeout: float) -> subprocess.CompletedProcess:
@@ -134,8 +136,10 @@ def _launch(cmd: list[str], env: dict, timeout: float) -> subprocess.CompletedPr
     try:
         return run_launcher(cmd, env, timeout)
     except subprocess.TimeoutExpired as exc:
-        pytest.fail(f"{' '.join(cmd[-24:])}: no end after {timeout} s; its output:\n"
-                    f"{(exc.output or '')[-6000:]}\n{(exc.stderr or '')[-3000:]}")
+        pytest.fail(
+            f"{' '.join(cmd[-24:])}: no end after {timeout} s; its output:\n"
+            f"{(exc.output or '')[-6000:]}\n{(exc.stderr or '')[-3000:]}"
+        )
 
 
 def _result(path: Path) -> dict:
@@ -163,25 +167,70 @@ def test_a_run_across_network_namespaces_gives_the_single_host_costs(star, ros_e
     exe = str(find_executable("dmp_executor", "executor"))
     try:
         for leaf in LEAVES:  # what a robot host runs (ros2 run dmp_executor executor ...)
-            cmd = star.exec(leaf, [exe, "--ros-args", "-r", f"__node:=executor_{leaf}", "--params-file", str(TASK_FILE),
-                                   "-p", f"run_id:={run_id}", "-p", f"executor_id:=robot_{leaf}",
-                                   "-p", f"latency:={LATENCY!r}"])
+            cmd = star.exec(
+                leaf,
+                [
+                    exe,
+                    "--ros-args",
+                    "-r",
+                    f"__node:=executor_{leaf}",
+                    "--params-file",
+                    str(TASK_FILE),
+                    "-p",
+                    f"run_id:={run_id}",
+                    "-p",
+                    f"executor_id:=robot_{leaf}",
+                    "-p",
+                    f"latency:={LATENCY!r}",
+                ],
+            )
             with open(tmp_path / f"executor_{leaf}.log", "w") as log:  # a file: a full pipe would block it
-                executors[leaf] = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
-                                                   start_new_session=True)
+                executors[leaf] = subprocess.Popen(
+                    cmd, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True
+                )
         result = tmp_path / "multihost.json"
         record = tmp_path / "multihost.mcap"
         t0 = time.monotonic()
         hub = _launch(
-            star.exec("hub", RUN + ["--task", TASK, "--variant", VARIANT, "--seed", str(SEED),
-                                    "--updates", str(UPDATES), "--executors", "0",
-                                    "--remote-executors", str(len(LEAVES)), "--run-id", run_id,
-                                    "--discovery-range", "SUBNET", "--domain-id", env["ROS_DOMAIN_ID"],
-                                    "--record", str(record), "--result", str(result)]),
-            env, timeout=45)
+            star.exec(
+                "hub",
+                RUN
+                + [
+                    "--task",
+                    TASK,
+                    "--variant",
+                    VARIANT,
+                    "--seed",
+                    str(SEED),
+                    "--updates",
+                    str(UPDATES),
+                    "--executors",
+                    "0",
+                    "--remote-executors",
+                    str(len(LEAVES)),
+                    "--run-id",
+                    run_id,
+                    "--discovery-range",
+                    "SUBNET",
+                    "--domain-id",
+                    env["ROS_DOMAIN_ID"],
+                    "--record",
+                    str(record),
+                    "--result",
+                    str(result),
+                ],
+            ),
+            env,
+            timeout=45,
+        )
         multihost_s = time.monotonic() - t0
-        assert hub.returncode == 0, hub.stdout[-4000:] + hub.stderr + "".join(
-            f"\n[executor_{leaf}] {(tmp_path / f'executor_{leaf}.log').read_text()[-1500:]}" for leaf in LEAVES)
+        assert hub.returncode == 0, (
+            hub.stdout[-4000:]
+            + hub.stderr
+            + "".join(
+                f"\n[executor_{leaf}] {(tmp_path / f'executor_{leaf}.log').read_text()[-1500:]}" for leaf in LEAVES
+            )
+        )
         for leaf, p in executors.items():  # they are still serving: in their namespace, UDP only
             assert p.poll() is None, f"executor_{leaf} exited early"
             assert star.owns(leaf, p.pid)
@@ -205,7 +254,9 @@ def test_a_run_across_network_namespaces_gives_the_single_host_costs(star, ros_e
     assert "0 executor(s) here, 2 elsewhere" in hub.stdout and "ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET" in hub.stdout
     assert f"run {run_id} done" in hub.stdout, hub.stdout[-3000:]
     for leaf in LEAVES:  # each served the run and stopped cleanly on SIGINT
-        assert f"[executor_{leaf}]: executor robot_{leaf} ready" in logs[leaf] and "Traceback" not in logs[leaf], logs[leaf]
+        assert f"[executor_{leaf}]: executor robot_{leaf} ready" in logs[leaf] and "Traceback" not in logs[leaf], logs[
+            leaf
+        ]
         assert codes[leaf] == 128 + signal.SIGINT, (leaf, codes[leaf], logs[leaf][-2000:])
 
     # every process of the run ran in the namespaces, and none used Fast DDS shared memory
@@ -226,7 +277,9 @@ def test_a_run_across_network_namespaces_gives_the_single_host_costs(star, ros_e
     assert set(given) <= {f"robot_{leaf}" for leaf in LEAVES}, sorted(given)  # nobody else worked
     assert set.union(*given.values()) == {(u, r) for u in range(UPDATES) for r in range(k)} | {(UPDATES, 0)}
     assert set(given) == {f"robot_{leaf}" for leaf in LEAVES}, (  # both worked
-        [ln for ln in hub.stdout.splitlines() if "handed out" in ln or "[learner]" in ln], logs)
+        [ln for ln in hub.stdout.splitlines() if "handed out" in ln or "[learner]" in ln],
+        logs,
+    )
 
     # the traffic went over the veth links: each executor received at least every θ sample
     # (8 bytes x P x K x U) and sent at least the per-step costs (8 bytes x N) of every rollout it
@@ -235,10 +288,12 @@ def test_a_run_across_network_namespaces_gives_the_single_host_costs(star, ros_e
     owed_tx = {leaf: len(given[f"robot_{leaf}"]) * n * 8 for leaf in LEAVES}
     sent = {leaf: after[leaf]["tx_bytes"] - before[leaf]["tx_bytes"] for leaf in LEAVES}
     got = {leaf: after[leaf]["rx_bytes"] - before[leaf]["rx_bytes"] for leaf in LEAVES}
-    print(f"multi-host run {multihost_s:.1f} s; rollouts given { {e: len(x) for e, x in given.items()} }; "
-          f"veth bytes sent {sent} (owed at least {owed_tx}), received {got} (owed at least {owed_rx}); "
-          f"UDP receive-buffer drops {({role: star.udp_errors(role).get('RcvbufErrors') for role in star.names})}; "
-          f"coordinator retries: {hub.stdout.count('missing after')}")
+    print(
+        f"multi-host run {multihost_s:.1f} s; rollouts given { {e: len(x) for e, x in given.items()} }; "
+        f"veth bytes sent {sent} (owed at least {owed_tx}), received {got} (owed at least {owed_rx}); "
+        f"UDP receive-buffer drops { ({role: star.udp_errors(role).get('RcvbufErrors') for role in star.names}) }; "
+        f"coordinator retries: {hub.stdout.count('missing after')}"
+    )
     for leaf in LEAVES:
         assert sent[leaf] >= owed_tx[leaf], (leaf, sent, owed_tx)
         assert got[leaf] >= owed_rx, (leaf, got, owed_rx)
@@ -251,8 +306,26 @@ def test_a_run_across_network_namespaces_gives_the_single_host_costs(star, ros_e
     local_env = dict(ros_env, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(next_domain_id()))
     local_env.pop("FASTDDS_BUILTIN_TRANSPORTS", None)
     t0 = time.monotonic()
-    one = _launch(RUN + ["--task", TASK, "--variant", VARIANT, "--seed", str(SEED), "--updates", str(UPDATES),
-                         "--executors", "2", "--no-record", "--result", str(single)], local_env, timeout=30)
+    one = _launch(
+        RUN
+        + [
+            "--task",
+            TASK,
+            "--variant",
+            VARIANT,
+            "--seed",
+            str(SEED),
+            "--updates",
+            str(UPDATES),
+            "--executors",
+            "2",
+            "--no-record",
+            "--result",
+            str(single),
+        ],
+        local_env,
+        timeout=30,
+    )
     print(f"single-host run {time.monotonic() - t0:.1f} s")
     assert one.returncode == 0, one.stdout[-3000:] + one.stderr
     sh = _result(single)
@@ -269,8 +342,9 @@ def test_a_run_across_network_namespaces_gives_the_single_host_costs(star, ros_e
     assert rec.complete and rec.end == "completed" and rec.notes == [], rec.notes
     assert rec.run_id == run_id and rec.costs.tolist() == mh["costs"]
     # pibb-cma: the recording holds each closed iteration's K totals (pi2_recording.format)
-    closed = [c.decode_iteration_costs(d, n_steps=1)
-              for _, _, _, d in iter_raw(record, topics=["iteration_total_costs"])]
+    closed = [
+        c.decode_iteration_costs(d, n_steps=1) for _, _, _, d in iter_raw(record, topics=["iteration_total_costs"])
+    ]
     assert [x.iteration for x in closed] == list(range(UPDATES + 1))
     assert all(x.run == run_id for x in closed)
     assert [x.costs.shape[0] for x in closed] == [k] * UPDATES + [1]

@@ -1,12 +1,13 @@
 """The exact optimum J* (optimum.py): a true minimiser of the noiseless cost of a constant θ,
 checked by perturbation, finite differences, an independent least-squares solve, and against
 what the learners reach."""
+
 from __future__ import annotations
 
+import core_helpers as H
 import numpy as np
 import pytest
 
-import core_helpers as H
 from dmp_executor.optimum import exact_optimum
 
 
@@ -88,8 +89,7 @@ def test_discrete_optimum_matches_an_independent_least_squares_solve(name, optim
     q0, a0, Aq, Aa = _affine_map(task)
     v = task.cost.via_index
     qv = np.asarray(H.TASK_PARAMS[name]["task.via_point"])
-    rows = [np.sqrt(0.5 * 1000.0) * Aa.reshape(-1, P), np.sqrt(0.5 * 1.0 * N) * np.eye(P),
-            np.sqrt(1e10) * Aq[v]]
+    rows = [np.sqrt(0.5 * 1000.0) * Aa.reshape(-1, P), np.sqrt(0.5 * 1.0 * N) * np.eye(P), np.sqrt(1e10) * Aq[v]]
     rhs = [-np.sqrt(0.5 * 1000.0) * a0.reshape(-1), np.zeros(P), np.sqrt(1e10) * (qv - q0[v])]
     theta = np.linalg.lstsq(np.vstack(rows), np.concatenate(rhs), rcond=None)[0]
     c_ref = float(_cost(task, theta)[0])
@@ -113,8 +113,10 @@ def test_rhythmic_optimum_solves_its_own_active_set(name, optima):
     at_max = np.isin(np.arange(N), cost.max_steps)
     at_min = np.isin(np.arange(N), cost.min_steps)
     for j in range(J):
-        for steps, target in ((at_max | (q[:, j] > cost.q_max[j]), cost.q_max[j]),
-                              (at_min | (q[:, j] < cost.q_min[j]), cost.q_min[j])):
+        for steps, target in (
+            (at_max | (q[:, j] > cost.q_max[j]), cost.q_max[j]),
+            (at_min | (q[:, j] < cost.q_min[j]), cost.q_min[j]),
+        ):
             idx = np.flatnonzero(steps)
             rows.append(np.sqrt(1e10) * Aq[idx, j, :])
             rhs.append(np.sqrt(1e10) * (target - q0[idx, j]))

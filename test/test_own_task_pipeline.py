@@ -2,6 +2,7 @@
 cost (config/reach_around_2d.yaml) learns in the pipeline with the in-process runner's costs bit
 for bit; the recording holds the demonstration's source and fit error, and is analysed (no J*:
 the cost alone) without errors."""
+
 from __future__ import annotations
 
 import json
@@ -11,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import run_launcher
+
 from dmp_executor.task import learner_params, load_task
 from pi2_learner.analysis import load_run, plot_costs, plot_trajectory, summary
 from pi2_learner.experiment import run_experiment
@@ -28,17 +29,44 @@ def test_a_run_from_a_fitted_demonstration_learns_through_ros_as_in_process(ros_
     demo = tmp_path / "reach.csv"
     demo.write_text("time,shoulder,elbow\n" + "".join(f"{a!r},{b!r},{b!r}\n" for a, b in zip(t.tolist(), mj.tolist())))
     task_file = tmp_path / "reach_from_demo.yaml"
-    p = subprocess.run([sys.executable, str(ROOT / "scripts" / "fit_demo.py"), str(demo), "--like",
-                        str(ROOT / "config" / "reach_around_2d.yaml"), "--out", str(task_file)],
-                       capture_output=True, text=True, timeout=120)
+    p = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "scripts" / "fit_demo.py"),
+            str(demo),
+            "--like",
+            str(ROOT / "config" / "reach_around_2d.yaml"),
+            "--out",
+            str(task_file),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert p.returncode == 0, p.stderr
     task = load_task(task_file)
     theta = learner_params(task_file)["theta_init"]
     assert task.cost_name == "terms" and len(theta) == task.n_params
 
     res, bag = tmp_path / "res.json", tmp_path / "run.mcap"
-    p = run_launcher([sys.executable, str(ROOT / "scripts" / "run_pipeline.py"), "--task", str(task_file),
-                      "--updates", "6", "--seed", "2", "--result", str(res), "--record", str(bag)], ros_env, 180)
+    p = run_launcher(
+        [
+            sys.executable,
+            str(ROOT / "scripts" / "run_pipeline.py"),
+            "--task",
+            str(task_file),
+            "--updates",
+            "6",
+            "--seed",
+            "2",
+            "--result",
+            str(res),
+            "--record",
+            str(bag),
+        ],
+        ros_env,
+        180,
+    )
     assert p.returncode == 0, p.stdout + p.stderr
     ros = json.loads(res.read_text())["runs"][0]
     ref = run_experiment(task, "pibb-cma", seed=2, updates=6, lambda_init=100.0, theta_init=theta)

@@ -2,6 +2,7 @@
 node_params.py, executor_params.py) that the nodes declare and the launcher checks against; the same
 message from both; unknown names refused with the nearest; an integer accepted for a double; the
 learner's options checked per variant; nothing started and no file made when the launcher refuses."""
+
 from __future__ import annotations
 
 import subprocess
@@ -26,21 +27,36 @@ R2 = str(ROOT / "config" / "rhythmic_2d.yaml")
 
 
 # -- the table's checks (pure) ---------------------------------------------------------------------
-@pytest.mark.parametrize("spec,value,message", [
-    (ParamSpec("lambda_init", "double", 1.0, "", 0.0, 1e300, low_open=True), -1,
-     "parameter 'lambda_init' must be a number > 0; got -1"),
-    (ParamSpec("lambda_init", "double", 1.0, "", 0.0, 1e300, low_open=True), 0.0,
-     "parameter 'lambda_init' must be a number > 0; got 0.0"),
-    (ParamSpec("latency", "double", 0.0, "", 0.0, 3600.0), -1,
-     "parameter 'latency' must be a number in [0, 3600]; got -1"),
-    (ParamSpec("n", "integer", 2, "", 2, 10), 1.5, "parameter 'n' must be an integer in [2, 10]; got 1.5"),
-    (ParamSpec("n", "integer", 2, "", 2), True, "parameter 'n' must be an integer >= 2; got True"),
-    (ParamSpec("v", "string", "a", "", choices=("a", "b")), "c", "parameter 'v' must be one of a, b; got 'c'"),
-    (ParamSpec("v", "string", "", "", pattern="[a-z]{0,3}", pattern_text="up to 3 letters"), "abcd",
-     "parameter 'v' must be up to 3 letters; got 'abcd'"),
-    (ParamSpec("flag", "bool", False, ""), "yes", "parameter 'flag' must be true or false; got 'yes'"),
-    (ParamSpec("theta", "double_array", None, ""), ["x"], "parameter 'theta' must be a list of numbers; got ['x']"),
-])
+@pytest.mark.parametrize(
+    "spec,value,message",
+    [
+        (
+            ParamSpec("lambda_init", "double", 1.0, "", 0.0, 1e300, low_open=True),
+            -1,
+            "parameter 'lambda_init' must be a number > 0; got -1",
+        ),
+        (
+            ParamSpec("lambda_init", "double", 1.0, "", 0.0, 1e300, low_open=True),
+            0.0,
+            "parameter 'lambda_init' must be a number > 0; got 0.0",
+        ),
+        (
+            ParamSpec("latency", "double", 0.0, "", 0.0, 3600.0),
+            -1,
+            "parameter 'latency' must be a number in [0, 3600]; got -1",
+        ),
+        (ParamSpec("n", "integer", 2, "", 2, 10), 1.5, "parameter 'n' must be an integer in [2, 10]; got 1.5"),
+        (ParamSpec("n", "integer", 2, "", 2), True, "parameter 'n' must be an integer >= 2; got True"),
+        (ParamSpec("v", "string", "a", "", choices=("a", "b")), "c", "parameter 'v' must be one of a, b; got 'c'"),
+        (
+            ParamSpec("v", "string", "", "", pattern="[a-z]{0,3}", pattern_text="up to 3 letters"),
+            "abcd",
+            "parameter 'v' must be up to 3 letters; got 'abcd'",
+        ),
+        (ParamSpec("flag", "bool", False, ""), "yes", "parameter 'flag' must be true or false; got 'yes'"),
+        (ParamSpec("theta", "double_array", None, ""), ["x"], "parameter 'theta' must be a list of numbers; got ['x']"),
+    ],
+)
 def test_a_bad_value_names_the_parameter_the_value_and_what_is_allowed(spec, value, message):
     with pytest.raises(ParamError) as info:
         check_value(spec, value)
@@ -69,8 +85,10 @@ def test_nearest_known_name():
 
 def test_params_files_give_each_node_its_sections(tmp_path):
     f = tmp_path / "p.yaml"
-    f.write_text("/**:\n  ros__parameters: {h: 1.0, task: {n_steps: 50}}\n"
-                 "learner:\n  ros__parameters: {h: 2.0}\nexecutor:\n  ros__parameters: {latency: 0.5}\n")
+    f.write_text(
+        "/**:\n  ros__parameters: {h: 1.0, task: {n_steps: 50}}\n"
+        "learner:\n  ros__parameters: {h: 2.0}\nexecutor:\n  ros__parameters: {latency: 0.5}\n"
+    )
     assert read_params_files([f], "learner") == {"h": 2.0, "task.n_steps": 50}
     assert read_params_files([f], "executor") == {"h": 1.0, "task.n_steps": 50, "latency": 0.5}
     with pytest.raises(ParamError, match="does not exist"):
@@ -107,8 +125,9 @@ def test_the_learner_options_are_checked_against_the_variant():
         _learner("-p", "decay:=0.5", user=["decay"])
     assert _learner("-p", "variant:=pibb", "-p", "decay:=0.5", user=["variant", "decay"])["decay"] == 0.5
     # the rhythmic task file's eigenvalue floor is a setting for the CMA variants: PI^BB runs with it
-    check_node_args("pi2_learner", "learner", "learner", ["--params-file", R2, "-p", "variant:=pibb"],
-                    user_params=["variant"])
+    check_node_args(
+        "pi2_learner", "learner", "learner", ["--params-file", R2, "-p", "variant:=pibb"], user_params=["variant"]
+    )
     with pytest.raises(ParamError, match="n_rollouts .* >= 4 for cma-es"):
         _learner("-p", "variant:=cma-es", "-p", "n_rollouts:=3")
     with pytest.raises(ParamError, match="theta_init must have P = J·D = 20"):
@@ -117,22 +136,33 @@ def test_the_learner_options_are_checked_against_the_variant():
 
 # -- nodes and launcher, for real ------------------------------------------------------------------
 @pytest.mark.ros
-@pytest.mark.parametrize("node,node_args,launcher_args", [
-    ("learner", ["-p", "lambda_init:=-1"], ["-p", "lambda_init:=-1"]),
-    ("learner", ["-p", "n_rollouts:=1"], ["-p", "n_rollouts:=1"]),
-    ("learner", ["-p", "variant:=pibb-cma", "-p", "decay:=0.5"], ["--variant", "pibb-cma", "-p", "decay:=0.5"]),
-    ("executor", ["-p", "latency:=-1"], ["--executor-param", "latency:=-1"]),
-    ("coordinator", ["-p", "retry_timeout:=0"], ["--coordinator-param", "retry_timeout:=0"]),
-])
+@pytest.mark.parametrize(
+    "node,node_args,launcher_args",
+    [
+        ("learner", ["-p", "lambda_init:=-1"], ["-p", "lambda_init:=-1"]),
+        ("learner", ["-p", "n_rollouts:=1"], ["-p", "n_rollouts:=1"]),
+        ("learner", ["-p", "variant:=pibb-cma", "-p", "decay:=0.5"], ["--variant", "pibb-cma", "-p", "decay:=0.5"]),
+        ("executor", ["-p", "latency:=-1"], ["--executor-param", "latency:=-1"]),
+        ("coordinator", ["-p", "retry_timeout:=0"], ["--coordinator-param", "retry_timeout:=0"]),
+    ],
+)
 def test_a_node_by_hand_and_the_launcher_say_the_same(node, node_args, launcher_args, ros_env, tmp_path):
     pkg = "dmp_executor" if node == "executor" else "pi2_learner"
-    by_hand = subprocess.run([str(find_executable(pkg, node)), "--ros-args", "--params-file", D2, *node_args],
-                             env=ros_env, capture_output=True, text=True, timeout=60)
+    by_hand = subprocess.run(
+        [str(find_executable(pkg, node)), "--ros-args", "--params-file", D2, *node_args],
+        env=ros_env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert by_hand.returncode == 2, by_hand.stderr
     record = tmp_path / "run.mcap"
     ns = f"same_{uuid.uuid4().hex[:8]}"
-    launched = run_launcher(RUN + ["--task", "discrete_2d", "--updates", "3", "--record", str(record),
-                                   "--namespace", ns, *launcher_args], ros_env, timeout=60)
+    launched = run_launcher(
+        RUN + ["--task", "discrete_2d", "--updates", "3", "--record", str(record), "--namespace", ns, *launcher_args],
+        ros_env,
+        timeout=60,
+    )
     assert launched.returncode == 2
     assert launched.stderr.strip() == by_hand.stderr.strip()
     assert "Traceback" not in launched.stderr + by_hand.stderr
@@ -151,9 +181,11 @@ def test_the_launcher_refuses_a_misspelled_name_and_lists_task_names(ros_env):
 
 @pytest.mark.ros
 def test_a_node_that_fails_for_another_reason_is_not_reported_as_refusing_its_parameters(ros_env):
-    code = ("import sys; from pi2_msgs_py.ros_io import run_node\n"
-            "def make():\n    raise RuntimeError('no robot here')\n"
-            "sys.exit(run_node(make, ['x']))\n")
+    code = (
+        "import sys; from pi2_msgs_py.ros_io import run_node\n"
+        "def make():\n    raise RuntimeError('no robot here')\n"
+        "sys.exit(run_node(make, ['x']))\n"
+    )
     p = subprocess.run([sys.executable, "-c", code], env=ros_env, capture_output=True, text=True, timeout=60)
     assert p.returncode == 1
     assert p.stderr.strip() == "error: could not create the node: RuntimeError: no robot here"
@@ -163,10 +195,27 @@ def test_a_node_that_fails_for_another_reason_is_not_reported_as_refusing_its_pa
 def test_an_integer_literal_is_taken_for_a_double_by_the_node_itself(ros_env, tmp_path):
     """The learner accepts -p lambda_init:=5 (an INTEGER to rclpy) and runs with λ_init = 5.0."""
     res = tmp_path / "r.json"
-    p = run_launcher(RUN + ["--task", "discrete_2d", "--updates", "2", "--no-record", "--result", str(res),
-                            "-p", "lambda_init:=5", "--executor-param", "latency:=0"], ros_env, timeout=90)
+    p = run_launcher(
+        RUN
+        + [
+            "--task",
+            "discrete_2d",
+            "--updates",
+            "2",
+            "--no-record",
+            "--result",
+            str(res),
+            "-p",
+            "lambda_init:=5",
+            "--executor-param",
+            "latency:=0",
+        ],
+        ros_env,
+        timeout=90,
+    )
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr
     import json
+
     assert json.loads(res.read_text())["runs"][0]["lambda_init"] == 5.0
 
 
@@ -183,8 +232,13 @@ def test_every_node_declares_what_its_table_says(tmp_path):
     from pi2_learner.coordinator_node import CoordinatorNode
     from pi2_learner.learner_node import LearnerNode
 
-    cases = [(LearnerNode, LEARNER_PARAMS), (ExecutorNode, EXECUTOR_PARAMS), (CoordinatorNode, COORDINATOR_PARAMS),
-             (RecorderNode, RECORDER_PARAMS), (RobotExecutorNode, ROBOT_EXECUTOR_PARAMS)]
+    cases = [
+        (LearnerNode, LEARNER_PARAMS),
+        (ExecutorNode, EXECUTOR_PARAMS),
+        (CoordinatorNode, COORDINATOR_PARAMS),
+        (RecorderNode, RECORDER_PARAMS),
+        (RobotExecutorNode, ROBOT_EXECUTOR_PARAMS),
+    ]
     rclpy.init(args=["x", "--ros-args", "-p", f"path:={tmp_path / 'r.mcap'}"])
     try:
         for cls, table in cases:
@@ -204,8 +258,10 @@ def test_every_node_declares_what_its_table_says(tmp_path):
                         assert d.type in (ParameterType.PARAMETER_INTEGER, ParameterType.PARAMETER_NOT_SET)
                     if spec.type == "double" and spec.low is not None:
                         r = d.floating_point_range[0]
-                        assert r.from_value == pytest.approx(spec.low, abs=1e-9) and r.to_value == spec.high, \
-                            (cls.__name__, name)
+                        assert r.from_value == pytest.approx(spec.low, abs=1e-9) and r.to_value == spec.high, (
+                            cls.__name__,
+                            name,
+                        )
             finally:
                 if hasattr(node, "on_shutdown"):
                     node.on_shutdown()

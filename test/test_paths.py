@@ -2,6 +2,7 @@
 created; the result beside the recording, no pi2_run_* directory left in the temp dir; the default
 recordings under PI2_RUNS_DIR (the tests' own directory); stale Fast DDS files removed, files in use
 kept; and the resume point said in the same words by the launcher and the learner."""
+
 from __future__ import annotations
 
 import json
@@ -13,8 +14,8 @@ import uuid
 from pathlib import Path
 
 import pytest
-
 from conftest import run_launcher
+
 from dmp_executor.task import load_task
 from pi2_learner.experiment import run_experiment
 from pi2_learner.learning_run import LearningRun, resume_point
@@ -51,8 +52,13 @@ def test_check_output_path(tmp_path):
 @pytest.mark.parametrize("option", ["--record", "--result", "--checkpoint"])
 def test_the_launcher_refuses_an_output_path_in_a_missing_directory(option, ros_env, tmp_path):
     target = tmp_path / "nonexistent_dir" / "sub" / "x.out"
-    p = subprocess.run(RUN + ["--task", "discrete_2d", "--updates", "3", option, str(target)], env=ros_env,
-                       capture_output=True, text=True, timeout=60)
+    p = subprocess.run(
+        RUN + ["--task", "discrete_2d", "--updates", "3", option, str(target)],
+        env=ros_env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert p.returncode == 2
     assert p.stderr.startswith(f"error: {option}: the directory ") and "does not exist" in p.stderr
     assert "Traceback" not in p.stderr and "run:" not in p.stdout
@@ -61,13 +67,30 @@ def test_the_launcher_refuses_an_output_path_in_a_missing_directory(option, ros_
 
 def test_run_experiment_refuses_its_output_before_computing(tmp_path):
     t0 = time.monotonic()
-    p = subprocess.run(EXPERIMENT + ["--task", "all", "--variant", "all", "--updates", "1000",
-                                     "--out", str(tmp_path / "missing" / "deeper" / "all.json")],
-                       capture_output=True, text=True, timeout=60)
+    p = subprocess.run(
+        EXPERIMENT
+        + [
+            "--task",
+            "all",
+            "--variant",
+            "all",
+            "--updates",
+            "1000",
+            "--out",
+            str(tmp_path / "missing" / "deeper" / "all.json"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert p.returncode == 2 and "error: --out: the directory" in p.stderr and "Traceback" not in p.stderr
     assert p.stdout == "" and time.monotonic() - t0 < 20  # 20 runs x 1000 updates were not computed
-    p = subprocess.run(EXPERIMENT + ["--task", "discrete2d", "--out", str(tmp_path / "x.json")],
-                       capture_output=True, text=True, timeout=60)
+    p = subprocess.run(
+        EXPERIMENT + ["--task", "discrete2d", "--out", str(tmp_path / "x.json")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert p.returncode == 2 and "discrete_2d, discrete_3d, rhythmic_2d, rhythmic_3d" in p.stderr
     assert list(tmp_path.iterdir()) == []
 
@@ -77,14 +100,31 @@ def test_the_result_goes_beside_the_recording_and_nothing_stays_in_the_temp_dir(
     env = dict(ros_env, TMPDIR=str(tmp_path / "tmp"))  # the launcher's temporary directory, to be seen
     (tmp_path / "tmp").mkdir()
     record = tmp_path / "run.mcap"
-    p = run_launcher(RUN + ["--task", "discrete_2d", "--updates", "3", "--record", str(record),
-                            "--namespace", f"beside_{uuid.uuid4().hex[:6]}"], env, timeout=120)
+    p = run_launcher(
+        RUN
+        + [
+            "--task",
+            "discrete_2d",
+            "--updates",
+            "3",
+            "--record",
+            str(record),
+            "--namespace",
+            f"beside_{uuid.uuid4().hex[:6]}",
+        ],
+        env,
+        timeout=120,
+    )
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr
     result = json.loads((tmp_path / "run.json").read_text())["runs"][0]
     assert len(result["costs"]) == 4 and f"result: {tmp_path / 'run.json'}" in p.stdout
     assert "~" in p.stdout and " left" in p.stdout  # the progress line estimates the time left
-    p = run_launcher(RUN + ["--task", "discrete_2d", "--updates", "2", "--no-record",
-                            "--namespace", f"notmp_{uuid.uuid4().hex[:6]}"], env, timeout=120)
+    p = run_launcher(
+        RUN
+        + ["--task", "discrete_2d", "--updates", "2", "--no-record", "--namespace", f"notmp_{uuid.uuid4().hex[:6]}"],
+        env,
+        timeout=120,
+    )
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr
     assert "result:" not in p.stdout  # read from a temporary directory ...
     assert list((tmp_path / "tmp").iterdir()) == []  # ... removed at the end
@@ -92,8 +132,21 @@ def test_the_result_goes_beside_the_recording_and_nothing_stays_in_the_temp_dir(
 
 @pytest.mark.ros
 def test_one_missing_directory_level_is_made_and_said(ros_env, tmp_path):
-    p = run_launcher(RUN + ["--task", "discrete_2d", "--updates", "2", "--record", str(tmp_path / "runs" / "x.mcap"),
-                            "--namespace", f"newdir_{uuid.uuid4().hex[:6]}"], ros_env, timeout=120)
+    p = run_launcher(
+        RUN
+        + [
+            "--task",
+            "discrete_2d",
+            "--updates",
+            "2",
+            "--record",
+            str(tmp_path / "runs" / "x.mcap"),
+            "--namespace",
+            f"newdir_{uuid.uuid4().hex[:6]}",
+        ],
+        ros_env,
+        timeout=120,
+    )
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr
     assert f"--record: created the directory {str(tmp_path / 'runs')!r}" in p.stdout
     assert sorted(f.name for f in (tmp_path / "runs").iterdir()) == ["x.json", "x.mcap"]
@@ -104,8 +157,11 @@ def test_default_recordings_go_to_the_tests_own_directory_not_the_checkout(ros_e
     runs_dir = Path(os.environ["PI2_RUNS_DIR"])
     assert runs_dir != ROOT / "runs" and runs_dir.is_dir()
     before = set(runs_dir.iterdir())
-    p = run_launcher(RUN + ["--task", "discrete_2d", "--updates", "2",
-                            "--namespace", f"default_{uuid.uuid4().hex[:6]}"], ros_env, timeout=120)
+    p = run_launcher(
+        RUN + ["--task", "discrete_2d", "--updates", "2", "--namespace", f"default_{uuid.uuid4().hex[:6]}"],
+        ros_env,
+        timeout=120,
+    )
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr
     new = sorted(p.suffix for p in set(runs_dir.iterdir()) - before)
     assert new == [".json", ".mcap"]
@@ -124,9 +180,27 @@ def test_a_checkpoint_made_in_process_resumes_through_ros_with_the_same_words_an
     ck = tmp_path / "run.ckpt"
     run.save_checkpoint(ck)
     res = tmp_path / "r.json"
-    p = run_launcher(RUN + ["--task", "discrete_2d", "--updates", str(updates), "--seed", "4", "--no-record",
-                            "--checkpoint", str(ck), "--resume", "--result", str(res),
-                            "--namespace", f"ckpt_{uuid.uuid4().hex[:6]}"], ros_env, timeout=120)
+    p = run_launcher(
+        RUN
+        + [
+            "--task",
+            "discrete_2d",
+            "--updates",
+            str(updates),
+            "--seed",
+            "4",
+            "--no-record",
+            "--checkpoint",
+            str(ck),
+            "--resume",
+            "--result",
+            str(res),
+            "--namespace",
+            f"ckpt_{uuid.uuid4().hex[:6]}",
+        ],
+        ros_env,
+        timeout=120,
+    )
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr
     words = f"resuming run rckpt: {resume_point(3, updates)}"
     assert words == "resuming run rckpt: 3 of 5 updates done, continuing with update 4"

@@ -2,6 +2,7 @@
 test).  Behaviour checked: the same seed gives the in-process runner's costs bit for bit, no
 message is lost, the learned trajectory is latched for late subscribers, bad parameters fail at
 start with a message that names them, and the launcher stops every node."""
+
 from __future__ import annotations
 
 import json
@@ -16,13 +17,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import run_launcher
+from pi2_recording.reader import iter_raw
+
 from dmp_executor.task import load_task
 from pi2_learner.analysis import load_run
 from pi2_learner.experiment import run_experiment
 from pi2_learner.launcher import find_executable
-from pi2_recording.reader import iter_raw
 from pi2_msgs_py.contract import decode_rollout_request
 
 pytestmark = pytest.mark.ros
@@ -43,15 +44,17 @@ def _run(args, env, timeout=120):
     return run_launcher(RUN + args, env, timeout)
 
 
-@pytest.mark.parametrize("variant,task", [("pibb-cma", "discrete_2d"), ("pi2", "rhythmic_2d"),
-                                          ("cma-es", "discrete_3d")])
+@pytest.mark.parametrize(
+    "variant,task", [("pibb-cma", "discrete_2d"), ("pi2", "rhythmic_2d"), ("cma-es", "discrete_3d")]
+)
 def test_pipeline_costs_equal_the_in_process_runner(variant, task, ros_env, tmp_path):
     res = tmp_path / "result.json"
     p = _run(["--task", task, "--variant", variant, "--updates", "8", "--seed", "3", "--result", str(res)], ros_env)
     assert p.returncode == 0, p.stdout + p.stderr
     ros = json.loads(res.read_text())["runs"][0]
-    ref = run_experiment(load_task(ROOT / "config" / f"{task}.yaml"), variant, seed=3, updates=8,
-                         lambda_init=100.0, with_optimum=False)
+    ref = run_experiment(
+        load_task(ROOT / "config" / f"{task}.yaml"), variant, seed=3, updates=8, lambda_init=100.0, with_optimum=False
+    )
     assert len(ros["costs"]) == 9
     assert ros["costs"] == ref.costs  # bit for bit
     assert ros["exploration"] == ref.exploration
@@ -60,12 +63,15 @@ def test_pipeline_costs_equal_the_in_process_runner(variant, task, ros_env, tmp_
 
 def test_every_iteration_gets_exactly_k_costs(ros_env, tmp_path):
     seen = tmp_path / "spy.json"
-    spy = subprocess.Popen(SPY + [str(seen), "120"], env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                           text=True)
+    spy = subprocess.Popen(
+        SPY + [str(seen), "120"], env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
     try:
         # the learner waits for executor + coordinator + the spy before it starts
-        p = _run(["--task", "discrete_3d", "--updates", "50", "--publish-trajectories", "all",
-                  "--extra-subscribers", "1"], ros_env)
+        p = _run(
+            ["--task", "discrete_3d", "--updates", "50", "--publish-trajectories", "all", "--extra-subscribers", "1"],
+            ros_env,
+        )
         assert p.returncode == 0, p.stdout + p.stderr
         assert spy.wait(timeout=30) == 0, spy.stdout.read()
     finally:
@@ -82,16 +88,26 @@ def test_every_iteration_gets_exactly_k_costs(ros_env, tmp_path):
 
 def test_learned_trajectory_is_latched_for_a_late_subscriber(ros_env, tmp_path):
     ns = f"late_{uuid.uuid4().hex[:8]}"
-    run = subprocess.Popen(RUN + ["--task", "discrete_2d", "--updates", "100000", "--namespace", ns,
-                                  "--progress-every", "20", "--no-record"],
-                           env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    run = subprocess.Popen(
+        RUN
+        + ["--task", "discrete_2d", "--updates", "100000", "--namespace", ns, "--progress-every", "20", "--no-record"],
+        env=ros_env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     try:
         for line in run.stdout:  # wait until the run is well under way
             if "update 40/" in line:
                 break
         env = dict(ros_env, ROS_NAMESPACE=ns)
-        late = subprocess.run(SPY + ["--late", "30", "--ros-args", "-r", f"__ns:=/{ns}"], env=env,
-                              capture_output=True, text=True, timeout=60)
+        late = subprocess.run(
+            SPY + ["--late", "30", "--ros-args", "-r", f"__ns:=/{ns}"],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
         assert late.returncode == 0, late.stdout + late.stderr
         got = json.loads(late.stdout.strip().splitlines()[-1])
     finally:
@@ -108,13 +124,20 @@ def test_learned_trajectory_is_latched_for_a_late_subscriber(ros_env, tmp_path):
 def test_ros2_run_layout_starts_the_learner_and_refuses_an_unknown_variant(ros_env):
     exe = find_executable("pi2_learner", "learner")
     assert exe.parent.name == "pi2_learner" and exe.parent.parent.name == "lib"
-    bad = subprocess.run([str(exe), "--ros-args", "-p", "variant:=foo"], env=ros_env,
-                         capture_output=True, text=True, timeout=60)
+    bad = subprocess.run(
+        [str(exe), "--ros-args", "-p", "variant:=foo"], env=ros_env, capture_output=True, text=True, timeout=60
+    )
     assert bad.returncode != 0
     for name in ("variant", "foo", "pi2", "pi2-cma", "pibb", "pibb-cma", "cma-es"):
         assert name in bad.stderr, bad.stderr
-    good = subprocess.Popen([str(exe), "--ros-args", "-p", "variant:=pi2-cma"], env=ros_env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    good = subprocess.Popen(
+        [str(exe), "--ros-args", "-p", "variant:=pi2-cma"],
+        env=ros_env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
     lines = []
     for line in good.stdout:
         lines.append(line)
@@ -125,12 +148,15 @@ def test_ros2_run_layout_starts_the_learner_and_refuses_an_unknown_variant(ros_e
     assert good.wait(timeout=5) == 128 + signal.SIGINT
 
 
-@pytest.mark.parametrize("param,needle", [("n_rollouts:=1", "n_rollouts"), ("lambda_init:=-1.0", "lambda_init"),
-                                          ("theta_init:=[1.0,2.0]", "theta_init")])
+@pytest.mark.parametrize(
+    "param,needle",
+    [("n_rollouts:=1", "n_rollouts"), ("lambda_init:=-1.0", "lambda_init"), ("theta_init:=[1.0,2.0]", "theta_init")],
+)
 def test_launcher_refuses_a_bad_learner_parameter_before_starting_anything(param, needle, ros_env):
     ns = f"fail_{uuid.uuid4().hex[:8]}"
-    p = _run(["--task", "discrete_2d", "--updates", "5", "--no-record", "--namespace", ns, "-p", param], ros_env,
-             timeout=60)
+    p = _run(
+        ["--task", "discrete_2d", "--updates", "5", "--no-record", "--namespace", ns, "-p", param], ros_env, timeout=60
+    )
     assert p.returncode == 2
     assert needle in p.stderr and "[learner]" not in p.stdout, p.stdout + p.stderr
     assert _alive(ns) == []
@@ -138,8 +164,23 @@ def test_launcher_refuses_a_bad_learner_parameter_before_starting_anything(param
 
 def test_a_bad_parameter_of_one_executor_is_refused_before_starting_anything(ros_env):
     ns = f"fail_{uuid.uuid4().hex[:8]}"
-    p = _run(["--task", "discrete_2d", "--updates", "5", "--no-record", "--namespace", ns, "--executors", "2",
-              "--executor-param", "1:batch:=-1"], ros_env, timeout=60)
+    p = _run(
+        [
+            "--task",
+            "discrete_2d",
+            "--updates",
+            "5",
+            "--no-record",
+            "--namespace",
+            ns,
+            "--executors",
+            "2",
+            "--executor-param",
+            "1:batch:=-1",
+        ],
+        ros_env,
+        timeout=60,
+    )
     assert p.returncode == 2
     assert "parameter 'batch' must be an integer in [0, 1000000]; got -1" in p.stderr, p.stderr
     assert _alive(ns) == []
@@ -148,11 +189,32 @@ def test_a_bad_parameter_of_one_executor_is_refused_before_starting_anything(ros
 def test_a_run_starts_without_an_executor_that_never_comes_after_start_timeout(ros_env, tmp_path):
     """The learner waits for the executors it was told of, but not forever: after start_timeout
     it starts with the ones there (they pull their work), and the costs are the usual ones."""
-    ref = run_experiment(load_task(ROOT / "config" / "discrete_2d.yaml"), "pibb-cma", seed=1, updates=5,
-                         lambda_init=100.0, with_optimum=False)
+    ref = run_experiment(
+        load_task(ROOT / "config" / "discrete_2d.yaml"),
+        "pibb-cma",
+        seed=1,
+        updates=5,
+        lambda_init=100.0,
+        with_optimum=False,
+    )
     res = tmp_path / "r.json"
-    p = _run(["--task", "discrete_2d", "--updates", "5", "--no-record", "--remote-executors", "1",
-              "-p", "start_timeout:=2.0", "--result", str(res)], ros_env, timeout=60)
+    p = _run(
+        [
+            "--task",
+            "discrete_2d",
+            "--updates",
+            "5",
+            "--no-record",
+            "--remote-executors",
+            "1",
+            "-p",
+            "start_timeout:=2.0",
+            "--result",
+            str(res),
+        ],
+        ros_env,
+        timeout=60,
+    )
     assert p.returncode == 0, p.stdout + p.stderr
     assert "starting with 2/3 subscriber(s) of 'rollouts' after 2 s (start_timeout)" in p.stdout, p.stdout
     assert json.loads(res.read_text())["runs"][0]["costs"] == ref.costs
@@ -167,8 +229,13 @@ def test_unknown_variant_is_refused_by_the_launcher_with_the_allowed_values(ros_
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_signal_to_the_launcher_stops_every_node_within_5_s(sig, ros_env):
     ns = f"stop_{uuid.uuid4().hex[:8]}"
-    run = subprocess.Popen(RUN + ["--task", "discrete_2d", "--updates", "100000", "--namespace", ns, "--no-record"],
-                           env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    run = subprocess.Popen(
+        RUN + ["--task", "discrete_2d", "--updates", "100000", "--namespace", ns, "--no-record"],
+        env=ros_env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     for line in run.stdout:
         if "update 50/" in line:
             break
@@ -192,14 +259,28 @@ def test_costs_are_bit_identical_for_1_2_and_4_executors(ros_env, tmp_path):
     for n in (1, 2, 4):
         res, bag = tmp_path / f"r{n}.json", tmp_path / f"r{n}.mcap"
         record = ["--record", str(bag)] if n == 4 else ["--no-record"]
-        p = _run(["--task", "discrete_3d", "--updates", "6", "--executors", str(n), *record,
-                  "--coordinator-param", "retry_timeout:=60.0", "--result", str(res)], ros_env)
+        p = _run(
+            [
+                "--task",
+                "discrete_3d",
+                "--updates",
+                "6",
+                "--executors",
+                str(n),
+                *record,
+                "--coordinator-param",
+                "retry_timeout:=60.0",
+                "--result",
+                str(res),
+            ],
+            ros_env,
+        )
         assert p.returncode == 0, p.stdout + p.stderr
         results.append(json.loads(res.read_text())["runs"][0]["costs"])
     assert results[0] == results[1] == results[2]
     handed: dict[int, list[int]] = {}
     who = set()
-    for topic, _type, _t, data in iter_raw(bag, topics=["/rollout_requests"]):
+    for _topic, _type, _t, data in iter_raw(bag, topics=["/rollout_requests"]):
         req = decode_rollout_request(data)
         handed.setdefault(req.iteration, []).extend(req.rollouts)
         who.add(req.executor.rsplit("-", 1)[0])
@@ -213,12 +294,36 @@ def test_costs_are_bit_identical_for_1_2_and_4_executors(ros_env, tmp_path):
 def test_work_goes_to_whoever_is_free_a_faster_executor_does_more(ros_env, tmp_path):
     """Two executors, one 10x slower per rollout: the coordinator's shares follow their measured
     speed, so the fast one computes most rollouts; the costs are the in-process runner's."""
-    ref = run_experiment(load_task(ROOT / "config" / "discrete_2d.yaml"), "pibb-cma", seed=1, updates=5,
-                         lambda_init=100.0, with_optimum=False)
+    ref = run_experiment(
+        load_task(ROOT / "config" / "discrete_2d.yaml"),
+        "pibb-cma",
+        seed=1,
+        updates=5,
+        lambda_init=100.0,
+        with_optimum=False,
+    )
     res, bag = tmp_path / "r.json", tmp_path / "run.mcap"
-    p = _run(["--task", "discrete_2d", "--updates", "5", "--executors", "2", "--record", str(bag),
-              "--publish-trajectories", "none", "--result", str(res),
-              "--executor-param", "0:latency:=0.002", "--executor-param", "1:latency:=0.02"], ros_env)
+    p = _run(
+        [
+            "--task",
+            "discrete_2d",
+            "--updates",
+            "5",
+            "--executors",
+            "2",
+            "--record",
+            str(bag),
+            "--publish-trajectories",
+            "none",
+            "--result",
+            str(res),
+            "--executor-param",
+            "0:latency:=0.002",
+            "--executor-param",
+            "1:latency:=0.02",
+        ],
+        ros_env,
+    )
     assert p.returncode == 0, p.stdout + p.stderr
     assert json.loads(res.read_text())["runs"][0]["costs"] == ref.costs
     shares = {e.rsplit("-", 1)[0]: n for e, n in load_run(bag).rollouts_per_executor().items()}
@@ -227,26 +332,68 @@ def test_work_goes_to_whoever_is_free_a_faster_executor_does_more(ros_env, tmp_p
     # iteration (measured 423:78 with 1 ms / 10 ms); 2:1 leaves room for load and still excludes 50:50
     print(f"rollouts per executor: {shares}")
     assert shares["executor_0"] > 2 * shares["executor_1"] > 0, shares
-    table = subprocess.run([sys.executable, str(ROOT / "scripts" / "analyse_runs.py"), str(bag), "--no-plots",
-                            "--out", str(tmp_path / "analysis")], capture_output=True, text=True, timeout=120)
+    table = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "scripts" / "analyse_runs.py"),
+            str(bag),
+            "--no-plots",
+            "--out",
+            str(tmp_path / "analysis"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert table.returncode == 0, table.stderr
     line = table.stdout.split("Rollouts handed to each executor:")[1]
-    assert re.search(rf"run.mcap: executor_0-\w+ {shares['executor_0']} \(\d+%\), executor_1-\w+ "
-                     rf"{shares['executor_1']} \(\d+%\)", line), line
+    assert re.search(
+        rf"run.mcap: executor_0-\w+ {shares['executor_0']} \(\d+%\), executor_1-\w+ "
+        rf"{shares['executor_1']} \(\d+%\)",
+        line,
+    ), line
 
 
 def test_a_killed_executor_is_replaced_by_retries_and_the_costs_stay_the_same(ros_env, tmp_path):
     """SIGKILL one of two executors mid-run: after retry_timeout the coordinator hands the rollouts
     it held to the other executor, and the costs are an undisturbed run's.  A dead executor asks
     for no more work, so the later iterations all go to the live one."""
-    ref = run_experiment(load_task(ROOT / "config" / "discrete_2d.yaml"), "pibb-cma", seed=1, updates=40,
-                         lambda_init=100.0, with_optimum=False)
+    ref = run_experiment(
+        load_task(ROOT / "config" / "discrete_2d.yaml"),
+        "pibb-cma",
+        seed=1,
+        updates=40,
+        lambda_init=100.0,
+        with_optimum=False,
+    )
     ns = f"kill_{uuid.uuid4().hex[:8]}"
     res = tmp_path / "r.json"
-    run = subprocess.Popen(RUN + ["--task", "discrete_2d", "--updates", "40", "--executors", "2", "--no-record",
-                                  "--namespace", ns, "--result", str(res), "--progress-every", "10",
-                                  "--executor-param", "latency:=0.0005", "--coordinator-param", "retry_timeout:=0.2"],
-                           env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    run = subprocess.Popen(
+        RUN
+        + [
+            "--task",
+            "discrete_2d",
+            "--updates",
+            "40",
+            "--executors",
+            "2",
+            "--no-record",
+            "--namespace",
+            ns,
+            "--result",
+            str(res),
+            "--progress-every",
+            "10",
+            "--executor-param",
+            "latency:=0.0005",
+            "--coordinator-param",
+            "retry_timeout:=0.2",
+        ],
+        env=ros_env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     lines = []
     for line in run.stdout:
         lines.append(line)
@@ -276,8 +423,13 @@ def test_a_killed_node_leaves_the_graph_within_the_project_lease(ros_env):
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=int(ros_env["ROS_DOMAIN_ID"]))
     probe = Node("lease_probe", context=ctx)
-    ex = subprocess.Popen([str(find_executable("dmp_executor", "executor"))], env=ros_env,
-                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    ex = subprocess.Popen(
+        [str(find_executable("dmp_executor", "executor"))],
+        env=ros_env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     try:
         end = time.monotonic() + 30
         while probe.count_subscribers("rollouts") < 1:
@@ -304,15 +456,41 @@ def test_a_flood_of_bad_messages_on_every_topic_changes_nothing(ros_env, tmp_pat
     """Garbage, truncated, wrong-size, NaN/inf, unknown-run, stale and duplicate messages on every
     topic of a run, from another process: dropped and counted, never a crash, never in an update."""
     updates = 60
-    ref = run_experiment(load_task(ROOT / "config" / "discrete_2d.yaml"), "pibb-cma", seed=2, updates=updates,
-                         lambda_init=100.0, with_optimum=False)
-    flood = subprocess.Popen([sys.executable, str(ROOT / "test" / "tools" / "flooder.py")], env=ros_env,
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    ref = run_experiment(
+        load_task(ROOT / "config" / "discrete_2d.yaml"),
+        "pibb-cma",
+        seed=2,
+        updates=updates,
+        lambda_init=100.0,
+        with_optimum=False,
+    )
+    flood = subprocess.Popen(
+        [sys.executable, str(ROOT / "test" / "tools" / "flooder.py")],
+        env=ros_env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         time.sleep(1.0)
         res = tmp_path / "r.json"
-        p = _run(["--task", "discrete_2d", "--updates", str(updates), "--seed", "2", "--no-record",
-                  "--result", str(res), "--executor-param", "latency:=0.0002"], ros_env, timeout=180)
+        p = _run(
+            [
+                "--task",
+                "discrete_2d",
+                "--updates",
+                str(updates),
+                "--seed",
+                "2",
+                "--no-record",
+                "--result",
+                str(res),
+                "--executor-param",
+                "latency:=0.0002",
+            ],
+            ros_env,
+            timeout=180,
+        )
     finally:
         flood.send_signal(signal.SIGINT)
         out, err = flood.communicate(timeout=20)
@@ -338,20 +516,23 @@ DROP_LOG_PERIOD = 5.0  # s: ros_io.DropCounter's throttle, one line per node at 
 def _assert_rate_limited_drop_logs(log: str, learner_dropped: dict[str, int]) -> None:
     """Every node logs its drops, at most one line per DROP_LOG_PERIOD (by the log's own ROS
     timestamps), each saying how many were dropped so far: far more than were logged."""
-    pattern = re.compile(r"^\[(\w+)\] \[WARN\] \[(\d+\.\d+)\] \[\w+\]: dropped a message on '(\w+)' "
-                         r"\(([^:)]+)[:)].*; (\d+) so far$")
+    pattern = re.compile(
+        r"^\[(\w+)\] \[WARN\] \[(\d+\.\d+)\] \[\w+\]: dropped a message on '(\w+)' "
+        r"\(([^:)]+)[:)].*; (\d+) so far$"
+    )
     seen: dict[str, list[tuple[float, str, int]]] = {}
     for line in log.splitlines():
         m = pattern.match(line)
         if m:
-            seen.setdefault(m.group(1), []).append((float(m.group(2)), f"{m.group(3)}:{m.group(4)}",
-                                                    int(m.group(5))))
+            seen.setdefault(m.group(1), []).append((float(m.group(2)), f"{m.group(3)}:{m.group(4)}", int(m.group(5))))
     assert set(seen) == {"executor", "coordinator", "learner"}, sorted(seen)
     for node, entries in seen.items():
         stamps = [s for s, _, _ in entries]
         gaps = np.diff(stamps)
-        print(f"{node}: {len(entries)} drop line(s), gaps {np.round(gaps, 2).tolist()} s, "
-              f"most so far {max(n for _, _, n in entries)}")
+        print(
+            f"{node}: {len(entries)} drop line(s), gaps {np.round(gaps, 2).tolist()} s, "
+            f"most so far {max(n for _, _, n in entries)}"
+        )
         assert np.all(gaps >= DROP_LOG_PERIOD - 0.05), (node, gaps)
         so_far: dict[str, int] = {}
         for _, key, n in entries:  # per topic and reason, the count only grows
@@ -364,22 +545,54 @@ def _assert_rate_limited_drop_logs(log: str, learner_dropped: dict[str, int]) ->
         assert max(n for _, _, n in entries) > 20 * len(entries), (node, entries)
 
 
-@pytest.mark.parametrize("variant,victim", [("pibb-cma", "learner"), ("cma-es", "learner"),
-                                            pytest.param("pi2-cma", "learner", marks=pytest.mark.slow),
-                                            ("pi2-cma", "coordinator")])
+@pytest.mark.parametrize(
+    "variant,victim",
+    [
+        ("pibb-cma", "learner"),
+        ("cma-es", "learner"),
+        pytest.param("pi2-cma", "learner", marks=pytest.mark.slow),
+        ("pi2-cma", "coordinator"),
+    ],
+)
 def test_a_killed_learner_resumes_from_its_checkpoint_with_the_same_costs(variant, victim, ros_env, tmp_path):
     """kill -9 of the learner (or the coordinator) mid-run, then the run again with --resume: it
     continues after the last completed iteration and gives the costs of an undisturbed run.  The
     checkpoint (a pickle) is the user's only: mode 0600."""
     updates = 60
-    ref = run_experiment(load_task(ROOT / "config" / "discrete_2d.yaml"), variant, seed=4, updates=updates,
-                         lambda_init=100.0, with_optimum=False)
+    ref = run_experiment(
+        load_task(ROOT / "config" / "discrete_2d.yaml"),
+        variant,
+        seed=4,
+        updates=updates,
+        lambda_init=100.0,
+        with_optimum=False,
+    )
     ns = f"resume_{uuid.uuid4().hex[:8]}"
     ck = tmp_path / "learner.ckpt"
-    common = ["--task", "discrete_2d", "--variant", variant, "--updates", str(updates), "--seed", "4",
-              "--no-record", "--checkpoint", str(ck), "--progress-every", "10", "--namespace", ns]
-    run = subprocess.Popen(RUN + common + ["--executor-param", "latency:=0.0005"], env=ros_env,
-                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    common = [
+        "--task",
+        "discrete_2d",
+        "--variant",
+        variant,
+        "--updates",
+        str(updates),
+        "--seed",
+        "4",
+        "--no-record",
+        "--checkpoint",
+        str(ck),
+        "--progress-every",
+        "10",
+        "--namespace",
+        ns,
+    ]
+    run = subprocess.Popen(
+        RUN + common + ["--executor-param", "latency:=0.0005"],
+        env=ros_env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     for line in run.stdout:
         if "update 20/" in line:
             node = [x for x in _alive(ns) if f"__node:={victim}" in x]
@@ -409,8 +622,19 @@ def test_two_runs_at_once_never_see_each_other(separation, ros_env, tmp_path):
     procs = []
     for i, (task, variant, seed) in enumerate(jobs):
         env = dict(ros_env)
-        args = ["--task", task, "--variant", variant, "--seed", str(seed), "--updates", "40", "--no-record",
-                "--result", str(tmp_path / f"r{i}.json")]
+        args = [
+            "--task",
+            task,
+            "--variant",
+            variant,
+            "--seed",
+            str(seed),
+            "--updates",
+            "40",
+            "--no-record",
+            "--result",
+            str(tmp_path / f"r{i}.json"),
+        ]
         if separation == "domain":
             env["ROS_DOMAIN_ID"] = str(next_domain_id())
         else:
@@ -420,17 +644,34 @@ def test_two_runs_at_once_never_see_each_other(separation, ros_env, tmp_path):
         out, _ = p.communicate(timeout=180)
         assert p.returncode == 0, out[-2000:]
     for i, (task, variant, seed) in enumerate(jobs):
-        ref = run_experiment(load_task(ROOT / "config" / f"{task}.yaml"), variant, seed=seed, updates=40,
-                             lambda_init=100.0, with_optimum=False)
+        ref = run_experiment(
+            load_task(ROOT / "config" / f"{task}.yaml"),
+            variant,
+            seed=seed,
+            updates=40,
+            lambda_init=100.0,
+            with_optimum=False,
+        )
         got = json.loads((tmp_path / f"r{i}.json").read_text())["runs"][0]
         assert got["costs"] == ref.costs and got["dropped"] == {}
 
 
 def test_without_an_executor_the_learner_waits_says_so_and_does_not_spin(ros_env):
-    learner = subprocess.Popen([str(find_executable("pi2_learner", "learner"))], env=ros_env,
-                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
-    coord = subprocess.Popen([str(find_executable("pi2_learner", "coordinator"))], env=ros_env,
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    learner = subprocess.Popen(
+        [str(find_executable("pi2_learner", "learner"))],
+        env=ros_env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
+    coord = subprocess.Popen(
+        [str(find_executable("pi2_learner", "coordinator"))],
+        env=ros_env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     try:
         time.sleep(2.0)  # start-up
         cpu0 = _cpu_seconds(learner.pid)

@@ -1,6 +1,7 @@
 """The README's reliability claims that no other test covered, run for real over DDS (localhost, a
 domain id per test): an idle executor repeats its ready message every second; an executor that
 joins a running run pulls its share; the recorder finalizes its file on its own SIGTERM."""
+
 from __future__ import annotations
 
 import json
@@ -57,9 +58,14 @@ def test_an_idle_executor_repeats_its_ready_message_every_second(ros_env):
     rollouts = publisher(node, t.ROLLOUTS)
     publisher(node, t.ROLLOUT_REQUESTS)  # the executor waits for a coordinator's publisher
     rollouts.publish(c.encode_rollouts(run="idle", iteration=3, samples=np.zeros((5, 30))))  # discrete_3d: P = 30
-    ex = subprocess.Popen([str(find_executable("dmp_executor", "executor")), "--ros-args", "-p", "executor_id:=idler"],
-                          env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                          start_new_session=True)
+    ex = subprocess.Popen(
+        [str(find_executable("dmp_executor", "executor")), "--ros-args", "-p", "executor_id:=idler"],
+        env=ros_env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
     from rclpy.executors import SingleThreadedExecutor
 
     spin = SingleThreadedExecutor(context=ctx)
@@ -91,16 +97,44 @@ def test_an_executor_joins_a_running_run_and_pulls_its_share(ros_env, tmp_path):
     hand (same task file, the run id): it gets work from the next iterations on, every rollout is
     still handed out exactly once, and the costs are an undisturbed run's."""
     updates, seed, run_id = 40, 6, f"join{uuid.uuid4().hex[:6]}"
-    ref = run_experiment(load_task(ROOT / "config" / "discrete_2d.yaml"), "pibb-cma", seed=seed, updates=updates,
-                         lambda_init=100.0, with_optimum=False)
+    ref = run_experiment(
+        load_task(ROOT / "config" / "discrete_2d.yaml"),
+        "pibb-cma",
+        seed=seed,
+        updates=updates,
+        lambda_init=100.0,
+        with_optimum=False,
+    )
     res, bag = tmp_path / "r.json", tmp_path / "run.mcap"
     # 3 ms per rollout: 0.3 s per iteration alone, so the run lasts long enough for a late start;
     # no retries (retry_timeout 60 s), so "exactly once" is checked on every run
-    run = subprocess.Popen(RUN + ["--task", "discrete_2d", "--updates", str(updates), "--seed", str(seed),
-                                  "--run-id", run_id, "--record", str(bag), "--result", str(res),
-                                  "--progress-every", "5", "--executor-param", "latency:=0.003",
-                                  "--coordinator-param", "retry_timeout:=60.0"],
-                           env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    run = subprocess.Popen(
+        RUN
+        + [
+            "--task",
+            "discrete_2d",
+            "--updates",
+            str(updates),
+            "--seed",
+            str(seed),
+            "--run-id",
+            run_id,
+            "--record",
+            str(bag),
+            "--result",
+            str(res),
+            "--progress-every",
+            "5",
+            "--executor-param",
+            "latency:=0.003",
+            "--coordinator-param",
+            "retry_timeout:=60.0",
+        ],
+        env=ros_env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     late = None
     lines = []
     try:
@@ -108,10 +142,26 @@ def test_an_executor_joins_a_running_run_and_pulls_its_share(ros_env, tmp_path):
             lines.append(line)
             if "update 5/" in line:
                 late = subprocess.Popen(
-                    [str(find_executable("dmp_executor", "executor")), "--ros-args", "--params-file",
-                     str(ROOT / "config" / "discrete_2d.yaml"), "-p", f"run_id:={run_id}",
-                     "-p", "executor_id:=latecomer", "-p", "latency:=0.003", "-p", "publish_trajectories:=none"],
-                    env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+                    [
+                        str(find_executable("dmp_executor", "executor")),
+                        "--ros-args",
+                        "--params-file",
+                        str(ROOT / "config" / "discrete_2d.yaml"),
+                        "-p",
+                        f"run_id:={run_id}",
+                        "-p",
+                        "executor_id:=latecomer",
+                        "-p",
+                        "latency:=0.003",
+                        "-p",
+                        "publish_trajectories:=none",
+                    ],
+                    env=ros_env,
+                    stdout=subprocess.PIPE,
+                    stderr=subprocess.STDOUT,
+                    text=True,
+                    start_new_session=True,
+                )
                 break
         out, _ = run.communicate(timeout=120)
         lines.append(out)
@@ -150,17 +200,36 @@ def test_the_recorder_finalizes_its_file_on_its_own_sigterm(ros_env, tmp_path):
 
     ns = f"recterm_{uuid.uuid4().hex[:8]}"
     path = tmp_path / "terminated.mcap"
-    run = subprocess.Popen(RUN + ["--task", "discrete_2d", "--updates", "100000", "--record", str(path),
-                                  "--namespace", ns, "--progress-every", "10"],
-                           env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    run = subprocess.Popen(
+        RUN
+        + [
+            "--task",
+            "discrete_2d",
+            "--updates",
+            "100000",
+            "--record",
+            str(path),
+            "--namespace",
+            ns,
+            "--progress-every",
+            "10",
+        ],
+        env=ros_env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     lines = []
     try:
         for line in run.stdout:
             lines.append(line)
             if "update 50/" in line:
                 break
-        pid = [p for p in subprocess.run(["pgrep", "-f", f"path:={path}"], capture_output=True,
-                                         text=True).stdout.split() if int(p) != os.getpid()]
+        pid = [
+            p
+            for p in subprocess.run(["pgrep", "-f", f"path:={path}"], capture_output=True, text=True).stdout.split()
+            if int(p) != os.getpid()
+        ]
         assert len(pid) == 1, pid
         os.kill(int(pid[0]), signal.SIGTERM)
         out, _ = run.communicate(timeout=30)

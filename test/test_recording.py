@@ -1,5 +1,6 @@
 """Recordings of real runs: the MCAP file a run leaves, read by other libraries, after every kind of
 stop (normal end, SIGINT/SIGTERM to the launcher, SIGKILL of the recorder)."""
+
 from __future__ import annotations
 
 import json
@@ -32,9 +33,26 @@ def recorded(tmp_path_factory):
 
     env["ROS_DOMAIN_ID"] = str(next_domain_id())
     d = tmp_path_factory.mktemp("rec")
-    p = subprocess.run(RUN + ["--task", "rhythmic_3d", "--updates", "20", "--seed", "5", "--record", str(d / "run.mcap"),
-                              "--record-trajectories", "--result", str(d / "result.json")],
-                       env=env, capture_output=True, text=True, timeout=120)
+    p = subprocess.run(
+        RUN
+        + [
+            "--task",
+            "rhythmic_3d",
+            "--updates",
+            "20",
+            "--seed",
+            "5",
+            "--record",
+            str(d / "run.mcap"),
+            "--record-trajectories",
+            "--result",
+            str(d / "result.json"),
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert p.returncode == 0, p.stdout + p.stderr
     return d / "run.mcap", json.loads((d / "result.json").read_text())["runs"][0]
 
@@ -48,14 +66,25 @@ def test_the_file_is_a_ros2_bag_with_the_installed_schemas_and_qos(recorded):
         header, summary = reader.get_header(), reader.get_summary()
     assert header.profile == "ros2"
     schemas = {s.name: s for s in summary.schemas.values()}
-    assert set(schemas) == {"std_msgs/msg/Float64MultiArray", "trajectory_msgs/msg/JointTrajectory", "std_msgs/msg/String"}
+    assert set(schemas) == {
+        "std_msgs/msg/Float64MultiArray",
+        "trajectory_msgs/msg/JointTrajectory",
+        "std_msgs/msg/String",
+    }
     for name, s in schemas.items():
         assert s.encoding == "ros2msg" and s.data.decode() == message_definition(name)
     assert "MSG: trajectory_msgs/JointTrajectoryPoint" in schemas["trajectory_msgs/msg/JointTrajectory"].data.decode()
     channels = {ch.topic: ch for ch in summary.channels.values()}
     # pibb-cma: the K totals of each closed iteration instead of its K x N costs (pi2_recording.format)
-    assert {"/rollouts", "/iteration_total_costs", "/learned_trajectory", "/learned_cost", "/progress", "/run_status",
-            "/rollout_trajectories"} <= set(channels)
+    assert {
+        "/rollouts",
+        "/iteration_total_costs",
+        "/learned_trajectory",
+        "/learned_cost",
+        "/progress",
+        "/run_status",
+        "/rollout_trajectories",
+    } <= set(channels)
     for topic, ch in channels.items():
         assert ch.message_encoding == "cdr"
         qos = yaml.safe_load(ch.metadata["offered_qos_profiles"])[0]
@@ -91,8 +120,12 @@ def test_decoded_values_equal_what_was_published(recorded):
 
     path, result = recorded
     with open(path, "rb") as f:
-        progress = [m for _, _, _, m in make_reader(f, decoder_factories=[DecoderFactory()])
-                    .iter_decoded_messages(topics=["/progress"])]
+        progress = [
+            m
+            for _, _, _, m in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+                topics=["/progress"]
+            )
+        ]
     costs = [m.data[0] for m in progress]
     assert costs == result["costs"]  # iteration 0 … U, bit for bit
     assert [m.data[1] for m in progress] == result["exploration"]
@@ -126,8 +159,13 @@ def test_a_stopped_run_leaves_a_finalized_file_that_says_interrupted(sig, ros_en
     from mcap.reader import make_reader
 
     path = tmp_path / "stopped.mcap"
-    run = subprocess.Popen(RUN + ["--task", "discrete_2d", "--updates", "100000", "--record", str(path)],
-                           env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    run = subprocess.Popen(
+        RUN + ["--task", "discrete_2d", "--updates", "100000", "--record", str(path)],
+        env=ros_env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     for line in run.stdout:
         if "update 100/" in line:
             break
@@ -144,8 +182,13 @@ def test_a_stopped_run_leaves_a_finalized_file_that_says_interrupted(sig, ros_en
 
 def test_sigkill_of_the_recorder_leaves_recoverable_chunks(ros_env, tmp_path):
     path = tmp_path / "killed.mcap"
-    run = subprocess.Popen(RUN + ["--task", "discrete_3d", "--updates", "100000", "--record", str(path)],
-                           env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    run = subprocess.Popen(
+        RUN + ["--task", "discrete_3d", "--updates", "100000", "--record", str(path)],
+        env=ros_env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     try:
         for line in run.stdout:
             if "update 300/" in line:
@@ -186,8 +229,13 @@ def test_a_stop_during_start_up_ends_every_process_and_leaves_a_readable_file(st
 
     ns = f"early_{uuid.uuid4().hex[:8]}"
     path = tmp_path / "early.mcap"
-    run = subprocess.Popen(RUN + ["--task", "discrete_2d", "--updates", "1000", "--record", str(path), "--namespace", ns],
-                           env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    run = subprocess.Popen(
+        RUN + ["--task", "discrete_2d", "--updates", "1000", "--record", str(path), "--namespace", ns],
+        env=ros_env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     for line in run.stdout:
         if stage == "launch" and line.startswith("run: "):
             time.sleep(0.3)

@@ -1,4 +1,5 @@
 """The recording format (pi2_recording.format) and the one QoS serializer (pi2_recording.qos_yaml), no DDS."""
+
 from __future__ import annotations
 
 import copy
@@ -7,9 +8,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import core_helpers as H
 import numpy as np
 import pytest
 import yaml
+from pi2_recording.qos_yaml import normalize_qos, qos_profiles_yaml
 
 from pi2_learner import analysis as an
 from pi2_learner.experiment import learner_for_task
@@ -18,17 +21,19 @@ from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
 from pi2_recording import format as fmt
 from pi2_recording import iter_raw, read_metadata
-from pi2_recording.qos_yaml import normalize_qos, qos_profiles_yaml
-
-import core_helpers as H
 
 
 def test_recorded_topics_follow_the_options():
     default = {tp.name for tp in fmt.recorded_topics()}
-    assert default == {tp.name for tp in t.ALL_TOPICS} - {"rollout_costs", "noiseless_trajectory", "executor_ready",
-                                                          "rollout_trajectories"}
+    assert default == {tp.name for tp in t.ALL_TOPICS} - {
+        "rollout_costs",
+        "noiseless_trajectory",
+        "executor_ready",
+        "rollout_trajectories",
+    }
     assert {tp.name for tp in fmt.recorded_topics(trajectories=True, intermediate=True)} == {
-        tp.name for tp in t.ALL_TOPICS}
+        tp.name for tp in t.ALL_TOPICS
+    }
     assert fmt.end_of("done") == "completed" and fmt.end_of("failed") == "failed"
     assert fmt.end_of("running") == fmt.end_of(None) == "interrupted"
     assert set(fmt.ENDS) == {"completed", "interrupted", "failed"}
@@ -96,16 +101,38 @@ RUN = [sys.executable, str(Path(__file__).resolve().parent.parent / "scripts" / 
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize("variant, options, per_step, totals", [
-    ("pi2-cma", [], True, False),  # its update uses the per-step costs: the K x N matrix
-    ("cma-es", [], False, True),  # totals only
-    ("pibb", ["--record-intermediate"], True, False),  # the matrix on request (the totals would repeat it)
-])
+@pytest.mark.parametrize(
+    "variant, options, per_step, totals",
+    [
+        ("pi2-cma", [], True, False),  # its update uses the per-step costs: the K x N matrix
+        ("cma-es", [], False, True),  # totals only
+        ("pibb", ["--record-intermediate"], True, False),  # the matrix on request (the totals would repeat it)
+    ],
+)
 def test_the_recorder_keeps_what_the_variant_needs(variant, options, per_step, totals, ros_env, tmp_path):
     path, result = tmp_path / "run.mcap", tmp_path / "result.json"
-    p = subprocess.run(RUN + ["--task", "discrete_2d", "--variant", variant, "--updates", "4", "-p", "n_rollouts:=6",
-                              "--record", str(path), "--result", str(result), *options],
-                       env=ros_env, capture_output=True, text=True, timeout=120)
+    p = subprocess.run(
+        RUN
+        + [
+            "--task",
+            "discrete_2d",
+            "--variant",
+            variant,
+            "--updates",
+            "4",
+            "-p",
+            "n_rollouts:=6",
+            "--record",
+            str(path),
+            "--result",
+            str(result),
+            *options,
+        ],
+        env=ros_env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     res = json.loads(result.read_text())["runs"][0]
     full = [c.decode_iteration_costs(d) for _, _, _, d in iter_raw(path, topics=["iteration_costs"])]

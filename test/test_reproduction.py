@@ -1,6 +1,7 @@
 """The reproduction's steps (pi2_learner.reproduction, scripts/reproduce_paper.py) without ROS:
 the paper's claims as data on synthetic rows, the default output directory, the λ_init sweep on a
 tiny configuration."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -35,11 +36,21 @@ def _rows(final=None, conv=None, w1=None, rises=None, success=True):
     rows = {}
     for t in TASKS:
         for v in PI2_FAMILY:
-            rows[(t, v)] = {"task": t, "variant": v, "final_over_optimum": base_final[v],
-                            "converged_at": base_conv[v], "within_1pct_at": base_conv[v] + 10,
-                            "rises": {"pibb": 7}.get(v, 1), "success": success}
-    for field, over in (("final_over_optimum", final), ("converged_at", conv), ("within_1pct_at", w1),
-                        ("rises", rises)):
+            rows[(t, v)] = {
+                "task": t,
+                "variant": v,
+                "final_over_optimum": base_final[v],
+                "converged_at": base_conv[v],
+                "within_1pct_at": base_conv[v] + 10,
+                "rises": {"pibb": 7}.get(v, 1),
+                "success": success,
+            }
+    for field, over in (
+        ("final_over_optimum", final),
+        ("converged_at", conv),
+        ("within_1pct_at", w1),
+        ("rises", rises),
+    ):
         for k, val in (over or {}).items():
             rows[k][field] = val
     return rows
@@ -140,8 +151,9 @@ def test_default_output_is_not_docs():
     assert not args.lambda_sweep
 
 
-@pytest.mark.parametrize("bad", [["--sweep-lambdas", "0"], ["--sweep-workers", "0"], ["--sweep-floor", "x"],
-                                 ["--variants", "pi3"]])
+@pytest.mark.parametrize(
+    "bad", [["--sweep-lambdas", "0"], ["--sweep-workers", "0"], ["--sweep-floor", "x"], ["--variants", "pi3"]]
+)
 def test_bad_sweep_options_exit_2(bad, capsys):
     with pytest.raises(SystemExit) as e:
         _script().parse_args(bad)
@@ -154,7 +166,7 @@ def _task_copy(tmp_path, task: str, floor: float | None) -> str:
     lines = [ln for ln in task_file(task).read_text().splitlines() if "eigenvalue_floor" not in ln]
     lam = next(ln for ln in lines if ln.strip().startswith("lambda_init:"))
     if floor is not None:
-        lines.append(lam[:len(lam) - len(lam.lstrip())] + f"eigenvalue_floor: {floor}")
+        lines.append(lam[: len(lam) - len(lam.lstrip())] + f"eigenvalue_floor: {floor}")
     path = tmp_path / f"{task}_{'floor' if floor is not None else 'nofloor'}.yaml"
     path.write_text("\n".join(lines) + "\n")
     return str(path)
@@ -178,19 +190,27 @@ def test_floor_scaling_follows_the_task_file(tmp_path):
 
 
 def test_sweep_step_tiny(tmp_path):
-    cfg = sw.SweepConfig(tasks=("discrete_2d", "rhythmic_2d"), variants=("pi2", "pibb", "pibb-cma"),
-                         lambdas=(10.0, 1000.0), seeds=(1,), updates=4, workers=2)
+    cfg = sw.SweepConfig(
+        tasks=("discrete_2d", "rhythmic_2d"),
+        variants=("pi2", "pibb", "pibb-cma"),
+        lambdas=(10.0, 1000.0),
+        seeds=(1,),
+        updates=4,
+        workers=2,
+    )
     data, fig, md = sw.sweep_step(cfg, tmp_path)
     saved = json.loads((tmp_path / sw.SWEEP_JSON).read_text())
     assert saved["config"]["updates"] == 4 and len(saved["runs"]) == 2 * 3 * 2 == len(data["runs"])
     assert {(r["task"], r["variant"], r["lambda_init"]) for r in saved["runs"]} == {
-        (t, v, x) for t in cfg.tasks for v in cfg.variants for x in cfg.lambdas}
+        (t, v, x) for t in cfg.tasks for v in cfg.variants for x in cfg.lambdas
+    }
     for r in saved["runs"]:
         assert len(r) > 10 and r["updates"] == 4 and r["final_over_optimum"] >= 1.0 - 1e-9
         if r["variant"] == "pibb-cma":  # the floors used, as the learner resolves them
             assert r["eigenvalue_floor"] == resolve_floor(r["options"].get("eigenvalue_floor"), r["lambda_init"])
             assert r["eigenvalue_floor_relative"] == resolve_relative_floor(
-                r["options"].get("eigenvalue_floor_relative"))
+                r["options"].get("eigenvalue_floor_relative")
+            )
     floors = {(r["task"], r["lambda_init"]): r["eigenvalue_floor"] for r in saved["runs"] if "eigenvalue_floor" in r}
     for t in cfg.tasks:  # proportional: ×100 in λ_init gives ×100 in the floor
         assert floors[(t, 1000.0)] == pytest.approx(100 * floors[(t, 10.0)])
@@ -201,8 +221,10 @@ def test_sweep_step_tiny(tmp_path):
     by = sw.claims_by_lambda(data)
     assert set(by) == {10.0, 1000.0}
     # the same checks as the pipeline's, on each λ_init's rows
-    assert by[10.0]["3a:pibb-cma"] == [C.Case(f"seed 1 {c.label}", c.holds, c.evidence) for c in
-                                       C.evaluate(sw.rows_at(data["runs"], 10.0, 1), list(cfg.tasks))["3a:pibb-cma"]]
+    assert by[10.0]["3a:pibb-cma"] == [
+        C.Case(f"seed 1 {c.label}", c.holds, c.evidence)
+        for c in C.evaluate(sw.rows_at(data["runs"], 10.0, 1), list(cfg.tasks))["3a:pibb-cma"]
+    ]
     # reuse: nothing is run again, the numbers stay
     again = sw.run_sweep(cfg, tmp_path, reuse=True)
     assert again["reused"] == len(saved["runs"])
@@ -210,8 +232,9 @@ def test_sweep_step_tiny(tmp_path):
 
 
 def test_slow_variant_runs_fewer_seeds():
-    cfg = sw.SweepConfig(tasks=("discrete_2d",), variants=("pi2", "pibb"), lambdas=(10.0,), seeds=(1, 2, 3),
-                         updates=5, slow_seeds=1)
+    cfg = sw.SweepConfig(
+        tasks=("discrete_2d",), variants=("pi2", "pibb"), lambdas=(10.0,), seeds=(1, 2, 3), updates=5, slow_seeds=1
+    )
     seeds = lambda c, v: sorted(j.seed for j in sw.sweep_jobs(c) if j.variant == v)  # noqa: E731
     assert seeds(cfg, "pi2") == [1] and seeds(cfg, "pibb") == [1, 2, 3]
     every = dataclasses.replace(cfg, slow_seeds=None)
@@ -223,7 +246,7 @@ def test_slow_variant_runs_fewer_seeds():
 def test_sweep_claims_use_the_seeds_each_check_can_use():
     runs = []
     for seed in (1, 2):
-        for (t, v), row in _rows().items():
+        for (_t, v), row in _rows().items():
             if v == "pi2" and seed == 2:
                 continue  # the slow variant ran seed 1 only
             runs.append({**row, "lambda_init": 10.0, "seed": seed})

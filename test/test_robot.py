@@ -2,6 +2,7 @@
 executed trajectories follow the planned ones, 1 and 2 arms give the same costs bit for bit, also
 with one arm SIGKILLed mid-run; joint_states in another order with an extra joint; an arm that
 never publishes; a rollout beyond the joint limits is not sent."""
+
 from __future__ import annotations
 
 import json
@@ -14,12 +15,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import run_launcher
+from pi2_recording.reader import iter_raw
+
 from dmp_executor.task import load_task
 from pi2_learner.analysis import load_run, summary
 from pi2_learner.launcher import find_executable
-from pi2_recording.reader import iter_raw
 from pi2_msgs_py.contract import decode_trajectory
 
 pytestmark = pytest.mark.ros
@@ -42,8 +43,11 @@ def _costs(path):
 def test_learning_on_sim_arms_one_two_and_one_killed(ros_env, tmp_path):
     # one arm, 30 updates, recorded with every planned trajectory
     rec, res = tmp_path / "one.mcap", tmp_path / "one.json"
-    p = run_launcher(RUN + QUICK + ["--updates", "30", "--record", str(rec), "--record-trajectories",
-                                    "--result", str(res)], ros_env, 240)
+    p = run_launcher(
+        RUN + QUICK + ["--updates", "30", "--record", str(rec), "--record-trajectories", "--result", str(res)],
+        ros_env,
+        240,
+    )
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     one = _costs(res)
     assert one[-1] < one[0] / 5, (one[0], one[-1])
@@ -65,8 +69,9 @@ def test_learning_on_sim_arms_one_two_and_one_killed(ros_env, tmp_path):
 
     # two arms: the same costs, bit for bit (the first 10 updates)
     res2 = tmp_path / "two.json"
-    p = run_launcher(RUN + QUICK + ["--updates", "10", "--robots", "2", "--no-record", "--result", str(res2)],
-                     ros_env, 240)
+    p = run_launcher(
+        RUN + QUICK + ["--updates", "10", "--robots", "2", "--no-record", "--result", str(res2)], ros_env, 240
+    )
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     assert _costs(res2) == one[:11]
     assert "robot_executor_0" in p.stdout and "robot_executor_1" in p.stdout
@@ -74,11 +79,31 @@ def test_learning_on_sim_arms_one_two_and_one_killed(ros_env, tmp_path):
     # two arms, one SIGKILLed mid-run: the other finishes the run, with the same costs
     ns = f"robokill_{uuid.uuid4().hex[:8]}"
     res3 = tmp_path / "killed.json"
-    run = subprocess.Popen(RUN + QUICK + ["--updates", "10", "--robots", "2", "--no-record", "--result", str(res3),
-                                          "--namespace", ns, "--progress-every", "1",
-                                          "--coordinator-param", "retry_timeout:=0.5",
-                                          "--robot-param", "joint_state_timeout:=0.5"],
-                           env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    run = subprocess.Popen(
+        RUN
+        + QUICK
+        + [
+            "--updates",
+            "10",
+            "--robots",
+            "2",
+            "--no-record",
+            "--result",
+            str(res3),
+            "--namespace",
+            ns,
+            "--progress-every",
+            "1",
+            "--coordinator-param",
+            "retry_timeout:=0.5",
+            "--robot-param",
+            "joint_state_timeout:=0.5",
+        ],
+        env=ros_env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     lines = []
     for line in run.stdout:
         lines.append(line)
@@ -98,16 +123,40 @@ def test_learning_on_sim_arms_one_two_and_one_killed(ros_env, tmp_path):
 def test_external_robot_mode_drives_a_running_arm(ros_env, tmp_path):
     """--robot external: robot executors only, for an arm started on its own (here a sim_arm in /ext);
     the same seed gives the costs of --robot sim."""
-    arm = subprocess.Popen([str(find_executable("sim_robot", "sim_arm")), "--ros-args", "-r", "__ns:=/ext",
-                            "-p", "model:=arm_2dof"], env=ros_env, stdout=subprocess.DEVNULL,
-                           stderr=subprocess.DEVNULL, start_new_session=True)
+    arm = subprocess.Popen(
+        [str(find_executable("sim_robot", "sim_arm")), "--ros-args", "-r", "__ns:=/ext", "-p", "model:=arm_2dof"],
+        env=ros_env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     try:
         res, ref = tmp_path / "ext.json", tmp_path / "sim.json"
-        p = run_launcher(RUN + QUICK[:2] + ["--robot", "external", "-p", "n_rollouts:=20", "--seed", "2",
-                                            "--updates", "2", "--controller", "ext/joint_trajectory_controller",
-                                            "--joint-states-topic", "ext/joint_states",
-                                            "--reset-service", "ext/reset_simulation", "--no-record",
-                                            "--result", str(res)], ros_env, 120)
+        p = run_launcher(
+            RUN
+            + QUICK[:2]
+            + [
+                "--robot",
+                "external",
+                "-p",
+                "n_rollouts:=20",
+                "--seed",
+                "2",
+                "--updates",
+                "2",
+                "--controller",
+                "ext/joint_trajectory_controller",
+                "--joint-states-topic",
+                "ext/joint_states",
+                "--reset-service",
+                "ext/reset_simulation",
+                "--no-record",
+                "--result",
+                str(res),
+            ],
+            ros_env,
+            120,
+        )
         assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
         assert "[sim_arm]" not in p.stdout
     finally:
@@ -121,9 +170,23 @@ def test_external_robot_mode_drives_a_running_arm(ros_env, tmp_path):
 def test_joint_states_in_another_order_with_an_extra_joint(ros_env, tmp_path):
     """The 2-D task on the 3-DOF arm whose joint_states list joint_z, a gripper, joint_y, joint_x."""
     res = tmp_path / "r.json"
-    p = run_launcher(RUN + QUICK + ["--updates", "2", "--sim-model", "arm_3dof", "--no-record", "--result", str(res),
-                                    "--sim-param", "joint_state_order:=[joint_z, gripper, joint_y, joint_x]"],
-                     ros_env, 120)
+    p = run_launcher(
+        RUN
+        + QUICK
+        + [
+            "--updates",
+            "2",
+            "--sim-model",
+            "arm_3dof",
+            "--no-record",
+            "--result",
+            str(res),
+            "--sim-param",
+            "joint_state_order:=[joint_z, gripper, joint_y, joint_x]",
+        ],
+        ros_env,
+        120,
+    )
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     costs = _costs(res)
     task = load_task(ROOT / "config" / "discrete_2d.yaml")
@@ -133,9 +196,24 @@ def test_joint_states_in_another_order_with_an_extra_joint(ros_env, tmp_path):
 
 def test_an_arm_that_never_publishes_is_named_within_the_timeout(ros_env):
     exe = str(find_executable("dmp_executor", "robot_executor"))
-    p = subprocess.run([exe, "--ros-args", "--params-file", str(ROOT / "config" / "discrete_2d.yaml"),
-                        "-p", "joint_states_topic:=nowhere/joint_states", "-p", "controller:=nowhere/jtc",
-                        "-p", "startup_timeout:=1.5"], env=ros_env, capture_output=True, text=True, timeout=30)
+    p = subprocess.run(
+        [
+            exe,
+            "--ros-args",
+            "--params-file",
+            str(ROOT / "config" / "discrete_2d.yaml"),
+            "-p",
+            "joint_states_topic:=nowhere/joint_states",
+            "-p",
+            "controller:=nowhere/jtc",
+            "-p",
+            "startup_timeout:=1.5",
+        ],
+        env=ros_env,
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
     assert p.returncode == 1, p.stdout + p.stderr
     err = p.stdout + p.stderr
     assert "no JointState on /nowhere/joint_states within 1.5 s" in err and "/nowhere/jtc/joint_trajectory" in err
@@ -147,8 +225,24 @@ def test_a_rollout_beyond_the_limits_is_not_sent(ros_env, tmp_path):
     text = (ROOT / "config" / "discrete_2d.yaml").read_text()
     task_file.write_text(text.replace("      n_kernels: 10", "      position_max: [0.5, 0.5]\n      n_kernels: 10"))
     res = tmp_path / "r.json"
-    p = run_launcher(RUN + ["--task", str(task_file), "--robot", "sim", "-p", "n_rollouts:=4", "--updates", "1",
-                            "--no-record", "--result", str(res)], ros_env, 120)
+    p = run_launcher(
+        RUN
+        + [
+            "--task",
+            str(task_file),
+            "--robot",
+            "sim",
+            "-p",
+            "n_rollouts:=4",
+            "--updates",
+            "1",
+            "--no-record",
+            "--result",
+            str(res),
+        ],
+        ros_env,
+        120,
+    )
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     task = load_task(task_file)
     planned = float(task.evaluate(np.zeros((1, task.n_params)))[1].sum())
@@ -157,13 +251,18 @@ def test_a_rollout_beyond_the_limits_is_not_sent(ros_env, tmp_path):
     assert "rollouts handed out: robot_executor 5 " in p.stdout
 
 
-@pytest.mark.parametrize("cmd,words", [
-    (["sim_robot", "sim_arm", "-p", "model:=arm_9dof"], ("'model'", "arm_9dof", "arm_2dof, arm_3dof")),
-    (["sim_robot", "sim_arm", "-p", "rate:=7.0"], ("'rate'", "7.0")),
-    (["sim_robot", "sim_arm", "-p", "joint_state_order:=[joint_x]"], ("'joint_state_order'", "joint_y")),
-    (["dmp_executor", "robot_executor", "-p", "joint_states_reliability:=sometimes"],
-     ("'joint_states_reliability'", "reliable, best_effort", "sometimes")),
-])
+@pytest.mark.parametrize(
+    "cmd,words",
+    [
+        (["sim_robot", "sim_arm", "-p", "model:=arm_9dof"], ("'model'", "arm_9dof", "arm_2dof, arm_3dof")),
+        (["sim_robot", "sim_arm", "-p", "rate:=7.0"], ("'rate'", "7.0")),
+        (["sim_robot", "sim_arm", "-p", "joint_state_order:=[joint_x]"], ("'joint_state_order'", "joint_y")),
+        (
+            ["dmp_executor", "robot_executor", "-p", "joint_states_reliability:=sometimes"],
+            ("'joint_states_reliability'", "reliable, best_effort", "sometimes"),
+        ),
+    ],
+)
 def test_robot_nodes_refuse_bad_parameters(cmd, words, ros_env):
     exe = str(find_executable(cmd[0], cmd[1]))
     p = subprocess.run([exe, "--ros-args"] + cmd[2:], env=ros_env, capture_output=True, text=True, timeout=30)
@@ -172,11 +271,14 @@ def test_robot_nodes_refuse_bad_parameters(cmd, words, ros_env):
         assert w in p.stderr, p.stderr
 
 
-@pytest.mark.parametrize("args,words", [
-    (["--robot", "sim", "--robots", "0"], ("--robots", "0")),
-    (["--robot", "sim", "--real-time-factor", "-1"], ("--real-time-factor", "-1")),
-    (["--robot", "sim", "--task", "discrete_3d", "--sim-model", "arm_2dof"], ("arm_2dof", "joint_z")),
-])
+@pytest.mark.parametrize(
+    "args,words",
+    [
+        (["--robot", "sim", "--robots", "0"], ("--robots", "0")),
+        (["--robot", "sim", "--real-time-factor", "-1"], ("--real-time-factor", "-1")),
+        (["--robot", "sim", "--task", "discrete_3d", "--sim-model", "arm_2dof"], ("arm_2dof", "joint_z")),
+    ],
+)
 def test_launcher_refuses_bad_robot_options_before_starting(args, words, ros_env):
     p = subprocess.run(RUN + args + ["--no-record"], env=ros_env, capture_output=True, text=True, timeout=60)
     assert p.returncode == 2, p.stdout + p.stderr
@@ -192,8 +294,29 @@ def test_real_time_gives_the_costs_of_as_fast_as_it_can(ros_env, tmp_path):
     res = {}
     for rtf in ("1", "0"):
         res[rtf] = tmp_path / f"rtf{rtf}.json"
-        p = run_launcher(RUN + ["--task", "discrete_2d", "--robot", "sim", "--real-time-factor", rtf, "--updates", "1",
-                                "-p", "n_rollouts:=3", "--seed", "2", "--no-record", "--result", str(res[rtf]),
-                                "--coordinator-param", "retry_timeout:=5.0"], ros_env, 120)
+        p = run_launcher(
+            RUN
+            + [
+                "--task",
+                "discrete_2d",
+                "--robot",
+                "sim",
+                "--real-time-factor",
+                rtf,
+                "--updates",
+                "1",
+                "-p",
+                "n_rollouts:=3",
+                "--seed",
+                "2",
+                "--no-record",
+                "--result",
+                str(res[rtf]),
+                "--coordinator-param",
+                "retry_timeout:=5.0",
+            ],
+            ros_env,
+            120,
+        )
         assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     assert _costs(res["1"]) == _costs(res["0"])

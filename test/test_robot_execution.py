@@ -1,12 +1,12 @@
 """The robot executor's pure parts: resampling a measured motion (closed forms), the reset
 trajectory, and the one-rollout-at-a-time protocol with its faults (time passed in, no DDS)."""
+
 import numpy as np
 import pytest
 
 from dmp_executor.measured_motion import JointSelection, MeasurementError, resample
 from dmp_executor.reset_trajectory import PEAK_SPEED_FACTOR, reset_trajectory
-from dmp_executor.robot_execution import (CallReset, Fault, JointSample, Measured, RobotSession, RobotSettings,
-                                          Send)
+from dmp_executor.robot_execution import CallReset, Fault, JointSample, Measured, RobotSession, RobotSettings, Send
 
 TIMES = 0.01 * np.arange(1, 101)
 

@@ -1,8 +1,8 @@
 """The simulated arm without ROS: trajectory interpolation against closed forms, the controller's
 law and torque clamp, exact resets and bit-for-bit determinism, partial and reordered joints."""
+
 import numpy as np
 import pytest
-
 from sim_robot.interpolation import sample_trajectory
 from sim_robot.simulator import ArmSimulator, SimulatorError, TrajectoryCommand
 
@@ -21,8 +21,14 @@ def test_interpolation_reproduces_polynomials_of_its_degree(degree, mode):
     q, v, a = _poly(c, times)
     q0, v0, a0 = _poly(c, 0.0)
     t = np.linspace(0.0, 0.999, 97)
-    got = sample_trajectory(t, (np.array([q0]), np.array([v0]), np.array([a0])), times, q[:, None],
-                            v[:, None] if mode != "linear" else None, a[:, None] if mode == "quintic" else None)
+    got = sample_trajectory(
+        t,
+        (np.array([q0]), np.array([v0]), np.array([a0])),
+        times,
+        q[:, None],
+        v[:, None] if mode != "linear" else None,
+        a[:, None] if mode == "quintic" else None,
+    )
     want = _poly(c, t)
     for g, w in zip(got, want if mode != "linear" else want[:2]):
         np.testing.assert_allclose(g[:, 0], w, atol=1e-9)
@@ -31,8 +37,14 @@ def test_interpolation_reproduces_polynomials_of_its_degree(degree, mode):
 def test_interpolation_holds_before_and_after():
     times = np.array([0.5, 1.0])
     pos = np.array([[1.0, 2.0], [3.0, 4.0]])
-    q, v, a = sample_trajectory(np.array([-0.1, 1.0, 2.0]), (np.zeros(2), np.zeros(2), np.zeros(2)), times, pos,
-                                np.ones((2, 2)), np.ones((2, 2)))
+    q, v, a = sample_trajectory(
+        np.array([-0.1, 1.0, 2.0]),
+        (np.zeros(2), np.zeros(2), np.zeros(2)),
+        times,
+        pos,
+        np.ones((2, 2)),
+        np.ones((2, 2)),
+    )
     np.testing.assert_array_equal(q, [[0, 0], [3, 4], [3, 4]])
     np.testing.assert_array_equal(v, 0.0)
     np.testing.assert_array_equal(a, 0.0)

@@ -1,14 +1,15 @@
 """Task construction from plain parameters (task.py): the four reference tasks, validation of bad
 input (TaskError naming the field and what is allowed), the to_params round trip, params files."""
+
 from __future__ import annotations
 
 import json
 from pathlib import Path
 
+import core_helpers as H
 import numpy as np
 import pytest
 
-import core_helpers as H
 from dmp_executor import DiscreteDmp, RhythmicDmp, Task, TaskError, load_task
 from dmp_executor.task import read_params_file
 
@@ -64,8 +65,19 @@ def test_unprefixed_mapping_builds_the_same_task():
 
 
 def test_optional_fields_are_used():
-    t = Task.from_params(_mod("rhythmic_2d", n_kernels=6, n_steps=50, duration=2.0, q_e=10.0, r_e=3.0,
-                              penalty=1e6, substeps=4, amplitude_scale=[2.0, 0.5]))
+    t = Task.from_params(
+        _mod(
+            "rhythmic_2d",
+            n_kernels=6,
+            n_steps=50,
+            duration=2.0,
+            q_e=10.0,
+            r_e=3.0,
+            penalty=1e6,
+            substeps=4,
+            amplitude_scale=[2.0, 0.5],
+        )
+    )
     assert (t.dmp.n_kernels, t.n_steps, t.dmp.duration, t.dmp.substeps) == (6, 50, 2.0, 4)
     assert (t.cost.q_e, t.cost.r_e, t.cost.penalty) == (10.0, 3.0, 1e6)
     np.testing.assert_array_equal(t.dmp.scale, [2.0, 0.5])
@@ -142,9 +154,17 @@ def test_unknown_kind_lists_the_allowed_kinds():
         Task.from_params(_mod("discrete_2d", kind=...))
 
 
-@pytest.mark.parametrize("name, missing", [("discrete_2d", "start"), ("discrete_2d", "goal"),
-                                           ("discrete_2d", "via_point"), ("discrete_2d", "via_time"),
-                                           ("rhythmic_2d", "baseline"), ("rhythmic_2d", "amplitude")])
+@pytest.mark.parametrize(
+    "name, missing",
+    [
+        ("discrete_2d", "start"),
+        ("discrete_2d", "goal"),
+        ("discrete_2d", "via_point"),
+        ("discrete_2d", "via_time"),
+        ("rhythmic_2d", "baseline"),
+        ("rhythmic_2d", "amplitude"),
+    ],
+)
 def test_missing_required_field_is_named(name, missing):
     with pytest.raises(TaskError, match=rf"missing task field\(s\) task\.{missing}\b"):
         Task.from_params(_mod(name, **{missing: ...}))
@@ -169,28 +189,34 @@ def test_via_time_outside_the_movement(t_v):
         Task.from_params(_mod("discrete_2d", via_time=t_v))
 
 
-@pytest.mark.parametrize("field, value, pattern", [
-    ("goal", [1.0, 1.0, 1.0], r"goal must have 2 values"),
-    ("amplitude", [1.0], r"amplitude must have 2 values"),
-    ("amplitude", [1.0, -0.5], r"amplitude must be > 0"),
-    ("amplitude_scale", [1.0, 1.0, 1.0], r"amplitude_scale must have 2 values"),
-    ("joint_names", ["a"], r"joint_names must have 2 names"),
-    ("n_kernels", 0, r"n_kernels"),
-    ("n_steps", 1, r"n_steps"),
-    ("duration", -1.0, r"duration"),
-])
+@pytest.mark.parametrize(
+    "field, value, pattern",
+    [
+        ("goal", [1.0, 1.0, 1.0], r"goal must have 2 values"),
+        ("amplitude", [1.0], r"amplitude must have 2 values"),
+        ("amplitude", [1.0, -0.5], r"amplitude must be > 0"),
+        ("amplitude_scale", [1.0, 1.0, 1.0], r"amplitude_scale must have 2 values"),
+        ("joint_names", ["a"], r"joint_names must have 2 names"),
+        ("n_kernels", 0, r"n_kernels"),
+        ("n_steps", 1, r"n_steps"),
+        ("duration", -1.0, r"duration"),
+    ],
+)
 def test_bad_values_name_the_field_and_what_is_allowed(field, value, pattern):
     name = "rhythmic_2d" if field.startswith("amplitude") else "discrete_2d"
     with pytest.raises(TaskError, match=pattern):
         Task.from_params(_mod(name, **{field: value}))
 
 
-@pytest.mark.parametrize("field, value", [
-    pytest.param("start", 0.0, id="start-scalar"),
-    pytest.param("start", [0.0, 0.0, 0.0], id="start-3-values-for-2-dofs"),  # goal, via_point, names: 2
-    pytest.param("via_time", "soon", id="via_time-string"),
-    pytest.param("baseline", 0.5, id="baseline-scalar"),
-])
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        pytest.param("start", 0.0, id="start-scalar"),
+        pytest.param("start", [0.0, 0.0, 0.0], id="start-3-values-for-2-dofs"),  # goal, via_point, names: 2
+        pytest.param("via_time", "soon", id="via_time-string"),
+        pytest.param("baseline", 0.5, id="baseline-scalar"),
+    ],
+)
 def test_malformed_values_name_the_field(field, value):
     """A wrong type or length must be reported against the field that carries it."""
     name = "rhythmic_2d" if field == "baseline" else "discrete_2d"
@@ -204,9 +230,10 @@ def test_numpy_arrays_are_accepted_like_lists():
     they must build the same task (not fail with numpy's 'truth value of an array is ambiguous'),
     with the same costs and the same canonical parameters."""
     p = H.task_params("discrete_2d")
-    arr = {k: (np.asarray(v) if k in ("task.start", "task.goal", "task.via_point") else v)
-           for k, v in p.items()}
+    arr = {k: (np.asarray(v) if k in ("task.start", "task.goal", "task.via_point") else v) for k, v in p.items()}
     task = Task.from_params(arr)
     assert task.to_params() == H.cached_task("discrete_2d").to_params()
-    np.testing.assert_array_equal(task.evaluate(np.ones((1, task.n_params)))[1],
-                                  H.cached_task("discrete_2d").evaluate(np.ones((1, task.n_params)))[1])
+    np.testing.assert_array_equal(
+        task.evaluate(np.ones((1, task.n_params)))[1],
+        H.cached_task("discrete_2d").evaluate(np.ones((1, task.n_params)))[1],
+    )

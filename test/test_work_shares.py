@@ -1,4 +1,5 @@
 """Weighted factoring (pi2_learner.work_shares): shares of an iteration's rollouts, no ROS."""
+
 from __future__ import annotations
 
 import math

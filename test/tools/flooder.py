@@ -7,6 +7,7 @@ heard, published again), and duplicates of the latest real messages.  It never i
 message of the current iteration (that would be a forgery no check can tell apart).  Prints how
 many messages it sent as JSON at the end.
 """
+
 from __future__ import annotations
 
 import json
@@ -66,19 +67,27 @@ def main() -> int:
             msgs.append(old[0])  # a stale one
         run = "intruder"
         if name in (t.ROLLOUTS.name,):
-            msgs += [c.encode_rollouts(run=run, iteration=0, samples=rng.normal(size=(100, 30))),
-                     _with_bad_values(c.encode_rollouts(run="x", iteration=0, samples=np.ones((100, 30))))]
+            msgs += [
+                c.encode_rollouts(run=run, iteration=0, samples=rng.normal(size=(100, 30))),
+                _with_bad_values(c.encode_rollouts(run="x", iteration=0, samples=np.ones((100, 30)))),
+            ]
             if old:
                 r = c.decode_rollouts(old[-1])
-                msgs.append(c.encode_rollouts(run=r.run, iteration=r.iteration + 0,
-                                              samples=np.ones((r.n_rollouts, r.n_params + 3))))  # wrong size
+                msgs.append(
+                    c.encode_rollouts(
+                        run=r.run, iteration=r.iteration + 0, samples=np.ones((r.n_rollouts, r.n_params + 3))
+                    )
+                )  # wrong size
         elif name in (t.ROLLOUT_COSTS.name, t.ITERATION_COSTS.name):
             msgs.append(c.encode_costs(run=run, iteration=1, first=0, costs=np.ones((3, 100))))
             if old:
                 m = c.decode_costs(old[-1])
                 msgs.append(c.encode_costs(run=m.run, iteration=m.iteration, first=m.first, costs=np.ones((1, 7))))
-                msgs.append(_with_bad_values(c.encode_costs(run=m.run, iteration=m.iteration, first=m.first,
-                                                            costs=np.ones((1, 100)))))
+                msgs.append(
+                    _with_bad_values(
+                        c.encode_costs(run=m.run, iteration=m.iteration, first=m.first, costs=np.ones((1, 100)))
+                    )
+                )
         elif name in (t.ROLLOUT_REQUESTS.name,):
             msgs.append(c.encode_rollout_request(run=run, iteration=3, executor="flood", rollouts=[1, 2, 3]))
         elif name == t.EXECUTOR_READY.name:
@@ -88,8 +97,17 @@ def main() -> int:
         elif name in (t.LEARNED_COST.name, t.PROGRESS.name):
             msgs.append(c.encode_learned_cost(run=run, iteration=5, cost=1.0))
         else:  # trajectories
-            msgs.append(c.encode_trajectory(run=run, iteration=0, rollout=0, stamp_ns=0, joint_names=["a"],
-                                            times=np.arange(1, 4) / 10, positions=np.zeros((3, 1))))
+            msgs.append(
+                c.encode_trajectory(
+                    run=run,
+                    iteration=0,
+                    rollout=0,
+                    stamp_ns=0,
+                    joint_names=["a"],
+                    times=np.arange(1, 4) / 10,
+                    positions=np.zeros((3, 1)),
+                )
+            )
         return msgs
 
     error = None

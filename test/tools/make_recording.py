@@ -19,6 +19,7 @@ after the last finished chunk).  ``namespace='/ns'`` stores every topic as ``/ns
 
     python test/tools/make_recording.py OUT.mcap [--task discrete_2d] [--variant pibb-cma] [--updates 50]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -35,8 +36,8 @@ from dmp_executor.task import Task
 from pi2_learner.experiment import learner_for_task
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
-from pi2_recording import BagWriter
 from pi2_msgs_py.qos import qos_for
+from pi2_recording import BagWriter
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # test/: the suite's shared helpers
 from core_helpers import TASK_PARAMS  # noqa: E402
@@ -93,10 +94,19 @@ def make_recording(
     params = TASKS[task] if isinstance(task, str) else dict(task)
     tk = Task.from_params(params)
     learner = learner_for_task(tk, variant, n_rollouts=n_rollouts, lambda_init=lambda_init, seed=seed)
-    config = {"variant": variant, "task": tk.to_params(), "n_rollouts": n_rollouts, "updates": updates,
-              "lambda_init": lambda_init, "h": 10.0, "decay": 0.99,
-              "eigenvalue_floor": getattr(learner, "eigenvalue_floor", None), "seed": seed,
-              "theta_init": None, "run_id": run_id}
+    config = {
+        "variant": variant,
+        "task": tk.to_params(),
+        "n_rollouts": n_rollouts,
+        "updates": updates,
+        "lambda_init": lambda_init,
+        "h": 10.0,
+        "decay": 0.99,
+        "eigenvalue_floor": getattr(learner, "eigenvalue_floor", None),
+        "seed": seed,
+        "theta_init": None,
+        "run_id": run_id,
+    }
     n_iter = updates + 1 if stop_after is None else min(int(stop_after), updates + 1)
     if end is None:
         end = "completed" if n_iter == updates + 1 else "interrupted"
@@ -121,16 +131,27 @@ def make_recording(
         exp.messages += 1
 
     def run_meta(cfg, rid: str, final: bool) -> None:
-        data = {"run_id": rid, "config": json.dumps(cfg), "started_at": started,
-                "versions": json.dumps({"pi2_learner": "0.0.0", "numpy": np.__version__}),
-                "recorded_topics": recorded}
+        data = {
+            "run_id": rid,
+            "config": json.dumps(cfg),
+            "started_at": started,
+            "versions": json.dumps({"pi2_learner": "0.0.0", "numpy": np.__version__}),
+            "recorded_topics": recorded,
+        }
         if final:
             data.update(ended_at="2024-05-01T12:05:00.000+00:00", end=end)
         bag.add_metadata("pi2_run", data)
 
     def status(state: str, it: int) -> None:
-        s = {"run": run_id, "state": state, "variant": variant, "task": tk.name, "iteration": it,
-             "updates": updates, "config": config}
+        s = {
+            "run": run_id,
+            "state": state,
+            "variant": variant,
+            "task": tk.name,
+            "iteration": it,
+            "updates": updates,
+            "config": config,
+        }
         if exp.costs:
             s["cost"] = exp.costs[-1]
         write("run_status", c.encode_status(s))
@@ -141,9 +162,17 @@ def make_recording(
         run_meta(None, "", final=False)  # the recorder's first record: nothing known yet
         status("waiting", 0)
         run_meta(config, run_id, final=False)
-        bag.add_metadata(f"parameters:{ns}/learner", {
-            "variant": json.dumps(variant), "updates": json.dumps(updates), "n_rollouts": json.dumps(n_rollouts),
-            "lambda_init": json.dumps(lambda_init), "seed": json.dumps(seed), "run_id": json.dumps(run_id)})
+        bag.add_metadata(
+            f"parameters:{ns}/learner",
+            {
+                "variant": json.dumps(variant),
+                "updates": json.dumps(updates),
+                "n_rollouts": json.dumps(n_rollouts),
+                "lambda_init": json.dumps(lambda_init),
+                "seed": json.dumps(seed),
+                "run_id": json.dumps(run_id),
+            },
+        )
         status("running", 0)
         for u in range(n_iter):
             final_eval = u == updates
@@ -163,8 +192,12 @@ def make_recording(
                     write("noiseless_trajectory", _traj(tk, run_id, u, 0, stamp, rollouts, 0))
             write("iteration_costs", c.encode_iteration_costs(run=run_id, iteration=u, costs=costs))
             expl = learner.exploration
-            write("progress", c.encode_progress(run=run_id, iteration=u, cost=float(totals[0]),
-                                                exploration=expl, best_cost=float(totals.min())))
+            write(
+                "progress",
+                c.encode_progress(
+                    run=run_id, iteration=u, cost=float(totals[0]), exploration=expl, best_cost=float(totals.min())
+                ),
+            )
             write("learned_trajectory", _traj(tk, run_id, u, 0, stamp, rollouts, 0))
             write("learned_cost", c.encode_learned_cost(run=run_id, iteration=u, cost=float(totals[0])))
             exp.iterations.append(u)
@@ -190,9 +223,17 @@ def make_recording(
 
 
 def _traj(tk: Task, run: str, u: int, r: int, stamp: int, rollouts, row: int) -> bytes:
-    return c.encode_trajectory(run=run, iteration=u, rollout=r, stamp_ns=stamp, joint_names=tk.joint_names,
-                               times=tk.dmp.times, positions=rollouts.positions[row],
-                               velocities=rollouts.velocities[row], accelerations=rollouts.accelerations[row])
+    return c.encode_trajectory(
+        run=run,
+        iteration=u,
+        rollout=r,
+        stamp_ns=stamp,
+        joint_names=tk.joint_names,
+        times=tk.dmp.times,
+        positions=rollouts.positions[row],
+        velocities=rollouts.velocities[row],
+        accelerations=rollouts.accelerations[row],
+    )
 
 
 def make_foreign(path: str | Path) -> Path:
@@ -218,9 +259,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--stop-after", type=int, default=None)
     ap.add_argument("--crash", action="store_true")
     args = ap.parse_args(argv)
-    exp = make_recording(args.out, task=args.task, variant=args.variant, updates=args.updates,
-                         n_rollouts=args.rollouts, seed=args.seed, stop_after=args.stop_after, crash=args.crash,
-                         run_id=f"{args.task}-{args.variant}-{args.seed}".replace("_", "-"))
+    exp = make_recording(
+        args.out,
+        task=args.task,
+        variant=args.variant,
+        updates=args.updates,
+        n_rollouts=args.rollouts,
+        seed=args.seed,
+        stop_after=args.stop_after,
+        crash=args.crash,
+        run_id=f"{args.task}-{args.variant}-{args.seed}".replace("_", "-"),
+    )
     print(f"{exp.path}: {exp.messages} messages, {len(exp.iterations)} iterations, final cost {exp.costs[-1]:.6g}")
     return 0
 

@@ -17,6 +17,7 @@ no interface of the root namespace is linked into ours).
 Needs root (CAP_NET_ADMIN and CAP_SYS_ADMIN for ``ip netns exec``'s mounts) and iproute2;
 ``make_star`` raises ``NetnsUnavailable`` saying which step failed when the machine cannot.
 """
+
 from __future__ import annotations
 
 import json
@@ -74,13 +75,22 @@ class Star:
         ifname = ifname or self.interface(role)
         link = next(x for x in self.links(role) if x["ifname"] == ifname)
         s = link["stats64"]
-        return {"rx_bytes": s["rx"]["bytes"], "tx_bytes": s["tx"]["bytes"],
-                "rx_packets": s["rx"]["packets"], "tx_packets": s["tx"]["packets"]}
+        return {
+            "rx_bytes": s["rx"]["bytes"],
+            "tx_bytes": s["tx"]["bytes"],
+            "rx_packets": s["rx"]["packets"],
+            "tx_packets": s["tx"]["packets"],
+        }
 
     def udp_errors(self, role: str) -> dict[str, int]:
         """The namespace's UDP counters (/proc/net/snmp as seen from inside: InErrors, RcvbufErrors, ...)."""
-        lines = [ln.split() for ln in subprocess.run(self.exec(role, ["cat", "/proc/net/snmp"]), capture_output=True,
-                                                     text=True, timeout=10).stdout.splitlines() if ln.startswith("Udp:")]
+        lines = [
+            ln.split()
+            for ln in subprocess.run(
+                self.exec(role, ["cat", "/proc/net/snmp"]), capture_output=True, text=True, timeout=10
+            ).stdout.splitlines()
+            if ln.startswith("Udp:")
+        ]
         return {k: int(v) for k, v in zip(lines[0][1:], lines[1][1:])} if len(lines) >= 2 else {}
 
     def owns(self, role: str, pid: int) -> bool:
@@ -126,15 +136,17 @@ class Star:
                     continue
                 peer_ns = nsids.get(x.get("link_netnsid"))
                 if role == HUB:
-                    leaf = x["ifname"][len("veth_"):]
+                    leaf = x["ifname"][len("veth_") :]
                     expect = (self.names.get(leaf), ifindex.get((leaf, "eth0")))
                     if x.get("master") != "br0":
                         problems.append(f"{ns}: {x['ifname']} is not a port of br0")
                 else:
                     expect = (self.names[HUB], ifindex.get((HUB, f"veth_{role}")))
                 if (peer_ns, x.get("link_index")) != expect:
-                    problems.append(f"{ns}: {x['ifname']}'s peer is ifindex {x.get('link_index')} in "
-                                    f"{peer_ns or 'a namespace not ours (root?)'}, expected {expect}")
+                    problems.append(
+                        f"{ns}: {x['ifname']}'s peer is ifindex {x.get('link_index')} in "
+                        f"{peer_ns or 'a namespace not ours (root?)'}, expected {expect}"
+                    )
             for family in ("-4", "-6"):
                 for r in _ip_json("-n", ns, family, "route", "show", "table", "all"):
                     if r.get("dst") == "default" or r.get("gateway") or r.get("via"):
@@ -200,28 +212,48 @@ def make_star(prefix: str, leaves: tuple[str, ...] = ("a", "b"), subnet: str | N
     steps.append(("-n", hub, "link", "add", "br0", "type", "bridge"))
     for leaf in leaves:
         # both ends are created inside our namespaces: none ever exists in the root namespace
-        steps.append(("-n", hub, "link", "add", f"veth_{leaf}", "type", "veth", "peer", "name", "eth0",
-                      "netns", star.names[leaf]))
+        steps.append(
+            (
+                "-n",
+                hub,
+                "link",
+                "add",
+                f"veth_{leaf}",
+                "type",
+                "veth",
+                "peer",
+                "name",
+                "eth0",
+                "netns",
+                star.names[leaf],
+            )
+        )
         steps.append(("-n", hub, "link", "set", f"veth_{leaf}", "master", "br0"))
         steps.append(("-n", hub, "link", "set", f"veth_{leaf}", "up"))
     for role in roles:
         ns, dev = star.names[role], star.interface(role)
-        steps += [("-n", ns, "link", "set", "lo", "up"),
-                  ("-n", ns, "addr", "add", f"{star.addresses[role]}/24", "dev", dev),
-                  ("-n", ns, "link", "set", dev, "up"),
-                  ("-n", ns, "route", "add", "224.0.0.0/4", "dev", dev)]
+        steps += [
+            ("-n", ns, "link", "set", "lo", "up"),
+            ("-n", ns, "addr", "add", f"{star.addresses[role]}/24", "dev", dev),
+            ("-n", ns, "link", "set", dev, "up"),
+            ("-n", ns, "route", "add", "224.0.0.0/4", "dev", dev),
+        ]
     try:
         for step in steps:
             try:
                 _ip(*step)
             except subprocess.CalledProcessError as exc:
-                raise NetnsUnavailable(f"cannot create network namespaces: ip {' '.join(step)}: "
-                                       f"{(exc.stderr or '').strip() or f'exit {exc.returncode}'}") from None
+                raise NetnsUnavailable(
+                    f"cannot create network namespaces: ip {' '.join(step)}: "
+                    f"{(exc.stderr or '').strip() or f'exit {exc.returncode}'}"
+                ) from None
         for role in roles:  # ip netns exec needs to mount (a fresh /sys) as well
             p = subprocess.run(star.exec(role, ["true"]), capture_output=True, text=True, timeout=20)
             if p.returncode != 0:
-                raise NetnsUnavailable(f"cannot run in a network namespace: ip netns exec {star.names[role]} true: "
-                                       f"{p.stderr.strip() or f'exit {p.returncode}'}")
+                raise NetnsUnavailable(
+                    f"cannot run in a network namespace: ip netns exec {star.names[role]} true: "
+                    f"{p.stderr.strip() or f'exit {p.returncode}'}"
+                )
     except BaseException:
         star.delete()
         raise

@@ -6,6 +6,7 @@
 --late: only subscribe to the latched learned_trajectory / learned_cost, print the first of each
 as JSON on stdout and exit (a late joiner's view).
 """
+
 from __future__ import annotations
 
 import json
@@ -27,8 +28,7 @@ from pi2_msgs_py.ros_io import subscription
 def count(out_path: str, timeout: float) -> int:
     rclpy.init()
     node = Node("spy")
-    seen = {"iteration_rows": defaultdict(list), "cost_rows": defaultdict(list), "done": False,
-            "status": []}
+    seen = {"iteration_rows": defaultdict(list), "cost_rows": defaultdict(list), "done": False, "status": []}
 
     def on_iteration(b):
         m = c.decode_iteration_costs(b)
@@ -67,11 +67,17 @@ def late(timeout: float) -> int:
     got: dict = {}
 
     def on_traj(msg: JointTrajectory):
-        got.setdefault("trajectory", {
-            "frame_id": msg.header.frame_id, "joint_names": list(msg.joint_names),
-            "points": len(msg.points), "first_positions": list(msg.points[0].positions),
-            "last_time": msg.points[-1].time_from_start.sec + msg.points[-1].time_from_start.nanosec * 1e-9,
-            "received": time.time()})
+        got.setdefault(
+            "trajectory",
+            {
+                "frame_id": msg.header.frame_id,
+                "joint_names": list(msg.joint_names),
+                "points": len(msg.points),
+                "first_positions": list(msg.points[0].positions),
+                "last_time": msg.points[-1].time_from_start.sec + msg.points[-1].time_from_start.nanosec * 1e-9,
+                "received": time.time(),
+            },
+        )
 
     def on_cost(msg: Float64MultiArray):
         got.setdefault("cost", {"label": msg.layout.dim[0].label, "data": list(msg.data)})

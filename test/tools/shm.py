@@ -6,6 +6,7 @@ that other runs on the machine (other domains, other users) are never touched.
 
     python test/tools/shm.py            # list Fast DDS files, in use or stale
 """
+
 from __future__ import annotations
 
 import os
@@ -37,11 +38,11 @@ def in_use(shm: Path = SHM) -> set[str]:
                 for line in f:
                     i = line.find(prefix)
                     if i >= 0:
-                        used.add(line[i + len(prefix):].strip().split()[0].removesuffix(" (deleted)"))
+                        used.add(line[i + len(prefix) :].strip().split()[0].removesuffix(" (deleted)"))
             for fd in os.listdir(f"/proc/{pid}/fd"):
                 target = os.readlink(f"/proc/{pid}/fd/{fd}")
                 if target.startswith(prefix):
-                    used.add(target[len(prefix):])
+                    used.add(target[len(prefix) :])
         except OSError:
             continue
     return used
@@ -60,8 +61,7 @@ def remove_stale(since: set[str], shm: Path = SHM, min_age: float = 5.0) -> list
     ``_el`` companion (its lock) goes with it."""
     new = fastdds_files(shm) - since
     used = in_use(shm)
-    stale = sorted(n for n in new if n not in used and n.removesuffix("_el") not in used
-                   and _age(shm / n) >= min_age)
+    stale = sorted(n for n in new if n not in used and n.removesuffix("_el") not in used and _age(shm / n) >= min_age)
     removed = []
     for name in stale:
         try:

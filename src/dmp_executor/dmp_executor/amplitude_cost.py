@@ -15,6 +15,7 @@ rarely hits φ ≡ 0 or π exactly: a phase-0 (π) step is the sample nearest to
 passes 0 (π) mod 2π, kept when it is within half a step of it.  With the paper's ω = 6π,
 N = 100 over 1 s: phase 0 at t = 0.33, 0.67, 1.00 s, phase π at t = 0.17, 0.50, 0.83 s.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -52,10 +53,17 @@ class AmplitudeCost:
     KINDS = ("rhythmic",)
 
     @classmethod
-    def from_task(cls, context) -> "AmplitudeCost":
+    def from_task(cls, context) -> AmplitudeCost:
         f = context.fields
-        return cls(baseline=f["baseline"], amplitude=f["amplitude"], phases=context.dmp.phase(context.times),
-                   q_e=f["q_e"], r_e=f["r_e"], penalty=f["penalty"], n_dofs=context.n_dofs)
+        return cls(
+            baseline=f["baseline"],
+            amplitude=f["amplitude"],
+            phases=context.dmp.phase(context.times),
+            q_e=f["q_e"],
+            r_e=f["r_e"],
+            penalty=f["penalty"],
+            n_dofs=context.n_dofs,
+        )
 
     def __init__(
         self,

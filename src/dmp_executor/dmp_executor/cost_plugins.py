@@ -28,26 +28,39 @@ The contract of a cost (a class):
 :func:`check_cost` is the dry evaluation every node makes at start (the noiseless rollout θ = 0,
 alone and beside another): wrong shape, NaN/inf or a batch-dependent result is refused there.
 """
+
 from __future__ import annotations
 
 import importlib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import metadata
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
 from .joint_limits import JointLimits
 from .transformation_system import Rollouts, TransformationSystem
 
-__all__ = ["ENTRY_POINT_GROUP", "CostParam", "CostContext", "CostError", "resolve_cost", "cost_params",
-           "build_cost", "check_cost", "registered_costs"]
+__all__ = [
+    "ENTRY_POINT_GROUP",
+    "CostParam",
+    "CostContext",
+    "CostError",
+    "resolve_cost",
+    "cost_params",
+    "build_cost",
+    "check_cost",
+    "registered_costs",
+]
 
 ENTRY_POINT_GROUP = "dmp_executor.costs"
 #: the built-in costs, also registered as entry points (setup.py); used when the package's metadata is absent
-BUILTIN = {"via_point": "dmp_executor.via_point_cost:ViaPointCost",
-           "amplitude": "dmp_executor.amplitude_cost:AmplitudeCost",
-           "terms": "dmp_executor.weighted_terms:WeightedTerms"}
+BUILTIN = {
+    "via_point": "dmp_executor.via_point_cost:ViaPointCost",
+    "amplitude": "dmp_executor.amplitude_cost:AmplitudeCost",
+    "terms": "dmp_executor.weighted_terms:WeightedTerms",
+}
 _KINDS = {float: "a number", int: "an integer", str: "a string", bool: "true or false", list: "a list of numbers"}
 
 
@@ -94,8 +107,10 @@ class CostParam:
         except (TypeError, ValueError):
             raise CostError(f"{where} must be {_KINDS[self.type]}, got {value!r}") from None
         if (self.low is not None and v < self.low) or (self.high is not None and v > self.high):
-            raise CostError(f"{where} must lie in [{self.low if self.low is not None else '-inf'}, "
-                            f"{self.high if self.high is not None else 'inf'}], got {value!r}")
+            raise CostError(
+                f"{where} must lie in [{self.low if self.low is not None else '-inf'}, "
+                f"{self.high if self.high is not None else 'inf'}], got {value!r}"
+            )
         return v
 
 
@@ -133,21 +148,26 @@ def registered_costs() -> dict[str, str]:
 def resolve_cost(spec: str) -> type:
     """The cost class named by ``spec`` (a registered name or ``module:Class``); CostError if none."""
     if not isinstance(spec, str) or not spec.strip():
-        raise CostError(f"task.cost must be a registered cost ({', '.join(sorted(registered_costs()))}) "
-                        f"or 'package.module:Class'; got {spec!r}")
+        raise CostError(
+            f"task.cost must be a registered cost ({', '.join(sorted(registered_costs()))}) "
+            f"or 'package.module:Class'; got {spec!r}"
+        )
     spec = spec.strip()
     # a built-in name needs no scan of every installed distribution's entry points (~0.1 s)
     registry = BUILTIN if spec in BUILTIN or ":" in spec else registered_costs()
     path = registry.get(spec, spec)
     if ":" not in path:
-        raise CostError(f"task.cost {spec!r} is neither a registered cost ({', '.join(sorted(registry))}) "
-                        f"nor an importable 'package.module:Class'")
+        raise CostError(
+            f"task.cost {spec!r} is neither a registered cost ({', '.join(sorted(registry))}) "
+            f"nor an importable 'package.module:Class'"
+        )
     module_name, _, attr = path.partition(":")
     try:
         module = importlib.import_module(module_name)
     except Exception as exc:  # ImportError, and whatever the module raises while importing
-        raise CostError(f"task.cost {spec!r}: cannot import module {module_name!r}: "
-                        f"{type(exc).__name__}: {exc}") from None
+        raise CostError(
+            f"task.cost {spec!r}: cannot import module {module_name!r}: {type(exc).__name__}: {exc}"
+        ) from None
     obj = module
     for part in attr.split("."):
         obj = getattr(obj, part, None)
@@ -173,13 +193,16 @@ def validated_params(spec: str, cls: type, given: Mapping[str, Any]) -> dict[str
     unknown = sorted(set(given) - set(schema))
     if unknown:
         takes = ", ".join(f"task.cost_params.{n}" for n in schema) or "no parameters"
-        raise CostError(f"cost {spec!r} has no parameter(s) {', '.join('task.cost_params.' + u for u in unknown)}; "
-                        f"it takes: {takes}")
+        raise CostError(
+            f"cost {spec!r} has no parameter(s) {', '.join('task.cost_params.' + u for u in unknown)}; "
+            f"it takes: {takes}"
+        )
     out = {}
     for name, p in schema.items():
         value = given.get(name, p.default)
-        if value is None or (hasattr(value, "__len__") and not isinstance(value, str) and len(value) == 0
-                             and p.type is list):
+        if value is None or (
+            hasattr(value, "__len__") and not isinstance(value, str) and len(value) == 0 and p.type is list
+        ):
             if p.default is not None:
                 out[name] = p.check(spec, p.default)
             continue
@@ -217,13 +240,17 @@ def check_cost(spec: str, cost, dmp: TransformationSystem) -> None:
         k = theta.shape[0]
         shape = getattr(c, "shape", None)
         if not isinstance(c, np.ndarray) or shape != (k, n) or not np.issubdtype(c.dtype, np.floating):
-            raise CostError(f"cost {spec!r} returned {type(c).__name__} of shape {shape} "
-                            f"(dtype {getattr(c, 'dtype', None)}) for {k} rollout(s) of {n} steps; "
-                            f"a cost must return (K, N) = ({k}, {n}) floats, one per rollout and step")
+            raise CostError(
+                f"cost {spec!r} returned {type(c).__name__} of shape {shape} "
+                f"(dtype {getattr(c, 'dtype', None)}) for {k} rollout(s) of {n} steps; "
+                f"a cost must return (K, N) = ({k}, {n}) floats, one per rollout and step"
+            )
         if not np.all(np.isfinite(c)):
             bad = int(np.count_nonzero(~np.isfinite(c)))
             raise CostError(f"cost {spec!r} returned {bad} NaN or inf value(s) for the noiseless rollout θ = 0")
         results.append(c)
     if not np.array_equal(results[0][0], results[1][0]):
-        raise CostError(f"cost {spec!r}: rollout 0's costs change when another rollout shares the call; "
-                        f"a cost must compute every rollout on its own (fixed-order sums, no product over K)")
+        raise CostError(
+            f"cost {spec!r}: rollout 0's costs change when another rollout shares the call; "
+            f"a cost must compute every rollout on its own (fixed-order sums, no product over K)"
+        )

@@ -2,12 +2,20 @@
 giving (K, N), computed so that every rollout's numbers are independent of the other rollouts in
 the batch (elementwise over K, fixed-order sums over the last axis).  Combined by weights in
 :mod:`dmp_executor.weighted_terms` (the cost ``terms``)."""
+
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["sum_of_squares", "control_and_acceleration_cost", "theta_per_step", "box_hinge", "magnitude_hinge",
-           "region_hinge", "normalised_distance"]
+__all__ = [
+    "sum_of_squares",
+    "control_and_acceleration_cost",
+    "theta_per_step",
+    "box_hinge",
+    "magnitude_hinge",
+    "region_hinge",
+    "normalised_distance",
+]
 
 
 def sum_of_squares(x: np.ndarray) -> np.ndarray:

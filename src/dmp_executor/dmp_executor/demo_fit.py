@@ -22,14 +22,16 @@ The fit error is the difference between the DMP run with the fitted θ (the fast
 what executors run) and the demonstration at the t_i, per joint: RMS and maximum, relative to
 the joint's amplitude (max − min of the demonstration).
 """
+
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
-from .demonstration import Demonstration, DemoError, resample
+from .demonstration import DemoError, Demonstration, resample
 from .discrete_dmp import DiscreteDmp
 from .rhythmic_dmp import RhythmicDmp
 from .transformation_system import TransformationSystem
@@ -64,19 +66,30 @@ class DemoFit:
 
     def report(self) -> str:
         """One line per joint: RMS and maximum error, relative and absolute."""
-        lines = [f"fit of {self.kind} DMP, D = {self.dmp.n_kernels}, N = {self.dmp.n_steps}, "
-                 f"T = {self.dmp.duration:g} s, to {self.source}:"]
+        lines = [
+            f"fit of {self.kind} DMP, D = {self.dmp.n_kernels}, N = {self.dmp.n_steps}, "
+            f"T = {self.dmp.duration:g} s, to {self.source}:"
+        ]
         for j, name in enumerate(self.joint_names):
-            lines.append(f"  {name}: RMS {self.rms_error[j]:.3e}, max {self.max_error[j]:.3e} of its amplitude "
-                         f"{self.amplitude[j]:.4g} (max {self.max_error[j] * self.amplitude[j]:.3e})")
+            lines.append(
+                f"  {name}: RMS {self.rms_error[j]:.3e}, max {self.max_error[j]:.3e} of its amplitude "
+                f"{self.amplitude[j]:.4g} (max {self.max_error[j] * self.amplitude[j]:.3e})"
+            )
         return "\n".join(lines)
 
 
 METHODS = ("forcing", "trajectory")
 
 
-def fit_theta(dmp: TransformationSystem, y: np.ndarray, v: np.ndarray, a: np.ndarray, *,
-              regularisation: float = 0.0, method: str = "forcing") -> np.ndarray:
+def fit_theta(
+    dmp: TransformationSystem,
+    y: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    *,
+    regularisation: float = 0.0,
+    method: str = "forcing",
+) -> np.ndarray:
     """θ (P,) of ``dmp`` by least squares per DOF (``regularisation`` λ ≥ 0 adds λ‖θ_j‖², ridge).
 
     ``forcing``: the forcing s_j·Bθ_j matches τ²ÿ − α_y(β(g − y) − τẏ) at the t_i (dmpbbo's way).
@@ -110,17 +123,24 @@ def _origin(demo: Demonstration, time_origin: float | None) -> float:
 
 
 def _relative(demo: Demonstration, t0: float) -> Demonstration:
-    return Demonstration(demo.times - t0, demo.positions, demo.joint_names, demo.source, demo.velocities,
-                         demo.accelerations, 0.0)
+    return Demonstration(
+        demo.times - t0, demo.positions, demo.joint_names, demo.source, demo.velocities, demo.accelerations, 0.0
+    )
 
 
 def _with_start(demo: Demonstration, start: np.ndarray) -> Demonstration:
     """``demo`` with the start position as a sample at t = 0, at rest (a discrete DMP starts at rest;
     its acceleration there repeats the first recorded one, used only where times are resampled)."""
-    pad = (lambda a, first: None if a is None else np.vstack([first, a]))  # noqa: E731
-    return Demonstration(np.concatenate([[0.0], demo.times]), np.vstack([start[None], demo.positions]),
-                         demo.joint_names, demo.source, pad(demo.velocities, np.zeros((1, demo.n_joints))),
-                         pad(demo.accelerations, None if demo.accelerations is None else demo.accelerations[:1]), 0.0)
+    pad = lambda a, first: None if a is None else np.vstack([first, a])  # noqa: E731
+    return Demonstration(
+        np.concatenate([[0.0], demo.times]),
+        np.vstack([start[None], demo.positions]),
+        demo.joint_names,
+        demo.source,
+        pad(demo.velocities, np.zeros((1, demo.n_joints))),
+        pad(demo.accelerations, None if demo.accelerations is None else demo.accelerations[:1]),
+        0.0,
+    )
 
 
 def _amplitude(demo: Demonstration) -> np.ndarray:
@@ -136,14 +156,34 @@ def _finish(kind, dmp, demo, fields, regularisation, amplitude, window, method) 
     y, v, a = resample(demo, dmp.times, window=window)
     theta = fit_theta(dmp, y, v, a, regularisation=regularisation, method=method)
     reproduced = dmp.rollouts(theta).positions[0]
-    return DemoFit(kind=kind, dmp=dmp, theta=theta, fields=fields, target=y, reproduced=reproduced,
-                   amplitude=amplitude, source=demo.source, joint_names=demo.joint_names)
+    return DemoFit(
+        kind=kind,
+        dmp=dmp,
+        theta=theta,
+        fields=fields,
+        target=y,
+        reproduced=reproduced,
+        amplitude=amplitude,
+        source=demo.source,
+        joint_names=demo.joint_names,
+    )
 
 
-def fit_discrete(demo: Demonstration, *, n_kernels: int = 10, n_steps: int = 100, start=None, goal=None,
-                 duration: float | None = None, tau: float | None = None, substeps: int = 10,
-                 time_origin: float | None = None, regularisation: float = 0.0, window: int = 7,
-                 method: str = "forcing") -> DemoFit:
+def fit_discrete(
+    demo: Demonstration,
+    *,
+    n_kernels: int = 10,
+    n_steps: int = 100,
+    start=None,
+    goal=None,
+    duration: float | None = None,
+    tau: float | None = None,
+    substeps: int = 10,
+    time_origin: float | None = None,
+    regularisation: float = 0.0,
+    window: int = 7,
+    method: str = "forcing",
+) -> DemoFit:
     """A discrete DMP fitted to ``demo``.  Times count from ``time_origin`` (default: the
     demonstration's, 0 for a JointTrajectory's time_from_start, else its first sample).  ``start``
     is needed when the demonstration has no sample at the origin; ``duration`` (default: to the
@@ -155,8 +195,10 @@ def fit_discrete(demo: Demonstration, *, n_kernels: int = 10, n_steps: int = 100
     at_zero = abs(rel.times[0]) <= 1e-9
     if start is None:
         if not at_zero:
-            raise DemoError(f"demonstration ({demo.source}) starts at t = {rel.times[0]:g} s, not at 0: "
-                            f"its start position is unknown; give it (start, or a task to fit like)")
+            raise DemoError(
+                f"demonstration ({demo.source}) starts at t = {rel.times[0]:g} s, not at 0: "
+                f"its start position is unknown; give it (start, or a task to fit like)"
+            )
         start = rel.positions[0]
     start = np.asarray(start, dtype=float)
     goal = rel.positions[-1] if goal is None else np.asarray(goal, dtype=float)
@@ -167,13 +209,24 @@ def fit_discrete(demo: Demonstration, *, n_kernels: int = 10, n_steps: int = 100
         raise DemoError(f"demonstration ({demo.source}): no duration (last sample at {rel.times[-1]:g} s)")
     same = [demo.joint_names[j] for j in np.flatnonzero(goal == start)]
     if same:
-        raise DemoError(f"demonstration ({demo.source}): joint(s) {', '.join(same)} end where they start; a "
-                        f"discrete DMP scales its forcing by goal − start and cannot shape them")
+        raise DemoError(
+            f"demonstration ({demo.source}): joint(s) {', '.join(same)} end where they start; a "
+            f"discrete DMP scales its forcing by goal − start and cannot shape them"
+        )
     tau = T if tau is None else float(tau)
-    dmp = DiscreteDmp(start=start, goal=goal, n_kernels=n_kernels, n_steps=n_steps, duration=T, tau=tau,
-                      substeps=substeps)
-    fields = {"kind": "discrete", "joint_names": list(demo.joint_names), "start": start.tolist(),
-              "goal": goal.tolist(), "duration": T, "tau": tau, "n_kernels": int(n_kernels), "n_steps": int(n_steps)}
+    dmp = DiscreteDmp(
+        start=start, goal=goal, n_kernels=n_kernels, n_steps=n_steps, duration=T, tau=tau, substeps=substeps
+    )
+    fields = {
+        "kind": "discrete",
+        "joint_names": list(demo.joint_names),
+        "start": start.tolist(),
+        "goal": goal.tolist(),
+        "duration": T,
+        "tau": tau,
+        "n_kernels": int(n_kernels),
+        "n_steps": int(n_steps),
+    }
     if not at_zero:  # the start is not a sample: interpolate from it too
         rel = _with_start(rel, start)
     return _finish("discrete", dmp, rel, fields, regularisation, _amplitude(rel), window, method)
@@ -192,18 +245,31 @@ def dominant_period(demo: Demonstration) -> float:
     k = int(np.argmax(power[1:])) + 1
     shift = 0.0
     if k + 1 < power.size:  # the peak between bins: a parabola through log power at k − 1, k, k + 1
-        lo, mid, hi = np.log(power[k - 1:k + 2] + 1e-300)
+        lo, mid, hi = np.log(power[k - 1 : k + 2] + 1e-300)
         shift = 0.5 * (lo - hi) / (lo - 2 * mid + hi) if lo - 2 * mid + hi < 0 else 0.0
     period = 1.0 / (freqs[k] + shift * (freqs[1] - freqs[0]))
     if period > (t[-1] - t[0]) / 1.5:
-        raise DemoError(f"demonstration ({demo.source}): no clear period (the dominant one, {period:g} s, is not "
-                        f"1.5 times within its {t[-1] - t[0]:g} s); give the period")
+        raise DemoError(
+            f"demonstration ({demo.source}): no clear period (the dominant one, {period:g} s, is not "
+            f"1.5 times within its {t[-1] - t[0]:g} s); give the period"
+        )
     return float(period)
 
 
-def fit_rhythmic(demo: Demonstration, *, n_kernels: int = 10, n_steps: int = 100, period: float | None = None,
-                 baseline=None, duration: float | None = None, substeps: int = 10, time_origin: float | None = None,
-                 regularisation: float = 0.0, window: int = 7, method: str = "forcing") -> DemoFit:
+def fit_rhythmic(
+    demo: Demonstration,
+    *,
+    n_kernels: int = 10,
+    n_steps: int = 100,
+    period: float | None = None,
+    baseline=None,
+    duration: float | None = None,
+    substeps: int = 10,
+    time_origin: float | None = None,
+    regularisation: float = 0.0,
+    window: int = 7,
+    method: str = "forcing",
+) -> DemoFit:
     """A rhythmic DMP fitted to ``demo`` (φ = 0 at the time origin, default the first sample)."""
     t0 = _origin(demo, time_origin)
     rel = _relative(demo, t0)
@@ -212,15 +278,29 @@ def fit_rhythmic(demo: Demonstration, *, n_kernels: int = 10, n_steps: int = 100
     T = float(rel.times[-1] if duration is None else duration)
     amplitude = _amplitude(rel)
     dmp = RhythmicDmp(goal=g, n_kernels=n_kernels, n_steps=n_steps, duration=T, tau=3.0 * period, substeps=substeps)
-    fields = {"kind": "rhythmic", "joint_names": list(demo.joint_names), "baseline": g.tolist(),
-              "amplitude": amplitude.tolist(), "period": period, "duration": T, "n_kernels": int(n_kernels),
-              "n_steps": int(n_steps)}
+    fields = {
+        "kind": "rhythmic",
+        "joint_names": list(demo.joint_names),
+        "baseline": g.tolist(),
+        "amplitude": amplitude.tolist(),
+        "period": period,
+        "duration": T,
+        "n_kernels": int(n_kernels),
+        "n_steps": int(n_steps),
+    }
     return _finish("rhythmic", dmp, rel, fields, regularisation, amplitude, window, method)
 
 
-def fit_to_task(demo: Demonstration, task_params: Mapping[str, Any], *, n_kernels: int | None = None,
-                time_origin: float | None = None, regularisation: float = 0.0, window: int = 7,
-                method: str = "forcing") -> DemoFit:
+def fit_to_task(
+    demo: Demonstration,
+    task_params: Mapping[str, Any],
+    *,
+    n_kernels: int | None = None,
+    time_origin: float | None = None,
+    regularisation: float = 0.0,
+    window: int = 7,
+    method: str = "forcing",
+) -> DemoFit:
     """θ fitted on the DMP of an existing task (its start, goal or baseline, times, D unless
     ``n_kernels``): the task stays, the demonstration gives the shape."""
     from .task import Task
@@ -243,8 +323,12 @@ def fit_to_task(demo: Demonstration, task_params: Mapping[str, Any], *, n_kernel
 #: the cost of a fitted discrete task that names none: smoothness as in eq. (1) (no θᵀθ term: a fitted θ is
 #: large where the phase x is small), the goal
 #: at the end; edit it (or fit --like a task file with your cost)
-DEFAULT_DISCRETE_COST = {"cost": "terms", "cost_params.acceleration_weight": 1000.0,
-                         "cost_params.control_weight": 0.0, "cost_params.goal_weight": 1e8}
+DEFAULT_DISCRETE_COST = {
+    "cost": "terms",
+    "cost_params.acceleration_weight": 1000.0,
+    "cost_params.control_weight": 0.0,
+    "cost_params.goal_weight": 1e8,
+}
 
 
 def fitted_task_fields(fit: DemoFit, base: Mapping[str, Any] | None = None, *, name: str | None = None) -> dict:
@@ -262,6 +346,9 @@ def fitted_task_fields(fit: DemoFit, base: Mapping[str, Any] | None = None, *, n
     fields.update(fit.fields)
     if name:
         fields["name"] = name
-    fields.update(demo_source=fit.source, demo_rms_error=[float(x) for x in fit.rms_error],
-                  demo_max_error=[float(x) for x in fit.max_error])
+    fields.update(
+        demo_source=fit.source,
+        demo_rms_error=[float(x) for x in fit.rms_error],
+        demo_max_error=[float(x) for x in fit.max_error],
+    )
     return fields

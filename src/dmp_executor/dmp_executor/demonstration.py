@@ -15,12 +15,13 @@ Savitzky-Golay filter for irregular times); its value, first and second derivati
 position, velocity and acceleration.  Recorded velocities and accelerations are used instead
 where the target times are sample times (within 1e-9 s), else resampled the same way.
 """
+
 from __future__ import annotations
 
 import csv
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
@@ -56,23 +57,30 @@ class Demonstration:
             raise DemoError(f"demonstration{where}: {q.shape[1]} joints but {len(self.joint_names)} names")
         if t.size < MIN_SAMPLES:
             raise DemoError(f"demonstration{where}: too few samples: {t.size}; at least {MIN_SAMPLES} are needed")
-        for name, arr in (("times", t), ("positions", q), ("velocities", self.velocities),
-                          ("accelerations", self.accelerations)):
+        for name, arr in (
+            ("times", t),
+            ("positions", q),
+            ("velocities", self.velocities),
+            ("accelerations", self.accelerations),
+        ):
             if arr is None:
                 continue
             arr = np.asarray(arr, dtype=float)
             bad = ~np.isfinite(arr)
             if bad.any():
                 row = int(np.argwhere(bad)[0][0])
-                raise DemoError(f"demonstration{where}: {name} not finite (NaN or inf) at sample {row} "
-                                f"(t = {t[row]:g} s)")
+                raise DemoError(
+                    f"demonstration{where}: {name} not finite (NaN or inf) at sample {row} (t = {t[row]:g} s)"
+                )
             if name in ("velocities", "accelerations") and arr.shape != q.shape:
                 raise DemoError(f"demonstration{where}: {name} must be {q.shape}, got {arr.shape}")
         step = np.diff(t)
         if np.any(step <= 0):
             i = int(np.flatnonzero(step <= 0)[0])
-            raise DemoError(f"demonstration{where}: times must increase strictly; sample {i + 1} "
-                            f"(t = {t[i + 1]:g} s) does not come after sample {i} (t = {t[i]:g} s)")
+            raise DemoError(
+                f"demonstration{where}: times must increase strictly; sample {i + 1} "
+                f"(t = {t[i + 1]:g} s) does not come after sample {i} (t = {t[i]:g} s)"
+            )
         object.__setattr__(self, "times", t)
         object.__setattr__(self, "positions", q)
 
@@ -80,18 +88,27 @@ class Demonstration:
     def n_joints(self) -> int:
         return self.positions.shape[1]
 
-    def select(self, joints: Sequence[str] | None) -> "Demonstration":
+    def select(self, joints: Sequence[str] | None) -> Demonstration:
         """The joints ``joints`` in that order (None: all); DemoError naming a missing one."""
         if not joints:
             return self
         missing = [j for j in joints if j not in self.joint_names]
         if missing:
-            raise DemoError(f"demonstration ({self.source}): joint(s) {', '.join(missing)} missing; "
-                            f"it has {', '.join(self.joint_names)}")
+            raise DemoError(
+                f"demonstration ({self.source}): joint(s) {', '.join(missing)} missing; "
+                f"it has {', '.join(self.joint_names)}"
+            )
         idx = [self.joint_names.index(j) for j in joints]
-        pick = (lambda a: None if a is None else np.asarray(a)[:, idx])  # noqa: E731
-        return Demonstration(self.times, self.positions[:, idx], tuple(joints), self.source,
-                             pick(self.velocities), pick(self.accelerations), self.time_origin)
+        pick = lambda a: None if a is None else np.asarray(a)[:, idx]  # noqa: E731
+        return Demonstration(
+            self.times,
+            self.positions[:, idx],
+            tuple(joints),
+            self.source,
+            pick(self.velocities),
+            pick(self.accelerations),
+            self.time_origin,
+        )
 
 
 def read_csv(path: str | Path, joints: Sequence[str] | None = None) -> Demonstration:
@@ -141,15 +158,19 @@ def read_bag(path: str | Path, topic: str, joints: Sequence[str] | None = None, 
     with open(path, "rb") as f:
         reader = make_reader(f)
         try:
-            channels = {ch.topic: reader.get_summary().schemas[ch.schema_id].name
-                        for ch in reader.get_summary().channels.values()}
+            channels = {
+                ch.topic: reader.get_summary().schemas[ch.schema_id].name
+                for ch in reader.get_summary().channels.values()
+            }
         except Exception:
             raise DemoError(f"{str(path)!r} is not a finalized MCAP file") from None
         wanted = "/" + topic.strip("/")
         match = [t for t in channels if t == wanted or t.endswith(wanted)]
         if len(match) != 1:
-            raise DemoError(f"{path}: {'no' if not match else 'more than one'} topic {topic!r}; topics: "
-                            f"{', '.join(f'{t} ({channels[t]})' for t in sorted(channels))}")
+            raise DemoError(
+                f"{path}: {'no' if not match else 'more than one'} topic {topic!r}; topics: "
+                f"{', '.join(f'{t} ({channels[t]})' for t in sorted(channels))}"
+            )
         name, type_name = match[0], channels[match[0]]
         kinds = ("sensor_msgs/msg/JointState", "trajectory_msgs/msg/JointTrajectory")
         if type_name not in kinds:
@@ -166,11 +187,14 @@ def read_bag(path: str | Path, topic: str, joints: Sequence[str] | None = None, 
             have = list(m.name)
             missing = [j for j in names if j not in have]
             if missing:
-                raise DemoError(f"demonstration ({source}): joint(s) {', '.join(missing)} missing from a "
-                                f"JointState at log time {log_time * 1e-9:.9f} s; it has {', '.join(have)}")
+                raise DemoError(
+                    f"demonstration ({source}): joint(s) {', '.join(missing)} missing from a "
+                    f"JointState at log time {log_time * 1e-9:.9f} s; it has {', '.join(have)}"
+                )
             if len(m.position) != len(have):
-                raise DemoError(f"demonstration ({source}): a JointState has {len(have)} names but "
-                                f"{len(m.position)} positions")
+                raise DemoError(
+                    f"demonstration ({source}): a JointState has {len(have)} names but {len(m.position)} positions"
+                )
             stamp = _stamp(m.header)
             times.append(stamp if stamp > 0 else log_time * 1e-9)
             rows.append([m.position[have.index(j)] for j in names])
@@ -197,12 +221,20 @@ def read_bag(path: str | Path, topic: str, joints: Sequence[str] | None = None, 
     q = column("positions")
     if q is None:
         raise DemoError(f"demonstration ({source}): not every point has {len(have)} positions")
-    return Demonstration(t, q, tuple(names), f"{source}[{message if message >= 0 else len(raw) + message}]",
-                         column("velocities"), column("accelerations"), time_origin=0.0)
+    return Demonstration(
+        t,
+        q,
+        tuple(names),
+        f"{source}[{message if message >= 0 else len(raw) + message}]",
+        column("velocities"),
+        column("accelerations"),
+        time_origin=0.0,
+    )
 
 
-def read_demonstration(path: str | Path, *, topic: str | None = None, joints: Sequence[str] | None = None,
-                       message: int = -1) -> Demonstration:
+def read_demonstration(
+    path: str | Path, *, topic: str | None = None, joints: Sequence[str] | None = None, message: int = -1
+) -> Demonstration:
     """A CSV (``*.csv``) or, with ``topic``, an MCAP / rosbag2 file."""
     p = Path(path)
     if p.suffix.lower() == ".csv":
@@ -219,15 +251,15 @@ def _local_poly(t: np.ndarray, y: np.ndarray, at: np.ndarray, window: int, deriv
     out = [np.empty((at.size, y.shape[1])) for _ in range(derivatives + 1)]
     for n, s in enumerate(at):
         i = int(np.clip(np.searchsorted(t, s) - w // 2, 0, t.size - w))
-        tt = t[i:i + w] - s
+        tt = t[i : i + w] - s
         scale = max(float(np.max(np.abs(tt))), 1e-12)
         A = np.vander(tt / scale, 4, increasing=True)
-        c = np.linalg.lstsq(A, y[i:i + w], rcond=None)[0]  # (4, J): y ≈ Σ c_k (τ/scale)^k
+        c = np.linalg.lstsq(A, y[i : i + w], rcond=None)[0]  # (4, J): y ≈ Σ c_k (τ/scale)^k
         out[0][n] = c[0]
         if derivatives >= 1:
             out[1][n] = c[1] / scale
         if derivatives >= 2:
-            out[2][n] = 2.0 * c[2] / scale ** 2
+            out[2][n] = 2.0 * c[2] / scale**2
     return out
 
 
@@ -238,12 +270,14 @@ def resample(demo: Demonstration, at: np.ndarray, *, window: int = 7) -> tuple[n
     t = demo.times
     slack = 0.5 * float(np.max(np.diff(t))) + 1e-9
     if at.min() < t[0] - slack or at.max() > t[-1] + slack:
-        raise DemoError(f"demonstration ({demo.source}) covers [{t[0]:g}, {t[-1]:g}] s, not the times "
-                        f"[{at.min():g}, {at.max():g}] s it is needed at")
+        raise DemoError(
+            f"demonstration ({demo.source}) covers [{t[0]:g}, {t[-1]:g}] s, not the times "
+            f"[{at.min():g}, {at.max():g}] s it is needed at"
+        )
     q, v, a = _local_poly(t, demo.positions, at, window, 2)
     exact = np.abs(t[np.clip(np.searchsorted(t, at), 0, t.size - 1)] - at) <= 1e-9
     nearest = np.clip(np.searchsorted(t, at), 0, t.size - 1)
-    for rec, derived, d in ((demo.velocities, v, 1), (demo.accelerations, a, 2)):
+    for rec, derived, _d in ((demo.velocities, v, 1), (demo.accelerations, a, 2)):
         if rec is None:
             continue
         rec = np.asarray(rec, dtype=float)

@@ -18,6 +18,7 @@ J* of the discrete tasks is 12 % higher with h halved and 6–8 % lower with 1/(
 (test/test_dmp_definition.py computes centres, widths, kernels and a forcing term from this
 definition).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -46,8 +47,16 @@ class DiscreteDmp(TransformationSystem):
     ) -> None:
         n_dofs = np.asarray(start, dtype=float).size
         super().__init__(
-            n_dofs=n_dofs, n_kernels=n_kernels, n_steps=n_steps, duration=duration, tau=tau,
-            alpha_y=alpha_y, beta=beta, goal=goal, start=start, substeps=substeps,
+            n_dofs=n_dofs,
+            n_kernels=n_kernels,
+            n_steps=n_steps,
+            duration=duration,
+            tau=tau,
+            alpha_y=alpha_y,
+            beta=beta,
+            goal=goal,
+            start=start,
+            substeps=substeps,
         )
         if float(alpha_x) <= 0 or not np.isfinite(alpha_x):
             raise ValueError(f"alpha_x must be a finite number > 0, got {alpha_x!r}")

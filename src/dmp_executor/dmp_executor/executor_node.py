@@ -13,6 +13,7 @@ coordinator costs a second, not the run.
 
     ros2 run dmp_executor executor --ros-args --params-file config/discrete_3d.yaml
 """
+
 from __future__ import annotations
 
 import secrets
@@ -27,6 +28,7 @@ from pi2_msgs_py.ros_io import DropCounter, StartupError, declare_table, publish
 
 from .executor_params import EXECUTOR_PARAMS
 from .task_params import declare_task
+
 READY_REPEAT = 1.0  # s between ready messages of an idle executor
 
 
@@ -49,8 +51,9 @@ class ExecutorNode(Node):
         try:
             c.format_id(self.executor_id, 0, 0)
         except c.MessageError:
-            raise StartupError(f"parameter 'executor_id' must be 1-64 characters of [A-Za-z0-9_-], "
-                               f"got {self.executor_id!r}") from None
+            raise StartupError(
+                f"parameter 'executor_id' must be 1-64 characters of [A-Za-z0-9_-], got {self.executor_id!r}"
+            ) from None
         self.drops = DropCounter(self)
         self._costs = publisher(self, t.ROLLOUT_COSTS)
         self._trajs = publisher(self, t.ROLLOUT_TRAJECTORIES)
@@ -63,12 +66,15 @@ class ExecutorNode(Node):
         subscription(self, t.ROLLOUTS, self._on_rollouts)
         self._assignments = subscription(self, t.ROLLOUT_REQUESTS, self._on_request)
         self.create_timer(0.05, self._tick)
-        self.get_logger().info(f"executor {self.executor_id} ready: task {self.task.name} ({self.task.kind}, "
-                               f"J={self.task.dmp.n_dofs}, D={self.task.dmp.n_kernels}, N={self.task.n_steps})")
+        self.get_logger().info(
+            f"executor {self.executor_id} ready: task {self.task.name} ({self.task.kind}, "
+            f"J={self.task.dmp.n_dofs}, D={self.task.dmp.n_kernels}, N={self.task.n_steps})"
+        )
 
     def _on_rollouts(self, data: bytes) -> None:
-        msg = self.drops.decode(t.ROLLOUTS, c.decode_rollouts, data, n_params=self.task.n_params,
-                                n_steps=self.task.n_steps)
+        msg = self.drops.decode(
+            t.ROLLOUTS, c.decode_rollouts, data, n_params=self.task.n_params, n_steps=self.task.n_steps
+        )
         if msg is None:
             return
         if not self.run_id:
@@ -105,9 +111,11 @@ class ExecutorNode(Node):
         """Costs sent before their subscribers listen are lost (the coordinator would have to ask
         again, a recorder would miss them); so is a ready message before the coordinator's reader
         and an answer before this executor's reader matched."""
-        return (self._costs.get_subscription_count() >= self.expected
-                and self._ready.get_subscription_count() >= 1
-                and self._assignments.get_publisher_count() >= 1)
+        return (
+            self._costs.get_subscription_count() >= self.expected
+            and self._ready.get_subscription_count() >= 1
+            and self._assignments.get_publisher_count() >= 1
+        )
 
     def _busy(self) -> bool:
         """Still working on the last share (never, for an executor that computes it at once)."""
@@ -132,8 +140,9 @@ class ExecutorNode(Node):
 
     def _say_ready(self, cur: c.Rollouts) -> None:
         self._ready_at = time.monotonic()
-        self._ready.publish(c.encode_executor_ready(run=cur.run, iteration=cur.iteration,
-                                                    executor=self.executor_id, batch=self.batch))
+        self._ready.publish(
+            c.encode_executor_ready(run=cur.run, iteration=cur.iteration, executor=self.executor_id, batch=self.batch)
+        )
 
     def _execute(self, msg: c.Rollouts, indices: list[int]) -> None:
         if self.latency > 0:  # a slow robot: report every rollout when it is done, so that the
@@ -163,10 +172,16 @@ class ExecutorNode(Node):
             self._sent.add(k)
             if self.trajectories == "all" or k == 0:
                 data = c.encode_trajectory(
-                    run=msg.run, iteration=msg.iteration, rollout=k, stamp_ns=stamp,
-                    joint_names=self.task.joint_names, times=self.task.dmp.times,
-                    positions=rollouts.positions[row], velocities=rollouts.velocities[row],
-                    accelerations=rollouts.accelerations[row])
+                    run=msg.run,
+                    iteration=msg.iteration,
+                    rollout=k,
+                    stamp_ns=stamp,
+                    joint_names=self.task.joint_names,
+                    times=self.task.dmp.times,
+                    positions=rollouts.positions[row],
+                    velocities=rollouts.velocities[row],
+                    accelerations=rollouts.accelerations[row],
+                )
                 if self.trajectories == "all":
                     self._trajs.publish(data)
                 if k == 0:
@@ -175,8 +190,9 @@ class ExecutorNode(Node):
         idx = np.asarray(indices)
         breaks = np.flatnonzero(np.diff(idx) != 1) + 1
         for part in np.split(np.arange(idx.size), breaks):
-            self._costs.publish(c.encode_costs(run=msg.run, iteration=msg.iteration,
-                                               first=int(idx[part[0]]), costs=costs[part]))
+            self._costs.publish(
+                c.encode_costs(run=msg.run, iteration=msg.iteration, first=int(idx[part[0]]), costs=costs[part])
+            )
 
 
 def main(args=None) -> int:

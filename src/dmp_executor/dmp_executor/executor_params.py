@@ -1,6 +1,7 @@
 """The executor node's parameters as data (no rclpy): declared by the node
 (``ros_io.declare_table``) and checked by the launcher before anything starts.  The ``task.*``
 parameters are the task's (``task_params``)."""
+
 from __future__ import annotations
 
 from pi2_msgs_py.params import RUN_ID_PATTERN, RUN_ID_TEXT, ParamSpec
@@ -9,41 +10,103 @@ __all__ = ["EXECUTOR_PARAMS", "ROBOT_EXECUTOR_PARAMS", "TRAJECTORY_POLICIES", "R
 
 TRAJECTORY_POLICIES = ("all", "none")
 
-EXECUTOR_PARAMS = {s.name: s for s in (
-    ParamSpec("publish_trajectories", "string", "all", "publish every rollout's trajectory on rollout_trajectories "
-              "(all) or not (none); the noiseless one always goes to noiseless_trajectory",
-              choices=TRAJECTORY_POLICIES),
-    ParamSpec("latency", "double", 0.0, "added seconds per rollout, standing in for a robot or simulator",
-              0.0, 3600.0),
-    ParamSpec("expected_subscribers", "integer", 1, "start computing when this many nodes subscribe to "
-              "rollout_costs (coordinator + recorder + monitors)", 1, 10**6),
-    ParamSpec("batch", "integer", 0, "rollouts asked for at a time (0: the coordinator's share, which shrinks "
-              "as the iteration fills up)", 0, 10**6),
-    ParamSpec("executor_id", "string", "", "this executor's name towards the coordinator, 1-64 characters of "
-              "[A-Za-z0-9_-] (default: the node name and a random suffix)",
-              pattern=RUN_ID_PATTERN, pattern_text=RUN_ID_TEXT),
-    ParamSpec("run_id", "string", "", "serve only this run (default: the first run heard of)",
-              pattern=RUN_ID_PATTERN, pattern_text=RUN_ID_TEXT),
-)}
+EXECUTOR_PARAMS = {
+    s.name: s
+    for s in (
+        ParamSpec(
+            "publish_trajectories",
+            "string",
+            "all",
+            "publish every rollout's trajectory on rollout_trajectories "
+            "(all) or not (none); the noiseless one always goes to noiseless_trajectory",
+            choices=TRAJECTORY_POLICIES,
+        ),
+        ParamSpec(
+            "latency", "double", 0.0, "added seconds per rollout, standing in for a robot or simulator", 0.0, 3600.0
+        ),
+        ParamSpec(
+            "expected_subscribers",
+            "integer",
+            1,
+            "start computing when this many nodes subscribe to rollout_costs (coordinator + recorder + monitors)",
+            1,
+            10**6,
+        ),
+        ParamSpec(
+            "batch",
+            "integer",
+            0,
+            "rollouts asked for at a time (0: the coordinator's share, which shrinks as the iteration fills up)",
+            0,
+            10**6,
+        ),
+        ParamSpec(
+            "executor_id",
+            "string",
+            "",
+            "this executor's name towards the coordinator, 1-64 characters of "
+            "[A-Za-z0-9_-] (default: the node name and a random suffix)",
+            pattern=RUN_ID_PATTERN,
+            pattern_text=RUN_ID_TEXT,
+        ),
+        ParamSpec(
+            "run_id",
+            "string",
+            "",
+            "serve only this run (default: the first run heard of)",
+            pattern=RUN_ID_PATTERN,
+            pattern_text=RUN_ID_TEXT,
+        ),
+    )
+}
 
 RELIABILITIES = ("reliable", "best_effort")
 
-ROBOT_EXECUTOR_PARAMS = {**{n: s for n, s in EXECUTOR_PARAMS.items() if n != "latency"}, **{s.name: s for s in (
-    ParamSpec("controller", "string", "joint_trajectory_controller",
-              "the robot's joint_trajectory_controller: trajectories go to <controller>/joint_trajectory"),
-    ParamSpec("joint_states_topic", "string", "joint_states", "the robot's sensor_msgs/JointState topic"),
-    ParamSpec("joint_states_reliability", "string", "reliable",
-              "QoS of the joint_states reader (best_effort for a robot that publishes so)", choices=RELIABILITIES),
-    ParamSpec("reset_service", "string", "", "std_srvs/Trigger service that puts the robot exactly at the start "
-              "at rest (a simulator's, e.g. arm0/reset_simulation); empty: a reset trajectory"),
-    ParamSpec("position_tolerance", "double", 0.01, "at the start: |q - start| below this (rad)", 1e-9, 10.0),
-    ParamSpec("velocity_tolerance", "double", 0.01, "at rest: |q̇| below this (rad/s)", 1e-9, 10.0),
-    ParamSpec("joint_state_timeout", "double", 2.0, "s of wall time without a joint state = a fault", 0.01, 3600.0),
-    ParamSpec("reset_timeout", "double", 10.0, "s of wall time to reach the start", 0.01, 3600.0),
-    ParamSpec("start_delay", "double", 0.0, "s on the robot's clock between the state at the start and the "
-              "trajectory's header.stamp (a real robot: enough for the message to arrive)", 0.0, 60.0),
-    ParamSpec("reset_velocity", "double", 0.5, "peak joint speed of a reset trajectory (rad/s)", 1e-6, 100.0),
-    ParamSpec("startup_timeout", "double", 30.0, "s to wait for the robot's first joint state", 0.1, 3600.0),
-    ParamSpec("max_attempts", "integer", 2, "executions of a rollout before it is given up", 1, 100),
-)}}
+ROBOT_EXECUTOR_PARAMS = {
+    **{n: s for n, s in EXECUTOR_PARAMS.items() if n != "latency"},
+    **{
+        s.name: s
+        for s in (
+            ParamSpec(
+                "controller",
+                "string",
+                "joint_trajectory_controller",
+                "the robot's joint_trajectory_controller: trajectories go to <controller>/joint_trajectory",
+            ),
+            ParamSpec("joint_states_topic", "string", "joint_states", "the robot's sensor_msgs/JointState topic"),
+            ParamSpec(
+                "joint_states_reliability",
+                "string",
+                "reliable",
+                "QoS of the joint_states reader (best_effort for a robot that publishes so)",
+                choices=RELIABILITIES,
+            ),
+            ParamSpec(
+                "reset_service",
+                "string",
+                "",
+                "std_srvs/Trigger service that puts the robot exactly at the start "
+                "at rest (a simulator's, e.g. arm0/reset_simulation); empty: a reset trajectory",
+            ),
+            ParamSpec("position_tolerance", "double", 0.01, "at the start: |q - start| below this (rad)", 1e-9, 10.0),
+            ParamSpec("velocity_tolerance", "double", 0.01, "at rest: |q̇| below this (rad/s)", 1e-9, 10.0),
+            ParamSpec(
+                "joint_state_timeout", "double", 2.0, "s of wall time without a joint state = a fault", 0.01, 3600.0
+            ),
+            ParamSpec("reset_timeout", "double", 10.0, "s of wall time to reach the start", 0.01, 3600.0),
+            ParamSpec(
+                "start_delay",
+                "double",
+                0.0,
+                "s on the robot's clock between the state at the start and the "
+                "trajectory's header.stamp (a real robot: enough for the message to arrive)",
+                0.0,
+                60.0,
+            ),
+            ParamSpec("reset_velocity", "double", 0.5, "peak joint speed of a reset trajectory (rad/s)", 1e-6, 100.0),
+            ParamSpec("startup_timeout", "double", 30.0, "s to wait for the robot's first joint state", 0.1, 3600.0),
+            ParamSpec("max_attempts", "integer", 2, "executions of a rollout before it is given up", 1, 100),
+        )
+    },
+}
 """The robot executor's: the executor's without ``latency`` (a robot has its own), and the robot's."""

@@ -6,10 +6,12 @@ The paper's four tasks have none; a task for a robot gives at least the position
 Pure numpy: the robot executor checks a rollout with :meth:`JointLimits.violations` before it
 is sent, and cost terms penalise a movement beyond them.
 """
+
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -39,14 +41,15 @@ class JointLimits:
     acceleration_max: np.ndarray | None = None
 
     @classmethod
-    def from_fields(cls, n_dofs: int, fields: Mapping[str, Any]) -> "JointLimits":
+    def from_fields(cls, n_dofs: int, fields: Mapping[str, Any]) -> JointLimits:
         """From the task fields of ``LIMIT_FIELDS`` (missing or empty = no bound); ValueError names the field."""
         b = {name: _bound(name, fields.get(name), n_dofs) for name in LIMIT_FIELDS}
         if b["position_min"] is not None and b["position_max"] is not None:
             bad = np.flatnonzero(b["position_min"] >= b["position_max"])
             if bad.size:
-                raise ValueError(f"task.position_min must be below task.position_max for every DOF; "
-                                 f"not for DOF(s) {bad.tolist()}")
+                raise ValueError(
+                    f"task.position_min must be below task.position_max for every DOF; not for DOF(s) {bad.tolist()}"
+                )
         for name in ("velocity_max", "acceleration_max"):
             if b[name] is not None and np.any(b[name] <= 0):
                 raise ValueError(f"task.{name} must be > 0 for every DOF, got {b[name].tolist()}")
@@ -57,8 +60,9 @@ class JointLimits:
         """True when any bound is set."""
         return any(getattr(self, name) is not None for name in LIMIT_FIELDS)
 
-    def violations(self, positions: np.ndarray, velocities: np.ndarray | None = None,
-                   accelerations: np.ndarray | None = None) -> np.ndarray:
+    def violations(
+        self, positions: np.ndarray, velocities: np.ndarray | None = None, accelerations: np.ndarray | None = None
+    ) -> np.ndarray:
         """For each of K movements (arrays (K, N, J)): True where any sample is beyond a bound."""
         p = np.asarray(positions, dtype=float)
         bad = np.zeros(p.shape[0], dtype=bool)

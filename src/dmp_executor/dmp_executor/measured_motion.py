@@ -18,9 +18,10 @@ t_0' = 0, t_1 … t_N, t_N + Δt:
 
 The samples must cover [0, T + Δt]; :func:`resample` raises MeasurementError otherwise.
 """
+
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -58,8 +59,9 @@ def _velocities_from_positions(t: np.ndarray, q: np.ndarray) -> np.ndarray:
     return np.gradient(q, t, axis=0) if len(t) > 1 else np.zeros_like(q)
 
 
-def resample(stamps_ns: np.ndarray, positions: np.ndarray, velocities: np.ndarray | None, start_ns: int,
-             times: np.ndarray) -> Rollouts:
+def resample(
+    stamps_ns: np.ndarray, positions: np.ndarray, velocities: np.ndarray | None, start_ns: int, times: np.ndarray
+) -> Rollouts:
     """One measured rollout (arrays (1, N, J)) from samples (M,) / (M, J) starting at ``start_ns``.
 
     times: the task's (t_1 … t_N), equally spaced by Δt = t_1.  See the module docstring."""
@@ -71,12 +73,17 @@ def resample(stamps_ns: np.ndarray, positions: np.ndarray, velocities: np.ndarra
     dt = float(times[0])
     grid_ns = start_ns + np.rint(np.concatenate([[0.0], times, [times[-1] + dt]]) * 1e9).astype(np.int64)
     if stamps[0] > grid_ns[0] + EXACT_NS or stamps[-1] < grid_ns[-1] - EXACT_NS:
-        raise MeasurementError(f"joint_states cover {(stamps[0] - start_ns) / 1e9:.4f} s to "
-                               f"{(stamps[-1] - start_ns) / 1e9:.4f} s of a movement that needs 0 to "
-                               f"{(grid_ns[-1] - start_ns) / 1e9:.4f} s")
+        raise MeasurementError(
+            f"joint_states cover {(stamps[0] - start_ns) / 1e9:.4f} s to "
+            f"{(stamps[-1] - start_ns) / 1e9:.4f} s of a movement that needs 0 to "
+            f"{(grid_ns[-1] - start_ns) / 1e9:.4f} s"
+        )
     rel = (stamps - start_ns) / 1e9  # seconds since the start, small numbers
-    v = _velocities_from_positions(rel, q) if velocities is None or np.size(velocities) == 0 \
+    v = (
+        _velocities_from_positions(rel, q)
+        if velocities is None or np.size(velocities) == 0
         else np.asarray(velocities, dtype=float)
+    )
     g = (grid_ns - start_ns) / 1e9
     j = np.clip(np.searchsorted(stamps, grid_ns, side="right") - 1, 0, len(stamps) - 2)
     h = (rel[j + 1] - rel[j])[:, None]

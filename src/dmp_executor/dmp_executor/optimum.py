@@ -18,6 +18,7 @@ equations: the 1e10 penalty rows would square the condition number.
 J* is known only for these built-in convex costs (``via_point``, ``amplitude``); for any other
 cost :func:`known_optimum` is None and :func:`exact_optimum` raises :class:`NoExactOptimum`.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -37,8 +38,9 @@ class NoExactOptimum(ValueError):
 
 def has_exact_optimum(task: Task) -> bool:
     """True for the paper's costs (eq. 1 on a discrete, eq. 2 on a rhythmic task)."""
-    return (task.kind == "discrete" and type(task.cost) is ViaPointCost) or \
-        (task.kind == "rhythmic" and type(task.cost) is AmplitudeCost)
+    return (task.kind == "discrete" and type(task.cost) is ViaPointCost) or (
+        task.kind == "rhythmic" and type(task.cost) is AmplitudeCost
+    )
 
 
 @dataclass(frozen=True)
@@ -75,8 +77,10 @@ def _solve_dof(task: Task, j: int, max_iter: int = 100) -> tuple[np.ndarray, int
     for it in range(1, max_iter + 1):
         up_rows = np.flatnonzero(at_max | above)
         lo_rows = np.flatnonzero(at_min | below)
-        theta = solve(np.concatenate([up_rows, lo_rows]),
-                      np.concatenate([np.full(up_rows.size, qmax), np.full(lo_rows.size, qmin)]))
+        theta = solve(
+            np.concatenate([up_rows, lo_rows]),
+            np.concatenate([np.full(up_rows.size, qmax), np.full(lo_rows.size, qmin)]),
+        )
         q = free[0] + Pq @ theta
         new_above, new_below = q > qmax, q < qmin
         if np.array_equal(new_above, above) and np.array_equal(new_below, below):
@@ -88,8 +92,10 @@ def _solve_dof(task: Task, j: int, max_iter: int = 100) -> tuple[np.ndarray, int
 def exact_optimum(task: Task) -> Optimum:
     """θ* and J* of ``task`` for a θ constant over the movement (what the noiseless rollout runs)."""
     if not has_exact_optimum(task):
-        raise NoExactOptimum(f"J* is known only for the costs via_point (eq. 1) and amplitude (eq. 2); "
-                             f"task {task.name!r} has cost {task.cost_name!r}")
+        raise NoExactOptimum(
+            f"J* is known only for the costs via_point (eq. 1) and amplitude (eq. 2); "
+            f"task {task.name!r} has cost {task.cost_name!r}"
+        )
     parts, iters = [], 0
     for j in range(task.dmp.n_dofs):
         th, it = _solve_dof(task, j)

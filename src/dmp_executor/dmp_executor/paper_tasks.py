@@ -1,4 +1,5 @@
 """The paper's four tasks by name, and the task file a name or path stands for."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -17,6 +18,5 @@ def task_file(name: str | Path, config_dir: str | Path) -> Path:
         return Path(config_dir) / f"{name}.yaml"
     path = Path(name)
     if not path.is_file():
-        raise TaskError(f"task {str(name)!r} is neither one of {', '.join(PAPER_TASKS)} nor a task file "
-                        f"(no such file)")
+        raise TaskError(f"task {str(name)!r} is neither one of {', '.join(PAPER_TASKS)} nor a task file (no such file)")
     return path

@@ -7,6 +7,7 @@ nodes (``python -m <node module>`` or a ``bin/<node>`` console script): other pr
 the packages keep Python's KeyboardInterrupt.  Nothing is open yet at that point, so exiting at
 once loses nothing; ``run_node`` replaces the handler before it creates the node.
 """
+
 from __future__ import annotations
 
 import os
@@ -15,8 +16,12 @@ import sys
 
 __all__ = ["NODE_MODULES", "is_node_process", "quiet_until_running"]
 
-NODE_MODULES = {"pi2_learner.learner_node": "learner", "pi2_learner.coordinator_node": "coordinator",
-                "pi2_learner.recorder_node": "recorder", "dmp_executor.executor_node": "executor"}
+NODE_MODULES = {
+    "pi2_learner.learner_node": "learner",
+    "pi2_learner.coordinator_node": "coordinator",
+    "pi2_learner.recorder_node": "recorder",
+    "dmp_executor.executor_node": "executor",
+}
 
 
 def is_node_process(argv: list[str] | None = None, script: str | None = None) -> str | None:

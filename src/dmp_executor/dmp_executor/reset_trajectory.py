@@ -4,6 +4,7 @@ A minimum-jerk profile q(s) = q₀ + (q₁ − q₀)(10s³ − 15s⁴ + 6s⁵), 
 Its peak speed is 1.875·|q₁ − q₀|/T_r, so T_r = max(min_duration, 1.875·max_j |Δq_j| / v_j): no joint
 is faster than its ``velocity_max`` (the task's velocity limit when it has one).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -13,8 +14,9 @@ __all__ = ["reset_trajectory", "PEAK_SPEED_FACTOR"]
 PEAK_SPEED_FACTOR = 1.875  # max of d/ds (10s³ − 15s⁴ + 6s⁵)
 
 
-def reset_trajectory(q_from, q_to, velocity_max, *, min_duration: float = 0.5,
-                     dt: float = 0.01) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def reset_trajectory(
+    q_from, q_to, velocity_max, *, min_duration: float = 0.5, dt: float = 0.01
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(times (M,), positions, velocities, accelerations (M, J)) from ``q_from`` to ``q_to``.
 
     velocity_max: a number or J values (> 0); times are dt, 2·dt, … up to T_r (the last point

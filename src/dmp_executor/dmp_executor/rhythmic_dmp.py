@@ -14,6 +14,7 @@ exp(D (cos(π/D) − 1)) ≈ 0.61 of their peak at D = 10.  Measured on the pape
 (D = 10), both h = D/2 and h = 2D give a higher J* (+0.2 %, +0.4 %); all results in README.md
 are with h = D, which test/test_dmp_definition.py pins.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -43,8 +44,16 @@ class RhythmicDmp(TransformationSystem):
     ) -> None:
         goal = np.asarray(goal, dtype=float)
         super().__init__(
-            n_dofs=goal.size, n_kernels=n_kernels, n_steps=n_steps, duration=duration, tau=tau,
-            alpha_y=alpha_y, beta=beta, goal=goal, start=goal, substeps=substeps,
+            n_dofs=goal.size,
+            n_kernels=n_kernels,
+            n_steps=n_steps,
+            duration=duration,
+            tau=tau,
+            alpha_y=alpha_y,
+            beta=beta,
+            goal=goal,
+            start=goal,
+            substeps=substeps,
         )
         if not np.isfinite(omega) or float(omega) <= 0:
             raise ValueError(f"omega must be a finite number > 0, got {omega!r}")

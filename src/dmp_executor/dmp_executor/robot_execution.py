@@ -23,6 +23,7 @@ robot.
 return a list of actions for the node: ``CallReset()``, ``Send(stamp_ns, times, positions,
 velocities, accelerations)`` (stamp 0: now), ``Measured(rollouts)`` or ``Fault(reason)``.
 """
+
 from __future__ import annotations
 
 import re
@@ -30,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .measured_motion import JointSelection, MeasurementError, resample
+from .measured_motion import MeasurementError, resample
 from .reset_trajectory import reset_trajectory
 from .transformation_system import Rollouts
 
@@ -87,13 +88,15 @@ class RobotSession:
     """The state of one robot: ``idle``, ``resetting`` (waiting for the reset's reply), ``to_start``
     (waiting to be at the start and at rest), ``moving``."""
 
-    def __init__(self, start: np.ndarray, times: np.ndarray, settings: RobotSettings,
-                 velocity_max: np.ndarray | None = None) -> None:
+    def __init__(
+        self, start: np.ndarray, times: np.ndarray, settings: RobotSettings, velocity_max: np.ndarray | None = None
+    ) -> None:
         self.start_position = np.asarray(start, dtype=float)
         self.times = np.asarray(times, dtype=float)
         self.settings = settings
-        self.velocity_max = settings.reset_velocity if velocity_max is None else \
-            np.minimum(settings.reset_velocity, velocity_max)
+        self.velocity_max = (
+            settings.reset_velocity if velocity_max is None else np.minimum(settings.reset_velocity, velocity_max)
+        )
         self.phase = "idle"
         self.latest: JointSample | None = None
         self._latest_wall: float | None = None
@@ -134,7 +137,9 @@ class RobotSession:
             return self._fault(f"the reset service refused: {message}")
         stamp = re.search(r"stamp_ns=(\d+)\s*$", message)
         if stamp:  # the service says when the robot was at the start, at rest: start from there at once
-            self.latest = JointSample(int(stamp.group(1)), self.start_position.copy(), np.zeros_like(self.start_position))
+            self.latest = JointSample(
+                int(stamp.group(1)), self.start_position.copy(), np.zeros_like(self.start_position)
+            )
             return self._check_at_start(now)
         self.phase = "to_start"  # judged on joint states that come after the reply: an earlier one may
         self._deadline = now + self.settings.reset_timeout  # be of before the reset, on an older stamp
@@ -154,7 +159,6 @@ class RobotSession:
         return [Send(self._start_ns, self.times, pos, vel, acc, reset=False)]
 
     def on_joint_state(self, sample: JointSample, now: float) -> list:
-        prev = self.latest
         self.latest, self._latest_wall = sample, now
         if self.phase == "to_start":
             return self._check_at_start(now)
@@ -163,8 +167,9 @@ class RobotSession:
         last = self._samples[-1].stamp_ns
         if sample.stamp_ns < last:
             if last > self._start_ns:  # the movement had begun: the robot was restarted
-                return self._fault(f"movement cut short: the robot's clock went back from {last} to "
-                                   f"{sample.stamp_ns} ns (restarted?)")
+                return self._fault(
+                    f"movement cut short: the robot's clock went back from {last} to {sample.stamp_ns} ns (restarted?)"
+                )
             return []  # a state from before the start, late (a reply can overtake it)
         if sample.stamp_ns == last:
             return []  # a repeated state (an idle simulated arm)
@@ -192,11 +197,15 @@ class RobotSession:
             seen = self._progress_wall
         if seen is None or now - seen > self.settings.joint_state_timeout:
             what = {"moving": "movement cut short", "resetting": "reset", "to_start": "reset"}[self.phase]
-            return self._fault(f"{what}: no JointState on {self.settings.joint_states_topic} for "
-                               f"{self.settings.joint_state_timeout:g} s")
+            return self._fault(
+                f"{what}: no JointState on {self.settings.joint_states_topic} for "
+                f"{self.settings.joint_state_timeout:g} s"
+            )
         if self.phase in ("resetting", "to_start") and now > self._deadline:
             s = self.latest
             err = float(np.max(np.abs(s.positions - self.start_position)))
-            return self._fault(f"the robot did not reach the start within the reset timeout "
-                               f"(position error {err:.4g}, tolerance {self.settings.position_tolerance:g})")
+            return self._fault(
+                f"the robot did not reach the start within the reset timeout "
+                f"(position error {err:.4g}, tolerance {self.settings.position_tolerance:g})"
+            )
         return []

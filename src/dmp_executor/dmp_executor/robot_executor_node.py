@@ -26,6 +26,7 @@ exits with code 1.
         -p controller:=arm0/joint_trajectory_controller -p joint_states_topic:=arm0/joint_states \\
         -p reset_service:=arm0/reset_simulation
 """
+
 from __future__ import annotations
 
 import time
@@ -55,26 +56,42 @@ class RobotExecutorNode(ExecutorNode):
         p = declare_table(self, {n: spec for n, spec in ROBOT_EXECUTOR_PARAMS.items() if n not in EXECUTOR_PARAMS})
         self.controller, self.states_topic = p["controller"], p["joint_states_topic"]
         reliability, self.reset_name = p["joint_states_reliability"], p["reset_service"]
-        settings = {k: p[k] for k in ("position_tolerance", "velocity_tolerance", "joint_state_timeout",
-                                      "reset_timeout", "start_delay", "reset_velocity")}
+        settings = {
+            k: p[k]
+            for k in (
+                "position_tolerance",
+                "velocity_tolerance",
+                "joint_state_timeout",
+                "reset_timeout",
+                "start_delay",
+                "reset_velocity",
+            )
+        }
         self.startup_timeout, self.max_attempts = p["startup_timeout"], p["max_attempts"]
         self.states_name = self.resolve_topic_name(self.states_topic)
         self.traj_name = self.resolve_topic_name(f"{self.controller}/joint_trajectory")
         dmp = self.task.dmp
         limits = self.task.limits
-        self.session = RobotSession(dmp.start, dmp.times, RobotSettings(
-            joint_states_topic=self.states_name, exact_reset=bool(self.reset_name), **settings),
-            velocity_max=None if limits is None else limits.velocity_max)
+        self.session = RobotSession(
+            dmp.start,
+            dmp.times,
+            RobotSettings(joint_states_topic=self.states_name, exact_reset=bool(self.reset_name), **settings),
+            velocity_max=None if limits is None else limits.velocity_max,
+        )
         self.joints = JointSelection(self.task.joint_names)
         self._read_state = c.JointStateReader()
         self._executed = publisher(self, t.EXECUTED_TRAJECTORIES)
-        self._command = self.create_publisher(message_class(t.CONTROLLER_TRAJECTORY.type_name), self.traj_name,
-                                              qos_for(t.CONTROLLER_TRAJECTORY))
-        state_qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1,
-                               reliability=ReliabilityPolicy.RELIABLE if reliability == "reliable"
-                               else ReliabilityPolicy.BEST_EFFORT)
-        self.create_subscription(message_class(t.JOINT_STATES.type_name), self.states_name, self._on_state,
-                                 state_qos, raw=True)
+        self._command = self.create_publisher(
+            message_class(t.CONTROLLER_TRAJECTORY.type_name), self.traj_name, qos_for(t.CONTROLLER_TRAJECTORY)
+        )
+        state_qos = QoSProfile(
+            history=HistoryPolicy.KEEP_ALL,
+            depth=1,
+            reliability=ReliabilityPolicy.RELIABLE if reliability == "reliable" else ReliabilityPolicy.BEST_EFFORT,
+        )
+        self.create_subscription(
+            message_class(t.JOINT_STATES.type_name), self.states_name, self._on_state, state_qos, raw=True
+        )
         self._reset = self.create_client(Trigger, self.reset_name) if self.reset_name else None
         self._pending: list[tuple[c.Rollouts, int]] = []  # this share's rollouts still to execute
         self._active: tuple[c.Rollouts, int, Rollouts, int] | None = None  # msg, k, planned, attempt
@@ -87,8 +104,11 @@ class RobotExecutorNode(ExecutorNode):
         self.finished = False
         self.exit_code = 0
         self.create_timer(0.05, self._robot_tick)
-        self.get_logger().info(f"robot executor {self.executor_id}: joint states on {self.states_name}, trajectories "
-                               f"to {self.traj_name}, reset {'by ' + self.resolve_topic_name(self.reset_name) if self.reset_name else 'trajectory'}")
+        self.get_logger().info(
+            f"robot executor {self.executor_id}: joint states on {self.states_name}, trajectories "
+            f"to {self.traj_name}, reset "
+            f"{'by ' + self.resolve_topic_name(self.reset_name) if self.reset_name else 'trajectory'}"
+        )
 
     # -- pulling work (ExecutorNode) -------------------------------------------------------------
     def _connected(self) -> bool:
@@ -112,24 +132,32 @@ class RobotExecutorNode(ExecutorNode):
             cur = self._current
             if cur is None or (cur.run, cur.iteration) != (msg.run, msg.iteration):
                 continue  # the iteration closed without us
-            theta = msg.samples[k:k + 1]
+            theta = msg.samples[k : k + 1]
             with np.errstate(over="ignore", invalid="ignore"):
                 planned, planned_cost = self.task.evaluate(theta)
             if not np.all(np.isfinite(planned_cost)):
                 self.drops.drop(t.ROLLOUTS.name, "non-finite costs", f"{msg.run}/{msg.iteration}/{k}")
                 continue
             limits = self.task.limits
-            if limits is not None and limits.bounded and limits.violations(
-                    planned.positions, planned.velocities, planned.accelerations)[0]:
+            if (
+                limits is not None
+                and limits.bounded
+                and limits.violations(planned.positions, planned.velocities, planned.accelerations)[0]
+            ):
                 self.limit_violations += 1
-                self.get_logger().warning(f"rollout {msg.run}/{msg.iteration}/{k} leaves the task's joint limits: "
-                                          f"not sent, penalty cost ({self.limit_violations} so far)")
+                self.get_logger().warning(
+                    f"rollout {msg.run}/{msg.iteration}/{k} leaves the task's joint limits: "
+                    f"not sent, penalty cost ({self.limit_violations} so far)"
+                )
                 cost = planned_cost + self.task.params.get("penalty", 1e10)
                 self._publish_results(msg, [k], planned, cost)
                 continue
             self._active = (msg, k, planned, 1)
-            self._act(self.session.start(planned.positions[0], planned.velocities[0], planned.accelerations[0],
-                                         time.monotonic()))
+            self._act(
+                self.session.start(
+                    planned.positions[0], planned.velocities[0], planned.accelerations[0], time.monotonic()
+                )
+            )
         if self._active is None and not self._pending and not self._in_execute:
             self._share_done()
 
@@ -142,9 +170,17 @@ class RobotExecutorNode(ExecutorNode):
                     continue
                 self._reset.call_async(Trigger.Request()).add_done_callback(self._on_reset_reply)
             elif isinstance(a, Send):
-                self._command.publish(cdr.encode_joint_trajectory(
-                    stamp_ns=a.stamp_ns, frame_id="", joint_names=self.task.joint_names, times=a.times,
-                    positions=a.positions, velocities=a.velocities, accelerations=a.accelerations))
+                self._command.publish(
+                    cdr.encode_joint_trajectory(
+                        stamp_ns=a.stamp_ns,
+                        frame_id="",
+                        joint_names=self.task.joint_names,
+                        times=a.times,
+                        positions=a.positions,
+                        velocities=a.velocities,
+                        accelerations=a.accelerations,
+                    )
+                )
             elif isinstance(a, Measured):
                 self._measured(a.rollouts)
             elif isinstance(a, Fault):
@@ -161,16 +197,25 @@ class RobotExecutorNode(ExecutorNode):
     def _measured(self, measured: Rollouts) -> None:
         msg, k, planned, _ = self._active
         self._active = None
-        theta = msg.samples[k:k + 1]
+        theta = msg.samples[k : k + 1]
         with np.errstate(over="ignore", invalid="ignore"):
             cost = self.task.cost(measured, theta)
         cur = self._current
         if cur is not None and (cur.run, cur.iteration) == (msg.run, msg.iteration) and np.all(np.isfinite(cost)):
             self.executed += 1
-            self._executed.publish(c.encode_trajectory(
-                run=msg.run, iteration=msg.iteration, rollout=k, stamp_ns=time.time_ns(),
-                joint_names=self.task.joint_names, times=self.task.dmp.times, positions=measured.positions[0],
-                velocities=measured.velocities[0], accelerations=measured.accelerations[0]))
+            self._executed.publish(
+                c.encode_trajectory(
+                    run=msg.run,
+                    iteration=msg.iteration,
+                    rollout=k,
+                    stamp_ns=time.time_ns(),
+                    joint_names=self.task.joint_names,
+                    times=self.task.dmp.times,
+                    positions=measured.positions[0],
+                    velocities=measured.velocities[0],
+                    accelerations=measured.accelerations[0],
+                )
+            )
             self._publish_results(msg, [k], planned, cost)
         self._next()
 
@@ -181,20 +226,29 @@ class RobotExecutorNode(ExecutorNode):
             return
         msg, k, planned, attempt = self._active
         self._active = None
-        robot_there = self.session.latest is not None and time.monotonic() - (self.session._latest_wall or 0) \
-            < self.session.settings.joint_state_timeout
+        robot_there = (
+            self.session.latest is not None
+            and time.monotonic() - (self.session._latest_wall or 0) < self.session.settings.joint_state_timeout
+        )
         if attempt < self.max_attempts and robot_there:
-            self.get_logger().warning(f"rollout {msg.run}/{msg.iteration}/{k}: {reason}; no cost, executing it again "
-                                      f"(attempt {attempt + 1} of {self.max_attempts})")
+            self.get_logger().warning(
+                f"rollout {msg.run}/{msg.iteration}/{k}: {reason}; no cost, executing it again "
+                f"(attempt {attempt + 1} of {self.max_attempts})"
+            )
             self._active = (msg, k, planned, attempt + 1)
-            self._act(self.session.start(planned.positions[0], planned.velocities[0], planned.accelerations[0],
-                                         time.monotonic()))
+            self._act(
+                self.session.start(
+                    planned.positions[0], planned.velocities[0], planned.accelerations[0], time.monotonic()
+                )
+            )
             return
         given_up = [k] + [kk for _, kk in self._pending]
         self._pending = []
         self._robot_seen = robot_there
-        self.get_logger().error(f"rollout {msg.run}/{msg.iteration}/{k}: {reason}; no cost; giving up rollouts "
-                                f"{given_up} (the coordinator hands them to another executor)")
+        self.get_logger().error(
+            f"rollout {msg.run}/{msg.iteration}/{k}: {reason}; no cost; giving up rollouts "
+            f"{given_up} (the coordinator hands them to another executor)"
+        )
         self._next()
 
     # -- the robot's joint states -----------------------------------------------------------------
@@ -214,10 +268,13 @@ class RobotExecutorNode(ExecutorNode):
     def _robot_tick(self) -> None:
         now = time.monotonic()
         if self.session.latest is None and now - self._born > self.startup_timeout:
-            waited = [self.states_name, self.traj_name] + ([self.resolve_topic_name(self.reset_name)]
-                                                          if self.reset_name else [])
-            self.get_logger().error(f"no JointState on {self.states_name} within {self.startup_timeout:g} s: is the "
-                                    f"robot running? (waited on {', '.join(waited)})")
+            waited = [self.states_name, self.traj_name] + (
+                [self.resolve_topic_name(self.reset_name)] if self.reset_name else []
+            )
+            self.get_logger().error(
+                f"no JointState on {self.states_name} within {self.startup_timeout:g} s: is the "
+                f"robot running? (waited on {', '.join(waited)})"
+            )
             self.exit_code, self.finished = 1, True
             return
         self._act(self.session.tick(now))

@@ -23,11 +23,13 @@ runner and ``--params-file`` of the nodes::
 ``Task.to_params()`` gives the flat ``task.*`` fields back, so a recording can rebuild its task.
 The fields, their defaults and their ROS parameter descriptions are one table, :data:`TASK_FIELDS`.
 """
+
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -38,8 +40,18 @@ from .joint_limits import LIMIT_FIELDS, JointLimits
 from .rhythmic_dmp import RhythmicDmp
 from .transformation_system import Rollouts, TransformationSystem
 
-__all__ = ["Task", "TaskError", "TaskField", "TASK_FIELDS", "load_task", "learner_params", "read_params_file",
-           "TASK_KINDS", "DEFAULT_COSTS", "LEARNER_PARAMS"]
+__all__ = [
+    "Task",
+    "TaskError",
+    "TaskField",
+    "TASK_FIELDS",
+    "load_task",
+    "learner_params",
+    "read_params_file",
+    "TASK_KINDS",
+    "DEFAULT_COSTS",
+    "LEARNER_PARAMS",
+]
 
 TASK_KINDS = ("discrete", "rhythmic")
 #: the cost of a task that names none: the paper's eq. (1) or eq. (2)
@@ -77,36 +89,107 @@ def _f(name, type_, description, kinds=_BOTH, default=None, ros_default=..., **k
 #: task.cost_params.* (cost_plugins) are not in it.
 TASK_FIELDS: tuple[TaskField, ...] = (
     _f("name", str, "task name (for logs and recordings; default <kind>_<J>d)", ros_default="discrete_3d"),
-    _f("cost", str, "the cost: a registered name (via_point = eq. 1, amplitude = eq. 2, terms) or "
-                    "'package.module:Class' (default: eq. 1 for discrete, eq. 2 for rhythmic)", ros_default=""),
-    _f("joint_names", "names", "one joint name per DOF (J; default joint_0 …)",
-       ros_default=["joint_x", "joint_y", "joint_z"]),
-    _f("start", list, "discrete: start position y0, J values", ("discrete",), ros_default=[0.0, 0.0, 0.0],
-       required=True),
-    _f("goal", list, "discrete: goal g, J values (must differ from start)", ("discrete",),
-       ros_default=[1.0, 0.5, 0.8], required=True),
+    _f(
+        "cost",
+        str,
+        "the cost: a registered name (via_point = eq. 1, amplitude = eq. 2, terms) or "
+        "'package.module:Class' (default: eq. 1 for discrete, eq. 2 for rhythmic)",
+        ros_default="",
+    ),
+    _f(
+        "joint_names",
+        "names",
+        "one joint name per DOF (J; default joint_0 …)",
+        ros_default=["joint_x", "joint_y", "joint_z"],
+    ),
+    _f(
+        "start",
+        list,
+        "discrete: start position y0, J values",
+        ("discrete",),
+        ros_default=[0.0, 0.0, 0.0],
+        required=True,
+    ),
+    _f(
+        "goal",
+        list,
+        "discrete: goal g, J values (must differ from start)",
+        ("discrete",),
+        ros_default=[1.0, 0.5, 0.8],
+        required=True,
+    ),
     _f("tau", float, "discrete: time constant τ of the DMP (s; default 1)", ("discrete",), low=1e-6, high=1e6),
-    _f("via_point", list, "discrete, eq. 1: via-point q_v, J values", ("discrete",),
-       ros_default=[0.3, 0.7, 0.2], required=True, cost_field=True),
-    _f("via_time", float, "discrete, eq. 1: via-point time t_v (s), a sample time", ("discrete",),
-       ros_default=0.3, low=0.0, high=1e6, required=True, cost_field=True),
-    _f("baseline", list, "rhythmic: baseline g of the oscillation, J values", ("rhythmic",),
-       ros_default=[0.0, 0.5, -0.5], required=True),
-    _f("amplitude", list, "rhythmic, eq. 2: amplitude A (peak to peak), J values", ("rhythmic",),
-       ros_default=[1.0, 0.6, 0.4], required=True, cost_field=True),
-    _f("amplitude_scale", list, "rhythmic: amplitude scaling r of the forcing, J values (default all 1)",
-       ("rhythmic",)),
-    _f("period", float, "rhythmic: period of the oscillation (s; default 1/3, ω = 6π at τ = 1)", ("rhythmic",),
-       low=1e-6, high=1e6),
+    _f(
+        "via_point",
+        list,
+        "discrete, eq. 1: via-point q_v, J values",
+        ("discrete",),
+        ros_default=[0.3, 0.7, 0.2],
+        required=True,
+        cost_field=True,
+    ),
+    _f(
+        "via_time",
+        float,
+        "discrete, eq. 1: via-point time t_v (s), a sample time",
+        ("discrete",),
+        ros_default=0.3,
+        low=0.0,
+        high=1e6,
+        required=True,
+        cost_field=True,
+    ),
+    _f(
+        "baseline",
+        list,
+        "rhythmic: baseline g of the oscillation, J values",
+        ("rhythmic",),
+        ros_default=[0.0, 0.5, -0.5],
+        required=True,
+    ),
+    _f(
+        "amplitude",
+        list,
+        "rhythmic, eq. 2: amplitude A (peak to peak), J values",
+        ("rhythmic",),
+        ros_default=[1.0, 0.6, 0.4],
+        required=True,
+        cost_field=True,
+    ),
+    _f(
+        "amplitude_scale", list, "rhythmic: amplitude scaling r of the forcing, J values (default all 1)", ("rhythmic",)
+    ),
+    _f(
+        "period",
+        float,
+        "rhythmic: period of the oscillation (s; default 1/3, ω = 6π at τ = 1)",
+        ("rhythmic",),
+        low=1e-6,
+        high=1e6,
+    ),
     _f("n_kernels", int, "D, kernels per DOF", default=10, low=1, high=1000),
     _f("n_steps", int, "N, time steps of the movement", default=100, low=2, high=100000),
     _f("duration", float, "movement duration T (s)", default=1.0, low=1e-6, high=1e6),
     _f("substeps", int, "RK4 substeps per time step", default=10, low=1, high=10000),
-    _f("q_e", float, "eq. 1/2: Q_e, weight of the squared acceleration", default=1000.0, low=0.0, high=1e300,
-       cost_field=True),
+    _f(
+        "q_e",
+        float,
+        "eq. 1/2: Q_e, weight of the squared acceleration",
+        default=1000.0,
+        low=0.0,
+        high=1e300,
+        cost_field=True,
+    ),
     _f("r_e", float, "eq. 1/2: R_e, weight of θᵀθ", default=1.0, low=0.0, high=1e300, cost_field=True),
-    _f("penalty", float, "eq. 1/2: weight of the via-point / amplitude penalties", default=1e10, low=0.0,
-       high=1e300, cost_field=True),
+    _f(
+        "penalty",
+        float,
+        "eq. 1/2: weight of the via-point / amplitude penalties",
+        default=1e10,
+        low=0.0,
+        high=1e300,
+        cost_field=True,
+    ),
     _f("position_min", list, "joint position lower limits, J values (default: none)"),
     _f("position_max", list, "joint position upper limits, J values (default: none)"),
     _f("velocity_max", list, "joint speed limits |q̇|, J values (default: none)"),
@@ -217,8 +300,10 @@ class Task:
         if isinstance(self.cost, ViaPointCost):
             return {"via_point_distance": float(self.cost.via_point_distance(p)[0])}
         if isinstance(self.cost, AmplitudeCost):
-            return {"limit_violation": float(self.cost.limit_violation(p)[0]),
-                    "extremum_error": float(self.cost.extremum_error(p)[0])}
+            return {
+                "limit_violation": float(self.cost.limit_violation(p)[0]),
+                "extremum_error": float(self.cost.extremum_error(p)[0]),
+            }
         report = getattr(self.cost, "constraint_report", None)
         return {str(k): float(v) for k, v in report(p[0]).items()} if report else {}
 
@@ -227,7 +312,7 @@ class Task:
         return {f"task.{k}": v for k, v in self.params.items()}
 
     @classmethod
-    def from_params(cls, params: Mapping[str, Any]) -> "Task":
+    def from_params(cls, params: Mapping[str, Any]) -> Task:
         """Build from flat ``task.*`` parameters (or a mapping of the fields without the prefix).
 
         The cost is imported, built from its parameters and dry-evaluated on the noiseless
@@ -237,7 +322,7 @@ class Task:
             fields = dict(params)
         given_cost_params = dict(fields.pop("cost_params", None) or {})
         for key in [k for k in fields if k.startswith("cost_params.")]:
-            given_cost_params[key[len("cost_params."):]] = fields.pop(key)
+            given_cost_params[key[len("cost_params.") :]] = fields.pop(key)
         kind = fields.get("kind")
         if kind not in TASK_KINDS:
             raise TaskError(f"task.kind must be one of {', '.join(TASK_KINDS)}; got {kind!r}")
@@ -245,13 +330,17 @@ class Task:
         allowed = allowed_fields(kind, cost_cls)
         unknown = sorted(set(fields) - set(allowed) - {"kind"})
         if unknown:
-            raise TaskError(f"unknown task field(s) {', '.join('task.' + u for u in unknown)} for a "
-                            f"{kind} task with cost {cost_name!r}; allowed: "
-                            f"{', '.join('task.' + a for a in sorted(allowed))}")
+            raise TaskError(
+                f"unknown task field(s) {', '.join('task.' + u for u in unknown)} for a "
+                f"{kind} task with cost {cost_name!r}; allowed: "
+                f"{', '.join('task.' + a for a in sorted(allowed))}"
+            )
         missing = [n for n, spec in allowed.items() if spec.required and _empty(fields.get(n))]
         if missing:
-            raise TaskError(f"missing task field(s) {', '.join('task.' + m for m in missing)} for a {kind} task"
-                            + (f" with cost {cost_name!r}" if cost_name != DEFAULT_COSTS[kind] else ""))
+            raise TaskError(
+                f"missing task field(s) {', '.join('task.' + m for m in missing)} for a {kind} task"
+                + (f" with cost {cost_name!r}" if cost_name != DEFAULT_COSTS[kind] else "")
+            )
         f = {n: spec.default for n, spec in allowed.items() if spec.default is not None}
         f.update({k: v for k, v in fields.items() if not _empty(v)})
         f["cost"] = cost_name
@@ -262,14 +351,17 @@ class Task:
             n_dofs = len(f[_LENGTH_OF[kind]])
             for name in _PER_DOF:
                 if name in f and len(f[name]) != n_dofs:
-                    raise TaskError(f"task.{name} must have {n_dofs} values (one per DOF, as many as "
-                                    f"task.{_LENGTH_OF[kind]}), got {len(f[name])}: {f[name]}")
+                    raise TaskError(
+                        f"task.{name} must have {n_dofs} values (one per DOF, as many as "
+                        f"task.{_LENGTH_OF[kind]}), got {len(f[name])}: {f[name]}"
+                    )
             names = tuple(str(n) for n in f.get("joint_names") or [f"joint_{j}" for j in range(n_dofs)])
             if len(names) != n_dofs:
                 raise TaskError(f"task.joint_names must have {n_dofs} names (one per DOF), got {list(names)}")
             limits = JointLimits.from_fields(n_dofs, f)
-            common = dict(n_kernels=f["n_kernels"], n_steps=f["n_steps"], duration=f["duration"],
-                          substeps=f["substeps"])
+            common = dict(
+                n_kernels=f["n_kernels"], n_steps=f["n_steps"], duration=f["duration"], substeps=f["substeps"]
+            )
             if kind == "discrete":
                 if "tau" in f:
                     common["tau"] = f["tau"]
@@ -282,8 +374,10 @@ class Task:
             raise
         except (ValueError, TypeError) as exc:
             raise TaskError(f"task {fields.get('name', '?')!r}: {exc}") from None
-        canon = {k: (list(map(float, v)) if isinstance(v, (list, tuple, np.ndarray)) and k != "joint_names" else v)
-                 for k, v in f.items()}
+        canon = {
+            k: (list(map(float, v)) if isinstance(v, (list, tuple, np.ndarray)) and k != "joint_names" else v)
+            for k, v in f.items()
+        }
         canon["joint_names"] = list(names)
         canon.setdefault("name", f"{kind}_{n_dofs}d")
         try:
@@ -294,8 +388,16 @@ class Task:
         except CostError as exc:
             raise TaskError(str(exc)) from None
         canon.update({f"cost_params.{k}": v for k, v in cparams.items()})
-        return cls(name=canon["name"], kind=kind, joint_names=names, dmp=dmp, cost=cost, params=canon,
-                   limits=limits, cost_name=cost_name)
+        return cls(
+            name=canon["name"],
+            kind=kind,
+            joint_names=names,
+            dmp=dmp,
+            cost=cost,
+            params=canon,
+            limits=limits,
+            cost_name=cost_name,
+        )
 
 
 def _empty(value: Any) -> bool:
@@ -336,8 +438,15 @@ def load_task(path: str | Path) -> Task:
     return Task.from_params(read_params_file(path))
 
 
-LEARNER_PARAMS = ("lambda_init", "h", "decay", "eigenvalue_floor", "eigenvalue_floor_relative", "n_rollouts",
-                  "theta_init")
+LEARNER_PARAMS = (
+    "lambda_init",
+    "h",
+    "decay",
+    "eigenvalue_floor",
+    "eigenvalue_floor_relative",
+    "n_rollouts",
+    "theta_init",
+)
 
 
 def learner_params(path: str | Path) -> dict[str, Any]:

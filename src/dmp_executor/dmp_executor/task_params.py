@@ -6,6 +6,7 @@ task for the rhythmic ones; ``--params-file config/<task>.yaml`` sets them all. 
 of ``task.kind`` and of its cost are used; a ``task.*`` value that no field or cost parameter
 takes is refused (rclpy would ignore it silently).
 """
+
 from __future__ import annotations
 
 from rclpy.node import Node
@@ -18,8 +19,14 @@ from .task import TASK_FIELDS, TASK_KINDS, Task, TaskError, allowed_fields, reso
 
 __all__ = ["declare_task", "parameter_type"]
 
-_ARRAY_TYPES = {list: Parameter.Type.DOUBLE_ARRAY, "names": Parameter.Type.STRING_ARRAY, str: Parameter.Type.STRING,
-                float: Parameter.Type.DOUBLE, int: Parameter.Type.INTEGER, bool: Parameter.Type.BOOL}
+_ARRAY_TYPES = {
+    list: Parameter.Type.DOUBLE_ARRAY,
+    "names": Parameter.Type.STRING_ARRAY,
+    str: Parameter.Type.STRING,
+    float: Parameter.Type.DOUBLE,
+    int: Parameter.Type.INTEGER,
+    bool: Parameter.Type.BOOL,
+}
 
 
 def parameter_type(type_) -> Parameter.Type:
@@ -38,8 +45,15 @@ def declare_task(node: Node) -> Task:
     fields: dict = {"kind": kind}
     declared = {"task.kind"}
     for spec in TASK_FIELDS:
-        value = declare(node, f"task.{spec.name}", spec.ros_default, spec.description, low=spec.low,
-                        high=spec.high, type_=parameter_type(spec.type) if spec.ros_default is None else None)
+        value = declare(
+            node,
+            f"task.{spec.name}",
+            spec.ros_default,
+            spec.description,
+            low=spec.low,
+            high=spec.high,
+            type_=parameter_type(spec.type) if spec.ros_default is None else None,
+        )
         declared.add(f"task.{spec.name}")
         if value is not None:
             fields[spec.name] = _value(value)
@@ -51,8 +65,15 @@ def declare_task(node: Node) -> Task:
     fields = {k: v for k, v in fields.items() if k == "kind" or k in allowed}
     for p in cost_params(cost_cls):
         name = f"task.cost_params.{p.name}"
-        value = declare(node, name, p.default, f"cost {cost_name}: {p.description}", low=p.low, high=p.high,
-                        type_=parameter_type(p.type) if p.default is None else None)
+        value = declare(
+            node,
+            name,
+            p.default,
+            f"cost {cost_name}: {p.description}",
+            low=p.low,
+            high=p.high,
+            type_=parameter_type(p.type) if p.default is None else None,
+        )
         declared.add(name)
         if value is not None:
             fields[f"cost_params.{p.name}"] = _value(value)
@@ -60,8 +81,10 @@ def declare_task(node: Node) -> Task:
     stray = sorted(n for n in overrides if n.startswith("task.") and n not in declared)
     if stray:
         takes = ", ".join(f"task.cost_params.{p.name}" for p in cost_params(cost_cls)) or "none"
-        raise StartupError(f"parameter(s) {', '.join(stray)} are not task fields of a {kind} task with cost "
-                           f"{cost_name!r} (its cost parameters: {takes})")
+        raise StartupError(
+            f"parameter(s) {', '.join(stray)} are not task fields of a {kind} task with cost "
+            f"{cost_name!r} (its cost parameters: {takes})"
+        )
     try:
         return Task.from_params(fields)
     except TaskError as exc:

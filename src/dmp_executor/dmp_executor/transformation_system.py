@@ -24,6 +24,7 @@ matrix product of its own (see ``_rowwise_matmul``), so a rollout's numbers do n
 many rollouts share the call: the same seed gives the same costs, however the rollouts are split
 between executors.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -141,15 +142,14 @@ class TransformationSystem:
         if arr.ndim == 3 and arr.shape[1:] == (N, P):
             return arr.reshape(arr.shape[0], N, self.n_dofs, self.n_kernels), True
         raise ValueError(
-            f"{name} must have shape (P,), (K, P) or (K, N, P) with P = J·D = {P} and N = {N}, "
-            f"got shape {arr.shape}"
+            f"{name} must have shape (P,), (K, P) or (K, N, P) with P = J·D = {P} and N = {N}, got shape {arr.shape}"
         )
 
     # -- reference integration ---------------------------------------------------------------
     def _stage_times(self) -> np.ndarray:
         """Times of the RK4 stages, shape (N, substeps, 3): start, middle and end of each substep."""
         h = self.dt / self.substeps
-        t0 = (np.arange(self.n_steps)[:, None] * self.dt + np.arange(self.substeps)[None, :] * h)
+        t0 = np.arange(self.n_steps)[:, None] * self.dt + np.arange(self.substeps)[None, :] * h
         return t0[..., None] + np.array([0.0, 0.5 * h, h])
 
     def _rk4(self, forcing, y: np.ndarray, z: np.ndarray, goal: np.ndarray):
@@ -213,6 +213,7 @@ class TransformationSystem:
         N, D = self.n_steps, self.n_kernels
         b = self.kernels(self._stage_times())  # (N, M, 3, D)
         if per_step:
+
             def forcing(i, m, stage):  # batch row j: the input is on only during step j
                 f = np.zeros((N, D))
                 f[i] = b[i, m, stage]
@@ -220,6 +221,7 @@ class TransformationSystem:
 
             zero = np.zeros((N, D))
         else:
+
             def forcing(i, m, stage):
                 return b[i, m, stage][None]
 

@@ -7,6 +7,7 @@
 t_v must be one of the sample times t_i = (i + 1)·T/N (within half a step).  θ is the parameter
 vector executed at step i (for per-step exploration, θ_{k,i}).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -29,10 +30,17 @@ class ViaPointCost:
     KINDS = ("discrete",)
 
     @classmethod
-    def from_task(cls, context) -> "ViaPointCost":
+    def from_task(cls, context) -> ViaPointCost:
         f = context.fields
-        return cls(via_point=f["via_point"], via_time=f["via_time"], times=context.times, q_e=f["q_e"],
-                   r_e=f["r_e"], penalty=f["penalty"], n_dofs=context.n_dofs)
+        return cls(
+            via_point=f["via_point"],
+            via_time=f["via_time"],
+            times=context.times,
+            q_e=f["q_e"],
+            r_e=f["r_e"],
+            penalty=f["penalty"],
+            n_dofs=context.n_dofs,
+        )
 
     def __init__(
         self,

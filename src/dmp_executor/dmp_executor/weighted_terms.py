@@ -15,13 +15,20 @@ The limits are the task's own (``task.position_min`` …, :class:`~dmp_executor.
 a limit weight without the limit in the task is refused.  Each term is a function of
 :mod:`dmp_executor.cost_terms`; J* is not computed for this cost.
 """
+
 from __future__ import annotations
 
 import numpy as np
 
 from .cost_plugins import CostContext, CostError, CostParam
-from .cost_terms import (box_hinge, control_and_acceleration_cost, magnitude_hinge, normalised_distance,
-                         region_hinge, sum_of_squares)
+from .cost_terms import (
+    box_hinge,
+    control_and_acceleration_cost,
+    magnitude_hinge,
+    normalised_distance,
+    region_hinge,
+    sum_of_squares,
+)
 from .transformation_system import Rollouts
 
 __all__ = ["WeightedTerms"]
@@ -44,8 +51,9 @@ class WeightedTerms:
         _w("velocity_limit_weight", 0.0, "the squared hinge of |q̇| beyond task.velocity_max (less the margin)"),
         CostParam("velocity_margin", float, 0.0, "the speed hinge starts this far below the limit", 0.0, _BIG),
         _w("acceleration_limit_weight", 0.0, "the squared hinge of |q̈| beyond task.acceleration_max"),
-        CostParam("acceleration_margin", float, 0.0, "the acceleration hinge starts this far below the limit",
-                  0.0, _BIG),
+        CostParam(
+            "acceleration_margin", float, 0.0, "the acceleration hinge starts this far below the limit", 0.0, _BIG
+        ),
         _w("region_weight", 0.0, "the forbidden region: max(0, 1 + margin − ‖(q − c)/r‖)²"),
         CostParam("region_center", list, None, "centre c of the forbidden region, J values"),
         CostParam("region_radius", list, None, "semi-axes r of the forbidden region (an ellipsoid), J values > 0"),
@@ -67,16 +75,21 @@ class WeightedTerms:
         def vec(name: str, default=None) -> np.ndarray:
             value = p.get(name, default)
             if value is None:
-                raise CostError(f"cost 'terms': {name.rsplit('_', 1)[0]}_weight > 0 needs task.cost_params.{name} "
-                                f"({J} values)")
+                raise CostError(
+                    f"cost 'terms': {name.rsplit('_', 1)[0]}_weight > 0 needs task.cost_params.{name} ({J} values)"
+                )
             arr = np.asarray(value, dtype=float)
             if arr.shape != (J,):
-                raise CostError(f"cost 'terms': task.cost_params.{name} must have {J} values (one per DOF), "
-                                f"got {list(value)}")
+                raise CostError(
+                    f"cost 'terms': task.cost_params.{name} must have {J} values (one per DOF), got {list(value)}"
+                )
             return arr
 
-        for kind, bounds in (("position", (lim.position_min, lim.position_max)),
-                             ("velocity", (lim.velocity_max,)), ("acceleration", (lim.acceleration_max,))):
+        for kind, bounds in (
+            ("position", (lim.position_min, lim.position_max)),
+            ("velocity", (lim.velocity_max,)),
+            ("acceleration", (lim.acceleration_max,)),
+        ):
             if p[f"{kind}_limit_weight"] > 0 and all(b is None for b in bounds):
                 need = "task.position_min/position_max" if kind == "position" else f"task.{kind}_max"
                 raise CostError(f"cost 'terms': task.cost_params.{kind}_limit_weight > 0 needs {need}")
@@ -91,8 +104,10 @@ class WeightedTerms:
             dt = times[1] - times[0]
             i = int(np.argmin(np.abs(times - p["via_time"])))
             if abs(times[i] - p["via_time"]) > 0.5 * dt + 1e-12:
-                raise CostError(f"cost 'terms': task.cost_params.via_time must lie within the sample times "
-                                f"[{times[0]:g}, {times[-1]:g}] s, got {p['via_time']!r}")
+                raise CostError(
+                    f"cost 'terms': task.cost_params.via_time must lie within the sample times "
+                    f"[{times[0]:g}, {times[-1]:g}] s, got {p['via_time']!r}"
+                )
             self.via = (i, vec("via_point"))
         self.goal = None
         if p["goal_weight"] > 0:
@@ -101,16 +116,18 @@ class WeightedTerms:
 
     def __call__(self, rollouts: Rollouts, theta) -> np.ndarray:
         q, w = rollouts.positions, self.weights
-        cost = control_and_acceleration_cost(rollouts.accelerations, theta, q_e=self.acceleration_weight,
-                                             r_e=self.control_weight)
+        cost = control_and_acceleration_cost(
+            rollouts.accelerations, theta, q_e=self.acceleration_weight, r_e=self.control_weight
+        )
         lim, m = self.limits, self.margins
         if w["position_limit_weight"] > 0:
             cost += w["position_limit_weight"] * box_hinge(q, lim.position_min, lim.position_max, m["position"])
         if w["velocity_limit_weight"] > 0:
             cost += w["velocity_limit_weight"] * magnitude_hinge(rollouts.velocities, lim.velocity_max, m["velocity"])
         if w["acceleration_limit_weight"] > 0:
-            cost += w["acceleration_limit_weight"] * magnitude_hinge(rollouts.accelerations, lim.acceleration_max,
-                                                                     m["acceleration"])
+            cost += w["acceleration_limit_weight"] * magnitude_hinge(
+                rollouts.accelerations, lim.acceleration_max, m["acceleration"]
+            )
         if self.region is not None:
             cost += w["region_weight"] * region_hinge(q, *self.region)
         if self.via is not None:

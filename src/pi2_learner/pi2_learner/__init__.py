@@ -1,4 +1,5 @@
 """The PI² family of learners (numpy only, ask/tell) and the nodes that run them over ROS 2."""
+
 from dmp_executor.quiet_start import quiet_until_running
 
 quiet_until_running()  # first: a stop while a node process imports prints one line, no traceback

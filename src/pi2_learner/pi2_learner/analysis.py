@@ -23,6 +23,7 @@ interrupted or lost its last iterations is analysed as far as it goes and report
 (``RecordedRun.complete``, ``RecordedRun.notes``).  Plots use matplotlib's Agg canvas directly
 (no pyplot, no display, no global backend change).
 """
+
 from __future__ import annotations
 
 import csv
@@ -31,17 +32,18 @@ import json
 import math
 import os
 from collections import Counter
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
+from pi2_recording.reader import MCAP_MAGIC, channel_topics, iter_raw, read_metadata
 
 from dmp_executor.optimum import known_optimum
 from dmp_executor.task import Task, TaskError
 from pi2_msgs_py import contract as c
 from pi2_recording import format as fmt
-from pi2_recording.reader import MCAP_MAGIC, channel_topics, iter_raw, read_metadata
 
 from .convergence import convergence, first_within
 
@@ -207,9 +209,11 @@ class RecordedRun:
         raise LookupError(f"{self.path}: no trajectory of iteration {it}; recorded: {span}")
 
     def __repr__(self) -> str:
-        return (f"RecordedRun({str(self.path)!r}, run {self.run_id!r}, {self.variant} on {self.task.name}, "
-                f"{self.updates_done}/{self.updates_planned} updates, "
-                f"{'complete' if self.complete else 'incomplete'})")
+        return (
+            f"RecordedRun({str(self.path)!r}, run {self.run_id!r}, {self.variant} on {self.task.name}, "
+            f"{self.updates_done}/{self.updates_planned} updates, "
+            f"{'complete' if self.complete else 'incomplete'})"
+        )
 
 
 @functools.lru_cache(maxsize=64)
@@ -278,14 +282,32 @@ def load_run(path: str | os.PathLike[str]) -> RecordedRun:
     state = mine[-1]["state"] if mine else None
     has_final = planned is not None and bool(np.any(its == planned))
     _completeness_notes(its, planned, has_final, end, state, notes)
-    traj_raw = {short: raw.get(chosen[short], []) for short in ("learned_trajectory", "noiseless_trajectory")
-                if short in chosen}
+    traj_raw = {
+        short: raw.get(chosen[short], []) for short in ("learned_trajectory", "noiseless_trajectory") if short in chosen
+    }
     return RecordedRun(
-        path=p, run_id=run_id, config=config, variant=str(config.get("variant", "?")), task=task, iterations=its,
-        costs=costs, exploration=expl, best_rollout_cost=best, complete=has_final and end == "completed", end=end,
-        metadata=metadata, updates_planned=planned, state=state, started_at=run_meta.get("started_at"),
-        ended_at=run_meta.get("ended_at"), finalized=finalized, topics=dict(chosen),
-        parameters=_parameters(metadata), notes=notes, _raw_trajectories=traj_raw)
+        path=p,
+        run_id=run_id,
+        config=config,
+        variant=str(config.get("variant", "?")),
+        task=task,
+        iterations=its,
+        costs=costs,
+        exploration=expl,
+        best_rollout_cost=best,
+        complete=has_final and end == "completed",
+        end=end,
+        metadata=metadata,
+        updates_planned=planned,
+        state=state,
+        started_at=run_meta.get("started_at"),
+        ended_at=run_meta.get("ended_at"),
+        finalized=finalized,
+        topics=dict(chosen),
+        parameters=_parameters(metadata),
+        notes=notes,
+        _raw_trajectories=traj_raw,
+    )
 
 
 def _read_metadata(p: Path) -> dict[str, dict[str, str]]:
@@ -309,8 +331,9 @@ def _recorded_topics(run_meta: Mapping[str, str]) -> list[str]:
     return recorded if isinstance(recorded, list) else []
 
 
-def _read_topics(p: Path, recorded: list[str], notes: list[str]
-                 ) -> tuple[dict[str, list[bytes]], dict[str, str], list[str], bool]:
+def _read_topics(
+    p: Path, recorded: list[str], notes: list[str]
+) -> tuple[dict[str, list[bytes]], dict[str, str], list[str], bool]:
     """The raw messages of the analysed topics: (messages by stored topic, short name -> stored topic,
     every topic of the file, finalized).  A finalized file is read through its index (only the
     analysed topics' chunks), an unfinished one in one scan."""
@@ -337,17 +360,20 @@ def _read_topics(p: Path, recorded: list[str], notes: list[str]
     return raw, chosen, all_topics, channels is not None
 
 
-def _check_ours(p: Path, run_meta: Mapping[str, str], all_topics: list[str], finalized: bool,
-                notes: list[str]) -> None:
+def _check_ours(p: Path, run_meta: Mapping[str, str], all_topics: list[str], finalized: bool, notes: list[str]) -> None:
     """RecordingError unless the file is a recording of a run of this project."""
     ours = {_short(t) for t in all_topics} & _PROJECT_TOPICS
     if not run_meta and not ({"progress", "run_status"} & ours):
         shown = ", ".join(all_topics[:8]) + (" ..." if len(all_topics) > 8 else "") or "none"
-        raise RecordingError(f"{p}: not a recording of a pi2 run: no '{RUN_METADATA}' metadata and no "
-                             f"progress/run_status topic (topics: {shown})")
+        raise RecordingError(
+            f"{p}: not a recording of a pi2 run: no '{RUN_METADATA}' metadata and no "
+            f"progress/run_status topic (topics: {shown})"
+        )
     if not finalized:
-        notes.append("the file has no footer (recorder killed, or still recording): read up to the damage; "
-                     "scripts/recover_mcap.py makes a finalized copy")
+        notes.append(
+            "the file has no footer (recorder killed, or still recording): read up to the damage; "
+            "scripts/recover_mcap.py makes a finalized copy"
+        )
 
 
 def _statuses(messages: Iterable[bytes], notes: list[str]) -> list[dict]:
@@ -370,8 +396,10 @@ def _config(p: Path, run_meta: Mapping[str, str], statuses: list[dict]) -> dict[
     if not isinstance(config, dict):
         config = next((s["config"] for s in reversed(statuses) if isinstance(s.get("config"), dict)), None)
     if not isinstance(config, dict):
-        raise RecordingError(f"{p}: the run's configuration is missing (no 'config' in the '{RUN_METADATA}' "
-                             "metadata or in any run_status message)")
+        raise RecordingError(
+            f"{p}: the run's configuration is missing (no 'config' in the '{RUN_METADATA}' "
+            "metadata or in any run_status message)"
+        )
     return config
 
 
@@ -433,8 +461,9 @@ def _curves(progress: Mapping[int, c.Progress], planned: int | None, notes: list
     return its, costs, expl, best
 
 
-def _completeness_notes(its: np.ndarray, planned: int | None, has_final: bool, end: str | None,
-                        state: str | None, notes: list[str]) -> None:
+def _completeness_notes(
+    its: np.ndarray, planned: int | None, has_final: bool, end: str | None, state: str | None, notes: list[str]
+) -> None:
     """Say what is missing: iterations, the final evaluation, the end of the recording."""
     if end is not None and end not in ENDS:
         notes.append(f"unknown end value {end!r}")
@@ -446,8 +475,9 @@ def _completeness_notes(its: np.ndarray, planned: int | None, has_final: bool, e
         notes.append(f"{len(missing)} iteration(s) missing from progress: {shown}")
     if not has_final:
         done = int(np.count_nonzero(its < planned)) if planned is not None else len(its)
-        notes.append(f"incomplete: {done} of {planned if planned is not None else '?'} updates recorded, "
-                     "no final evaluation")
+        notes.append(
+            f"incomplete: {done} of {planned if planned is not None else '?'} updates recorded, no final evaluation"
+        )
     if end is None:
         notes.append(f"no end in the '{RUN_METADATA}' metadata (the recorder did not finish the file)")
     elif end != "completed":
@@ -458,8 +488,11 @@ def _completeness_notes(its: np.ndarray, planned: int | None, has_final: bool, e
 
 def _parameters(metadata: Mapping[str, Mapping[str, str]]) -> dict[str, dict[str, Any]]:
     """node -> {parameter: value} of the ``parameters:<node>`` records."""
-    return {name[len(PARAMETERS_PREFIX):]: {k: _json(v, v) for k, v in values.items()}
-            for name, values in metadata.items() if name.startswith(PARAMETERS_PREFIX)}
+    return {
+        name[len(PARAMETERS_PREFIX) :]: {k: _json(v, v) for k, v in values.items()}
+        for name, values in metadata.items()
+        if name.startswith(PARAMETERS_PREFIX)
+    }
 
 
 def load_runs(paths: Iterable[str | os.PathLike[str]]) -> tuple[list[RecordedRun], list[tuple[Path, str]]]:
@@ -475,7 +508,7 @@ def load_runs(paths: Iterable[str | os.PathLike[str]]) -> tuple[list[RecordedRun
         except RecordingError as exc:
             reason = str(exc)
             prefix = f"{Path(path)}: "
-            skipped.append((Path(path), reason[len(prefix):] if reason.startswith(prefix) else reason))
+            skipped.append((Path(path), reason[len(prefix) :] if reason.startswith(prefix) else reason))
     return merge_resumed(runs), skipped
 
 
@@ -508,14 +541,17 @@ def _merge(parts: list[RecordedRun]) -> RecordedRun:
     last = parts[-1]
     rows: dict[int, tuple[float, float, float]] = {}
     for r in parts:
-        rows.update({int(u): (c_, e, b) for u, c_, e, b in zip(r.iterations, r.costs, r.exploration,
-                                                                r.best_rollout_cost)})
+        rows.update(
+            {int(u): (c_, e, b) for u, c_, e, b in zip(r.iterations, r.costs, r.exploration, r.best_rollout_cost)}
+        )
     its = np.array(sorted(rows), dtype=int)
     costs, expl, best = (np.array([rows[u][k] for u in its], dtype=float) for k in range(3))
     planned = last.updates_planned
     has_final = planned is not None and bool(np.any(its == planned))
-    spans = ", ".join(f"{r.path.name}: {r.iterations[0]}..{r.iterations[-1]}" if r.iterations.size
-                      else f"{r.path.name}: none" for r in parts)
+    spans = ", ".join(
+        f"{r.path.name}: {r.iterations[0]}..{r.iterations[-1]}" if r.iterations.size else f"{r.path.name}: none"
+        for r in parts
+    )
     notes = [f"one run in {len(parts)} files (iterations {spans})"]
     notes += [f"{r.path.name}: {n}" for r in parts for n in r.notes if not any(k in n for k in _PART_NOTES)]
     _completeness_notes(its, planned, has_final, last.end, last.state, notes)
@@ -526,12 +562,29 @@ def _merge(parts: list[RecordedRun]) -> RecordedRun:
     metadata = {k: v for r in parts for k, v in r.metadata.items()}
     parameters = {k: v for r in parts for k, v in r.parameters.items()}
     return RecordedRun(
-        path=parts[0].path, run_id=last.run_id, config=last.config, variant=last.variant, task=last.task,
-        iterations=its, costs=costs, exploration=expl, best_rollout_cost=best,
-        complete=has_final and last.end == "completed", end=last.end, metadata=metadata, updates_planned=planned,
-        state=last.state, started_at=parts[0].started_at, ended_at=last.ended_at,
-        finalized=all(r.finalized for r in parts), topics=dict(last.topics), parameters=parameters, notes=notes,
-        parts=[r.path for r in parts], _raw_trajectories=raw)
+        path=parts[0].path,
+        run_id=last.run_id,
+        config=last.config,
+        variant=last.variant,
+        task=last.task,
+        iterations=its,
+        costs=costs,
+        exploration=expl,
+        best_rollout_cost=best,
+        complete=has_final and last.end == "completed",
+        end=last.end,
+        metadata=metadata,
+        updates_planned=planned,
+        state=last.state,
+        started_at=parts[0].started_at,
+        ended_at=last.ended_at,
+        finalized=all(r.finalized for r in parts),
+        topics=dict(last.topics),
+        parameters=parameters,
+        notes=notes,
+        parts=[r.path for r in parts],
+        _raw_trajectories=raw,
+    )
 
 
 def _as_run(run: RecordedRun | str | os.PathLike[str]) -> RecordedRun:
@@ -543,17 +596,47 @@ def _as_run(run: RecordedRun | str | os.PathLike[str]) -> RecordedRun:
 
 UPDATE_COLUMNS = ("update", "cost", "exploration", "best_rollout_cost", "cost_over_optimum")
 SUMMARY_COLUMNS = (
-    "file", "run_id", "task", "variant", "seed", "updates", "planned", "complete", "end",
-    "initial_cost", "final_cost", "optimum", "final_over_optimum",
-    "converged_at", "decrease_95_at", "settled_1pct_at", "within_5pct_at", "within_1pct_at",
-    "via_point_distance", "limit_violation", "extremum_error", "costs_from",
+    "file",
+    "run_id",
+    "task",
+    "variant",
+    "seed",
+    "updates",
+    "planned",
+    "complete",
+    "end",
+    "initial_cost",
+    "final_cost",
+    "optimum",
+    "final_over_optimum",
+    "converged_at",
+    "decrease_95_at",
+    "settled_1pct_at",
+    "within_5pct_at",
+    "within_1pct_at",
+    "via_point_distance",
+    "limit_violation",
+    "extremum_error",
+    "costs_from",
 )
 _LABELS = {
-    "run_id": "run", "planned": "of", "initial_cost": "initial", "final_cost": "final", "optimum": "J*",
-    "final_over_optimum": "final/J*", "converged_at": "conv", "decrease_95_at": "−95%",
-    "settled_1pct_at": "<1% Δ", "within_5pct_at": "≤5% J*", "within_1pct_at": "≤1% J*",
-    "via_point_distance": "via dist", "limit_violation": "limit viol", "extremum_error": "extremum err",
-    "best_rollout_cost": "best rollout", "cost_over_optimum": "cost/J*", "costs_from": "costs",
+    "run_id": "run",
+    "planned": "of",
+    "initial_cost": "initial",
+    "final_cost": "final",
+    "optimum": "J*",
+    "final_over_optimum": "final/J*",
+    "converged_at": "conv",
+    "decrease_95_at": "−95%",
+    "settled_1pct_at": "<1% Δ",
+    "within_5pct_at": "≤5% J*",
+    "within_1pct_at": "≤1% J*",
+    "via_point_distance": "via dist",
+    "limit_violation": "limit viol",
+    "extremum_error": "extremum err",
+    "best_rollout_cost": "best rollout",
+    "cost_over_optimum": "cost/J*",
+    "costs_from": "costs",
 }
 
 
@@ -561,9 +644,16 @@ def per_update_table(run: RecordedRun | str | os.PathLike[str]) -> list[dict[str
     """One row per recorded iteration: update, cost, exploration, best_rollout_cost, cost_over_optimum."""
     r = _as_run(run)
     opt = r.optimum
-    return [{"update": int(u), "cost": float(cst), "exploration": float(e), "best_rollout_cost": float(b),
-             "cost_over_optimum": float(cst / opt) if opt else None}
-            for u, cst, e, b in zip(r.iterations, r.costs, r.exploration, r.best_rollout_cost)]
+    return [
+        {
+            "update": int(u),
+            "cost": float(cst),
+            "exploration": float(e),
+            "best_rollout_cost": float(b),
+            "cost_over_optimum": float(cst / opt) if opt else None,
+        }
+        for u, cst, e, b in zip(r.iterations, r.costs, r.exploration, r.best_rollout_cost)
+    ]
 
 
 def summary(runs: Iterable[RecordedRun | str | os.PathLike[str]]) -> list[dict[str, Any]]:
@@ -576,19 +666,33 @@ def summary(runs: Iterable[RecordedRun | str | os.PathLike[str]]) -> list[dict[s
         cst = r.costs
         opt = r.optimum
         row: dict[str, Any] = {k: None for k in SUMMARY_COLUMNS}
-        row.update(file=r.file, run_id=r.run_id, task=r.task.name, variant=r.variant, seed=r.seed,
-                   updates=r.updates_done, planned=r.updates_planned, complete=r.complete, end=r.end,
-                   optimum=opt, costs_from="robot (measured)" if r.measured_on_robot else "model")
+        row.update(
+            file=r.file,
+            run_id=r.run_id,
+            task=r.task.name,
+            variant=r.variant,
+            seed=r.seed,
+            updates=r.updates_done,
+            planned=r.updates_planned,
+            complete=r.complete,
+            end=r.end,
+            optimum=opt,
+            costs_from="robot (measured)" if r.measured_on_robot else "model",
+        )
         if cst.size:
             conv = convergence(cst)
             # positions in the arrays are iterations when nothing is missing (the usual case)
-            at = (lambda i: None if i is None else int(r.iterations[i]))
-            row.update(initial_cost=float(cst[0]), final_cost=float(cst[-1]),
-                       final_over_optimum=float(cst[-1] / opt) if opt else None,
-                       converged_at=at(conv.update), decrease_95_at=at(conv.decrease_95),
-                       settled_1pct_at=at(conv.settled_1pct),
-                       within_5pct_at=at(first_within(cst, opt, 0.05)) if opt else None,
-                       within_1pct_at=at(first_within(cst, opt, 0.01)) if opt else None)
+            at = lambda i, r=r: None if i is None else int(r.iterations[i])
+            row.update(
+                initial_cost=float(cst[0]),
+                final_cost=float(cst[-1]),
+                final_over_optimum=float(cst[-1] / opt) if opt else None,
+                converged_at=at(conv.update),
+                decrease_95_at=at(conv.decrease_95),
+                settled_1pct_at=at(conv.settled_1pct),
+                within_5pct_at=at(first_within(cst, opt, 0.05)) if opt else None,
+                within_1pct_at=at(first_within(cst, opt, 0.01)) if opt else None,
+            )
         try:
             row.update(r.task.constraint_report(r.learned_trajectory().positions))
         except LookupError:
@@ -625,14 +729,15 @@ def _md_cell(key: str, v: Any) -> str:
     return str(v).replace("|", "\\|").replace("\n", " ")
 
 
-def to_markdown(rows: Sequence[Mapping[str, Any]], *, columns: Sequence[str] | None = None,
-                labels: bool = True) -> str:
+def to_markdown(rows: Sequence[Mapping[str, Any]], *, columns: Sequence[str] | None = None, labels: bool = True) -> str:
     """A GitHub markdown table (floats to 6 significant digits, ratios to 6 decimals, None '-').
     ``labels``: short headers (final/J*, conv, ...) instead of the keys."""
     cols = _columns(rows, columns)
     head = [(_LABELS.get(k, k) if labels else k).replace("|", "\\|") for k in cols]
-    lines = ["| " + " | ".join(head) + " |",
-             "|" + "|".join("---" if k in ("file", "run_id", "task", "variant", "end") else "---:" for k in cols) + "|"]
+    lines = [
+        "| " + " | ".join(head) + " |",
+        "|" + "|".join("---" if k in ("file", "run_id", "task", "variant", "end") else "---:" for k in cols) + "|",
+    ]
     for row in rows:
         lines.append("| " + " | ".join(_md_cell(k, row.get(k)) for k in cols) + " |")
     return "\n".join(lines) + "\n"
@@ -650,8 +755,9 @@ def _csv_cell(v: Any) -> str:
     return str(v)
 
 
-def to_csv(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike[str], *,
-           columns: Sequence[str] | None = None) -> Path:
+def to_csv(
+    rows: Sequence[Mapping[str, Any]], path: str | os.PathLike[str], *, columns: Sequence[str] | None = None
+) -> Path:
     """Write ``rows`` as CSV (keys as header, floats exact, None empty, booleans true/false)."""
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
@@ -699,8 +805,13 @@ def _by_task(runs: Sequence[RecordedRun]) -> dict[str, list[RecordedRun]]:
     for r in runs:
         groups.setdefault(r.task.name, []).append(r)
     for g in groups.values():
-        g.sort(key=lambda r: (_VARIANT_ORDER.index(r.variant) if r.variant in _VARIANT_ORDER else 99,
-                              str(r.seed), r.path.name))
+        g.sort(
+            key=lambda r: (
+                _VARIANT_ORDER.index(r.variant) if r.variant in _VARIANT_ORDER else 99,
+                str(r.seed),
+                r.path.name,
+            )
+        )
     return groups
 
 
@@ -738,8 +849,13 @@ def _style(run: RecordedRun) -> dict:
     return style
 
 
-def plot_costs(runs: Iterable[RecordedRun | str | os.PathLike[str]], path: str | os.PathLike[str], *,
-               title: str | None = "Noiseless (iteration) cost", optimum: bool = True) -> Path:
+def plot_costs(
+    runs: Iterable[RecordedRun | str | os.PathLike[str]],
+    path: str | os.PathLike[str],
+    *,
+    title: str | None = "Noiseless (iteration) cost",
+    optimum: bool = True,
+) -> Path:
     """Cost against update (log y), one line per run, one panel per task; variants styled as in the
     paper; a dot marks each run's convergence update, a thin grey line the exact optimum J*."""
     rs = [_as_run(r) for r in runs]
@@ -754,8 +870,14 @@ def plot_costs(runs: Iterable[RecordedRun | str | os.PathLike[str]], path: str |
             label = _label(r, group) + (f", conv. {int(r.iterations[conv])}" if conv is not None else "")
             ax.plot(r.iterations, _positive(r.costs), label=label, **style)
             if conv is not None:
-                ax.plot([r.iterations[conv]], [r.costs[conv]], marker="o", markersize=5,
-                        color=style["color"], linestyle="none")
+                ax.plot(
+                    [r.iterations[conv]],
+                    [r.costs[conv]],
+                    marker="o",
+                    markersize=5,
+                    color=style["color"],
+                    linestyle="none",
+                )
         if optimum and group:
             opt = group[0].optimum
             if opt is not None and opt > 0:
@@ -782,8 +904,12 @@ def _update_axis(ax, task: str, ylabel: str, shown: list[RecordedRun]) -> None:
         ax.set_xlim(0, max(int(r.iterations[-1]) for r in shown) or 1)
 
 
-def plot_exploration(runs: Iterable[RecordedRun | str | os.PathLike[str]], path: str | os.PathLike[str], *,
-                     title: str | None = "Exploration magnitude λ = trace(Σ)/P") -> Path:
+def plot_exploration(
+    runs: Iterable[RecordedRun | str | os.PathLike[str]],
+    path: str | os.PathLike[str],
+    *,
+    title: str | None = "Exploration magnitude λ = trace(Σ)/P",
+) -> Path:
     """Exploration magnitude against update (log y), one line per run, one panel per task."""
     rs = [_as_run(r) for r in runs]
     groups = _by_task(rs)
@@ -802,8 +928,13 @@ def plot_exploration(runs: Iterable[RecordedRun | str | os.PathLike[str]], path:
     return _save(fig, path)
 
 
-def plot_trajectory(run: RecordedRun | str | os.PathLike[str], path: str | os.PathLike[str],
-                    iteration: int | None = None, *, initial: bool = True) -> Path:
+def plot_trajectory(
+    run: RecordedRun | str | os.PathLike[str],
+    path: str | os.PathLike[str],
+    iteration: int | None = None,
+    *,
+    initial: bool = True,
+) -> Path:
     """The learned trajectory of ``iteration`` (default: the last) per joint against time; with the
     via-point (t_v, q_v) for discrete tasks, or the limits q_min/q_max (dashed) and the phase-0/π
     sample times for rhythmic ones.  ``initial``: also the trajectory of iteration 0 (grey)."""
@@ -826,24 +957,48 @@ def plot_trajectory(run: RecordedRun | str | os.PathLike[str], path: str | os.Pa
         info = f"limit violation {report['limit_violation']:.3g}, extremum error {report['extremum_error']:.3g}"
     else:  # a plug-in cost: its own report, if any
         info = ", ".join(f"{k.replace('_', ' ')} {v:.3g}" for k, v in report.items()) or f"cost {task.cost_name}"
-    head = f"{task.name} — {VARIANT_STYLES.get(r.variant, {}).get('label', r.variant)}, run {r.run_id}, " \
-           f"iteration {traj.iteration}" + ("" if r.complete else " [incomplete run]")
+    head = (
+        f"{task.name} — {VARIANT_STYLES.get(r.variant, {}).get('label', r.variant)}, run {r.run_id}, "
+        f"iteration {traj.iteration}" + ("" if r.complete else " [incomplete run]")
+    )
     sub = info + (f"; cost {cost:.6g} = {cost / r.optimum:.6f} J*" if cost is not None and r.optimum else "")
     fig.suptitle(f"{head}\n{sub}", fontsize="medium")
     t = traj.times
     color = VARIANT_STYLES.get(r.variant, _OTHER_STYLE)["color"]
     for j, ax in enumerate(axes):
         if first is not None:
-            ax.plot(first.times, first.positions[:, j], color="0.6", linestyle="--", linewidth=1.0,
-                    label="initial (iteration 0)")
+            ax.plot(
+                first.times,
+                first.positions[:, j],
+                color="0.6",
+                linestyle="--",
+                linewidth=1.0,
+                label="initial (iteration 0)",
+            )
         ax.plot(t, traj.positions[:, j], color=color, linewidth=2.0, label=f"learned (iteration {traj.iteration})")
         if hasattr(task.cost, "via_index"):  # eq. (1)
             cst = task.cost
-            ax.plot([cst.via_time], [cst.via_point[j]], marker="X", markersize=10, color="black",
-                    linestyle="none", label=f"via-point (t_v = {cst.via_time:g} s, q_v = {cst.via_point[j]:g})")
-            ax.plot([t[-1]], [task.dmp.goal[j]], marker="s", markersize=6, markerfacecolor="none",
-                    color="0.3", linestyle="none", label=f"goal g = {task.dmp.goal[j]:g}", clip_on=False,
-                    zorder=5)
+            ax.plot(
+                [cst.via_time],
+                [cst.via_point[j]],
+                marker="X",
+                markersize=10,
+                color="black",
+                linestyle="none",
+                label=f"via-point (t_v = {cst.via_time:g} s, q_v = {cst.via_point[j]:g})",
+            )
+            ax.plot(
+                [t[-1]],
+                [task.dmp.goal[j]],
+                marker="s",
+                markersize=6,
+                markerfacecolor="none",
+                color="0.3",
+                linestyle="none",
+                label=f"goal g = {task.dmp.goal[j]:g}",
+                clip_on=False,
+                zorder=5,
+            )
         elif hasattr(task.cost, "max_steps"):  # eq. (2)
             cst = task.cost
             ax.axhline(cst.q_max[j], color="#d62728", linestyle="--", linewidth=1.0, label="q_max = g + A/2")
@@ -853,10 +1008,22 @@ def plot_trajectory(run: RecordedRun | str | os.PathLike[str], path: str | os.Pa
                 ax.axvline(t[i], color="#d62728", alpha=0.15, linewidth=1.0)
             for i in cst.min_steps:
                 ax.axvline(t[i], color="#1f77b4", alpha=0.15, linewidth=1.0)
-            ax.plot(t[cst.max_steps], traj.positions[cst.max_steps, j], marker="^", color="#d62728",
-                    linestyle="none", label="phase 0 samples")
-            ax.plot(t[cst.min_steps], traj.positions[cst.min_steps, j], marker="v", color="#1f77b4",
-                    linestyle="none", label="phase π samples")
+            ax.plot(
+                t[cst.max_steps],
+                traj.positions[cst.max_steps, j],
+                marker="^",
+                color="#d62728",
+                linestyle="none",
+                label="phase 0 samples",
+            )
+            ax.plot(
+                t[cst.min_steps],
+                traj.positions[cst.min_steps, j],
+                marker="v",
+                color="#1f77b4",
+                linestyle="none",
+                label="phase π samples",
+            )
         ax.set_ylabel(f"{names[j]} position q (m or rad)")
         ax.grid(True, alpha=0.3)
         ax.set_xlim(0.0, float(t[-1]))

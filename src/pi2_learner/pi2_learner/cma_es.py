@@ -9,6 +9,7 @@ are equal they rank nothing; pycma would still move its mean (by the recombinati
 samples), so this adapter skips that generation's ``tell``, as every PI² variant leaves its mean
 unchanged then.
 """
+
 from __future__ import annotations
 
 import base64
@@ -37,8 +38,10 @@ class CmaEs(Learner):
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
         if self.n_rollouts < 4:
-            raise ValueError(f"n_rollouts (K) must be an integer >= 4 for cma-es (pycma needs a population "
-                             f"of at least 3 besides the noiseless rollout), got {self.n_rollouts}")
+            raise ValueError(
+                f"n_rollouts (K) must be an integer >= 4 for cma-es (pycma needs a population "
+                f"of at least 3 besides the noiseless rollout), got {self.n_rollouts}"
+            )
         import cma
 
         rng = self.rng

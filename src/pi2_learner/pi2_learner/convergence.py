@@ -6,6 +6,7 @@ first flat step even before learning has started; here it is the first update fr
 later consecutive change stays below 1 % (a curve that settles).  The convergence update is the
 earlier of the two.  ``within`` gives the first update within a factor of the optimum J*.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass

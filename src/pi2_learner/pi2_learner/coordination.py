@@ -20,10 +20,11 @@ clock, passed in.  The coordinator node decodes each message, hands it to
 * learned trajectories go out in iteration order (:class:`LearnedSequencer`); one that is late by
   more than :data:`LEARNED_WAIT` s is given up.
 """
+
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, Union
 
 import numpy as np
 
@@ -32,8 +33,19 @@ from pi2_msgs_py import topics as t
 
 from .work_shares import WorkShares
 
-__all__ = ["LEARNED_WAIT", "Drop", "SendIterationCosts", "RequestRollouts", "PublishLearned", "RetryNotice",
-           "Action", "Iteration", "EarlyMessages", "LearnedSequencer", "CoordinatorProtocol"]
+__all__ = [
+    "LEARNED_WAIT",
+    "Drop",
+    "SendIterationCosts",
+    "RequestRollouts",
+    "PublishLearned",
+    "RetryNotice",
+    "Action",
+    "Iteration",
+    "EarlyMessages",
+    "LearnedSequencer",
+    "CoordinatorProtocol",
+]
 
 LEARNED_WAIT = 5.0
 """Seconds a complete learned trajectory waits for an older, late one."""
@@ -43,6 +55,7 @@ RECENT = 64  # iterations kept for late trajectories and repeated rollouts
 @dataclass(frozen=True)
 class Drop:
     """Count and log a dropped message."""
+
     topic: str
     reason: str
     detail: str = ""
@@ -51,6 +64,7 @@ class Drop:
 @dataclass(frozen=True)
 class SendIterationCosts:
     """Publish the closed iteration's K × N costs on ``iteration_costs``."""
+
     run: str
     iteration: int
     costs: np.ndarray
@@ -59,6 +73,7 @@ class SendIterationCosts:
 @dataclass(frozen=True)
 class RequestRollouts:
     """Publish on ``rollout_requests``: ``executor`` is to compute ``rollouts``."""
+
     run: str
     iteration: int
     executor: str
@@ -69,6 +84,7 @@ class RequestRollouts:
 class PublishLearned:
     """Publish the noiseless rollout's trajectory (the CDR bytes as received) on
     ``learned_trajectory`` and its total cost on ``learned_cost``."""
+
     run: str
     iteration: int
     trajectory: bytes
@@ -78,12 +94,13 @@ class PublishLearned:
 @dataclass(frozen=True)
 class RetryNotice:
     """``missing`` rollouts of ``iteration`` are handed out again (for the log)."""
+
     iteration: int
     missing: int
     free: tuple[str, ...]
 
 
-Action = Union[Drop, SendIterationCosts, RequestRollouts, PublishLearned, RetryNotice]
+Action = Drop | SendIterationCosts | RequestRollouts | PublishLearned | RetryNotice
 
 
 class Iteration:
@@ -196,8 +213,14 @@ class CoordinatorProtocol:
     ``run_id``: the run to serve ('' = the first heard of).  ``n_connected()``: how many executors
     the transport sees (some may not have asked for work yet), for the shares."""
 
-    def __init__(self, *, run_id: str = "", n_connected: Callable[[], int] = lambda: 1,
-                 shares: WorkShares | None = None, learned_wait: float = LEARNED_WAIT) -> None:
+    def __init__(
+        self,
+        *,
+        run_id: str = "",
+        n_connected: Callable[[], int] = lambda: 1,
+        shares: WorkShares | None = None,
+        learned_wait: float = LEARNED_WAIT,
+    ) -> None:
         self.run_id = run_id
         self.n_connected = n_connected
         self.shares = shares or WorkShares()
@@ -322,12 +345,14 @@ class CoordinatorProtocol:
             self.run_id = run
         return run == self.run_id
 
-    def _early_or_stale(self, topic: str, kind: str, run: str, iteration: int, msg, data: bytes | None = None
-                        ) -> list[Action]:
+    def _early_or_stale(
+        self, topic: str, kind: str, run: str, iteration: int, msg, data: bytes | None = None
+    ) -> list[Action]:
         """Keep a message of a future iteration (bounded), drop one of a past iteration."""
         it = self.open
-        if (it is None or (run == it.run and iteration > it.iteration)) and self.early.keep((run, iteration),
-                                                                                               (kind, msg, data)):
+        if (it is None or (run == it.run and iteration > it.iteration)) and self.early.keep(
+            (run, iteration), (kind, msg, data)
+        ):
             return []
         return [Drop(topic, "stale or unknown iteration", f"{run}/{iteration}")]
 
@@ -337,8 +362,9 @@ class CoordinatorProtocol:
         while it.idle and it.unassigned and not it.closed:
             who, batch = next(iter(it.idle.items()))
             del it.idle[who]
-            n = batch or self.shares.share(who, left=len(it.unassigned), iteration=it.iteration,
-                                           n_connected=self.n_connected())
+            n = batch or self.shares.share(
+                who, left=len(it.unassigned), iteration=it.iteration, n_connected=self.n_connected()
+            )
             share, it.unassigned = it.unassigned[:n], it.unassigned[n:]
             self.shares.assigned(who, len(share), now=now)
             actions.append(RequestRollouts(it.run, it.iteration, who, share))

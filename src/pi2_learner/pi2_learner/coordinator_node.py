@@ -18,6 +18,7 @@ malformed messages are dropped and counted.
 The rules live in :mod:`.coordination` (pure, tested without DDS); this node decodes, feeds them
 and publishes what they decide.
 """
+
 from __future__ import annotations
 
 import time
@@ -94,8 +95,9 @@ class CoordinatorNode(Node):
             if isinstance(a, Drop):
                 self.drops.drop(a.topic, a.reason, a.detail)
             elif isinstance(a, RequestRollouts):
-                self._requests.publish(c.encode_rollout_request(run=a.run, iteration=a.iteration,
-                                                                executor=a.executor, rollouts=a.rollouts))
+                self._requests.publish(
+                    c.encode_rollout_request(run=a.run, iteration=a.iteration, executor=a.executor, rollouts=a.rollouts)
+                )
             elif isinstance(a, SendIterationCosts):
                 self._closed_pub.publish(c.encode_iteration_costs(run=a.run, iteration=a.iteration, costs=a.costs))
             elif isinstance(a, PublishLearned):
@@ -105,7 +107,8 @@ class CoordinatorNode(Node):
                 self.get_logger().warning(
                     f"iteration {a.iteration}: {a.missing} rollout(s) missing after {self.retry_timeout:g} s "
                     f"without progress, handing them out again (free executors: {', '.join(a.free) or 'none yet'})",
-                    throttle_duration_sec=5.0)
+                    throttle_duration_sec=5.0,
+                )
 
     def on_shutdown(self) -> None:
         """Let a lagging reader (a recorder) take the last learned trajectory before the writer goes."""
@@ -114,9 +117,13 @@ class CoordinatorNode(Node):
         totals = shares.totals()
         if totals:
             given = sum(totals.values())
-            self.get_logger().info("rollouts handed out: " + ", ".join(
-                f"{e} {n} ({100 * n / given:.0f}%, {shares.executors[e].rate or 0:.3g}/s)"
-                for e, n in sorted(totals.items())))
+            self.get_logger().info(
+                "rollouts handed out: "
+                + ", ".join(
+                    f"{e} {n} ({100 * n / given:.0f}%, {shares.executors[e].rate or 0:.3g}/s)"
+                    for e, n in sorted(totals.items())
+                )
+            )
         flush(self._learned, self._learned_cost, self._closed_pub, self._requests)
 
 

@@ -5,12 +5,13 @@ this module drives it with the task's own evaluation.  ``costs[u]`` is the noise
 of θ_u, so ``costs`` has U + 1 entries: ``costs[0]`` the initial cost, ``costs[U]`` the final one.
 The ROS pipeline drives the same object over topics and gives the same numbers.
 """
+
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
-from typing import Callable
 
 from dmp_executor.optimum import known_optimum
 from dmp_executor.task import Task
@@ -20,9 +21,17 @@ from .learning_run import LearningRun, RunResult, convergence_fields, learner_fo
 __all__ = ["RunResult", "convergence_fields", "learner_for_task", "run_experiment", "write_results"]
 
 
-def run_experiment(task: Task, variant: str, *, seed: int | None = 0, updates: int = 1000,
-                   with_optimum: bool = True, progress: Callable[[str], None] | None = None,
-                   progress_every: int = 100, **options) -> RunResult:
+def run_experiment(
+    task: Task,
+    variant: str,
+    *,
+    seed: int | None = 0,
+    updates: int = 1000,
+    with_optimum: bool = True,
+    progress: Callable[[str], None] | None = None,
+    progress_every: int = 100,
+    **options,
+) -> RunResult:
     """Run ``updates`` updates of ``variant`` on ``task`` in this process; ``options`` are the
     learner's (``lambda_init`` required; an option the variant does not take is a ValueError)."""
     run = LearningRun(task, variant, updates=updates, options={"seed": seed, **options})

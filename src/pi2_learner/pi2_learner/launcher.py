@@ -9,6 +9,7 @@ for the learner to finish.  Defaults keep DDS on this machine: ``ROS_AUTOMATIC_D
 Exit codes: 0 run completed; 1 a node failed (the launcher says which and why, and stops the
 others); 130 / 143 interrupted by SIGINT / SIGTERM (every node stopped within ``stop_timeout``).
 """
+
 from __future__ import annotations
 
 import os
@@ -20,9 +21,9 @@ import sys
 import threading
 import time
 from collections import deque
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Sequence
 
 __all__ = ["NodeSpec", "Launcher", "find_executable", "run_env", "EXIT_COMPLETED", "EXIT_FAILED"]
 
@@ -38,12 +39,15 @@ def find_executable(package: str, executable: str) -> Path:
         exe = Path(prefix) / "lib" / package / executable
         if exe.is_file() and os.access(exe, os.X_OK):
             return exe
-    raise FileNotFoundError(f"no executable {executable!r} of package {package!r} under "
-                            f"{', '.join(prefixes)} (lib/{package}/{executable}); install the workspace first")
+    raise FileNotFoundError(
+        f"no executable {executable!r} of package {package!r} under "
+        f"{', '.join(prefixes)} (lib/{package}/{executable}); install the workspace first"
+    )
 
 
-def run_env(*, domain_id: int | None = None, discovery_range: str = "LOCALHOST",
-            base: dict[str, str] | None = None) -> dict[str, str]:
+def run_env(
+    *, domain_id: int | None = None, discovery_range: str = "LOCALHOST", base: dict[str, str] | None = None
+) -> dict[str, str]:
     """The environment of every node: the parent's, whole (the ROS wheels' bootstrap needs its
     LD_LIBRARY_PATH and guard variable together), plus the run's DDS isolation."""
     env = dict(os.environ if base is None else base)
@@ -87,16 +91,24 @@ class NodeSpec:
 
 
 class _Child:
-    def __init__(self, spec: NodeSpec, cmd: list[str], env: dict, out: "queue.Queue") -> None:
+    def __init__(self, spec: NodeSpec, cmd: list[str], env: dict, out: queue.Queue) -> None:
         self.spec = spec
         self.tail: deque[str] = deque(maxlen=20)
         self.reported = False
-        self.proc = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                     stderr=subprocess.STDOUT, text=True, bufsize=1, start_new_session=True)
+        self.proc = subprocess.Popen(
+            cmd,
+            env=env,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            bufsize=1,
+            start_new_session=True,
+        )
         self._reader = threading.Thread(target=self._read, args=(out,), daemon=True)
         self._reader.start()
 
-    def _read(self, out: "queue.Queue") -> None:
+    def _read(self, out: queue.Queue) -> None:
         assert self.proc.stdout is not None
         for line in self.proc.stdout:
             line = line.rstrip("\n")
@@ -113,9 +125,17 @@ class _Child:
 class Launcher:
     """Run ``nodes`` until the node named ``until`` exits; see the module docstring."""
 
-    def __init__(self, nodes: Sequence[NodeSpec], *, until: str = "learner", env: dict[str, str] | None = None,
-                 namespace: str = "", stop_timeout: float = 4.0, finish_timeout: float = 15.0,
-                 echo: Callable[[str, str], None] | None = None) -> None:
+    def __init__(
+        self,
+        nodes: Sequence[NodeSpec],
+        *,
+        until: str = "learner",
+        env: dict[str, str] | None = None,
+        namespace: str = "",
+        stop_timeout: float = 4.0,
+        finish_timeout: float = 15.0,
+        echo: Callable[[str, str], None] | None = None,
+    ) -> None:
         self.nodes, self.until, self.namespace = list(nodes), until, namespace
         self.env = run_env() if env is None else env
         self.stop_timeout, self.finish_timeout = stop_timeout, finish_timeout

@@ -13,6 +13,7 @@ for the black-box variants, the whole update) leaves the mean unchanged.
     samples = learner.ask()            # (K, P), or (K, N, P) for pi2 (noise per time step)
     learner.tell(samples, costs)       # costs (K, N)
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -92,8 +93,10 @@ def resolve_relative_floor(eigenvalue_floor_relative: float | None) -> float:
     except (TypeError, ValueError):
         r = float("nan")
     if not (0.0 <= r < 1.0):
-        raise ValueError(f"eigenvalue_floor_relative must be a number in [0, 1) (0: absolute floor only), "
-                         f"got {eigenvalue_floor_relative!r}")
+        raise ValueError(
+            f"eigenvalue_floor_relative must be a number in [0, 1) (0: absolute floor only), "
+            f"got {eigenvalue_floor_relative!r}"
+        )
     return r
 
 
@@ -206,8 +209,13 @@ class Learner:
     # -- checkpoints ---------------------------------------------------------------------------
     def state_dict(self) -> dict:
         """Everything needed to continue exactly where this learner is (JSON-able)."""
-        return {"variant": self.variant, "updates": self.updates, "mean": self.mean.tolist(),
-                "covariance": self.covariance.tolist(), "rng": self.rng.bit_generator.state}
+        return {
+            "variant": self.variant,
+            "updates": self.updates,
+            "mean": self.mean.tolist(),
+            "covariance": self.covariance.tolist(),
+            "rng": self.rng.bit_generator.state,
+        }
 
     def load_state_dict(self, state: dict) -> None:
         if state.get("variant") != self.variant:

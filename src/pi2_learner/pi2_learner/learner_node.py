@@ -12,6 +12,7 @@ slower), then exits 0 after the last update.
     ros2 run pi2_learner learner --ros-args -p variant:=pi2-cma
     ros2 run pi2_learner learner --ros-args --params-file config/rhythmic_2d.yaml -p updates:=200
 """
+
 from __future__ import annotations
 
 import json
@@ -25,8 +26,17 @@ from rclpy.node import Node
 from dmp_executor.task_params import declare_task
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
-from pi2_msgs_py.ros_io import (DropCounter, LatchedPublisher, StartupError, command_line_parameters, declare_table,
-                                flush, publisher, run_node, subscription)
+from pi2_msgs_py.ros_io import (
+    DropCounter,
+    LatchedPublisher,
+    StartupError,
+    command_line_parameters,
+    declare_table,
+    flush,
+    publisher,
+    run_node,
+    subscription,
+)
 
 from .learning_run import CheckpointError, LearningRun, resume_point
 from .node_params import LEARNER_PARAMS
@@ -74,8 +84,9 @@ class LearnerNode(Node):
         subscription(self, t.ITERATION_COSTS, self._on_costs)
         self.finished = False  # run_node's hook: the node is done
         expected = p["expected_subscribers"]
-        self._gate = StartGate(expected=expected, watchers=p["watchers"], start_timeout=p["start_timeout"],
-                               now=time.monotonic())
+        self._gate = StartGate(
+            expected=expected, watchers=p["watchers"], start_timeout=p["start_timeout"], now=time.monotonic()
+        )
         self._iteration_sent = self._stall_said = 0.0
         self._send_status("waiting")
         self._gate_timer = self.create_timer(0.2, self._try_start)
@@ -84,7 +95,8 @@ class LearnerNode(Node):
         self.get_logger().info(
             f"run {self.run.run_id}: {variant} on {task.name}, K={lr.n_rollouts}, U={updates}, "
             f"λ_init={lr.lambda_init:g}, seed={seed}; waiting for {expected} subscriber(s) of "
-            f"'{t.ROLLOUTS.name}' and a coordinator")
+            f"'{t.ROLLOUTS.name}' and a coordinator"
+        )
 
     def _resume(self) -> None:
         """Continue after the last completed update of ``checkpoint`` (a trusted local file)."""
@@ -94,17 +106,26 @@ class LearnerNode(Node):
             self.run.resume(self.checkpoint)
         except CheckpointError as exc:
             raise StartupError(f"parameter 'checkpoint': cannot resume from {self.checkpoint!r}: {exc}") from None
-        self.get_logger().info(f"resuming run {self.run.run_id}: "
-                               f"{resume_point(self.run.completed_updates, self.run.updates)}")
+        self.get_logger().info(
+            f"resuming run {self.run.run_id}: {resume_point(self.run.completed_updates, self.run.updates)}"
+        )
 
     # -- start: when the peers are there --------------------------------------------------------
     def _try_start(self) -> None:
-        watched = min([self.count_subscribers(tp.name) for tp in (t.LEARNED_TRAJECTORY, t.LEARNED_COST)]
-                      + [self._progress.get_subscription_count(), self._status.get_subscription_count(),
-                         self.count_subscribers(t.ITERATION_COSTS.name) - 1])
-        decision = self._gate.check(subscribers=self._rollouts.get_subscription_count(),
-                                    coordinators=self.count_publishers(t.ITERATION_COSTS.name),
-                                    watchers=watched, now=time.monotonic())
+        watched = min(
+            [self.count_subscribers(tp.name) for tp in (t.LEARNED_TRAJECTORY, t.LEARNED_COST)]
+            + [
+                self._progress.get_subscription_count(),
+                self._status.get_subscription_count(),
+                self.count_subscribers(t.ITERATION_COSTS.name) - 1,
+            ]
+        )
+        decision = self._gate.check(
+            subscribers=self._rollouts.get_subscription_count(),
+            coordinators=self.count_publishers(t.ITERATION_COSTS.name),
+            watchers=watched,
+            now=time.monotonic(),
+        )
         if decision.message:
             log = self.get_logger().warning if decision.start else self.get_logger().info
             log(decision.message)
@@ -119,9 +140,11 @@ class LearnerNode(Node):
         waited = now - self._iteration_sent
         if waited > STALL_WARNING and now - self._stall_said > STALL_WARNING:
             self._stall_said = now
-            self.get_logger().warning(f"iteration {self.run.iteration}: no costs for {waited:.0f} s; waiting "
-                                      f"({self._rollouts.get_subscription_count()} subscriber(s) of "
-                                      f"'{t.ROLLOUTS.name}': is an executor running?)")
+            self.get_logger().warning(
+                f"iteration {self.run.iteration}: no costs for {waited:.0f} s; waiting "
+                f"({self._rollouts.get_subscription_count()} subscriber(s) of "
+                f"'{t.ROLLOUTS.name}': is an executor running?)"
+            )
 
     # -- the loop: messages in, the run's calls, messages out --------------------------------------
     def _publish_next(self) -> None:
@@ -136,16 +159,26 @@ class LearnerNode(Node):
         except c.MessageError as exc:
             return self.drops.drop(t.ITERATION_COSTS.name, "malformed", str(exc))
         if msg.run != run.run_id or msg.iteration != run.iteration or run.samples is None:
-            return self.drops.drop(t.ITERATION_COSTS.name, "stale or unknown iteration",
-                                   f"{msg.run}/{msg.iteration}, open: {run.run_id}/{run.iteration}")
+            return self.drops.drop(
+                t.ITERATION_COSTS.name,
+                "stale or unknown iteration",
+                f"{msg.run}/{msg.iteration}, open: {run.run_id}/{run.iteration}",
+            )
         if msg.costs.shape[0] != run.samples.shape[0]:
             return self.drops.drop(t.ITERATION_COSTS.name, "wrong number of rollouts")
         try:
             step = run.tell(msg.costs)
         except ValueError as exc:  # non-finite costs: never part of an update
             return self.drops.drop(t.ITERATION_COSTS.name, "invalid costs", str(exc))
-        self._progress.publish(c.encode_progress(run=run.run_id, iteration=step.iteration, cost=step.cost,
-                                                 exploration=step.exploration, best_cost=step.best_cost))
+        self._progress.publish(
+            c.encode_progress(
+                run=run.run_id,
+                iteration=step.iteration,
+                cost=step.cost,
+                exploration=step.exploration,
+                best_cost=step.best_cost,
+            )
+        )
         if step.final:
             return self._finish()
         if self.checkpoint:
@@ -161,7 +194,8 @@ class LearnerNode(Node):
         conv = result.convergence
         self.get_logger().info(
             f"run {run.run_id} done: {run.updates} updates in {run.wall_time:.1f} s, cost {run.costs[0]:.6g} -> "
-            f"{run.costs[-1]:.6g}, converged at update {conv['converged_at']}; dropped messages: {self.drops.total}")
+            f"{run.costs[-1]:.6g}, converged at update {conv['converged_at']}; dropped messages: {self.drops.total}"
+        )
         if self.result_file:
             record = {**asdict(result), "run_id": run.run_id, "dropped": self.drops.as_dict()}
             Path(self.result_file).write_text(json.dumps({"runs": [record]}, indent=1))
@@ -175,9 +209,15 @@ class LearnerNode(Node):
 
     def _send_status(self, state: str) -> None:
         run = self.run
-        status = {"run": run.run_id, "state": state, "variant": run.variant, "task": run.task.name,
-                  "iteration": max(run.iteration, 0), "updates": run.updates,
-                  "config": {**run.config, "run_id": run.run_id}}
+        status = {
+            "run": run.run_id,
+            "state": state,
+            "variant": run.variant,
+            "task": run.task.name,
+            "iteration": max(run.iteration, 0),
+            "updates": run.updates,
+            "config": {**run.config, "run_id": run.run_id},
+        }
         if run.costs:
             status["cost"] = run.costs[-1]
         self._status.publish(c.encode_status(status))

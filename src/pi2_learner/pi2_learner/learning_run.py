@@ -20,14 +20,16 @@ A checkpoint (:meth:`save_checkpoint`) is one JSON file holding the run's config
 records and the learner's ``state_dict``; :meth:`resume` continues after its last completed update
 with the same random stream, so the same costs as an undisturbed run.
 """
+
 from __future__ import annotations
 
 import json
 import os
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -37,8 +39,18 @@ from .convergence import convergence, first_within
 from .learner import Learner
 from .variants import make_learner, options_of
 
-__all__ = ["RunResult", "Step", "LearningRun", "CheckpointError", "CHECKPOINT_FORMAT", "convergence_fields",
-           "learner_for_task", "read_checkpoint", "resume_point", "format_duration"]
+__all__ = [
+    "RunResult",
+    "Step",
+    "LearningRun",
+    "CheckpointError",
+    "CHECKPOINT_FORMAT",
+    "convergence_fields",
+    "learner_for_task",
+    "read_checkpoint",
+    "resume_point",
+    "format_duration",
+]
 
 CHECKPOINT_FORMAT = "pi2-learning-run/1"
 
@@ -66,8 +78,16 @@ class RunResult:
 
     def summary(self) -> dict:
         c = self.costs
-        s = {"task": self.task, "variant": self.variant, "seed": self.seed, "updates": self.updates,
-             "initial_cost": c[0], "final_cost": c[-1], **self.constraints, **self.convergence}
+        s = {
+            "task": self.task,
+            "variant": self.variant,
+            "seed": self.seed,
+            "updates": self.updates,
+            "initial_cost": c[0],
+            "final_cost": c[-1],
+            **self.constraints,
+            **self.convergence,
+        }
         if self.optimum is not None:
             s.update(optimum=self.optimum, final_over_optimum=c[-1] / self.optimum)
         return s
@@ -109,8 +129,11 @@ def format_duration(seconds: float) -> str:
 
 def resume_point(completed_updates: int, updates: int) -> str:
     """The resume point in the words the launcher and the learner both use."""
-    return f"{completed_updates} of {updates} updates done, continuing with update {completed_updates + 1}" \
-        if completed_updates < updates else f"all {updates} updates done, continuing with the final evaluation"
+    return (
+        f"{completed_updates} of {updates} updates done, continuing with update {completed_updates + 1}"
+        if completed_updates < updates
+        else f"all {updates} updates done, continuing with the final evaluation"
+    )
 
 
 def _jsonable(value):
@@ -125,21 +148,39 @@ class LearningRun:
     and the progress line's estimate of the time left.
     """
 
-    def __init__(self, task: Task, variant: str, *, updates: int, options: Mapping[str, Any],
-                 run_id: str = "", clock: Callable[[], float] = time.perf_counter) -> None:
+    def __init__(
+        self,
+        task: Task,
+        variant: str,
+        *,
+        updates: int,
+        options: Mapping[str, Any],
+        run_id: str = "",
+        clock: Callable[[], float] = time.perf_counter,
+    ) -> None:
         if isinstance(updates, bool) or int(updates) != updates or updates < 1:
             raise ValueError(f"updates must be an integer >= 1, got {updates!r}")
         self.task, self.variant, self.updates, self.run_id = task, variant, int(updates), run_id
         self.learner = learner_for_task(task, variant, **options)
         self._clock = clock
         lr = self.learner
-        effective = {"n_rollouts": lr.n_rollouts, "lambda_init": lr.lambda_init, "h": lr.h,
-                     "decay": getattr(lr, "decay", None), "eigenvalue_floor": getattr(lr, "eigenvalue_floor", None),
-                     "eigenvalue_floor_relative": getattr(lr, "eigenvalue_floor_relative", None),
-                     "seed": options.get("seed"), "theta_init": _jsonable(options.get("theta_init"))}
+        effective = {
+            "n_rollouts": lr.n_rollouts,
+            "lambda_init": lr.lambda_init,
+            "h": lr.h,
+            "decay": getattr(lr, "decay", None),
+            "eigenvalue_floor": getattr(lr, "eigenvalue_floor", None),
+            "eigenvalue_floor_relative": getattr(lr, "eigenvalue_floor_relative", None),
+            "seed": options.get("seed"),
+            "theta_init": _jsonable(options.get("theta_init")),
+        }
         #: what a resume must match (JSON-able; the run_status message carries it too)
-        self.config: dict[str, Any] = {"variant": variant, "task": task.to_params(), "updates": self.updates,
-                                       **{k: effective[k] for k in options_of(variant)}}
+        self.config: dict[str, Any] = {
+            "variant": variant,
+            "task": task.to_params(),
+            "updates": self.updates,
+            **{k: effective[k] for k in options_of(variant)},
+        }
         self.iteration = -1  # the open iteration; -1 before the first
         self.samples: np.ndarray | None = None  # the open iteration's θ samples
         self.costs: list[float] = []
@@ -181,8 +222,10 @@ class LearningRun:
             raise RuntimeError("tell() without an open iteration (call next_samples() first)")
         costs = np.asarray(costs, dtype=float)
         if costs.shape != (self.samples.shape[0], self.task.n_steps):
-            raise ValueError(f"costs must have shape {(self.samples.shape[0], self.task.n_steps)} (rollouts of "
-                             f"iteration {self.iteration}, steps), got {costs.shape}")
+            raise ValueError(
+                f"costs must have shape {(self.samples.shape[0], self.task.n_steps)} (rollouts of "
+                f"iteration {self.iteration}, steps), got {costs.shape}"
+            )
         if not np.all(np.isfinite(costs)):
             raise ValueError("costs must be finite (no NaN or inf)")
         totals = costs.sum(axis=1)
@@ -212,8 +255,10 @@ class LearningRun:
         u = self.completed_updates
         left = self.time_left()
         eta = "" if left is None else f", ~{format_duration(left)} left"
-        return (f"update {u}/{self.updates}: cost {self.costs[-1]:.6g}, exploration {self.exploration[-1]:.4g}, "
-                f"best rollout {self.best_rollout_cost[-1]:.6g}{eta}")
+        return (
+            f"update {u}/{self.updates}: cost {self.costs[-1]:.6g}, exploration {self.exploration[-1]:.4g}, "
+            f"best rollout {self.best_rollout_cost[-1]:.6g}{eta}"
+        )
 
     def result(self, *, optimum: float | None = None) -> RunResult:
         """The run's result (after the final evaluation); ``optimum`` J* adds the within-5 %/1 % updates."""
@@ -223,28 +268,47 @@ class LearningRun:
         final, _ = self.task.evaluate(lr.mean[None])
         conv = convergence_fields(self.costs)
         if optimum is not None:
-            conv.update(within_5pct_at=first_within(self.costs, optimum, 0.05),
-                        within_1pct_at=first_within(self.costs, optimum, 0.01))
-        return RunResult(task=self.task.name, variant=self.variant, seed=self.config.get("seed"),
-                         updates=self.updates, n_rollouts=lr.n_rollouts, lambda_init=lr.lambda_init,
-                         costs=list(self.costs), exploration=list(self.exploration),
-                         best_rollout_cost=list(self.best_rollout_cost), final_theta=lr.mean.tolist(),
-                         constraints=self.task.constraint_report(final.positions[0]), optimum=optimum,
-                         wall_time=self.wall_time, convergence=conv)
+            conv.update(
+                within_5pct_at=first_within(self.costs, optimum, 0.05),
+                within_1pct_at=first_within(self.costs, optimum, 0.01),
+            )
+        return RunResult(
+            task=self.task.name,
+            variant=self.variant,
+            seed=self.config.get("seed"),
+            updates=self.updates,
+            n_rollouts=lr.n_rollouts,
+            lambda_init=lr.lambda_init,
+            costs=list(self.costs),
+            exploration=list(self.exploration),
+            best_rollout_cost=list(self.best_rollout_cost),
+            final_theta=lr.mean.tolist(),
+            constraints=self.task.constraint_report(final.positions[0]),
+            optimum=optimum,
+            wall_time=self.wall_time,
+            convergence=conv,
+        )
 
     # -- checkpoints --------------------------------------------------------------------------
     def state_dict(self) -> dict:
         """The state after the last closed iteration (JSON-able; floats round-trip exactly)."""
-        return {"format": CHECKPOINT_FORMAT, "run_id": self.run_id, "config": self.config,
-                "completed_updates": self.completed_updates, "costs": list(self.costs),
-                "exploration": list(self.exploration), "best_rollout_cost": list(self.best_rollout_cost),
-                "learner": self.learner.state_dict()}
+        return {
+            "format": CHECKPOINT_FORMAT,
+            "run_id": self.run_id,
+            "config": self.config,
+            "completed_updates": self.completed_updates,
+            "costs": list(self.costs),
+            "exploration": list(self.exploration),
+            "best_rollout_cost": list(self.best_rollout_cost),
+            "learner": self.learner.state_dict(),
+        }
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         """Continue from ``state`` (of a run of the same configuration; CheckpointError otherwise)."""
         if state.get("format") != CHECKPOINT_FORMAT:
-            raise CheckpointError(f"not a checkpoint of this version (format {state.get('format')!r}, "
-                                  f"expected {CHECKPOINT_FORMAT!r})")
+            raise CheckpointError(
+                f"not a checkpoint of this version (format {state.get('format')!r}, expected {CHECKPOINT_FORMAT!r})"
+            )
         saved = state.get("config") or {}
         diff = sorted(k for k in set(saved) | set(self.config) if saved.get(k) != self.config.get(k))
         if diff:
@@ -285,6 +349,7 @@ def read_checkpoint(path: str | Path) -> dict:
     except (OSError, ValueError) as exc:
         raise CheckpointError(f"cannot read the checkpoint {str(path)!r}: {exc}") from None
     if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
-        raise CheckpointError(f"{str(path)!r} is not a checkpoint of this version (expected format "
-                              f"{CHECKPOINT_FORMAT!r})")
+        raise CheckpointError(
+            f"{str(path)!r} is not a checkpoint of this version (expected format {CHECKPOINT_FORMAT!r})"
+        )
     return state

@@ -4,6 +4,7 @@ Seeded runs are bit-for-bit reproducible on one machine; another CPU can pick an
 (OpenBLAS chooses at run time: Haswell/AVX2 against SkylakeX/AVX-512), which changes the last bits of
 products and so, after many updates, the numbers.  A figure is only comparable with this line beside it.
 """
+
 from __future__ import annotations
 
 import os
@@ -44,5 +45,7 @@ def blas() -> str:
 def machine_line() -> str:
     """One line: 'CPU: <model>, <n> cores; Python x.y; numpy x.y with <BLAS>'."""
     core = os.environ.get("OPENBLAS_CORETYPE")
-    return (f"CPU: {cpu_model()}, {os.cpu_count()} cores; Python {platform.python_version()}; "
-            f"numpy {np.__version__} with {blas()}" + (f"; OPENBLAS_CORETYPE={core}" if core else ""))
+    return (
+        f"CPU: {cpu_model()}, {os.cpu_count()} cores; Python {platform.python_version()}; "
+        f"numpy {np.__version__} with {blas()}" + (f"; OPENBLAS_CORETYPE={core}" if core else "")
+    )

@@ -1,4 +1,5 @@
 """Output paths checked before anything is computed: a clear message instead of a traceback at the end."""
+
 from __future__ import annotations
 
 import os
@@ -11,8 +12,9 @@ class PathError(ValueError):
     """An output path that cannot be written; the message names the option and the path."""
 
 
-def check_output_path(path: str | os.PathLike | None, what: str, *, exists_ok: bool = True,
-                      one_new_directory: bool = False) -> Path | None:
+def check_output_path(
+    path: str | os.PathLike | None, what: str, *, exists_ok: bool = True, one_new_directory: bool = False
+) -> Path | None:
     """Refuse ``path`` (named ``what`` in the message, e.g. ``--record``) unless a file can be
     written there: its directory exists and is writable, and it is not a directory itself (an
     existing file is overwritten, unless ``exists_ok`` is False).  With ``one_new_directory`` the

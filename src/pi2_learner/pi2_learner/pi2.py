@@ -19,6 +19,7 @@ reading ignores although the step's update δθ_i is only as large as the forcin
 multiple of the identity, M_i is the orthogonal projection onto g_i.  Steps whose costs-to-go
 are all equal contribute δθ_i = 0.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -37,8 +38,7 @@ class Pi2(Learner):
         g = np.asarray(basis, dtype=float)
         if g.ndim != 3 or g.shape[0] != self.n_steps or g.shape[1] * g.shape[2] != self.n_params:
             raise ValueError(
-                f"basis must have shape (N, J, D) with N = {self.n_steps} and J·D = {self.n_params}, "
-                f"got {g.shape}"
+                f"basis must have shape (N, J, D) with N = {self.n_steps} and J·D = {self.n_params}, got {g.shape}"
             )
         self.basis = g
         self.n_dofs, self.n_kernels = g.shape[1], g.shape[2]

@@ -16,6 +16,7 @@ cost stalled at 5–30 J*, or diverged).  With the same weights for both, the up
 equal keep their share of Σ and move nothing.  Eigenvalues are bounded below by
 max(``eigenvalue_floor``, ``eigenvalue_floor_relative``·λ_max), as in PI^BB-CMA.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -30,8 +31,9 @@ class Pi2Cma(Pi2):
     variant = "pi2-cma"
     per_step_noise = False
 
-    def __init__(self, *, eigenvalue_floor: float | None = None, eigenvalue_floor_relative: float | None = None,
-                 **kwargs) -> None:
+    def __init__(
+        self, *, eigenvalue_floor: float | None = None, eigenvalue_floor_relative: float | None = None, **kwargs
+    ) -> None:
         super().__init__(**kwargs)
         self.eigenvalue_floor = resolve_floor(eigenvalue_floor, self.lambda_init)
         self.eigenvalue_floor_relative = resolve_relative_floor(eigenvalue_floor_relative)

@@ -6,6 +6,7 @@ within a rollout, reward-weighted averaging, and an exponential decay of the exp
     θ ← θ + Σ_k P_k ε_k                 (= Σ_k P_k θ_k)
     Σ ← γ Σ                             (γ = ``decay``, 0.99 by default)
 """
+
 from __future__ import annotations
 
 import numpy as np

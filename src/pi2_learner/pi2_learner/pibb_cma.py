@@ -8,6 +8,7 @@ matrix adaptation in place of the decay.
     Stulp & Sigaud's PI²-CMA) relative to the largest eigenvalue, a = ``eigenvalue_floor`` an
     absolute guard (1e-9·λ_init); see ``learner.DEFAULT_RELATIVE_FLOOR`` for the measurement.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -20,8 +21,9 @@ __all__ = ["PiBbCma"]
 class PiBbCma(Learner):
     variant = "pibb-cma"
 
-    def __init__(self, *, eigenvalue_floor: float | None = None, eigenvalue_floor_relative: float | None = None,
-                 **kwargs) -> None:
+    def __init__(
+        self, *, eigenvalue_floor: float | None = None, eigenvalue_floor_relative: float | None = None, **kwargs
+    ) -> None:
         super().__init__(**kwargs)
         self.eigenvalue_floor = resolve_floor(eigenvalue_floor, self.lambda_init)
         self.eigenvalue_floor_relative = resolve_relative_floor(eigenvalue_floor_relative)
@@ -31,4 +33,6 @@ class PiBbCma(Learner):
         if not informative:
             return
         self.mean = self.mean + p @ eps
-        self.covariance = floor_eigenvalues((eps * p[:, None]).T @ eps, self.eigenvalue_floor, self.eigenvalue_floor_relative)
+        self.covariance = floor_eigenvalues(
+            (eps * p[:, None]).T @ eps, self.eigenvalue_floor, self.eigenvalue_floor_relative
+        )

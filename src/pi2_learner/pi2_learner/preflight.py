@@ -8,9 +8,11 @@ learner's options by building the learner.  A ``-p`` name the node does not know
 the nearest known one; a params-file name that no node knows likewise (a params file is shared by
 all nodes, so a name of another node is fine).
 """
+
 from __future__ import annotations
 
-from typing import Any, Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
 
 from pi2_recording.recorder_params import RECORDER_PARAMS
 
@@ -31,8 +33,12 @@ NODE_TABLES: dict[tuple[str, str], Mapping[str, ParamSpec]] = {
     ("dmp_executor", "executor"): EXECUTOR_PARAMS,
     ("dmp_executor", "robot_executor"): ROBOT_EXECUTOR_PARAMS,
 }
-TASK_NODES = {("pi2_learner", "learner"), ("pi2_learner", "coordinator"), ("dmp_executor", "executor"),
-              ("dmp_executor", "robot_executor")}
+TASK_NODES = {
+    ("pi2_learner", "learner"),
+    ("pi2_learner", "coordinator"),
+    ("dmp_executor", "executor"),
+    ("dmp_executor", "robot_executor"),
+}
 _ALL_NAMES = {name for table in NODE_TABLES.values() for name in table}
 
 
@@ -51,8 +57,9 @@ def parse_ros_args(ros_args: Sequence[str]) -> tuple[list[str], list[tuple[str, 
     return files, assignments
 
 
-def check_node_args(package: str, executable: str, node: str, ros_args: Sequence[str], *,
-                    user_params: Iterable[str] = ()) -> dict[str, Any]:
+def check_node_args(
+    package: str, executable: str, node: str, ros_args: Sequence[str], *, user_params: Iterable[str] = ()
+) -> dict[str, Any]:
     """Check the parameters node ``node`` (an ``executable`` of ``package``) will get from
     ``ros_args``; ParamError with the node's message.  ``user_params`` are the names given by the
     user with ``-p`` (a learner option the variant does not take is refused among them).  Returns
@@ -78,8 +85,11 @@ def check_node_args(package: str, executable: str, node: str, ros_args: Sequence
         elif name in table:
             values[name] = value
         else:
-            raise ParamError(unknown_message(name, where, list(table) + (
-                ["task.<field>"] if (package, executable) in TASK_NODES else [])))
+            raise ParamError(
+                unknown_message(
+                    name, where, list(table) + (["task.<field>"] if (package, executable) in TASK_NODES else [])
+                )
+            )
     checked = {name: check_value(table[name], v) for name, v in values.items()}
     built = None
     if (package, executable) in TASK_NODES and task:
@@ -115,5 +125,6 @@ def check_nodes(specs: Sequence[Any], user_params: Mapping[str, Iterable[str]] |
     """Check every :class:`~pi2_learner.launcher.NodeSpec` (``user_params``: node name → the names the
     user gave it with ``-p``); ParamError naming the node's parameter, the value and what is allowed."""
     for spec in specs:
-        check_node_args(spec.package, spec.executable, spec.name, spec.ros_args,
-                        user_params=(user_params or {}).get(spec.name, ()))
+        check_node_args(
+            spec.package, spec.executable, spec.name, spec.ros_args, user_params=(user_params or {}).get(spec.name, ())
+        )

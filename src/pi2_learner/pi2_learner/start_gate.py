@@ -6,6 +6,7 @@ to every output topic.  After ``start_timeout`` seconds (0: never) it starts wit
 subscribers that are missing (executors pull their work, so one that comes late only makes the run
 slower), never without the coordinator or a watcher.  While it waits it says so every 5 s.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -35,12 +36,18 @@ class StartGate:
         if (subscribers >= self.expected or late) and coordinators >= 1 and watchers >= self.watchers:
             self.started = True
             if subscribers < self.expected:
-                return StartDecision(True, f"starting with {subscribers}/{self.expected} subscriber(s) of "
-                                           f"'rollouts' after {self.start_timeout:g} s (start_timeout); "
-                                           f"executors that join later pull their work")
+                return StartDecision(
+                    True,
+                    f"starting with {subscribers}/{self.expected} subscriber(s) of "
+                    f"'rollouts' after {self.start_timeout:g} s (start_timeout); "
+                    f"executors that join later pull their work",
+                )
             return StartDecision(True)
         if now - self._reported > WAIT_REPORT:
             self._reported = now
-            return StartDecision(False, f"waiting: {subscribers}/{self.expected} subscriber(s) of 'rollouts', "
-                                        f"{coordinators} coordinator(s), {max(watchers, 0)}/{self.watchers} watcher(s)")
+            return StartDecision(
+                False,
+                f"waiting: {subscribers}/{self.expected} subscriber(s) of 'rollouts', "
+                f"{coordinators} coordinator(s), {max(watchers, 0)}/{self.watchers} watcher(s)",
+            )
         return StartDecision(False)

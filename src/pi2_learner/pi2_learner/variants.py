@@ -4,10 +4,12 @@ Every variant takes the common options (K, λ_init, h, seed, θ_init); ``decay``
 eigenvalue floors are the CMA variants' (PI²-CMA, PI^BB-CMA).  An option given to a variant that
 does not take it is an error naming the options the variant does take (:func:`check_options`).
 """
+
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -18,8 +20,18 @@ from .pi2_cma import Pi2Cma
 from .pibb import PiBb
 from .pibb_cma import PiBbCma
 
-__all__ = ["VARIANTS", "DEFAULT_VARIANT", "DEFAULT_LAMBDA_INIT", "LearnerOption", "LEARNER_OPTIONS",
-           "options_of", "check_options", "variant_options", "task_file_options", "make_learner"]
+__all__ = [
+    "VARIANTS",
+    "DEFAULT_VARIANT",
+    "DEFAULT_LAMBDA_INIT",
+    "LearnerOption",
+    "LEARNER_OPTIONS",
+    "options_of",
+    "check_options",
+    "variant_options",
+    "task_file_options",
+    "make_learner",
+]
 
 VARIANTS: dict[str, type[Learner]] = {
     "pi2": Pi2,
@@ -45,18 +57,30 @@ class LearnerOption:
     variants: tuple[str, ...] = _ALL
 
 
-LEARNER_OPTIONS: dict[str, LearnerOption] = {o.name: o for o in (
-    LearnerOption("n_rollouts", 100, "K rollouts per update (one noiseless)"),
-    LearnerOption("lambda_init", DEFAULT_LAMBDA_INIT, "initial exploration: Σ_init = λ_init·I"),
-    LearnerOption("h", 10.0, "eliteness h of the probabilities exp(−h·normalised cost)"),
-    LearnerOption("decay", 0.99, "pibb: exploration decay Σ ← decay·Σ per update", ("pibb",)),
-    LearnerOption("eigenvalue_floor", None, "pi2-cma, pibb-cma: absolute lower bound of Σ's eigenvalues "
-                  f"(default {DEFAULT_FLOOR:g}·λ_init)", _CMA),
-    LearnerOption("eigenvalue_floor_relative", DEFAULT_RELATIVE_FLOOR, "pi2-cma, pibb-cma: lower bound of Σ's "
-                  "eigenvalues relative to its largest (Stulp & Sigaud; 0: the absolute floor only)", _CMA),
-    LearnerOption("seed", None, "seed of the numpy Generator (same seed, same costs)"),
-    LearnerOption("theta_init", None, "initial mean θ, J·D values (default zeros)"),
-)}
+LEARNER_OPTIONS: dict[str, LearnerOption] = {
+    o.name: o
+    for o in (
+        LearnerOption("n_rollouts", 100, "K rollouts per update (one noiseless)"),
+        LearnerOption("lambda_init", DEFAULT_LAMBDA_INIT, "initial exploration: Σ_init = λ_init·I"),
+        LearnerOption("h", 10.0, "eliteness h of the probabilities exp(−h·normalised cost)"),
+        LearnerOption("decay", 0.99, "pibb: exploration decay Σ ← decay·Σ per update", ("pibb",)),
+        LearnerOption(
+            "eigenvalue_floor",
+            None,
+            f"pi2-cma, pibb-cma: absolute lower bound of Σ's eigenvalues (default {DEFAULT_FLOOR:g}·λ_init)",
+            _CMA,
+        ),
+        LearnerOption(
+            "eigenvalue_floor_relative",
+            DEFAULT_RELATIVE_FLOOR,
+            "pi2-cma, pibb-cma: lower bound of Σ's "
+            "eigenvalues relative to its largest (Stulp & Sigaud; 0: the absolute floor only)",
+            _CMA,
+        ),
+        LearnerOption("seed", None, "seed of the numpy Generator (same seed, same costs)"),
+        LearnerOption("theta_init", None, "initial mean θ, J·D values (default zeros)"),
+    )
+}
 
 
 def _check_variant(variant: str) -> None:
@@ -76,10 +100,12 @@ def check_options(variant: str, options: Mapping[str, Any]) -> dict[str, Any]:
     takes = options_of(variant)
     for name in options:
         if name not in takes:
-            who = (f"is an option of {', '.join(LEARNER_OPTIONS[name].variants)} only"
-                   if name in LEARNER_OPTIONS else "is not a learner option")
-            raise ValueError(f"option {name!r} {who}, not of variant {variant!r}; {variant!r} takes "
-                             f"{', '.join(takes)}")
+            who = (
+                f"is an option of {', '.join(LEARNER_OPTIONS[name].variants)} only"
+                if name in LEARNER_OPTIONS
+                else "is not a learner option"
+            )
+            raise ValueError(f"option {name!r} {who}, not of variant {variant!r}; {variant!r} takes {', '.join(takes)}")
     return dict(options)
 
 

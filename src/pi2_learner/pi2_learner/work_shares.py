@@ -13,6 +13,7 @@ Hummel et al. 1996) keeps the shares
 large while much is left and small at the end, so that all executors finish close together; the
 weights give a faster executor proportionally more.  No ROS here: the coordinator node feeds it.
 """
+
 from __future__ import annotations
 
 import math

@@ -21,12 +21,13 @@ Decoders:
 
 This module imports numpy only (no rclpy), so it works offline (recorders, analysis scripts).
 """
+
 from __future__ import annotations
 
 import functools
 import struct
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence, Union
 
 import numpy as np
 
@@ -52,7 +53,7 @@ __all__ = [
 ENCAPSULATION_HEADER = b"\x00\x01\x00\x00"
 """CDR_LE encapsulation (XCDR1, little-endian), options 0."""
 
-Buffer = Union[bytes, bytearray, memoryview]
+Buffer = bytes | bytearray | memoryview
 
 _U32 = struct.Struct("<I")
 _U32x2 = struct.Struct("<II")
@@ -101,7 +102,7 @@ def _string(buf: bytes, pos: int, field: str) -> tuple[str, int]:
         return "", pos
     if n > len(buf) - pos:
         raise CdrError(f"{field}: string length {n} exceeds the {len(buf) - pos} bytes left")
-    raw = buf[pos:pos + n - 1]
+    raw = buf[pos : pos + n - 1]
     if buf[pos + n - 1] != 0:
         raise CdrError(f"{field}: string is not NUL-terminated")
     if b"\x00" in raw:
@@ -190,9 +191,7 @@ def decode_string(buf: Buffer) -> str:
 # std_msgs/msg/Float64MultiArray
 
 
-def encode_float64_multiarray(
-    dims: Sequence[tuple[str, int, int]], data: np.ndarray, data_offset: int = 0
-) -> bytes:
+def encode_float64_multiarray(dims: Sequence[tuple[str, int, int]], data: np.ndarray, data_offset: int = 0) -> bytes:
     """std_msgs/msg/Float64MultiArray.
 
     Layout: ``uint32 n_dims``, then per dim ``string label, uint32 size, uint32 stride``; ``uint32
@@ -313,8 +312,7 @@ class _Layout:
         ends = start + np.cumsum(sizes)
         starts = ends - sizes
         self.end = int(ends[-1])
-        len_idx = [(starts + np.where(is0, tmpl[0][0][k], tmpl[4][0][k])) >> 2
-                   for k in range(len(lens))]
+        len_idx = [(starts + np.where(is0, tmpl[0][0][k], tmpl[4][0][k])) >> 2 for k in range(len(lens))]
         self.len_idx = np.concatenate(len_idx)
         self.len_val = np.repeat(np.asarray(lens, dtype=np.uint32), n)
         nz = [k for k, m in enumerate(lens) if m]
@@ -328,8 +326,14 @@ class _Layout:
             else:
                 self.data_idx.append(None)
         self.dur_idx = (starts + np.where(is0, tmpl[0][2], tmpl[4][2])) >> 2
-        for arr in (self.len_idx, self.len_val, self.len_idx_nz, self.len_val_nz, self.dur_idx,
-                    *[d for d in self.data_idx if d is not None]):
+        for arr in (
+            self.len_idx,
+            self.len_val,
+            self.len_idx_nz,
+            self.len_val_nz,
+            self.dur_idx,
+            *[d for d in self.data_idx if d is not None],
+        ):
             arr.flags.writeable = False
 
 
@@ -379,8 +383,7 @@ def encode_joint_trajectory(
     times = _f64_array(times, "times", 1)
     n = times.shape[0]
     arrays = []
-    for name, a in (("positions", positions), ("velocities", velocities),
-                    ("accelerations", accelerations)):
+    for name, a in (("positions", positions), ("velocities", velocities), ("accelerations", accelerations)):
         if a is None:
             a = np.empty((n, 0))
         a = _f64_array(a, name, 2)
@@ -436,7 +439,8 @@ def _decode_points_general(buf: bytes, pos: int, n: int):
             bad = next(i for i, a in enumerate(cols[k]) if a.size != cols[k][0].size)
             raise CdrError(
                 f"points have different {fields[k]} lengths (points[0] has {cols[k][0].size}, "
-                f"points[{bad}] has {cols[k][bad].size})")
+                f"points[{bad}] has {cols[k][bad].size})"
+            )
         out.append(np.stack(cols[k]) if n else np.empty((0, 0)))
     return ns, out
 
@@ -501,8 +505,7 @@ def _decode_points_fast(buf: bytes, pos: int, n: int):
         if m:
             p += (-(p - 4)) & 7
             if 8 * m > len(buf) - p:
-                raise CdrError(f"points[0].{f}: {m} doubles exceed the "
-                               f"{max(len(buf) - p, 0)} bytes left")
+                raise CdrError(f"points[0].{f}: {m} doubles exceed the {max(len(buf) - p, 0)} bytes left")
             p += 8 * m
     body_len = len(buf) - 4
     # Body offset of the first point (after aligning to 4 for its first length field).
@@ -552,8 +555,9 @@ def _w_f64_seq(out: bytearray, values: np.ndarray, field: str) -> None:
         out += values.astype(_F64).tobytes()
 
 
-def encode_joint_state(*, stamp_ns: int, names: Sequence[str], positions, velocities=None, efforts=None,
-                       frame_id: str = "") -> bytes:
+def encode_joint_state(
+    *, stamp_ns: int, names: Sequence[str], positions, velocities=None, efforts=None, frame_id: str = ""
+) -> bytes:
     """sensor_msgs/msg/JointState: ``header``, ``string[] name``, ``float64[] position, velocity,
     effort`` (None: an empty sequence)."""
     stamp_ns = _int(stamp_ns, "stamp_ns")
@@ -595,8 +599,14 @@ def decode_joint_state(buf: Buffer) -> JointStateData:
             arrays.append(a)
     except CdrError as exc:
         raise CdrError(f"JointState: {exc}") from None
-    return JointStateData(stamp_ns=sec * _NS + nsec, frame_id=frame_id, names=tuple(names),
-                          positions=arrays[0], velocities=arrays[1], efforts=arrays[2])
+    return JointStateData(
+        stamp_ns=sec * _NS + nsec,
+        frame_id=frame_id,
+        names=tuple(names),
+        positions=arrays[0],
+        velocities=arrays[1],
+        efforts=arrays[2],
+    )
 
 
 def encode_clock(stamp_ns: int) -> bytes:
@@ -625,8 +635,14 @@ class JointStateEncoder:
     def __init__(self, names: Sequence[str], frame_id: str = "") -> None:
         n = len(names)
         self.n = n
-        template = encode_joint_state(stamp_ns=0, names=names, positions=np.zeros(n), velocities=np.zeros(n),
-                                      efforts=np.zeros(n), frame_id=frame_id)
+        template = encode_joint_state(
+            stamp_ns=0,
+            names=names,
+            positions=np.zeros(n),
+            velocities=np.zeros(n),
+            efforts=np.zeros(n),
+            frame_id=frame_id,
+        )
         self._buf = bytearray(template)
         # locate the three sequences from the end: each is u32 count, pad to 8, n doubles
         offs, pos = [], 4 + 8
@@ -646,7 +662,7 @@ class JointStateEncoder:
         sec, nsec = divmod(int(stamp_ns), _NS)
         _I32U32.pack_into(self._buf, 4, sec, nsec)
         for off, a in zip(self._offsets, (positions, velocities, efforts)):
-            self._view[off:off + 8 * self.n] = np.asarray(a, dtype=_F64).view(np.uint8)
+            self._view[off : off + 8 * self.n] = np.asarray(a, dtype=_F64).view(np.uint8)
         return bytes(self._buf)
 
 
@@ -662,14 +678,26 @@ class JointStateDecoder:
     def decode(self, buf: Buffer) -> JointStateData:
         buf = _as_bytes(buf)
         lay = self._layout
-        if lay is not None and len(buf) == lay[0] and buf[12:lay[1]] == self._key and all(
-                _U32.unpack_from(buf, p)[0] == k for p, k in zip(lay[6], lay[5])):
+        if (
+            lay is not None
+            and len(buf) == lay[0]
+            and buf[12 : lay[1]] == self._key
+            and all(_U32.unpack_from(buf, p)[0] == k for p, k in zip(lay[6], lay[5]))
+        ):
             _, _, frame_id, names, offs, counts, _ = lay
             sec, nsec = _I32U32.unpack_from(buf, 4)
-            arrays = [np.frombuffer(buf, dtype=_F64, count=k, offset=o).astype(np.float64) if k else np.empty(0)
-                      for o, k in zip(offs, counts)]
-            return JointStateData(stamp_ns=sec * _NS + nsec, frame_id=frame_id, names=names,
-                                  positions=arrays[0], velocities=arrays[1], efforts=arrays[2])
+            arrays = [
+                np.frombuffer(buf, dtype=_F64, count=k, offset=o).astype(np.float64) if k else np.empty(0)
+                for o, k in zip(offs, counts)
+            ]
+            return JointStateData(
+                stamp_ns=sec * _NS + nsec,
+                frame_id=frame_id,
+                names=names,
+                positions=arrays[0],
+                velocities=arrays[1],
+                efforts=arrays[2],
+            )
         d = decode_joint_state(buf)
         # remember where the arrays are (the names decide every offset after the stamp)
         pos = 4 + 8
@@ -688,6 +716,6 @@ class JointStateDecoder:
             offs.append(pos)
             counts.append(cnt)
             pos += 8 * cnt
-        self._key = buf[12:first + 4]  # frame_id, names and the position count
+        self._key = buf[12 : first + 4]  # frame_id, names and the position count
         self._layout = (len(buf), first + 4, d.frame_id, d.names, offs, counts, count_at)
         return d

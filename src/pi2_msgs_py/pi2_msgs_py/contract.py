@@ -44,13 +44,15 @@ Every ``encode_*`` validates its input and every ``decode_*`` validates the byte
 :class:`MessageError` (a ``ValueError``) saying what is wrong, including malformed CDR. Decoded
 arrays are fresh writable float64 copies. No rclpy import: usable offline.
 """
+
 from __future__ import annotations
 
 import json
 import math
 import re
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping, Optional, Sequence, TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -138,8 +140,10 @@ def parse_id(text: str) -> tuple[str, int, int]:
     """Inverse of :func:`format_id`: ``(run, iteration, rollout)``; MessageError if malformed."""
     m = _ID_RE.match(text) if isinstance(text, str) else None
     if m is None:
-        raise MessageError(f"id {text!r} is not '<run>/<iteration>/<rollout>' "
-                           "(run 1-64 chars of [A-Za-z0-9_-], canonical non-negative integers)")
+        raise MessageError(
+            f"id {text!r} is not '<run>/<iteration>/<rollout>' "
+            "(run 1-64 chars of [A-Za-z0-9_-], canonical non-negative integers)"
+        )
     iteration, rollout = int(m.group(2)), int(m.group(3))
     if iteration >= _INDEX_LIMIT or rollout >= _INDEX_LIMIT:
         raise MessageError(f"id {text!r}: iteration and rollout must be below 2**31")
@@ -176,11 +180,10 @@ def _array(value: object, what: str, ndims: Sequence[int]) -> np.ndarray:
 def _finite(arr: np.ndarray, what: str) -> None:
     if not np.isfinite(arr).all():
         bad = np.argwhere(~np.isfinite(arr))[0]
-        raise MessageError(f"{what}: non-finite value {arr[tuple(bad)]} "
-                           f"at index {tuple(int(i) for i in bad)}")
+        raise MessageError(f"{what}: non-finite value {arr[tuple(bad)]} at index {tuple(int(i) for i in bad)}")
 
 
-def _multiarray(topic: str, buf: object, labels: Sequence[Optional[str]]):
+def _multiarray(topic: str, buf: object, labels: Sequence[str | None]):
     """Decode and check labels (None after dim[0]: any), strides, data length, finiteness.
     Returns (id parts, sizes, labels, data)."""
     dims, data_offset, data = _decoding(topic, cdr.decode_float64_multiarray, buf)
@@ -201,8 +204,10 @@ def _multiarray(topic: str, buf: object, labels: Sequence[Optional[str]]):
     for i in range(len(dims) - 1, -1, -1):
         stride *= dims[i][1]
         if dims[i][2] != stride:
-            raise MessageError(f"{topic}: layout.dim[{i}].stride is {dims[i][2]}, expected {stride} "
-                               "(product of the sizes of this and the following dims)")
+            raise MessageError(
+                f"{topic}: layout.dim[{i}].stride is {dims[i][2]}, expected {stride} "
+                "(product of the sizes of this and the following dims)"
+            )
     if data.size != stride:
         raise MessageError(f"{topic}: {data.size} data values, layout says {stride}")
     _finite(data, f"{topic}: data")
@@ -215,7 +220,7 @@ def _whole_iteration(topic: str, ident: tuple[str, int, int]) -> tuple[str, int]
     return ident[0], ident[1]
 
 
-def _expect(topic: str, what: str, got: int, want: Optional[int]) -> None:
+def _expect(topic: str, what: str, got: int, want: int | None) -> None:
     if want is not None and got != want:
         raise MessageError(f"{topic}: {what} is {got}, expected {want}")
 
@@ -254,12 +259,10 @@ def encode_rollouts(*, run: str, iteration: int, samples: np.ndarray) -> bytes:
     arr = _array(samples, "rollouts: samples", (2, 3))
     k, p = arr.shape[0], arr.shape[-1]
     s = arr.shape[1] if arr.ndim == 3 else 1
-    return cdr.encode_float64_multiarray(
-        [(ident, k, k * s * p), ("step", s, s * p), ("theta", p, p)], arr)
+    return cdr.encode_float64_multiarray([(ident, k, k * s * p), ("step", s, s * p), ("theta", p, p)], arr)
 
 
-def decode_rollouts(buf: bytes, *, n_params: Optional[int] = None,
-                    n_steps: Optional[int] = None) -> Rollouts:
+def decode_rollouts(buf: bytes, *, n_params: int | None = None, n_steps: int | None = None) -> Rollouts:
     """Inverse of :func:`encode_rollouts`; optionally checks P == n_params and S in {1, n_steps}."""
     t = "rollouts"
     ident, (k, s, p), _, data = _multiarray(t, buf, (None, "step", "theta"))
@@ -303,7 +306,7 @@ def encode_costs(*, run: str, iteration: int, first: int, costs: np.ndarray) -> 
     return _encode_cost_matrix("rollout_costs", run, iteration, first, costs)
 
 
-def decode_costs(buf: bytes, *, n_steps: Optional[int] = None) -> CostChunk:
+def decode_costs(buf: bytes, *, n_steps: int | None = None) -> CostChunk:
     """Inverse of :func:`encode_costs`; optionally checks N == n_steps."""
     t = "rollout_costs"
     (run, iteration, first), (n, steps), _, data = _multiarray(t, buf, (None, "step"))
@@ -327,8 +330,7 @@ def encode_iteration_costs(*, run: str, iteration: int, costs: np.ndarray) -> by
     return _encode_cost_matrix("iteration_costs", run, iteration, 0, costs)
 
 
-def decode_iteration_costs(buf: bytes, *, n_rollouts: Optional[int] = None,
-                           n_steps: Optional[int] = None) -> IterationCosts:
+def decode_iteration_costs(buf: bytes, *, n_rollouts: int | None = None, n_steps: int | None = None) -> IterationCosts:
     """Inverse of :func:`encode_iteration_costs`; optionally checks K and N."""
     t = "iteration_costs"
     ident, (k, steps), _, data = _multiarray(t, buf, (None, "step"))
@@ -394,11 +396,10 @@ def encode_rollout_request(*, run: str, iteration: int, executor: str, rollouts:
     ident = format_id(run, iteration, 0)
     who = _check_run(executor, f"{t}: executor")
     idx = _indices_in(t, rollouts)
-    return cdr.encode_float64_multiarray([(ident, len(idx), len(idx)), (who, 1, 1)],
-                                         np.asarray(idx, dtype=np.float64))
+    return cdr.encode_float64_multiarray([(ident, len(idx), len(idx)), (who, 1, 1)], np.asarray(idx, dtype=np.float64))
 
 
-def decode_rollout_request(buf: bytes, *, n_rollouts: Optional[int] = None) -> RolloutRequest:
+def decode_rollout_request(buf: bytes, *, n_rollouts: int | None = None) -> RolloutRequest:
     """Inverse of :func:`encode_rollout_request`; optionally checks every index < n_rollouts."""
     t = "rollout_requests"
     ident, _, labels, data = _multiarray(t, buf, (None, None))
@@ -481,15 +482,26 @@ def _check_trajectory_arrays(t: str, j: int, times: np.ndarray, arrays: dict) ->
     for name, a in arrays.items():
         allowed = [(n, j)] if name == "positions" else [(n, j), (n, 0)]
         if a.shape not in allowed:
-            raise MessageError(f"{t}: {name} has shape {a.shape}, expected "
-                               + " or ".join(str(s) for s in allowed) + f" ({j} joint names)")
+            raise MessageError(
+                f"{t}: {name} has shape {a.shape}, expected "
+                + " or ".join(str(s) for s in allowed)
+                + f" ({j} joint names)"
+            )
         _finite(a, f"{t}: {name}")
 
 
-def encode_trajectory(*, run: str, iteration: int, rollout: int, stamp_ns: int,
-                      joint_names: Sequence[str], times: np.ndarray, positions: np.ndarray,
-                      velocities: Optional[np.ndarray] = None,
-                      accelerations: Optional[np.ndarray] = None) -> bytes:
+def encode_trajectory(
+    *,
+    run: str,
+    iteration: int,
+    rollout: int,
+    stamp_ns: int,
+    joint_names: Sequence[str],
+    times: np.ndarray,
+    positions: np.ndarray,
+    velocities: np.ndarray | None = None,
+    accelerations: np.ndarray | None = None,
+) -> bytes:
     """JointTrajectory with frame_id = id(run, iteration, rollout), stamp = stamp_ns (>= 0).
 
     times (N,) seconds, strictly increasing from >= 0 (also after rounding to ns); positions (N, J)
@@ -502,8 +514,7 @@ def encode_trajectory(*, run: str, iteration: int, rollout: int, stamp_ns: int,
     times_a = _array_any(times, f"{t}: times", 1)
     arrays = {"positions": _array_any(positions, f"{t}: positions", 2)}
     for name, a in (("velocities", velocities), ("accelerations", accelerations)):
-        arrays[name] = (np.empty((times_a.shape[0], 0)) if a is None
-                        else _array_any(a, f"{t}: {name}", 2))
+        arrays[name] = np.empty((times_a.shape[0], 0)) if a is None else _array_any(a, f"{t}: {name}", 2)
     _check_trajectory_arrays(t, len(names), times_a, arrays)
     if times_a[-1] >= 2**31:
         raise MessageError(f"{t}: times[-1] = {times_a[-1]} s does not fit a Duration")
@@ -511,10 +522,14 @@ def encode_trajectory(*, run: str, iteration: int, rollout: int, stamp_ns: int,
     if times_a.shape[0] > 1 and not (ns[1:] > ns[:-1]).all():
         raise MessageError(f"{t}: times are closer than 1 ns (not strictly increasing once rounded)")
     return cdr.encode_joint_trajectory(
-        stamp_ns=stamp, frame_id=ident, joint_names=names, times=times_a,
+        stamp_ns=stamp,
+        frame_id=ident,
+        joint_names=names,
+        times=times_a,
         positions=arrays["positions"],
         velocities=arrays["velocities"] if arrays["velocities"].shape[1] else None,
-        accelerations=arrays["accelerations"] if arrays["accelerations"].shape[1] else None)
+        accelerations=arrays["accelerations"] if arrays["accelerations"].shape[1] else None,
+    )
 
 
 def _stamp(t: str, stamp_ns: object) -> int:
@@ -539,7 +554,7 @@ def _array_any(value: object, what: str, ndim: int) -> np.ndarray:
     return arr
 
 
-def decode_trajectory(buf: bytes, *, n_joints: Optional[int] = None) -> Trajectory:
+def decode_trajectory(buf: bytes, *, n_joints: int | None = None) -> Trajectory:
     """Inverse of :func:`encode_trajectory`; optionally checks J == n_joints."""
     t = "trajectory"
     d = _decoding(t, cdr.decode_joint_trajectory, buf)
@@ -551,12 +566,19 @@ def decode_trajectory(buf: bytes, *, n_joints: Optional[int] = None) -> Trajecto
         raise MessageError(f"{t}: header.stamp is negative ({d.stamp_ns} ns)")
     names = _check_names(t, d.joint_names)
     _expect(t, "number of joints", len(names), n_joints)
-    arrays = {"positions": d.positions, "velocities": d.velocities,
-              "accelerations": d.accelerations}
+    arrays = {"positions": d.positions, "velocities": d.velocities, "accelerations": d.accelerations}
     _check_trajectory_arrays(t, len(names), d.times, arrays)
-    return Trajectory(run=run, iteration=iteration, rollout=rollout, stamp_ns=d.stamp_ns,
-                      joint_names=names, times=d.times, positions=d.positions,
-                      velocities=d.velocities, accelerations=d.accelerations)
+    return Trajectory(
+        run=run,
+        iteration=iteration,
+        rollout=rollout,
+        stamp_ns=d.stamp_ns,
+        joint_names=names,
+        times=d.times,
+        positions=d.positions,
+        velocities=d.velocities,
+        accelerations=d.accelerations,
+    )
 
 
 # --------------------------------------------------------------------------------------------------
@@ -610,14 +632,16 @@ class Progress:
     best_cost: float
 
 
-def encode_progress(*, run: str, iteration: int, cost: float, exploration: float,
-                    best_cost: float) -> bytes:
+def encode_progress(*, run: str, iteration: int, cost: float, exploration: float, best_cost: float) -> bytes:
     """Float64MultiArray: dims [(id(run, iteration, 0), 1, 3), ("value", 3, 3)],
     data [cost, exploration, best_cost]."""
     t = "progress"
     ident = format_id(run, iteration, 0)
-    values = [_scalar(cost, f"{t}: cost"), _scalar(exploration, f"{t}: exploration"),
-              _scalar(best_cost, f"{t}: best_cost")]
+    values = [
+        _scalar(cost, f"{t}: cost"),
+        _scalar(exploration, f"{t}: exploration"),
+        _scalar(best_cost, f"{t}: best_cost"),
+    ]
     if values[1] < 0:
         raise MessageError(f"{t}: exploration = {values[1]} is negative")
     return cdr.encode_float64_multiarray([(ident, 1, 3), ("value", 3, 3)], np.array(values))
@@ -632,8 +656,9 @@ def decode_progress(buf: bytes) -> Progress:
         raise MessageError(f"{t}: layout sizes are {sizes}, expected [1, 3]")
     if data[1] < 0:
         raise MessageError(f"{t}: exploration = {data[1]} is negative")
-    return Progress(run=run, iteration=iteration, cost=float(data[0]),
-                    exploration=float(data[1]), best_cost=float(data[2]))
+    return Progress(
+        run=run, iteration=iteration, cost=float(data[0]), exploration=float(data[1]), best_cost=float(data[2])
+    )
 
 
 # --------------------------------------------------------------------------------------------------
@@ -688,8 +713,14 @@ def decode_status(buf: bytes) -> dict:
 JointState = cdr.JointStateData
 
 
-def encode_joint_state(*, stamp_ns: int, names: Sequence[str], positions: np.ndarray,
-                       velocities: Optional[np.ndarray] = None, efforts: Optional[np.ndarray] = None) -> bytes:
+def encode_joint_state(
+    *,
+    stamp_ns: int,
+    names: Sequence[str],
+    positions: np.ndarray,
+    velocities: np.ndarray | None = None,
+    efforts: np.ndarray | None = None,
+) -> bytes:
     """sensor_msgs/JointState: J unique names, positions (J), velocities / efforts (J) or None."""
     t = "joint_states"
     stamp = _stamp(t, stamp_ns)
@@ -701,8 +732,9 @@ def encode_joint_state(*, stamp_ns: int, names: Sequence[str], positions: np.nda
         if a.size not in ((len(names),) if what == "positions" else (0, len(names))):
             raise MessageError(f"{t}: {what} has {a.size} values for {len(names)} joints")
         _finite(a, f"{t}: {what}")
-    return cdr.encode_joint_state(stamp_ns=stamp, names=names, positions=arrays[0],
-                                  velocities=arrays[1], efforts=arrays[2])
+    return cdr.encode_joint_state(
+        stamp_ns=stamp, names=names, positions=arrays[0], velocities=arrays[1], efforts=arrays[2]
+    )
 
 
 class JointStateReader:

@@ -7,18 +7,30 @@ inclusive range ``low``/``high``, ``low_open`` for "> low", or ``choices``).  Va
 gives them: ``-p name:=value`` is read as YAML (``5`` an integer, ``5.0`` a double, ``[1, 2]`` a
 list), and an integer is accepted for a double parameter (``-p lambda_init:=100``).
 """
+
 from __future__ import annotations
 
 import difflib
 import math
 import re
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
-__all__ = ["ParamSpec", "ParamError", "check_value", "parse_value", "parse_assignment", "nearest", "unknown_message",
-           "read_params_files", "TYPES", "RUN_ID_PATTERN",
-           "RUN_ID_TEXT"]
+__all__ = [
+    "ParamSpec",
+    "ParamError",
+    "check_value",
+    "parse_value",
+    "parse_assignment",
+    "nearest",
+    "unknown_message",
+    "read_params_files",
+    "TYPES",
+    "RUN_ID_PATTERN",
+    "RUN_ID_TEXT",
+]
 
 RUN_ID_PATTERN = r"[A-Za-z0-9_-]{0,64}"  # run and executor ids (contract.py's, or empty for the default)
 RUN_ID_TEXT = "1-64 characters of [A-Za-z0-9_-] (or empty: the default)"
@@ -53,8 +65,14 @@ class ParamSpec:
             return f"one of {', '.join(self.choices)}"
         if self.pattern:
             return self.pattern_text or f"a string matching {self.pattern}"
-        what = {"bool": "true or false", "integer": "an integer", "double": "a number", "string": "a string",
-                "double_array": "a list of numbers", "string_array": "a list of strings"}[self.type]
+        what = {
+            "bool": "true or false",
+            "integer": "an integer",
+            "double": "a number",
+            "string": "a string",
+            "double_array": "a list of numbers",
+            "string_array": "a list of strings",
+        }[self.type]
         if self.type not in ("integer", "double"):
             return what
         lo, hi, big = self.low, self.high, 1e15

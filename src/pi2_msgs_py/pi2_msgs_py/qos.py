@@ -8,27 +8,31 @@
 
 These objects are shared: copy them (``QoSProfile(**...)``) rather than mutating them.
 """
+
 from __future__ import annotations
 
-from typing import Union
-
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,
-                       ReliabilityPolicy)
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from .topics import Topic
 
 __all__ = ["LATCHED", "WORK", "PROFILES", "qos_for"]
 
 LATCHED = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1,
-    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 WORK = QoSProfile(
-    history=HistoryPolicy.KEEP_ALL, depth=1,
-    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+    history=HistoryPolicy.KEEP_ALL,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 
 PROFILES: dict[str, QoSProfile] = {"LATCHED": LATCHED, "WORK": WORK}
 
 
-def qos_for(topic: Union[Topic, str]) -> QoSProfile:
+def qos_for(topic: Topic | str) -> QoSProfile:
     """The profile of a :class:`~pi2_msgs_py.topics.Topic` (or a profile name)."""
     return PROFILES[topic.qos if isinstance(topic, Topic) else topic]

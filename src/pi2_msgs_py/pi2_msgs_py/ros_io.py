@@ -6,6 +6,7 @@ Every topic is published as pre-serialized CDR bytes and subscribed ``raw=True``
 (:mod:`pi2_msgs_py.contract`) encodes and decodes with numpy, which is about 50 times cheaper
 than building rclpy message objects (measured: 20–40 µs against 1–2 ms per message).
 """
+
 from __future__ import annotations
 
 import importlib
@@ -15,26 +16,40 @@ import signal
 import sys
 import time
 from collections import Counter
-from typing import Any, Callable, Mapping, Protocol, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, Protocol
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.signals import SignalHandlerOptions
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.duration import Duration
 from rclpy.qos import HistoryPolicy, QoSProfile
+from rclpy.signals import SignalHandlerOptions
 
 from .contract import MessageError
 from .params import ParamError, ParamSpec, check_value, parse_assignment
 from .qos import qos_for
 from .topics import Topic
 
-__all__ = ["message_class", "publisher", "LatchedPublisher", "flush", "subscription", "declare", "declare_spec",
-           "declare_table", "command_line_parameters", "DropCounter", "run_node", "NodeHooks", "hooks_of",
-           "StartupError"]
+__all__ = [
+    "message_class",
+    "publisher",
+    "LatchedPublisher",
+    "flush",
+    "subscription",
+    "declare",
+    "declare_spec",
+    "declare_table",
+    "command_line_parameters",
+    "DropCounter",
+    "run_node",
+    "NodeHooks",
+    "hooks_of",
+    "StartupError",
+]
 
 
 class StartupError(ValueError):
@@ -104,26 +119,40 @@ def subscription(node: Node, topic: Topic, callback: Callable[[bytes], None], *,
     """
     qos = qos_for(topic)
     if keep_all:
-        qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1, reliability=qos.reliability,
-                         durability=qos.durability)
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_ALL, depth=1, reliability=qos.reliability, durability=qos.durability
+        )
     return node.create_subscription(message_class(topic.type_name), topic.name, callback, qos, raw=True)
 
 
-_ROS_TYPES = {"bool": Parameter.Type.BOOL, "integer": Parameter.Type.INTEGER, "double": Parameter.Type.DOUBLE,
-              "string": Parameter.Type.STRING, "double_array": Parameter.Type.DOUBLE_ARRAY,
-              "string_array": Parameter.Type.STRING_ARRAY}
+_ROS_TYPES = {
+    "bool": Parameter.Type.BOOL,
+    "integer": Parameter.Type.INTEGER,
+    "double": Parameter.Type.DOUBLE,
+    "string": Parameter.Type.STRING,
+    "double_array": Parameter.Type.DOUBLE_ARRAY,
+    "string_array": Parameter.Type.STRING_ARRAY,
+}
 _SPEC_TYPES = {bool: "bool", int: "integer", float: "double", str: "string"}
 
 
 def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
     d = ParameterDescriptor(description=spec.description, read_only=True)
     if spec.type == "integer" and (spec.low is not None or spec.high is not None):
-        d.integer_range = [IntegerRange(from_value=int(spec.low if spec.low is not None else -2**63),
-                                        to_value=int(spec.high if spec.high is not None else 2**63 - 1), step=0)]
+        d.integer_range = [
+            IntegerRange(
+                from_value=int(spec.low if spec.low is not None else -(2**63)),
+                to_value=int(spec.high if spec.high is not None else 2**63 - 1),
+                step=0,
+            )
+        ]
     elif spec.type == "double" and (spec.low is not None or spec.high is not None):
         low = -1e308 if spec.low is None else math.nextafter(spec.low, math.inf) if spec.low_open else spec.low
-        d.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(
-            spec.high if spec.high is not None else 1e308), step=0.0)]
+        d.floating_point_range = [
+            FloatingPointRange(
+                from_value=float(low), to_value=float(spec.high if spec.high is not None else 1e308), step=0.0
+            )
+        ]
     if spec.choices or spec.low is not None or spec.high is not None:
         d.additional_constraints = spec.allowed()
     return d
@@ -158,9 +187,17 @@ def declare_table(node: Node, table: Mapping[str, ParamSpec]) -> dict[str, Any]:
     return {name: declare_spec(node, spec) for name, spec in table.items()}
 
 
-def declare(node: Node, name: str, default: Any, description: str, *,
-            low: float | None = None, high: float | None = None,
-            choices: Sequence[str] | None = None, type_: Parameter.Type | None = None) -> Any:
+def declare(
+    node: Node,
+    name: str,
+    default: Any,
+    description: str,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    choices: Sequence[str] | None = None,
+    type_: Parameter.Type | None = None,
+) -> Any:
     """Declare one read-only parameter (see :func:`declare_spec`) and return its value.
 
     ``low``/``high`` are inclusive; ``choices`` a list of allowed strings.  ``default=None`` with
@@ -174,8 +211,9 @@ def declare(node: Node, name: str, default: Any, description: str, *,
         kind = "string_array" if default and all(isinstance(v, str) for v in default) else "double_array"
     else:
         kind = _SPEC_TYPES[type(default)]
-    return declare_spec(node, ParamSpec(name, kind, default, description, low, high,
-                                        choices=tuple(choices) if choices else None))
+    return declare_spec(
+        node, ParamSpec(name, kind, default, description, low, high, choices=tuple(choices) if choices else None)
+    )
 
 
 _COMMAND_LINE: list[str] = []
@@ -219,7 +257,9 @@ class DropCounter:
         self.counts[(topic, reason)] += 1
         self._node.get_logger().warning(
             f"dropped a message on {topic!r} ({reason}{': ' + detail if detail else ''}); "
-            f"{self.counts[(topic, reason)]} so far", throttle_duration_sec=self._period)
+            f"{self.counts[(topic, reason)]} so far",
+            throttle_duration_sec=self._period,
+        )
 
     @property
     def total(self) -> int:
@@ -276,10 +316,13 @@ class NodeHooks(Protocol):
 
 def hooks_of(node: Node) -> dict[str, Any]:
     """The node's :class:`NodeHooks`, with their defaults where it has none."""
-    return {"finished": bool(getattr(node, "finished", False)), "exit_code": int(getattr(node, "exit_code", 0)),
-            "linger_after_stop": float(getattr(node, "linger_after_stop", 0.0)),
-            "last_activity": float(getattr(node, "last_activity", 0.0)),
-            "on_shutdown": getattr(node, "on_shutdown", None)}
+    return {
+        "finished": bool(getattr(node, "finished", False)),
+        "exit_code": int(getattr(node, "exit_code", 0)),
+        "linger_after_stop": float(getattr(node, "linger_after_stop", 0.0)),
+        "last_activity": float(getattr(node, "last_activity", 0.0)),
+        "on_shutdown": getattr(node, "on_shutdown", None),
+    }
 
 
 EXIT_REFUSED, EXIT_FAILED = 2, 1

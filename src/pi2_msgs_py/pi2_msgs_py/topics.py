@@ -7,6 +7,7 @@ payload layouts are fixed in :mod:`pi2_msgs_py.contract`. ``qos`` names a profil
 reliable, volatile, keep all). Publishers send pre-serialized CDR bytes; subscribers use
 ``raw=True``.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -69,60 +70,141 @@ class Topic:
 
 
 ROLLOUTS = Topic(
-    "rollouts", FLOAT64_MULTIARRAY, "LATCHED",
+    "rollouts",
+    FLOAT64_MULTIARRAY,
+    "LATCHED",
     "All K parameter samples of one iteration (constant (K, P) or per-step (K, N, P)).",
-    "learner", ("executor", "coordinator", "recorder"), "encode_rollouts", "decode_rollouts")
+    "learner",
+    ("executor", "coordinator", "recorder"),
+    "encode_rollouts",
+    "decode_rollouts",
+)
 ROLLOUT_COSTS = Topic(
-    "rollout_costs", FLOAT64_MULTIARRAY, "WORK",
+    "rollout_costs",
+    FLOAT64_MULTIARRAY,
+    "WORK",
     "Per-step costs (n, N) of a contiguous chunk of rollouts first..first+n-1.",
-    "executor", ("coordinator", "recorder"), "encode_costs", "decode_costs")
+    "executor",
+    ("coordinator", "recorder"),
+    "encode_costs",
+    "decode_costs",
+)
 ROLLOUT_TRAJECTORIES = Topic(
-    "rollout_trajectories", JOINT_TRAJECTORY, "WORK",
+    "rollout_trajectories",
+    JOINT_TRAJECTORY,
+    "WORK",
     "Every rollout's trajectory (executor parameter publish_trajectories); frame_id is the rollout id.",
-    "executor", ("recorder", "any"), "encode_trajectory", "decode_trajectory")
+    "executor",
+    ("recorder", "any"),
+    "encode_trajectory",
+    "decode_trajectory",
+)
 NOISELESS_TRAJECTORY = Topic(
-    "noiseless_trajectory", JOINT_TRAJECTORY, "WORK",
+    "noiseless_trajectory",
+    JOINT_TRAJECTORY,
+    "WORK",
     "The noiseless rollout's (rollout 0's) trajectory of every iteration; frame_id is its id.",
-    "executor", ("coordinator", "recorder"), "encode_trajectory", "decode_trajectory")
+    "executor",
+    ("coordinator", "recorder"),
+    "encode_trajectory",
+    "decode_trajectory",
+)
 ROLLOUT_REQUESTS = Topic(
-    "rollout_requests", FLOAT64_MULTIARRAY, "WORK",
+    "rollout_requests",
+    FLOAT64_MULTIARRAY,
+    "WORK",
     "Rollouts of an iteration that one executor (dim[1].label) is to compute: its next share, or a retry.",
-    "coordinator", ("executor", "recorder"), "encode_rollout_request", "decode_rollout_request")
+    "coordinator",
+    ("executor", "recorder"),
+    "encode_rollout_request",
+    "decode_rollout_request",
+)
 EXECUTOR_READY = Topic(
-    "executor_ready", FLOAT64_MULTIARRAY, "WORK",
+    "executor_ready",
+    FLOAT64_MULTIARRAY,
+    "WORK",
     "An executor (dim[1].label) is free for work in an iteration: [rollouts wanted, 0 = any number].",
-    "executor", ("coordinator", "recorder"), "encode_executor_ready", "decode_executor_ready")
+    "executor",
+    ("coordinator", "recorder"),
+    "encode_executor_ready",
+    "decode_executor_ready",
+)
 ITERATION_COSTS = Topic(
-    "iteration_costs", FLOAT64_MULTIARRAY, "WORK",
+    "iteration_costs",
+    FLOAT64_MULTIARRAY,
+    "WORK",
     "The closed iteration's K x N per-step cost matrix.",
-    "coordinator", ("learner", "recorder"), "encode_iteration_costs", "decode_iteration_costs")
+    "coordinator",
+    ("learner", "recorder"),
+    "encode_iteration_costs",
+    "decode_iteration_costs",
+)
 LEARNED_TRAJECTORY = Topic(
-    "learned_trajectory", JOINT_TRAJECTORY, "LATCHED",
+    "learned_trajectory",
+    JOINT_TRAJECTORY,
+    "LATCHED",
     "Trajectory of the current mean (the noiseless rollout).",
-    "coordinator", ("recorder", "any"), "encode_trajectory", "decode_trajectory")
+    "coordinator",
+    ("recorder", "any"),
+    "encode_trajectory",
+    "decode_trajectory",
+)
 LEARNED_COST = Topic(
-    "learned_cost", FLOAT64_MULTIARRAY, "LATCHED",
+    "learned_cost",
+    FLOAT64_MULTIARRAY,
+    "LATCHED",
     "Total cost of the learned trajectory.",
-    "coordinator", ("recorder", "any"), "encode_learned_cost", "decode_learned_cost")
+    "coordinator",
+    ("recorder", "any"),
+    "encode_learned_cost",
+    "decode_learned_cost",
+)
 PROGRESS = Topic(
-    "progress", FLOAT64_MULTIARRAY, "WORK",
+    "progress",
+    FLOAT64_MULTIARRAY,
+    "WORK",
     "Per update: [noiseless cost, exploration magnitude, best rollout cost].",
-    "learner", ("recorder", "any"), "encode_progress", "decode_progress")
+    "learner",
+    ("recorder", "any"),
+    "encode_progress",
+    "decode_progress",
+)
 RUN_STATUS = Topic(
-    "run_status", STRING, "LATCHED",
-    'JSON object with the run state: {"run": ..., "state": waiting|running|done|failed|'
-    'interrupted, ...}.',
-    "learner", ("recorder", "any"), "encode_status", "decode_status")
+    "run_status",
+    STRING,
+    "LATCHED",
+    'JSON object with the run state: {"run": ..., "state": waiting|running|done|failed|interrupted, ...}.',
+    "learner",
+    ("recorder", "any"),
+    "encode_status",
+    "decode_status",
+)
 
 EXECUTED_TRAJECTORIES = Topic(
-    "executed_trajectories", JOINT_TRAJECTORY, "WORK",
+    "executed_trajectories",
+    JOINT_TRAJECTORY,
+    "WORK",
     "What a robot did in a rollout, measured from joint_states and resampled onto the task's N step times; "
     "frame_id is the rollout id (planned: rollout_trajectories).",
-    "robot_executor", ("recorder", "any"), "encode_trajectory", "decode_trajectory")
+    "robot_executor",
+    ("recorder", "any"),
+    "encode_trajectory",
+    "decode_trajectory",
+)
 
 ALL_TOPICS: tuple[Topic, ...] = (
-    ROLLOUTS, ROLLOUT_COSTS, ROLLOUT_TRAJECTORIES, NOISELESS_TRAJECTORY, ROLLOUT_REQUESTS, EXECUTOR_READY,
-    ITERATION_COSTS, LEARNED_TRAJECTORY, LEARNED_COST, PROGRESS, RUN_STATUS, EXECUTED_TRAJECTORIES,
+    ROLLOUTS,
+    ROLLOUT_COSTS,
+    ROLLOUT_TRAJECTORIES,
+    NOISELESS_TRAJECTORY,
+    ROLLOUT_REQUESTS,
+    EXECUTOR_READY,
+    ITERATION_COSTS,
+    LEARNED_TRAJECTORY,
+    LEARNED_COST,
+    PROGRESS,
+    RUN_STATUS,
+    EXECUTED_TRAJECTORIES,
 )
 
 # The robot's side: the standard interfaces of a ros2_control robot (joint_trajectory_controller,
@@ -132,16 +214,34 @@ ALL_TOPICS: tuple[Topic, ...] = (
 # executor's parameter joint_states_reliability); sim_arm publishes it WORK, so that a reader that
 # falls behind an as-fast-as-possible simulation loses nothing.
 JOINT_STATES = Topic(
-    "joint_states", JOINT_STATE, "WORK",
+    "joint_states",
+    JOINT_STATE,
+    "WORK",
     "The robot's joints (any order, any extra joints): position, velocity, effort, stamped by the robot's clock.",
-    "robot", ("robot_executor", "any"), "encode_joint_state", "decode_joint_state")
+    "robot",
+    ("robot_executor", "any"),
+    "encode_joint_state",
+    "decode_joint_state",
+)
 CONTROLLER_TRAJECTORY = Topic(
-    "joint_trajectory", JOINT_TRAJECTORY, "WORK",
+    "joint_trajectory",
+    JOINT_TRAJECTORY,
+    "WORK",
     "The trajectory a joint_trajectory_controller is to execute (header.stamp 0: now; else its start).",
-    "robot_executor", ("robot",), "encode_trajectory", "decode_trajectory")
+    "robot_executor",
+    ("robot",),
+    "encode_trajectory",
+    "decode_trajectory",
+)
 CLOCK = Topic(
-    "/clock", CLOCK_TYPE, "WORK",
+    "/clock",
+    CLOCK_TYPE,
+    "WORK",
     "A simulated robot's time (nodes follow it with use_sim_time:=true).",
-    "robot", ("any",), "encode_clock", "decode_clock")
+    "robot",
+    ("any",),
+    "encode_clock",
+    "decode_clock",
+)
 ROBOT_TOPICS: tuple[Topic, ...] = (JOINT_STATES, CONTROLLER_TRAJECTORY, CLOCK)
 TOPICS_BY_NAME: dict[str, Topic] = {t.name: t for t in ALL_TOPICS}

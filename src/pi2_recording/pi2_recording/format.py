@@ -14,6 +14,7 @@
   so the totals are all an analysis or an exact replay of such a run needs).
 * The analysis reads the short names :data:`ANALYSED_TOPICS`.
 """
+
 from __future__ import annotations
 
 from typing import Any
@@ -23,9 +24,22 @@ import numpy as np
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
 
-__all__ = ["RUN_METADATA", "RUN_KEYS", "PARAMETERS_PREFIX", "ENDS", "end_of", "INTERMEDIATE_TOPICS",
-           "recorded_topics", "offered_qos", "ITERATION_TOTAL_COSTS", "BLACK_BOX_VARIANTS", "uses_step_costs",
-           "encode_total_costs", "ANALYSED_TOPICS", "PROJECT_TOPICS"]
+__all__ = [
+    "RUN_METADATA",
+    "RUN_KEYS",
+    "PARAMETERS_PREFIX",
+    "ENDS",
+    "end_of",
+    "INTERMEDIATE_TOPICS",
+    "recorded_topics",
+    "offered_qos",
+    "ITERATION_TOTAL_COSTS",
+    "BLACK_BOX_VARIANTS",
+    "uses_step_costs",
+    "encode_total_costs",
+    "ANALYSED_TOPICS",
+    "PROJECT_TOPICS",
+]
 
 RUN_METADATA = "pi2_run"
 RUN_KEYS = ("run_id", "config", "started_at", "versions", "recorded_topics", "ended_at", "end")

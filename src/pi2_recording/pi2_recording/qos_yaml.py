@@ -7,14 +7,22 @@ Policies are written as the strings of rmw's ``rmw_qos_*_policy_to_str`` (``keep
 9) and reads back with ``rmw_qos_*_policy_from_str``.  rmw has no string for liveliness 2
 (``MANUAL_BY_NODE``, deprecated): it is refused here, since rosbag2 could not read it back.
 """
+
 from __future__ import annotations
 
 import json
 import re
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
-__all__ = ["INFINITE_DURATION", "qos_profile_to_dict", "normalize_qos", "qos_profiles_yaml", "parse_qos_yaml",
-           "yaml_dump"]
+__all__ = [
+    "INFINITE_DURATION",
+    "qos_profile_to_dict",
+    "normalize_qos",
+    "qos_profiles_yaml",
+    "parse_qos_yaml",
+    "yaml_dump",
+]
 
 INFINITE_DURATION = {"sec": 9223372036, "nsec": 854775807}
 """RMW_DURATION_INFINITE as rosbag2 writes it."""
@@ -26,8 +34,15 @@ _RELIABILITY = {0: "system_default", 1: "reliable", 2: "best_effort", 3: "unknow
 _DURABILITY = {0: "system_default", 1: "transient_local", 2: "volatile", 3: "unknown", 4: "best_available"}
 _LIVELINESS = {0: "system_default", 1: "automatic", 3: "manual_by_topic", 4: "unknown", 5: "best_available"}
 _QOS_KEYS = (
-    "history", "depth", "reliability", "durability", "deadline", "lifespan", "liveliness",
-    "liveliness_lease_duration", "avoid_ros_namespace_conventions",
+    "history",
+    "depth",
+    "reliability",
+    "durability",
+    "deadline",
+    "lifespan",
+    "liveliness",
+    "liveliness_lease_duration",
+    "avoid_ros_namespace_conventions",
 )
 _QOS_DEFAULTS: dict[str, Any] = {
     "history": "keep_last",
@@ -134,9 +149,7 @@ def normalize_qos(profile: Any) -> dict[str, Any]:
         "deadline": _duration_to_dict(p["deadline"], resolve_defaults=False),
         "lifespan": _duration_to_dict(p["lifespan"], resolve_defaults=False),
         "liveliness": _policy(p["liveliness"], _LIVELINESS, "liveliness"),
-        "liveliness_lease_duration": _duration_to_dict(
-            p["liveliness_lease_duration"], resolve_defaults=False
-        ),
+        "liveliness_lease_duration": _duration_to_dict(p["liveliness_lease_duration"], resolve_defaults=False),
         "avoid_ros_namespace_conventions": bool(p["avoid_ros_namespace_conventions"]),
     }
 
@@ -190,7 +203,7 @@ def _yaml_lines(node: Any, indent: int) -> list[str]:
         for item in node:
             if isinstance(item, (Mapping, list)) and item:
                 sub = _yaml_lines(item, indent + 2)
-                sub[0] = f"{pad}- {sub[0][indent + 2:]}"
+                sub[0] = f"{pad}- {sub[0][indent + 2 :]}"
                 lines.extend(sub)
             else:
                 lines.append(f"{pad}- {_yaml_scalar(item)}")

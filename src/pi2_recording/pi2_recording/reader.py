@@ -1,13 +1,15 @@
 """Read the recorder's MCAP files: metadata records and raw messages, from a finalized file through
 its index, from an unfinished one (a writer killed) by scanning its records up to the damage.
 """
+
 from __future__ import annotations
 
 import dataclasses
 import io
 import os
 import struct
-from typing import Any, BinaryIO, Iterable, Iterator
+from collections.abc import Iterable, Iterator
+from typing import Any, BinaryIO
 
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
@@ -118,11 +120,7 @@ def is_finalized(f: BinaryIO) -> bool:
     f.seek(size - _FOOTER_TAIL)
     tail = f.read(_FOOTER_TAIL)
     f.seek(0)
-    return (
-        tail[-8:] == MCAP_MAGIC
-        and tail[0] == Opcode.FOOTER
-        and struct.unpack("<Q", tail[1:9])[0] == 20
-    )
+    return tail[-8:] == MCAP_MAGIC and tail[0] == Opcode.FOOTER and struct.unpack("<Q", tail[1:9])[0] == 20
 
 
 def iter_scanned(f: BinaryIO) -> Iterator[Any]:
@@ -141,8 +139,14 @@ def iter_scanned(f: BinaryIO) -> Iterator[Any]:
                 yield exc
                 continue
             yield from records
-        elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE, Opcode.METADATA,
-                        Opcode.ATTACHMENT, Opcode.HEADER):
+        elif opcode in (
+            Opcode.SCHEMA,
+            Opcode.CHANNEL,
+            Opcode.MESSAGE,
+            Opcode.METADATA,
+            Opcode.ATTACHMENT,
+            Opcode.HEADER,
+        ):
             yield parse_record(opcode, body)
 
 

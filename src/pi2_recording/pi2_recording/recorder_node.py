@@ -18,6 +18,7 @@ parameter services once the run is running.
 On SIGINT/SIGTERM the file is finalized; after SIGKILL ``scripts/recover_mcap.py`` recovers
 every finished chunk.
 """
+
 from __future__ import annotations
 
 import datetime as _dt
@@ -40,8 +41,17 @@ from . import format as fmt
 from .recorder_params import RECORDER_PARAMS
 from .writer import BagWriter
 
-VERSIONS = ("pi2_learner", "dmp_executor", "pi2_msgs_py", "pi2_recording", "ros-jazzy-rclpy",
-            "ros-jazzy-rmw-fastrtps-cpp", "numpy", "mcap", "cma")
+VERSIONS = (
+    "pi2_learner",
+    "dmp_executor",
+    "pi2_msgs_py",
+    "pi2_recording",
+    "ros-jazzy-rclpy",
+    "ros-jazzy-rmw-fastrtps-cpp",
+    "numpy",
+    "mcap",
+    "cma",
+)
 
 
 def _now_iso() -> str:
@@ -79,8 +89,7 @@ class RecorderNode(Node):
         self.last_activity = time.monotonic()
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._writer = threading.Thread(target=self._write_loop, name="mcap-writer", daemon=True)
-        self.topics = fmt.recorded_topics(trajectories=self.record_trajectories,
-                                          intermediate=self.record_intermediate)
+        self.topics = fmt.recorded_topics(trajectories=self.record_trajectories, intermediate=self.record_intermediate)
         # rollouts last: the learner starts when the recorder subscribes to it, and by then every
         # other topic must have its publisher matched, or the run's first messages would be missed
         self._subs = []
@@ -112,14 +121,18 @@ class RecorderNode(Node):
     def _callback(self, name: str, tp: t.Topic):
         q = self._queue
         if tp is t.RUN_STATUS:
+
             def on_status(data: bytes) -> None:
                 q.put((name, data, time.time_ns()))
                 self.last_activity = time.monotonic()
                 self._on_status(data)
+
             return on_status
+
         def on_message(data: bytes) -> None:
             q.put((name, data, time.time_ns()))
             self.last_activity = time.monotonic()
+
         return on_message
 
     def _write_loop(self) -> None:
@@ -135,8 +148,9 @@ class RecorderNode(Node):
     def _totals_only(self) -> bool:
         """Record a closed iteration's K totals instead of its K × N costs (see :mod:`.format`)."""
         config = self.config
-        return (not self.record_intermediate and isinstance(config, dict)
-                and not fmt.uses_step_costs(config.get("variant")))
+        return (
+            not self.record_intermediate and isinstance(config, dict) and not fmt.uses_step_costs(config.get("variant"))
+        )
 
     def _totals(self, data: bytes) -> tuple[str, bytes]:
         try:
@@ -183,8 +197,7 @@ class RecorderNode(Node):
         if result is None or not result.result.names:
             return
         names = list(result.result.names)
-        client.get_parameter_types(names).add_done_callback(
-            lambda f: self._got_types(fq, client, names, f))
+        client.get_parameter_types(names).add_done_callback(lambda f: self._got_types(fq, client, names, f))
 
     def _got_types(self, fq: str, client: AsyncParameterClient, names: list[str], future) -> None:
         result = future.result()
@@ -204,10 +217,16 @@ class RecorderNode(Node):
 
     # -- metadata and the end -----------------------------------------------------------------------
     def _write_run_metadata(self, *, final: bool) -> None:
-        data = {"run_id": self.run_id, "config": json.dumps(self.config), "started_at": self.started_at,
-                "versions": json.dumps(package_versions()),
-                "recorded_topics": json.dumps([self.resolve_topic_name(tp.name) for tp in self.topics]
-                                              + ([self._totals_name] if self._totals_name else []))}
+        data = {
+            "run_id": self.run_id,
+            "config": json.dumps(self.config),
+            "started_at": self.started_at,
+            "versions": json.dumps(package_versions()),
+            "recorded_topics": json.dumps(
+                [self.resolve_topic_name(tp.name) for tp in self.topics]
+                + ([self._totals_name] if self._totals_name else [])
+            ),
+        }
         if final:
             data.update(ended_at=_now_iso(), end=fmt.end_of(self.state))
         self.bag.add_metadata(fmt.RUN_METADATA, data)
@@ -218,8 +237,9 @@ class RecorderNode(Node):
         self._writer.join(timeout=10)
         self._write_run_metadata(final=True)
         self.bag.close()
-        self.get_logger().info(f"recorded {self.bag.message_count} messages to {self.path} "
-                               f"(run {self.run_id or '?'}, {self.state})")
+        self.get_logger().info(
+            f"recorded {self.bag.message_count} messages to {self.path} (run {self.run_id or '?'}, {self.state})"
+        )
 
 
 def main(args=None) -> int:

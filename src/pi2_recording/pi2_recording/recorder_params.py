@@ -1,20 +1,32 @@
 """The recorder node's parameters, as data (no rclpy): the node declares them with
 ``ros_io.declare_table``; the launcher checks a run's recorder parameters against them before it
 starts anything."""
+
 from __future__ import annotations
 
 from pi2_msgs_py.params import ParamSpec
 
 __all__ = ["RECORDER_PARAMS"]
 
-RECORDER_PARAMS = {s.name: s for s in (
-    ParamSpec("path", "string", None, "the .mcap file to write (default: runs/run_<time>.mcap; "
-              "directories are created)"),
-    ParamSpec("record_trajectories", "bool", False, "also record every rollout's trajectory (rollout_trajectories)"),
-    ParamSpec("record_intermediate", "bool", False, "also record rollout_costs and noiseless_trajectory (they "
-              "repeat iteration_costs and learned_trajectory) and executor_ready, and the per-step "
-              "iteration_costs of a black-box variant (else its totals)"),
-    ParamSpec("compression", "string", "zstd", "chunk compression", choices=("zstd", "none")),
-    ParamSpec("chunk_size", "integer", 1 << 20, "bytes per chunk (a SIGKILL loses at most one)", 1 << 12, 1 << 30),
-    ParamSpec("run_id", "string", "", "the run whose run_status fills the metadata (default: the first)"),
-)}
+RECORDER_PARAMS = {
+    s.name: s
+    for s in (
+        ParamSpec(
+            "path", "string", None, "the .mcap file to write (default: runs/run_<time>.mcap; directories are created)"
+        ),
+        ParamSpec(
+            "record_trajectories", "bool", False, "also record every rollout's trajectory (rollout_trajectories)"
+        ),
+        ParamSpec(
+            "record_intermediate",
+            "bool",
+            False,
+            "also record rollout_costs and noiseless_trajectory (they "
+            "repeat iteration_costs and learned_trajectory) and executor_ready, and the per-step "
+            "iteration_costs of a black-box variant (else its totals)",
+        ),
+        ParamSpec("compression", "string", "zstd", "chunk compression", choices=("zstd", "none")),
+        ParamSpec("chunk_size", "integer", 1 << 20, "bytes per chunk (a SIGKILL loses at most one)", 1 << 12, 1 << 30),
+        ParamSpec("run_id", "string", "", "the run whose run_status fills the metadata (default: the first)"),
+    )
+}

@@ -1,11 +1,13 @@
 """Recover a recording whose writer died: copy every complete message into a new, finalized file."""
+
 from __future__ import annotations
 
 import dataclasses
 import itertools
 import os
+from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import Any, Iterable, Iterator
+from typing import Any
 
 from mcap.opcode import Opcode
 from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
@@ -62,8 +64,13 @@ def recover(
         state = ScanState()
         records = scan(f, state)  # raises NotMcapError before anything is written
         header, records = _header(records, state)
-        writer = BagWriter(dst_p, compression=compression, chunk_size=chunk_size, profile=header.profile,
-                           rosbag2_metadata=header.profile == "ros2")
+        writer = BagWriter(
+            dst_p,
+            compression=compression,
+            chunk_size=chunk_size,
+            profile=header.profile,
+            rosbag2_metadata=header.profile == "ros2",
+        )
         try:
             _copy_data_section(records, _Copy(writer, report, keep_rosbag2=header.profile != "ros2"), report)
             writer.close()
@@ -79,8 +86,9 @@ def recover(
     return report
 
 
-def _header(records: Iterator[tuple[int, int, bytes]], state: ScanState
-            ) -> tuple[Header, Iterator[tuple[int, int, bytes]]]:
+def _header(
+    records: Iterator[tuple[int, int, bytes]], state: ScanState
+) -> tuple[Header, Iterator[tuple[int, int, bytes]]]:
     """The source's header (a ros2 one when it has none) and the records after it."""
     first = next(records, None)
     if first is not None and first[0] == Opcode.HEADER:

@@ -2,6 +2,7 @@
 the ``ros2msg`` schema text (the ``.msg`` file with its dependencies appended), the ``RIHS01_``
 type hash, and fully qualified topic names.  No rclpy.
 """
+
 from __future__ import annotations
 
 import functools
@@ -9,11 +10,18 @@ import json
 import os
 import re
 import sys
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Iterable
 
-__all__ = ["MessageDefinitionNotFound", "DELIMITER", "normalize_type_name", "normalize_topic", "default_share_dirs",
-           "message_definition", "type_description_hash"]
+__all__ = [
+    "MessageDefinitionNotFound",
+    "DELIMITER",
+    "normalize_type_name",
+    "normalize_topic",
+    "default_share_dirs",
+    "message_definition",
+    "type_description_hash",
+]
 
 
 class MessageDefinitionNotFound(LookupError):
@@ -28,8 +36,21 @@ _TYPENAME_RE = re.compile(r"^([a-zA-Z0-9_]+)/(?:msg/)?([a-zA-Z0-9_]+)$", re.ASCI
 # rosbag2's list plus 'wstring' (rosbag2 Jazzy lacks it and would fall back to IDL for such types).
 _PRIMITIVE_TYPES = frozenset(
     {
-        "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
-        "int32", "uint32", "int64", "uint64", "string", "wstring",
+        "bool",
+        "byte",
+        "char",
+        "float32",
+        "float64",
+        "int8",
+        "uint8",
+        "int16",
+        "uint16",
+        "int32",
+        "uint32",
+        "int64",
+        "uint64",
+        "string",
+        "wstring",
     }
 )
 _MAX_DEPTH = 50
@@ -90,8 +111,7 @@ def _definition(type_name: str, dirs: tuple[Path, ...]) -> str:
             path = _find_definition_file(pkg, name, ".msg", dirs)
             if path is None:
                 raise MessageDefinitionNotFound(
-                    f"no {pkg}/msg/{name}.msg (needed for {type_name}) under any of "
-                    f"{[str(d) for d in dirs]}"
+                    f"no {pkg}/msg/{name}.msg (needed for {type_name}) under any of {[str(d) for d in dirs]}"
                 )
             with open(path, encoding="utf-8", newline="") as f:
                 text = f.read()
@@ -116,9 +136,7 @@ def _definition(type_name: str, dirs: tuple[Path, ...]) -> str:
     return append(f"{pkg}/{name}", _MAX_DEPTH)
 
 
-def message_definition(
-    type_name: str, *, share_dirs: Iterable[str | os.PathLike[str]] | None = None
-) -> str:
+def message_definition(type_name: str, *, share_dirs: Iterable[str | os.PathLike[str]] | None = None) -> str:
     """The ``ros2msg`` schema text of ``type_name`` exactly as rosbag2 Jazzy writes it.
 
     The root ``.msg`` file's text as installed (comments and all), then for every dependency, each
@@ -146,9 +164,7 @@ def message_definition(
     return _definition(normalize_type_name(type_name), _dirs(share_dirs))
 
 
-def type_description_hash(
-    type_name: str, *, share_dirs: Iterable[str | os.PathLike[str]] | None = None
-) -> str:
+def type_description_hash(type_name: str, *, share_dirs: Iterable[str | os.PathLike[str]] | None = None) -> str:
     """The ``RIHS01_...`` hash from the installed ``<Type>.json`` ('' when not found)."""
     full = normalize_type_name(type_name)
     pkg, _, name = full.split("/")
@@ -164,7 +180,6 @@ def type_description_hash(
     except (OSError, ValueError, AttributeError):
         pass
     return ""
-
 
 
 def normalize_topic(name: str) -> str:

@@ -18,14 +18,16 @@ to the kernel at once. A writer killed with SIGKILL loses only the chunk in prog
 summary/footer); :func:`~.recovery.recover` rewrites the rest into a valid file. ``flush()``
 bounds what can be lost at the price of smaller, less compressed chunks.
 """
+
 from __future__ import annotations
 
 import dataclasses
 import json
 import os
 import threading
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import mcap
 from mcap.records import Attachment, Channel, Metadata, Schema
@@ -193,13 +195,10 @@ class BagWriter:
             if topic in self._topics:
                 existing = self._topics[topic]
                 if existing.type_name != type_name:
-                    raise ValueError(
-                        f"topic {topic} is registered with type {existing.type_name}, not {type_name}"
-                    )
+                    raise ValueError(f"topic {topic} is registered with type {existing.type_name}, not {type_name}")
                 return existing.channel_id
             profiles = qos_list(qos)
-            text = definition if definition is not None else message_definition(type_name,
-                                                                                share_dirs=self._share_dirs)
+            text = definition if definition is not None else message_definition(type_name, share_dirs=self._share_dirs)
             type_hash = type_description_hash(type_name, share_dirs=self._share_dirs)
             schema_id = self._schema_id(type_name, "ros2msg", text.encode("utf-8"))
             channel_id = self._writer.register_channel(

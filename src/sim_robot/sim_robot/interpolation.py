@@ -12,6 +12,7 @@ A segment between (p₀, v₀, a₀) at 0 and (p₁, v₁, a₁) at T is
 evaluated with its first and second derivative.  After the last point the controller holds the
 last point's position at rest (q̇ = q̈ = 0); before t = 0 it holds q₀.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -19,9 +20,14 @@ import numpy as np
 __all__ = ["sample_trajectory"]
 
 
-def sample_trajectory(t: np.ndarray, start: tuple[np.ndarray, np.ndarray, np.ndarray], times: np.ndarray,
-                      positions: np.ndarray, velocities: np.ndarray | None = None,
-                      accelerations: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def sample_trajectory(
+    t: np.ndarray,
+    start: tuple[np.ndarray, np.ndarray, np.ndarray],
+    times: np.ndarray,
+    positions: np.ndarray,
+    velocities: np.ndarray | None = None,
+    accelerations: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Reference (q, q̇, q̈) at times ``t`` (S,) since the start; each (S, J).
 
     start: (q₀, q̇₀, q̈₀), J values each; times (N,) strictly increasing and > 0; positions (N, J);
@@ -46,10 +52,14 @@ def sample_trajectory(t: np.ndarray, start: tuple[np.ndarray, np.ndarray, np.nda
         c = [P0, V0, (3 * (P1 - P0) - (2 * V0 + V1) * T) / T**2, (2 * (P0 - P1) + (V0 + V1) * T) / T**3]
     else:
         V0, V1, A0, A1 = v[seg], v[seg + 1], a[seg], a[seg + 1]
-        c = [P0, V0, A0 / 2,
-             (20 * (P1 - P0) - (8 * V1 + 12 * V0) * T - (3 * A0 - A1) * T**2) / (2 * T**3),
-             (30 * (P0 - P1) + (14 * V1 + 16 * V0) * T + (3 * A0 - 2 * A1) * T**2) / (2 * T**4),
-             (12 * (P1 - P0) - 6 * (V1 + V0) * T + (A1 - A0) * T**2) / (2 * T**5)]
+        c = [
+            P0,
+            V0,
+            A0 / 2,
+            (20 * (P1 - P0) - (8 * V1 + 12 * V0) * T - (3 * A0 - A1) * T**2) / (2 * T**3),
+            (30 * (P0 - P1) + (14 * V1 + 16 * V0) * T + (3 * A0 - 2 * A1) * T**2) / (2 * T**4),
+            (12 * (P1 - P0) - 6 * (V1 + V0) * T + (A1 - A0) * T**2) / (2 * T**5),
+        ]
     q = np.zeros_like(P0)
     qd = np.zeros_like(P0)
     qdd = np.zeros_like(P0)

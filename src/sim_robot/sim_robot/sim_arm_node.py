@@ -16,6 +16,7 @@ every 0.1 s of wall time, with the same stamp).  The simulation itself is sim_ro
 
     ros2 run sim_robot sim_arm --ros-args -r __ns:=/arm0 -p model:=arm_3dof -p real_time_factor:=0.0
 """
+
 from __future__ import annotations
 
 import time
@@ -40,16 +41,39 @@ class SimArmNode(Node):
     def __init__(self) -> None:
         super().__init__("sim_arm")
         model = declare(self, "model", "arm_3dof", f"the arm: one of {', '.join(MODELS)} or a path to an MJCF file")
-        self.controller = declare(self, "controller", "joint_trajectory_controller",
-                                  "controller name: the trajectory topic is <controller>/joint_trajectory")
-        rate = declare(self, "rate", 100.0, "joint_states (and /clock) per second of simulated time", low=1.0, high=1000.0)
-        self.rtf = declare(self, "real_time_factor", 0.0,
-                           "simulated seconds per wall second (1: real time); 0: as fast as it can, simulated "
-                           "time advancing only while there is something to do", low=0.0, high=1000.0)
-        initial = declare(self, "initial_positions", None, "joint positions of reset_simulation (default all 0), "
-                          "one per joint of the model", type_=Parameter.Type.DOUBLE_ARRAY)
-        order = declare(self, "joint_state_order", None, "the order of the joints in joint_states, and extra "
-                        "names published with zeros (default: the model's order)", type_=Parameter.Type.STRING_ARRAY)
+        self.controller = declare(
+            self,
+            "controller",
+            "joint_trajectory_controller",
+            "controller name: the trajectory topic is <controller>/joint_trajectory",
+        )
+        rate = declare(
+            self, "rate", 100.0, "joint_states (and /clock) per second of simulated time", low=1.0, high=1000.0
+        )
+        self.rtf = declare(
+            self,
+            "real_time_factor",
+            0.0,
+            "simulated seconds per wall second (1: real time); 0: as fast as it can, simulated "
+            "time advancing only while there is something to do",
+            low=0.0,
+            high=1000.0,
+        )
+        initial = declare(
+            self,
+            "initial_positions",
+            None,
+            "joint positions of reset_simulation (default all 0), one per joint of the model",
+            type_=Parameter.Type.DOUBLE_ARRAY,
+        )
+        order = declare(
+            self,
+            "joint_state_order",
+            None,
+            "the order of the joints in joint_states, and extra "
+            "names published with zeros (default: the model's order)",
+            type_=Parameter.Type.STRING_ARRAY,
+        )
         try:
             self.sim = ArmSimulator(model, None if initial is None else list(initial))
         except SimulatorError as exc:
@@ -61,8 +85,10 @@ class SimArmNode(Node):
         names = list(order) if order else list(self.sim.joint_names)
         missing = [n for n in self.sim.joint_names if n not in names]
         if missing or len(set(names)) != len(names):
-            raise StartupError(f"parameter 'joint_state_order' must name every joint of the model "
-                               f"({', '.join(self.sim.joint_names)}) once, plus any extra names; got {names}")
+            raise StartupError(
+                f"parameter 'joint_state_order' must name every joint of the model "
+                f"({', '.join(self.sim.joint_names)}) once, plus any extra names; got {names}"
+            )
         self.state_names = names
         self._encoder = cdr.JointStateEncoder(names)
         self._cols = np.array([names.index(n) for n in self.sim.joint_names])
@@ -70,8 +96,13 @@ class SimArmNode(Node):
         self._states = publisher(self, t.JOINT_STATES)
         self._clock_pub = publisher(self, t.CLOCK)
         self._traj_topic = f"{self.controller}/joint_trajectory"
-        self.create_subscription(message_class(t.CONTROLLER_TRAJECTORY.type_name), self._traj_topic,
-                                 self._on_trajectory, qos_for(t.CONTROLLER_TRAJECTORY), raw=True)
+        self.create_subscription(
+            message_class(t.CONTROLLER_TRAJECTORY.type_name),
+            self._traj_topic,
+            self._on_trajectory,
+            qos_for(t.CONTROLLER_TRAJECTORY),
+            raw=True,
+        )
         self.create_service(Trigger, "reset_simulation", self._on_reset)
         self._wall0 = time.monotonic()
         self._step0 = 0
@@ -82,8 +113,10 @@ class SimArmNode(Node):
         period = 0.002 if self.rtf == 0 else min(0.01, self.every * self.sim.h / self.rtf)
         self.create_timer(period, self._run)
         mode = "as fast as it can" if self.rtf == 0 else f"at {self.rtf:g}x real time"
-        self.get_logger().info(f"sim_arm {model}: joints {', '.join(self.sim.joint_names)}, {rate:g} Hz, {mode}; "
-                               f"trajectories on {self.resolve_topic_name(self._traj_topic)}")
+        self.get_logger().info(
+            f"sim_arm {model}: joints {', '.join(self.sim.joint_names)}, {rate:g} Hz, {mode}; "
+            f"trajectories on {self.resolve_topic_name(self._traj_topic)}"
+        )
 
     def _publish(self) -> None:
         n = len(self.state_names)
@@ -115,9 +148,13 @@ class SimArmNode(Node):
     def _on_trajectory(self, data: bytes) -> None:
         try:
             d = cdr.decode_joint_trajectory(data)
-            cmd = TrajectoryCommand(tuple(d.joint_names), d.times, d.positions,
-                                    d.velocities if d.velocities.size else None,
-                                    d.accelerations if d.accelerations.size else None)
+            cmd = TrajectoryCommand(
+                tuple(d.joint_names),
+                d.times,
+                d.positions,
+                d.velocities if d.velocities.size else None,
+                d.accelerations if d.accelerations.size else None,
+            )
             start = None if d.stamp_ns == 0 else int(round(d.stamp_ns / self.sim.h_ns))
             self.sim.command(cmd, start)
         except (cdr.CdrError, SimulatorError, ValueError) as exc:

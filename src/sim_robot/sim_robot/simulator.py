@@ -19,12 +19,13 @@ reference wherever s₀ lies: the same command from the same state gives the sam
 bit.  :meth:`ArmSimulator.reset` puts the arm at rest at given positions with the controller
 holding them and every other piece of state (solver warm start) cleared: an exact start state.
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import mujoco
 import numpy as np
@@ -72,8 +73,15 @@ class ArmSimulator:
     so that an as-fast-as-possible driver simulates the end of a movement but no idle time.
     """
 
-    def __init__(self, model: str = "arm_3dof", initial_positions: Sequence[float] | None = None, *,
-                 settle_time: float = 0.02, rest_velocity: float = 1e-3, max_settle: float = 2.0) -> None:
+    def __init__(
+        self,
+        model: str = "arm_3dof",
+        initial_positions: Sequence[float] | None = None,
+        *,
+        settle_time: float = 0.02,
+        rest_velocity: float = 1e-3,
+        max_settle: float = 2.0,
+    ) -> None:
         path = model_path(model)
         try:
             self.model = mujoco.MjModel.from_xml_path(str(path))
@@ -106,16 +114,19 @@ class ArmSimulator:
         self.rest_velocity = float(rest_velocity)
         self.step = 0
         self._index = {n: j for j, n in enumerate(self.joint_names)}
-        self.initial_positions = self._positions(initial_positions if initial_positions is not None
-                                                 else np.zeros(J), "initial_positions")
+        self.initial_positions = self._positions(
+            initial_positions if initial_positions is not None else np.zeros(J), "initial_positions"
+        )
         self.reset()
 
     # -- state ---------------------------------------------------------------------------------
     def _positions(self, values, what: str) -> np.ndarray:
         arr = np.asarray(values, dtype=float)
         if arr.shape != (len(self.joint_names),) or not np.all(np.isfinite(arr)):
-            raise SimulatorError(f"{what} must be {len(self.joint_names)} finite numbers (joints "
-                                 f"{', '.join(self.joint_names)}), got {list(np.atleast_1d(values))}")
+            raise SimulatorError(
+                f"{what} must be {len(self.joint_names)} finite numbers (joints "
+                f"{', '.join(self.joint_names)}), got {list(np.atleast_1d(values))}"
+            )
         return arr
 
     def reset(self, positions: Sequence[float] | None = None) -> None:
@@ -184,8 +195,10 @@ class ArmSimulator:
         names = tuple(traj.joint_names)
         unknown = [n for n in names if n not in self._index]
         if unknown or len(set(names)) != len(names) or not names:
-            raise SimulatorError(f"trajectory joint names {list(names)}: each must be one of this arm's "
-                                 f"joints {', '.join(self.joint_names)}, once")
+            raise SimulatorError(
+                f"trajectory joint names {list(names)}: each must be one of this arm's "
+                f"joints {', '.join(self.joint_names)}, once"
+            )
         times = np.asarray(traj.times, dtype=float)
         N, Jc = len(times), len(names)
         arrays = {}
@@ -210,8 +223,14 @@ class ArmSimulator:
         first = max(start, now)
         steps = np.arange(first, end + 1)
         t = (steps - start) * self.h
-        q, qd, qdd = sample_trajectory(t, (q_hold[cols], np.zeros(Jc), np.zeros(Jc)), times,
-                                       arrays["positions"], arrays["velocities"], arrays["accelerations"])
+        q, qd, qdd = sample_trajectory(
+            t,
+            (q_hold[cols], np.zeros(Jc), np.zeros(Jc)),
+            times,
+            arrays["positions"],
+            arrays["velocities"],
+            arrays["accelerations"],
+        )
         ref_q = np.repeat(q_hold[None], len(steps), axis=0)
         ref_v = np.zeros_like(ref_q)
         ref_a = np.zeros_like(ref_q)

@@ -1,5 +1,6 @@
 """What every step of the reproduction shares: the paper's tasks and variants, the repository's
 paths, the machine and code a run used, and the report's number formats."""
+
 from __future__ import annotations
 
 import datetime as dt
@@ -42,23 +43,34 @@ def loadavg() -> str:
 
 def git_state() -> dict[str, Any]:
     """The code the runs used: HEAD and the modified files under src/, config/ (read-only git calls)."""
+
     def git(*a: str) -> str:
         try:
-            return subprocess.run(["git", "--no-optional-locks", *a], cwd=ROOT, capture_output=True, text=True,
-                                  timeout=20).stdout.rstrip("\n")
+            return subprocess.run(
+                ["git", "--no-optional-locks", *a], cwd=ROOT, capture_output=True, text=True, timeout=20
+            ).stdout.rstrip("\n")
         except (OSError, subprocess.SubprocessError):
             return ""
-    return {"head": git("rev-parse", "--short=10", "HEAD").strip() or "?",
-            "modified": [ln[3:] for ln in git("status", "--porcelain", "--", "src", "config",
-                                                "scripts/run_pipeline.py").splitlines() if ln.strip()]}
+
+    return {
+        "head": git("rev-parse", "--short=10", "HEAD").strip() or "?",
+        "modified": [
+            ln[3:]
+            for ln in git("status", "--porcelain", "--", "src", "config", "scripts/run_pipeline.py").splitlines()
+            if ln.strip()
+        ],
+    }
 
 
 def code(g: dict[str, Any] | None) -> str:
     """A git_state() in words."""
     if not g:
         return "?"
-    return f"commit `{g['head']}`" + (f" with local changes to {', '.join(g['modified'])}" if g["modified"]
-                                     else " (src/, config/ and scripts/run_pipeline.py unmodified)")
+    return f"commit `{g['head']}`" + (
+        f" with local changes to {', '.join(g['modified'])}"
+        if g["modified"]
+        else " (src/, config/ and scripts/run_pipeline.py unmodified)"
+    )
 
 
 def size(n: int | None) -> str:

@@ -1,6 +1,7 @@
 """Step 5, the figures of the pipeline's runs: the paper's Figures 1 and 2 (cost against update, 2-D
 and 3-D tasks), the exploration, and PI^BB-CMA's learned movement per task; every PNG re-saved with a
 256-colour palette and checked to stay under MAX_PNG_BYTES."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -35,12 +36,15 @@ def make_figures(runs: dict, out: Path, seed: int, problems: list[str]) -> dict[
     figures: dict[str, Any] = {}
     order = {t: i for i, t in enumerate(PAPER_TASKS)}
     ordered = sorted(runs, key=lambda k: (order.get(k[0], 99), k[0]))
-    for name, dim, title in (("fig1", "2d", "Figure 1: cost evolution, 2-D discrete and rhythmic trajectories"),
-                             ("fig2", "3d", "Figure 2: cost evolution, 3-D discrete and rhythmic trajectories")):
+    for name, dim, title in (
+        ("fig1", "2d", "Figure 1: cost evolution, 2-D discrete and rhythmic trajectories"),
+        ("fig2", "3d", "Figure 2: cost evolution, 3-D discrete and rhythmic trajectories"),
+    ):
         sel = [runs[k] for k in ordered if k[0].endswith(dim)]
         if sel:
-            figures[name] = plot_costs(sel, out / f"{name}_costs_{dim}.png",
-                                       title=f"{title} (seed {seed}, through the ROS 2 pipeline)")
+            figures[name] = plot_costs(
+                sel, out / f"{name}_costs_{dim}.png", title=f"{title} (seed {seed}, through the ROS 2 pipeline)"
+            )
     if runs:
         figures["exploration"] = plot_exploration([runs[k] for k in ordered], out / "exploration.png")
     traj = []

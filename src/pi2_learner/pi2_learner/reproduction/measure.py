@@ -1,6 +1,7 @@
 """Steps 2 and 4, the measured rows: every recording read, and one row per run with what the claims
 and the table need (final/J*, convergence updates, rises of the cost, success against θ*'s own
 constraint values).  The λ_init sweep builds the same rows from in-process results."""
+
 from __future__ import annotations
 
 import math
@@ -11,8 +12,17 @@ import numpy as np
 
 from .common import size
 
-__all__ = ["SUCCESS_TOL", "RISE", "CSV_COLUMNS", "rises", "rebound", "success", "optimum_constraints",
-           "load_runs", "run_rows"]
+__all__ = [
+    "SUCCESS_TOL",
+    "RISE",
+    "CSV_COLUMNS",
+    "rises",
+    "rebound",
+    "success",
+    "optimum_constraints",
+    "load_runs",
+    "run_rows",
+]
 
 #: "learning successful": the learned movement's via-point distance, or its largest excursion beyond
 #: the limits and its largest extremum error, at most this much more than the optimum θ*'s own
@@ -22,11 +32,36 @@ RISE = 0.01  # a "rise" of the noiseless cost: c_u > (1 + RISE)·c_{u−1}
 #: rises are counted after this update (the first updates of every variant move fast)
 RISES_FROM = 10
 
-CSV_COLUMNS = ["task", "variant", "seed", "updates", "planned", "complete", "initial_cost", "final_cost", "optimum",
-               "final_over_optimum", "converged_at", "decrease_95_at", "settled_1pct_at", "within_5pct_at",
-               "within_1pct_at", "via_point_distance", "limit_violation", "extremum_error", "success", "rises",
-               "rebound", "recording_bytes", "read_time", "run_wall_time", "learner_loop_time",
-               "identical_to_in_process", "run_id", "file"]
+CSV_COLUMNS = [
+    "task",
+    "variant",
+    "seed",
+    "updates",
+    "planned",
+    "complete",
+    "initial_cost",
+    "final_cost",
+    "optimum",
+    "final_over_optimum",
+    "converged_at",
+    "decrease_95_at",
+    "settled_1pct_at",
+    "within_5pct_at",
+    "within_1pct_at",
+    "via_point_distance",
+    "limit_violation",
+    "extremum_error",
+    "success",
+    "rises",
+    "rebound",
+    "recording_bytes",
+    "read_time",
+    "run_wall_time",
+    "learner_loop_time",
+    "identical_to_in_process",
+    "run_id",
+    "file",
+]
 
 
 def rises(costs, start: int = RISES_FROM) -> int:
@@ -46,8 +81,10 @@ def success(row: dict[str, Any], opt: dict[str, float]) -> bool | None:
     if row.get("via_point_distance") is not None:
         return row["via_point_distance"] <= opt["via_point_distance"] + SUCCESS_TOL
     if row.get("limit_violation") is not None:
-        return (row["limit_violation"] <= opt["limit_violation"] + SUCCESS_TOL
-                and row["extremum_error"] <= opt["extremum_error"] + SUCCESS_TOL)
+        return (
+            row["limit_violation"] <= opt["limit_violation"] + SUCCESS_TOL
+            and row["extremum_error"] <= opt["extremum_error"] + SUCCESS_TOL
+        )
     return None
 
 
@@ -83,8 +120,9 @@ def load_runs(jobs, problems: list[str]) -> tuple[dict, dict]:
     return runs, read_time
 
 
-def run_rows(jobs, runs: dict, read_time: dict, verify: dict, opt_cons: dict[str, dict],
-             problems: list[str]) -> dict[tuple[str, str], dict]:
+def run_rows(
+    jobs, runs: dict, read_time: dict, verify: dict, opt_cons: dict[str, dict], problems: list[str]
+) -> dict[tuple[str, str], dict]:
     """One row per read recording, in the jobs' order: ``pi2_learner.analysis.summary`` and the rest."""
     from pi2_learner.analysis import summary
 
@@ -94,15 +132,22 @@ def run_rows(jobs, runs: dict, read_time: dict, verify: dict, opt_cons: dict[str
     for k, s in zip(keys, summary([runs[k] for k in keys])):
         j, r = job_of[k], runs[k]
         row = dict(s)
-        row.update(recording_bytes=j.mcap.stat().st_size, read_time=read_time[k],
-                   run_wall_time=j.info.get("wall_time"), learner_loop_time=j.info.get("learner_loop_time"),
-                   run_started_at=j.info.get("started_at"), domain_id=j.info.get("domain_id"),
-                   reused=j.status == "reused", rises=rises(r.costs), rebound=rebound(r.costs),
-                   best_over_optimum=float(r.costs.min() / r.optimum),
-                   best_at=int(r.iterations[int(np.argmin(r.costs))]),
-                   final_exploration=float(r.exploration[-1]),
-                   eigenvalue_floor=r.config.get("eigenvalue_floor"),
-                   identical_to_in_process=verify[k]["identical"] if k in verify else None)
+        row.update(
+            recording_bytes=j.mcap.stat().st_size,
+            read_time=read_time[k],
+            run_wall_time=j.info.get("wall_time"),
+            learner_loop_time=j.info.get("learner_loop_time"),
+            run_started_at=j.info.get("started_at"),
+            domain_id=j.info.get("domain_id"),
+            reused=j.status == "reused",
+            rises=rises(r.costs),
+            rebound=rebound(r.costs),
+            best_over_optimum=float(r.costs.min() / r.optimum),
+            best_at=int(r.iterations[int(np.argmin(r.costs))]),
+            final_exploration=float(r.exploration[-1]),
+            eigenvalue_floor=r.config.get("eigenvalue_floor"),
+            identical_to_in_process=verify[k]["identical"] if k in verify else None,
+        )
         row["success"] = success(row, opt_cons[k[0]])
         row["optimum_constraints"] = opt_cons[k[0]]
         rows[k] = row

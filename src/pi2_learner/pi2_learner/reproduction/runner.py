@@ -6,6 +6,7 @@ with ``--publish-trajectories none``; its stdout goes to ``<task>_<variant>.log`
 ``<task>_<variant>.run.json``.  A run that ends normally but leaves an incomplete recording is run
 again (--retries); every attempt is kept beside the recording.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -70,10 +71,28 @@ class Runner:
 
     def command(self, job: Job, domain_id: int) -> list[str]:
         a = self.args
-        return [sys.executable, str(ROOT / "scripts" / "run_pipeline.py"), "--task", job.task,
-                "--variant", job.variant, "--updates", str(a.updates), "--seed", str(a.seed),
-                "--record", str(job.mcap), "--publish-trajectories", "none", "--domain-id", str(domain_id),
-                "--result", str(job.mcap.with_suffix(".result.json")), "--progress-every", "100"]
+        return [
+            sys.executable,
+            str(ROOT / "scripts" / "run_pipeline.py"),
+            "--task",
+            job.task,
+            "--variant",
+            job.variant,
+            "--updates",
+            str(a.updates),
+            "--seed",
+            str(a.seed),
+            "--record",
+            str(job.mcap),
+            "--publish-trajectories",
+            "none",
+            "--domain-id",
+            str(domain_id),
+            "--result",
+            str(job.mcap.with_suffix(".result.json")),
+            "--progress-every",
+            "100",
+        ]
 
     def run(self, job: Job, n: int, total: int) -> Job:
         if self.stopping:
@@ -84,7 +103,7 @@ class Runner:
             attempts = []
             for attempt in range(1, self.args.retries + 2):
                 info = self._attempt(job, domain_id, n, total)
-                ok, why = (check_recording(job.mcap) if info["exit_code"] == 0 else (False, "run failed"))
+                ok, why = check_recording(job.mcap) if info["exit_code"] == 0 else (False, "run failed")
                 info["recording_ok"], info["recording_problem"] = ok, why
                 if ok or self.stopping or info["exit_code"] != 0 or attempt > self.args.retries:
                     break
@@ -94,13 +113,21 @@ class Runner:
                 job.log.replace(job.log.with_name(f"{job.log.stem}.attempt{attempt}.log"))
                 info["kept_as"] = kept.name
                 attempts.append(info)
-                print(f"[{n}/{total}] {job.key[0]} {job.variant}: recording incomplete ({why}); kept as "
-                      f"{kept.name}, running again", flush=True)
+                print(
+                    f"[{n}/{total}] {job.key[0]} {job.variant}: recording incomplete ({why}); kept as "
+                    f"{kept.name}, running again",
+                    flush=True,
+                )
             info["earlier_attempts"] = attempts
             job.info = info
             code = info["exit_code"]
-            job.status = ("done" if code == 0 and info["recording_ok"] else
-                          "interrupted" if self.stopping or code > 128 else "failed")
+            job.status = (
+                "done"
+                if code == 0 and info["recording_ok"]
+                else "interrupted"
+                if self.stopping or code > 128
+                else "failed"
+            )
             job.meta.write_text(json.dumps(info, indent=1), encoding="utf-8")
             return job
         finally:
@@ -110,9 +137,16 @@ class Runner:
         cmd = self.command(job, domain_id)
         for p in (job.mcap, job.mcap.with_suffix(".result.json")):
             p.unlink(missing_ok=True)
-        info = {"task": job.key[0], "variant": job.variant, "updates": self.args.updates,
-                "seed": self.args.seed, "domain_id": domain_id, "command": shlex.join(cmd),
-                "started_at": now(), "loadavg_start": loadavg()}
+        info = {
+            "task": job.key[0],
+            "variant": job.variant,
+            "updates": self.args.updates,
+            "seed": self.args.seed,
+            "domain_id": domain_id,
+            "command": shlex.join(cmd),
+            "started_at": now(),
+            "loadavg_start": loadavg(),
+        }
         print(f"[{n}/{total}] {job.key[0]} {job.variant}: started (domain {domain_id})", flush=True)
         t0 = time.perf_counter()
         with open(job.log, "w", encoding="utf-8") as log:
@@ -133,11 +167,19 @@ class Runner:
                 with self.lock:
                     self.procs.pop(proc.pid, None)
         wall = time.perf_counter() - t0
-        info.update(ended_at=now(), loadavg_end=loadavg(), exit_code=code, wall_time=wall,
-                    learner_loop_time=learner_time(job.log),
-                    recording_bytes=job.mcap.stat().st_size if job.mcap.exists() else None)
-        print(f"[{n}/{total}] {job.key[0]} {job.variant}: exit {code} in {wall:.1f} s, learner loop "
-              f"{info['learner_loop_time'] or '?'} s, recording {size(info['recording_bytes'])}", flush=True)
+        info.update(
+            ended_at=now(),
+            loadavg_end=loadavg(),
+            exit_code=code,
+            wall_time=wall,
+            learner_loop_time=learner_time(job.log),
+            recording_bytes=job.mcap.stat().st_size if job.mcap.exists() else None,
+        )
+        print(
+            f"[{n}/{total}] {job.key[0]} {job.variant}: exit {code} in {wall:.1f} s, learner loop "
+            f"{info['learner_loop_time'] or '?'} s, recording {size(info['recording_bytes'])}",
+            flush=True,
+        )
         return info
 
     def stop(self) -> None:
@@ -187,8 +229,13 @@ def _reusable(job: Job, updates: int, seed: int) -> bool:
         r = load_run(job.mcap)
     except (RecordingError, OSError):
         return False
-    return (r.complete and r.task.name == job.key[0] and r.variant == job.variant
-            and r.updates_planned == updates and r.seed == seed)
+    return (
+        r.complete
+        and r.task.name == job.key[0]
+        and r.variant == job.variant
+        and r.updates_planned == updates
+        and r.seed == seed
+    )
 
 
 def reuse_existing(jobs: list[Job], updates: int, seed: int) -> list[Job]:
@@ -241,16 +288,22 @@ def run_problems(jobs: list[Job]) -> list[str]:
     problems: list[str] = []
     for j in jobs:
         if j.status == "failed" and j.info.get("exit_code") == 0:
-            problems.append(f"{j.key[0]} {j.variant}: every attempt ({1 + len(j.info.get('earlier_attempts') or [])}) "
-                            f"ended normally but left an incomplete recording — {j.info.get('recording_problem')}; "
-                            "it is analysed as far as it goes")
+            problems.append(
+                f"{j.key[0]} {j.variant}: every attempt ({1 + len(j.info.get('earlier_attempts') or [])}) "
+                f"ended normally but left an incomplete recording — {j.info.get('recording_problem')}; "
+                "it is analysed as far as it goes"
+            )
         elif j.status in ("failed", "interrupted"):
             tail = j.log.read_text(errors="replace").strip().splitlines()[-3:] if j.log.exists() else []
-            problems.append(f"{j.key[0]} {j.variant}: run {j.status} (exit {j.info.get('exit_code')}); "
-                            f"log {rel(j.log)}: {' / '.join(tail)}")
+            problems.append(
+                f"{j.key[0]} {j.variant}: run {j.status} (exit {j.info.get('exit_code')}); "
+                f"log {rel(j.log)}: {' / '.join(tail)}"
+            )
     for j in jobs:
         for k, a in enumerate(j.info.get("earlier_attempts") or [], 1):
-            problems.append(f"{j.key[0]} {j.variant}: attempt {k} ended normally (exit {a['exit_code']}, "
-                            f"{a['wall_time']:.0f} s) but its recording was incomplete — {a['recording_problem']} "
-                            f"— so it was run again (kept as {rel(j.runs_dir / a['kept_as'])}).")
+            problems.append(
+                f"{j.key[0]} {j.variant}: attempt {k} ended normally (exit {a['exit_code']}, "
+                f"{a['wall_time']:.0f} s) but its recording was incomplete — {a['recording_problem']} "
+                f"— so it was run again (kept as {rel(j.runs_dir / a['kept_as'])})."
+            )
     return problems

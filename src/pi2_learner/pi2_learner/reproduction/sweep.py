@@ -24,6 +24,7 @@ busy machine it can run the first seeds only (``SweepConfig.slow_seeds``, ``--sw
 other seeds are then left out, never shortened, and the checks that compare with it are made on the
 seeds it ran.  The runs go slowest first; the progress line gives an upper estimate of the time left.
 """
+
 from __future__ import annotations
 
 import json
@@ -34,9 +35,10 @@ import signal
 import statistics
 import threading
 import time
+from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -46,9 +48,25 @@ from pi2_learner.variants import DEFAULT_LAMBDA_INIT as FALLBACK_LAMBDA_INIT  # 
 from .claims import CHECKS, Case, evaluate, plain, verdict
 from .common import CMA_VARIANTS, NAMES, cpu_model, git_state, now, order_key, task_file, task_name
 
-__all__ = ["LAMBDAS", "SEEDS", "FLOOR_SCALINGS", "SweepConfig", "SweepJob", "learner_options", "sweep_jobs",
-           "run_one", "run_sweep", "load_sweep", "rows_at", "claims_by_lambda", "table", "plot", "SWEEP_JSON",
-           "SWEEP_FIGURE", "sweep_step"]
+__all__ = [
+    "LAMBDAS",
+    "SEEDS",
+    "FLOOR_SCALINGS",
+    "SweepConfig",
+    "SweepJob",
+    "learner_options",
+    "sweep_jobs",
+    "run_one",
+    "run_sweep",
+    "load_sweep",
+    "rows_at",
+    "claims_by_lambda",
+    "table",
+    "plot",
+    "SWEEP_JSON",
+    "SWEEP_FIGURE",
+    "sweep_step",
+]
 
 LAMBDAS = (1.0, 10.0, 100.0, 1000.0, 10000.0)
 SEEDS = (1, 2, 3)
@@ -84,7 +102,7 @@ class SweepConfig:
     def seeds_of(self, variant: str) -> tuple[int, ...]:
         """The seeds ``variant`` runs."""
         if variant == SLOW_VARIANT and self.slow_seeds is not None:
-            return self.seeds[:self.slow_seeds]
+            return self.seeds[: self.slow_seeds]
         return self.seeds
 
     def check(self) -> None:
@@ -173,21 +191,44 @@ def run_one(job: SweepJob) -> dict[str, Any]:
     from .measure import rebound, rises, success
 
     cpu0 = time.process_time()
-    res = run_experiment(load_task(task_file(job.task)), job.variant, seed=job.seed, updates=job.updates,
-                         n_rollouts=job.n_rollouts, lambda_init=job.lambda_init, with_optimum=False, **job.options)
+    res = run_experiment(
+        load_task(task_file(job.task)),
+        job.variant,
+        seed=job.seed,
+        updates=job.updates,
+        n_rollouts=job.n_rollouts,
+        lambda_init=job.lambda_init,
+        with_optimum=False,
+        **job.options,
+    )
     costs = np.asarray(res.costs, dtype=float)
     conv = convergence(costs)
     row: dict[str, Any] = {
-        "task": task_name(job.task), "variant": job.variant, "lambda_init": job.lambda_init, "seed": job.seed,
-        "updates": job.updates, "n_rollouts": job.n_rollouts, "options": dict(job.options),
-        "initial_cost": float(costs[0]), "final_cost": float(costs[-1]), "optimum": job.optimum,
-        "final_over_optimum": float(costs[-1] / job.optimum), "best_over_optimum": float(costs.min() / job.optimum),
-        "converged_at": conv.update, "decrease_95_at": conv.decrease_95, "settled_1pct_at": conv.settled_1pct,
+        "task": task_name(job.task),
+        "variant": job.variant,
+        "lambda_init": job.lambda_init,
+        "seed": job.seed,
+        "updates": job.updates,
+        "n_rollouts": job.n_rollouts,
+        "options": dict(job.options),
+        "initial_cost": float(costs[0]),
+        "final_cost": float(costs[-1]),
+        "optimum": job.optimum,
+        "final_over_optimum": float(costs[-1] / job.optimum),
+        "best_over_optimum": float(costs.min() / job.optimum),
+        "converged_at": conv.update,
+        "decrease_95_at": conv.decrease_95,
+        "settled_1pct_at": conv.settled_1pct,
         "within_5pct_at": first_within(costs, job.optimum, 0.05),
         "within_1pct_at": first_within(costs, job.optimum, 0.01),
-        "rises": rises(costs), "rebound": rebound(costs), "final_exploration": float(res.exploration[-1]),
-        **res.constraints, "optimum_constraints": dict(job.optimum_constraints),
-        "wall_time": float(res.wall_time), "cpu_time": time.process_time() - cpu0}
+        "rises": rises(costs),
+        "rebound": rebound(costs),
+        "final_exploration": float(res.exploration[-1]),
+        **res.constraints,
+        "optimum_constraints": dict(job.optimum_constraints),
+        "wall_time": float(res.wall_time),
+        "cpu_time": time.process_time() - cpu0,
+    }
     if job.variant in CMA_VARIANTS:
         row["eigenvalue_floor"] = resolve_floor(job.options.get("eigenvalue_floor"), job.lambda_init)
         row["eigenvalue_floor_relative"] = resolve_relative_floor(job.options.get("eigenvalue_floor_relative"))
@@ -200,8 +241,13 @@ def _run_key(r: dict[str, Any]) -> tuple:
 
 
 def machine() -> dict[str, Any]:
-    return {"cpu": cpu_model(), "cores": os.cpu_count(), "numpy": np.__version__, "blas": blas(),
-            "openblas_num_threads": os.environ.get("OPENBLAS_NUM_THREADS")}
+    return {
+        "cpu": cpu_model(),
+        "cores": os.cpu_count(),
+        "numpy": np.__version__,
+        "blas": blas(),
+        "openblas_num_threads": os.environ.get("OPENBLAS_NUM_THREADS"),
+    }
 
 
 def _same_config(saved: dict, cfg: SweepConfig) -> bool:
@@ -219,8 +265,12 @@ def load_sweep(path: Path) -> dict[str, Any]:
 
 
 def _save(path: Path, cfg: SweepConfig, runs: list[dict], meta: dict[str, Any]) -> None:
-    data = {"schema": SCHEMA, "config": {**asdict(cfg), "tasks": [task_name(t) for t in cfg.tasks]},
-            **meta, "runs": sorted(runs, key=_run_key)}
+    data = {
+        "schema": SCHEMA,
+        "config": {**asdict(cfg), "tasks": [task_name(t) for t in cfg.tasks]},
+        **meta,
+        "runs": sorted(runs, key=_run_key),
+    }
     tmp = path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(data, indent=1), encoding="utf-8")
     tmp.replace(path)
@@ -244,11 +294,17 @@ def run_sweep(cfg: SweepConfig, out: Path, *, reuse: bool = False) -> dict[str, 
             done = {_run_key(r): r for r in saved["runs"] if _run_key(r) in wanted}
     todo = sorted((j for j in jobs if j.key not in done), key=lambda j: -_RELATIVE_COST.get(j.variant, 1.0))
     meta = {"machine": machine(), "code": git_state(), "started_at": now(), "reused": len(done)}
-    print(f"lambda sweep: {len(jobs)} runs ({len(done)} reused), λ_init {', '.join(f'{x:g}' for x in cfg.lambdas)}, "
-          f"{len(cfg.tasks)} task(s) × {len(cfg.variants)} variant(s) × {len(cfg.seeds)} seed(s)"
-          + (f" ({SLOW_VARIANT}: {len(cfg.seeds_of(SLOW_VARIANT))})" if SLOW_VARIANT in cfg.variants
-             and cfg.seeds_of(SLOW_VARIANT) != cfg.seeds else "")
-          + f", {cfg.updates} updates, {cfg.workers} worker(s)", flush=True)
+    print(
+        f"lambda sweep: {len(jobs)} runs ({len(done)} reused), λ_init {', '.join(f'{x:g}' for x in cfg.lambdas)}, "
+        f"{len(cfg.tasks)} task(s) × {len(cfg.variants)} variant(s) × {len(cfg.seeds)} seed(s)"
+        + (
+            f" ({SLOW_VARIANT}: {len(cfg.seeds_of(SLOW_VARIANT))})"
+            if SLOW_VARIANT in cfg.variants and cfg.seeds_of(SLOW_VARIANT) != cfg.seeds
+            else ""
+        )
+        + f", {cfg.updates} updates, {cfg.workers} worker(s)",
+        flush=True,
+    )
     t0 = time.perf_counter()
     runs = list(done.values())
     if todo:
@@ -284,17 +340,24 @@ def _collect(results, total: int, path: Path, cfg: SweepConfig, runs: list, meta
         if n % 10 == 0 or n == total:
             _save(path, cfg, runs, {**meta, "complete": False})
             left = el / n * (total - n)  # the slow runs go first: an upper estimate
-            print(f"lambda sweep: {n}/{total} runs in {el:.0f} s (≤ ~{left / 60:.1f} min left); "
-                  f"last {row['task']} {row['variant']} λ_init={row['lambda_init']:g} seed {row['seed']}: "
-                  f"{row['wall_time']:.1f} s", flush=True)
+            print(
+                f"lambda sweep: {n}/{total} runs in {el:.0f} s (≤ ~{left / 60:.1f} min left); "
+                f"last {row['task']} {row['variant']} λ_init={row['lambda_init']:g} seed {row['seed']}: "
+                f"{row['wall_time']:.1f} s",
+                flush=True,
+            )
 
 
 # -- what the report shows ----------------------------------------------------------------------------
 
+
 def rows_at(runs: Iterable[dict], lambda_init: float, seed: int) -> dict[tuple[str, str], dict]:
     """The rows of one λ_init and seed, keyed (task, variant) as the claims' checks take them."""
-    return {(r["task"], r["variant"]): r for r in runs
-            if float(r["lambda_init"]) == float(lambda_init) and int(r["seed"]) == int(seed)}
+    return {
+        (r["task"], r["variant"]): r
+        for r in runs
+        if float(r["lambda_init"]) == float(lambda_init) and int(r["seed"]) == int(seed)
+    }
 
 
 def _axes(data: dict) -> tuple[list[float], list[int], list[str], list[str]]:
@@ -345,8 +408,10 @@ def table(data: dict) -> list[str]:
                 med = _median_update(w)
                 never = sum(x is None for x in w)
                 u = "never" if med == float("inf") else f"{med:g}"
-                parts.append(f"{u}{f' ({never} never)' if never and med != float('inf') else ''} / "
-                             f"{max(r['final_over_optimum'] for r in rs):.6f}")
+                parts.append(
+                    f"{u}{f' ({never} never)' if never and med != float('inf') else ''} / "
+                    f"{max(r['final_over_optimum'] for r in rs):.6f}"
+                )
             out.append(f"| {NAMES.get(v, v)} | {lam:g} | " + " | ".join(parts) + " |")
     return out
 
@@ -355,8 +420,10 @@ def claims_table(data: dict) -> list[str]:
     """Every check's verdict per λ_init (cases over all seeds), and the λ_init at which it holds."""
     lambdas = sorted({float(r["lambda_init"]) for r in data["runs"]})
     by = claims_by_lambda(data)
-    out = ["| check | " + " | ".join(f"λ_init {x:g}" for x in lambdas) + " | holds at λ_init |",
-           "|---|" + "---|" * len(lambdas) + "---|"]
+    out = [
+        "| check | " + " | ".join(f"λ_init {x:g}" for x in lambdas) + " | holds at λ_init |",
+        "|---|" + "---|" * len(lambdas) + "---|",
+    ]
     for c in CHECKS:
         if not any(c.key in by[x] for x in lambdas):
             continue
@@ -373,8 +440,14 @@ def timings(data: dict) -> dict[str, dict[str, float]]:
     for v in {r["variant"] for r in data["runs"]}:
         rs = [r for r in data["runs"] if r["variant"] == v]
         w, c = [r["wall_time"] for r in rs], [r.get("cpu_time", math.nan) for r in rs]
-        out[v] = {"runs": len(w), "median": statistics.median(w), "max": max(w), "sum": sum(w),
-                  "cpu_median": statistics.median(c), "cpu_sum": sum(c)}
+        out[v] = {
+            "runs": len(w),
+            "median": statistics.median(w),
+            "max": max(w),
+            "sum": sum(w),
+            "cpu_median": statistics.median(c),
+            "cpu_sum": sum(c),
+        }
     return out
 
 
@@ -398,8 +471,9 @@ def plot(data: dict, path: Path) -> Path:
             shift = 10 ** (0.06 * (i - (n - 1) / 2))  # side by side, not on top of each other
             xs, w_med, w_lo, w_hi, never, f_med, f_lo, f_hi = [], [], [], [], [], [], [], []
             for lam in lambdas:
-                rs = [r for r in data["runs"]
-                      if r["task"] == t and r["variant"] == v and float(r["lambda_init"]) == lam]
+                rs = [
+                    r for r in data["runs"] if r["task"] == t and r["variant"] == v and float(r["lambda_init"]) == lam
+                ]
                 if not rs:
                     continue
                 w = sorted(order_key(r["within_1pct_at"]) for r in rs)
@@ -417,15 +491,33 @@ def plot(data: dict, path: Path) -> Path:
                 continue
             x, wm, fm = np.array(xs), np.array(w_med), np.array(f_med)
             ax = axs[0][j]
-            ax.errorbar(x, wm, yerr=[wm - np.array(w_lo), np.array(w_hi) - wm], color=st["color"],
-                        linestyle=st["linestyle"] or "-", marker="o", markersize=3.5, capsize=2, linewidth=1.2,
-                        label=st["label"] or v)
+            ax.errorbar(
+                x,
+                wm,
+                yerr=[wm - np.array(w_lo), np.array(w_hi) - wm],
+                color=st["color"],
+                linestyle=st["linestyle"] or "-",
+                marker="o",
+                markersize=3.5,
+                capsize=2,
+                linewidth=1.2,
+                label=st["label"] or v,
+            )
             nv = np.array(never)
             if nv.any():
                 ax.plot(x[nv], wm[nv], "x", color=st["color"], markersize=8, markeredgewidth=2)
             ax = axs[1][j]
-            ax.errorbar(x, fm, yerr=[fm - np.array(f_lo), np.array(f_hi) - fm], color=st["color"],
-                        linestyle=st["linestyle"] or "-", marker="o", markersize=3.5, capsize=2, linewidth=1.2)
+            ax.errorbar(
+                x,
+                fm,
+                yerr=[fm - np.array(f_lo), np.array(f_hi) - fm],
+                color=st["color"],
+                linestyle=st["linestyle"] or "-",
+                marker="o",
+                markersize=3.5,
+                capsize=2,
+                linewidth=1.2,
+            )
         axs[0][j].set_title(t)
         axs[0][j].set_ylim(0, updates * 1.04)
         axs[1][j].set_yscale("log")
@@ -436,8 +528,9 @@ def plot(data: dict, path: Path) -> Path:
     axs[0][0].set_ylabel(f"first update within 1 % of J* (× : never in {updates})")
     axs[1][0].set_ylabel("final cost / J* − 1")
     axs[0][0].legend(fontsize=8)
-    fig.suptitle(f"The paper's variants across λ_init: median of seeds {', '.join(map(str, seeds))} "
-                 "(bars: best to worst seed)")
+    fig.suptitle(
+        f"The paper's variants across λ_init: median of seeds {', '.join(map(str, seeds))} (bars: best to worst seed)"
+    )
     path = Path(path)
     fig.savefig(path, dpi=90)
     return path
