@@ -288,7 +288,7 @@ def test_plots_are_png(discrete, rhythmic, interrupted, tmp_path):
 def test_plot_axes(discrete, rhythmic, monkeypatch, tmp_path):
     """Log y axes, legends with the paper's styles, limits drawn (inspect the figures)."""
     figures = []
-    monkeypatch.setattr(an, "_save", lambda fig, path: figures.append(fig) or Path(path))
+    monkeypatch.setattr(an.plots, "_save", lambda fig, path: figures.append(fig) or Path(path))
     runs = [an.load_run(discrete.path), an.load_run(rhythmic.path)]
     an.plot_costs(runs, tmp_path / "x.png")
     an.plot_exploration(runs, tmp_path / "y.png")

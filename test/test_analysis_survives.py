@@ -127,7 +127,7 @@ def test_plots_tell_runs_apart_and_say_their_units(whole, rec_dir, monkeypatch, 
         rec_dir / "twin.mcap", task="discrete_2d", variant="pibb", updates=U, n_rollouts=K, seed=2, run_id="twin-run"
     )  # the same task, variant and seed, another run
     figures = []
-    monkeypatch.setattr(an, "_save", lambda fig, path: figures.append(fig) or Path(path))
+    monkeypatch.setattr(an.plots, "_save", lambda fig, path: figures.append(fig) or Path(path))
     runs = [an.load_run(whole.path), an.load_run(twin.path)]
     an.plot_costs(runs, tmp_path / "c.png")
     an.plot_exploration(runs, tmp_path / "e.png")

@@ -12,13 +12,13 @@ from pathlib import Path
 
 import pytest
 from conftest import run_launcher
-from pi2_recording.recorder_params import RECORDER_PARAMS
 
 from dmp_executor.executor_params import EXECUTOR_PARAMS
 from pi2_learner.launcher import find_executable
 from pi2_learner.node_params import COORDINATOR_PARAMS, LEARNER_PARAMS
 from pi2_learner.preflight import check_node_args, parse_ros_args
 from pi2_msgs_py.params import ParamError, ParamSpec, check_value, nearest, parse_value, read_params_files
+from pi2_recording.recorder_params import RECORDER_PARAMS
 
 ROOT = Path(__file__).resolve().parent.parent
 RUN = [sys.executable, str(ROOT / "scripts" / "run_pipeline.py")]
@@ -223,7 +223,6 @@ def test_an_integer_literal_is_taken_for_a_double_by_the_node_itself(ros_env, tm
 def test_every_node_declares_what_its_table_says(tmp_path):
     """The five nodes' declared parameters (names, defaults, ranges, choices) are their tables'."""
     import rclpy
-    from pi2_recording.recorder_node import RecorderNode
     from rcl_interfaces.msg import ParameterType
 
     from dmp_executor.executor_node import ExecutorNode
@@ -231,6 +230,7 @@ def test_every_node_declares_what_its_table_says(tmp_path):
     from dmp_executor.robot_executor_node import RobotExecutorNode
     from pi2_learner.coordinator_node import CoordinatorNode
     from pi2_learner.learner_node import LearnerNode
+    from pi2_recording.recorder_node import RecorderNode
 
     cases = [
         (LearnerNode, LEARNER_PARAMS),

@@ -18,13 +18,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import run_launcher
-from pi2_recording.reader import iter_raw
 
 from dmp_executor.task import load_task
 from pi2_learner.analysis import load_run
 from pi2_learner.experiment import run_experiment
 from pi2_learner.launcher import find_executable
 from pi2_msgs_py.contract import decode_rollout_request
+from pi2_recording.reader import iter_raw
 
 pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parent.parent

@@ -12,7 +12,6 @@ import core_helpers as H
 import numpy as np
 import pytest
 import yaml
-from pi2_recording.qos_yaml import normalize_qos, qos_profiles_yaml
 
 from pi2_learner import analysis as an
 from pi2_learner.experiment import learner_for_task
@@ -21,6 +20,7 @@ from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
 from pi2_recording import format as fmt
 from pi2_recording import iter_raw, read_metadata
+from pi2_recording.qos_yaml import normalize_qos, qos_profiles_yaml
 
 
 def test_recorded_topics_follow_the_options():

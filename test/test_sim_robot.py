@@ -3,6 +3,7 @@ law and torque clamp, exact resets and bit-for-bit determinism, partial and reor
 
 import numpy as np
 import pytest
+
 from sim_robot.interpolation import sample_trajectory
 from sim_robot.simulator import ArmSimulator, SimulatorError, TrajectoryCommand
 

@@ -14,11 +14,10 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
-from pi2_recording.recorder_params import RECORDER_PARAMS
-
 from dmp_executor.executor_params import EXECUTOR_PARAMS, ROBOT_EXECUTOR_PARAMS
 from dmp_executor.task import Task, TaskError
 from pi2_msgs_py.params import ParamError, ParamSpec, check_value, parse_assignment, read_params_files, unknown_message
+from pi2_recording.recorder_params import RECORDER_PARAMS
 
 from .learning_run import learner_for_task
 from .node_params import COORDINATOR_PARAMS, LEARNER_PARAMS

@@ -1,0 +1,273 @@
+"""The figures of an analysis: costs and exploration against the update (after the paper's Figures
+1-2), and a run's learned movement against its task.  matplotlib's Agg canvas, no pyplot."""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..convergence import convergence
+from .recordings import RecordedRun, _as_run
+
+#: Line styles after the paper's Figures 1-2: PI² dashed, PI²-CMA solid, PI^BB dotted, PI^BB-CMA
+#: solid (thicker, its own colour); the CMA-ES baseline dash-dotted.
+VARIANT_STYLES: dict[str, dict[str, Any]] = {
+    "pi2": {"linestyle": "--", "color": "#1f77b4", "linewidth": 1.4, "label": r"PI$^2$"},
+    "pi2-cma": {"linestyle": "-", "color": "#2ca02c", "linewidth": 1.4, "label": r"PI$^2$-CMA"},
+    "pibb": {"linestyle": ":", "color": "#ff7f0e", "linewidth": 2.0, "label": r"PI$^{BB}$"},
+    "pibb-cma": {"linestyle": "-", "color": "#d62728", "linewidth": 2.6, "label": r"PI$^{BB}$-CMA"},
+    "cma-es": {"linestyle": "-.", "color": "#7f7f7f", "linewidth": 1.4, "label": "CMA-ES"},
+}
+_OTHER_STYLE = {"linestyle": "-", "color": "#9467bd", "linewidth": 1.2}
+_VARIANT_ORDER = list(VARIANT_STYLES)
+
+
+def _figure(n_panels: int, *, width: float = 6.4, height: float = 4.2, ncols: int | None = None):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    ncols = ncols or min(2, max(n_panels, 1))
+    nrows = max(1, math.ceil(n_panels / ncols))
+    fig = Figure(figsize=(width * ncols, height * nrows), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(nrows, ncols, squeeze=False).ravel()
+    for ax in axes[n_panels:]:
+        ax.set_visible(False)
+    return fig, axes[:n_panels]
+
+
+def _by_task(runs: Sequence[RecordedRun]) -> dict[str, list[RecordedRun]]:
+    groups: dict[str, list[RecordedRun]] = {}
+    for r in runs:
+        groups.setdefault(r.task.name, []).append(r)
+    for g in groups.values():
+        g.sort(
+            key=lambda r: (
+                _VARIANT_ORDER.index(r.variant) if r.variant in _VARIANT_ORDER else 99,
+                str(r.seed),
+                r.path.name,
+            )
+        )
+    return groups
+
+
+def _label(r: RecordedRun, group: Sequence[RecordedRun]) -> str:
+    style = VARIANT_STYLES.get(r.variant, {})
+    label = style.get("label", r.variant)
+    same_variant = [o for o in group if o.variant == r.variant]
+    same_seed = [o for o in same_variant if o.seed == r.seed]
+    if len(same_seed) > 1:  # the same task, variant and seed: told apart by run id, else by file
+        ids = [o.run_id for o in same_seed]
+        which = f"run {r.run_id}" if r.run_id and ids.count(r.run_id) == 1 else r.file
+        label += f" (seed {r.seed}, {which})" if r.seed is not None else f" ({which})"
+    elif len(same_variant) > 1:
+        label += f" (seed {r.seed})" if r.seed is not None else f" ({r.file})"
+    if not r.complete:
+        label += f" [incomplete: {r.updates_done}/{r.updates_planned}]"
+    return label
+
+
+def _save(fig, path: str | os.PathLike[str]) -> Path:
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(p, dpi=110, format="png")
+    return p
+
+
+def _positive(y: np.ndarray) -> np.ndarray:
+    return np.where(y > 0, y, np.nan)  # a log axis cannot show 0 or less
+
+
+def _style(run: RecordedRun) -> dict:
+    """The matplotlib line style of a run's variant (the paper's, where it has one)."""
+    style = {**_OTHER_STYLE, **VARIANT_STYLES.get(run.variant, {})}
+    style.pop("label", None)
+    return style
+
+
+def plot_costs(
+    runs: Iterable[RecordedRun | str | os.PathLike[str]],
+    path: str | os.PathLike[str],
+    *,
+    title: str | None = "Noiseless (iteration) cost",
+    optimum: bool = True,
+) -> Path:
+    """Cost against update (log y), one line per run, one panel per task; variants styled as in the
+    paper; a dot marks each run's convergence update, a thin grey line the exact optimum J*."""
+    rs = [_as_run(r) for r in runs]
+    groups = _by_task(rs)
+    fig, axes = _figure(len(groups))
+    for ax, (task, group) in zip(axes, groups.items()):
+        for r in group:
+            style = _style(r)
+            if not r.costs.size:
+                continue
+            conv = convergence(r.costs).update
+            label = _label(r, group) + (f", conv. {int(r.iterations[conv])}" if conv is not None else "")
+            ax.plot(r.iterations, _positive(r.costs), label=label, **style)
+            if conv is not None:
+                ax.plot(
+                    [r.iterations[conv]],
+                    [r.costs[conv]],
+                    marker="o",
+                    markersize=5,
+                    color=style["color"],
+                    linestyle="none",
+                )
+        if optimum and group:
+            opt = group[0].optimum
+            if opt is not None and opt > 0:
+                ax.axhline(opt, color="0.55", linewidth=0.8, zorder=0, label=f"J* = {opt:.6g}")
+        _update_axis(ax, task, "noiseless cost J (task cost units, log scale)", [r for r in group if r.costs.size])
+        ax.grid(True, which="minor", alpha=0.1)
+        ax.legend(fontsize="small")
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)
+
+
+def _update_axis(ax, task: str, ylabel: str, shown: list[RecordedRun]) -> None:
+    """A log-scale panel against the update number, x from 0 to the last update shown."""
+    from matplotlib.ticker import MaxNLocator
+
+    ax.set_yscale("log")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel("update u (number of updates of θ)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(task)
+    ax.grid(True, which="major", alpha=0.3)
+    if shown:
+        ax.set_xlim(0, max(int(r.iterations[-1]) for r in shown) or 1)
+
+
+def plot_exploration(
+    runs: Iterable[RecordedRun | str | os.PathLike[str]],
+    path: str | os.PathLike[str],
+    *,
+    title: str | None = "Exploration magnitude λ = trace(Σ)/P",
+) -> Path:
+    """Exploration magnitude against update (log y), one line per run, one panel per task."""
+    rs = [_as_run(r) for r in runs]
+    groups = _by_task(rs)
+    fig, axes = _figure(len(groups))
+    for ax, (task, group) in zip(axes, groups.items()):
+        for r in group:
+            style = _style(r)
+            if r.exploration.size:
+                ax.plot(r.iterations, _positive(r.exploration), label=_label(r, group), **style)
+        shown = [r for r in group if r.exploration.size]
+        _update_axis(ax, task, "exploration λ = trace(Σ)/P (θ units², log scale)", shown)
+        if shown:
+            ax.legend(fontsize="small")
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)
+
+
+def plot_trajectory(
+    run: RecordedRun | str | os.PathLike[str],
+    path: str | os.PathLike[str],
+    iteration: int | None = None,
+    *,
+    initial: bool = True,
+) -> Path:
+    """The learned trajectory of ``iteration`` (default: the last) per joint against time; with the
+    via-point (t_v, q_v) for discrete tasks, or the limits q_min/q_max (dashed) and the phase-0/π
+    sample times for rhythmic ones.  ``initial``: also the trajectory of iteration 0 (grey)."""
+    r = _as_run(run)
+    traj = r.learned_trajectory(iteration)
+    first = None
+    if initial and traj.iteration != 0:
+        try:
+            first = r.learned_trajectory(0)
+        except LookupError:
+            first = None
+    task = r.task
+    names = traj.joint_names
+    fig, axes = _figure(len(names), width=7.5, height=2.6, ncols=1)
+    report = task.constraint_report(traj.positions)
+    cost = dict(zip(r.iterations.tolist(), r.costs.tolist())).get(traj.iteration)
+    if "via_point_distance" in report and task.kind == "discrete":
+        info = f"via-point distance {report['via_point_distance']:.3g}"
+    elif "extremum_error" in report:
+        info = f"limit violation {report['limit_violation']:.3g}, extremum error {report['extremum_error']:.3g}"
+    else:  # a plug-in cost: its own report, if any
+        info = ", ".join(f"{k.replace('_', ' ')} {v:.3g}" for k, v in report.items()) or f"cost {task.cost_name}"
+    head = (
+        f"{task.name} — {VARIANT_STYLES.get(r.variant, {}).get('label', r.variant)}, run {r.run_id}, "
+        f"iteration {traj.iteration}" + ("" if r.complete else " [incomplete run]")
+    )
+    sub = info + (f"; cost {cost:.6g} = {cost / r.optimum:.6f} J*" if cost is not None and r.optimum else "")
+    fig.suptitle(f"{head}\n{sub}", fontsize="medium")
+    t = traj.times
+    color = VARIANT_STYLES.get(r.variant, _OTHER_STYLE)["color"]
+    for j, ax in enumerate(axes):
+        if first is not None:
+            ax.plot(
+                first.times,
+                first.positions[:, j],
+                color="0.6",
+                linestyle="--",
+                linewidth=1.0,
+                label="initial (iteration 0)",
+            )
+        ax.plot(t, traj.positions[:, j], color=color, linewidth=2.0, label=f"learned (iteration {traj.iteration})")
+        if hasattr(task.cost, "via_index"):  # eq. (1)
+            cst = task.cost
+            ax.plot(
+                [cst.via_time],
+                [cst.via_point[j]],
+                marker="X",
+                markersize=10,
+                color="black",
+                linestyle="none",
+                label=f"via-point (t_v = {cst.via_time:g} s, q_v = {cst.via_point[j]:g})",
+            )
+            ax.plot(
+                [t[-1]],
+                [task.dmp.goal[j]],
+                marker="s",
+                markersize=6,
+                markerfacecolor="none",
+                color="0.3",
+                linestyle="none",
+                label=f"goal g = {task.dmp.goal[j]:g}",
+                clip_on=False,
+                zorder=5,
+            )
+        elif hasattr(task.cost, "max_steps"):  # eq. (2)
+            cst = task.cost
+            ax.axhline(cst.q_max[j], color="#d62728", linestyle="--", linewidth=1.0, label="q_max = g + A/2")
+            ax.axhline(cst.q_min[j], color="#1f77b4", linestyle="--", linewidth=1.0, label="q_min = g − A/2")
+            ax.axhline(cst.baseline[j], color="0.7", linestyle=":", linewidth=0.8, label="baseline g")
+            for i in cst.max_steps:
+                ax.axvline(t[i], color="#d62728", alpha=0.15, linewidth=1.0)
+            for i in cst.min_steps:
+                ax.axvline(t[i], color="#1f77b4", alpha=0.15, linewidth=1.0)
+            ax.plot(
+                t[cst.max_steps],
+                traj.positions[cst.max_steps, j],
+                marker="^",
+                color="#d62728",
+                linestyle="none",
+                label="phase 0 samples",
+            )
+            ax.plot(
+                t[cst.min_steps],
+                traj.positions[cst.min_steps, j],
+                marker="v",
+                color="#1f77b4",
+                linestyle="none",
+                label="phase π samples",
+            )
+        ax.set_ylabel(f"{names[j]} position q (m or rad)")
+        ax.grid(True, alpha=0.3)
+        ax.set_xlim(0.0, float(t[-1]))
+        ax.legend(fontsize="x-small", loc="best", ncols=2)  # every panel: the via-point/limits are per joint
+    axes[-1].set_xlabel("time (s)")
+    return _save(fig, path)

@@ -1,0 +1,190 @@
+"""The tables of an analysis: one row per update of a run, one row per run; Markdown and CSV."""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..convergence import convergence, first_within
+from .recordings import RecordedRun, _as_run
+
+UPDATE_COLUMNS = ("update", "cost", "exploration", "best_rollout_cost", "cost_over_optimum")
+SUMMARY_COLUMNS = (
+    "file",
+    "run_id",
+    "task",
+    "variant",
+    "seed",
+    "updates",
+    "planned",
+    "complete",
+    "end",
+    "initial_cost",
+    "final_cost",
+    "optimum",
+    "final_over_optimum",
+    "converged_at",
+    "decrease_95_at",
+    "settled_1pct_at",
+    "within_5pct_at",
+    "within_1pct_at",
+    "via_point_distance",
+    "limit_violation",
+    "extremum_error",
+    "costs_from",
+)
+_LABELS = {
+    "run_id": "run",
+    "planned": "of",
+    "initial_cost": "initial",
+    "final_cost": "final",
+    "optimum": "J*",
+    "final_over_optimum": "final/J*",
+    "converged_at": "conv",
+    "decrease_95_at": "−95%",
+    "settled_1pct_at": "<1% Δ",
+    "within_5pct_at": "≤5% J*",
+    "within_1pct_at": "≤1% J*",
+    "via_point_distance": "via dist",
+    "limit_violation": "limit viol",
+    "extremum_error": "extremum err",
+    "best_rollout_cost": "best rollout",
+    "cost_over_optimum": "cost/J*",
+    "costs_from": "costs",
+}
+
+
+def per_update_table(run: RecordedRun | str | os.PathLike[str]) -> list[dict[str, Any]]:
+    """One row per recorded iteration: update, cost, exploration, best_rollout_cost, cost_over_optimum."""
+    r = _as_run(run)
+    opt = r.optimum
+    return [
+        {
+            "update": int(u),
+            "cost": float(cst),
+            "exploration": float(e),
+            "best_rollout_cost": float(b),
+            "cost_over_optimum": float(cst / opt) if opt else None,
+        }
+        for u, cst, e, b in zip(r.iterations, r.costs, r.exploration, r.best_rollout_cost)
+    ]
+
+
+def summary(runs: Iterable[RecordedRun | str | os.PathLike[str]]) -> list[dict[str, Any]]:
+    """One row (dict, keys :data:`SUMMARY_COLUMNS`) per run.  Convergence and the constraint are
+    computed on what was recorded: for an incomplete run, on the curve so far and its last
+    learned trajectory (``complete``/``end`` say so)."""
+    rows = []
+    for run in runs:
+        r = _as_run(run)
+        cst = r.costs
+        opt = r.optimum
+        row: dict[str, Any] = {k: None for k in SUMMARY_COLUMNS}
+        row.update(
+            file=r.file,
+            run_id=r.run_id,
+            task=r.task.name,
+            variant=r.variant,
+            seed=r.seed,
+            updates=r.updates_done,
+            planned=r.updates_planned,
+            complete=r.complete,
+            end=r.end,
+            optimum=opt,
+            costs_from="robot (measured)" if r.measured_on_robot else "model",
+        )
+        if cst.size:
+            conv = convergence(cst)
+            # positions in the arrays are iterations when nothing is missing (the usual case)
+            at = lambda i, r=r: None if i is None else int(r.iterations[i])
+            row.update(
+                initial_cost=float(cst[0]),
+                final_cost=float(cst[-1]),
+                final_over_optimum=float(cst[-1] / opt) if opt else None,
+                converged_at=at(conv.update),
+                decrease_95_at=at(conv.decrease_95),
+                settled_1pct_at=at(conv.settled_1pct),
+                within_5pct_at=at(first_within(cst, opt, 0.05)) if opt else None,
+                within_1pct_at=at(first_within(cst, opt, 0.01)) if opt else None,
+            )
+        try:
+            row.update(r.task.constraint_report(r.learned_trajectory().positions))
+        except LookupError:
+            pass
+        rows.append(row)
+    return rows
+
+
+def run_notes(runs: Iterable[RecordedRun]) -> list[str]:
+    """``"<file>: <note>"`` for every note of every run (incomplete, crashed, skipped messages)."""
+    return [f"{r.file}: {n}" for r in runs for n in r.notes]
+
+
+def _columns(rows: Sequence[Mapping[str, Any]], columns: Sequence[str] | None) -> list[str]:
+    if columns is not None:
+        return list(columns)
+    out: list[str] = []
+    for row in rows:
+        out.extend(k for k in row if k not in out)
+    return out
+
+
+def _md_cell(key: str, v: Any) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        if key.endswith("over_optimum"):
+            return f"{v:.6f}"
+        if key in ("via_point_distance", "limit_violation", "extremum_error"):
+            return f"{v:.3g}"
+        return f"{v:.6g}"
+    return str(v).replace("|", "\\|").replace("\n", " ")
+
+
+def to_markdown(rows: Sequence[Mapping[str, Any]], *, columns: Sequence[str] | None = None, labels: bool = True) -> str:
+    """A GitHub markdown table (floats to 6 significant digits, ratios to 6 decimals, None '-').
+    ``labels``: short headers (final/J*, conv, ...) instead of the keys."""
+    cols = _columns(rows, columns)
+    head = [(_LABELS.get(k, k) if labels else k).replace("|", "\\|") for k in cols]
+    lines = [
+        "| " + " | ".join(head) + " |",
+        "|" + "|".join("---" if k in ("file", "run_id", "task", "variant", "end") else "---:" for k in cols) + "|",
+    ]
+    for row in rows:
+        lines.append("| " + " | ".join(_md_cell(k, row.get(k)) for k in cols) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _csv_cell(v: Any) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v))  # shortest round-trip form
+    if isinstance(v, np.integer):
+        return str(int(v))
+    return str(v)
+
+
+def to_csv(
+    rows: Sequence[Mapping[str, Any]], path: str | os.PathLike[str], *, columns: Sequence[str] | None = None
+) -> Path:
+    """Write ``rows`` as CSV (keys as header, floats exact, None empty, booleans true/false)."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    cols = _columns(rows, columns)
+    with open(p, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(cols)
+        for row in rows:
+            w.writerow([_csv_cell(row.get(k)) for k in cols])
+    return p
