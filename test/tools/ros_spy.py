@@ -43,12 +43,17 @@ def count(out_path: str, timeout: float) -> int:
         seen["status"].append(s["state"])
         seen["done"] = seen["done"] or s["state"] == "done"
 
-    subscription(node, t.ITERATION_COSTS, on_iteration)
-    subscription(node, t.ROLLOUT_COSTS, on_costs)
+    counted = [subscription(node, t.ITERATION_COSTS, on_iteration), subscription(node, t.ROLLOUT_COSTS, on_costs)]
     subscription(node, t.RUN_STATUS, on_status)
+    end = time.monotonic() + timeout
+    # The learner starts once this spy subscribes to rollouts; the coordinator's iteration_costs and the
+    # executors' rollout_costs are volatile, so subscribe to rollouts only once their publishers are
+    # matched here (DDS discovers endpoints pair by pair: under load a reader of the learner's topic can
+    # be matched seconds before this reader of the coordinator's).
+    while rclpy.ok() and time.monotonic() < end and not all(s.get_publisher_count() for s in counted):
+        rclpy.spin_once(node, timeout_sec=0.05)
     for tp in (t.ROLLOUTS, t.LEARNED_TRAJECTORY, t.LEARNED_COST, t.PROGRESS):  # a watcher sees everything
         subscription(node, tp, lambda b: None)
-    end = time.monotonic() + timeout
     while rclpy.ok() and not seen["done"] and time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.1)
     for _ in range(10):  # collect what is still in flight
