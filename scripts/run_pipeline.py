@@ -75,6 +75,8 @@ def build_nodes(args, task_file: Path, result_file: Path) -> list[NodeSpec]:
                     f"record_trajectories:={str(args.record_trajectories).lower()}",
                     "-p",
                     f"record_intermediate:={str(args.record_intermediate).lower()}",
+                    "-p",
+                    f"wait_for_executed:={str(args.robot != 'none' and args.robots > 0).lower()}",
                 ],
                 stop_last=True,
             )

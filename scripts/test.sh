@@ -9,7 +9,7 @@ echo "test.sh: ROS_DOMAIN_ID=$ROS_DOMAIN_ID ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_A
 where=(test)  # the whole suite, unless the arguments name test files or directories themselves
 for a in "$@"; do [[ "$a" != -* && -e "${a%%::*}" ]] && where=(); done
 rc=0
-python -m pytest -q "${where[@]}" "$@" || rc=$?
+python -m pytest -q --durations=12 "${where[@]}" "$@" || rc=$?
 if [ "$rc" -eq 5 ]; then
   echo "test.sh: FAILED: pytest collected no tests (exit 5); check test/ and the arguments: $*" >&2
   exit 1

@@ -54,6 +54,9 @@ def recorded(tmp_path_factory):
         timeout=120,
     )
     assert p.returncode == 0, p.stdout + p.stderr
+    # the recorder holds the start until every topic it records has a publisher, but not for the
+    # topics only robot executors publish (it once waited 10 s for executed_trajectories in every run)
+    assert "no publisher of" not in p.stdout, p.stdout
     return d / "run.mcap", json.loads((d / "result.json").read_text())["runs"][0]
 
 

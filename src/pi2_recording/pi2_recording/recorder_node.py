@@ -83,7 +83,7 @@ class RecorderNode(Node):
         self.path = path
         self.started_at = _now_iso()
         self.config: dict | None = None
-        self.run_id = p["run_id"]
+        self.run_id, self.wait_for_executed = p["run_id"], p["wait_for_executed"]
         self.state = "waiting"
         self.linger_after_stop = 1.5  # see ros_io.run_node: drain the readers before closing
         self.last_activity = time.monotonic()
@@ -109,7 +109,11 @@ class RecorderNode(Node):
         self.get_logger().info(f"recording {len(self.topics)} topics to {path}")
 
     def _subscribe_rollouts_when_matched(self) -> None:
-        waiting = [tp.name for tp, sub in self._subs if sub.get_publisher_count() == 0]
+        waiting = [
+            tp.name
+            for tp, sub in self._subs
+            if sub.get_publisher_count() == 0 and (self.wait_for_executed or tp not in fmt.ROBOT_TOPICS)
+        ]
         late = time.monotonic() - self._since > 10.0
         if waiting and not late:
             return

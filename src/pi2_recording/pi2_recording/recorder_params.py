@@ -28,5 +28,12 @@ RECORDER_PARAMS = {
         ParamSpec("compression", "string", "zstd", "chunk compression", choices=("zstd", "none")),
         ParamSpec("chunk_size", "integer", 1 << 20, "bytes per chunk (a SIGKILL loses at most one)", 1 << 12, 1 << 30),
         ParamSpec("run_id", "string", "", "the run whose run_status fills the metadata (default: the first)"),
+        ParamSpec(
+            "wait_for_executed",
+            "bool",
+            False,
+            "robot executors take part: wait (up to 10 s) for a publisher of executed_trajectories too before "
+            "the run may start (only robot executors publish it; run_pipeline.py --robot sets this)",
+        ),
     )
 }
