@@ -33,6 +33,8 @@ from typing import Any
 
 import numpy as np
 
+from pi2_msgs_py.params import ParamError, flatten, params_file_sections
+
 from . import cost_plugins
 from .cost_plugins import CostContext, CostError
 from .discrete_dmp import DiscreteDmp
@@ -208,35 +210,19 @@ class TaskError(ValueError):
     """A task definition that cannot be used; the message names the field."""
 
 
-def _flatten(prefix: str, value: Any, out: dict) -> None:
-    if isinstance(value, Mapping):
-        for k, v in value.items():
-            _flatten(f"{prefix}.{k}" if prefix else str(k), v, out)
-    else:
-        out[prefix] = value
-
-
 def read_params_file(path: str | Path) -> dict[str, Any]:
     """The ``ros__parameters`` of a ROS 2 params file, flattened to dotted names.
 
-    All node sections are merged in file order (``/**`` and named nodes alike).
+    All node sections are merged in file order (``/**`` and named nodes alike); TaskError naming the
+    file when it is not a params file.
     """
-    import yaml
-
-    path = Path(path)
     try:
-        doc = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise TaskError(f"params file {str(path)!r} does not exist") from None
-    except yaml.YAMLError as exc:
-        raise TaskError(f"params file {str(path)!r} is not valid YAML: {exc}") from None
-    if not isinstance(doc, Mapping):
-        raise TaskError(f"params file {str(path)!r} must map node names to 'ros__parameters'")
+        sections = params_file_sections(path)
+    except ParamError as exc:
+        raise TaskError(str(exc)) from None
     flat: dict[str, Any] = {}
-    for node, section in doc.items():
-        if not isinstance(section, Mapping) or "ros__parameters" not in section:
-            raise TaskError(f"params file {str(path)!r}: section {node!r} has no 'ros__parameters'")
-        _flatten("", section["ros__parameters"], flat)
+    for _node, params in sections:
+        flatten("", params, flat)
     return flat
 
 

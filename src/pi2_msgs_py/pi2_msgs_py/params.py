@@ -170,35 +170,45 @@ def unknown_message(name: str, node: str, known: Iterable[str]) -> str:
     return f"unknown parameter {name!r} of the {node}{hint}"
 
 
-def _flatten(prefix: str, value: Any, out: dict) -> None:
+def flatten(prefix: str, value: Any, out: dict) -> None:
+    """Nested mappings into ``out`` with dotted names (``task: {kind: …}`` → ``task.kind``)."""
     if isinstance(value, Mapping):
         for k, v in value.items():
-            _flatten(f"{prefix}.{k}" if prefix else str(k), v, out)
+            flatten(f"{prefix}.{k}" if prefix else str(k), v, out)
     else:
         out[prefix] = value
+
+
+def params_file_sections(path: str | Path) -> list[tuple[str, Mapping[str, Any]]]:
+    """The (node key, ``ros__parameters``) sections of a ROS 2 params file, in file order;
+    ParamError naming the file when it is missing, unreadable or not a params file."""
+    import yaml
+
+    path = Path(path)
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise ParamError(f"params file {str(path)!r} does not exist") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ParamError(f"params file {str(path)!r} cannot be read: {exc}") from None
+    except yaml.YAMLError as exc:
+        raise ParamError(f"params file {str(path)!r} is not valid YAML: {exc}") from None
+    if not isinstance(doc, Mapping):
+        raise ParamError(f"params file {str(path)!r} must map node names to 'ros__parameters'")
+    sections = []
+    for key, section in doc.items():
+        if not isinstance(section, Mapping) or "ros__parameters" not in section:
+            raise ParamError(f"params file {str(path)!r}: section {key!r} has no 'ros__parameters'")
+        sections.append((str(key), section["ros__parameters"]))
+    return sections
 
 
 def read_params_files(paths: Sequence[str | Path], node: str) -> dict[str, Any]:
     """The parameters ROS 2 gives node ``node`` from these params files (``/**`` and ``node``
     or ``/node`` sections, later files win), flattened to dotted names; ParamError naming the file."""
-    import yaml
-
     out: dict[str, Any] = {}
     for path in paths:
-        path = Path(path)
-        try:
-            doc = yaml.safe_load(path.read_text())
-        except FileNotFoundError:
-            raise ParamError(f"params file {str(path)!r} does not exist") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ParamError(f"params file {str(path)!r} cannot be read: {exc}") from None
-        except yaml.YAMLError as exc:
-            raise ParamError(f"params file {str(path)!r} is not valid YAML: {exc}") from None
-        if not isinstance(doc, Mapping):
-            raise ParamError(f"params file {str(path)!r} must map node names to 'ros__parameters'")
-        for key, section in doc.items():
-            if not isinstance(section, Mapping) or "ros__parameters" not in section:
-                raise ParamError(f"params file {str(path)!r}: section {key!r} has no 'ros__parameters'")
-            if str(key) in ("/**", node, f"/{node}") or str(key).endswith(f"/{node}"):
-                _flatten("", section["ros__parameters"], out)
+        for key, params in params_file_sections(path):
+            if key in ("/**", node, f"/{node}") or key.endswith(f"/{node}"):
+                flatten("", params, out)
     return out
