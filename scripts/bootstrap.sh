@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Idempotent set-up from a fresh clone: .venv, the pinned requirements, the four packages of src/.
+# Idempotent set-up from a fresh clone: .venv, the pinned requirements, the Python packages of src/ and
+# the control_msgs interface package (built where cmake and a C compiler exist).
 # Needs python3.10-3.13 on x86_64 (the ROS 2 Jazzy wheels exist only there) and access to PyPI.
 # PYTHON=/path/to/python3.x picks the interpreter that creates .venv (default: python3).
 set -euo pipefail
@@ -71,5 +72,34 @@ else
   pip install --no-deps --no-build-isolation "${args[@]}" >"$log" 2>&1 \
     || { cat "$log" >&2; die "installing the packages of src/ failed (log above, also in $log)"; }
   echo "$want" > "$stamp"
+fi
+
+# 4. the control_msgs interface package (src/control_msgs, ament_cmake: the robot's FollowJointTrajectory
+#    action), generated and compiled into the venv's own prefix, so that it needs no environment at run
+#    time.  Redone only when its files or the interpreter change.  Without cmake or a C compiler it is
+#    left out, and the robots' joint_trajectory topic is the only command path.
+stamp=$venv/.pi2-control_msgs.sha256
+want=$( { find src/control_msgs -type f | LC_ALL=C sort | xargs cat; "$venv/bin/python" -VV; echo "$root"; } \
+        | sha256sum | cut -d' ' -f1)
+cc=$(command -v cc || command -v gcc || command -v clang || true)
+if [ "$(cat "$stamp" 2>/dev/null)" = "$want" ] && [ -e "$venv/share/ament_index/resource_index/packages/control_msgs" ] \
+   && compgen -G "$venv/lib/python3.*/site-packages/control_msgs/action" >/dev/null; then
+  say "control_msgs up to date"
+elif ! command -v cmake >/dev/null || [ -z "$cc" ]; then
+  say "no $( command -v cmake >/dev/null && echo "C compiler" || echo cmake ) found: control_msgs (the FollowJointTrajectory action) is not built; robots are driven through their joint_trajectory topic"
+else
+  say "building control_msgs (the FollowJointTrajectory action; first time: about half a minute)"
+  build=$venv/.pi2-control_msgs-build
+  log=$venv/.pi2-control_msgs.log
+  rm -rf "$build"
+  if { PATH=$venv/bin:$PATH cmake -S src/control_msgs -B "$build" -DCMAKE_INSTALL_PREFIX="$venv" \
+         -DCMAKE_PREFIX_PATH="$venv" -DPython3_EXECUTABLE="$venv/bin/python" -DBUILD_TESTING=OFF \
+       && PATH=$venv/bin:$PATH cmake --build "$build" -j "$(nproc 2>/dev/null || echo 2)" \
+       && cmake --install "$build"; } >"$log" 2>&1; then
+    echo "$want" > "$stamp"
+    rm -rf "$build"
+  else
+    say "building control_msgs failed (log: $log): robots are driven through their joint_trajectory topic"
+  fi
 fi
 say "ready: $venv"

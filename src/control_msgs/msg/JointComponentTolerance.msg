@@ -1,0 +1,16 @@
+# A tolerance on one component of a joint with several degrees of freedom (planar or floating),
+# where the distance between two points is not a single number: the component says which.
+# X_AXIS, Y_AXIS, Z_AXIS: that axis only; TRANSLATION: the Euclidean distance (m, m/s, m/s^2);
+# ROTATION: the angle between the two orientations (rad, rad/s, rad/s^2).  Z_AXIS needs a floating joint.
+
+uint16 X_AXIS=1
+uint16 Y_AXIS=2
+uint16 Z_AXIS=3
+uint16 TRANSLATION=4
+uint16 ROTATION=5
+
+string joint_name
+uint16 component
+float64 position
+float64 velocity
+float64 acceleration
