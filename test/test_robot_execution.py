@@ -1,12 +1,27 @@
 """The robot executor's pure parts: resampling a measured motion (closed forms), the reset
-trajectory, and the one-rollout-at-a-time protocol with its faults (time passed in, no DDS)."""
+trajectory, the one-rollout-at-a-time protocol with its faults, and the share's policy (limits,
+re-execution, giving up) (time passed in, no DDS)."""
 
 import numpy as np
 import pytest
 
 from dmp_executor.measured_motion import JointSelection, MeasurementError, resample
 from dmp_executor.reset_trajectory import PEAK_SPEED_FACTOR, reset_trajectory
-from dmp_executor.robot_execution import CallReset, Fault, JointSample, Measured, RobotSession, RobotSettings, Send
+from dmp_executor.robot_execution import (
+    CallReset,
+    Costed,
+    Fault,
+    GaveUp,
+    JointSample,
+    Log,
+    Measured,
+    Phase,
+    RobotExecution,
+    RobotSession,
+    RobotSettings,
+    Send,
+    ShareDone,
+)
 
 TIMES = 0.01 * np.arange(1, 101)
 
@@ -83,12 +98,27 @@ def _feed(session, t0_ns, n, wall, q=None):
     return out
 
 
-def test_exact_reset_then_movement_then_measured():
+def _reset(session, stamp_ns, wall, before_reply=True):
+    """An exact reset whose state (at the start, q̇ = 0 exactly) comes before or after the reply."""
+    state = JointSample(stamp_ns, np.zeros(2), np.zeros(2))
+    if before_reply:
+        assert session.on_joint_state(state, wall) == []
+        return session.on_reset_reply(True, "at rest", now=wall)
+    assert session.on_reset_reply(True, "at rest", now=wall) == []
+    return session.on_joint_state(state, wall)
+
+
+@pytest.mark.parametrize("before_reply", [True, False])
+def test_exact_reset_then_movement_then_measured(before_reply):
     s = RobotSession(np.zeros(2), TIMES, _settings())
     plan = np.ones((100, 2)), np.zeros((100, 2)), np.zeros((100, 2))
-    assert s.start(*plan, now=0.0) == [CallReset()]
-    sent = s.on_reset_reply(True, "at rest at [0.0, 0.0]; stamp_ns=2000000000", now=0.01)
+    assert s.start(*plan, now=0.0) == [CallReset()] and s.phase is Phase.RESETTING
+    # states before the reset (moving, or not quite at the start) do not count, before or after the reply
+    late = JointSample(1_990_000_000, np.array([0.001, 0.0]), np.array([1e-4, 0.0]))
+    assert s.on_joint_state(late, 0.005) == []
+    sent = _reset(s, 2_000_000_000, 0.01, before_reply)
     assert len(sent) == 1 and isinstance(sent[0], Send) and sent[0].stamp_ns == 2_000_000_000 and not sent[0].reset
+    assert s.phase is Phase.MOVING
     acts = _feed(s, 2_010_000_000, 100, 0.02)
     assert acts == [] and s.busy  # the sample at T + dt is still missing
     acts = s.on_joint_state(JointSample(3_010_000_000, np.zeros(2), np.zeros(2)), 0.2)
@@ -109,7 +139,7 @@ def test_reset_trajectory_waits_for_the_start_at_rest():
 def test_faults_name_the_topic_and_give_no_measurement():
     s = RobotSession(np.zeros(2), TIMES, _settings())
     s.start(np.ones((100, 2)), np.zeros((100, 2)), np.zeros((100, 2)), now=0.0)
-    s.on_reset_reply(True, "ok stamp_ns=0", now=0.0)
+    _reset(s, 0, 0.0)
     _feed(s, 10_000_000, 40, 0.0)  # the robot dies 0.4 s into the movement
     assert s.tick(0.5) == []
     (fault,) = s.tick(1.2)
@@ -117,7 +147,7 @@ def test_faults_name_the_topic_and_give_no_measurement():
     assert not s.busy
     # a clock going back mid-movement (a restarted robot)
     s.start(np.ones((100, 2)), np.zeros((100, 2)), np.zeros((100, 2)), now=2.0)
-    s.on_reset_reply(True, "stamp_ns=5000000000", now=2.0)
+    _reset(s, 5_000_000_000, 2.0)
     assert s.on_joint_state(JointSample(5_010_000_000, np.zeros(2), np.zeros(2)), 2.01) == []
     (fault,) = s.on_joint_state(JointSample(10**7, np.zeros(2), np.zeros(2)), 2.02)
     assert "went back" in fault.reason
@@ -137,7 +167,7 @@ def test_faults_name_the_topic_and_give_no_measurement():
 def test_late_states_from_before_the_start_are_ignored_and_a_restarted_robot_times_out():
     s = RobotSession(np.zeros(2), TIMES, _settings())
     s.start(np.ones((100, 2)), np.zeros((100, 2)), np.zeros((100, 2)), now=0.0)
-    s.on_reset_reply(True, "stamp_ns=5000000000", now=0.0)
+    _reset(s, 5_000_000_000, 0.0)
     assert s.on_joint_state(JointSample(4_990_000_000, np.ones(2), np.ones(2)), 0.01) == []  # overtaken
     assert s.busy
     # a robot restarted before the movement began: it keeps publishing, but never the movement
@@ -146,3 +176,109 @@ def test_late_states_from_before_the_start_are_ignored_and_a_restarted_robot_tim
         assert s.tick(0.1 * i) == []
     (fault,) = s.tick(1.3)
     assert "movement cut short" in fault.reason and not s.busy
+
+
+def _moved(session, start_ns, wall):
+    """The joint states of a whole movement from start_ns on (100 steps of 10 ms, then one past the end)."""
+    return _feed(session, start_ns + 10_000_000, 101, wall)
+
+
+def test_with_the_action_a_movement_counts_once_its_goal_succeeded():
+    s = RobotSession(np.zeros(2), TIMES, _settings(action=True))
+    plan = np.ones((100, 2)), np.zeros((100, 2)), np.zeros((100, 2))
+    s.start(*plan, now=0.0)
+    (send,) = _reset(s, 10**9, 0.0)
+    assert _moved(s, 10**9, 0.1) == [] and s.busy  # measured, waiting for the result
+    assert s.on_goal_result(send.goal - 1, True, False, "an older goal's", 0.3) == []  # not this goal's
+    (m,) = s.on_goal_result(send.goal, True, True, "SUCCESSFUL (0): ok", 0.3)
+    assert isinstance(m, Measured) and not s.busy
+    # the result before the last joint state
+    s.start(*plan, now=1.0)
+    (send,) = _reset(s, 3 * 10**9, 1.0)
+    assert s.on_goal_result(send.goal, True, True, "SUCCESSFUL (0): ok", 1.1) == []
+    assert isinstance(_moved(s, 3 * 10**9, 1.2)[-1], Measured)
+    # no result within reset_timeout of the measurement
+    s.start(*plan, now=2.0)
+    _reset(s, 5 * 10**9, 2.0)
+    _moved(s, 5 * 10**9, 2.0)
+    assert s.tick(6.0) == []
+    (fault,) = s.tick(7.5)
+    assert "no result" in fault.reason and not s.busy
+
+
+def test_with_the_action_a_rejected_or_aborted_goal_is_a_fault_naming_the_error():
+    s = RobotSession(np.zeros(2), TIMES, _settings(action=True, exact_reset=False))
+    s.on_joint_state(JointSample(0, np.array([0.3, 0.0]), np.zeros(2)), 0.0)
+    plan = np.ones((100, 2)), np.zeros((100, 2)), np.zeros((100, 2))
+    (reset,) = s.start(*plan, now=0.0)
+    assert reset.reset
+    (fault,) = s.on_goal_result(reset.goal, False, False, "goal rejected by /arm/jtc/follow_joint_trajectory", 0.1)
+    assert (
+        fault.reason
+        == "the controller rejected the reset trajectory: goal rejected by /arm/jtc/follow_joint_trajectory"
+    )
+    (reset,) = s.start(*plan, now=1.0)
+    (move,) = _feed(s, 10**8, 1, 1.1)  # at the start: the movement goes (the reset's goal is preempted)
+    assert s.on_goal_result(reset.goal, True, False, "INVALID_GOAL (-1): preempted", 1.2) == []  # the reset's
+    _feed(s, 2 * 10**8, 30, 1.2)
+    text = "PATH_TOLERANCE_VIOLATED (-4): Aborted due to path tolerance violation"
+    (fault,) = s.on_goal_result(move.goal, True, False, text, 1.3)
+    assert fault.reason == "the controller aborted the movement: " + text and not s.busy
+
+
+class _Task:
+    """A stand-in task: evaluate gives the plan θ·1 at every step (cost 1 per step); cost of a
+    measured motion its mean position; joint limits |q| <= 5."""
+
+    class dmp:
+        start = np.zeros(2)
+        times = TIMES
+
+    class limits:
+        bounded = True
+        velocity_max = None
+
+        @staticmethod
+        def violations(q, v, a):
+            return [bool(np.any(np.abs(q) > 5))]
+
+    params = {"penalty": 1e10}
+
+    def evaluate(self, theta):
+        from dmp_executor.transformation_system import Rollouts
+
+        q = np.full((1, 100, 2), float(theta[0, 0]))
+        return Rollouts(q, np.zeros_like(q), np.zeros_like(q)), np.ones((1, 100))
+
+    def cost(self, measured, theta):
+        return np.full((1, 100), measured.positions.mean())
+
+
+def test_the_share_policy_limits_retries_and_giving_up():
+    ex = RobotExecution(_Task(), _settings(max_attempts=2), wanted=lambda key: key != "stale")
+    acts = ex.submit([("a", np.array([[9.0]])), ("stale", np.array([[0.0]])), ("b", np.array([[0.0]]))], now=0.0)
+    # a leaves the limits: not sent, penalty cost; stale is dropped; b starts (a reset)
+    warn, costed, call = acts
+    assert isinstance(warn, Log) and "leaves the task's joint limits" in warn.text
+    assert isinstance(costed, Costed) and costed.measured is None and costed.cost[0, 0] == 1 + 1e10
+    assert call == CallReset() and ex.busy and ex.limit_violations == 1
+    _reset(ex.session, 10**9, 0.0)
+    # b faults mid-movement while the robot answers: executed again
+    _feed(ex.session, 10**9 + 10**7, 5, 0.0)
+    acts = ex.on_joint_state(JointSample(10**7, np.zeros(2), np.zeros(2)), 0.1)  # the clock went back
+    assert isinstance(acts[0], Log) and "executing it again (attempt 2 of 2)" in acts[0].text
+    assert acts[1] == CallReset()
+    # the second attempt: measured, costed from the measured motion, the share done
+    ex.on_joint_state(JointSample(2 * 10**9, np.zeros(2), np.zeros(2)), 0.2)
+    ex.on_reset_reply(True, "at rest", 0.2)
+    acts = []
+    for i in range(1, 102):
+        acts += ex.on_joint_state(JointSample(2 * 10**9 + i * 10**7, np.zeros(2), np.zeros(2)), 0.2)
+    costed, done = acts
+    assert isinstance(costed, Costed) and costed.key == "b" and costed.measured is not None
+    assert costed.cost[0, 0] == 0.0 and isinstance(done, ShareDone) and not ex.busy
+    # a robot that stops answering: the rollout and the rest of the share are given up
+    ex.submit([("c", np.array([[0.0]])), ("d", np.array([[0.0]]))], now=10.0)
+    log, gave_up, done = ex.tick(12.0)
+    assert "giving up rollouts ['c', 'd']" in log.text and "no JointState on /arm0/joint_states" in log.text
+    assert gave_up == GaveUp(("c", "d"), False) and isinstance(done, ShareDone) and ex.faults == 2

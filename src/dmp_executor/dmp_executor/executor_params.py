@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from pi2_msgs_py.params import RUN_ID_PATTERN, RUN_ID_TEXT, ParamSpec
 
-__all__ = ["EXECUTOR_PARAMS", "ROBOT_EXECUTOR_PARAMS", "TRAJECTORY_POLICIES", "RELIABILITIES"]
+__all__ = ["EXECUTOR_PARAMS", "ROBOT_EXECUTOR_PARAMS", "TRAJECTORY_POLICIES", "RELIABILITIES", "COMMAND_PATHS"]
 
 TRAJECTORY_POLICIES = ("all", "none")
 
@@ -61,6 +61,7 @@ EXECUTOR_PARAMS = {
 }
 
 RELIABILITIES = ("reliable", "best_effort")
+COMMAND_PATHS = ("auto", "action", "topic")
 
 ROBOT_EXECUTOR_PARAMS = {
     **{n: s for n, s in EXECUTOR_PARAMS.items() if n != "latency"},
@@ -105,6 +106,49 @@ ROBOT_EXECUTOR_PARAMS = {
             ),
             ParamSpec("reset_velocity", "double", 0.5, "peak joint speed of a reset trajectory (rad/s)", 1e-6, 100.0),
             ParamSpec("startup_timeout", "double", 30.0, "s to wait for the robot's first joint state", 0.1, 3600.0),
+            ParamSpec(
+                "command_path",
+                "string",
+                "auto",
+                "how trajectories go to the controller: action (<controller>/follow_joint_trajectory, "
+                "control_msgs/FollowJointTrajectory goals with tolerances and results), topic "
+                "(<controller>/joint_trajectory), auto (the action when its server is found at start)",
+                choices=COMMAND_PATHS,
+            ),
+            ParamSpec(
+                "action_timeout",
+                "double",
+                2.0,
+                "auto: s after the robot's first joint state to wait for the action's server",
+                0.0,
+                3600.0,
+            ),
+            ParamSpec(
+                "path_tolerance",
+                "double",
+                0.0,
+                "action: |desired - actual| position bound while moving, every joint (rad; 0: the "
+                "controller's default, -1: none); beyond it the controller aborts the goal",
+                -1.0,
+                100.0,
+            ),
+            ParamSpec(
+                "goal_tolerance",
+                "double",
+                0.0,
+                "action: |final - actual| position bound at the end, every joint (rad; 0: the "
+                "controller's default, -1: none)",
+                -1.0,
+                100.0,
+            ),
+            ParamSpec(
+                "goal_time_tolerance",
+                "double",
+                0.0,
+                "action: s after the trajectory's end to be within goal_tolerance (0: the controller's default)",
+                0.0,
+                3600.0,
+            ),
             ParamSpec("max_attempts", "integer", 2, "executions of a rollout before it is given up", 1, 100),
         )
     },

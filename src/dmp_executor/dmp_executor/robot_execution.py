@@ -1,33 +1,41 @@
-"""One rollout at a time on one robot: the robot executor's protocol, without ROS (time passed in).
+"""One rollout at a time on one robot: the robot executor's protocol and policy, without ROS (time passed in).
+
+Two layers: :class:`RobotSession` runs one rollout on the robot; :class:`RobotExecution` runs a share of
+rollouts through it (the limit check and its penalty, the re-execution of a faulted rollout, giving the
+rest up).  The node (robot_executor_node.py) decodes messages, calls these and carries out the actions
+they return, as coordinator_node.py does with coordination.py.
 
 Per rollout: reset → at the start and at rest → move → measured.
 
-* reset: with an exact reset (a simulator's service) the executor calls it (when the reply ends with
-  ``stamp_ns=<n>``, the time of the reset state, the movement starts from there at once); otherwise it sends a
-  smooth reset trajectory (:mod:`.reset_trajectory`) from where the robot is.  Either way it then
-  waits for a joint state within ``position_tolerance`` of the start and ``velocity_tolerance`` of
-  rest (a robot that does not get there within ``reset_timeout`` is a fault);
+* reset: with an exact reset (a simulator's service) the executor calls it and starts from the reset
+  state: the first joint state since the call that is at rest exactly (q̇ = 0, as a simulator's reset
+  leaves it; any q̇ with joint states that carry none) within ``position_tolerance`` of the start, so
+  that the movement starts on the reset state's own stamp.  Otherwise it sends a smooth reset
+  trajectory (:mod:`.reset_trajectory`) from where the robot is and waits for a joint state within
+  ``position_tolerance`` of the start and ``velocity_tolerance`` of rest.  A robot that does not get
+  there within ``reset_timeout`` is a fault;
 * move: the rollout's trajectory is sent with header.stamp = that joint state's stamp +
   ``start_delay`` (the robot's clock, so the start is known exactly and lies on a simulated arm's
   step grid), and every joint state is kept until one lies a step past the movement's end;
 * measured: :func:`.measured_motion.resample` gives the motion on the task's step times.
 
+With ``action`` (the controller's FollowJointTrajectory action) every :class:`Send` is a goal, numbered
+by ``goal``; the node reports its end with :meth:`RobotSession.on_goal_result`.  A rejected or aborted
+goal is a fault naming the controller's error; a movement is measured once its joint states are in
+and its goal succeeded (within ``reset_timeout`` of the measurement, else a fault).  Results of earlier
+goals (a reset preempted by the movement) are ignored.
+
 Faults end the rollout with no measurement (never a half-measured cost): no joint state for
 ``joint_state_timeout`` s of wall time (the message names the topic; while moving, none that
 advances the movement), the start not reached, a movement cut short (stamps going back once it
-began: the robot was restarted; or the timeout mid-movement).
-The caller re-executes the rollout or gives it up, so that the coordinator hands it to another
-robot.
-
-:meth:`RobotSession.start`, :meth:`on_joint_state`, :meth:`on_reset_reply` and :meth:`tick`
-return a list of actions for the node: ``CallReset()``, ``Send(stamp_ns, times, positions,
-velocities, accelerations)`` (stamp 0: now), ``Measured(rollouts)`` or ``Fault(reason)``.
+began: the robot was restarted; or the timeout mid-movement), a goal rejected or aborted.
 """
 
 from __future__ import annotations
 
-import re
+from collections.abc import Callable
 from dataclasses import dataclass
+from enum import Enum
 
 import numpy as np
 
@@ -35,7 +43,29 @@ from .measured_motion import MeasurementError, resample
 from .reset_trajectory import reset_trajectory
 from .transformation_system import Rollouts
 
-__all__ = ["RobotSettings", "RobotSession", "JointSample", "CallReset", "Send", "Measured", "Fault"]
+__all__ = [
+    "Phase",
+    "RobotSettings",
+    "RobotSession",
+    "RobotExecution",
+    "JointSample",
+    "CallReset",
+    "Send",
+    "Measured",
+    "Fault",
+    "Costed",
+    "Skipped",
+    "Log",
+    "GaveUp",
+    "ShareDone",
+]
+
+
+class Phase(Enum):
+    IDLE = "idle"
+    RESETTING = "resetting"  # waiting for the reset service's reply
+    TO_START = "to_start"  # waiting to be at the start and at rest
+    MOVING = "moving"
 
 
 @dataclass(frozen=True)
@@ -48,6 +78,8 @@ class RobotSettings:
     reset_timeout: float = 10.0
     start_delay: float = 0.0
     reset_velocity: float = 0.5
+    action: bool = False  # commands are FollowJointTrajectory goals whose results count
+    max_attempts: int = 2  # executions of a rollout before it is given up
 
 
 @dataclass(frozen=True)
@@ -59,6 +91,7 @@ class JointSample:
     velocities: np.ndarray | None
 
 
+# -- actions of RobotSession ----------------------------------------------------------------------
 @dataclass(frozen=True)
 class CallReset:
     pass
@@ -72,6 +105,7 @@ class Send:
     velocities: np.ndarray
     accelerations: np.ndarray
     reset: bool  # a reset trajectory (True) or the rollout's (False)
+    goal: int = 0  # the goal's number (with the action): on_goal_result names it
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,9 +118,53 @@ class Fault:
     reason: str
 
 
+# -- actions of RobotExecution (besides CallReset and Send) -----------------------------------------
+@dataclass(frozen=True, eq=False)
+class Costed:
+    """A rollout's cost: of its measured motion (``measured``), or its planned cost plus the penalty
+    when the plan leaves the joint limits (``measured`` None: it was not sent)."""
+
+    key: object
+    planned: Rollouts
+    cost: np.ndarray
+    measured: Rollouts | None
+
+
+@dataclass(frozen=True)
+class Skipped:
+    """A rollout not executed: its planned cost is not finite."""
+
+    key: object
+    reason: str
+
+
+@dataclass(frozen=True)
+class Log:
+    level: str  # "info" | "warning" | "error"
+    text: str
+
+
+@dataclass(frozen=True)
+class GaveUp:
+    """These rollouts are given up (another executor will have them); ``robot_answering``: whether the
+    robot still publishes joint states."""
+
+    keys: tuple
+    robot_answering: bool
+
+
+@dataclass(frozen=True)
+class ShareDone:
+    pass
+
+
 class RobotSession:
-    """The state of one robot: ``idle``, ``resetting`` (waiting for the reset's reply), ``to_start``
-    (waiting to be at the start and at rest), ``moving``."""
+    """The state of one robot (:class:`Phase`) while it runs one rollout.
+
+    :meth:`start`, :meth:`on_joint_state`, :meth:`on_reset_reply`, :meth:`on_goal_result`, :meth:`fail`
+    and :meth:`tick` return a list of actions for the caller: ``CallReset()``, ``Send(...)`` (stamp 0:
+    now), ``Measured(rollouts)`` or ``Fault(reason)``.
+    """
 
     def __init__(
         self, start: np.ndarray, times: np.ndarray, settings: RobotSettings, velocity_max: np.ndarray | None = None
@@ -97,23 +175,39 @@ class RobotSession:
         self.velocity_max = (
             settings.reset_velocity if velocity_max is None else np.minimum(settings.reset_velocity, velocity_max)
         )
-        self.phase = "idle"
-        self.latest: JointSample | None = None
+        self.phase = Phase.IDLE
+        self.latest: JointSample | None = None  # the robot's latest joint state
         self._latest_wall: float | None = None
         self._progress_wall: float | None = None  # wall time of the last joint state that advanced the movement
         self._deadline = 0.0
         self._plan: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._start_ns = 0
         self._samples: list[JointSample] = []
+        self._reset_state: JointSample | None = None  # an exact reset's state, seen since the call
+        self._goal = 0  # the number of the latest goal sent
+        self._goal_succeeded = False  # the movement's goal (with the action)
+        self._measured: Rollouts | None = None  # measured, waiting for the goal's result
 
     @property
     def busy(self) -> bool:
-        return self.phase != "idle"
+        return self.phase is not Phase.IDLE
+
+    def answering(self, now: float) -> bool:
+        """Whether the robot has published a joint state within the last ``joint_state_timeout`` s."""
+        return self._latest_wall is not None and now - self._latest_wall < self.settings.joint_state_timeout
 
     def _fault(self, reason: str) -> list:
-        self.phase = "idle"
-        self._samples = []
+        self.phase = Phase.IDLE
+        self._samples, self._measured = [], None
         return [Fault(reason)]
+
+    def fail(self, reason: str) -> list:
+        """End the rollout with a fault from outside (a command that could not be given)."""
+        return self._fault(reason) if self.busy else []
+
+    def _send(self, stamp_ns: int, times, pos, vel, acc, reset: bool) -> Send:
+        self._goal += 1
+        return Send(stamp_ns, times, pos, vel, acc, reset=reset, goal=self._goal)
 
     def start(self, positions: np.ndarray, velocities: np.ndarray, accelerations: np.ndarray, now: float) -> list:
         """Begin one rollout whose planned motion is (N, J) each at the task's step times."""
@@ -121,48 +215,58 @@ class RobotSession:
             raise RuntimeError("one rollout at a time")
         self._plan = (positions, velocities, accelerations)
         self._deadline = now + self.settings.reset_timeout
+        self._goal_succeeded, self._measured = False, None
         if self.settings.exact_reset:
-            self.phase = "resetting"
+            self.phase = Phase.RESETTING
+            self._reset_state = None
             return [CallReset()]
-        self.phase = "to_start"
+        self.phase = Phase.TO_START
         q = self.latest.positions if self.latest is not None else self.start_position
         times, pos, vel, acc = reset_trajectory(q, self.start_position, self.velocity_max)
         self._deadline += float(times[-1])
-        return [Send(0, times, pos, vel, acc, reset=True)]
+        return [self._send(0, times, pos, vel, acc, reset=True)]
 
     def on_reset_reply(self, ok: bool, message: str, now: float) -> list:
-        if self.phase != "resetting":
+        if self.phase is not Phase.RESETTING:
             return []
         if not ok:
             return self._fault(f"the reset service refused: {message}")
-        stamp = re.search(r"stamp_ns=(\d+)\s*$", message)
-        if stamp:  # the service says when the robot was at the start, at rest: start from there at once
-            self.latest = JointSample(
-                int(stamp.group(1)), self.start_position.copy(), np.zeros_like(self.start_position)
-            )
-            return self._check_at_start(now)
-        self.phase = "to_start"  # judged on joint states that come after the reply: an earlier one may
-        self._deadline = now + self.settings.reset_timeout  # be of before the reset, on an older stamp
+        self.phase = Phase.TO_START
+        self._deadline = now + self.settings.reset_timeout
+        if self._reset_state is not None:  # it came before the reply
+            return self._check_at_start(self._reset_state, now)
         return []
 
-    def _check_at_start(self, now: float) -> list:
-        s = self.latest
+    def _at_reset_state(self, s: JointSample) -> bool:
+        """An exact reset's state: at rest exactly, at the start."""
         err = float(np.max(np.abs(s.positions - self.start_position)))
-        speed = float(np.max(np.abs(s.velocities))) if s.velocities is not None else 0.0
-        if err > self.settings.position_tolerance or speed > self.settings.velocity_tolerance:
-            return []
-        self.phase = "moving"
+        return err <= self.settings.position_tolerance and (s.velocities is None or not np.any(s.velocities))
+
+    def _check_at_start(self, s: JointSample, now: float) -> list:
+        if self.settings.exact_reset:
+            if not self._at_reset_state(s):
+                return []
+        else:
+            err = float(np.max(np.abs(s.positions - self.start_position)))
+            speed = float(np.max(np.abs(s.velocities))) if s.velocities is not None else 0.0
+            if err > self.settings.position_tolerance or speed > self.settings.velocity_tolerance:
+                return []
+        self.phase = Phase.MOVING
         self._progress_wall = now  # the movement's joint states are timed from here
         self._start_ns = s.stamp_ns + int(round(self.settings.start_delay * 1e9))
         self._samples = [s]
         pos, vel, acc = self._plan
-        return [Send(self._start_ns, self.times, pos, vel, acc, reset=False)]
+        return [self._send(self._start_ns, self.times, pos, vel, acc, reset=False)]
 
     def on_joint_state(self, sample: JointSample, now: float) -> list:
         self.latest, self._latest_wall = sample, now
-        if self.phase == "to_start":
-            return self._check_at_start(now)
-        if self.phase != "moving":
+        if self.phase is Phase.RESETTING:
+            if self._at_reset_state(sample):
+                self._reset_state = sample
+            return []
+        if self.phase is Phase.TO_START:
+            return self._check_at_start(sample, now)
+        if self.phase is not Phase.MOVING or self._measured is not None:
             return []
         last = self._samples[-1].stamp_ns
         if sample.stamp_ns < last:
@@ -179,29 +283,57 @@ class RobotSession:
         if sample.stamp_ns < end_ns - 1000:
             return []
         samples, self._samples = self._samples, []
-        self.phase = "idle"
         try:
             stamps = np.array([x.stamp_ns for x in samples], dtype=np.int64)
             q = np.array([x.positions for x in samples])
             v = None if samples[0].velocities is None else np.array([x.velocities for x in samples])
-            return [Measured(resample(stamps, q, v, self._start_ns, self.times))]
+            measured = resample(stamps, q, v, self._start_ns, self.times)
         except MeasurementError as exc:
-            return [Fault(f"movement not measured: {exc}")]
+            return self._fault(f"movement not measured: {exc}")
+        if self.settings.action and not self._goal_succeeded:
+            self._measured = measured  # the controller's result decides
+            self._deadline = now + self.settings.reset_timeout
+            return []
+        self.phase = Phase.IDLE
+        return [Measured(measured)]
+
+    def on_goal_result(self, goal: int, accepted: bool, succeeded: bool, text: str, now: float) -> list:
+        """The end of goal number ``goal``: rejected (``accepted`` False), succeeded, or aborted (``text``:
+        the controller's error)."""
+        if goal != self._goal or self.phase in (Phase.IDLE, Phase.RESETTING):
+            return []  # an earlier goal's (e.g. a reset preempted by the movement)
+        what = "movement" if self.phase is Phase.MOVING else "reset trajectory"
+        if not accepted:
+            return self._fault(f"the controller rejected the {what}: {text}")
+        if not succeeded:
+            return self._fault(f"the controller aborted the {what}: {text}")
+        if self.phase is not Phase.MOVING:
+            return []  # the reset trajectory's end: the joint states say when the robot is at the start
+        self._goal_succeeded = True
+        if self._measured is not None:
+            measured, self._measured = self._measured, None
+            self.phase = Phase.IDLE
+            return [Measured(measured)]
+        return []
 
     def tick(self, now: float) -> list:
         """Timeouts (wall time ``now``)."""
         if not self.busy:
             return []
-        seen = self._latest_wall
-        if self.phase == "moving":
-            seen = self._progress_wall
+        if self._measured is not None:  # waiting for the controller's result
+            if now > self._deadline:
+                return self._fault(
+                    f"movement measured, but the controller gave no result within {self.settings.reset_timeout:g} s"
+                )
+            return []
+        seen = self._progress_wall if self.phase is Phase.MOVING else self._latest_wall
         if seen is None or now - seen > self.settings.joint_state_timeout:
-            what = {"moving": "movement cut short", "resetting": "reset", "to_start": "reset"}[self.phase]
+            what = "movement cut short" if self.phase is Phase.MOVING else "reset"
             return self._fault(
                 f"{what}: no JointState on {self.settings.joint_states_topic} for "
                 f"{self.settings.joint_state_timeout:g} s"
             )
-        if self.phase in ("resetting", "to_start") and now > self._deadline:
+        if self.phase in (Phase.RESETTING, Phase.TO_START) and now > self._deadline:
             s = self.latest
             err = float(np.max(np.abs(s.positions - self.start_position)))
             return self._fault(
@@ -209,3 +341,139 @@ class RobotSession:
                 f"(position error {err:.4g}, tolerance {self.settings.position_tolerance:g})"
             )
         return []
+
+
+class RobotExecution:
+    """A share of rollouts, one at a time, on one robot (:class:`RobotSession`).
+
+    ``submit`` queues rollouts (``key``: the caller's name for one, θ its parameters (1, P)); each is
+    planned with the task (its DMP's motion and cost); a plan that leaves the task's joint limits is
+    never sent: its cost is the planned cost plus ``task.penalty`` at every step (counted in
+    ``limit_violations``).  A fault re-executes the rollout up to ``max_attempts`` times while the robot
+    answers; then it and the rest of the share are given up.  ``wanted(key)`` is asked before a queued
+    rollout starts (False: its iteration closed without it; it is dropped).
+
+    Every method returns the actions for the node: ``CallReset``, ``Send`` (the session's), ``Costed``,
+    ``Skipped``, ``Log``, ``GaveUp`` and ``ShareDone`` (the share is finished: ask for more).
+    """
+
+    def __init__(self, task, settings: RobotSettings, wanted: Callable[[object], bool] = lambda key: True) -> None:
+        self.task = task
+        limits = task.limits
+        self.session = RobotSession(
+            task.dmp.start,
+            task.dmp.times,
+            settings,
+            velocity_max=None if limits is None else limits.velocity_max,
+        )
+        self.settings = settings
+        self.wanted = wanted
+        self._pending: list[tuple[object, np.ndarray]] = []
+        self._active: tuple[object, np.ndarray, Rollouts, int] | None = None  # key, θ, planned, attempt
+        self.limit_violations = 0
+        self.faults = 0
+
+    @property
+    def busy(self) -> bool:
+        return bool(self._pending) or self._active is not None
+
+    def submit(self, rollouts: list[tuple[object, np.ndarray]], now: float) -> list:
+        self._pending += list(rollouts)
+        return self._next(now)
+
+    def _next(self, now: float) -> list:
+        out: list = []
+        while self._active is None and self._pending:
+            key, theta = self._pending.pop(0)
+            if not self.wanted(key):
+                continue
+            with np.errstate(over="ignore", invalid="ignore"):
+                planned, planned_cost = self.task.evaluate(theta)
+            if not np.all(np.isfinite(planned_cost)):
+                out.append(Skipped(key, "non-finite costs"))
+                continue
+            limits = self.task.limits
+            if (
+                limits is not None
+                and limits.bounded
+                and limits.violations(planned.positions, planned.velocities, planned.accelerations)[0]
+            ):
+                self.limit_violations += 1
+                out.append(
+                    Log(
+                        "warning",
+                        f"rollout {key} leaves the task's joint limits: not sent, penalty cost "
+                        f"({self.limit_violations} so far)",
+                    )
+                )
+                out.append(Costed(key, planned, planned_cost + self.task.params.get("penalty", 1e10), None))
+                continue
+            self._active = (key, theta, planned, 1)
+            out += self._session(self.session.start(*self._plan(planned), now), now)
+        if self._active is None and not self._pending:
+            out.append(ShareDone())
+        return out
+
+    @staticmethod
+    def _plan(planned: Rollouts) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return planned.positions[0], planned.velocities[0], planned.accelerations[0]
+
+    def _session(self, actions: list, now: float) -> list:
+        """The session's actions, with its Measured and Fault turned into the share's."""
+        out: list = []
+        for a in actions:
+            if isinstance(a, Measured):
+                out += self._measured(a.rollouts, now)
+            elif isinstance(a, Fault):
+                out += self._fault(a.reason, now)
+            else:
+                out.append(a)
+        return out
+
+    def _measured(self, measured: Rollouts, now: float) -> list:
+        key, theta, planned, _ = self._active
+        self._active = None
+        with np.errstate(over="ignore", invalid="ignore"):
+            cost = self.task.cost(measured, theta)
+        return [Costed(key, planned, cost, measured)] + self._next(now)
+
+    def _fault(self, reason: str, now: float) -> list:
+        self.faults += 1
+        if self._active is None:
+            return [Log("error", reason)]
+        key, theta, planned, attempt = self._active
+        self._active = None
+        answering = self.session.answering(now)
+        if attempt < self.settings.max_attempts and answering:
+            self._active = (key, theta, planned, attempt + 1)
+            log = Log(
+                "warning",
+                f"rollout {key}: {reason}; no cost, executing it again "
+                f"(attempt {attempt + 1} of {self.settings.max_attempts})",
+            )
+            return [log] + self._session(self.session.start(*self._plan(planned), now), now)
+        given_up = (key,) + tuple(k for k, _ in self._pending)
+        self._pending = []
+        log = Log(
+            "error",
+            f"rollout {key}: {reason}; no cost; giving up rollouts {list(given_up)} "
+            f"(the coordinator hands them to another executor)",
+        )
+        return [log, GaveUp(given_up, answering)] + self._next(now)
+
+    # -- what the robot says ------------------------------------------------------------------------
+    def on_joint_state(self, sample: JointSample, now: float) -> list:
+        return self._session(self.session.on_joint_state(sample, now), now)
+
+    def on_reset_reply(self, ok: bool, message: str, now: float) -> list:
+        return self._session(self.session.on_reset_reply(ok, message, now), now)
+
+    def on_goal_result(self, goal: int, accepted: bool, succeeded: bool, text: str, now: float) -> list:
+        return self._session(self.session.on_goal_result(goal, accepted, succeeded, text, now), now)
+
+    def fail(self, reason: str, now: float) -> list:
+        """The current rollout cannot go on (a command could not be given)."""
+        return self._session(self.session.fail(reason), now)
+
+    def tick(self, now: float) -> list:
+        return self._session(self.session.tick(now), now)

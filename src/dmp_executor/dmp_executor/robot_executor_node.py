@@ -2,12 +2,20 @@
 
 It pulls work from the coordinator exactly as ``executor`` does (it is one, see executor_node.py),
 but a rollout is not costed from the DMP's integration: its planned trajectory (positions,
-velocities, accelerations at the task's N step times) goes to the robot's
-``<controller>/joint_trajectory``, the robot's ``joint_states`` during the movement are resampled
-onto the step times (dmp_executor.measured_motion) and the task's own cost of that *measured*
-motion is published on ``rollout_costs``.  One rollout at a time (dmp_executor.robot_execution):
-before each, the robot is brought to the task's start (``reset_service``, a simulator's exact
-reset, where it exists; else a smooth reset trajectory) and must be there at rest.
+velocities, accelerations at the task's N step times) goes to the robot's controller, the robot's
+``joint_states`` during the movement are resampled onto the step times
+(dmp_executor.measured_motion) and the task's own cost of that *measured* motion is published on
+``rollout_costs``.  One rollout at a time: before each, the robot is brought to the task's start
+(``reset_service``, a simulator's exact reset, where it exists; else a smooth reset trajectory)
+and must be there at rest.  The protocol and the policy (limits, re-execution, giving up) are
+dmp_executor.robot_execution's; this node decodes, calls it and carries out its actions.
+
+Trajectories go to the controller as goals of its ``<controller>/follow_joint_trajectory`` action
+(control_msgs/FollowJointTrajectory, with ``path_tolerance``, ``goal_tolerance`` and
+``goal_time_tolerance``; a rejected or aborted goal is a fault naming the controller's error) or
+on its ``<controller>/joint_trajectory`` topic: ``command_path`` action, topic, or auto (the action
+when its server is found within ``action_timeout`` s of the robot's first joint state; the log says
+which).  The reset trajectory takes the same path.
 
 Published: ``rollout_costs``, ``rollout_trajectories`` (planned), ``noiseless_trajectory``, and
 ``executed_trajectories`` (measured; frame_id is the rollout id), so a recording shows planned
@@ -38,14 +46,39 @@ from std_srvs.srv import Trigger
 from pi2_msgs_py import cdr
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
+from pi2_msgs_py import trajectory_action as ta
 from pi2_msgs_py.qos import qos_for
-from pi2_msgs_py.ros_io import declare_table, message_class, publisher, run_node
+from pi2_msgs_py.ros_io import StartupError, declare_table, message_class, publisher, run_node
 
 from .executor_node import ExecutorNode
 from .executor_params import EXECUTOR_PARAMS, ROBOT_EXECUTOR_PARAMS
 from .measured_motion import JointSelection, MeasurementError
-from .robot_execution import CallReset, Fault, JointSample, Measured, RobotSession, RobotSettings, Send
-from .transformation_system import Rollouts
+from .robot_execution import (
+    CallReset,
+    Costed,
+    GaveUp,
+    JointSample,
+    Log,
+    RobotExecution,
+    RobotSettings,
+    Send,
+    ShareDone,
+    Skipped,
+)
+
+SUCCEEDED = 4  # action_msgs/GoalStatus.STATUS_SUCCEEDED
+
+
+class RolloutKey:
+    """Rollout ``k`` of a Rollouts message, as the pure execution names it (``run/iteration/k``)."""
+
+    __slots__ = ("msg", "k")
+
+    def __init__(self, msg: c.Rollouts, k: int) -> None:
+        self.msg, self.k = msg, k
+
+    def __str__(self) -> str:
+        return f"{self.msg.run}/{self.msg.iteration}/{self.k}"
 
 
 class RobotExecutorNode(ExecutorNode):
@@ -65,20 +98,40 @@ class RobotExecutorNode(ExecutorNode):
                 "reset_timeout",
                 "start_delay",
                 "reset_velocity",
+                "max_attempts",
             )
         }
-        self.startup_timeout, self.max_attempts = p["startup_timeout"], p["max_attempts"]
+        self.startup_timeout = p["startup_timeout"]
+        self.command_path, self.action_timeout = p["command_path"], p["action_timeout"]
         self.states_name = self.resolve_topic_name(self.states_topic)
-        self.traj_name = self.resolve_topic_name(f"{self.controller}/joint_trajectory")
-        dmp = self.task.dmp
-        limits = self.task.limits
-        self.session = RobotSession(
-            dmp.start,
-            dmp.times,
-            RobotSettings(joint_states_topic=self.states_name, exact_reset=bool(self.reset_name), **settings),
-            velocity_max=None if limits is None else limits.velocity_max,
+        self.traj_name = self.resolve_topic_name(f"{self.controller}/{t.CONTROLLER_TRAJECTORY.name}")
+        self.action_name = self.resolve_topic_name(ta.action_name(self.controller))
+        names = self.task.joint_names
+        self._tolerances = {
+            "path_tolerance": [ta.JointToleranceSpec(n, p["path_tolerance"]) for n in names]
+            if p["path_tolerance"]
+            else [],
+            "goal_tolerance": [ta.JointToleranceSpec(n, p["goal_tolerance"]) for n in names]
+            if p["goal_tolerance"]
+            else [],
+            "goal_time_tolerance": p["goal_time_tolerance"],
+        }
+        self._settings = RobotSettings(
+            joint_states_topic=self.states_name, exact_reset=bool(self.reset_name), **settings
         )
-        self.joints = JointSelection(self.task.joint_names)
+        self.execution: RobotExecution | None = None  # made once the command path is known
+        self._action_client = None
+        if self.command_path != "topic":
+            action = ta.action_type()
+            if action is None:
+                if self.command_path == "action":
+                    raise StartupError(f"parameter 'command_path' is 'action', but {ta.UNAVAILABLE}")
+                self.command_path = "topic"
+            else:
+                from rclpy.action import ActionClient
+
+                self._action_client = ActionClient(self, action, self.action_name)
+        self.joints = JointSelection(names)
         self._read_state = c.JointStateReader()
         self._executed = publisher(self, t.EXECUTED_TRAJECTORIES)
         self._command = self.create_publisher(
@@ -93,98 +146,104 @@ class RobotExecutorNode(ExecutorNode):
             message_class(t.JOINT_STATES.type_name), self.states_name, self._on_state, state_qos, raw=True
         )
         self._reset = self.create_client(Trigger, self.reset_name) if self.reset_name else None
-        self._pending: list[tuple[c.Rollouts, int]] = []  # this share's rollouts still to execute
-        self._active: tuple[c.Rollouts, int, Rollouts, int] | None = None  # msg, k, planned, attempt
-        self.limit_violations = 0
         self._in_execute = False
-        self.faults = 0
         self.executed = 0
         self._born = time.monotonic()
+        self._first_state: float | None = None  # wall time of the robot's first joint state
+        self._latest: tuple[JointSample, float] | None = None  # its latest before the path was chosen
         self._robot_seen = False
         self.finished = False
         self.exit_code = 0
         self.create_timer(0.05, self._robot_tick)
+        path = {
+            "topic": f"to {self.traj_name}",
+            "action": f"as goals of {self.action_name}",
+            "auto": f"as goals of {self.action_name} if its server is found, else to {self.traj_name}",
+        }[self.command_path]
         self.get_logger().info(
             f"robot executor {self.executor_id}: joint states on {self.states_name}, trajectories "
-            f"to {self.traj_name}, reset "
+            f"{path}, reset "
             f"{'by ' + self.resolve_topic_name(self.reset_name) if self.reset_name else 'trajectory'}"
         )
 
     # -- pulling work (ExecutorNode) -------------------------------------------------------------
     def _connected(self) -> bool:
-        return self._robot_seen and super()._connected()
+        return self._robot_seen and self.execution is not None and super()._connected()
 
     def _busy(self) -> bool:
-        return bool(self._pending) or self._active is not None
+        return self.execution is not None and self.execution.busy
+
+    def _wanted(self, key: RolloutKey) -> bool:
+        cur = self._current
+        return cur is not None and (cur.run, cur.iteration) == (key.msg.run, key.msg.iteration)
 
     def _execute(self, msg: c.Rollouts, indices: list[int]) -> None:
-        self._pending += [(msg, k) for k in indices]
         self._in_execute = True  # _tick says ready itself if the share is done at once (all beyond limits)
         try:
-            self._next()
+            rollouts = [(RolloutKey(msg, k), msg.samples[k : k + 1]) for k in indices]
+            self._act(self.execution.submit(rollouts, time.monotonic()))
         finally:
             self._in_execute = False
 
-    # -- one rollout at a time --------------------------------------------------------------------
-    def _next(self) -> None:
-        while self._active is None and self._pending:
-            msg, k = self._pending.pop(0)
-            cur = self._current
-            if cur is None or (cur.run, cur.iteration) != (msg.run, msg.iteration):
-                continue  # the iteration closed without us
-            theta = msg.samples[k : k + 1]
-            with np.errstate(over="ignore", invalid="ignore"):
-                planned, planned_cost = self.task.evaluate(theta)
-            if not np.all(np.isfinite(planned_cost)):
-                self.drops.drop(t.ROLLOUTS.name, "non-finite costs", f"{msg.run}/{msg.iteration}/{k}")
-                continue
-            limits = self.task.limits
-            if (
-                limits is not None
-                and limits.bounded
-                and limits.violations(planned.positions, planned.velocities, planned.accelerations)[0]
-            ):
-                self.limit_violations += 1
-                self.get_logger().warning(
-                    f"rollout {msg.run}/{msg.iteration}/{k} leaves the task's joint limits: "
-                    f"not sent, penalty cost ({self.limit_violations} so far)"
-                )
-                cost = planned_cost + self.task.params.get("penalty", 1e10)
-                self._publish_results(msg, [k], planned, cost)
-                continue
-            self._active = (msg, k, planned, 1)
-            self._act(
-                self.session.start(
-                    planned.positions[0], planned.velocities[0], planned.accelerations[0], time.monotonic()
-                )
-            )
-        if self._active is None and not self._pending and not self._in_execute:
-            self._share_done()
-
+    # -- carrying out the execution's actions -----------------------------------------------------
     def _act(self, actions: list) -> None:
         for a in actions:
             if isinstance(a, CallReset):
                 if not self._reset.service_is_ready():
-                    self.session.phase = "idle"
-                    self._fault(f"reset service {self.resolve_topic_name(self.reset_name)} is not there")
+                    reason = f"reset service {self.resolve_topic_name(self.reset_name)} is not there"
+                    self._act(self.execution.fail(reason, time.monotonic()))
                     continue
                 self._reset.call_async(Trigger.Request()).add_done_callback(self._on_reset_reply)
             elif isinstance(a, Send):
-                self._command.publish(
-                    cdr.encode_joint_trajectory(
-                        stamp_ns=a.stamp_ns,
-                        frame_id="",
-                        joint_names=self.task.joint_names,
-                        times=a.times,
-                        positions=a.positions,
-                        velocities=a.velocities,
-                        accelerations=a.accelerations,
-                    )
-                )
-            elif isinstance(a, Measured):
-                self._measured(a.rollouts)
-            elif isinstance(a, Fault):
-                self._fault(a.reason)
+                self._send(a)
+            elif isinstance(a, Costed):
+                self._costed(a)
+            elif isinstance(a, Skipped):
+                self.drops.drop(t.ROLLOUTS.name, a.reason, str(a.key))
+            elif isinstance(a, Log):
+                getattr(self.get_logger(), a.level)(a.text)
+            elif isinstance(a, GaveUp):
+                self._robot_seen = a.robot_answering
+            elif isinstance(a, ShareDone):
+                if not self._in_execute:
+                    self._share_done()
+
+    def _send(self, a: Send) -> None:
+        data = cdr.encode_joint_trajectory(
+            stamp_ns=a.stamp_ns,
+            frame_id="",
+            joint_names=self.task.joint_names,
+            times=a.times,
+            positions=a.positions,
+            velocities=a.velocities,
+            accelerations=a.accelerations,
+        )
+        if self.command_path == "topic":
+            self._command.publish(data)
+            return
+        goal = ta.make_goal(data, **self._tolerances)
+        future = self._action_client.send_goal_async(goal)
+        future.add_done_callback(lambda f, n=a.goal: self._on_goal_response(n, f))
+
+    def _on_goal_response(self, goal: int, future) -> None:
+        now = time.monotonic()
+        try:
+            handle = future.result()
+        except Exception as exc:  # the server went away
+            return self._act(self.execution.on_goal_result(goal, False, False, str(exc), now))
+        if not handle.accepted:
+            text = f"goal rejected by {self.action_name} (its log says why)"
+            return self._act(self.execution.on_goal_result(goal, False, False, text, now))
+        handle.get_result_async().add_done_callback(lambda f, n=goal: self._on_goal_result(n, f))
+
+    def _on_goal_result(self, goal: int, future) -> None:
+        try:
+            res = future.result()
+            status, code, text = res.status, res.result.error_code, res.result.error_string
+        except Exception as exc:  # the server went away
+            status, code, text = 0, ta.ERROR_CODES["INVALID_GOAL"], str(exc)
+        ok = status == SUCCEEDED and code == ta.ERROR_CODES["SUCCESSFUL"]
+        self._act(self.execution.on_goal_result(goal, True, ok, ta.result_text(code, text), time.monotonic()))
 
     def _on_reset_reply(self, future) -> None:
         try:
@@ -192,92 +251,97 @@ class RobotExecutorNode(ExecutorNode):
             ok, text = bool(res.success), str(res.message)
         except Exception as exc:  # the service went away
             ok, text = False, str(exc)
-        self._act(self.session.on_reset_reply(ok, text, time.monotonic()))
+        self._act(self.execution.on_reset_reply(ok, text, time.monotonic()))
 
-    def _measured(self, measured: Rollouts) -> None:
-        msg, k, planned, _ = self._active
-        self._active = None
-        theta = msg.samples[k : k + 1]
-        with np.errstate(over="ignore", invalid="ignore"):
-            cost = self.task.cost(measured, theta)
-        cur = self._current
-        if cur is not None and (cur.run, cur.iteration) == (msg.run, msg.iteration) and np.all(np.isfinite(cost)):
-            self.executed += 1
-            self._executed.publish(
-                c.encode_trajectory(
-                    run=msg.run,
-                    iteration=msg.iteration,
-                    rollout=k,
-                    stamp_ns=time.time_ns(),
-                    joint_names=self.task.joint_names,
-                    times=self.task.dmp.times,
-                    positions=measured.positions[0],
-                    velocities=measured.velocities[0],
-                    accelerations=measured.accelerations[0],
-                )
-            )
-            self._publish_results(msg, [k], planned, cost)
-        self._next()
-
-    def _fault(self, reason: str) -> None:
-        self.faults += 1
-        if self._active is None:
-            self.get_logger().error(reason)
+    def _costed(self, a: Costed) -> None:
+        msg, k = a.key.msg, a.key.k
+        if a.measured is None:  # beyond the limits: the planned cost plus the penalty
+            self._publish_results(msg, [k], a.planned, a.cost)
             return
-        msg, k, planned, attempt = self._active
-        self._active = None
-        robot_there = (
-            self.session.latest is not None
-            and time.monotonic() - (self.session._latest_wall or 0) < self.session.settings.joint_state_timeout
-        )
-        if attempt < self.max_attempts and robot_there:
-            self.get_logger().warning(
-                f"rollout {msg.run}/{msg.iteration}/{k}: {reason}; no cost, executing it again "
-                f"(attempt {attempt + 1} of {self.max_attempts})"
-            )
-            self._active = (msg, k, planned, attempt + 1)
-            self._act(
-                self.session.start(
-                    planned.positions[0], planned.velocities[0], planned.accelerations[0], time.monotonic()
-                )
-            )
+        if not self._wanted(a.key) or not np.all(np.isfinite(a.cost)):
             return
-        given_up = [k] + [kk for _, kk in self._pending]
-        self._pending = []
-        self._robot_seen = robot_there
-        self.get_logger().error(
-            f"rollout {msg.run}/{msg.iteration}/{k}: {reason}; no cost; giving up rollouts "
-            f"{given_up} (the coordinator hands them to another executor)"
+        self.executed += 1
+        m = a.measured
+        self._executed.publish(
+            c.encode_trajectory(
+                run=msg.run,
+                iteration=msg.iteration,
+                rollout=k,
+                stamp_ns=time.time_ns(),
+                joint_names=self.task.joint_names,
+                times=self.task.dmp.times,
+                positions=m.positions[0],
+                velocities=m.velocities[0],
+                accelerations=m.accelerations[0],
+            )
         )
-        self._next()
+        self._publish_results(msg, [k], a.planned, a.cost)
 
-    # -- the robot's joint states -----------------------------------------------------------------
+    # -- the robot --------------------------------------------------------------------------------
+    def _choose_path(self, now: float) -> None:
+        """Once the robot answers: the command path (auto: the action if its server is there)."""
+        if self.command_path == "auto":
+            if not self._action_client.server_is_ready():
+                if now - self._first_state < self.action_timeout:
+                    return
+                self.command_path = "topic"
+                self._action_client.destroy()
+                self._action_client = None
+            else:
+                self.command_path = "action"
+        if self.command_path == "action" and not self._action_client.server_is_ready():
+            return  # asked for: wait for it (the startup timeout names it)
+        self.execution = RobotExecution(
+            self.task,
+            RobotSettings(**{**self._settings.__dict__, "action": self.command_path == "action"}),
+            wanted=self._wanted,
+        )
+        self.execution.on_joint_state(*self._latest)  # where the robot is (idle: no actions)
+        self._robot_seen = True
+        target = self.action_name if self.command_path == "action" else self.traj_name
+        self.get_logger().info(
+            f"robot answers on {self.states_name}; trajectories go "
+            f"{'as goals of' if self.command_path == 'action' else 'to'} {target} ({self.command_path})"
+        )
+        self._tick()
+
     def _on_state(self, data: bytes) -> None:
         try:
             js = self._read_state(data)
             cols = self.joints.columns(js.names)
         except (c.MessageError, MeasurementError) as exc:
             return self.drops.drop(self.states_name, "malformed", str(exc))
+        now = time.monotonic()
+        sample = JointSample(js.stamp_ns, js.positions[cols], js.velocities[cols] if js.velocities.size else None)
+        if self._first_state is None:
+            self._first_state = now
+        if self.execution is None:
+            self._latest = (sample, now)
+            return self._choose_path(now)
         if not self._robot_seen:
             self._robot_seen = True
-            self.get_logger().info(f"robot answers on {self.states_name}")
             self._tick()
-        sample = JointSample(js.stamp_ns, js.positions[cols], js.velocities[cols] if js.velocities.size else None)
-        self._act(self.session.on_joint_state(sample, time.monotonic()))
+        self._act(self.execution.on_joint_state(sample, now))
 
     def _robot_tick(self) -> None:
         now = time.monotonic()
-        if self.session.latest is None and now - self._born > self.startup_timeout:
-            waited = [self.states_name, self.traj_name] + (
-                [self.resolve_topic_name(self.reset_name)] if self.reset_name else []
-            )
-            self.get_logger().error(
-                f"no JointState on {self.states_name} within {self.startup_timeout:g} s: is the "
-                f"robot running? (waited on {', '.join(waited)})"
-            )
-            self.exit_code, self.finished = 1, True
+        if self.execution is None:
+            if self._first_state is not None:
+                self._choose_path(now)
+            if self.execution is None and now - self._born > self.startup_timeout:
+                waited = [self.states_name, self.action_name if self.command_path == "action" else self.traj_name]
+                waited += [self.resolve_topic_name(self.reset_name)] if self.reset_name else []
+                what = (
+                    f"no JointState on {self.states_name}"
+                    if self._first_state is None
+                    else f"no server of {self.action_name} (command_path action)"
+                )
+                self.get_logger().error(
+                    f"{what} within {self.startup_timeout:g} s: is the robot running? (waited on {', '.join(waited)})"
+                )
+                self.exit_code, self.finished = 1, True
             return
-        self._act(self.session.tick(now))
+        self._act(self.execution.tick(now))
 
 
 def main(args=None) -> int:

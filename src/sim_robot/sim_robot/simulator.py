@@ -140,6 +140,7 @@ class ArmSimulator:
         self._ref_start = 0  # step of the first row of _ctrl
         self._ctrl = np.zeros((0, self.model.nu))  # one control row per step of the current trajectory
         self._ref_q = np.zeros((0, len(q)))
+        self._ref_v = np.zeros((0, len(q)))
         self._end_step = -1  # step of the trajectory's last point (-1: none)
         self._set_hold_ctrl()
 
@@ -178,14 +179,28 @@ class ArmSimulator:
 
     def desired(self, step: int) -> np.ndarray:
         """The controller's reference position per joint at ``step``."""
+        return self.reference(step)[0]
+
+    def reference(self, step: int) -> tuple[np.ndarray, np.ndarray]:
+        """The controller's reference (q_r, q̇_r) per joint at ``step``."""
         i = step - self._ref_start
         if 0 <= i < len(self._ref_q):
-            return self._ref_q[i].copy()
-        return self._hold.copy()
+            return self._ref_q[i].copy(), self._ref_v[i].copy()
+        return self._hold.copy(), np.zeros_like(self._hold)
+
+    def hold(self) -> None:
+        """Drop the trajectory and hold where the arm is now, at rest (a controller's stop)."""
+        self._hold = self.positions
+        self._ref_start, self._end_step = self.step, self.step
+        self._ctrl = np.zeros((0, self.model.nu))
+        self._ref_q = np.zeros((0, len(self._hold)))
+        self._ref_v = np.zeros((0, len(self._hold)))
+        self._set_hold_ctrl()
 
     # -- commands ------------------------------------------------------------------------------
-    def command(self, traj: TrajectoryCommand, start_step: int | None = None) -> None:
-        """Replace the current trajectory with ``traj`` starting on ``start_step`` (default: now).
+    def command(self, traj: TrajectoryCommand, start_step: int | None = None) -> tuple[int, int]:
+        """Replace the current trajectory with ``traj`` starting on ``start_step`` (default: now);
+        returns the steps of its start and of its last point.
 
         A start in the past is honoured as joint_trajectory_controller does: the reference is
         sampled at (now − start), so the arm joins the trajectory where it should be by now.  The
@@ -238,13 +253,14 @@ class ArmSimulator:
         aj = self._act_joint
         ff = self.ff_inertia * ref_a[:, aj] + self.ff_damping * ref_v[:, aj]
         self._ctrl = ff + self.kp * ref_q[:, aj] + self.kd * ref_v[:, aj]
-        self._ref_q = ref_q
+        self._ref_q, self._ref_v = ref_q, ref_v
         self._ref_start = first
         # before the start the controller holds where it is; from the end on, the last point
         self._hold = q_hold.copy()
         self._final = ref_q[-1].copy()
         self._end_step = end
         self._set_hold_ctrl()
+        return start, end
 
     def advance(self, n_steps: int) -> None:
         """Simulate ``n_steps`` physics steps under the controller."""
@@ -260,6 +276,7 @@ class ArmSimulator:
                     self._set_hold_ctrl()
                     self._ctrl = ctrl = np.zeros((0, m.nu))
                     self._ref_q = np.zeros((0, len(self._hold)))
+                    self._ref_v = np.zeros((0, len(self._hold)))
                     rows = 0
                 d.ctrl[:] = self._hold_ctrl
             mujoco.mj_step(m, d)
