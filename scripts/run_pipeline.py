@@ -40,162 +40,53 @@ from dmp_executor.optimum import known_optimum
 from dmp_executor.paper_tasks import PAPER_TASKS
 from dmp_executor.paper_tasks import task_file as paper_task_file
 from dmp_executor.task import TaskError, load_task
-from pi2_learner.launcher import DISCOVERY_RANGES, EXIT_COMPLETED, Launcher, NodeSpec, run_env
+from pi2_bringup.graph import ROBOT_KINDS, RunConfig, build_nodes, check, sim_arm_for
+from pi2_learner.launcher import DISCOVERY_RANGES, EXIT_COMPLETED, Launcher, run_env
 from pi2_learner.learning_run import CheckpointError, read_checkpoint, resume_point
 from pi2_learner.paths import PathError, check_output_path, make_missing_directory
-from pi2_learner.preflight import check_nodes
 from pi2_learner.summary import summary_table
 from pi2_learner.variants import DEFAULT_VARIANT, VARIANTS
-from pi2_msgs_py.params import ParamError, parse_assignment
+from pi2_msgs_py.params import ParamError
 
 ROOT = Path(__file__).resolve().parent.parent
 RUNS_DIR = Path(os.environ.get("PI2_RUNS_DIR") or ROOT / "runs")  # default place of recordings (tests: a temp dir)
 
 
-def build_nodes(args, task_file: Path, result_file: Path) -> list[NodeSpec]:
-    common = ["--params-file", str(task_file), "-p", f"run_id:={args.run_id}"]
-    for extra in args.params_file:
-        common += ["--params-file", str(extra)]
-    nodes = []
-    # nodes that must see every message: the learner waits for them on rollouts, executors on
-    # rollout_costs (which the recorder only subscribes to with --record-intermediate)
-    on_rollouts = on_costs = args.extra_subscribers
-    if args.record:
-        nodes.append(
-            NodeSpec(
-                "recorder",
-                "pi2_recording",
-                "recorder",
-                [
-                    "-p",
-                    f"path:={args.record}",
-                    "-p",
-                    f"run_id:={args.run_id}",
-                    "-p",
-                    f"record_trajectories:={str(args.record_trajectories).lower()}",
-                    "-p",
-                    f"record_intermediate:={str(args.record_intermediate).lower()}",
-                    "-p",
-                    f"wait_for_executed:={str(args.robot != 'none' and args.robots > 0).lower()}",
-                ],
-                stop_last=True,
-            )
-        )
-        on_rollouts += 1
-        on_costs += int(args.record_intermediate)
-    coord = list(common)
-    for extra in args.coordinator_param:
-        coord += ["-p", extra]
-    nodes.append(NodeSpec("coordinator", "pi2_learner", "coordinator", coord))
-    for i in range(args.executors):
-        name = "executor" if args.executors == 1 else f"executor_{i}"
-        ex = list(common) + [
-            "-p",
-            f"publish_trajectories:={args.publish_trajectories}",
-            "-p",
-            f"expected_subscribers:={1 + on_costs}",
-        ]
-        # not essential: the coordinator hands a dead executor's rollouts to another (retry_timeout)
-        for extra in args.executor_param:
-            index, sep, rest = extra.partition(":")
-            if sep and index.isdigit() and not rest.startswith("="):  # "I:NAME:=VALUE": executor I only
-                if int(index) == i:
-                    ex += ["-p", rest]
-            else:
-                ex += ["-p", extra]
-        nodes.append(NodeSpec(name, "dmp_executor", "executor", ex, essential=False))
-    nodes += robot_nodes(args, common, on_costs)
-    learner = list(common) + [
-        "-p",
-        f"variant:={args.variant}",
-        "-p",
-        f"updates:={args.updates}",
-        "-p",
-        f"seed:={args.seed}",
-        "-p",
-        f"expected_subscribers:={args.executors + args.robots + args.remote_executors + 1 + on_rollouts}",
-        "-p",
-        f"watchers:={on_rollouts}",
-        "-p",
-        f"result_file:={result_file}",
-        "-p",
-        f"progress_every:={args.progress_every}",
-    ]
-    if args.lambda_init is not None:
-        learner += ["-p", f"lambda_init:={float(args.lambda_init)!r}"]
-    if args.checkpoint:
-        learner += ["-p", f"checkpoint:={args.checkpoint}", "-p", f"resume:={str(args.resume).lower()}"]
-    for p in args.param:
-        learner += ["-p", p]
-    nodes.append(NodeSpec("learner", "pi2_learner", "learner", learner))
-    return nodes
-
-
-def _for(i: int, extras: list[str]) -> list[str]:
-    """``-p`` arguments of the NAME:=VALUE (every node) and I:NAME:=VALUE (node I only) options."""
-    out = []
-    for extra in extras:
-        index, sep, rest = extra.partition(":")
-        if sep and index.isdigit() and not rest.startswith("="):
-            if int(index) == i:
-                out += ["-p", rest]
-        else:
-            out += ["-p", extra]
-    return out
-
-
-def robot_nodes(args, common: list[str], on_costs: int) -> list[NodeSpec]:
-    """--robot sim: per robot i a sim_arm in namespace arm<i> and a robot executor that drives it;
-    --robot external: the robot executors only, for robots already running ({i} in the names)."""
-    nodes = []
-    for i in range(args.robots if args.robot != "none" else 0):
-        name = "robot_executor" if args.robots == 1 else f"robot_executor_{i}"
-        if args.robot == "sim":
-            ns = f"arm{i}"
-            arm = [
-                "-p",
-                f"model:={args.sim_model}",
-                "-p",
-                f"real_time_factor:={float(args.real_time_factor)!r}",
-                "-p",
-                f"initial_positions:={args.initial_positions}",
-            ] + _for(i, args.sim_param)
-            nodes.append(
-                NodeSpec(
-                    "sim_arm" if args.robots == 1 else f"sim_arm_{i}",
-                    "sim_robot",
-                    "sim_arm",
-                    arm,
-                    essential=False,
-                    sub_namespace=ns,
-                )
-            )
-            topics = {
-                "controller": f"{ns}/joint_trajectory_controller",
-                "joint_states_topic": f"{ns}/joint_states",
-                "reset_service": f"{ns}/reset_simulation",
-            }
-        else:
-            topics = {
-                "controller": args.controller,
-                "joint_states_topic": args.joint_states_topic,
-                "reset_service": args.reset_service,
-            }
-        ex = list(common) + [
-            "-p",
-            f"publish_trajectories:={args.publish_trajectories}",
-            "-p",
-            f"expected_subscribers:={1 + on_costs}",
-            "-p",
-            f"executor_id:={name}",
-        ]
-        if args.robot == "sim" and args.real_time_factor > 0:  # the arm's clock runs on: start a little ahead
-            ex += ["-p", "start_delay:=0.1"]  # so that the trajectory arrives before its stamp
-        for key, value in topics.items():
-            ex += ["-p", f"{key}:={value.replace('{i}', str(i))}"]
-        # not essential: the coordinator hands a dead robot's rollouts to another (retry_timeout)
-        nodes.append(NodeSpec(name, "dmp_executor", "robot_executor", ex + _for(i, args.robot_param), essential=False))
-    return nodes
+def run_config(args: argparse.Namespace, task_file: Path, result_file: Path) -> RunConfig:
+    """The run the checked options describe (pi2_bringup.graph makes the nodes of it)."""
+    return RunConfig(
+        task_file=task_file,
+        run_id=args.run_id,
+        result_file=result_file,
+        variant=args.variant,
+        updates=args.updates,
+        seed=args.seed,
+        lambda_init=args.lambda_init,
+        executors=args.executors,
+        remote_executors=args.remote_executors,
+        robot=args.robot,
+        robots=args.robots,
+        publish_trajectories=args.publish_trajectories,
+        params_files=tuple(args.params_file),
+        learner_params=tuple(args.param),
+        extra_subscribers=args.extra_subscribers,
+        record=args.record,
+        record_trajectories=args.record_trajectories,
+        record_intermediate=args.record_intermediate,
+        executor_params=tuple(args.executor_param),
+        coordinator_params=tuple(args.coordinator_param),
+        sim_model=args.sim_model or "",
+        initial_positions=args.initial_positions,
+        real_time_factor=args.real_time_factor,
+        sim_params=tuple(args.sim_param),
+        robot_params=tuple(args.robot_param),
+        controller=args.controller,
+        joint_states_topic=args.joint_states_topic,
+        reset_service=args.reset_service,
+        checkpoint=args.checkpoint,
+        resume=args.resume,
+        progress_every=args.progress_every,
+    )
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -274,7 +165,7 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--robot",
         default="none",
-        choices=("none", "sim", "external"),
+        choices=ROBOT_KINDS,
         help="execute the rollouts on robots: sim = simulated arms (MuJoCo) started here, each with a "
         "robot executor; external = robot executors only, for robots already running",
     )
@@ -386,8 +277,7 @@ def _check_before_start(ap, args, task, task_file: Path):
     new_dirs.append(("--result", check_output_path(args.result, "--result", one_new_directory=True)))
     # the result beside the recording, else a temporary directory removed at the end
     result_file = args.result or (args.record.with_suffix(".json") if args.record else None)
-    nodes = build_nodes(args, task_file, result_file or Path("result.json"))
-    check_nodes(nodes, {"learner": [parse_assignment(p)[0] for p in args.param]})
+    check(run_config(args, task_file, result_file or Path("result.json")))
     return saved, new_dirs, result_file
 
 
@@ -416,16 +306,9 @@ def main(argv: list[str] | None = None) -> int:
         task_file = paper_task_file(args.task, ROOT / "config")
         task = load_task(task_file)
         env = run_env(domain_id=args.domain_id, discovery_range=args.discovery_range)
-        args.sim_model = args.sim_model or {2: "arm_2dof", 3: "arm_3dof"}.get(task.dmp.n_dofs, "")
+        args.initial_positions = ""
         if args.robot == "sim":
-            from sim_robot.simulator import ArmSimulator
-
-            arm = ArmSimulator(args.sim_model)
-            missing = [n for n in task.joint_names if n not in arm.joint_names]
-            if missing:
-                raise ValueError(f"--sim-model {args.sim_model!r} has no joint(s) {missing} of task {task.name}")
-            start = dict(zip(task.joint_names, task.dmp.start))
-            args.initial_positions = "[" + ", ".join(repr(float(start.get(n, 0.0))) for n in arm.joint_names) + "]"
+            args.sim_model, args.initial_positions = sim_arm_for(task, args.sim_model)
     except (TaskError, ValueError) as exc:
         print(f"error: --task: {exc}" if isinstance(exc, TaskError) else f"error: {exc}", file=sys.stderr)
         return 2
@@ -444,7 +327,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="pi2_run_") as tmp:
         if result_file is None:
             result_file = Path(tmp) / "result.json"
-        nodes = build_nodes(args, task_file, result_file)
+        nodes = build_nodes(run_config(args, task_file, result_file))
         try:
             return _run(
                 args, nodes, env, task, result_file, keep_result=args.result is not None or args.record is not None

@@ -6,7 +6,7 @@ At import (before any test module imports rclpy):
   DDS build; LOCALHOST alone does not separate two test runs on one host).
 - ROS_LOG_DIR=log/ros when neither it nor HOME is set (rclpy.init needs one of them).
 - AMENT_PREFIX_PATH includes sys.prefix (the venv), so ament_index_python finds the packages.
-- src/<pkg> goes on sys.path for any of the four packages that is not installed, so the numpy-only tests
+- src/<pkg> goes on sys.path for any of the packages that is not installed, so the numpy-only tests
   run without scripts/bootstrap.sh as well.
 - PI2_RUNS_DIR: a temporary directory of the session, where run_pipeline.py puts the recordings it
   makes by default (instead of the checkout's runs/); removed at the end of the session.
@@ -28,7 +28,7 @@ from pathlib import Path
 import pytest
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("pi2_msgs_py", "dmp_executor", "pi2_recording", "pi2_learner", "sim_robot")
+PACKAGES = ("pi2_msgs_py", "dmp_executor", "pi2_recording", "pi2_learner", "sim_robot", "pi2_bringup")
 _MAX_DOMAIN_ID = 232  # Fast DDS of these wheels exits inside node creation above 232
 
 

@@ -1,0 +1,236 @@
+"""The node graph of one learning run (no rclpy): a :class:`RunConfig` in, the :class:`NodeSpec` list out.
+
+The nodes of a run, in start order: a recorder (unless ``record`` is None), the coordinator,
+``executors`` kinematic executors, per robot i (``robot`` = sim or external) a simulated arm in
+namespace ``arm<i>`` (sim only) and a robot executor that drives it, and last the learner.  Every
+node that knows the task gets the task file and the run id; ``params_files`` go to every node.
+
+The subscriber arithmetic: the learner starts once ``expected_subscribers`` nodes subscribe to
+rollouts (every executor, local, robot or remote, the coordinator, and the watchers: the recorder
+and ``extra_subscribers``); each executor waits for ``1 + on_costs`` subscribers of rollout_costs
+(the coordinator, the extra subscribers, and the recorder with ``record_intermediate``).
+
+``NAME:=VALUE`` options go to every node of their kind, ``I:NAME:=VALUE`` to node I (0-based) only.
+The launcher (:mod:`pi2_learner.launcher`) starts the list; :func:`check` refuses a bad parameter of
+any node before anything starts (:mod:`pi2_learner.preflight`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from dmp_executor.task import Task
+from pi2_learner.launcher import NodeSpec
+from pi2_learner.preflight import check_nodes
+from pi2_learner.variants import DEFAULT_VARIANT
+from pi2_msgs_py.params import parse_assignment
+from sim_robot.simulator import ArmSimulator
+
+__all__ = ["RunConfig", "ROBOT_KINDS", "SIM_ARMS", "build_nodes", "robot_nodes", "sim_arm_for", "check", "per_node"]
+
+ROBOT_KINDS = ("none", "sim", "external")
+SIM_ARMS = {2: "arm_2dof", 3: "arm_3dof"}  # the simulated arm for a task of this many joints
+
+
+@dataclass
+class RunConfig:
+    """What a run is made of (the launcher's options, typed); the defaults are run_pipeline.py's."""
+
+    task_file: Path
+    run_id: str
+    result_file: Path = Path("result.json")
+    variant: str = DEFAULT_VARIANT
+    updates: int = 1000
+    seed: int = 1
+    lambda_init: float | None = None  # None: the task file's
+    executors: int = 1  # kinematic executors started here
+    remote_executors: int = 0  # executors started elsewhere that the learner waits for
+    robot: str = "none"  # one of ROBOT_KINDS
+    robots: int = 0  # robots (each with a robot executor) with robot != "none"
+    publish_trajectories: str = "all"
+    params_files: Sequence[Path] = ()  # more params files for every node
+    learner_params: Sequence[str] = ()  # NAME:=VALUE for the learner
+    extra_subscribers: int = 0  # nodes of the user's own that must see every message
+    record: Path | None = None  # the recorder's MCAP file (None: no recorder)
+    record_trajectories: bool = False
+    record_intermediate: bool = False
+    executor_params: Sequence[str] = ()  # NAME:=VALUE or I:NAME:=VALUE
+    coordinator_params: Sequence[str] = ()
+    sim_model: str = ""  # robot == "sim": the arm's model (sim_arm_for)
+    initial_positions: str = ""  # robot == "sim": the arm's start, a "[q0, q1, ...]" list (sim_arm_for)
+    real_time_factor: float = 0.0
+    sim_params: Sequence[str] = ()  # NAME:=VALUE or I:NAME:=VALUE
+    robot_params: Sequence[str] = ()  # NAME:=VALUE or I:NAME:=VALUE
+    controller: str = "joint_trajectory_controller"  # robot == "external" ({i}: the robot's index)
+    joint_states_topic: str = "joint_states"
+    reset_service: str = ""
+    checkpoint: Path | None = None
+    resume: bool = False
+    progress_every: int = 50
+
+    @property
+    def robot_count(self) -> int:
+        """The robots actually started or driven (0 with robot "none")."""
+        return self.robots if self.robot != "none" else 0
+
+    @property
+    def on_rollouts(self) -> int:
+        """Watchers that must see every rollout: the extra subscribers and the recorder."""
+        return self.extra_subscribers + (1 if self.record else 0)
+
+    @property
+    def on_costs(self) -> int:
+        """Subscribers of rollout_costs beside the coordinator."""
+        return self.extra_subscribers + (int(self.record_intermediate) if self.record else 0)
+
+
+def sim_arm_for(task: Task, model: str | None = None) -> tuple[str, str]:
+    """The simulated arm of ``task``: ``model`` (default: by the task's number of joints, SIM_ARMS) and
+    its initial positions (the task's start for its joints, 0 for the others) as a ``-p`` list.
+    ValueError when the model lacks a joint of the task."""
+    model = model or SIM_ARMS.get(task.dmp.n_dofs, "")
+    arm = ArmSimulator(model)
+    missing = [n for n in task.joint_names if n not in arm.joint_names]
+    if missing:
+        raise ValueError(f"--sim-model {model!r} has no joint(s) {missing} of task {task.name}")
+    start = dict(zip(task.joint_names, task.dmp.start))
+    return model, "[" + ", ".join(repr(float(start.get(n, 0.0))) for n in arm.joint_names) + "]"
+
+
+def per_node(i: int, extras: Sequence[str]) -> list[str]:
+    """``-p`` arguments of the NAME:=VALUE (every node) and I:NAME:=VALUE (node I only) options."""
+    out = []
+    for extra in extras:
+        index, sep, rest = extra.partition(":")
+        if sep and index.isdigit() and not rest.startswith("="):
+            if int(index) == i:
+                out += ["-p", rest]
+        else:
+            out += ["-p", extra]
+    return out
+
+
+def _flag(value: bool) -> str:
+    return str(value).lower()
+
+
+def build_nodes(config: RunConfig) -> list[NodeSpec]:
+    """The nodes of the run ``config`` describes, in start order (see the module docstring)."""
+    common = ["--params-file", str(config.task_file), "-p", f"run_id:={config.run_id}"]
+    for extra in config.params_files:
+        common += ["--params-file", str(extra)]
+    nodes = []
+    if config.record:
+        recorder = [
+            "-p",
+            f"path:={config.record}",
+            "-p",
+            f"run_id:={config.run_id}",
+            "-p",
+            f"record_trajectories:={_flag(config.record_trajectories)}",
+            "-p",
+            f"record_intermediate:={_flag(config.record_intermediate)}",
+            "-p",
+            f"wait_for_executed:={_flag(config.robot_count > 0)}",
+        ]
+        nodes.append(NodeSpec("recorder", "pi2_recording", "recorder", recorder, stop_last=True))
+    coord = list(common)
+    for extra in config.coordinator_params:
+        coord += ["-p", extra]
+    nodes.append(NodeSpec("coordinator", "pi2_learner", "coordinator", coord))
+    for i in range(config.executors):
+        name = "executor" if config.executors == 1 else f"executor_{i}"
+        ex = list(common) + [
+            "-p",
+            f"publish_trajectories:={config.publish_trajectories}",
+            "-p",
+            f"expected_subscribers:={1 + config.on_costs}",
+        ]
+        # not essential: the coordinator hands a dead executor's rollouts to another (retry_timeout)
+        nodes.append(
+            NodeSpec(name, "dmp_executor", "executor", ex + per_node(i, config.executor_params), essential=False)
+        )
+    nodes += robot_nodes(config, common)
+    expected = config.executors + config.robot_count + config.remote_executors + 1 + config.on_rollouts
+    learner = list(common) + [
+        "-p",
+        f"variant:={config.variant}",
+        "-p",
+        f"updates:={config.updates}",
+        "-p",
+        f"seed:={config.seed}",
+        "-p",
+        f"expected_subscribers:={expected}",
+        "-p",
+        f"watchers:={config.on_rollouts}",
+        "-p",
+        f"result_file:={config.result_file}",
+        "-p",
+        f"progress_every:={config.progress_every}",
+    ]
+    if config.lambda_init is not None:
+        learner += ["-p", f"lambda_init:={float(config.lambda_init)!r}"]
+    if config.checkpoint:
+        learner += ["-p", f"checkpoint:={config.checkpoint}", "-p", f"resume:={_flag(config.resume)}"]
+    for p in config.learner_params:
+        learner += ["-p", p]
+    nodes.append(NodeSpec("learner", "pi2_learner", "learner", learner))
+    return nodes
+
+
+def robot_nodes(config: RunConfig, common: Sequence[str]) -> list[NodeSpec]:
+    """robot "sim": per robot i a sim_arm in namespace arm<i> and a robot executor that drives it;
+    "external": the robot executors only, for robots already running ({i} in the names)."""
+    nodes = []
+    for i in range(config.robot_count):
+        name = "robot_executor" if config.robots == 1 else f"robot_executor_{i}"
+        if config.robot == "sim":
+            ns = f"arm{i}"
+            arm = [
+                "-p",
+                f"model:={config.sim_model}",
+                "-p",
+                f"real_time_factor:={float(config.real_time_factor)!r}",
+                "-p",
+                f"initial_positions:={config.initial_positions}",
+            ] + per_node(i, config.sim_params)
+            arm_name = "sim_arm" if config.robots == 1 else f"sim_arm_{i}"
+            nodes.append(NodeSpec(arm_name, "sim_robot", "sim_arm", arm, essential=False, sub_namespace=ns))
+            topics = {
+                "controller": f"{ns}/joint_trajectory_controller",
+                "joint_states_topic": f"{ns}/joint_states",
+                "reset_service": f"{ns}/reset_simulation",
+            }
+        else:
+            topics = {
+                "controller": config.controller,
+                "joint_states_topic": config.joint_states_topic,
+                "reset_service": config.reset_service,
+            }
+        ex = list(common) + [
+            "-p",
+            f"publish_trajectories:={config.publish_trajectories}",
+            "-p",
+            f"expected_subscribers:={1 + config.on_costs}",
+            "-p",
+            f"executor_id:={name}",
+        ]
+        if config.robot == "sim" and config.real_time_factor > 0:  # the arm's clock runs on: start a little
+            ex += ["-p", "start_delay:=0.1"]  # ahead so that the trajectory arrives before its stamp
+        for key, value in topics.items():
+            ex += ["-p", f"{key}:={value.replace('{i}', str(i))}"]
+        # not essential: the coordinator hands a dead robot's rollouts to another (retry_timeout)
+        nodes.append(
+            NodeSpec(name, "dmp_executor", "robot_executor", ex + per_node(i, config.robot_params), essential=False)
+        )
+    return nodes
+
+
+def check(config: RunConfig) -> list[NodeSpec]:
+    """The nodes of ``config``, each node's parameters checked (ParamError naming the parameter, the
+    value and what is allowed); a learner option the variant does not take is refused."""
+    nodes = build_nodes(config)
+    check_nodes(nodes, {"learner": [parse_assignment(p)[0] for p in config.learner_params]})
+    return nodes
