@@ -200,8 +200,13 @@ class RobotExecutorNode(ExecutorNode):
                 self._costed(a)
             elif isinstance(a, Skipped):
                 self.drops.drop(t.ROLLOUTS.name, a.reason, str(a.key))
-            elif isinstance(a, Log):
-                getattr(self.get_logger(), a.level)(a.text)
+            elif isinstance(a, Log):  # one call site per severity (rclpy's logger insists)
+                if a.level == "error":
+                    self.get_logger().error(a.text)
+                elif a.level == "warning":
+                    self.get_logger().warning(a.text)
+                else:
+                    self.get_logger().info(a.text)
             elif isinstance(a, GaveUp):
                 self._robot_seen = a.robot_answering
             elif isinstance(a, ShareDone):
