@@ -56,6 +56,8 @@ def install(tmp_path_factory) -> Path:
         str(base / "install"),
         "--event-handlers",
         "console_direct-",
+        "--packages-skip",
+        "control_msgs",  # the interface package (ament_cmake): scripts/bootstrap.sh builds it
     ]
     proc = subprocess.run(cmd, cwd=base, capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]

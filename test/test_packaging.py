@@ -57,6 +57,8 @@ def test_colcon_build(tmp_path, repo_root):
         str(tmp_path / "install"),
         "--event-handlers",
         "console_direct-",
+        "--packages-skip",
+        "control_msgs",  # the interface package (ament_cmake): scripts/bootstrap.sh builds it
     ]
     proc = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]
