@@ -2,13 +2,15 @@
 """Learning on simulated arms through ROS 2 (run_pipeline.py --robot sim, as fast as the arms can).
 
 1. rollouts/s on one arm, the 1 s 3-DOF task (discrete_3d, K = 100): target >= 50 rollouts/s;
-2. the same with 2 arms (speed-up);
+2. the same with 2 arms (speed-up), and on 1 arm through the FollowJointTrajectory action instead of
+   the topic (the ratio, and whether the costs are the same bit for bit);
 3. a paper task learned on the arm (discrete_2d, 100 updates, K = 100): wall time, the measured
    final cost, and its ratio to the kinematic optimum J* (dmp_executor.optimum).
 
-    python bench/bench_robot.py [--updates-speed 10] [--updates-learn 100]
+    python bench/bench_robot.py [--updates-speed 10] [--updates-learn 100] [--paths-only]
 
-Writes bench/results/robot.json and robot.md.
+Writes bench/results/robot.json and robot.md (--paths-only: the action/topic comparison alone, to
+robot_paths.json and robot_paths.md).
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from dmp_executor.task import load_task  # noqa: E402
 from pi2_learner.machine import machine_line  # noqa: E402
 
 
-def run(task: str, updates: int, robots: int, k: int = 100) -> dict:
+def run(task: str, updates: int, robots: int, k: int = 100, command_path: str = "topic") -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         res = Path(tmp) / "r.json"
         t0 = time.monotonic()
@@ -52,6 +54,8 @@ def run(task: str, updates: int, robots: int, k: int = 100) -> dict:
                 "none",
                 "--result",
                 str(res),
+                "--robot-param",
+                f"command_path:={command_path}",
             ],
             capture_output=True,
             text=True,
@@ -63,6 +67,7 @@ def run(task: str, updates: int, robots: int, k: int = 100) -> dict:
     n = updates * k + 1
     return {
         "task": task,
+        "command_path": command_path,
         "robots": robots,
         "updates": updates,
         "K": k,
@@ -81,9 +86,43 @@ def main() -> int:
     ap.add_argument("--updates-speed", type=int, default=10)
     ap.add_argument("--updates-learn", type=int, default=100)
     ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results")
+    ap.add_argument("--paths-only", action="store_true", help="only the action/topic comparison on one arm")
     args = ap.parse_args()
     load_before = os.getloadavg()
     one = run("discrete_3d", args.updates_speed, 1)
+    action = run("discrete_3d", args.updates_speed, 1, command_path="action")
+    paths = {
+        "one_arm_action": action,
+        "action_over_topic": action["rollouts_per_s"] / one["rollouts_per_s"],
+        "action_same_costs": action["costs"] == one["costs"],
+    }
+    paths_md = [
+        f"| discrete_3d, 1 arm, through the action | {action['rollouts']} | {action['learning_s']:.2f} | "
+        f"{action['rollouts_per_s']:.1f} | {paths['action_over_topic']:.2f}x |",
+        "",
+        f"Through the action and through the topic, same costs bit for bit: {paths['action_same_costs']}.",
+    ]
+    if args.paths_only:
+        load = [round(x, 2) for x in load_before + os.getloadavg()]
+        out = {"machine": machine_line(), "load_average_before_after": load, "one_arm": one, **paths}
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "robot_paths.json").write_text(json.dumps(out, indent=1))
+        md = [
+            "# bench_robot --paths-only",
+            "",
+            out["machine"],
+            "",
+            f"Load average (1, 5, 15 min) before: {load[:3]}, after: {load[3:]}.",
+            "",
+            "| configuration | rollouts | learning (s) | rollouts/s | vs the topic |",
+            "|---|---:|---:|---:|---:|",
+            f"| discrete_3d, 1 arm, K = 100, {args.updates_speed} updates, through the topic | {one['rollouts']} | "
+            f"{one['learning_s']:.2f} | {one['rollouts_per_s']:.1f} | 1.00x |",
+            *paths_md,
+        ]
+        (args.out / "robot_paths.md").write_text("\n".join(md) + "\n")
+        print("\n".join(md))
+        return 0
     two = run("discrete_3d", args.updates_speed, 2)
     learn = run("discrete_2d", args.updates_learn, 1)
     jstar = exact_optimum(load_task(ROOT / "config" / "discrete_2d.yaml")).cost
@@ -98,6 +137,7 @@ def main() -> int:
         "two_arms": two,
         "speedup_two_arms": two["rollouts_per_s"] / one["rollouts_per_s"],
         "two_arms_same_costs": same,
+        **paths,
         "learned": learn,
     }
     args.out.mkdir(parents=True, exist_ok=True)
@@ -117,6 +157,9 @@ def main() -> int:
         f"{one['rollouts_per_s']:.1f} | 1.00x |",
         f"| discrete_3d, 2 arms | {two['rollouts']} | {two['learning_s']:.2f} | {two['rollouts_per_s']:.1f} | "
         f"{out['speedup_two_arms']:.2f}x |",
+        *paths_md[:1],
+        "",
+        paths_md[-1],
         "",
         f"1 and 2 arms, same costs bit for bit: {same}.",
         "",

@@ -280,5 +280,5 @@ def test_the_share_policy_limits_retries_and_giving_up():
     # a robot that stops answering: the rollout and the rest of the share are given up
     ex.submit([("c", np.array([[0.0]])), ("d", np.array([[0.0]]))], now=10.0)
     log, gave_up, done = ex.tick(12.0)
-    assert "giving up rollouts ['c', 'd']" in log.text and "no JointState on /arm0/joint_states" in log.text
+    assert "giving up rollouts [c, d]" in log.text and "no JointState on /arm0/joint_states" in log.text
     assert gave_up == GaveUp(("c", "d"), False) and isinstance(done, ShareDone) and ex.faults == 2

@@ -456,7 +456,7 @@ class RobotExecution:
         self._pending = []
         log = Log(
             "error",
-            f"rollout {key}: {reason}; no cost; giving up rollouts {list(given_up)} "
+            f"rollout {key}: {reason}; no cost; giving up rollouts [{', '.join(map(str, given_up))}] "
             f"(the coordinator hands them to another executor)",
         )
         return [log, GaveUp(given_up, answering)] + self._next(now)

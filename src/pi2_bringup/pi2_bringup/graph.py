@@ -220,7 +220,8 @@ def robot_nodes(config: RunConfig, common: Sequence[str]) -> list[NodeSpec]:
         if config.robot == "sim" and config.real_time_factor > 0:  # the arm's clock runs on: start a little
             ex += ["-p", "start_delay:=0.1"]  # ahead so that the trajectory arrives before its stamp
         for key, value in topics.items():
-            ex += ["-p", f"{key}:={value.replace('{i}', str(i))}"]
+            if value:  # rcl refuses an empty "-p NAME:=" (no reset service: the parameter's default, none)
+                ex += ["-p", f"{key}:={value.replace('{i}', str(i))}"]
         # not essential: the coordinator hands a dead robot's rollouts to another (retry_timeout)
         nodes.append(
             NodeSpec(name, "dmp_executor", "robot_executor", ex + per_node(i, config.robot_params), essential=False)
