@@ -207,6 +207,7 @@ class SimArmNode(Node):
         if self.rtf > 0:  # paced: as many periods as the wall clock allows (a late callback catches up)
             target = self._step0 + int((time.monotonic() - self._wall0) * self.rtf / self.sim.h)
             self._advance_publishing(max(0, (target - self.sim.step) // self.every))
+            self._execute_finished()
             return
         end = time.monotonic() + FAST_BUDGET
         while self._busy and time.monotonic() < end:
