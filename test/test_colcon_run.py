@@ -48,16 +48,14 @@ def install(tmp_path_factory) -> Path:
         "--log-base",
         str(base / "log"),
         "build",
-        "--base-paths",
-        str(repo / "src"),
+        "--base-paths",  # the Python packages; control_msgs (ament_cmake) is built by scripts/bootstrap.sh
+        *(str(repo / "src" / pkg) for pkg in PACKAGES),
         "--build-base",
         str(base / "build"),
         "--install-base",
         str(base / "install"),
         "--event-handlers",
         "console_direct-",
-        "--packages-skip",
-        "control_msgs",  # the interface package (ament_cmake): scripts/bootstrap.sh builds it
     ]
     proc = subprocess.run(cmd, cwd=base, capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]

@@ -49,16 +49,14 @@ def test_colcon_build(tmp_path, repo_root):
         "--log-base",
         str(tmp_path / "log"),
         "build",
-        "--base-paths",
-        str(repo_root / "src"),
+        "--base-paths",  # the Python packages; control_msgs (ament_cmake) is built by scripts/bootstrap.sh
+        *(str(repo_root / "src" / pkg) for pkg in PACKAGES),
         "--build-base",
         str(tmp_path / "build"),
         "--install-base",
         str(tmp_path / "install"),
         "--event-handlers",
         "console_direct-",
-        "--packages-skip",
-        "control_msgs",  # the interface package (ament_cmake): scripts/bootstrap.sh builds it
     ]
     proc = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]
