@@ -19,7 +19,7 @@ that background load hits them all alike; the tables give medians:
   finalisation and shutdown included).
 * for information, the same without recording and with ``--executors 2`` (``--extra-executors``).
 * the in-process runner, ``pi2_learner.experiment.run_experiment`` on the same task, variant pibb-cma,
-  seed 1, with the task file's learner parameters (``dmp_executor.task.learner_params``) and
+  seed 1, with the task file's learner parameters (``pi2_learner.variants.learner_settings``) and
   ``with_optimum=False``: its ``wall_time`` (first ``ask`` to the final evaluation, the same span as the
   pipeline's learning figure) and the whole call.
 

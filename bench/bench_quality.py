@@ -39,11 +39,16 @@ import numpy as np  # noqa: E402
 
 from dmp_executor.optimum import exact_optimum  # noqa: E402
 from dmp_executor.paper_tasks import PAPER_TASKS as PAPER_TASK_NAMES  # noqa: E402
-from dmp_executor.task import learner_params, load_task  # noqa: E402
+from dmp_executor.task import load_task  # noqa: E402
 from pi2_learner.convergence import first_within  # noqa: E402
 from pi2_learner.experiment import run_experiment  # noqa: E402
 from pi2_learner.machine import machine_line  # noqa: E402
-from pi2_learner.variants import DEFAULT_LAMBDA_INIT, VARIANTS, variant_options  # noqa: E402
+from pi2_learner.variants import (  # noqa: E402
+    DEFAULT_LAMBDA_INIT,
+    VARIANTS,
+    learner_settings,  # noqa: E402
+    variant_options,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "bench" / "results"
@@ -60,7 +65,7 @@ def _task(name: str):
     if name not in _TASKS:
         path = ROOT / "config" / f"{name}.yaml"
         task = load_task(path)
-        params = {"lambda_init": DEFAULT_LAMBDA_INIT, **learner_params(path)}  # filtered per variant in _run
+        params = {"lambda_init": DEFAULT_LAMBDA_INIT, **learner_settings(path)}  # filtered per variant in _run
         params.pop("n_rollouts", None)
         _TASKS[name] = (task, params, exact_optimum(task).cost)
     return _TASKS[name]

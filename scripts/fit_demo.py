@@ -30,7 +30,8 @@ import yaml  # noqa: E402
 
 from dmp_executor.demo_fit import METHODS, fit_discrete, fit_rhythmic, fit_to_task, fitted_task_fields  # noqa: E402
 from dmp_executor.demonstration import DemoError, read_demonstration  # noqa: E402
-from dmp_executor.task import Task, TaskError, learner_params, read_params_file  # noqa: E402
+from dmp_executor.task import Task, TaskError, read_params_file  # noqa: E402
+from pi2_learner.variants import learner_settings  # noqa: E402
 
 
 def recorded_task(path: Path) -> tuple[dict, dict]:
@@ -56,7 +57,7 @@ def base_task(like: str) -> tuple[dict, dict]:
         task, config = recorded_task(p if p.suffix == ".mcap" else sorted(p.glob("*.mcap"))[0])
         return task, {k: config[k] for k in ("lambda_init",) if config.get(k) is not None}
     flat = read_params_file(p)
-    return {k: v for k, v in flat.items() if k.startswith("task.")}, learner_params(p)
+    return {k: v for k, v in flat.items() if k.startswith("task.")}, learner_settings(p)
 
 
 def nested(fields: dict) -> dict:

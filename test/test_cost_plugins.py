@@ -69,6 +69,29 @@ def test_builtin_costs_are_registered_as_entry_points():
     assert {"via_point", "amplitude", "terms"} <= set(names), "dmp_executor is not installed with its entry points"
 
 
+def test_the_builtin_costs_keep_the_plugin_contract():
+    """The built-in costs are plug-ins like any other: they declare what they take (parameters, task
+    fields, kinds), and the task's constraint report is the cost's own (no dispatch on the class)."""
+    import inspect
+
+    from dmp_executor.cost_plugins import BUILTIN, Cost, resolve_cost
+    from dmp_executor.cost_terms import PAPER_WEIGHTS
+
+    members = [n for n in ("PARAMS", "TASK_FIELDS", "KINDS", "__call__", "constraint_report")]
+    assert set(members) <= set(Cost.__annotations__) | {n for n, _ in inspect.getmembers(Cost)}
+    for name in BUILTIN:
+        cls = resolve_cost(name)
+        for m in members:
+            assert hasattr(cls, m), (name, m)
+    for name in ("discrete_2d", "rhythmic_2d"):
+        task = H.cached_task(name)
+        q = task.dmp.rollouts(np.zeros(task.n_params)).positions[0]
+        assert task.constraint_report(q) == task.cost.constraint_report(q) != {}
+        assert {"q_e", "r_e", "penalty"} <= set(type(task.cost).TASK_FIELDS)
+        assert (task.params["q_e"], task.params["r_e"], task.params["penalty"]) == (1000.0, 1.0, 1e10)
+    assert (PAPER_WEIGHTS.q_e, PAPER_WEIGHTS.r_e, PAPER_WEIGHTS.penalty) == (1000.0, 1.0, 1e10)
+
+
 def test_one_table_has_every_field_and_the_paper_defaults():
     by = {f.name: f for f in TASK_FIELDS}
     assert (by["n_kernels"].default, by["n_steps"].default, by["q_e"].default, by["penalty"].default) == (
@@ -79,7 +102,7 @@ def test_one_table_has_every_field_and_the_paper_defaults():
     )
     assert by["via_point"].required and by["via_point"].kinds == ("discrete",) and by["via_point"].cost_field
     for f in TASK_FIELDS:
-        assert f.description and f.type in (str, int, float, list, "names")
+        assert f.description and f.type in ("string", "integer", "double", "double_array", "string_array")
 
 
 # -- a plug-in by import path ------------------------------------------------------------------

@@ -15,7 +15,8 @@ from dmp_executor.demo_fit import dominant_period, fit_discrete, fit_rhythmic, f
 from dmp_executor.demonstration import DemoError, Demonstration, read_bag, read_csv, resample
 from dmp_executor.discrete_dmp import DiscreteDmp
 from dmp_executor.rhythmic_dmp import RhythmicDmp
-from dmp_executor.task import learner_params, load_task
+from dmp_executor.task import load_task
+from pi2_learner.variants import learner_settings
 
 ROOT = Path(__file__).resolve().parent.parent
 FIT_DEMO = ROOT / "scripts" / "fit_demo.py"
@@ -198,7 +199,7 @@ def test_a_recordings_learned_trajectory_fitted_back_starts_the_next_run_at_the_
     assert "RMS" in p.stdout and "wrote" in p.stdout
     task = load_task(out)
     assert task.cost_name == "via_point" and task.params["via_point"] == [0.5, 0.2]  # the recorded task
-    theta = np.asarray(learner_params(out)["theta_init"])
+    theta = np.asarray(learner_settings(out)["theta_init"])
     _, c = task.evaluate(theta[None])
     assert float(c.sum()) == pytest.approx(rec.costs[-1], rel=1e-9)
     assert task.params["demo_source"].endswith("run.mcap:/learned_trajectory[15]")  # the last of U + 1 = 16
@@ -213,7 +214,7 @@ def test_fit_demo_script_writes_a_task_file_and_refuses_bad_input(tmp_path):
     assert p.returncode == 0, p.stderr
     task = load_task(out)
     assert (task.name, task.kind, task.cost_name, task.joint_names) == ("reach", "discrete", "terms", ("s", "e"))
-    assert task.params["duration"] == pytest.approx(0.8) and len(learner_params(out)["theta_init"]) == 20
+    assert task.params["duration"] == pytest.approx(0.8) and len(learner_settings(out)["theta_init"]) == 20
     bad = _write_csv(tmp_path / "bad.csv", [0.0, 0.1, 0.05, 0.3, 0.4], [[0.0]] * 5, ["s"])
     p = _run_fit_demo(bad, "--out", tmp_path / "x.yaml")
     assert p.returncode == 2 and "times must increase strictly" in p.stderr and "Traceback" not in p.stderr
@@ -237,7 +238,7 @@ def test_the_committed_demo_task_starts_around_the_region_and_learns():
     from pi2_learner.experiment import run_experiment
 
     path = ROOT / "config" / "reach_around_2d_demo.yaml"
-    task, theta = load_task(path), learner_params(path)["theta_init"]
+    task, theta = load_task(path), learner_settings(path)["theta_init"]
     zero = float(task.evaluate(np.zeros((1, task.n_params)))[1].sum())
     start = task.dmp.rollouts(np.asarray(theta))
     assert task.constraint_report(start.positions[0])["region_clearance"] > 0  # the demonstration goes around
@@ -275,6 +276,6 @@ def test_a_rhythmic_demonstration_becomes_a_task_with_its_period(tmp_path):
     task = load_task(out)
     assert (task.kind, task.cost_name, task.params["period"]) == ("rhythmic", "amplitude", 0.4)
     assert task.dmp.tau == pytest.approx(1.2) and task.dmp.duration == pytest.approx(1.6)
-    fitted = task.dmp.rollouts(np.asarray(learner_params(out)["theta_init"])).positions[0]
+    fitted = task.dmp.rollouts(np.asarray(learner_settings(out)["theta_init"])).positions[0]
     # positions only, resampled: the movement comes back to a small fraction of its amplitude
     assert np.max(np.abs(fitted - r.positions[0])) < 0.01 * np.ptp(q, axis=0).min()

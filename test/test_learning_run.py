@@ -205,6 +205,48 @@ def test_every_variant_takes_the_common_options_and_only_its_own():
     assert variant_options("pibb-cma", settings) == settings
 
 
+def test_a_variant_is_described_in_one_place_and_its_learner_keeps_the_description():
+    """The options' defaults are the learners' own: a learner built without an option behaves as one
+    built with the table's default, bit for bit; the basis is asked for exactly where the learner
+    needs it; the node's and the reproduction's tables read the same descriptions."""
+    from pi2_learner.node_params import LEARNER_PARAMS
+    from pi2_learner.reproduction.common import CMA_VARIANTS, NAMES, PI2_FAMILY
+
+    task = H.cached_task("discrete_2d")
+    for name, v in VARIANTS.items():
+        assert v.learner.variant == name and NAMES[name] == v.label
+        given = {o: LEARNER_OPTIONS[o].default for o in v.options if LEARNER_OPTIONS[o].default is not None}
+        a = make_learner(name, n_params=task.n_params, n_steps=task.n_steps, basis=task.dmp.basis(), seed=3, **given)
+        b = make_learner(
+            name, n_params=task.n_params, n_steps=task.n_steps, basis=task.dmp.basis(), seed=3, lambda_init=100.0
+        )
+        assert a.option_values() == b.option_values()
+        sa, sb = a.ask(), b.ask()
+        assert np.array_equal(sa, sb)
+        costs = task.evaluate(sa)[1]
+        a.tell(sa, costs)
+        b.tell(sb, costs)
+        assert np.array_equal(a.mean, b.mean) and np.array_equal(a.covariance, b.covariance)
+        if v.needs_basis:
+            with pytest.raises(ValueError, match=f"variant {name!r} needs basis"):
+                make_learner(name, n_params=task.n_params, n_steps=task.n_steps, lambda_init=1.0)
+        else:
+            make_learner(name, n_params=task.n_params, n_steps=task.n_steps, lambda_init=1.0)
+    assert {n for n, v in VARIANTS.items() if v.needs_basis} == {"pi2", "pi2-cma"}
+    assert PI2_FAMILY == ("pi2", "pi2-cma", "pibb", "pibb-cma") and CMA_VARIANTS == ("pi2-cma", "pibb-cma")
+    for name in ("n_rollouts", "lambda_init", "h", "decay", "eigenvalue_floor_relative", "theta_init"):
+        assert LEARNER_PARAMS[name] == LEARNER_OPTIONS[name]  # the learner node declares the option itself
+    assert LEARNER_OPTIONS["n_rollouts"].default == 100 and LEARNER_OPTIONS["decay"].default == 0.99
+
+
+def test_the_run_configuration_lists_the_options_as_the_learner_resolved_them():
+    run = _run(variant="pibb-cma", seed=5)
+    assert run.config["eigenvalue_floor"] == pytest.approx(1e-9 * DEFAULT_LAMBDA_INIT)
+    assert list(run.config)[3:] == list(options_of("pibb-cma"))
+    assert run.config["eigenvalue_floor_relative"] == 0.01 and run.config["seed"] == 5
+    assert _run(variant="pibb", decay=0.5).config["decay"] == 0.5
+
+
 # -- the start rule ------------------------------------------------------------------------------
 def test_start_gate_waits_for_subscribers_coordinator_and_watchers():
     gate = StartGate(expected=3, watchers=1, start_timeout=0.0, now=0.0)

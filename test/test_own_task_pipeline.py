@@ -14,9 +14,10 @@ import numpy as np
 import pytest
 from conftest import run_launcher
 
-from dmp_executor.task import learner_params, load_task
+from dmp_executor.task import load_task
 from pi2_learner.analysis import load_run, plot_costs, plot_trajectory, summary
 from pi2_learner.experiment import run_experiment
+from pi2_learner.variants import learner_settings
 
 pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parent.parent
@@ -45,7 +46,7 @@ def test_a_run_from_a_fitted_demonstration_learns_through_ros_as_in_process(ros_
     )
     assert p.returncode == 0, p.stderr
     task = load_task(task_file)
-    theta = learner_params(task_file)["theta_init"]
+    theta = learner_settings(task_file)["theta_init"]
     assert task.cost_name == "terms" and len(theta) == task.n_params
 
     res, bag = tmp_path / "res.json", tmp_path / "run.mcap"

@@ -69,6 +69,39 @@ def test_an_integer_is_a_number_for_a_double_parameter():
     assert check_value(ParamSpec("t", "double_array", None, ""), [0, 1.5]) == [0.0, 1.5]
 
 
+def test_one_checker_reads_ros_values_strictly_and_python_values_by_conversion():
+    """check_value is the checker of every schema (ROS parameters, learner options, task fields,
+    cost parameters): as ROS gives values it refuses 5.0 for an integer and an array for a list;
+    converting (a task file read in Python) it takes them; each caller words the refusal its way."""
+    import numpy as np
+
+    n = ParamSpec("n", int, None, "", 1, 10)  # a Python type is stored as its name
+    assert n.type == "integer" and n.kind == "an integer"
+    with pytest.raises(ParamError, match=r"parameter 'n' must be an integer in \[1, 10\]; got 5.0"):
+        check_value(n, 5.0)
+    assert check_value(n, 5.0, convert=True) == 5 and isinstance(check_value(n, np.int64(5), convert=True), int)
+    with pytest.raises(ParamError, match="got 11"):
+        check_value(n, 11, convert=True)
+    assert check_value(n, 11, convert=True, ranges=False) == 11
+    xs = ParamSpec("xs", list, None, "", finite=True)
+    assert check_value(xs, np.array([1, 2]), convert=True) == [1.0, 2.0]
+    with pytest.raises(ParamError):
+        check_value(xs, np.array([1, 2]))
+    reasons = []
+    for value in ("a", [1.0, float("inf")]):
+        with pytest.raises(KeyError):
+            check_value(xs, value, convert=True, fail=lambda spec, v, why: reasons.append(why) or KeyError(why))
+    assert reasons == ["type", "finite"]
+    from pi2_msgs_py.params import integer_at_least, positive
+
+    assert positive("h", 2) == 2.0 and integer_at_least("K", 4.0, 2) == 4
+    for bad, words in (("x", "a number > 0"), (0, "a finite number > 0"), (float("inf"), "a finite number > 0")):
+        with pytest.raises(ValueError, match=f"^h must be {words}, got {bad!r}$"):
+            positive("h", bad)
+    with pytest.raises(ValueError, match="^K must be an integer >= 2, got 1.5$"):
+        integer_at_least("K", 1.5, 2)
+
+
 def test_command_line_values_are_read_as_ros_reads_them():
     assert parse_value("5") == 5 and parse_value("5.0") == 5.0 and parse_value("-1") == -1
     assert parse_value("true") is True and parse_value("[1.0, 2]") == [1.0, 2]

@@ -91,6 +91,7 @@ def test_the_black_box_variants_need_only_the_totals(variant):
     twin.tell(samples, replay)
     same = np.array_equal(learner.mean, twin.mean) and np.array_equal(learner.covariance, twin.covariance)
     assert same == (not fmt.uses_step_costs(variant)), variant
+    assert fmt.uses_step_costs(variant) == VARIANTS[variant].per_step_costs  # the recorder's copy of the fact
     if same:
         assert np.array_equal(learner.ask(), twin.ask())
 

@@ -11,12 +11,12 @@ from pathlib import Path
 
 import pytest
 
-from dmp_executor.task import learner_params
 from pi2_learner.learner import resolve_floor, resolve_relative_floor
 from pi2_learner.reproduction import claims as C
 from pi2_learner.reproduction import sweep as sw
 from pi2_learner.reproduction.common import PI2_FAMILY, task_file
 from pi2_learner.reproduction.report import claims_section
+from pi2_learner.variants import learner_settings
 
 ROOT = Path(__file__).resolve().parent.parent
 TASKS = ["discrete_2d", "rhythmic_2d"]
@@ -174,7 +174,7 @@ def _task_copy(tmp_path, task: str, floor: float | None) -> str:
 
 def test_floor_scaling_follows_the_task_file(tmp_path):
     own = _task_copy(tmp_path, "rhythmic_2d", 0.02)
-    p = learner_params(own)
+    p = learner_settings(own)
     assert p["eigenvalue_floor"] == 0.02
     lam = float(p["lambda_init"])
     opts, _ = sw.learner_options(own, "pibb-cma", 10 * lam, "proportional")
@@ -186,7 +186,7 @@ def test_floor_scaling_follows_the_task_file(tmp_path):
     none = _task_copy(tmp_path, "discrete_2d", None)
     assert "eigenvalue_floor" not in sw.learner_options(none, "pi2-cma", 1.0, "proportional")[0]
     fixed = sw.learner_options(none, "pi2-cma", 1.0, "fixed")[0]["eigenvalue_floor"]
-    assert fixed == resolve_floor(None, float(learner_params(none)["lambda_init"]))
+    assert fixed == resolve_floor(None, float(learner_settings(none)["lambda_init"]))
 
 
 def test_sweep_step_tiny(tmp_path):

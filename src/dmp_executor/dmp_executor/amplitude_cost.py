@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .cost_terms import control_and_acceleration_cost
+from .cost_terms import PAPER_WEIGHTS, control_and_acceleration_cost
 from .transformation_system import Rollouts, _vector
 
 __all__ = ["AmplitudeCost", "phase_steps"]
@@ -42,14 +42,14 @@ def phase_steps(phase: np.ndarray, target: float) -> np.ndarray:
 
 
 class AmplitudeCost:
-    """Per-step cost of eq. (2); calling it gives a (K, N) matrix.
+    """Per-step cost of eq. (2); calling it gives a (K, N) matrix.  A :class:`~dmp_executor.cost_plugins.Cost`.
 
     As the plug-in ``amplitude`` (the paper's rhythmic tasks) it reads the task fields
     ``task.baseline``, ``task.amplitude``, ``task.q_e``, ``task.r_e`` and ``task.penalty``.
     """
 
     PARAMS = ()
-    TASK_FIELDS = ("amplitude",)
+    TASK_FIELDS = ("amplitude", "q_e", "r_e", "penalty")
     KINDS = ("rhythmic",)
 
     @classmethod
@@ -71,9 +71,9 @@ class AmplitudeCost:
         baseline,
         amplitude,
         phases: np.ndarray,
-        q_e: float = 1000.0,
-        r_e: float = 1.0,
-        penalty: float = 1e10,
+        q_e: float = PAPER_WEIGHTS.q_e,
+        r_e: float = PAPER_WEIGHTS.r_e,
+        penalty: float = PAPER_WEIGHTS.penalty,
         n_dofs: int | None = None,
     ) -> None:
         self.baseline = _vector("baseline", baseline, n_dofs)
@@ -117,3 +117,11 @@ class AmplitudeCost:
         e1 = np.abs(positions[:, self.max_steps, :] - self.q_max).max(axis=(1, 2))
         e2 = np.abs(positions[:, self.min_steps, :] - self.q_min).max(axis=(1, 2))
         return np.maximum(e1, e2)
+
+    def constraint_report(self, positions: np.ndarray) -> dict[str, float]:
+        """Of one movement (N, J): ``limit_violation`` and ``extremum_error`` (see above)."""
+        q = np.asarray(positions, dtype=float)[None]
+        return {
+            "limit_violation": float(self.limit_violation(q)[0]),
+            "extremum_error": float(self.extremum_error(q)[0]),
+        }

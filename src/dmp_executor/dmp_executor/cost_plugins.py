@@ -7,13 +7,15 @@ the composable terms of :mod:`dmp_executor.weighted_terms`) or an importable pat
 ``--params-file`` and ``-p`` set them).  Without ``task.cost`` a discrete task has eq. (1) and a
 rhythmic one eq. (2), as before.
 
-The contract of a cost (a class):
+The contract of a cost (a class), written as the ``typing.Protocol`` :class:`Cost`; the built-in
+costs keep it like any plug-in:
 
-- ``PARAMS``: a tuple of :class:`CostParam`, its parameter schema (names, types, defaults,
-  descriptions, ranges).  Nodes declare exactly these as ``task.cost_params.*``; a parameter it
-  does not declare is refused.  ``TASK_FIELDS``: task fields it reads (the paper's costs read
-  ``task.via_point``… as before); these are required.  ``KINDS``: the task kinds it is for
-  (default both).
+- ``PARAMS``: a tuple of :func:`CostParam` (a :class:`~pi2_msgs_py.params.ParamSpec`), its
+  parameter schema (names, types, defaults, descriptions, ranges).  Nodes declare exactly these
+  as ``task.cost_params.*``; a parameter it does not declare is refused.  ``TASK_FIELDS``: the
+  task fields it reads (the paper's costs read ``task.via_point``…, and their weights
+  ``task.q_e``, ``r_e``, ``penalty``); those a task cannot do without (``task.via_point``) are
+  required.  ``KINDS``: the task kinds it is for (default both).
 - Construction, once per node: ``Cost(context, **params)`` with a :class:`CostContext` (the
   DMP, the step times t_i = (i + 1)·T/N, J, the joint names and limits, the task fields) and the
   validated parameters (a class may define ``from_task(context, **params)`` instead).
@@ -23,7 +25,8 @@ The contract of a cost (a class):
   other rollouts of the batch: work elementwise over K and sum in a fixed order
   (:mod:`dmp_executor.cost_terms`); never a BLAS product over the rollouts.  Executors call it
   on simulated and on measured motion alike.
-- Optional ``constraint_report(positions (N, J)) -> {name: float}`` for result files.
+- ``constraint_report(positions (N, J)) -> {name: float}`` for result files and plots (optional
+  for a plug-in: without it the report is empty).
 
 :func:`check_cost` is the dry evaluation every node makes at start (the noiseless rollout θ = 0,
 alone and beside another): wrong shape, NaN/inf or a batch-dependent result is refused there.
@@ -33,18 +36,22 @@ from __future__ import annotations
 
 import importlib
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import metadata
-from typing import Any
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
+
+from pi2_msgs_py.params import ParamSpec, check_value
 
 from .joint_limits import JointLimits
 from .transformation_system import Rollouts, TransformationSystem
 
 __all__ = [
     "ENTRY_POINT_GROUP",
+    "Cost",
     "CostParam",
+    "check_param",
     "CostContext",
     "CostError",
     "resolve_cost",
@@ -61,57 +68,53 @@ BUILTIN = {
     "amplitude": "dmp_executor.amplitude_cost:AmplitudeCost",
     "terms": "dmp_executor.weighted_terms:WeightedTerms",
 }
-_KINDS = {float: "a number", int: "an integer", str: "a string", bool: "true or false", list: "a list of numbers"}
 
 
 class CostError(ValueError):
     """A cost that cannot be used; the message names the cost and what is wrong."""
 
 
-@dataclass(frozen=True)
-class CostParam:
-    """One parameter of a cost: ``task.cost_params.<name>``.  ``default=None``: unset unless given
-    (only for ``list``); ``low``/``high`` bound numbers (inclusive)."""
+def CostParam(
+    name: str, type: Any, default: Any, description: str, low: float | None = None, high: float | None = None, **kw
+) -> ParamSpec:
+    """One parameter of a cost, ``task.cost_params.<name>``: a :class:`~pi2_msgs_py.params.ParamSpec`
+    whose numbers must be finite.  ``type`` float, int, str, bool or list (of numbers);
+    ``default=None``: unset unless given (only for ``list``); ``low``/``high`` bound numbers (inclusive)."""
+    return ParamSpec(name, type, default, description, low, high, finite=True, **kw)
 
-    name: str
-    type: type
-    default: Any
-    description: str
-    low: float | None = None
-    high: float | None = None
 
-    def check(self, cost: str, value: Any) -> Any:
-        """``value`` as this parameter's type; CostError naming the cost and the parameter if not."""
-        where = f"task.cost_params.{self.name} (cost {cost!r})"
-        try:
-            if self.type is list:
-                if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
-                    raise TypeError
-                arr = np.asarray(value, dtype=float)
-                if arr.ndim != 1 or not np.all(np.isfinite(arr)):
-                    raise TypeError
-                return arr.tolist()
-            if self.type is bool:
-                if not isinstance(value, (bool, np.bool_)):
-                    raise TypeError
-                return bool(value)
-            if self.type is str:
-                if not isinstance(value, str):
-                    raise TypeError
-                return value
-            if isinstance(value, (bool, str)) or (self.type is int and int(value) != value):
-                raise TypeError
-            v = self.type(value)
-            if not np.isfinite(v):
-                raise TypeError
-        except (TypeError, ValueError):
-            raise CostError(f"{where} must be {_KINDS[self.type]}, got {value!r}") from None
-        if (self.low is not None and v < self.low) or (self.high is not None and v > self.high):
-            raise CostError(
-                f"{where} must lie in [{self.low if self.low is not None else '-inf'}, "
-                f"{self.high if self.high is not None else 'inf'}], got {value!r}"
-            )
-        return v
+def check_param(cost: str, spec: ParamSpec, value: Any) -> Any:
+    """``value`` as the parameter's type; CostError naming the cost and the parameter if not."""
+
+    def refused(spec: ParamSpec, value: Any, reason: str) -> CostError:
+        where = f"task.cost_params.{spec.name} (cost {cost!r})"
+        if reason == "range":
+            lo = spec.low if spec.low is not None else "-inf"
+            hi = spec.high if spec.high is not None else "inf"
+            return CostError(f"{where} must lie in [{lo}, {hi}], got {value!r}")
+        return CostError(f"{where} must be {spec.kind}, got {value!r}")
+
+    return check_value(spec if spec.finite else replace(spec, finite=True), value, convert=True, fail=refused)
+
+
+class Cost(Protocol):
+    """The contract of a cost (see the module docstring); the built-in costs keep it like any plug-in.
+
+    The class says what it takes: ``PARAMS`` (its parameters), ``TASK_FIELDS`` (the task fields it
+    reads), ``KINDS`` (the task kinds it is for); built once per node by ``Cost(context, **params)``
+    or ``from_task(context, **params)``.  ``constraint_report`` is optional for a plug-in."""
+
+    PARAMS: ClassVar[tuple[ParamSpec, ...]]
+    TASK_FIELDS: ClassVar[tuple[str, ...]]
+    KINDS: ClassVar[tuple[str, ...]]
+
+    def __call__(self, rollouts: Rollouts, theta: np.ndarray) -> np.ndarray:
+        """The per-step costs (K, N) of K rollouts (positions … (K, N, J)) and their θ ((K, P) or (K, N, P))."""
+        ...
+
+    def constraint_report(self, positions: np.ndarray) -> dict[str, float]:
+        """How well one movement (N, J) meets the cost's constraints, by name (for result files and plots)."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -178,10 +181,10 @@ def resolve_cost(spec: str) -> type:
     return obj
 
 
-def cost_params(cls: type) -> tuple[CostParam, ...]:
+def cost_params(cls: type) -> tuple[ParamSpec, ...]:
     """The parameter schema of a cost class (its ``PARAMS``; none if it declares none)."""
     params = tuple(getattr(cls, "PARAMS", ()) or ())
-    if not all(isinstance(p, CostParam) for p in params):
+    if not all(isinstance(p, ParamSpec) for p in params):
         raise CostError(f"cost {getattr(cls, '__name__', cls)!r}: PARAMS must be a tuple of CostParam")
     return params
 
@@ -201,12 +204,12 @@ def validated_params(spec: str, cls: type, given: Mapping[str, Any]) -> dict[str
     for name, p in schema.items():
         value = given.get(name, p.default)
         if value is None or (
-            hasattr(value, "__len__") and not isinstance(value, str) and len(value) == 0 and p.type is list
+            hasattr(value, "__len__") and not isinstance(value, str) and len(value) == 0 and p.type == "double_array"
         ):
             if p.default is not None:
-                out[name] = p.check(spec, p.default)
+                out[name] = check_param(spec, p, p.default)
             continue
-        out[name] = p.check(spec, value)
+        out[name] = check_param(spec, p, value)
     return out
 
 

@@ -5,9 +5,13 @@ the batch (elementwise over K, fixed-order sums over the last axis).  Combined b
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 __all__ = [
+    "PaperWeights",
+    "PAPER_WEIGHTS",
     "sum_of_squares",
     "control_and_acceleration_cost",
     "theta_per_step",
@@ -16,6 +20,19 @@ __all__ = [
     "region_hinge",
     "normalised_distance",
 ]
+
+
+@dataclass(frozen=True)
+class PaperWeights:
+    """The weights of the paper's eq. (1)/(2): Q_e of the squared acceleration, R_e of θᵀθ, and the
+    10^10 of the via-point / amplitude penalties (the task fields ``task.q_e``, ``r_e``, ``penalty``)."""
+
+    q_e: float = 1000.0
+    r_e: float = 1.0
+    penalty: float = 1e10
+
+
+PAPER_WEIGHTS = PaperWeights()
 
 
 def sum_of_squares(x: np.ndarray) -> np.ndarray:

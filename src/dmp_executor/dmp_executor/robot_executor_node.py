@@ -41,6 +41,7 @@ from pi2_msgs_py import topics as t
 from pi2_msgs_py.qos import qos_for
 from pi2_msgs_py.ros_io import declare_table, message_class, publisher, run_node
 
+from .cost_terms import PAPER_WEIGHTS
 from .executor_node import ExecutorNode
 from .executor_params import EXECUTOR_PARAMS, ROBOT_EXECUTOR_PARAMS
 from .measured_motion import JointSelection, MeasurementError
@@ -149,7 +150,7 @@ class RobotExecutorNode(ExecutorNode):
                     f"rollout {msg.run}/{msg.iteration}/{k} leaves the task's joint limits: "
                     f"not sent, penalty cost ({self.limit_violations} so far)"
                 )
-                cost = planned_cost + self.task.params.get("penalty", 1e10)
+                cost = planned_cost + self.task.params.get("penalty", PAPER_WEIGHTS.penalty)
                 self._publish_results(msg, [k], planned, cost)
                 continue
             self._active = (msg, k, planned, 1)

@@ -33,10 +33,11 @@ from typing import Any
 
 import numpy as np
 
-from pi2_msgs_py.params import ParamError, flatten, params_file_sections
+from pi2_msgs_py.params import ParamError, ParamSpec, check_value, flatten, params_file_sections
 
 from . import cost_plugins
-from .cost_plugins import CostContext, CostError
+from .cost_plugins import Cost, CostContext, CostError
+from .cost_terms import PAPER_WEIGHTS
 from .discrete_dmp import DiscreteDmp
 from .joint_limits import LIMIT_FIELDS, JointLimits
 from .rhythmic_dmp import RhythmicDmp
@@ -48,11 +49,9 @@ __all__ = [
     "TaskField",
     "TASK_FIELDS",
     "load_task",
-    "learner_params",
     "read_params_file",
     "TASK_KINDS",
     "DEFAULT_COSTS",
-    "LEARNER_PARAMS",
 ]
 
 TASK_KINDS = ("discrete", "rhythmic")
@@ -62,28 +61,22 @@ _BOTH = TASK_KINDS
 
 
 @dataclass(frozen=True)
-class TaskField:
-    """One task field ``task.<name>``: its type (str, int, float, list of numbers, or "names", a
-    list of strings), the kinds that take it, its default when not given (None: unset), the value
-    a node declares when no params file sets it (``ros_default``: the discrete 3-D task), and the
-    description and range of its ROS parameter.  ``cost_field``: read by a cost (the paper's
-    eq. (1)/(2)), allowed only when the task's cost lists it in its ``TASK_FIELDS``; ``required``:
-    a task (or its cost) cannot do without it."""
+class TaskField(ParamSpec):
+    """One task field ``task.<name>``: a parameter (type, default when not given (None: unset),
+    description and the range of its ROS parameter) and what the task does with it: the kinds
+    that take it, the value a node declares when no params file sets it (``ros_default``: the
+    discrete 3-D task), ``required`` (a task or its cost cannot do without it) and ``cost_field``
+    (read by a cost, allowed only when the task's cost lists it in its ``TASK_FIELDS``)."""
 
-    name: str
-    type: Any
-    description: str
     kinds: tuple[str, ...] = _BOTH
-    default: Any = None
     ros_default: Any = None
-    low: float | None = None
-    high: float | None = None
     required: bool = False
     cost_field: bool = False
 
 
-def _f(name, type_, description, kinds=_BOTH, default=None, ros_default=..., **kw) -> TaskField:
-    return TaskField(name, type_, description, kinds, default, default if ros_default is ... else ros_default, **kw)
+def _f(name, type_, description, kinds=_BOTH, default=None, ros_default=..., low=None, high=None, **kw) -> TaskField:
+    ros = default if ros_default is ... else ros_default
+    return TaskField(name, type_, default, description, low, high, kinds=kinds, ros_default=ros, **kw)
 
 
 #: The one table of the task's fields: validation (Task.from_params) and the nodes' ROS
@@ -177,17 +170,17 @@ TASK_FIELDS: tuple[TaskField, ...] = (
         "q_e",
         float,
         "eq. 1/2: Q_e, weight of the squared acceleration",
-        default=1000.0,
+        default=PAPER_WEIGHTS.q_e,
         low=0.0,
         high=1e300,
         cost_field=True,
     ),
-    _f("r_e", float, "eq. 1/2: R_e, weight of θᵀθ", default=1.0, low=0.0, high=1e300, cost_field=True),
+    _f("r_e", float, "eq. 1/2: R_e, weight of θᵀθ", default=PAPER_WEIGHTS.r_e, low=0.0, high=1e300, cost_field=True),
     _f(
         "penalty",
         float,
         "eq. 1/2: weight of the via-point / amplitude penalties",
-        default=1e10,
+        default=PAPER_WEIGHTS.penalty,
         low=0.0,
         high=1e300,
         cost_field=True,
@@ -242,8 +235,6 @@ def resolve_task_cost(kind: str, spec: Any) -> tuple[str, type]:
 def allowed_fields(kind: str, cost_cls: type) -> dict[str, TaskField]:
     """The task fields a task of ``kind`` with this cost takes."""
     reads = set(getattr(cost_cls, "TASK_FIELDS", ()))
-    if reads & {"via_point", "amplitude"}:  # the paper's costs read their weights from the task too
-        reads |= {"q_e", "r_e", "penalty"}
     return {f.name: f for f in TASK_FIELDS if kind in f.kinds and (not f.cost_field or f.name in reads)}
 
 
@@ -258,7 +249,7 @@ class Task:
     kind: str
     joint_names: tuple[str, ...]
     dmp: TransformationSystem
-    cost: Any
+    cost: Cost
     params: dict[str, Any] = field(default_factory=dict)
     limits: JointLimits | None = None  # the joint limits (task.position_min …); None: unbounded
     cost_name: str = ""
@@ -277,21 +268,10 @@ class Task:
         return r, self.cost(r, theta)
 
     def constraint_report(self, positions: np.ndarray) -> dict[str, float]:
-        """How well one movement (N, J) meets the task: via-point distance or amplitude limits for
-        the paper's costs, the cost's own ``constraint_report`` for others ({} if it has none)."""
-        from .amplitude_cost import AmplitudeCost
-        from .via_point_cost import ViaPointCost
-
-        p = np.asarray(positions, dtype=float)[None]
-        if isinstance(self.cost, ViaPointCost):
-            return {"via_point_distance": float(self.cost.via_point_distance(p)[0])}
-        if isinstance(self.cost, AmplitudeCost):
-            return {
-                "limit_violation": float(self.cost.limit_violation(p)[0]),
-                "extremum_error": float(self.cost.extremum_error(p)[0]),
-            }
+        """How well one movement (N, J) meets the task: the cost's own ``constraint_report`` (the
+        paper's costs: the via-point distance, the amplitude limits), {} if it has none."""
         report = getattr(self.cost, "constraint_report", None)
-        return {str(k): float(v) for k, v in report(p[0]).items()} if report else {}
+        return {str(k): float(v) for k, v in report(np.asarray(positions, dtype=float)).items()} if report else {}
 
     def to_params(self) -> dict[str, Any]:
         """The flat ``task.*`` fields that rebuild this task with :meth:`from_params`."""
@@ -332,8 +312,8 @@ class Task:
         f["cost"] = cost_name
         try:
             for name, spec in allowed.items():  # types first, so that errors name the field
-                if name in f and spec.type != "names":
-                    f[name] = _typed(name, f[name], spec.type)
+                if name in f and spec.type != "string_array":  # the joint names are checked below
+                    f[name] = check_value(spec, f[name], convert=True, ranges=False, fail=_task_error)
             n_dofs = len(f[_LENGTH_OF[kind]])
             for name in _PER_DOF:
                 if name in f and len(f[name]) != n_dofs:
@@ -393,49 +373,10 @@ def _empty(value: Any) -> bool:
     return hasattr(value, "__len__") and not isinstance(value, str) and len(value) == 0
 
 
-def _typed(name: str, value: Any, typ: type) -> Any:
-    """``value`` as ``typ`` (a list of floats for list fields); TaskError naming task.<name> if not."""
-    try:
-        if typ is list:
-            if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
-                raise TypeError
-            arr = np.asarray(value, dtype=float)
-            if arr.ndim != 1:
-                raise TypeError
-            return arr.tolist()
-        if typ is int:
-            if isinstance(value, bool) or int(value) != value:
-                raise TypeError
-            return int(value)
-        if typ is float:
-            if isinstance(value, (bool, str)):
-                raise TypeError
-            return float(value)
-        if not isinstance(value, str):
-            raise TypeError
-        return value
-    except (TypeError, ValueError):
-        kinds = {list: "a list of numbers", int: "an integer", float: "a number", str: "a string"}
-        raise TaskError(f"task.{name} must be {kinds[typ]}, got {value!r}") from None
+def _task_error(spec: ParamSpec, value: Any, reason: str) -> TaskError:
+    return TaskError(f"task.{spec.name} must be {spec.kind}, got {value!r}")
 
 
 def load_task(path: str | Path) -> Task:
     """Read a task from a ``config/*.yaml`` params file."""
     return Task.from_params(read_params_file(path))
-
-
-LEARNER_PARAMS = (
-    "lambda_init",
-    "h",
-    "decay",
-    "eigenvalue_floor",
-    "eigenvalue_floor_relative",
-    "n_rollouts",
-    "theta_init",
-)
-
-
-def learner_params(path: str | Path) -> dict[str, Any]:
-    """The learner parameters a task file sets beside its task (``lambda_init``, ``eigenvalue_floor``…)."""
-    flat = read_params_file(path)
-    return {k: flat[k] for k in LEARNER_PARAMS if k in flat}

@@ -20,17 +20,17 @@ from .task import TASK_FIELDS, TASK_KINDS, Task, TaskError, allowed_fields, reso
 __all__ = ["declare_task", "parameter_type"]
 
 _ARRAY_TYPES = {
-    list: Parameter.Type.DOUBLE_ARRAY,
-    "names": Parameter.Type.STRING_ARRAY,
-    str: Parameter.Type.STRING,
-    float: Parameter.Type.DOUBLE,
-    int: Parameter.Type.INTEGER,
-    bool: Parameter.Type.BOOL,
+    "double_array": Parameter.Type.DOUBLE_ARRAY,
+    "string_array": Parameter.Type.STRING_ARRAY,
+    "string": Parameter.Type.STRING,
+    "double": Parameter.Type.DOUBLE,
+    "integer": Parameter.Type.INTEGER,
+    "bool": Parameter.Type.BOOL,
 }
 
 
 def parameter_type(type_) -> Parameter.Type:
-    """The ROS parameter type of a task field's or cost parameter's type."""
+    """The ROS parameter type of a task field's or cost parameter's type (``ParamSpec.type``)."""
     return _ARRAY_TYPES[type_]
 
 

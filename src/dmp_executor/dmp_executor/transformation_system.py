@@ -32,6 +32,8 @@ from functools import cached_property
 
 import numpy as np
 
+from pi2_msgs_py.params import positive
+
 __all__ = ["Rollouts", "TransformationSystem"]
 
 
@@ -42,13 +44,6 @@ class Rollouts:
     positions: np.ndarray
     velocities: np.ndarray
     accelerations: np.ndarray
-
-
-def _positive(name: str, value: float) -> float:
-    value = float(value)
-    if not np.isfinite(value) or value <= 0.0:
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-    return value
 
 
 def _vector(name: str, value, n_dofs: int | None = None) -> np.ndarray:
@@ -90,10 +85,10 @@ class TransformationSystem:
         self.n_dofs = int(n_dofs)
         self.n_kernels = int(n_kernels)
         self.n_steps = int(n_steps)
-        self.duration = _positive("duration", duration)
-        self.tau = _positive("tau", tau)
-        self.alpha_y = _positive("alpha_y", alpha_y)
-        self.beta = _positive("beta", beta)
+        self.duration = positive("duration", duration)
+        self.tau = positive("tau", tau)
+        self.alpha_y = positive("alpha_y", alpha_y)
+        self.beta = positive("beta", beta)
         self.goal = _vector("goal", goal, self.n_dofs)
         self.start = _vector("start", start, self.n_dofs)
         self.substeps = int(substeps)

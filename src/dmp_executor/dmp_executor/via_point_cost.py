@@ -12,21 +12,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from .cost_terms import control_and_acceleration_cost, sum_of_squares
+from .cost_terms import PAPER_WEIGHTS, control_and_acceleration_cost, sum_of_squares
 from .transformation_system import Rollouts, _vector
 
 __all__ = ["ViaPointCost"]
 
 
 class ViaPointCost:
-    """Per-step cost of eq. (1); calling it gives a (K, N) matrix.
+    """Per-step cost of eq. (1); calling it gives a (K, N) matrix.  A :class:`~dmp_executor.cost_plugins.Cost`.
 
     As the plug-in ``via_point`` (the paper's discrete tasks) it reads the task fields
     ``task.via_point``, ``task.via_time``, ``task.q_e``, ``task.r_e`` and ``task.penalty``.
     """
 
     PARAMS = ()
-    TASK_FIELDS = ("via_point", "via_time")
+    TASK_FIELDS = ("via_point", "via_time", "q_e", "r_e", "penalty")
     KINDS = ("discrete",)
 
     @classmethod
@@ -48,9 +48,9 @@ class ViaPointCost:
         via_point,
         via_time: float,
         times: np.ndarray,
-        q_e: float = 1000.0,
-        r_e: float = 1.0,
-        penalty: float = 1e10,
+        q_e: float = PAPER_WEIGHTS.q_e,
+        r_e: float = PAPER_WEIGHTS.r_e,
+        penalty: float = PAPER_WEIGHTS.penalty,
         n_dofs: int | None = None,
     ) -> None:
         self.via_point = _vector("via_point", via_point, n_dofs)
@@ -75,3 +75,8 @@ class ViaPointCost:
     def via_point_distance(self, positions: np.ndarray) -> np.ndarray:
         """‖q(t_v) − q_v‖ for positions (K, N, J) → (K,)."""
         return np.sqrt(sum_of_squares(positions[:, self.via_index, :] - self.via_point))
+
+    def constraint_report(self, positions: np.ndarray) -> dict[str, float]:
+        """Of one movement (N, J): ``via_point_distance`` ‖q(t_v) − q_v‖."""
+        q = np.asarray(positions, dtype=float)[None]
+        return {"via_point_distance": float(self.via_point_distance(q)[0])}

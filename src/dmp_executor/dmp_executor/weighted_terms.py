@@ -22,6 +22,7 @@ import numpy as np
 
 from .cost_plugins import CostContext, CostError, CostParam
 from .cost_terms import (
+    PAPER_WEIGHTS,
     box_hinge,
     control_and_acceleration_cost,
     magnitude_hinge,
@@ -41,11 +42,15 @@ def _w(name: str, default: float, what: str) -> CostParam:
 
 
 class WeightedTerms:
-    """Weighted sum of the terms above; calling it gives a (K, N) matrix."""
+    """Weighted sum of the terms above; calling it gives a (K, N) matrix.
+    A :class:`~dmp_executor.cost_plugins.Cost`."""
+
+    TASK_FIELDS = ()
+    KINDS = ("discrete", "rhythmic")
 
     PARAMS = (
-        _w("acceleration_weight", 1000.0, "the smoothness term 0.5·q̈ᵀq̈ (the paper's Q_e)"),
-        _w("control_weight", 1.0, "the control term 0.5·θᵀθ (the paper's R_e)"),
+        _w("acceleration_weight", PAPER_WEIGHTS.q_e, "the smoothness term 0.5·q̈ᵀq̈ (the paper's Q_e)"),
+        _w("control_weight", PAPER_WEIGHTS.r_e, "the control term 0.5·θᵀθ (the paper's R_e)"),
         _w("position_limit_weight", 0.0, "the squared hinge beyond task.position_min/max (less the margin)"),
         CostParam("position_margin", float, 0.0, "the position hinge starts this far inside the limits", 0.0, _BIG),
         _w("velocity_limit_weight", 0.0, "the squared hinge of |q̇| beyond task.velocity_max (less the margin)"),

@@ -16,7 +16,11 @@ for the black-box variants, the whole update) leaves the mean unchanged.
 
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
+
+from pi2_msgs_py.params import integer_at_least, positive
 
 __all__ = ["Learner", "cost_to_go", "probabilities", "floor_eigenvalues", "resolve_floor", "resolve_relative_floor"]
 
@@ -100,30 +104,18 @@ def resolve_relative_floor(eigenvalue_floor_relative: float | None) -> float:
     return r
 
 
-def _int_at_least(name: str, value, low: int) -> int:
-    if isinstance(value, bool) or int(value) != value or value < low:
-        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
-    return int(value)
-
-
-def _positive(name: str, value) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number > 0, got {value!r}") from None
-    if not np.isfinite(v) or v <= 0:
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-    return v
-
-
 class Learner:
     """Base of the ask/tell learners: a Gaussian N(mean, covariance) over θ, K samples per update.
 
     Subclasses implement :meth:`_sample_noise` (the exploration) and :meth:`_update` (the step).
     """
 
-    variant = ""
-    per_step_noise = False
+    variant = ""  # its name in VARIANTS (pi2_learner.variants) and in a run's configuration
+    per_step_noise = False  # exploration drawn at every time step: samples (K, N, P)
+    needs_basis = False  # built with the DMP's forcing basis g (N, J, D)
+    per_step_costs = False  # the update uses the per-step costs C (K, N), not only the totals J_k = Σ_i C_{k,i}
+    #: attributes set in __init__ that are not options (the options are the keyword parameters of __init__)
+    _NOT_OPTIONS = ("n_params", "n_steps", "basis", "kwargs")
 
     def __init__(
         self,
@@ -136,11 +128,11 @@ class Learner:
         theta_init=None,
         seed: int | np.random.Generator | None = None,
     ) -> None:
-        self.n_params = _int_at_least("n_params (P = J·D)", n_params, 1)
-        self.n_steps = _int_at_least("n_steps (N)", n_steps, 1)
-        self.n_rollouts = _int_at_least("n_rollouts (K)", n_rollouts, 2)
-        self.lambda_init = _positive("lambda_init", lambda_init)
-        self.h = _positive("h", h)
+        self.n_params = integer_at_least("n_params (P = J·D)", n_params, 1)
+        self.n_steps = integer_at_least("n_steps (N)", n_steps, 1)
+        self.n_rollouts = integer_at_least("n_rollouts (K)", n_rollouts, 2)
+        self.lambda_init = positive("lambda_init", lambda_init)
+        self.h = positive("h", h)
         if theta_init is None:
             mean = np.zeros(self.n_params)
         else:
@@ -155,6 +147,22 @@ class Learner:
         self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         self.updates = 0
         self._asked: np.ndarray | None = None
+
+    # -- the options ---------------------------------------------------------------------------
+    @classmethod
+    def option_defaults(cls) -> dict[str, object]:
+        """The options this learner takes and their defaults (``inspect.Parameter.empty``: required),
+        read from the keyword parameters of ``__init__`` along the class hierarchy: the one source."""
+        out: dict[str, object] = {}
+        for klass in reversed([k for k in cls.__mro__ if issubclass(k, Learner)]):
+            for name, p in inspect.signature(klass.__init__).parameters.items():
+                if p.kind is p.KEYWORD_ONLY and name not in cls._NOT_OPTIONS:
+                    out[name] = p.default
+        return out
+
+    def option_values(self) -> dict[str, object]:
+        """The options as this learner resolved them (``seed`` and ``theta_init`` as given are not kept)."""
+        return {name: getattr(self, name) for name in self.option_defaults() if name not in ("seed", "theta_init")}
 
     # -- the contract --------------------------------------------------------------------------
     @property

@@ -163,14 +163,9 @@ class LearningRun:
         self.task, self.variant, self.updates, self.run_id = task, variant, int(updates), run_id
         self.learner = learner_for_task(task, variant, **options)
         self._clock = clock
-        lr = self.learner
+        # the options as the learner resolved them (its defaults filled in), the seed and θ_init as given
         effective = {
-            "n_rollouts": lr.n_rollouts,
-            "lambda_init": lr.lambda_init,
-            "h": lr.h,
-            "decay": getattr(lr, "decay", None),
-            "eigenvalue_floor": getattr(lr, "eigenvalue_floor", None),
-            "eigenvalue_floor_relative": getattr(lr, "eigenvalue_floor_relative", None),
+            **self.learner.option_values(),
             "seed": options.get("seed"),
             "theta_init": _jsonable(options.get("theta_init")),
         }

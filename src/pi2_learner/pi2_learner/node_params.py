@@ -7,6 +7,8 @@ The ``task.*`` parameters are the task's (``dmp_executor.task_params``), checked
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from pi2_msgs_py.params import RUN_ID_PATTERN, RUN_ID_TEXT, ParamSpec
 
 from .learner import DEFAULT_FLOOR
@@ -21,39 +23,19 @@ def by_name(*specs: ParamSpec) -> dict[str, ParamSpec]:
     return {s.name: s for s in specs}
 
 
-def _opt(name: str) -> str:
-    return LEARNER_OPTIONS[name].description
-
-
-def _default(name: str):
-    return LEARNER_OPTIONS[name].default
-
-
 LEARNER_PARAMS = by_name(
     ParamSpec("variant", "string", DEFAULT_VARIANT, "learner: " + ", ".join(VARIANTS), choices=tuple(VARIANTS)),
     ParamSpec("updates", "integer", 1000, "number of updates U", 1, 10**8),
-    ParamSpec("n_rollouts", "integer", _default("n_rollouts"), _opt("n_rollouts"), 2, _BIG),
-    ParamSpec("lambda_init", "double", _default("lambda_init"), _opt("lambda_init"), 0.0, 1e300, low_open=True),
-    ParamSpec("h", "double", _default("h"), _opt("h"), 0.0, 1e9, low_open=True),
-    ParamSpec("decay", "double", _default("decay"), _opt("decay"), 0.0, 1.0, low_open=True),
-    ParamSpec(
-        "eigenvalue_floor",
-        "double",
-        0.0,
-        f"pi2-cma, pibb-cma: absolute lower bound of Σ's eigenvalues (0: {DEFAULT_FLOOR:g}·λ_init)",
-        0.0,
-        1e300,
+    *(LEARNER_OPTIONS[n] for n in ("n_rollouts", "lambda_init", "h", "decay")),
+    # a ROS parameter cannot be unset: 0 stands for the learner's default
+    replace(
+        LEARNER_OPTIONS["eigenvalue_floor"],
+        default=0.0,
+        description=f"pi2-cma, pibb-cma: absolute lower bound of Σ's eigenvalues (0: {DEFAULT_FLOOR:g}·λ_init)",
     ),
-    ParamSpec(
-        "eigenvalue_floor_relative",
-        "double",
-        _default("eigenvalue_floor_relative"),
-        _opt("eigenvalue_floor_relative"),
-        0.0,
-        0.999,
-    ),
-    ParamSpec("seed", "integer", 1, _opt("seed"), 0, 2**63 - 1),
-    ParamSpec("theta_init", "double_array", None, _opt("theta_init")),
+    LEARNER_OPTIONS["eigenvalue_floor_relative"],
+    replace(LEARNER_OPTIONS["seed"], default=1),
+    LEARNER_OPTIONS["theta_init"],
     ParamSpec(
         "run_id",
         "string",

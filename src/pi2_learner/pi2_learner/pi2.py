@@ -36,6 +36,8 @@ __all__ = ["Pi2"]
 class Pi2(Learner):
     variant = "pi2"
     per_step_noise = True
+    needs_basis = True
+    per_step_costs = True
 
     def __init__(self, *, basis, **kwargs) -> None:
         super().__init__(**kwargs)

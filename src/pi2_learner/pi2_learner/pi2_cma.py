@@ -21,7 +21,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .learner import cost_to_go, floor_eigenvalues, probabilities, resolve_floor, resolve_relative_floor
+from .learner import (
+    DEFAULT_RELATIVE_FLOOR,
+    cost_to_go,
+    floor_eigenvalues,
+    probabilities,
+    resolve_floor,
+    resolve_relative_floor,
+)
 from .pi2 import Pi2
 
 __all__ = ["Pi2Cma"]
@@ -32,7 +39,11 @@ class Pi2Cma(Pi2):
     per_step_noise = False
 
     def __init__(
-        self, *, eigenvalue_floor: float | None = None, eigenvalue_floor_relative: float | None = None, **kwargs
+        self,
+        *,
+        eigenvalue_floor: float | None = None,
+        eigenvalue_floor_relative: float | None = DEFAULT_RELATIVE_FLOOR,
+        **kwargs,
     ) -> None:
         super().__init__(**kwargs)
         self.eigenvalue_floor = resolve_floor(eigenvalue_floor, self.lambda_init)

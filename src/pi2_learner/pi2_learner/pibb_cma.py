@@ -13,7 +13,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .learner import Learner, floor_eigenvalues, probabilities, resolve_floor, resolve_relative_floor
+from .learner import (
+    DEFAULT_RELATIVE_FLOOR,
+    Learner,
+    floor_eigenvalues,
+    probabilities,
+    resolve_floor,
+    resolve_relative_floor,
+)
 
 __all__ = ["PiBbCma"]
 
@@ -22,7 +29,11 @@ class PiBbCma(Learner):
     variant = "pibb-cma"
 
     def __init__(
-        self, *, eigenvalue_floor: float | None = None, eigenvalue_floor_relative: float | None = None, **kwargs
+        self,
+        *,
+        eigenvalue_floor: float | None = None,
+        eigenvalue_floor_relative: float | None = DEFAULT_RELATIVE_FLOOR,
+        **kwargs,
     ) -> None:
         super().__init__(**kwargs)
         self.eigenvalue_floor = resolve_floor(eigenvalue_floor, self.lambda_init)

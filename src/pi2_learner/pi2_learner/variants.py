@@ -1,4 +1,6 @@
-"""The learners by name, the options each variant takes, and their construction with checked options.
+"""What a variant is, in one place: :data:`VARIANTS` (its learner, labels, whether it needs the
+basis and uses per-step costs), the options it takes (its learner's ``__init__`` keyword
+parameters, whose defaults are the only ones) and their construction with checked options.
 
 Every variant takes the common options (K, λ_init, h, seed, θ_init); ``decay`` is PI^BB's, the
 eigenvalue floors are the CMA variants' (PI²-CMA, PI^BB-CMA).  An option given to a variant that
@@ -13,74 +15,127 @@ from typing import Any
 
 import numpy as np
 
+from dmp_executor.task import read_params_file
+from pi2_msgs_py.params import ParamSpec
+
 from .cma_es import CmaEs
-from .learner import DEFAULT_FLOOR, DEFAULT_RELATIVE_FLOOR, Learner
+from .learner import DEFAULT_FLOOR, Learner
 from .pi2 import Pi2
 from .pi2_cma import Pi2Cma
 from .pibb import PiBb
 from .pibb_cma import PiBbCma
 
 __all__ = [
+    "Variant",
     "VARIANTS",
     "DEFAULT_VARIANT",
     "DEFAULT_LAMBDA_INIT",
-    "LearnerOption",
     "LEARNER_OPTIONS",
+    "TASK_FILE_OPTIONS",
     "options_of",
+    "takers_of",
     "check_options",
     "variant_options",
+    "learner_settings",
     "task_file_options",
     "make_learner",
 ]
 
-VARIANTS: dict[str, type[Learner]] = {
-    "pi2": Pi2,
-    "pi2-cma": Pi2Cma,
-    "pibb": PiBb,
-    "pibb-cma": PiBbCma,
-    "cma-es": CmaEs,
-}
-DEFAULT_VARIANT = "pibb-cma"
 DEFAULT_LAMBDA_INIT = 100.0  # λ_init of the paper's tasks (Σ_init = λ_init·I); config/*.yaml set it too
-
-_ALL = tuple(VARIANTS)
-_CMA = ("pi2-cma", "pibb-cma")
 
 
 @dataclass(frozen=True)
-class LearnerOption:
-    """One learner option: its default (None: the learner's own), what it is, the variants that take it."""
+class Variant:
+    """What a variant is: its learner (whose ``__init__`` keyword parameters are its options, with
+    their defaults, and whose class says whether it needs the basis and uses per-step costs), and
+    its labels (``label`` in text, ``math_label`` in plots).  ``in_paper``: one of the paper's four
+    (CMA-ES is the baseline)."""
 
     name: str
-    default: Any
-    description: str
-    variants: tuple[str, ...] = _ALL
+    learner: type[Learner]
+    label: str
+    math_label: str
+    in_paper: bool = True
+
+    @property
+    def needs_basis(self) -> bool:
+        """Built with the DMP's forcing basis g (N, J, D)."""
+        return self.learner.needs_basis
+
+    @property
+    def per_step_costs(self) -> bool:
+        """Its update uses the per-step costs C (K, N); False: only the totals J_k (a black box)."""
+        return self.learner.per_step_costs
+
+    @property
+    def options(self) -> tuple[str, ...]:
+        """The options it takes, in the order of :data:`LEARNER_OPTIONS`."""
+        takes = self.learner.option_defaults()
+        return tuple(n for n in LEARNER_OPTIONS if n in takes)
 
 
-LEARNER_OPTIONS: dict[str, LearnerOption] = {
-    o.name: o
-    for o in (
-        LearnerOption("n_rollouts", 100, "K rollouts per update (one noiseless)"),
-        LearnerOption("lambda_init", DEFAULT_LAMBDA_INIT, "initial exploration: Σ_init = λ_init·I"),
-        LearnerOption("h", 10.0, "eliteness h of the probabilities exp(−h·normalised cost)"),
-        LearnerOption("decay", 0.99, "pibb: exploration decay Σ ← decay·Σ per update", ("pibb",)),
-        LearnerOption(
-            "eigenvalue_floor",
-            None,
-            f"pi2-cma, pibb-cma: absolute lower bound of Σ's eigenvalues (default {DEFAULT_FLOOR:g}·λ_init)",
-            _CMA,
-        ),
-        LearnerOption(
-            "eigenvalue_floor_relative",
-            DEFAULT_RELATIVE_FLOOR,
-            "pi2-cma, pibb-cma: lower bound of Σ's "
-            "eigenvalues relative to its largest (Stulp & Sigaud; 0: the absolute floor only)",
-            _CMA,
-        ),
-        LearnerOption("seed", None, "seed of the numpy Generator (same seed, same costs)"),
-        LearnerOption("theta_init", None, "initial mean θ, J·D values (default zeros)"),
+VARIANTS: dict[str, Variant] = {
+    v.name: v
+    for v in (
+        Variant("pi2", Pi2, "PI²", r"PI$^2$"),
+        Variant("pi2-cma", Pi2Cma, "PI²-CMA", r"PI$^2$-CMA"),
+        Variant("pibb", PiBb, "PI^BB", r"PI$^{BB}$"),
+        Variant("pibb-cma", PiBbCma, "PI^BB-CMA", r"PI$^{BB}$-CMA"),
+        Variant("cma-es", CmaEs, "CMA-ES", "CMA-ES", in_paper=False),
     )
 }
+assert all(v.learner.variant == name for name, v in VARIANTS.items())
+DEFAULT_VARIANT = "pibb-cma"
+
+
+def _default(name: str) -> Any:
+    """An option's default: the learners' own (``__init__``); λ_init, which a learner requires, the paper's."""
+    if name == "lambda_init":
+        return DEFAULT_LAMBDA_INIT
+    for v in VARIANTS.values():
+        takes = v.learner.option_defaults()
+        if name in takes:
+            return takes[name]
+    raise KeyError(name)
+
+
+def _option(name: str, type_: str, description: str, low=None, high=None, **kw) -> ParamSpec:
+    return ParamSpec(name, type_, _default(name), description, low, high, **kw)
+
+
+_BIG = 10**6
+#: Every learner option, in the order a run's configuration lists them: its type and range (the
+#: learner node's parameter, :mod:`.node_params`) and its default (the learners' own).  Which
+#: variants take an option is their learners' business (:func:`options_of`, :func:`takers_of`).
+LEARNER_OPTIONS: dict[str, ParamSpec] = {
+    o.name: o
+    for o in (
+        _option("n_rollouts", "integer", "K rollouts per update (one noiseless)", 2, _BIG),
+        _option("lambda_init", "double", "initial exploration: Σ_init = λ_init·I", 0.0, 1e300, low_open=True),
+        _option("h", "double", "eliteness h of the probabilities exp(−h·normalised cost)", 0.0, 1e9, low_open=True),
+        _option("decay", "double", "pibb: exploration decay Σ ← decay·Σ per update", 0.0, 1.0, low_open=True),
+        _option(
+            "eigenvalue_floor",
+            "double",
+            f"pi2-cma, pibb-cma: absolute lower bound of Σ's eigenvalues (default {DEFAULT_FLOOR:g}·λ_init)",
+            0.0,
+            1e300,
+        ),
+        _option(
+            "eigenvalue_floor_relative",
+            "double",
+            "pi2-cma, pibb-cma: lower bound of Σ's "
+            "eigenvalues relative to its largest (Stulp & Sigaud; 0: the absolute floor only)",
+            0.0,
+            0.999,
+        ),
+        _option("seed", "integer", "seed of the numpy Generator (same seed, same costs)", 0, 2**63 - 1),
+        _option("theta_init", "double_array", "initial mean θ, J·D values (default zeros)"),
+    )
+}
+assert all(set(v.learner.option_defaults()) <= set(LEARNER_OPTIONS) for v in VARIANTS.values())
+#: the learner options a task file may set beside its task (the seed is the run's)
+TASK_FILE_OPTIONS = tuple(n for n in LEARNER_OPTIONS if n != "seed")
 
 
 def _check_variant(variant: str) -> None:
@@ -91,7 +146,12 @@ def _check_variant(variant: str) -> None:
 def options_of(variant: str) -> tuple[str, ...]:
     """The names of the options ``variant`` takes, in table order."""
     _check_variant(variant)
-    return tuple(n for n, o in LEARNER_OPTIONS.items() if variant in o.variants)
+    return VARIANTS[variant].options
+
+
+def takers_of(option: str) -> tuple[str, ...]:
+    """The variants that take ``option``, in the order of :data:`VARIANTS`."""
+    return tuple(n for n, v in VARIANTS.items() if option in v.options)
 
 
 def check_options(variant: str, options: Mapping[str, Any]) -> dict[str, Any]:
@@ -101,7 +161,7 @@ def check_options(variant: str, options: Mapping[str, Any]) -> dict[str, Any]:
     for name in options:
         if name not in takes:
             who = (
-                f"is an option of {', '.join(LEARNER_OPTIONS[name].variants)} only"
+                f"is an option of {', '.join(takers_of(name))} only"
                 if name in LEARNER_OPTIONS
                 else "is not a learner option"
             )
@@ -118,21 +178,27 @@ def variant_options(variant: str, settings: Mapping[str, Any]) -> dict[str, Any]
 
 def make_learner(variant: str, *, n_params: int, n_steps: int = 100, basis=None, **options) -> Learner:
     """A learner of ``variant`` (one of ``VARIANTS``) with ``options`` (see ``LEARNER_OPTIONS``;
-    ``lambda_init`` is required).  ``basis`` (N, J, D) is needed by pi2 and pi2-cma."""
+    ``lambda_init`` is required).  ``basis`` (N, J, D) is needed by the variants whose learner
+    ``needs_basis`` (pi2, pi2-cma)."""
     options = check_options(variant, {k: v for k, v in options.items() if v is not None})
     if "lambda_init" not in options:
         raise ValueError("lambda_init (the initial exploration, Σ_init = λ_init·I) is required")
-    if variant in ("pi2", "pi2-cma"):
+    if VARIANTS[variant].needs_basis:
         if basis is None:
             raise ValueError(f"variant {variant!r} needs basis (N, J, D), the DMP's forcing basis")
         options["basis"] = basis
     seed: int | np.random.Generator | None = options.pop("seed", None)
-    return VARIANTS[variant](n_params=n_params, n_steps=n_steps, seed=seed, **options)
+    return VARIANTS[variant].learner(n_params=n_params, n_steps=n_steps, seed=seed, **options)
+
+
+def learner_settings(path) -> dict[str, Any]:
+    """The learner options a task file (``config/*.yaml``) sets beside its task (``lambda_init``,
+    ``eigenvalue_floor``, ``theta_init`` …: :data:`TASK_FILE_OPTIONS`), for all variants."""
+    flat = read_params_file(path)
+    return {k: flat[k] for k in TASK_FILE_OPTIONS if k in flat}
 
 
 def task_file_options(path, variant: str) -> dict[str, Any]:
     """The learner options a task file (``config/*.yaml``) sets beside its task, for ``variant``:
     λ_init (default :data:`DEFAULT_LAMBDA_INIT`) and the file's other settings that the variant takes."""
-    from dmp_executor.task import learner_params
-
-    return variant_options(variant, {"lambda_init": DEFAULT_LAMBDA_INIT, **learner_params(path)})
+    return variant_options(variant, {"lambda_init": DEFAULT_LAMBDA_INIT, **learner_settings(path)})

@@ -13,15 +13,20 @@ from __future__ import annotations
 import difflib
 import math
 import re
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 __all__ = [
     "ParamSpec",
     "ParamError",
     "check_value",
+    "positive",
+    "integer_at_least",
+    "PYTHON_TYPES",
     "parse_value",
     "parse_assignment",
     "nearest",
@@ -42,10 +47,33 @@ class ParamError(ValueError):
     and what is allowed."""
 
 
+#: Python types accepted for ``ParamSpec.type`` (a cost plug-in's ``ParamSpec("w", float, …)``), and
+#: ``"names"`` for a list of strings
+PYTHON_TYPES = {
+    bool: "bool",
+    int: "integer",
+    float: "double",
+    str: "string",
+    list: "double_array",
+    "names": "string_array",
+}
+_WORDS = {
+    "bool": "true or false",
+    "integer": "an integer",
+    "double": "a number",
+    "string": "a string",
+    "double_array": "a list of numbers",
+    "string_array": "a list of strings",
+}
+
+
 @dataclass(frozen=True)
 class ParamSpec:
+    """One parameter, option or field: a node's ROS parameter, a learner option, a task field or a
+    cost plug-in's parameter (the one schema type of the workspace; :func:`check_value` its checker)."""
+
     name: str
-    type: str  # one of TYPES
+    type: str  # one of TYPES (a Python type of PYTHON_TYPES is accepted and stored as its name)
     default: Any  # None: no default (the parameter is unset unless given)
     description: str
     low: float | None = None
@@ -54,10 +82,19 @@ class ParamSpec:
     choices: tuple[str, ...] | None = None
     pattern: str | None = None  # a string parameter: a regular expression it must match in full
     pattern_text: str = ""  # what ``pattern`` allows, in words
+    finite: bool = False  # numbers (and list entries) must be finite (no inf, no NaN)
 
     def __post_init__(self) -> None:
-        if self.type not in TYPES:
-            raise ValueError(f"ParamSpec {self.name!r}: type must be one of {', '.join(TYPES)}")
+        if not isinstance(self.type, str) or self.type not in TYPES:
+            if self.type in PYTHON_TYPES:
+                object.__setattr__(self, "type", PYTHON_TYPES[self.type])
+            else:
+                raise ValueError(f"ParamSpec {self.name!r}: type must be one of {', '.join(TYPES)}")
+
+    @property
+    def kind(self) -> str:
+        """The type in words: 'an integer', 'a list of numbers'."""
+        return _WORDS[self.type]
 
     def allowed(self) -> str:
         """What is allowed, in words: 'an integer in [2, 1000000]', 'a number > 0', 'one of a, b'."""
@@ -65,14 +102,7 @@ class ParamSpec:
             return f"one of {', '.join(self.choices)}"
         if self.pattern:
             return self.pattern_text or f"a string matching {self.pattern}"
-        what = {
-            "bool": "true or false",
-            "integer": "an integer",
-            "double": "a number",
-            "string": "a string",
-            "double_array": "a list of numbers",
-            "string_array": "a list of strings",
-        }[self.type]
+        what = self.kind
         if self.type not in ("integer", "double"):
             return what
         lo, hi, big = self.low, self.high, 1e15
@@ -89,52 +119,143 @@ def _num(x: float) -> str:
     return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:g}"
 
 
-def _fail(spec: ParamSpec, value: Any) -> ParamError:
+def _fail(spec: ParamSpec, value: Any, reason: str = "type") -> ParamError:
+    """The message of a refused ROS parameter value (every ``reason`` alike)."""
     return ParamError(f"parameter {spec.name!r} must be {spec.allowed()}; got {value!r}")
 
 
-def check_value(spec: ParamSpec, value: Any) -> Any:
-    """``value`` as the parameter's type (an integer becomes a float for a double), or ParamError."""
-    if value is None:
-        return None
-    given, t = value, spec.type
+class _Refused(Exception):
+    """Raised inside :func:`check_value`: why the value is refused ("type", "finite" or "range")."""
+
+    def __init__(self, reason: str = "type") -> None:
+        self.reason = reason
+
+
+def _as_ros(spec: ParamSpec, value: Any) -> Any:
+    """``value`` as ROS gives it (YAML types, no conversion but integer → double)."""
+    t = spec.type
     if t == "bool":
         if not isinstance(value, bool):
-            raise _fail(spec, value)
+            raise _Refused
         return value
     if t == "string":
-        if not isinstance(value, str):
-            raise _fail(spec, value)
-        if spec.choices and value not in spec.choices:
-            raise _fail(spec, value)
-        if spec.pattern and not re.fullmatch(spec.pattern, value):
-            raise _fail(spec, value)
-        return value
+        return _string(spec, value)
     if t in ("double_array", "string_array"):
         items = list(value) if isinstance(value, (list, tuple)) else None
         if items is None:
-            raise _fail(spec, value)
+            raise _Refused
         if t == "string_array":
             if not all(isinstance(v, str) for v in items):
-                raise _fail(spec, value)
+                raise _Refused
             return items
         if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in items):
-            raise _fail(spec, value)
+            raise _Refused
         return [float(v) for v in items]
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise _fail(spec, value)
+        raise _Refused
     if t == "integer":
         if not isinstance(value, int):
-            raise _fail(spec, value)
-    else:
-        value = float(value)
-        if math.isnan(value):
-            raise _fail(spec, value)
-    if spec.low is not None and (value < spec.low or (spec.low_open and value == spec.low)):
-        raise _fail(spec, given)
-    if spec.high is not None and value > spec.high:
-        raise _fail(spec, given)
+            raise _Refused
+        return value
+    value = float(value)
+    if math.isnan(value):
+        raise _Refused
     return value
+
+
+def _converted(spec: ParamSpec, value: Any) -> Any:
+    """``value`` converted from what Python code or a YAML file gives (numpy arrays and scalars,
+    5.0 for an integer, a tuple for a list)."""
+    t = spec.type
+    try:
+        if t == "double_array":
+            if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
+                raise _Refused
+            arr = np.asarray(value, dtype=float)
+            if arr.ndim != 1:
+                raise _Refused
+            if spec.finite and not np.all(np.isfinite(arr)):
+                raise _Refused("finite")
+            return arr.tolist()
+        if t == "string_array":
+            if isinstance(value, (str, bytes)) or not all(isinstance(v, str) for v in value):
+                raise _Refused
+            return list(value)
+        if t == "bool":
+            if not isinstance(value, (bool, np.bool_)):
+                raise _Refused
+            return bool(value)
+        if t == "string":
+            return _string(spec, value)
+        if isinstance(value, (bool, str)):
+            raise _Refused
+        if t == "integer":
+            if int(value) != value:
+                raise _Refused
+            v = int(value)
+        else:
+            v = float(value)
+    except (TypeError, ValueError, OverflowError):
+        raise _Refused from None
+    if spec.finite and not np.isfinite(v):
+        raise _Refused("finite")
+    return v
+
+
+def _string(spec: ParamSpec, value: Any) -> str:
+    if not isinstance(value, str):
+        raise _Refused
+    if spec.choices and value not in spec.choices:
+        raise _Refused
+    if spec.pattern and not re.fullmatch(spec.pattern, value):
+        raise _Refused
+    return value
+
+
+def check_value(
+    spec: ParamSpec,
+    value: Any,
+    *,
+    convert: bool = False,
+    ranges: bool = True,
+    fail: Callable[[ParamSpec, Any, str], Exception] = _fail,
+) -> Any:
+    """``value`` as the parameter's type, or the exception ``fail(spec, value, reason)`` (default:
+    :class:`ParamError` naming the parameter, the value and what is allowed), ``reason`` being
+    "type", "finite" (``spec.finite``) or "range" (``low``/``high``, checked unless ``ranges`` is
+    False).  As ROS gives values by default (None: unset; an integer becomes a float for a double);
+    ``convert``: as Python or a YAML file gives them (a numpy array for a list, 5.0 for an integer)."""
+    if value is None and not convert:
+        return None
+    try:
+        v = _converted(spec, value) if convert else _as_ros(spec, value)
+        if ranges and spec.type in ("integer", "double"):
+            if spec.low is not None and (v < spec.low or (spec.low_open and v == spec.low)):
+                raise _Refused("range")
+            if spec.high is not None and v > spec.high:
+                raise _Refused("range")
+    except _Refused as refused:
+        raise fail(spec, value, refused.reason) from None
+    return v
+
+
+def _plain(spec: ParamSpec, value: Any, reason: str) -> ValueError:
+    what = spec.allowed()
+    if reason != "type" and spec.finite:
+        what = what.replace("a number", "a finite number", 1)
+    return ValueError(f"{spec.name} must be {what}, got {value!r}")
+
+
+def positive(name: str, value: Any) -> float:
+    """``value`` as a finite float > 0 (λ_init, h, a duration); ValueError '<name> must be a number
+    > 0' (not a number) or '… a finite number > 0' (inf, NaN, ≤ 0), naming the value."""
+    spec = ParamSpec(name, "double", None, "", 0.0, None, low_open=True, finite=True)
+    return check_value(spec, value, convert=True, fail=_plain)
+
+
+def integer_at_least(name: str, value: Any, low: int) -> int:
+    """``value`` as an int >= ``low`` (5.0 is 5); ValueError '<name> must be an integer >= <low>'."""
+    return check_value(ParamSpec(name, "integer", None, "", low), value, convert=True, fail=_plain)
 
 
 def parse_value(text: str) -> Any:

@@ -12,19 +12,27 @@ from typing import Any
 import numpy as np
 
 from ..convergence import convergence
+from ..variants import VARIANTS
 from .recordings import RecordedRun, _as_run
 
 #: Line styles after the paper's Figures 1-2: PI² dashed, PI²-CMA solid, PI^BB dotted, PI^BB-CMA
-#: solid (thicker, its own colour); the CMA-ES baseline dash-dotted.
+#: solid (thicker, its own colour); the CMA-ES baseline dash-dotted.  The labels are the variants'
+#: own (:data:`pi2_learner.variants.VARIANTS`, :func:`variant_label`).
 VARIANT_STYLES: dict[str, dict[str, Any]] = {
-    "pi2": {"linestyle": "--", "color": "#1f77b4", "linewidth": 1.4, "label": r"PI$^2$"},
-    "pi2-cma": {"linestyle": "-", "color": "#2ca02c", "linewidth": 1.4, "label": r"PI$^2$-CMA"},
-    "pibb": {"linestyle": ":", "color": "#ff7f0e", "linewidth": 2.0, "label": r"PI$^{BB}$"},
-    "pibb-cma": {"linestyle": "-", "color": "#d62728", "linewidth": 2.6, "label": r"PI$^{BB}$-CMA"},
-    "cma-es": {"linestyle": "-.", "color": "#7f7f7f", "linewidth": 1.4, "label": "CMA-ES"},
+    "pi2": {"linestyle": "--", "color": "#1f77b4", "linewidth": 1.4},
+    "pi2-cma": {"linestyle": "-", "color": "#2ca02c", "linewidth": 1.4},
+    "pibb": {"linestyle": ":", "color": "#ff7f0e", "linewidth": 2.0},
+    "pibb-cma": {"linestyle": "-", "color": "#d62728", "linewidth": 2.6},
+    "cma-es": {"linestyle": "-.", "color": "#7f7f7f", "linewidth": 1.4},
 }
 _OTHER_STYLE = {"linestyle": "-", "color": "#9467bd", "linewidth": 1.2}
-_VARIANT_ORDER = list(VARIANT_STYLES)
+_VARIANT_ORDER = list(VARIANTS)
+
+
+def variant_label(variant: str) -> str:
+    """The variant's label in a plot (matplotlib mathtext); an unknown variant's name as it is."""
+    v = VARIANTS.get(variant)
+    return v.math_label if v is not None else variant
 
 
 def _figure(n_panels: int, *, width: float = 6.4, height: float = 4.2, ncols: int | None = None):
@@ -57,8 +65,7 @@ def _by_task(runs: Sequence[RecordedRun]) -> dict[str, list[RecordedRun]]:
 
 
 def _label(r: RecordedRun, group: Sequence[RecordedRun]) -> str:
-    style = VARIANT_STYLES.get(r.variant, {})
-    label = style.get("label", r.variant)
+    label = variant_label(r.variant)
     same_variant = [o for o in group if o.variant == r.variant]
     same_seed = [o for o in same_variant if o.seed == r.seed]
     if len(same_seed) > 1:  # the same task, variant and seed: told apart by run id, else by file
@@ -85,9 +92,7 @@ def _positive(y: np.ndarray) -> np.ndarray:
 
 def _style(run: RecordedRun) -> dict:
     """The matplotlib line style of a run's variant (the paper's, where it has one)."""
-    style = {**_OTHER_STYLE, **VARIANT_STYLES.get(run.variant, {})}
-    style.pop("label", None)
-    return style
+    return {**_OTHER_STYLE, **VARIANT_STYLES.get(run.variant, {})}
 
 
 def plot_costs(
@@ -192,15 +197,10 @@ def plot_trajectory(
     fig, axes = _figure(len(names), width=7.5, height=2.6, ncols=1)
     report = task.constraint_report(traj.positions)
     cost = dict(zip(r.iterations.tolist(), r.costs.tolist())).get(traj.iteration)
-    if "via_point_distance" in report and task.kind == "discrete":
-        info = f"via-point distance {report['via_point_distance']:.3g}"
-    elif "extremum_error" in report:
-        info = f"limit violation {report['limit_violation']:.3g}, extremum error {report['extremum_error']:.3g}"
-    else:  # a plug-in cost: its own report, if any
-        info = ", ".join(f"{k.replace('_', ' ')} {v:.3g}" for k, v in report.items()) or f"cost {task.cost_name}"
-    head = (
-        f"{task.name} — {VARIANT_STYLES.get(r.variant, {}).get('label', r.variant)}, run {r.run_id}, "
-        f"iteration {traj.iteration}" + ("" if r.complete else " [incomplete run]")
+    # the cost's own report, whatever the cost (the paper's: the via-point distance, or the amplitude limits)
+    info = ", ".join(f"{k.replace('_', ' ')} {v:.3g}" for k, v in report.items()) or f"cost {task.cost_name}"
+    head = f"{task.name} — {variant_label(r.variant)}, run {r.run_id}, iteration {traj.iteration}" + (
+        "" if r.complete else " [incomplete run]"
     )
     sub = info + (f"; cost {cost:.6g} = {cost / r.optimum:.6f} J*" if cost is not None and r.optimum else "")
     fig.suptitle(f"{head}\n{sub}", fontsize="medium")

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from pi2_learner.machine import cpu_model  # noqa: F401  (re-exported for the steps)
+from pi2_learner.variants import VARIANTS, takers_of
 
 
 def _repository_root() -> Path:
@@ -24,10 +25,10 @@ def _repository_root() -> Path:
 
 ROOT = _repository_root()
 PAPER_TASKS = ("discrete_2d", "discrete_3d", "rhythmic_2d", "rhythmic_3d")
-ALL_VARIANTS = ("pi2", "pi2-cma", "pibb", "pibb-cma", "cma-es")
-PI2_FAMILY = ("pi2", "pi2-cma", "pibb", "pibb-cma")  # the paper's four; cma-es is our baseline
-CMA_VARIANTS = ("pi2-cma", "pibb-cma")  # the variants with an eigenvalue floor
-NAMES = {"pi2": "PI²", "pi2-cma": "PI²-CMA", "pibb": "PI^BB", "pibb-cma": "PI^BB-CMA", "cma-es": "CMA-ES"}
+ALL_VARIANTS = tuple(VARIANTS)
+PI2_FAMILY = tuple(n for n, v in VARIANTS.items() if v.in_paper)  # the paper's four; cma-es is our baseline
+CMA_VARIANTS = takers_of("eigenvalue_floor")  # the variants with an eigenvalue floor
+NAMES = {n: v.label for n, v in VARIANTS.items()}
 
 
 def now() -> str:

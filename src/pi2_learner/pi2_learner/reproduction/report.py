@@ -198,7 +198,7 @@ def _verification(args, rows, verify, opt_cons) -> list[str]:
     L.append(
         f"For {len(verify)} of the {len(rows)} runs the in-process runner "
         "(`pi2_learner.experiment.run_experiment`, same task file, same learner parameters from "
-        "`dmp_executor.task.learner_params`, same seed) was run again and its noiseless costs c_0 … c_U, "
+        "`pi2_learner.variants.learner_settings`, same seed) was run again and its noiseless costs c_0 … c_U, "
         "exploration and best-rollout costs compared with the recording's: "
         f"**{len(same)} of {len(verify)} bit-identical** (`numpy.array_equal`)."
     )

@@ -139,10 +139,10 @@ class SweepJob:
 def learner_options(task: str, variant: str, lambda_init: float, floor_scaling: str) -> tuple[dict, int]:
     """The learner options of ``variant`` on ``task`` at ``lambda_init`` (the task file's, with its
     absolute eigenvalue floor scaled as ``floor_scaling`` says), and K."""
-    from dmp_executor.task import learner_params
     from pi2_learner.learner import resolve_floor
+    from pi2_learner.variants import learner_settings
 
-    params = dict(learner_params(task_file(task)))
+    params = dict(learner_settings(task_file(task)))
     file_lambda = float(params.pop("lambda_init", FALLBACK_LAMBDA_INIT))
     k = int(params.pop("n_rollouts", 100))
     floor = params.pop("eigenvalue_floor", None)
@@ -457,7 +457,7 @@ def plot(data: dict, path: Path) -> Path:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from pi2_learner.analysis import VARIANT_STYLES
+    from pi2_learner.analysis import VARIANT_STYLES, variant_label
 
     lambdas, seeds, tasks, variants = _axes(data)
     updates = max(int(r["updates"]) for r in data["runs"])
@@ -467,7 +467,7 @@ def plot(data: dict, path: Path) -> Path:
     n = len(variants)
     for j, t in enumerate(tasks):
         for i, v in enumerate(variants):
-            st = {k: VARIANT_STYLES.get(v, {}).get(k) for k in ("color", "linestyle", "label")}
+            st = {k: VARIANT_STYLES.get(v, {}).get(k) for k in ("color", "linestyle")} | {"label": variant_label(v)}
             shift = 10 ** (0.06 * (i - (n - 1) / 2))  # side by side, not on top of each other
             xs, w_med, w_lo, w_hi, never, f_med, f_lo, f_hi = [], [], [], [], [], [], [], []
             for lam in lambdas:
