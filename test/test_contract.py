@@ -462,7 +462,7 @@ def test_topics_table():
     latched = {t.name for t in topics.ALL_TOPICS if t.latched}
     assert latched == {"rollouts", "learned_trajectory", "learned_cost", "run_status"}
     assert topics.TOPICS_BY_NAME["rollout_trajectories"] is topics.ROLLOUT_TRAJECTORIES
-    for t in topics.ROBOT_TOPICS:  # the robot's standard interfaces: coded here too, never recorded
+    for t in topics.ROBOT_INTERFACE_TOPICS:  # the robot's standard interfaces: coded here too, never recorded
         assert t not in topics.ALL_TOPICS and t.qos == "WORK"
         assert callable(getattr(contract, t.encoder)) and callable(getattr(contract, t.decoder))
 

@@ -21,7 +21,7 @@ from pi2_msgs_py import contract as c
 RUN, N = "r1", 5
 
 
-def rollouts(iteration: int, k: int = 4, run: str = RUN) -> c.Rollouts:
+def rollouts(iteration: int, k: int = 4, run: str = RUN) -> c.IterationSamples:
     return c.decode_rollouts(c.encode_rollouts(run=run, iteration=iteration, samples=np.zeros((k, 3))))
 
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from dmp_executor.demo_fit import dominant_period, fit_discrete, fit_rhythmic, fit_theta, fit_to_task
-from dmp_executor.demonstration import DemoError, Demonstration, read_bag, read_csv, resample
+from dmp_executor.demonstration import DemoError, Demonstration, read_bag, read_csv, resample_demonstration
 from dmp_executor.discrete_dmp import DiscreteDmp
 from dmp_executor.rhythmic_dmp import RhythmicDmp
 from dmp_executor.task import load_task
@@ -53,7 +53,7 @@ def test_rhythmic_dmp_demonstration_is_fitted_back_to_its_theta():
     fit = fit_rhythmic(_dmp_demo(dmp, theta), period=0.5, baseline=dmp.goal, n_kernels=12, time_origin=0.0)
     assert np.max(np.abs(fit.theta - theta)) <= 1e-6 * np.max(np.abs(theta))
     # both fit methods agree when the demonstration is a DMP's
-    y, v, a = resample(_dmp_demo(dmp, theta), dmp.times)
+    y, v, a = resample_demonstration(_dmp_demo(dmp, theta), dmp.times)
     np.testing.assert_allclose(fit_theta(dmp, y, v, a, method="trajectory"), theta, rtol=0, atol=1e-6 * 100)
 
 
@@ -79,7 +79,7 @@ def test_resampling_derives_velocities_and_accelerations_of_a_polynomial_exactly
     t = np.sort(np.random.default_rng(3).uniform(0, 2, 60))
     q = np.stack([1 + 2 * t - t**2 + 0.5 * t**3, -(t**3)], axis=1)
     at = np.linspace(t[0], t[-1], 17)
-    y, v, a = resample(Demonstration(t, q, ("a", "b")), at)
+    y, v, a = resample_demonstration(Demonstration(t, q, ("a", "b")), at)
     np.testing.assert_allclose(y, np.stack([1 + 2 * at - at**2 + 0.5 * at**3, -(at**3)], 1), atol=1e-10)
     np.testing.assert_allclose(v, np.stack([2 - 2 * at + 1.5 * at**2, -3 * at**2], 1), atol=1e-8)
     np.testing.assert_allclose(a, np.stack([-2 + 3 * at, -6 * at], 1), atol=1e-6)

@@ -4,7 +4,7 @@ trajectory, and the one-rollout-at-a-time protocol with its faults (time passed 
 import numpy as np
 import pytest
 
-from dmp_executor.measured_motion import JointSelection, MeasurementError, resample
+from dmp_executor.measured_motion import JointSelection, MeasurementError, measured_rollout
 from dmp_executor.reset_trajectory import PEAK_SPEED_FACTOR, reset_trajectory
 from dmp_executor.robot_execution import CallReset, Fault, JointSample, Measured, RobotSession, RobotSettings, Send
 
@@ -23,7 +23,7 @@ def test_on_grid_samples_are_taken_as_they_are():
     start = 5_000_000_000
     t = np.arange(0, 103) * 0.01
     q, v, a = _motion(t)
-    r = resample(start + np.rint(t * 1e9).astype(np.int64), q, v, start, TIMES)
+    r = measured_rollout(start + np.rint(t * 1e9).astype(np.int64), q, v, start, TIMES)
     np.testing.assert_array_equal(r.positions[0], q[1:101])
     np.testing.assert_array_equal(r.velocities[0], v[1:101])
     np.testing.assert_allclose(r.accelerations[0], (v[2:102] - v[0:100]) / 0.02)
@@ -35,13 +35,13 @@ def test_off_grid_samples_are_interpolated_to_their_order():
     t = np.sort(np.concatenate([[-0.003], rng.uniform(0, 1.02, 300), [1.0131]]))  # jittery 300 Hz
     q, v, _ = _motion(t)
     start = 10**9
-    r = resample(start + np.rint(t * 1e9).astype(np.int64), q, v, start, TIMES)
+    r = measured_rollout(start + np.rint(t * 1e9).astype(np.int64), q, v, start, TIMES)
     qt, vt, at = _motion(TIMES)
     assert np.abs(r.positions[0] - qt).max() < 1e-6  # cubic Hermite: O(h^4)
     assert np.abs(r.velocities[0] - vt).max() < 2e-3  # linear: O(h^2)
     assert np.abs(r.accelerations[0] - at).max() < 0.2
     # without velocities in the joint states: central differences of positions first
-    r2 = resample(start + np.rint(t * 1e9).astype(np.int64), q, None, start, TIMES)
+    r2 = measured_rollout(start + np.rint(t * 1e9).astype(np.int64), q, None, start, TIMES)
     assert np.abs(r2.positions[0] - qt).max() < 1e-4
 
 
@@ -49,7 +49,7 @@ def test_a_movement_cut_short_is_not_measured():
     t = np.arange(0, 60) * 0.01
     q, v, _ = _motion(t)
     with pytest.raises(MeasurementError, match="cover"):
-        resample(np.rint(t * 1e9).astype(np.int64), q, v, 0, TIMES)
+        measured_rollout(np.rint(t * 1e9).astype(np.int64), q, v, 0, TIMES)
 
 
 def test_joint_selection_any_order_extra_joints():

@@ -2,7 +2,7 @@
 movement_primitives do), the starting policy PI² then refines.
 
 The demonstration y(t), resampled with its velocity ẏ and acceleration ÿ at the DMP's sample
-times t_i = (i + 1)·T/N (:func:`dmp_executor.demonstration.resample`), gives the forcing the
+times t_i = (i + 1)·T/N (:func:`dmp_executor.demonstration.resample_demonstration`), gives the forcing the
 transformation system needs at every step,
 
     f_target(t_i) = τ² ÿ − α_y (β (g − y) − τ ẏ),
@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from .demonstration import DemoError, Demonstration, resample
+from .demonstration import DemoError, Demonstration, resample_demonstration
 from .discrete_dmp import DiscreteDmp
 from .rhythmic_dmp import RhythmicDmp
 from .transformation_system import TransformationSystem
@@ -153,7 +153,7 @@ def _amplitude(demo: Demonstration) -> np.ndarray:
 
 
 def _finish(kind, dmp, demo, fields, regularisation, amplitude, window, method) -> DemoFit:
-    y, v, a = resample(demo, dmp.times, window=window)
+    y, v, a = resample_demonstration(demo, dmp.times, window=window)
     theta = fit_theta(dmp, y, v, a, regularisation=regularisation, method=method)
     reproduced = dmp.rollouts(theta).positions[0]
     return DemoFit(

@@ -9,7 +9,7 @@ extra joints ignored; the time is ``header.stamp``, or the log time where the st
 ``learned_trajectory`` of an earlier run; times are ``time_from_start``; velocities and
 accelerations are used when every point has them).
 
-Resampling and derivatives (:func:`resample`): at each target time a cubic polynomial is fitted
+Resampling and derivatives (:func:`resample_demonstration`): at each target time a cubic polynomial is fitted
 by least squares to the ``window`` (7) nearest samples (local polynomial regression, a
 Savitzky-Golay filter for irregular times); its value, first and second derivative there are the
 position, velocity and acceleration.  Recorded velocities and accelerations are used instead
@@ -25,7 +25,15 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Demonstration", "DemoError", "MIN_SAMPLES", "read_csv", "read_bag", "read_demonstration", "resample"]
+__all__ = [
+    "Demonstration",
+    "DemoError",
+    "MIN_SAMPLES",
+    "read_csv",
+    "read_bag",
+    "read_demonstration",
+    "resample_demonstration",
+]
 
 MIN_SAMPLES = 4  # a cubic needs four
 
@@ -263,7 +271,9 @@ def _local_poly(t: np.ndarray, y: np.ndarray, at: np.ndarray, window: int, deriv
     return out
 
 
-def resample(demo: Demonstration, at: np.ndarray, *, window: int = 7) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def resample_demonstration(
+    demo: Demonstration, at: np.ndarray, *, window: int = 7
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Positions, velocities and accelerations (each (len(at), J)) at the times ``at`` (the module
     docstring gives the method).  ``at`` must lie within the demonstration (half a step of slack)."""
     at = np.asarray(at, dtype=float)

@@ -59,7 +59,7 @@ class ExecutorNode(Node):
         self._trajs = publisher(self, t.ROLLOUT_TRAJECTORIES)
         self._noiseless = publisher(self, t.NOISELESS_TRAJECTORY)
         self._ready = publisher(self, t.EXECUTOR_READY)
-        self._current: c.Rollouts | None = None
+        self._current: c.IterationSamples | None = None
         self._sent: set[int] = set()  # rollouts of the current iteration whose trajectories went out
         self._queue: list[int] = []  # rollouts of the current iteration given to this executor, not yet done
         self._ready_at: float | None = None  # when this executor last said it is free (None: not yet)
@@ -138,13 +138,13 @@ class ExecutorNode(Node):
         elif self._ready_at is None or time.monotonic() - self._ready_at > READY_REPEAT:
             self._say_ready(cur)
 
-    def _say_ready(self, cur: c.Rollouts) -> None:
+    def _say_ready(self, cur: c.IterationSamples) -> None:
         self._ready_at = time.monotonic()
         self._ready.publish(
             c.encode_executor_ready(run=cur.run, iteration=cur.iteration, executor=self.executor_id, batch=self.batch)
         )
 
-    def _execute(self, msg: c.Rollouts, indices: list[int]) -> None:
+    def _execute(self, msg: c.IterationSamples, indices: list[int]) -> None:
         if self.latency > 0:  # a slow robot: report every rollout when it is done, so that the
             for k in indices:  # coordinator sees progress and does not ask again too early
                 time.sleep(self.latency)
@@ -152,7 +152,7 @@ class ExecutorNode(Node):
         else:
             self._compute(msg, indices)
 
-    def _compute(self, msg: c.Rollouts, indices: list[int]) -> None:
+    def _compute(self, msg: c.IterationSamples, indices: list[int]) -> None:
         """Costs of ``indices``, and their trajectories unless this executor sent them already (a
         retry of its own rollouts only needs the costs again; another's share needs everything)."""
         samples = msg.samples[indices]
@@ -162,7 +162,7 @@ class ExecutorNode(Node):
             return self.drops.drop(t.ROLLOUTS.name, "non-finite costs", f"{msg.run}/{msg.iteration}")
         self._publish_results(msg, indices, rollouts, costs)
 
-    def _publish_results(self, msg: c.Rollouts, indices: list[int], rollouts, costs: np.ndarray) -> None:
+    def _publish_results(self, msg: c.IterationSamples, indices: list[int], rollouts, costs: np.ndarray) -> None:
         """The planned trajectories of ``indices`` (rows of ``rollouts``), then their costs."""
         # trajectories first: a closed iteration's costs make the learner move on at once
         stamp = time.time_ns()

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 from pi2_msgs_py.params import RUN_ID_PATTERN, RUN_ID_TEXT, ParamSpec
 
+from .robot_execution import RobotSettings
+
 __all__ = ["EXECUTOR_PARAMS", "ROBOT_EXECUTOR_PARAMS", "TRAJECTORY_POLICIES", "RELIABILITIES"]
 
 TRAJECTORY_POLICIES = ("all", "none")
@@ -61,6 +63,7 @@ EXECUTOR_PARAMS = {
 }
 
 RELIABILITIES = ("reliable", "best_effort")
+_ROBOT = RobotSettings()  # the robot session's defaults, the only ones
 
 ROBOT_EXECUTOR_PARAMS = {
     **{n: s for n, s in EXECUTOR_PARAMS.items() if n != "latency"},
@@ -73,7 +76,9 @@ ROBOT_EXECUTOR_PARAMS = {
                 "joint_trajectory_controller",
                 "the robot's joint_trajectory_controller: trajectories go to <controller>/joint_trajectory",
             ),
-            ParamSpec("joint_states_topic", "string", "joint_states", "the robot's sensor_msgs/JointState topic"),
+            ParamSpec(
+                "joint_states_topic", "string", _ROBOT.joint_states_topic, "the robot's sensor_msgs/JointState topic"
+            ),
             ParamSpec(
                 "joint_states_reliability",
                 "string",
@@ -88,22 +93,45 @@ ROBOT_EXECUTOR_PARAMS = {
                 "std_srvs/Trigger service that puts the robot exactly at the start "
                 "at rest (a simulator's, e.g. arm0/reset_simulation); empty: a reset trajectory",
             ),
-            ParamSpec("position_tolerance", "double", 0.01, "at the start: |q - start| below this (rad)", 1e-9, 10.0),
-            ParamSpec("velocity_tolerance", "double", 0.01, "at rest: |q̇| below this (rad/s)", 1e-9, 10.0),
             ParamSpec(
-                "joint_state_timeout", "double", 2.0, "s of wall time without a joint state = a fault", 0.01, 3600.0
+                "position_tolerance",
+                "double",
+                _ROBOT.position_tolerance,
+                "at the start: |q - start| below this (rad)",
+                1e-9,
+                10.0,
             ),
-            ParamSpec("reset_timeout", "double", 10.0, "s of wall time to reach the start", 0.01, 3600.0),
+            ParamSpec(
+                "velocity_tolerance", "double", _ROBOT.velocity_tolerance, "at rest: |q̇| below this (rad/s)", 1e-9, 10.0
+            ),
+            ParamSpec(
+                "joint_state_timeout",
+                "double",
+                _ROBOT.joint_state_timeout,
+                "s of wall time without a joint state = a fault",
+                0.01,
+                3600.0,
+            ),
+            ParamSpec(
+                "reset_timeout", "double", _ROBOT.reset_timeout, "s of wall time to reach the start", 0.01, 3600.0
+            ),
             ParamSpec(
                 "start_delay",
                 "double",
-                0.0,
+                _ROBOT.start_delay,
                 "s on the robot's clock between the state at the start and the "
                 "trajectory's header.stamp (a real robot: enough for the message to arrive)",
                 0.0,
                 60.0,
             ),
-            ParamSpec("reset_velocity", "double", 0.5, "peak joint speed of a reset trajectory (rad/s)", 1e-6, 100.0),
+            ParamSpec(
+                "reset_velocity",
+                "double",
+                _ROBOT.reset_velocity,
+                "peak joint speed of a reset trajectory (rad/s)",
+                1e-6,
+                100.0,
+            ),
             ParamSpec("startup_timeout", "double", 30.0, "s to wait for the robot's first joint state", 0.1, 3600.0),
             ParamSpec("max_attempts", "integer", 2, "executions of a rollout before it is given up", 1, 100),
         )

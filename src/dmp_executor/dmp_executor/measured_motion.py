@@ -16,7 +16,7 @@ t_0' = 0, t_1 … t_N, t_N + Δt:
   step past the end: the cost's q̈ at t_N is the mean acceleration over [t_N − Δt, t_N + Δt]
   (error O(Δt²·q⁽⁴⁾) where the motion is smooth).
 
-The samples must cover [0, T + Δt]; :func:`resample` raises MeasurementError otherwise.
+The samples must cover [0, T + Δt]; :func:`measured_rollout` raises MeasurementError otherwise.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ import numpy as np
 
 from .transformation_system import Rollouts
 
-__all__ = ["MeasurementError", "JointSelection", "resample", "EXACT_NS"]
+__all__ = ["MeasurementError", "JointSelection", "measured_rollout", "EXACT_NS"]
 
 EXACT_NS = 1000  # a sample this close (ns) to a grid time is taken as it is
 
@@ -59,7 +59,7 @@ def _velocities_from_positions(t: np.ndarray, q: np.ndarray) -> np.ndarray:
     return np.gradient(q, t, axis=0) if len(t) > 1 else np.zeros_like(q)
 
 
-def resample(
+def measured_rollout(
     stamps_ns: np.ndarray, positions: np.ndarray, velocities: np.ndarray | None, start_ns: int, times: np.ndarray
 ) -> Rollouts:
     """One measured rollout (arrays (1, N, J)) from samples (M,) / (M, J) starting at ``start_ns``.

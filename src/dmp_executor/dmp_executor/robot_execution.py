@@ -10,7 +10,7 @@ Per rollout: reset → at the start and at rest → move → measured.
 * move: the rollout's trajectory is sent with header.stamp = that joint state's stamp +
   ``start_delay`` (the robot's clock, so the start is known exactly and lies on a simulated arm's
   step grid), and every joint state is kept until one lies a step past the movement's end;
-* measured: :func:`.measured_motion.resample` gives the motion on the task's step times.
+* measured: :func:`.measured_motion.measured_rollout` gives the motion on the task's step times.
 
 Faults end the rollout with no measurement (never a half-measured cost): no joint state for
 ``joint_state_timeout`` s of wall time (the message names the topic; while moving, none that
@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .measured_motion import MeasurementError, resample
+from .measured_motion import MeasurementError, measured_rollout
 from .reset_trajectory import reset_trajectory
 from .transformation_system import Rollouts
 
@@ -184,7 +184,7 @@ class RobotSession:
             stamps = np.array([x.stamp_ns for x in samples], dtype=np.int64)
             q = np.array([x.positions for x in samples])
             v = None if samples[0].velocities is None else np.array([x.velocities for x in samples])
-            return [Measured(resample(stamps, q, v, self._start_ns, self.times))]
+            return [Measured(measured_rollout(stamps, q, v, self._start_ns, self.times))]
         except MeasurementError as exc:
             return [Fault(f"movement not measured: {exc}")]
 

@@ -94,8 +94,8 @@ class RobotExecutorNode(ExecutorNode):
             message_class(t.JOINT_STATES.type_name), self.states_name, self._on_state, state_qos, raw=True
         )
         self._reset = self.create_client(Trigger, self.reset_name) if self.reset_name else None
-        self._pending: list[tuple[c.Rollouts, int]] = []  # this share's rollouts still to execute
-        self._active: tuple[c.Rollouts, int, Rollouts, int] | None = None  # msg, k, planned, attempt
+        self._pending: list[tuple[c.IterationSamples, int]] = []  # this share's rollouts still to execute
+        self._active: tuple[c.IterationSamples, int, Rollouts, int] | None = None  # msg, k, planned, attempt
         self.limit_violations = 0
         self._in_execute = False
         self.faults = 0
@@ -118,7 +118,7 @@ class RobotExecutorNode(ExecutorNode):
     def _busy(self) -> bool:
         return bool(self._pending) or self._active is not None
 
-    def _execute(self, msg: c.Rollouts, indices: list[int]) -> None:
+    def _execute(self, msg: c.IterationSamples, indices: list[int]) -> None:
         self._pending += [(msg, k) for k in indices]
         self._in_execute = True  # _tick says ready itself if the share is done at once (all beyond limits)
         try:

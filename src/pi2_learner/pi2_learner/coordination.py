@@ -231,7 +231,7 @@ class CoordinatorProtocol:
         self.learned = LearnedSequencer(wait=learned_wait)
 
     # -- inputs -----------------------------------------------------------------------------------
-    def on_rollouts(self, msg: c.Rollouts, *, now: float) -> list[Action]:
+    def on_rollouts(self, msg: c.IterationSamples, *, now: float) -> list[Action]:
         """Iteration ``msg.iteration`` is open (the learner's θ samples)."""
         if not self._known_run(t.ROLLOUTS.name, msg.run):
             return [Drop(t.ROLLOUTS.name, "unknown run", msg.run)]

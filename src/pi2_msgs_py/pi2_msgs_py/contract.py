@@ -63,7 +63,7 @@ __all__ = [
     "STATES",
     "format_id",
     "parse_id",
-    "Rollouts",
+    "IterationSamples",
     "CostChunk",
     "IterationCosts",
     "RolloutRequest",
@@ -230,7 +230,7 @@ def _expect(topic: str, what: str, got: int, want: int | None) -> None:
 
 
 @dataclass(frozen=True, eq=False)
-class Rollouts:
+class IterationSamples:
     """All parameter samples of one iteration: ``samples`` (K, P), or (K, N, P) when per-step."""
 
     run: str
@@ -262,7 +262,7 @@ def encode_rollouts(*, run: str, iteration: int, samples: np.ndarray) -> bytes:
     return cdr.encode_float64_multiarray([(ident, k, k * s * p), ("step", s, s * p), ("theta", p, p)], arr)
 
 
-def decode_rollouts(buf: bytes, *, n_params: int | None = None, n_steps: int | None = None) -> Rollouts:
+def decode_rollouts(buf: bytes, *, n_params: int | None = None, n_steps: int | None = None) -> IterationSamples:
     """Inverse of :func:`encode_rollouts`; optionally checks P == n_params and S in {1, n_steps}."""
     t = "rollouts"
     ident, (k, s, p), _, data = _multiarray(t, buf, (None, "step", "theta"))
@@ -271,7 +271,7 @@ def decode_rollouts(buf: bytes, *, n_params: int | None = None, n_steps: int | N
     if n_steps is not None and s not in (1, n_steps):
         raise MessageError(f"{t}: step size is {s}, expected 1 or {n_steps}")
     samples = data.reshape((k, p) if s == 1 else (k, s, p))
-    return Rollouts(run=run, iteration=iteration, samples=samples)
+    return IterationSamples(run=run, iteration=iteration, samples=samples)
 
 
 # --------------------------------------------------------------------------------------------------

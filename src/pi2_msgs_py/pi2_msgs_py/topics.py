@@ -30,7 +30,7 @@ __all__ = [
     "JOINT_STATES",
     "CONTROLLER_TRAJECTORY",
     "CLOCK",
-    "ROBOT_TOPICS",
+    "ROBOT_INTERFACE_TOPICS",
     "ALL_TOPICS",
     "TOPICS_BY_NAME",
     "FLOAT64_MULTIARRAY",
@@ -243,5 +243,5 @@ CLOCK = Topic(
     "encode_clock",
     "decode_clock",
 )
-ROBOT_TOPICS: tuple[Topic, ...] = (JOINT_STATES, CONTROLLER_TRAJECTORY, CLOCK)
+ROBOT_INTERFACE_TOPICS: tuple[Topic, ...] = (JOINT_STATES, CONTROLLER_TRAJECTORY, CLOCK)
 TOPICS_BY_NAME: dict[str, Topic] = {t.name: t for t in ALL_TOPICS}

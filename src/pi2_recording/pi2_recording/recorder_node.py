@@ -112,7 +112,7 @@ class RecorderNode(Node):
         waiting = [
             tp.name
             for tp, sub in self._subs
-            if sub.get_publisher_count() == 0 and (self.wait_for_executed or tp not in fmt.ROBOT_TOPICS)
+            if sub.get_publisher_count() == 0 and (self.wait_for_executed or tp not in fmt.ROBOT_EXECUTOR_TOPICS)
         ]
         late = time.monotonic() - self._since > 10.0
         if waiting and not late:
