@@ -62,7 +62,9 @@ Float64MultiArray in ``iteration_costs``' layout with one column, the K totals
 
 BLACK_BOX_VARIANTS = ("pibb", "pibb-cma", "cma-es")
 """The variants whose update uses only each rollout's total cost; pi2 and pi2-cma use the per-step
-costs (each step's cost-to-go).  Tested against the learners in test_recording_format.py."""
+costs (each step's cost-to-go).  The recorder's copy of ``pi2_learner.variants.VARIANTS[v].per_step_costs``
+(this package cannot import the learners, which depend on it); test_recording_format.py holds the two
+equal and both true to the learners' updates."""
 
 ANALYSED_TOPICS = ("progress", "run_status", "learned_trajectory", "noiseless_trajectory")
 PROJECT_TOPICS = frozenset({tp.name for tp in t.ALL_TOPICS} | {ITERATION_TOTAL_COSTS})
