@@ -140,18 +140,19 @@ def learner_options(task: str, variant: str, lambda_init: float, floor_scaling: 
     """The learner options of ``variant`` on ``task`` at ``lambda_init`` (the task file's, with its
     absolute eigenvalue floor scaled as ``floor_scaling`` says), and K."""
     from pi2_learner.learner import resolve_floor
-    from pi2_learner.variants import learner_settings
+    from pi2_learner.variants import LEARNER_OPTIONS, learner_settings, options_of
 
+    takes = options_of(variant)
     params = dict(learner_settings(task_file(task)))
     file_lambda = float(params.pop("lambda_init", FALLBACK_LAMBDA_INIT))
-    k = int(params.pop("n_rollouts", 100))
+    k = int(params.pop("n_rollouts", LEARNER_OPTIONS["n_rollouts"].default))
     floor = params.pop("eigenvalue_floor", None)
     relative = params.pop("eigenvalue_floor_relative", None)
     decay = params.pop("decay", None)
     opts = dict(params)  # h (every variant takes it)
-    if variant == "pibb" and decay is not None:
+    if "decay" in takes and decay is not None:
         opts["decay"] = decay
-    if variant in CMA_VARIANTS:
+    if "eigenvalue_floor" in takes:
         if floor_scaling == "proportional":
             if floor is not None:
                 opts["eigenvalue_floor"] = float(floor) * lambda_init / file_lambda
