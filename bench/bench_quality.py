@@ -46,14 +46,14 @@ from pi2_learner.machine import machine_line  # noqa: E402
 from pi2_learner.variants import (  # noqa: E402
     DEFAULT_LAMBDA_INIT,
     VARIANTS,
-    learner_settings,  # noqa: E402
+    learner_settings,
     variant_options,
 )
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "bench" / "results"
 PAPER_TASKS = list(PAPER_TASK_NAMES)
-ALL_VARIANTS = ["pi2", "pi2-cma", "pibb", "pibb-cma", "cma-es"]
+ALL_VARIANTS = list(VARIANTS)
 TARGET_VARIANT, TARGET_TOL = "pibb-cma", 1e-3  # the issue: pibb-cma within 0.1 % of J* on all tasks
 BASELINE_VARIANT = "cma-es"
 CHECKPOINTS = (0, 10, 50, 100, 200, 500, 1000)

@@ -31,7 +31,7 @@ import yaml  # noqa: E402
 from dmp_executor.demo_fit import METHODS, fit_discrete, fit_rhythmic, fit_to_task, fitted_task_fields  # noqa: E402
 from dmp_executor.demonstration import DemoError, read_demonstration  # noqa: E402
 from dmp_executor.task import Task, TaskError, read_params_file  # noqa: E402
-from pi2_learner.variants import learner_settings  # noqa: E402
+from pi2_learner.variants import DEFAULT_LAMBDA_INIT, learner_settings  # noqa: E402
 
 
 def recorded_task(path: Path) -> tuple[dict, dict]:
@@ -151,7 +151,7 @@ def main(argv=None) -> int:
 
     params = {
         "task": nested(task.params | {k: v for k, v in fields.items() if k.startswith("demo_")}),
-        "lambda_init": float(args.lambda_init or learner.get("lambda_init", 100.0)),
+        "lambda_init": float(args.lambda_init or learner.get("lambda_init", DEFAULT_LAMBDA_INIT)),
         "theta_init": [float(x) for x in fit.theta],
     }
     for k in ("eigenvalue_floor", "eigenvalue_floor_relative", "h", "decay"):

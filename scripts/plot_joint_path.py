@@ -23,7 +23,7 @@ for pkg in ("dmp_executor", "pi2_msgs_py", "pi2_learner"):
 import numpy as np  # noqa: E402
 
 from dmp_executor.task import TaskError, load_task  # noqa: E402
-from pi2_learner.variants import learner_settings  # noqa: E402
+from pi2_learner.variants import DEFAULT_LAMBDA_INIT, learner_settings  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -37,7 +37,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     try:
         task = load_task(args.task)
-        params = {"lambda_init": 100.0, **learner_settings(args.task)}
+        params = {"lambda_init": DEFAULT_LAMBDA_INIT, **learner_settings(args.task)}
     except TaskError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
