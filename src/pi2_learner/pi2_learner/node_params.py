@@ -11,7 +11,6 @@ from dataclasses import replace
 
 from pi2_msgs_py.params import RUN_ID_PATTERN, RUN_ID_TEXT, ParamSpec
 
-from .learner import DEFAULT_FLOOR
 from .variants import DEFAULT_VARIANT, LEARNER_OPTIONS, VARIANTS
 
 __all__ = ["LEARNER_PARAMS", "COORDINATOR_PARAMS", "by_name"]
@@ -31,7 +30,7 @@ LEARNER_PARAMS = by_name(
     replace(
         LEARNER_OPTIONS["eigenvalue_floor"],
         default=0.0,
-        description=f"pi2-cma, pibb-cma: absolute lower bound of Σ's eigenvalues (0: {DEFAULT_FLOOR:g}·λ_init)",
+        description=LEARNER_OPTIONS["eigenvalue_floor"].description.replace("(default ", "(0: "),
     ),
     LEARNER_OPTIONS["eigenvalue_floor_relative"],
     replace(LEARNER_OPTIONS["seed"], default=1),

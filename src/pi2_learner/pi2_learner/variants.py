@@ -100,6 +100,10 @@ def _default(name: str) -> Any:
 
 
 def _option(name: str, type_: str, description: str, low=None, high=None, **kw) -> ParamSpec:
+    """The option's spec; its description names the variants that take it, unless all do."""
+    takers = [n for n, v in VARIANTS.items() if name in v.learner.option_defaults()]
+    if len(takers) < len(VARIANTS):
+        description = f"{', '.join(takers)}: {description}"
     return ParamSpec(name, type_, _default(name), description, low, high, **kw)
 
 
@@ -113,19 +117,18 @@ LEARNER_OPTIONS: dict[str, ParamSpec] = {
         _option("n_rollouts", "integer", "K rollouts per update (one noiseless)", 2, _BIG),
         _option("lambda_init", "double", "initial exploration: Σ_init = λ_init·I", 0.0, 1e300, low_open=True),
         _option("h", "double", "eliteness h of the probabilities exp(−h·normalised cost)", 0.0, 1e9, low_open=True),
-        _option("decay", "double", "pibb: exploration decay Σ ← decay·Σ per update", 0.0, 1.0, low_open=True),
+        _option("decay", "double", "exploration decay Σ ← decay·Σ per update", 0.0, 1.0, low_open=True),
         _option(
             "eigenvalue_floor",
             "double",
-            f"pi2-cma, pibb-cma: absolute lower bound of Σ's eigenvalues (default {DEFAULT_FLOOR:g}·λ_init)",
+            f"absolute lower bound of Σ's eigenvalues (default {DEFAULT_FLOOR:g}·λ_init)",
             0.0,
             1e300,
         ),
         _option(
             "eigenvalue_floor_relative",
             "double",
-            "pi2-cma, pibb-cma: lower bound of Σ's "
-            "eigenvalues relative to its largest (Stulp & Sigaud; 0: the absolute floor only)",
+            "lower bound of Σ's eigenvalues relative to its largest (Stulp & Sigaud; 0: the absolute floor only)",
             0.0,
             0.999,
         ),
