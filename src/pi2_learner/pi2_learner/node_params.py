@@ -22,19 +22,20 @@ def by_name(*specs: ParamSpec) -> dict[str, ParamSpec]:
     return {s.name: s for s in specs}
 
 
+#: what the learner node declares otherwise than the option's own default: a ROS parameter cannot be
+#: unset, so 0 stands for the learner's default floor, and a node run is seeded (1) unless told otherwise
+_NODE_DEFAULTS = {
+    "eigenvalue_floor": {
+        "default": 0.0,
+        "description": LEARNER_OPTIONS["eigenvalue_floor"].description.replace("(default ", "(0: "),
+    },
+    "seed": {"default": 1},
+}
+
 LEARNER_PARAMS = by_name(
     ParamSpec("variant", "string", DEFAULT_VARIANT, "learner: " + ", ".join(VARIANTS), choices=tuple(VARIANTS)),
     ParamSpec("updates", "integer", 1000, "number of updates U", 1, 10**8),
-    *(LEARNER_OPTIONS[n] for n in ("n_rollouts", "lambda_init", "h", "decay")),
-    # a ROS parameter cannot be unset: 0 stands for the learner's default
-    replace(
-        LEARNER_OPTIONS["eigenvalue_floor"],
-        default=0.0,
-        description=LEARNER_OPTIONS["eigenvalue_floor"].description.replace("(default ", "(0: "),
-    ),
-    LEARNER_OPTIONS["eigenvalue_floor_relative"],
-    replace(LEARNER_OPTIONS["seed"], default=1),
-    LEARNER_OPTIONS["theta_init"],
+    *(replace(option, **_NODE_DEFAULTS.get(name, {})) for name, option in LEARNER_OPTIONS.items()),
     ParamSpec(
         "run_id",
         "string",
