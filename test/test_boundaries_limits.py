@@ -1,0 +1,257 @@
+"""Every joint bound at, just inside and just outside its value, from the definitions:
+
+* a movement is within the limits when every sample has position_min ≤ q ≤ position_max,
+  |q̇| ≤ velocity_max and |q̈| ≤ acceleration_max (a value on the bound is inside);
+  ``JointLimits.violations`` flags exactly the movements that are not (what the robot executor
+  checks before it sends a rollout: one flagged is never sent);
+* a task's limits need position_min < position_max and velocity_max, acceleration_max > 0;
+* the limit cost terms h(v; lo, hi) = max(0, v − hi)² + max(0, lo − v)² are zero on and inside the
+  (margin-shrunk) box and δ² at a distance δ beyond it; the paper's amplitude cost (eq. 2) penalises
+  a plain step only beyond [q_min, q_max];
+* the robot session: at the start within ``position_tolerance`` / ``velocity_tolerance`` (on the
+  tolerance counts), the timeouts fire only after their time; and the reset trajectory it sends
+  stays inside the task's limits.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from core_helpers import TASK_PARAMS
+
+from dmp_executor.amplitude_cost import AmplitudeCost
+from dmp_executor.cost_terms import box_hinge, magnitude_hinge
+from dmp_executor.joint_limits import JointLimits
+from dmp_executor.reset_trajectory import reset_trajectory
+from dmp_executor.rhythmic_dmp import RhythmicDmp
+from dmp_executor.robot_execution import JointSample, Measured, RobotSession, RobotSettings, Send
+from dmp_executor.task import Task, TaskError
+from dmp_executor.transformation_system import Rollouts
+
+LO, HI = np.array([-1.0, -2.0]), np.array([1.5, 0.5])
+VMAX, AMAX = np.array([3.0, 2.0]), np.array([10.0, 40.0])
+EPS = 1e-9  # "just": far above rounding at these magnitudes, far below any real tolerance
+K, N = 1, 6
+
+
+def _limits() -> JointLimits:
+    return JointLimits.from_fields(
+        2, {"position_min": LO, "position_max": HI, "velocity_max": VMAX, "acceleration_max": AMAX}
+    )
+
+
+def _inside() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A motion well inside every bound."""
+    q = np.tile(0.5 * (LO + HI), (K, N, 1))
+    return q, np.zeros((K, N, 2)), np.zeros((K, N, 2))
+
+
+# (which array, the bound's value per DOF, the side): every bound of every DOF, both signs of |·|
+BOUNDS = [
+    (0, LO, -1, "position_min"),
+    (0, HI, +1, "position_max"),
+    (1, VMAX, +1, "velocity_max"),
+    (1, -VMAX, -1, "velocity_max (−)"),
+    (2, AMAX, +1, "acceleration_max"),
+    (2, -AMAX, -1, "acceleration_max (−)"),
+]
+
+
+@pytest.mark.parametrize("which, bound, side, name", BOUNDS, ids=[b[3] for b in BOUNDS])
+@pytest.mark.parametrize("dof", [0, 1])
+@pytest.mark.parametrize("step", [0, N - 1])
+def test_violations_at_inside_and_outside_every_bound(which, bound, side, name, dof, step):
+    lim = _limits()
+    for offset, flagged in ((0.0, False), (-EPS, False), (+EPS, True)):  # at, inside, outside
+        arrays = list(_inside())
+        value = bound[dof] + side * offset * max(1.0, abs(bound[dof]))
+        arrays[which][0, step, dof] = value
+        got = lim.violations(*arrays)
+        assert got.tolist() == [flagged], f"{name} of DOF {dof} at {value!r} (bound {bound[dof]!r})"
+
+
+def test_violations_judge_each_movement_on_its_own():
+    lim = _limits()
+    q, v, a = (np.repeat(x, 3, axis=0) for x in _inside())
+    q[0, 2, 0] = LO[0]  # on the lower bound: inside
+    q[1, 2, 0] = LO[0] - EPS  # just below: outside
+    v[2, 4, 1] = VMAX[1]  # on the speed limit: inside
+    assert lim.violations(q, v, a).tolist() == [False, True, False]
+
+
+@pytest.mark.parametrize(
+    "fields, refused",
+    [
+        ({"position_min": [0.0, 0.0], "position_max": [0.0, 1.0]}, "position_min"),  # min = max: no room
+        ({"position_min": [0.0, 0.0], "position_max": [EPS, 1.0]}, None),  # just above
+        ({"position_min": [0.0, 0.0], "position_max": [-EPS, 1.0]}, "position_min"),  # just below
+        ({"velocity_max": [0.0, 1.0]}, "velocity_max"),
+        ({"velocity_max": [EPS, 1.0]}, None),
+        ({"velocity_max": [-EPS, 1.0]}, "velocity_max"),
+        ({"acceleration_max": [1.0, 0.0]}, "acceleration_max"),
+        ({"acceleration_max": [1.0, EPS]}, None),
+        ({"acceleration_max": [1.0, -EPS]}, "acceleration_max"),
+        ({"position_max": [1.0, float("nan")]}, "position_max"),
+    ],
+)
+def test_a_tasks_limits_at_the_edges_of_what_is_allowed(fields, refused):
+    params = {**TASK_PARAMS["discrete_2d"], **{f"task.{k}": v for k, v in fields.items()}}
+    if refused is None:
+        lim = Task.from_params(params).limits
+        for k, v in fields.items():
+            np.testing.assert_array_equal(getattr(lim, k), v)
+    else:
+        with pytest.raises(TaskError, match=f"task.{refused}"):
+            Task.from_params(params)
+
+
+# -- the limit cost terms --------------------------------------------------------------------------
+@pytest.mark.parametrize("margin", [0.0, 0.25])
+def test_box_hinge_at_inside_and_outside_either_side(margin):
+    lo, hi = np.array([-1.0]), np.array([2.0])
+    d = 1e-3
+    for edge, out_dir in ((lo[0] + margin, -1.0), (hi[0] - margin, +1.0)):
+        v = np.array([edge, edge - out_dir * d, edge + out_dir * d]).reshape(1, 3, 1)
+        got = box_hinge(v, lo, hi, margin)[0]
+        assert got[0] == 0.0 and got[1] == 0.0  # at and inside
+        assert got[2] == pytest.approx(d * d, rel=1e-9)  # δ beyond: δ²
+
+
+@pytest.mark.parametrize("margin", [0.0, 0.5])
+def test_magnitude_hinge_at_inside_and_outside_both_signs(margin):
+    bound, d = np.array([3.0]), 1e-3
+    edge = 3.0 - margin
+    v = np.array([edge, -edge, edge - d, -edge + d, edge + d, -edge - d]).reshape(1, 6, 1)
+    got = magnitude_hinge(v, bound, margin)[0]
+    np.testing.assert_array_equal(got[:4], 0.0)
+    np.testing.assert_allclose(got[4:], d * d, rtol=1e-9)
+
+
+def _terms_task(**weights) -> Task:
+    p = {k: v for k, v in TASK_PARAMS["discrete_2d"].items() if k not in ("task.via_point", "task.via_time")}
+    p["task.cost"] = "terms"
+    p.update({"task.cost_params.acceleration_weight": 0.0, "task.cost_params.control_weight": 0.0})
+    p.update({f"task.cost_params.{k}": v for k, v in weights.items()})
+    p.update(
+        {
+            "task.position_min": LO.tolist(),
+            "task.position_max": HI.tolist(),
+            "task.velocity_max": VMAX.tolist(),
+            "task.acceleration_max": AMAX.tolist(),
+        }
+    )
+    return Task.from_params(p)
+
+
+@pytest.mark.parametrize("which, bound, side, name", BOUNDS, ids=[b[3] for b in BOUNDS])
+def test_the_terms_costs_limit_terms_at_inside_and_outside_every_bound(which, bound, side, name):
+    w = 1e4
+    weight = ("position", "velocity", "acceleration")[which] + "_limit_weight"
+    task = _terms_task(**{weight: w})
+    theta = np.zeros((K, task.n_params))
+    d = 1e-3
+    for dof in (0, 1):
+        for offset, want in ((0.0, 0.0), (-d, 0.0), (+d, w * d * d)):
+            arrays = list(_inside())
+            arrays[which][0, 2, dof] = bound[dof] + side * offset
+            cost = task.cost(Rollouts(*arrays), theta)
+            assert cost[0, 2] == pytest.approx(want, rel=1e-6, abs=0.0), (name, dof, offset)
+            assert np.all(np.delete(cost[0], 2) == 0.0)
+
+
+def test_the_terms_costs_report_of_a_position_excursion_on_either_side():
+    task = _terms_task(position_limit_weight=1.0)
+    for dof in (0, 1):
+        for bound, side in ((LO, -1.0), (HI, +1.0)):
+            for offset, want in ((0.0, 0.0), (-1e-3, 0.0), (1e-3, 1e-3)):
+                q = _inside()[0][0]
+                q[3, dof] = bound[dof] + side * offset
+                got = task.constraint_report(q)["limit_violation"]
+                assert got == pytest.approx(want, abs=1e-12), (dof, bound[dof], offset)
+
+
+def test_the_amplitude_costs_limits_at_inside_and_outside_on_a_plain_step():
+    """Eq. (2) at a step that is neither phase 0 nor π: no penalty on or inside [q_min, q_max],
+    (q − q_lim)² beyond (times the penalty weight); both DOFs, both sides."""
+    dmp = RhythmicDmp(goal=[0.0, 2.0])
+    cost = AmplitudeCost(baseline=[0.0, 2.0], amplitude=[1.0, 0.4], phases=dmp.phase(dmp.times), penalty=1.0)
+    plain = sorted(set(range(dmp.n_steps)) - set(cost.max_steps) - set(cost.min_steps))[5]
+    d = 1e-3
+    for dof in (0, 1):
+        for limit, side in ((cost.q_min, -1.0), (cost.q_max, +1.0)):
+            for offset, want in ((0.0, 0.0), (-d, 0.0), (+d, d * d)):
+                q = np.tile([0.0, 2.0], (1, dmp.n_steps, 1))
+                q[0, plain, dof] = limit[dof] + side * offset
+                got = cost.penalties(q)[0, plain]
+                assert got == pytest.approx(want, rel=1e-6, abs=1e-18), (dof, limit[dof], offset)
+                assert cost.limit_violation(q)[0] == pytest.approx(max(offset, 0.0), abs=1e-12)
+
+
+# -- the robot session -------------------------------------------------------------------------------
+TIMES = 0.01 * np.arange(1, 11)
+
+
+def _settings(**kw) -> RobotSettings:
+    base = dict(joint_states_topic="js", joint_state_timeout=1.0, reset_timeout=5.0, exact_reset=False)
+    base.update(kw)
+    return RobotSettings(**base)
+
+
+def _plan():
+    return np.zeros((10, 2)), np.zeros((10, 2)), np.zeros((10, 2))
+
+
+@pytest.mark.parametrize("what", ["position", "velocity"])
+def test_the_start_is_reached_on_the_tolerance_not_beyond(what):
+    tol = 0.01
+    for offset, reached in ((0.0, True), (-1e-6, True), (+1e-6, False)):
+        s = RobotSession(np.zeros(2), TIMES, _settings(position_tolerance=tol, velocity_tolerance=tol))
+        s.start(*_plan(), now=0.0)  # a reset trajectory from where the robot is (no state yet: the start)
+        q, v = np.zeros(2), np.zeros(2)
+        (q if what == "position" else v)[1] = -(tol + offset)  # on the other side too: |·|
+        acts = s.on_joint_state(JointSample(10**7, q, v), now=0.1)
+        moved = [a for a in acts if isinstance(a, Send) and not a.reset]
+        assert bool(moved) == reached, (what, offset)
+
+
+def test_the_joint_state_timeout_fires_after_its_time_not_before():
+    s = RobotSession(np.zeros(2), TIMES, _settings(joint_state_timeout=1.0))
+    s.start(*_plan(), now=0.0)
+    s.on_joint_state(JointSample(10**7, np.ones(2), np.zeros(2)), now=2.0)  # not at the start
+    assert s.tick(2.0 + 1.0 - 1e-6) == [] and s.busy
+    (fault,) = s.tick(2.0 + 1.0 + 1e-6)
+    assert "no JointState on js" in fault.reason and not s.busy
+
+
+def test_the_reset_timeout_fires_after_its_time_not_before():
+    s = RobotSession(np.zeros(2), TIMES, _settings(reset_timeout=3.0, joint_state_timeout=100.0))
+    s.on_joint_state(JointSample(0, np.ones(2), np.zeros(2)), now=0.0)
+    (send,) = s.start(*_plan(), now=0.0)
+    deadline = 3.0 + float(send.times[-1])  # the reset's own duration, then the timeout
+    s.on_joint_state(JointSample(10**7, np.ones(2), np.zeros(2)), now=deadline - 1.0)
+    assert s.tick(deadline - 1e-6) == [] and s.busy
+    (fault,) = s.tick(deadline + 1e-6)
+    assert "did not reach the start" in fault.reason
+
+
+def test_the_movement_is_measured_once_a_state_lies_a_step_past_its_end_not_before():
+    s = RobotSession(np.zeros(2), TIMES, _settings(exact_reset=True))
+    s.start(*_plan(), now=0.0)
+    s.on_reset_reply(True, "stamp_ns=1000000000", now=0.0)
+    step = 10_000_000
+    end = 1_000_000_000 + int(round((TIMES[-1] + TIMES[0]) * 1e9))  # one step past the last step time
+    for stamp in range(1_000_000_000 + step, end, step):  # up to one step before that
+        assert s.on_joint_state(JointSample(stamp, np.zeros(2), np.zeros(2)), now=0.1) == []
+    assert s.busy
+    (m,) = s.on_joint_state(JointSample(end, np.zeros(2), np.zeros(2)), now=0.2)
+    assert isinstance(m, Measured) and m.rollouts.positions.shape == (1, 10, 2)
+
+
+def test_the_reset_trajectory_peak_speed_is_at_most_its_bound_and_reaches_it():
+    """1.875·|Δq|/T_r with T_r from the bound: the fastest joint reaches its bound (up to the sampling),
+    no joint exceeds it."""
+    vmax = np.array([0.5, 2.0])
+    times, pos, vel, acc = reset_trajectory([0.0, 0.0], [2.0, 0.1], vmax, min_duration=0.1, dt=0.001)
+    peak = np.abs(vel).max(axis=0)
+    assert np.all(peak <= vmax * (1 + 1e-12))
+    assert peak[0] == pytest.approx(vmax[0], rel=1e-5)
