@@ -247,6 +247,59 @@ def test_the_movement_is_measured_once_a_state_lies_a_step_past_its_end_not_befo
     assert isinstance(m, Measured) and m.rollouts.positions.shape == (1, 10, 2)
 
 
+def _reset_sends(q_from, start, limits: JointLimits, **settings):
+    s = RobotSession(
+        np.asarray(start, dtype=float),
+        TIMES,
+        _settings(**settings),
+        velocity_max=limits.velocity_max,
+        acceleration_max=limits.acceleration_max,
+    )
+    s.on_joint_state(JointSample(0, np.asarray(q_from, dtype=float), np.zeros(2)), now=0.0)
+    (send,) = s.start(*_plan(), now=0.0)
+    assert send.reset
+    return send
+
+
+@pytest.mark.parametrize(
+    "q_from",
+    [
+        [0.0, 0.0],  # already there
+        [LO[0], HI[1]],  # from a corner of the box
+        [HI[0], LO[1]],
+        [0.05, -0.05],  # a short move: the minimum duration decides
+        [0.3, 0.0],
+    ],
+)
+def test_the_reset_trajectory_sent_stays_inside_the_tasks_limits(q_from):
+    """The reset is sent to the robot too: from anywhere inside the box to a start inside it, every
+    point of it is within every one of the task's limits."""
+    lim = JointLimits.from_fields(
+        2, {"position_min": LO, "position_max": HI, "velocity_max": [0.4, 0.3], "acceleration_max": [1.0, 0.5]}
+    )
+    send = _reset_sends(q_from, [0.0, 0.0], lim, reset_velocity=0.5)
+    pos, vel, acc = send.positions[None], send.velocities[None], send.accelerations[None]
+    assert not lim.violations(pos, vel, acc)[0], (
+        f"reset beyond the limits: max |q̇| {np.abs(vel).max(axis=(0, 1))}, max |q̈| {np.abs(acc).max(axis=(0, 1))}"
+    )
+    np.testing.assert_array_equal(send.positions[-1], [0.0, 0.0])
+
+
+def test_the_reset_trajectory_peak_acceleration_is_at_most_its_bound_and_reaches_it():
+    """(10/√3)·|Δq|/T_r² with T_r from the acceleration bound (a short move, a low bound): the joint
+    that decides reaches its bound (up to the sampling), no joint exceeds it."""
+    amax = np.array([0.5, 4.0])
+    times, pos, vel, acc = reset_trajectory(
+        [0.0, 0.0], [0.2, 0.2], 10.0, acceleration_max=amax, min_duration=0.01, dt=0.0005
+    )
+    peak = np.abs(acc).max(axis=0)
+    assert np.all(peak <= amax * (1 + 1e-12))
+    assert peak[0] == pytest.approx(amax[0], rel=1e-4)
+    np.testing.assert_array_equal(pos[-1], [0.2, 0.2])
+    with pytest.raises(ValueError, match="acceleration_max must be > 0"):
+        reset_trajectory([0.0, 0.0], [0.2, 0.2], 1.0, acceleration_max=[1.0, 0.0])
+
+
 def test_the_reset_trajectory_peak_speed_is_at_most_its_bound_and_reaches_it():
     """1.875·|Δq|/T_r with T_r from the bound: the fastest joint reaches its bound (up to the sampling),
     no joint exceeds it."""

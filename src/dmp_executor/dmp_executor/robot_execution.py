@@ -89,14 +89,21 @@ class RobotSession:
     (waiting to be at the start and at rest), ``moving``."""
 
     def __init__(
-        self, start: np.ndarray, times: np.ndarray, settings: RobotSettings, velocity_max: np.ndarray | None = None
+        self,
+        start: np.ndarray,
+        times: np.ndarray,
+        settings: RobotSettings,
+        velocity_max: np.ndarray | None = None,
+        acceleration_max: np.ndarray | None = None,
     ) -> None:
+        """velocity_max, acceleration_max: the task's limits (None: none), which a reset trajectory keeps."""
         self.start_position = np.asarray(start, dtype=float)
         self.times = np.asarray(times, dtype=float)
         self.settings = settings
         self.velocity_max = (
             settings.reset_velocity if velocity_max is None else np.minimum(settings.reset_velocity, velocity_max)
         )
+        self.acceleration_max = acceleration_max
         self.phase = "idle"
         self.latest: JointSample | None = None
         self._latest_wall: float | None = None
@@ -126,7 +133,9 @@ class RobotSession:
             return [CallReset()]
         self.phase = "to_start"
         q = self.latest.positions if self.latest is not None else self.start_position
-        times, pos, vel, acc = reset_trajectory(q, self.start_position, self.velocity_max)
+        times, pos, vel, acc = reset_trajectory(
+            q, self.start_position, self.velocity_max, acceleration_max=self.acceleration_max
+        )
         self._deadline += float(times[-1])
         return [Send(0, times, pos, vel, acc, reset=True)]
 

@@ -77,6 +77,7 @@ class RobotExecutorNode(ExecutorNode):
             dmp.times,
             RobotSettings(joint_states_topic=self.states_name, exact_reset=bool(self.reset_name), **settings),
             velocity_max=None if limits is None else limits.velocity_max,
+            acceleration_max=None if limits is None else limits.acceleration_max,
         )
         self.joints = JointSelection(self.task.joint_names)
         self._read_state = c.JointStateReader()
