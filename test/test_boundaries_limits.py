@@ -203,9 +203,9 @@ def _plan():
 
 @pytest.mark.parametrize("what", ["position", "velocity"])
 def test_the_start_is_reached_on_the_tolerance_not_beyond(what):
-    tol = 0.01
+    tol = {"position": 0.01, "velocity": 0.02}[what]  # different, so that each is judged by its own
     for offset, reached in ((0.0, True), (-1e-6, True), (+1e-6, False)):
-        s = RobotSession(np.zeros(2), TIMES, _settings(position_tolerance=tol, velocity_tolerance=tol))
+        s = RobotSession(np.zeros(2), TIMES, _settings(position_tolerance=0.01, velocity_tolerance=0.02))
         s.start(*_plan(), now=0.0)  # a reset trajectory from where the robot is (no state yet: the start)
         q, v = np.zeros(2), np.zeros(2)
         (q if what == "position" else v)[1] = -(tol + offset)  # on the other side too: |·|
