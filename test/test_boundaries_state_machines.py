@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from pi2_learner.start_gate import WAIT_REPORT, StartGate
@@ -121,3 +122,49 @@ def test_a_rate_is_measured_only_over_a_positive_time():
     assert w.executors["a"].rate == pytest.approx(2.0)
     w.ready("a", iteration=0, now=4.0)  # nothing pending: the rate stays
     assert w.executors["a"].rate == pytest.approx(2.0)
+
+
+# -- every bounded node parameter ----------------------------------------------------------------------
+def _bounded_specs():
+    from dmp_executor.executor_params import EXECUTOR_PARAMS, ROBOT_EXECUTOR_PARAMS
+    from pi2_learner.node_params import COORDINATOR_PARAMS, LEARNER_PARAMS
+    from pi2_recording.recorder_params import RECORDER_PARAMS
+
+    seen = {}
+    for table in (LEARNER_PARAMS, COORDINATOR_PARAMS, EXECUTOR_PARAMS, ROBOT_EXECUTOR_PARAMS, RECORDER_PARAMS):
+        for spec in table.values():
+            if spec.type in ("integer", "double") and (spec.low is not None or spec.high is not None):
+                seen[spec.name] = spec
+    return sorted(seen.values(), key=lambda s: s.name)
+
+
+def _just(spec, x: float, direction: int):
+    """The nearest value of the parameter's type beyond x in ``direction`` (+1 above, −1 below)."""
+    if spec.type == "integer":
+        return int(x) + direction
+    return float(np.nextafter(float(x), direction * np.inf))
+
+
+@pytest.mark.parametrize("spec", _bounded_specs(), ids=lambda s: s.name)
+def test_every_bounded_parameter_at_inside_and_outside_its_bounds(spec):
+    """The range a ParamSpec states (``allowed()``, the text of the error) is the range it takes:
+    [low, high] inclusive, or (low, high] with low_open."""
+    from pi2_msgs_py.params import ParamError, check_value
+
+    cast = int if spec.type == "integer" else float
+    if spec.low is not None:
+        low = cast(spec.low)
+        if spec.low_open:
+            with pytest.raises(ParamError, match=f"'{spec.name}'"):
+                check_value(spec, low)
+        else:
+            assert check_value(spec, low) == low
+        assert check_value(spec, _just(spec, low, +1)) == _just(spec, low, +1)
+        with pytest.raises(ParamError, match=f"'{spec.name}'"):
+            check_value(spec, _just(spec, low, -1))
+    if spec.high is not None and abs(spec.high) < 1e300:
+        high = cast(spec.high)
+        assert check_value(spec, high) == high
+        assert check_value(spec, _just(spec, high, -1)) == _just(spec, high, -1)
+        with pytest.raises(ParamError, match=f"'{spec.name}'"):
+            check_value(spec, _just(spec, high, +1))
