@@ -15,6 +15,7 @@
 
 from __future__ import annotations
 
+import core_helpers as H
 import numpy as np
 import pytest
 from core_helpers import TASK_PARAMS
@@ -308,3 +309,28 @@ def test_the_reset_trajectory_peak_speed_is_at_most_its_bound_and_reaches_it():
     peak = np.abs(vel).max(axis=0)
     assert np.all(peak <= vmax * (1 + 1e-12))
     assert peak[0] == pytest.approx(vmax[0], rel=1e-5)
+
+
+@pytest.mark.parametrize("field", ["position_min", "position_max", "velocity_max", "acceleration_max"])
+def test_a_planned_rollout_on_a_bound_is_sent_just_beyond_it_is_not(field):
+    """The robot executor's check before it sends a rollout: the task's planned motion (its DMP's
+    positions, velocities, accelerations at the N steps) against the task's limits.  A bound at the
+    motion's own extreme lets it through; a bound a hair inside the extreme stops it."""
+    task = H.cached_task("discrete_2d")
+    theta = np.random.default_rng(4).normal(0.0, 30.0, (1, task.n_params))
+    planned, _ = task.evaluate(theta)
+    q, v, a = planned.positions[0], planned.velocities[0], planned.accelerations[0]
+    extreme = {
+        "position_min": q.min(axis=0),
+        "position_max": q.max(axis=0),
+        "velocity_max": np.abs(v).max(axis=0),
+        "acceleration_max": np.abs(a).max(axis=0),
+    }[field]
+    inward = 1.0 if field == "position_min" else -1.0  # which way a tighter bound moves
+    loose = {"position_min": q.min(axis=0) - 1.0, "position_max": q.max(axis=0) + 1.0}
+    for tighten, flagged in ((0.0, False), (1e-9, True)):
+        bound = extreme + inward * tighten * np.maximum(1.0, np.abs(extreme))
+        fields = {**{k: v.tolist() for k, v in loose.items()}, field: bound.tolist()}
+        limits = JointLimits.from_fields(len(task.joint_names), fields)  # what task.limits is, from these fields
+        got = limits.violations(planned.positions, planned.velocities, planned.accelerations)
+        assert got.tolist() == [flagged], (field, tighten)
