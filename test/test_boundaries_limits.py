@@ -334,3 +334,46 @@ def test_a_planned_rollout_on_a_bound_is_sent_just_beyond_it_is_not(field):
         limits = JointLimits.from_fields(len(task.joint_names), fields)  # what task.limits is, from these fields
         got = limits.violations(planned.positions, planned.velocities, planned.accelerations)
         assert got.tolist() == [flagged], (field, tighten)
+
+
+# -- the measured motion: coverage and exact hits at their tolerance ------------------------------------
+def _grid_samples(start_ns, n=10, dt_ns=10_000_000):
+    """Samples on the grid 0, t_1 … t_N, t_N + Δt of a motion q = t, q̇ = 1 (2 joints), each (M,)/(M, J)."""
+    stamps = start_ns + dt_ns * np.arange(n + 2)
+    t = (stamps - start_ns) / 1e9
+    q = np.stack([t, 2 * t], axis=1)
+    return stamps, q, np.tile([1.0, 2.0], (n + 2, 1))
+
+
+@pytest.mark.parametrize("end", ["first", "last"])
+def test_the_samples_must_cover_the_movement_to_within_exact_ns(end):
+    from dmp_executor.measured_motion import EXACT_NS, MeasurementError, resample
+
+    start = 5_000_000_000
+    for shift, ok in ((0, True), (EXACT_NS, True), (EXACT_NS + 1, False)):
+        stamps, q, v = _grid_samples(start)
+        if end == "first":
+            stamps[0] += shift  # the first sample later than the start
+        else:
+            stamps[-1] -= shift  # the last sample earlier than a step past the end
+        if ok:
+            assert resample(stamps, q, v, start, TIMES).positions.shape == (1, 10, 2)
+        else:
+            with pytest.raises(MeasurementError, match="joint_states cover"):
+                resample(stamps, q, v, start, TIMES)
+
+
+def test_a_sample_within_exact_ns_of_a_step_time_is_taken_as_it_is_one_beyond_is_interpolated():
+    from dmp_executor.measured_motion import EXACT_NS, resample
+
+    start = 5_000_000_000
+    for shift, exact in ((EXACT_NS, True), (-EXACT_NS, True), (EXACT_NS + 1, False)):
+        stamps, q, v = _grid_samples(start)
+        stamps[4] += shift  # the sample of step t_4 (index 3 of the N steps), off the grid
+        q[4] += 0.5  # and off the motion, fast there, so that interpolating would not give it
+        v[4] += 1000.0
+        out = resample(stamps, q, v, start, TIMES).positions[0, 3]
+        if exact:
+            np.testing.assert_array_equal(out, q[4])
+        else:
+            assert np.all(np.abs(out - q[4]) > 1e-4)  # ≈ 1001 ns · 1000
