@@ -31,7 +31,7 @@ from pi2_msgs_py import contract as c
 RUN, N = "edge", 4
 
 
-def rollouts(iteration: int, k: int) -> c.Rollouts:
+def rollouts(iteration: int, k: int) -> c.IterationSamples:
     return c.decode_rollouts(c.encode_rollouts(run=RUN, iteration=iteration, samples=np.zeros((k, 2))))
 
 

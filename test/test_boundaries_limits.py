@@ -347,7 +347,7 @@ def _grid_samples(start_ns, n=10, dt_ns=10_000_000):
 
 @pytest.mark.parametrize("end", ["first", "last"])
 def test_the_samples_must_cover_the_movement_to_within_exact_ns(end):
-    from dmp_executor.measured_motion import EXACT_NS, MeasurementError, resample
+    from dmp_executor.measured_motion import EXACT_NS, MeasurementError, measured_rollout
 
     start = 5_000_000_000
     for shift, ok in ((0, True), (EXACT_NS, True), (EXACT_NS + 1, False)):
@@ -357,14 +357,14 @@ def test_the_samples_must_cover_the_movement_to_within_exact_ns(end):
         else:
             stamps[-1] -= shift  # the last sample earlier than a step past the end
         if ok:
-            assert resample(stamps, q, v, start, TIMES).positions.shape == (1, 10, 2)
+            assert measured_rollout(stamps, q, v, start, TIMES).positions.shape == (1, 10, 2)
         else:
             with pytest.raises(MeasurementError, match="joint_states cover"):
-                resample(stamps, q, v, start, TIMES)
+                measured_rollout(stamps, q, v, start, TIMES)
 
 
 def test_a_sample_within_exact_ns_of_a_step_time_is_taken_as_it_is_one_beyond_is_interpolated():
-    from dmp_executor.measured_motion import EXACT_NS, resample
+    from dmp_executor.measured_motion import EXACT_NS, measured_rollout
 
     start = 5_000_000_000
     for shift, exact in ((EXACT_NS, True), (-EXACT_NS, True), (EXACT_NS + 1, False)):
@@ -372,7 +372,7 @@ def test_a_sample_within_exact_ns_of_a_step_time_is_taken_as_it_is_one_beyond_is
         stamps[4] += shift  # the sample of step t_4 (index 3 of the N steps), off the grid
         q[4] += 0.5  # and off the motion, fast there, so that interpolating would not give it
         v[4] += 1000.0
-        out = resample(stamps, q, v, start, TIMES).positions[0, 3]
+        out = measured_rollout(stamps, q, v, start, TIMES).positions[0, 3]
         if exact:
             np.testing.assert_array_equal(out, q[4])
         else:
