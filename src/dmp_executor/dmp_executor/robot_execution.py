@@ -17,7 +17,7 @@ Per rollout: reset → at the start and at rest → move → measured.
 * move: the rollout's trajectory is sent with header.stamp = that joint state's stamp +
   ``start_delay`` (the robot's clock, so the start is known exactly and lies on a simulated arm's
   step grid), and every joint state is kept until one lies a step past the movement's end;
-* measured: :func:`.measured_motion.resample` gives the motion on the task's step times.
+* measured: :func:`.measured_motion.measured_rollout` gives the motion on the task's step times.
 
 With ``action`` (the controller's FollowJointTrajectory action) every :class:`Send` is a goal, numbered
 by ``goal``; the node reports its end with :meth:`RobotSession.on_goal_result`.  A rejected or aborted
@@ -39,7 +39,8 @@ from enum import Enum
 
 import numpy as np
 
-from .measured_motion import MeasurementError, resample
+from .cost_terms import PAPER_WEIGHTS
+from .measured_motion import MeasurementError, measured_rollout
 from .reset_trajectory import reset_trajectory
 from .transformation_system import Rollouts
 
@@ -167,14 +168,21 @@ class RobotSession:
     """
 
     def __init__(
-        self, start: np.ndarray, times: np.ndarray, settings: RobotSettings, velocity_max: np.ndarray | None = None
+        self,
+        start: np.ndarray,
+        times: np.ndarray,
+        settings: RobotSettings,
+        velocity_max: np.ndarray | None = None,
+        acceleration_max: np.ndarray | None = None,
     ) -> None:
+        """velocity_max, acceleration_max: the task's limits (None: none), which a reset trajectory keeps."""
         self.start_position = np.asarray(start, dtype=float)
         self.times = np.asarray(times, dtype=float)
         self.settings = settings
         self.velocity_max = (
             settings.reset_velocity if velocity_max is None else np.minimum(settings.reset_velocity, velocity_max)
         )
+        self.acceleration_max = acceleration_max
         self.phase = Phase.IDLE
         self.latest: JointSample | None = None  # the robot's latest joint state
         self._latest_wall: float | None = None
@@ -222,7 +230,9 @@ class RobotSession:
             return [CallReset()]
         self.phase = Phase.TO_START
         q = self.latest.positions if self.latest is not None else self.start_position
-        times, pos, vel, acc = reset_trajectory(q, self.start_position, self.velocity_max)
+        times, pos, vel, acc = reset_trajectory(
+            q, self.start_position, self.velocity_max, acceleration_max=self.acceleration_max
+        )
         self._deadline += float(times[-1])
         return [self._send(0, times, pos, vel, acc, reset=True)]
 
@@ -287,7 +297,7 @@ class RobotSession:
             stamps = np.array([x.stamp_ns for x in samples], dtype=np.int64)
             q = np.array([x.positions for x in samples])
             v = None if samples[0].velocities is None else np.array([x.velocities for x in samples])
-            measured = resample(stamps, q, v, self._start_ns, self.times)
+            measured = measured_rollout(stamps, q, v, self._start_ns, self.times)
         except MeasurementError as exc:
             return self._fault(f"movement not measured: {exc}")
         if self.settings.action and not self._goal_succeeded:
@@ -365,6 +375,7 @@ class RobotExecution:
             task.dmp.times,
             settings,
             velocity_max=None if limits is None else limits.velocity_max,
+            acceleration_max=None if limits is None else limits.acceleration_max,
         )
         self.settings = settings
         self.wanted = wanted
@@ -406,7 +417,9 @@ class RobotExecution:
                         f"({self.limit_violations} so far)",
                     )
                 )
-                out.append(Costed(key, planned, planned_cost + self.task.params.get("penalty", 1e10), None))
+                out.append(
+                    Costed(key, planned, planned_cost + self.task.params.get("penalty", PAPER_WEIGHTS.penalty), None)
+                )
                 continue
             self._active = (key, theta, planned, 1)
             out += self._session(self.session.start(*self._plan(planned), now), now)

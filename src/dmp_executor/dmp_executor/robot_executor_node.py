@@ -74,7 +74,7 @@ class RolloutKey:
 
     __slots__ = ("msg", "k")
 
-    def __init__(self, msg: c.Rollouts, k: int) -> None:
+    def __init__(self, msg: c.IterationSamples, k: int) -> None:
         self.msg, self.k = msg, k
 
     def __str__(self) -> str:
@@ -177,7 +177,7 @@ class RobotExecutorNode(ExecutorNode):
         cur = self._current
         return cur is not None and (cur.run, cur.iteration) == (key.msg.run, key.msg.iteration)
 
-    def _execute(self, msg: c.Rollouts, indices: list[int]) -> None:
+    def _execute(self, msg: c.IterationSamples, indices: list[int]) -> None:
         self._in_execute = True  # _tick says ready itself if the share is done at once (all beyond limits)
         try:
             rollouts = [(RolloutKey(msg, k), msg.samples[k : k + 1]) for k in indices]

@@ -139,19 +139,20 @@ class SweepJob:
 def learner_options(task: str, variant: str, lambda_init: float, floor_scaling: str) -> tuple[dict, int]:
     """The learner options of ``variant`` on ``task`` at ``lambda_init`` (the task file's, with its
     absolute eigenvalue floor scaled as ``floor_scaling`` says), and K."""
-    from dmp_executor.task import learner_params
     from pi2_learner.learner import resolve_floor
+    from pi2_learner.variants import LEARNER_OPTIONS, learner_settings, options_of
 
-    params = dict(learner_params(task_file(task)))
+    takes = options_of(variant)
+    params = dict(learner_settings(task_file(task)))
     file_lambda = float(params.pop("lambda_init", FALLBACK_LAMBDA_INIT))
-    k = int(params.pop("n_rollouts", 100))
+    k = int(params.pop("n_rollouts", LEARNER_OPTIONS["n_rollouts"].default))
     floor = params.pop("eigenvalue_floor", None)
     relative = params.pop("eigenvalue_floor_relative", None)
     decay = params.pop("decay", None)
     opts = dict(params)  # h (every variant takes it)
-    if variant == "pibb" and decay is not None:
+    if "decay" in takes and decay is not None:
         opts["decay"] = decay
-    if variant in CMA_VARIANTS:
+    if "eigenvalue_floor" in takes:
         if floor_scaling == "proportional":
             if floor is not None:
                 opts["eigenvalue_floor"] = float(floor) * lambda_init / file_lambda
@@ -457,7 +458,7 @@ def plot(data: dict, path: Path) -> Path:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from pi2_learner.analysis import VARIANT_STYLES
+    from pi2_learner.analysis import VARIANT_STYLES, variant_label
 
     lambdas, seeds, tasks, variants = _axes(data)
     updates = max(int(r["updates"]) for r in data["runs"])
@@ -467,7 +468,7 @@ def plot(data: dict, path: Path) -> Path:
     n = len(variants)
     for j, t in enumerate(tasks):
         for i, v in enumerate(variants):
-            st = {k: VARIANT_STYLES.get(v, {}).get(k) for k in ("color", "linestyle", "label")}
+            st = {k: VARIANT_STYLES.get(v, {}).get(k) for k in ("color", "linestyle")} | {"label": variant_label(v)}
             shift = 10 ** (0.06 * (i - (n - 1) / 2))  # side by side, not on top of each other
             xs, w_med, w_lo, w_hi, never, f_med, f_lo, f_hi = [], [], [], [], [], [], [], []
             for lam in lambdas:
