@@ -17,6 +17,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: small matric
 
 import argparse
 import sys
+import time
 from dataclasses import asdict
 from pathlib import Path
 
@@ -26,7 +27,7 @@ from dmp_executor.task import TaskError, load_task
 from pi2_learner.experiment import learner_for_task, run_experiment, write_results
 from pi2_learner.paths import PathError, check_output_path, make_missing_directory
 from pi2_learner.summary import summary_table
-from pi2_learner.variants import DEFAULT_LAMBDA_INIT, DEFAULT_VARIANT, VARIANTS, task_file_options
+from pi2_learner.variants import DEFAULT_LAMBDA_INIT, DEFAULT_VARIANT, VARIANTS, task_file_options, unknown_variant
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -62,17 +63,18 @@ def main(argv: list[str] | None = None) -> int:
         "--out",
         type=Path,
         default=None,
-        help="the result JSON, in an existing directory (default: runs/experiment.json)",
+        help="the result JSON, in an existing directory (default: runs/experiment_<time>_<pid>.json)",
     )
+    ap.add_argument("--overwrite", action="store_true", help="replace --out if it exists (default: refuse)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     args = ap.parse_args(argv)
     variants = list(VARIANTS) if args.variant == ["all"] else args.variant
     for v in variants:
         if v not in VARIANTS:
-            ap.error(f"--variant must be one of {', '.join(VARIANTS)} or 'all'; got {v!r}")
-    out = args.out or ROOT / "runs" / "experiment.json"
+            ap.error(unknown_variant(v, "--variant", extra=("all",)))
+    out = args.out or ROOT / "runs" / f"experiment_{time.strftime('%Y%m%d_%H%M%S')}_{os.getpid()}.json"
     try:  # everything checked before anything is computed
-        new_dir = check_output_path(out, "--out", one_new_directory=True)
+        new_dir = check_output_path(out, "--out", exists_ok=args.overwrite, one_new_directory=True)
         jobs = []
         for path in _task_files(args.task):
             task = load_task(path)
@@ -86,11 +88,19 @@ def main(argv: list[str] | None = None) -> int:
             run_experiment(task, v, seed=seed, updates=args.updates, progress=None if args.quiet else print, **options)
             for task, v, seed, options in jobs
         ]
-    except (TaskError, PathError, ValueError) as exc:
+    except PathError as exc:
+        hint = " (--overwrite replaces it)" if "exists already" in str(exc) else ""
+        print(f"error: {exc}{hint}", file=sys.stderr)
+        return 2
+    except (TaskError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     make_missing_directory(new_dir, "--out")
-    write_results(results, out)
+    try:
+        write_results(results, out, overwrite=args.overwrite)
+    except FileExistsError:  # made by someone else while this ran: never overwritten unasked
+        print(f"error: --out: {str(out)!r} was created while this ran; not overwritten (--overwrite)", file=sys.stderr)
+        return 1
     print("\n" + summary_table([asdict(r) for r in results]))
     print(f"\nwrote {out}")
     return 0

@@ -45,7 +45,7 @@ from pi2_learner.learning_run import CheckpointError, read_checkpoint, resume_po
 from pi2_learner.paths import PathError, check_output_path, make_missing_directory
 from pi2_learner.preflight import check_nodes
 from pi2_learner.summary import summary_table
-from pi2_learner.variants import DEFAULT_VARIANT, VARIANTS
+from pi2_learner.variants import DEFAULT_VARIANT, VARIANTS, unknown_variant
 from pi2_msgs_py.params import ParamError, parse_assignment
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -77,6 +77,10 @@ def build_nodes(args, task_file: Path, result_file: Path) -> list[NodeSpec]:
                     f"record_intermediate:={str(args.record_intermediate).lower()}",
                     "-p",
                     f"wait_for_executed:={str(args.robot != 'none' and args.robots > 0).lower()}",
+                    "-p",
+                    f"overwrite:={str(args.overwrite).lower()}",
+                    "-p",
+                    "stop_when_done:=false",  # stopped last, after every node's last message
                 ],
                 stop_last=True,
             )
@@ -120,6 +124,8 @@ def build_nodes(args, task_file: Path, result_file: Path) -> list[NodeSpec]:
         f"result_file:={result_file}",
         "-p",
         f"progress_every:={args.progress_every}",
+        "-p",
+        f"overwrite:={str(args.overwrite).lower()}",
     ]
     if args.lambda_init is not None:
         learner += ["-p", f"lambda_init:={float(args.lambda_init)!r}"]
@@ -192,7 +198,8 @@ def robot_nodes(args, common: list[str], on_costs: int) -> list[NodeSpec]:
         if args.robot == "sim" and args.real_time_factor > 0:  # the arm's clock runs on: start a little ahead
             ex += ["-p", "start_delay:=0.1"]  # so that the trajectory arrives before its stamp
         for key, value in topics.items():
-            ex += ["-p", f"{key}:={value.replace('{i}', str(i))}"]
+            if value:  # an empty value is the node's default (no reset service); "-p name:=" is no rule
+                ex += ["-p", f"{key}:={value.replace('{i}', str(i))}"]
         # not essential: the coordinator hands a dead robot's rollouts to another (retry_timeout)
         nodes.append(NodeSpec(name, "dmp_executor", "robot_executor", ex + _for(i, args.robot_param), essential=False))
     return nodes
@@ -239,8 +246,10 @@ def _parser() -> argparse.ArgumentParser:
         type=int,
         default=0,
         metavar="N",
-        help="nodes of your own that must see the run from its first message (monitors): "
-        "the run starts once they subscribe to rollouts and rollout_costs",
+        help="nodes of your own that must see the run from its first message (watchers): the run "
+        "starts once they subscribe to rollouts, rollout_costs, iteration_costs, progress, run_status, "
+        "learned_trajectory and learned_cost, and fails if they are not there after the learner's "
+        "watcher_timeout (60 s)",
     )
     ap.add_argument(
         "--record",
@@ -248,10 +257,16 @@ def _parser() -> argparse.ArgumentParser:
         default=None,
         metavar="FILE.mcap",
         help="record the run to this MCAP file, in an existing directory (default: "
-        "runs/<task>_<variant>_s<seed>_<time>.mcap, or under $PI2_RUNS_DIR); the result "
+        "runs/<task>_<variant>_s<seed>_<time>_<run id>.mcap, or under $PI2_RUNS_DIR); the result "
         "JSON goes beside it (FILE.json) unless --result says otherwise",
     )
     ap.add_argument("--no-record", action="store_true", help="do not record the run")
+    ap.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the recording, the result and a checkpoint (not resumed) if they exist "
+        "(default: an existing file is refused before anything starts)",
+    )
     ap.add_argument(
         "--record-trajectories",
         action="store_true",
@@ -366,26 +381,28 @@ def _check_before_start(ap, args, task, task_file: Path):
         saved = read_checkpoint(args.checkpoint)
         args.run_id = saved["run_id"]
     new_dirs = []  # at most one missing level each (runs/ of a fresh checkout), made once all is checked
+
+    def check(path, what):  # an existing file is refused unless --overwrite
+        try:
+            return check_output_path(path, what, exists_ok=args.overwrite, one_new_directory=True)
+        except PathError as exc:
+            raise PathError(f"{exc} (--overwrite replaces it)" if "exists already" in str(exc) else str(exc)) from None
+
     if args.checkpoint and not args.resume:
-        new_dirs.append(("--checkpoint", check_output_path(args.checkpoint, "--checkpoint", one_new_directory=True)))
+        new_dirs.append(("--checkpoint", check(args.checkpoint, "--checkpoint")))
     if args.no_record:
         args.record = None
-    elif args.record is None:
+    elif args.record is None:  # unique per run: two runs started in one second differ by their run id
         stamp = time.strftime("%Y%m%d_%H%M%S")
-        args.record = RUNS_DIR / f"{task.name}_{args.variant}_s{args.seed}_{stamp}.mcap"
-        new_dirs.append(
-            (
-                "the recording",
-                check_output_path(
-                    args.record, "the default recording (runs/ or $PI2_RUNS_DIR)", one_new_directory=True
-                ),
-            )
-        )
+        args.record = RUNS_DIR / f"{task.name}_{args.variant}_s{args.seed}_{stamp}_{args.run_id}.mcap"
+        new_dirs.append(("the recording", check(args.record, "the default recording (runs/ or $PI2_RUNS_DIR)")))
     else:
-        new_dirs.append(("--record", check_output_path(args.record, "--record", one_new_directory=True)))
-    new_dirs.append(("--result", check_output_path(args.result, "--result", one_new_directory=True)))
+        new_dirs.append(("--record", check(args.record, "--record")))
+    new_dirs.append(("--result", check(args.result, "--result")))
     # the result beside the recording, else a temporary directory removed at the end
     result_file = args.result or (args.record.with_suffix(".json") if args.record else None)
+    if result_file is not None and not args.result:
+        check(result_file, "the result beside the recording")
     nodes = build_nodes(args, task_file, result_file or Path("result.json"))
     check_nodes(nodes, {"learner": [parse_assignment(p)[0] for p in args.param]})
     return saved, new_dirs, result_file
@@ -395,7 +412,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = _parser()
     args = ap.parse_args(argv)
     if args.variant not in VARIANTS:
-        ap.error(f"--variant must be one of {', '.join(VARIANTS)}; got {args.variant!r}")
+        ap.error(unknown_variant(args.variant, "--variant"))
     if args.robot != "none":
         if args.robots < 1:
             ap.error(f"--robots must be >= 1; got {args.robots}")

@@ -211,7 +211,8 @@ def validated_params(spec: str, cls: type, given: Mapping[str, Any]) -> dict[str
 
 
 def build_cost(spec: str, cls: type, context: CostContext, params: Mapping[str, Any]):
-    """Construct the cost once; CostError naming the cost when its constructor refuses."""
+    """Construct the cost once; CostError naming the cost when its constructor raises anything (a
+    refusal of its parameters, or a bug: RuntimeError, ZeroDivisionError, ...)."""
     make = getattr(cls, "from_task", None) or cls
     try:
         return make(context, **params)
@@ -219,6 +220,8 @@ def build_cost(spec: str, cls: type, context: CostContext, params: Mapping[str, 
         raise
     except (ValueError, TypeError, KeyError, IndexError) as exc:
         raise CostError(f"cost {spec!r} refused its parameters: {exc}") from None
+    except Exception as exc:  # noqa: BLE001 - whatever a plug-in raises is the plug-in's error, named
+        raise CostError(f"cost {spec!r} could not be built: {type(exc).__name__}: {exc}") from None
 
 
 def check_cost(spec: str, cost, dmp: TransformationSystem) -> None:

@@ -1,7 +1,7 @@
 """A demonstration: joint positions over time (and their derivatives when recorded), read from
 what users have, checked, and resampled onto a DMP's sample times.
 
-Sources: a CSV file (a header row; a time column ``time`` or ``t`` in seconds, then one column per
+Sources: a CSV file (a header row; a time column ``time`` in seconds first, then one column per
 joint), or a topic of an MCAP / rosbag2 file (a rosbag2 directory: its ``.mcap`` file) holding
 ``sensor_msgs/msg/JointState`` (every message one sample, joints selected by name in any order,
 extra joints ignored; the time is ``header.stamp``, or the log time where the stamp is zero) or
@@ -10,10 +10,13 @@ extra joints ignored; the time is ``header.stamp``, or the log time where the st
 accelerations are used when every point has them).
 
 Resampling and derivatives (:func:`resample`): at each target time a cubic polynomial is fitted
-by least squares to the ``window`` (7) nearest samples (local polynomial regression, a
-Savitzky-Golay filter for irregular times); its value, first and second derivative there are the
+by least squares to the ``window`` (7) nearest samples -- the 7 consecutive samples whose
+farthest one is nearest, the earliest such window on a tie, times equal within
+:data:`TIME_TOLERANCE` counted equal (:func:`nearest_windows`), so that the same samples read from
+an MCAP and a CSV file give the same fit -- (local polynomial regression, a Savitzky-Golay filter
+for irregular times); its value, first and second derivative there are the
 position, velocity and acceleration.  Recorded velocities and accelerations are used instead
-where the target times are sample times (within 1e-9 s), else resampled the same way.
+where the target times are sample times (within :data:`TIME_TOLERANCE`), else resampled the same way.
 """
 
 from __future__ import annotations
@@ -112,22 +115,38 @@ class Demonstration:
 
 
 def read_csv(path: str | Path, joints: Sequence[str] | None = None) -> Demonstration:
-    """A CSV: header ``time,<joint>,<joint>…`` (the time column may be called ``t``), one row per sample."""
+    """A CSV: header ``time,<joint>,<joint>…``, one row per sample (lines starting with ``#``:
+    comments).  A missing value, a text that is not a number, a row of the wrong length or another
+    header is a DemoError naming the line and the column."""
     path = Path(path)
     try:
         rows = list(csv.reader(path.read_text().splitlines()))
     except FileNotFoundError:
         raise DemoError(f"demonstration file {str(path)!r} does not exist") from None
-    rows = [r for r in rows if r and not r[0].lstrip().startswith("#")]
-    if not rows:
+    lines = [(n, r) for n, r in enumerate(rows, start=1) if r and not r[0].lstrip().startswith("#")]
+    if not lines:
         raise DemoError(f"demonstration {str(path)!r} is empty")
-    header = [h.strip() for h in rows[0]]
-    if header[0].lower() not in ("time", "t") or len(header) < 2:
-        raise DemoError(f"demonstration {str(path)!r}: the header must be 'time,<joint>,…', got {','.join(header)}")
-    try:
-        data = np.array([[float(x) for x in r] for r in rows[1:]], dtype=float).reshape(-1, len(header))
-    except ValueError as exc:
-        raise DemoError(f"demonstration {str(path)!r}: every row must have {len(header)} numbers ({exc})") from None
+    header = [h.strip() for h in lines[0][1]]
+    if header[0] != "time" or len(header) < 2 or not all(header[1:]):
+        raise DemoError(
+            f"demonstration {str(path)!r} line {lines[0][0]}: the header must be 'time,<joint>,…' "
+            f"(the time column first, in seconds), got {','.join(header)!r}"
+        )
+    data = np.empty((len(lines) - 1, len(header)))
+    for row, (line, fields) in enumerate(lines[1:]):
+        if len(fields) != len(header):
+            raise DemoError(
+                f"demonstration {str(path)!r} line {line}: {len(fields)} values, the header has {len(header)}"
+            )
+        for col, text in enumerate(fields):
+            try:
+                data[row, col] = float(text)
+            except ValueError:
+                what = "a missing value" if not text.strip() else f"{text.strip()!r} is not a number"
+                raise DemoError(
+                    f"demonstration {str(path)!r} line {line} (sample {row}), column {col + 1} "
+                    f"({header[col]!r}): {what}"
+                ) from None
     demo = Demonstration(data[:, 0], data[:, 1:], tuple(header[1:]), source=f"csv:{path}")
     return demo.select(joints)
 
@@ -244,13 +263,38 @@ def read_demonstration(
     return read_bag(p, topic, joints, message=message)
 
 
+TIME_TOLERANCE = 1e-9
+"""Seconds within which two times count as equal: the stamps of one sample read from an MCAP file
+and from a CSV file differ by rounding (~1e-14 s); no choice below depends on that."""
+
+
+def _nearest(t: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """Index of the sample nearest each target time (a tie within TIME_TOLERANCE: the earlier one)."""
+    j = np.clip(np.searchsorted(t, at), 1, t.size - 1)
+    later = (t[j] - at) < (at - t[j - 1]) - TIME_TOLERANCE
+    return np.where(later, j, j - 1)
+
+
+def nearest_windows(t: np.ndarray, at: np.ndarray, window: int) -> np.ndarray:
+    """First index of the ``window`` consecutive samples nearest each target time: the window whose
+    farthest sample is nearest (for each s, argmin over i of max(s − t_i, t_{i+w−1} − s)); of
+    windows equally near within TIME_TOLERANCE, the earliest.  Stamps that differ by rounding give
+    the same windows."""
+    w = min(window, t.size)
+    j = np.searchsorted(t, at)
+    cand = np.clip(j[:, None] + np.arange(-w, 1)[None, :], 0, t.size - w)  # every window holding j-1 or j
+    reach = np.maximum(at[:, None] - t[cand], t[cand + w - 1] - at[:, None])
+    best = reach.min(axis=1, keepdims=True)
+    first = np.argmax(reach <= best + TIME_TOLERANCE, axis=1)  # candidates increase: the earliest
+    return cand[np.arange(at.size), first]
+
+
 def _local_poly(t: np.ndarray, y: np.ndarray, at: np.ndarray, window: int, derivatives: int):
     """Value (and up to 2 derivatives) at ``at`` of a least-squares cubic through the ``window``
-    samples nearest each target time; y (M, J) → list of (len(at), J)."""
+    samples nearest each target time (:func:`nearest_windows`); y (M, J) → list of (len(at), J)."""
     w = min(window, t.size)
     out = [np.empty((at.size, y.shape[1])) for _ in range(derivatives + 1)]
-    for n, s in enumerate(at):
-        i = int(np.clip(np.searchsorted(t, s) - w // 2, 0, t.size - w))
+    for n, (s, i) in enumerate(zip(at, nearest_windows(t, at, w))):
         tt = t[i : i + w] - s
         scale = max(float(np.max(np.abs(tt))), 1e-12)
         A = np.vander(tt / scale, 4, increasing=True)
@@ -275,8 +319,8 @@ def resample(demo: Demonstration, at: np.ndarray, *, window: int = 7) -> tuple[n
             f"[{at.min():g}, {at.max():g}] s it is needed at"
         )
     q, v, a = _local_poly(t, demo.positions, at, window, 2)
-    exact = np.abs(t[np.clip(np.searchsorted(t, at), 0, t.size - 1)] - at) <= 1e-9
-    nearest = np.clip(np.searchsorted(t, at), 0, t.size - 1)
+    nearest = _nearest(t, at)
+    exact = np.abs(t[nearest] - at) <= TIME_TOLERANCE
     for rec, derived, _d in ((demo.velocities, v, 1), (demo.accelerations, a, 2)):
         if rec is None:
             continue

@@ -59,6 +59,7 @@ class ExecutorNode(Node):
         self._trajs = publisher(self, t.ROLLOUT_TRAJECTORIES)
         self._noiseless = publisher(self, t.NOISELESS_TRAJECTORY)
         self._ready = publisher(self, t.EXECUTOR_READY)
+        self.cost_failures = 0  # calls of the cost that raised
         self._current: c.Rollouts | None = None
         self._sent: set[int] = set()  # rollouts of the current iteration whose trajectories went out
         self._queue: list[int] = []  # rollouts of the current iteration given to this executor, not yet done
@@ -99,6 +100,8 @@ class ExecutorNode(Node):
         if req.executor != self.executor_id:
             return  # another executor's share
         cur = self._current
+        if self.run_id and req.run != self.run_id:
+            return self.drops.drop(t.ROLLOUT_REQUESTS.name, "unknown run", req.run)
         if cur is None or (req.run, req.iteration) != (cur.run, cur.iteration):
             return self.drops.drop(t.ROLLOUT_REQUESTS.name, "unknown iteration", f"{req.run}/{req.iteration}")
         wanted = [k for k in req.rollouts if k < cur.n_rollouts]
@@ -157,10 +160,29 @@ class ExecutorNode(Node):
         retry of its own rollouts only needs the costs again; another's share needs everything)."""
         samples = msg.samples[indices]
         with np.errstate(over="ignore", invalid="ignore"):
-            rollouts, costs = self.task.evaluate(samples)
+            out = self._costing(lambda: self.task.evaluate(samples), msg, indices)
+        if out is None:
+            return
+        rollouts, costs = out
         if not np.all(np.isfinite(costs)):  # θ so large that a cost overflows: never part of an update
             return self.drops.drop(t.ROLLOUTS.name, "non-finite costs", f"{msg.run}/{msg.iteration}")
         self._publish_results(msg, indices, rollouts, costs)
+
+    def _costing(self, compute, msg: c.Rollouts, indices: list[int]):
+        """``compute()``, or None after one log line naming the cost when it raises: those rollouts
+        get no cost (the coordinator hands them out again after retry_timeout, and fails the run
+        when no cost came for stall_timeout); the executor goes on with its next share."""
+        try:
+            return compute()
+        except Exception as exc:  # noqa: BLE001 - a plug-in's bug must not kill the executor
+            self.cost_failures += 1
+            self.get_logger().error(
+                f"cost {self.task.cost_name!r} raised {type(exc).__name__}: {exc} while costing rollout(s) "
+                f"{_ranges(indices)} of {msg.run}/{msg.iteration}; no cost for them "
+                f"({self.cost_failures} failure(s) so far)",
+                throttle_duration_sec=2.0,
+            )
+            return None
 
     def _publish_results(self, msg: c.Rollouts, indices: list[int], rollouts, costs: np.ndarray) -> None:
         """The planned trajectories of ``indices`` (rows of ``rollouts``), then their costs."""
@@ -193,6 +215,20 @@ class ExecutorNode(Node):
             self._costs.publish(
                 c.encode_costs(run=msg.run, iteration=msg.iteration, first=int(idx[part[0]]), costs=costs[part])
             )
+
+
+def _ranges(indices: list[int]) -> str:
+    """[0, 1, 2, 5] -> '0-2, 5'."""
+    out, idx = [], sorted(indices)
+    start = prev = idx[0] if idx else 0
+    for k in idx[1:] + [None]:
+        if k is not None and k == prev + 1:
+            prev = k
+            continue
+        out.append(f"{start}-{prev}" if prev > start else str(start))
+        if k is not None:
+            start = prev = k
+    return ", ".join(out)
 
 
 def main(args=None) -> int:

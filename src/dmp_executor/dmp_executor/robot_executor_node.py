@@ -134,7 +134,10 @@ class RobotExecutorNode(ExecutorNode):
                 continue  # the iteration closed without us
             theta = msg.samples[k : k + 1]
             with np.errstate(over="ignore", invalid="ignore"):
-                planned, planned_cost = self.task.evaluate(theta)
+                out = self._costing(lambda theta=theta: self.task.evaluate(theta), msg, [k])
+            if out is None:
+                continue
+            planned, planned_cost = out
             if not np.all(np.isfinite(planned_cost)):
                 self.drops.drop(t.ROLLOUTS.name, "non-finite costs", f"{msg.run}/{msg.iteration}/{k}")
                 continue
@@ -199,9 +202,14 @@ class RobotExecutorNode(ExecutorNode):
         self._active = None
         theta = msg.samples[k : k + 1]
         with np.errstate(over="ignore", invalid="ignore"):
-            cost = self.task.cost(measured, theta)
+            cost = self._costing(lambda: self.task.cost(measured, theta), msg, [k])
         cur = self._current
-        if cur is not None and (cur.run, cur.iteration) == (msg.run, msg.iteration) and np.all(np.isfinite(cost)):
+        if (
+            cost is not None
+            and cur is not None
+            and (cur.run, cur.iteration) == (msg.run, msg.iteration)
+            and np.all(np.isfinite(cost))
+        ):
             self.executed += 1
             self._executed.publish(
                 c.encode_trajectory(

@@ -18,7 +18,12 @@ clock, passed in.  The coordinator node decodes each message, hands it to
   closes and its costs go to the learner, once;
 * rollouts still missing ``retry_timeout`` s after the last progress go to the next free executor;
 * learned trajectories go out in iteration order (:class:`LearnedSequencer`); one that is late by
-  more than :data:`LEARNED_WAIT` s is given up.
+  more than :data:`LEARNED_WAIT` s is given up;
+* a run that can no longer finish is failed, once (:class:`FailRun`, the node publishes it as the
+  run's ``run_status`` "failed" and the learner ends with exit 1): an open iteration with no
+  executor connected for ``executor_timeout`` s, or with no new cost for ``stall_timeout`` s
+  (executors there, but none gives a cost: a cost that raises on these rollouts, a robot that no
+  longer answers).  0 turns either off.
 """
 
 from __future__ import annotations
@@ -40,6 +45,7 @@ __all__ = [
     "RequestRollouts",
     "PublishLearned",
     "RetryNotice",
+    "FailRun",
     "Action",
     "Iteration",
     "EarlyMessages",
@@ -100,7 +106,16 @@ class RetryNotice:
     free: tuple[str, ...]
 
 
-Action = Drop | SendIterationCosts | RequestRollouts | PublishLearned | RetryNotice
+@dataclass(frozen=True)
+class FailRun:
+    """The run can no longer finish: fail it, saying ``reason`` (one line)."""
+
+    run: str
+    iteration: int
+    reason: str
+
+
+Action = Drop | SendIterationCosts | RequestRollouts | PublishLearned | RetryNotice | FailRun
 
 
 class Iteration:
@@ -115,6 +130,7 @@ class Iteration:
         self.trajectory: bytes | None = None  # the noiseless rollout's, re-published as learned
         self.learned_sent = False
         self.last_progress = now
+        self.last_cost = now  # when the last new cost came (or it opened): retries do not count
         self.unassigned: list[int] = list(range(n_rollouts))  # not given to any executor (yet, or again)
         self.idle: dict[str, int] = {}  # executors waiting for work -> the batch they asked for
 
@@ -220,8 +236,13 @@ class CoordinatorProtocol:
         n_connected: Callable[[], int] = lambda: 1,
         shares: WorkShares | None = None,
         learned_wait: float = LEARNED_WAIT,
+        executor_timeout: float = 0.0,
+        stall_timeout: float = 0.0,
     ) -> None:
         self.run_id = run_id
+        self.executor_timeout, self.stall_timeout = executor_timeout, stall_timeout
+        self.failed: FailRun | None = None  # the run was failed (no more actions but late learned ones)
+        self._alone_since: float | None = None  # an iteration open and no executor connected since
         self.n_connected = n_connected
         self.shares = shares or WorkShares()
         self.open: Iteration | None = None
@@ -298,6 +319,8 @@ class CoordinatorProtocol:
         it.costs[rows[new]] = chunk.costs[new]
         it.have[rows[new]] = True
         it.last_progress = now
+        if new.any():
+            it.last_cost = now
         if it.have.all() and not it.closed:
             it.closed = True
             self.closed.add(it.key)
@@ -327,7 +350,14 @@ class CoordinatorProtocol:
         again after ``retry_timeout`` s without progress."""
         actions: list[Action] = list(self.learned.due(now))
         it = self.open
-        if it is None or it.closed or now - it.last_progress < retry_timeout:
+        if it is None or it.closed or self.failed is not None:
+            self._alone_since = None
+            return actions
+        fail = self._cannot_finish(it, now)
+        if fail is not None:
+            self.failed = fail
+            return actions + [fail]
+        if now - it.last_progress < retry_timeout:
             return actions
         missing = np.flatnonzero(~it.have).tolist()
         it.last_progress = now
@@ -340,6 +370,34 @@ class CoordinatorProtocol:
         return list(self.learned.due(now, give_up=True))
 
     # -- rules --------------------------------------------------------------------------------------
+    def _cannot_finish(self, it: Iteration, now: float) -> FailRun | None:
+        """The open iteration ``it`` can no longer close: no executor for executor_timeout s, or
+        no new cost for stall_timeout s."""
+        if self.n_connected() > 0:
+            self._alone_since = None
+        elif self._alone_since is None:
+            self._alone_since = now
+        missing = int((~it.have).sum())
+        if self.executor_timeout > 0 and self._alone_since is not None:
+            alone = now - self._alone_since
+            if alone > self.executor_timeout:
+                return FailRun(
+                    it.run,
+                    it.iteration,
+                    f"no executor left: none connected for {alone:.0f} s (executor_timeout "
+                    f"{self.executor_timeout:g} s) while iteration {it.iteration} waits for {missing} rollout(s)",
+                )
+        waited = now - it.last_cost
+        if self.stall_timeout > 0 and waited > self.stall_timeout:
+            return FailRun(
+                it.run,
+                it.iteration,
+                f"iteration {it.iteration}: no new cost for {waited:.0f} s (stall_timeout "
+                f"{self.stall_timeout:g} s), {missing} rollout(s) missing though handed out again "
+                f"every retry_timeout; the executors' logs say why (a cost that raised?)",
+            )
+        return None
+
     def _known_run(self, topic: str, run: str) -> bool:
         if not self.run_id:
             self.run_id = run

@@ -12,8 +12,10 @@ left by weighted factoring (:mod:`.work_shares`: about half of it, split in prop
 executors' measured throughput; all of it when it is alone), so that the shares shrink as the
 iteration fills up and a faster executor, asking more often and for more, does more.  Rollouts
 still missing after ``retry_timeout`` seconds without progress (a dead executor's, a lost
-message) are handed out again to the next free executor.  Duplicates, stale iterations and
-malformed messages are dropped and counted.
+message) are handed out again to the next free executor.  A run that can no longer finish (no
+executor for ``executor_timeout`` s, no new cost for ``stall_timeout`` s) is failed: the
+coordinator publishes ``run_status`` "failed" with the reason, once, and the learner ends.
+Duplicates, stale iterations and malformed messages are dropped and counted.
 
 The rules live in :mod:`.coordination` (pure, tested without DDS); this node decodes, feeds them
 and publishes what they decide.
@@ -34,6 +36,7 @@ from .coordination import (
     Action,
     CoordinatorProtocol,
     Drop,
+    FailRun,
     PublishLearned,
     RequestRollouts,
     RetryNotice,
@@ -54,7 +57,13 @@ class CoordinatorNode(Node):
         self._learned = LatchedPublisher(self, t.LEARNED_TRAJECTORY)
         self._learned_cost = LatchedPublisher(self, t.LEARNED_COST)
         self._ready_sub = subscription(self, t.EXECUTOR_READY, self._on_ready)
-        self.protocol = CoordinatorProtocol(run_id=run_id, n_connected=self._ready_sub.get_publisher_count)
+        self._status = LatchedPublisher(self, t.RUN_STATUS)  # only to fail the run (FailRun)
+        self.protocol = CoordinatorProtocol(
+            run_id=run_id,
+            n_connected=self._ready_sub.get_publisher_count,
+            executor_timeout=p["executor_timeout"],
+            stall_timeout=p["stall_timeout"],
+        )
         subscription(self, t.ROLLOUTS, self._on_rollouts)
         subscription(self, t.ROLLOUT_COSTS, self._on_costs)
         subscription(self, t.NOISELESS_TRAJECTORY, self._on_trajectory)
@@ -103,6 +112,19 @@ class CoordinatorNode(Node):
             elif isinstance(a, PublishLearned):
                 self._learned.publish(a.trajectory)
                 self._learned_cost.publish(c.encode_learned_cost(run=a.run, iteration=a.iteration, cost=a.cost))
+            elif isinstance(a, FailRun):
+                self.get_logger().error(f"run {a.run} fails: {a.reason}")
+                self._status.publish(
+                    c.encode_status(
+                        {
+                            "run": a.run,
+                            "state": "failed",
+                            "reason": a.reason,
+                            "by": "coordinator",
+                            "iteration": a.iteration,
+                        }
+                    )
+                )
             elif isinstance(a, RetryNotice):
                 self.get_logger().warning(
                     f"iteration {a.iteration}: {a.missing} rollout(s) missing after {self.retry_timeout:g} s "
@@ -124,7 +146,7 @@ class CoordinatorNode(Node):
                     for e, n in sorted(totals.items())
                 )
             )
-        flush(self._learned, self._learned_cost, self._closed_pub, self._requests)
+        flush(self._learned, self._learned_cost, self._closed_pub, self._requests, self._status)
 
 
 def main(args=None) -> int:

@@ -44,9 +44,11 @@ def run_experiment(
     return run.result(optimum=known_optimum(task) if with_optimum else None)  # J*: the paper's costs only
 
 
-def write_results(results: list[RunResult], path: str | Path) -> Path:
-    """Write runs as JSON: ``{"runs": [RunResult as a dict, …]}`` (see README for the fields)."""
+def write_results(results: list[RunResult], path: str | Path, *, overwrite: bool = True) -> Path:
+    """Write runs as JSON: ``{"runs": [RunResult as a dict, …]}`` (see README for the fields);
+    without ``overwrite`` the file is created exclusively (FileExistsError if it exists)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps({"runs": [asdict(r) for r in results]}, indent=1))
+    with open(path, "w" if overwrite else "x") as f:
+        f.write(json.dumps({"runs": [asdict(r) for r in results]}, indent=1))
     return path

@@ -179,15 +179,27 @@ class Launcher:
                     continue
                 if child.spec.name == self.until and rc == 0:
                     return EXIT_COMPLETED
+                if child.spec.stop_last and rc == 0:  # a recorder that finalized its file by itself
+                    child.reported = True
+                    continue
                 time.sleep(0.2)
                 self._drain(out)
-                why = "\n".join(f"    {line}" for line in child.tail) or "    (no output)"
                 if child.spec.essential or child.spec.name == self.until or rc == EXIT_REFUSED:
-                    what = "refused its parameters (exit code 2)" if rc == EXIT_REFUSED else f"exited with code {rc}"
-                    self.failure = f"node {child.spec.name!r} {what}:\n{why}"
+                    self.failure = self._why(child, rc)
                     return EXIT_FAILED
                 child.reported = True
                 self.echo("launcher", f"node {child.spec.name!r} exited with code {rc}; the run goes on without it")
+
+    @staticmethod
+    def _why(child: _Child, rc: int) -> str:
+        """What the launcher says of a node that failed the run: its own one-line ``error: …``
+        (a run that can no longer finish, a refused parameter) if it printed one, else its last lines."""
+        what = "refused its parameters (exit code 2)" if rc == EXIT_REFUSED else f"exited with code {rc}"
+        said = [line[len("error: ") :] for line in child.tail if line.startswith("error: ")]
+        if said and rc == EXIT_FAILED:
+            return f"node {child.spec.name!r}: {said[-1]}"
+        why = "\n".join(f"    {line}" for line in child.tail) or "    (no output)"
+        return f"node {child.spec.name!r} {what}:\n{why}"
 
     def _drain(self, out: queue.Queue, wait: float = 0.0) -> None:
         try:

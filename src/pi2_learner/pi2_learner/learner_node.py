@@ -16,6 +16,7 @@ slower), then exits 0 after the last update.
 from __future__ import annotations
 
 import json
+import os
 import secrets
 import time
 from dataclasses import asdict
@@ -27,6 +28,7 @@ from dmp_executor.task_params import declare_task
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
 from pi2_msgs_py.ros_io import (
+    OTHER_RUN,
     DropCounter,
     LatchedPublisher,
     StartupError,
@@ -48,6 +50,15 @@ STALL_WARNING = 10.0  # s without the open iteration's costs before the learner 
 LINGER = 0.5  # s the learner keeps spinning after the end, so that its last messages are delivered
 
 
+def converged_text(update: int | None) -> str:
+    """'converged at update 40', or 'not converged' (neither of the paper's criteria met)."""
+    return (
+        "not converged (no 95 % decrease, never settled below 1 % change)"
+        if update is None
+        else (f"converged at update {update}")
+    )
+
+
 class LearnerNode(Node):
     def __init__(self) -> None:
         super().__init__("learner")
@@ -67,27 +78,39 @@ class LearnerNode(Node):
             options["eigenvalue_floor"] = None  # 0: the default, DEFAULT_FLOOR·λ_init
         run_id = p["run_id"] or secrets.token_hex(4)
         for name in ("result_file", "checkpoint"):
+            exists_ok = p["overwrite"] or (name == "checkpoint" and p["resume"])
             try:
-                check_output_path(p[name], f"parameter {name!r}", exists_ok=name == "checkpoint")
+                check_output_path(p[name], f"parameter {name!r}", exists_ok=exists_ok)
             except PathError as exc:
-                raise StartupError(str(exc)) from None
+                raise StartupError(f"{exc}{'' if exists_ok else ' (overwrite:=true replaces it)'}") from None
         try:
             self.run = LearningRun(task, variant, updates=updates, options=options, run_id=run_id)
         except ValueError as exc:
             raise StartupError(str(exc)) from None
         if p["resume"]:
             self._resume()
+        self._reserved = False  # this node created result_file (empty until the end)
+        if self.result_file:
+            self._reserve_result(p["overwrite"])
+        self.failure: str | None = None  # run_node's hook: the run failed (exit 1, "error: …")
+        self.exit_code = 0
         self.drops = DropCounter(self)
         self._rollouts = LatchedPublisher(self, t.ROLLOUTS)
         self._progress = publisher(self, t.PROGRESS)
         self._status = LatchedPublisher(self, t.RUN_STATUS)
         subscription(self, t.ITERATION_COSTS, self._on_costs)
+        subscription(self, t.RUN_STATUS, self._on_status)  # a coordinator that fails the run
         self.finished = False  # run_node's hook: the node is done
         expected = p["expected_subscribers"]
         self._gate = StartGate(
-            expected=expected, watchers=p["watchers"], start_timeout=p["start_timeout"], now=time.monotonic()
+            expected=expected,
+            watchers=p["watchers"],
+            start_timeout=p["start_timeout"],
+            watcher_timeout=p["watcher_timeout"],
+            now=time.monotonic(),
         )
         self._iteration_sent = self._stall_said = 0.0
+        self._result_written = False
         self._send_status("waiting")
         self._gate_timer = self.create_timer(0.2, self._try_start)
         self._stall_timer = self._end_timer = None
@@ -126,6 +149,9 @@ class LearnerNode(Node):
             watchers=watched,
             now=time.monotonic(),
         )
+        if decision.failure:
+            self._gate_timer.cancel()
+            return self._fail(decision.failure)
         if decision.message:
             log = self.get_logger().warning if decision.start else self.get_logger().info
             log(decision.message)
@@ -154,11 +180,15 @@ class LearnerNode(Node):
 
     def _on_costs(self, data: bytes) -> None:
         run = self.run
+        if self.failure is not None:
+            return
         try:
             msg = c.decode_iteration_costs(data, n_steps=run.task.n_steps)
         except c.MessageError as exc:
             return self.drops.drop(t.ITERATION_COSTS.name, "malformed", str(exc))
-        if msg.run != run.run_id or msg.iteration != run.iteration or run.samples is None:
+        if msg.run != run.run_id:
+            return self.drops.drop(t.ITERATION_COSTS.name, OTHER_RUN, msg.run)
+        if msg.iteration != run.iteration or run.samples is None:
             return self.drops.drop(
                 t.ITERATION_COSTS.name,
                 "stale or unknown iteration",
@@ -187,6 +217,52 @@ class LearnerNode(Node):
             self.get_logger().info(run.progress_line())
         self._publish_next()
 
+    def _reserve_result(self, overwrite: bool) -> None:
+        """Create result_file now, exclusively unless ``overwrite`` (O_EXCL): two runs never write
+        one file, and a name taken is refused before the run, not after it."""
+        try:
+            fd = os.open(self.result_file, os.O_WRONLY | os.O_CREAT | (os.O_TRUNC if overwrite else os.O_EXCL), 0o644)
+        except FileExistsError:
+            raise StartupError(
+                f"parameter 'result_file': {self.result_file!r} exists already (overwrite:=true replaces it)"
+            ) from None
+        except OSError as exc:
+            raise StartupError(f"parameter 'result_file': cannot create {self.result_file!r}: {exc}") from None
+        os.close(fd)
+        self._reserved = True
+
+    def _on_status(self, data: bytes) -> None:
+        try:
+            status = c.decode_status(data)
+        except c.MessageError:
+            return
+        if (
+            status["run"] == self.run.run_id
+            and status["state"] == "failed"
+            and status.get("by") not in (None, "learner")
+        ):
+            self._fail(f"{status.get('by')}: {status.get('reason') or 'failed the run'}")
+
+    def _fail(self, reason: str) -> None:
+        """The run can no longer finish: say why once, publish run_status "failed" with the reason
+        (the recorder marks its file failed), and end with exit 1 (run_node prints the reason)."""
+        if self.failure is not None or self.finished:
+            return
+        self.failure, self.exit_code = f"run {self.run.run_id} failed: {reason}", 1
+        for timer in (self._stall_timer, self._gate_timer):
+            if timer is not None:
+                timer.cancel()
+        self._send_status("failed", reason=reason)
+        self._end_timer = self.create_timer(LINGER, self._end)
+
+    def on_shutdown(self) -> None:
+        """A run that ends without its result leaves no empty result file behind."""
+        if self._reserved and self.result_file and not self._result_written:
+            try:
+                Path(self.result_file).unlink()
+            except OSError:
+                pass
+
     def _finish(self) -> None:
         run = self.run
         self._stall_timer.cancel()
@@ -194,11 +270,12 @@ class LearnerNode(Node):
         conv = result.convergence
         self.get_logger().info(
             f"run {run.run_id} done: {run.updates} updates in {run.wall_time:.1f} s, cost {run.costs[0]:.6g} -> "
-            f"{run.costs[-1]:.6g}, converged at update {conv['converged_at']}; dropped messages: {self.drops.total}"
+            f"{run.costs[-1]:.6g}, {converged_text(conv['converged_at'])}; dropped messages: {self.drops.total}"
         )
         if self.result_file:
             record = {**asdict(result), "run_id": run.run_id, "dropped": self.drops.as_dict()}
-            Path(self.result_file).write_text(json.dumps({"runs": [record]}, indent=1))
+            Path(self.result_file).write_text(json.dumps({"runs": [record]}, indent=1))  # the file reserved
+            self._result_written = True
         self._send_status("done")
         self._end_timer = self.create_timer(LINGER, self._end)
 
@@ -207,11 +284,12 @@ class LearnerNode(Node):
         flush(self._rollouts, self._status, self._progress)
         self.finished = True
 
-    def _send_status(self, state: str) -> None:
+    def _send_status(self, state: str, *, reason: str = "") -> None:
         run = self.run
         status = {
             "run": run.run_id,
             "state": state,
+            "by": "learner",
             "variant": run.variant,
             "task": run.task.name,
             "iteration": max(run.iteration, 0),
@@ -220,6 +298,8 @@ class LearnerNode(Node):
         }
         if run.costs:
             status["cost"] = run.costs[-1]
+        if reason:
+            status["reason"] = reason
         self._status.publish(c.encode_status(status))
 
 

@@ -80,6 +80,14 @@ LEARNER_PARAMS = by_name(
         1e6,
     ),
     ParamSpec(
+        "watcher_timeout",
+        "double",
+        60.0,
+        "seconds to wait for the coordinator and the watchers before the run fails (0: no limit)",
+        0.0,
+        1e6,
+    ),
+    ParamSpec(
         "watchers",
         "integer",
         0,
@@ -94,6 +102,12 @@ LEARNER_PARAMS = by_name(
         "checkpoint", "string", "", "save the run's state here (JSON) after every update (its directory must exist)"
     ),
     ParamSpec("resume", "bool", False, "continue from the checkpoint (same run id, same random stream)"),
+    ParamSpec(
+        "overwrite",
+        "bool",
+        False,
+        "replace result_file (and a checkpoint that is not resumed) if it exists (default: refuse to start)",
+    ),
 )
 
 COORDINATOR_PARAMS = by_name(
@@ -104,6 +118,23 @@ COORDINATOR_PARAMS = by_name(
         "seconds without progress before missing rollouts are requested again",
         0.01,
         3600.0,
+    ),
+    ParamSpec(
+        "executor_timeout",
+        "double",
+        60.0,
+        "seconds an open iteration waits with no executor connected before the run fails (0: forever)",
+        0.0,
+        1e6,
+    ),
+    ParamSpec(
+        "stall_timeout",
+        "double",
+        300.0,
+        "seconds an open iteration waits for a new cost, its rollouts handed out again every "
+        "retry_timeout, before the run fails (0: forever)",
+        0.0,
+        1e6,
     ),
     ParamSpec("run_id", "string", "", "serve only this run (default: the first run heard of)"),
 )

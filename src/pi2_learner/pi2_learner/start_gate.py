@@ -4,14 +4,15 @@ The run starts once ``expected`` nodes subscribe to ``rollouts`` (executors, coo
 a coordinator publishes ``iteration_costs`` and ``watchers`` nodes (recorder, monitors) subscribe
 to every output topic.  After ``start_timeout`` seconds (0: never) it starts without the rollouts
 subscribers that are missing (executors pull their work, so one that comes late only makes the run
-slower), never without the coordinator or a watcher.  While it waits it says so every 5 s.
+slower), never without the coordinator or a watcher: those missing after ``watcher_timeout``
+seconds (0: no limit) fail the run.  While it waits it says so every 5 s.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["StartDecision", "StartGate"]
+__all__ = ["StartDecision", "StartGate", "WATCHED_TOPICS"]
 
 WAIT_REPORT = 5.0  # s between "waiting: …" lines
 
@@ -20,11 +21,28 @@ WAIT_REPORT = 5.0  # s between "waiting: …" lines
 class StartDecision:
     start: bool
     message: str = ""  # a line to log (a warning when ``start``), or ""
+    failure: str = ""  # the run cannot start: why (one line); the learner fails the run
+
+
+WATCHED_TOPICS = (
+    "rollouts",
+    "rollout_costs",
+    "iteration_costs",
+    "progress",
+    "run_status",
+    "learned_trajectory",
+    "learned_cost",
+)
+"""What a watcher (``watchers``; run_pipeline.py's --extra-subscribers) subscribes to, every one of
+them, before the run starts: the recorder with ``record_intermediate`` does exactly this."""
 
 
 class StartGate:
-    def __init__(self, *, expected: int, watchers: int, start_timeout: float, now: float) -> None:
+    def __init__(
+        self, *, expected: int, watchers: int, start_timeout: float, now: float, watcher_timeout: float = 0.0
+    ) -> None:
         self.expected, self.watchers, self.start_timeout = expected, watchers, start_timeout
+        self.watcher_timeout = watcher_timeout
         self._since = self._reported = now
         self.started = False
 
@@ -32,7 +50,22 @@ class StartGate:
         """Whether to start now, given the counts seen on the graph at time ``now``."""
         if self.started:
             return StartDecision(True)
-        late = 0 < self.start_timeout < now - self._since
+        waited = now - self._since
+        if 0 < self.watcher_timeout < waited and (coordinators < 1 or watchers < self.watchers):
+            missing = []
+            if coordinators < 1:
+                missing.append("no coordinator (a publisher of 'iteration_costs')")
+            if watchers < self.watchers:
+                missing.append(
+                    f"{max(watchers, 0)}/{self.watchers} watcher(s) (nodes that subscribe to "
+                    f"{', '.join(WATCHED_TOPICS)})"
+                )
+            return StartDecision(
+                False,
+                failure=f"the run cannot start: {' and '.join(missing)} after {waited:.0f} s "
+                f"(watcher_timeout {self.watcher_timeout:g} s)",
+            )
+        late = 0 < self.start_timeout < waited
         if (subscribers >= self.expected or late) and coordinators >= 1 and watchers >= self.watchers:
             self.started = True
             if subscribers < self.expected:

@@ -7,6 +7,7 @@ does not take it is an error naming the options the variant does take (:func:`ch
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -23,6 +24,7 @@ from .pibb_cma import PiBbCma
 __all__ = [
     "VARIANTS",
     "DEFAULT_VARIANT",
+    "unknown_variant",
     "DEFAULT_LAMBDA_INIT",
     "LearnerOption",
     "LEARNER_OPTIONS",
@@ -83,9 +85,20 @@ LEARNER_OPTIONS: dict[str, LearnerOption] = {
 }
 
 
+def unknown_variant(variant: str, what: str = "variant", extra: tuple[str, ...] = ()) -> str:
+    """``"--variant must be one of …; got 'pibbcma' (did you mean 'pibb-cma'?)"``: the message for
+    a name that is not a variant (``extra``: other accepted words, such as 'all')."""
+    allowed = [*VARIANTS, *extra]
+    near = difflib.get_close_matches(variant.lower(), allowed, n=1, cutoff=0.6)
+    hint = f" (did you mean {near[0]!r}?)" if near else ""
+    return (
+        f"{what} must be one of {', '.join(VARIANTS)}{' or ' + repr(extra[0]) if extra else ''}; got {variant!r}{hint}"
+    )
+
+
 def _check_variant(variant: str) -> None:
     if variant not in VARIANTS:
-        raise ValueError(f"variant must be one of {', '.join(VARIANTS)}; got {variant!r}")
+        raise ValueError(unknown_variant(variant))
 
 
 def options_of(variant: str) -> tuple[str, ...]:

@@ -95,6 +95,7 @@ __all__ = [
     "JointStateReader",
     "encode_clock",
     "decode_clock",
+    "run_of",
 ]
 
 STATES = frozenset({"waiting", "running", "done", "failed", "interrupted"})
@@ -705,6 +706,34 @@ def decode_status(buf: bytes) -> dict:
     except RecursionError:
         raise MessageError("run_status: JSON nested too deeply") from None
     return _check_status(value)
+
+
+# --------------------------------------------------------------------------------------------------
+# the run of any message of the project, without decoding it all
+
+
+def run_of(type_name: str, buf: bytes) -> str | None:
+    """The run id a message of the project's topics carries (``type_name``: the topic's
+    'pkg/msg/Type'), read from its first string only: Float64MultiArray's ``layout.dim[0].label``,
+    JointTrajectory's ``header.frame_id``, run_status' ``"run"``.  None for a message that does not
+    carry one the contract's way (malformed: whoever decodes it drops it)."""
+    try:
+        buf = cdr._as_bytes(buf)
+        cdr._check_header(buf, type_name)
+        if type_name == "std_msgs/msg/Float64MultiArray":
+            n, pos = cdr._u32(buf, 4, "layout.dim length")
+            if n == 0:
+                return None
+            text = cdr._string(buf, pos, "layout.dim[0].label")[0]
+        elif type_name == "trajectory_msgs/msg/JointTrajectory":
+            text = cdr._string(buf, 12, "header.frame_id")[0]  # after stamp.sec, stamp.nanosec
+        elif type_name == "std_msgs/msg/String":
+            return decode_status(buf)["run"]
+        else:
+            return None
+        return parse_id(text)[0]
+    except (cdr.CdrError, MessageError):
+        return None
 
 
 # --------------------------------------------------------------------------------------------------

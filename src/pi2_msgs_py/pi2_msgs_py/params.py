@@ -106,7 +106,8 @@ def check_value(spec: ParamSpec, value: Any) -> Any:
         if not isinstance(value, str):
             raise _fail(spec, value)
         if spec.choices and value not in spec.choices:
-            raise _fail(spec, value)
+            near = nearest(value.lower(), spec.choices)
+            raise ParamError(f"{_fail(spec, value)}{f' (did you mean {near!r}?)' if near else ''}")
         if spec.pattern and not re.fullmatch(spec.pattern, value):
             raise _fail(spec, value)
         return value

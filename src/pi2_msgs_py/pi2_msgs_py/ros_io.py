@@ -45,6 +45,7 @@ __all__ = [
     "declare_table",
     "command_line_parameters",
     "DropCounter",
+    "OTHER_RUN",
     "run_node",
     "NodeHooks",
     "hooks_of",
@@ -238,12 +239,19 @@ def command_line_parameters() -> dict[str, Any]:
     return out
 
 
+OTHER_RUN = "unknown run"
+"""The drop reason of a message of another run (``detail``: its run id): said once per run."""
+
+
 class DropCounter:
-    """Counts messages that were dropped, by topic and reason, and logs them rate-limited."""
+    """Counts messages that were dropped, by topic and reason, and logs them rate-limited; a
+    message of another run (:data:`OTHER_RUN`) is counted, and said once per other run: runs that
+    share a ROS domain are no error."""
 
     def __init__(self, node: Node, period: float = 5.0) -> None:
         self._node, self._period = node, period
         self.counts: Counter[tuple[str, str]] = Counter()
+        self.other_runs: set[str] = set()
 
     def decode(self, topic: Topic, decoder: Callable[..., Any], data: bytes, **limits: Any) -> Any:
         """``decoder(data, **limits)``, or None after counting and logging a malformed message."""
@@ -255,6 +263,14 @@ class DropCounter:
 
     def drop(self, topic: str, reason: str, detail: str = "") -> None:
         self.counts[(topic, reason)] += 1
+        if reason == OTHER_RUN:
+            if detail not in self.other_runs:
+                self.other_runs.add(detail)
+                self._node.get_logger().info(
+                    f"another run ({detail or '?'}) shares this ROS domain "
+                    f"(ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}): its messages are ignored (counted)"
+                )
+            return
         self._node.get_logger().warning(
             f"dropped a message on {topic!r} ({reason}{': ' + detail if detail else ''}); "
             f"{self.counts[(topic, reason)]} so far",
@@ -304,10 +320,13 @@ class NodeHooks(Protocol):
       message): after a stop request keep spinning until no message came for 0.25 s, at most that
       long (a recorder draining its readers).
     - ``on_shutdown()``: called once before the node is destroyed, however the spin ended (flush files).
+    - ``failure`` (str or None): why the node failed; when it finished with one, ``run_node``
+      prints ``error: <failure>`` (one line, stderr) and returns ``exit_code`` (1 if it is 0).
     """
 
     finished: bool
     exit_code: int
+    failure: str | None
     linger_after_stop: float
     last_activity: float
 
@@ -322,6 +341,7 @@ def hooks_of(node: Node) -> dict[str, Any]:
         "linger_after_stop": float(getattr(node, "linger_after_stop", 0.0)),
         "last_activity": float(getattr(node, "last_activity", 0.0)),
         "on_shutdown": getattr(node, "on_shutdown", None),
+        "failure": getattr(node, "failure", None),
     }
 
 
@@ -375,6 +395,9 @@ def run_node(make_node: Callable[[], Node], args: Sequence[str] | None = None) -
             while time.monotonic() < end and time.monotonic() - hooks_of(node)["last_activity"] < 0.25:
                 executor.spin_once(timeout_sec=0.05)
         code = hooks["exit_code"]
+        if hooks["finished"] and hooks["failure"]:
+            print(f"error: {hooks['failure']}", file=sys.stderr, flush=True)
+            code = code or EXIT_FAILED
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -2,9 +2,12 @@
 
 * Metadata record :data:`RUN_METADATA` (``pi2_run``), keys :data:`RUN_KEYS`: ``run_id``,
   ``config`` (the learner's configuration, from ``run_status``; JSON), ``started_at``,
-  ``versions`` (JSON), ``recorded_topics`` (JSON list), and in the final record ``ended_at`` and
-  ``end`` (one of :data:`ENDS`).  The recorder writes it when it starts, again when the run's
-  configuration is known and a last time at the end: the last record counts.
+  ``versions`` (JSON), ``recorded_topics`` (JSON list), and in the final record ``ended_at``,
+  ``end`` (one of :data:`ENDS`: ``failed`` when the run's ``run_status`` said so, the learner's
+  or the coordinator's), ``failure`` (why it failed, one line; only then) and ``other_runs`` (JSON
+  ``{run id: messages}`` of other runs on the same ROS domain, counted, not recorded).  The
+  recorder writes it when it starts, again when the run's configuration is known and a last time
+  at the end: the last record counts.
 * Metadata records ``parameters:<node>`` (:data:`PARAMETERS_PREFIX`): every node's parameters,
   JSON-encoded values.
 * Topics: every topic of the contract with its own QoS (:func:`offered_qos`), except those of
@@ -43,7 +46,7 @@ __all__ = [
 ]
 
 RUN_METADATA = "pi2_run"
-RUN_KEYS = ("run_id", "config", "started_at", "versions", "recorded_topics", "ended_at", "end")
+RUN_KEYS = ("run_id", "config", "started_at", "versions", "recorded_topics", "ended_at", "end", "failure", "other_runs")
 PARAMETERS_PREFIX = "parameters:"
 ENDS = ("completed", "interrupted", "failed")
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 import datetime as _dt
 import importlib.metadata
 import json
+import os
 import queue
 import threading
 import time
@@ -39,7 +40,10 @@ from pi2_msgs_py.ros_io import StartupError, declare_table, subscription
 
 from . import format as fmt
 from .recorder_params import RECORDER_PARAMS
+from .run_filter import RunFilter
 from .writer import BagWriter
+
+DONE_LINGER = 1.5  # s a recorder with stop_when_done records on after its run's "done" or "failed"
 
 VERSIONS = (
     "pi2_learner",
@@ -58,6 +62,13 @@ def _now_iso() -> str:
     return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="milliseconds")
 
 
+def _state(data: bytes) -> str | None:
+    try:
+        return c.decode_status(data)["state"]
+    except c.MessageError:
+        return None
+
+
 def package_versions() -> dict[str, str]:
     out = {}
     for name in VERSIONS:
@@ -72,19 +83,28 @@ class RecorderNode(Node):
     def __init__(self) -> None:
         super().__init__("recorder")
         p = declare_table(self, RECORDER_PARAMS)
-        path = Path(p["path"] or f"runs/run_{_dt.datetime.now().strftime('%Y%m%d_%H%M%S')}.mcap")
+        path = Path(p["path"] or f"runs/run_{_dt.datetime.now().strftime('%Y%m%d_%H%M%S')}_{os.getpid()}.mcap")
         self.record_trajectories, self.record_intermediate = p["record_trajectories"], p["record_intermediate"]
         compression, chunk = p["compression"], p["chunk_size"]
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            self.bag = BagWriter(path, compression=compression, chunk_size=chunk)
+            self.bag = BagWriter(path, compression=compression, chunk_size=chunk, exclusive=not p["overwrite"])
+        except FileExistsError:
+            raise StartupError(
+                f"parameter 'path': {str(path)!r} exists already; another name, or overwrite:=true to replace it"
+            ) from None
         except OSError as exc:
             raise StartupError(f"parameter 'path': cannot write {str(path)!r}: {exc}") from None
         self.path = path
         self.started_at = _now_iso()
         self.config: dict | None = None
         self.run_id, self.wait_for_executed = p["run_id"], p["wait_for_executed"]
+        self.stop_when_done = p["stop_when_done"]
         self.state = "waiting"
+        self.failure = ""  # why the run failed (its run_status' "reason")
+        self.runs = RunFilter(self.run_id)  # only this run's messages are recorded
+        self.finished = False  # run_node's hook: the run is done or failed and stop_when_done
+        self._done_at: float | None = None
         self.linger_after_stop = 1.5  # see ros_io.run_node: drain the readers before closing
         self.last_activity = time.monotonic()
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
@@ -104,6 +124,7 @@ class RecorderNode(Node):
         self._ready_timer = self.create_timer(0.1, self._subscribe_rollouts_when_matched)
         self._asked: set[str] = set()
         self.create_timer(0.5, self._request_parameters)
+        self.create_timer(0.25, self._finish_when_done)
         self._writer.start()
         self._write_run_metadata(final=False)
         self.get_logger().info(f"recording {len(self.topics)} topics to {path}")
@@ -140,14 +161,29 @@ class RecorderNode(Node):
         return on_message
 
     def _write_loop(self) -> None:
+        types = {self.resolve_topic_name(tp.name): tp for tp in self.topics}
         while True:
             item = self._queue.get()
             if item is None:
+                for item in self.runs.flush():  # the run never became known: keep what came
+                    self._write(*item)
                 return
-            name, data, stamp = item
-            if name == self._costs_name and self._totals_only():
-                name, data = self._totals(data)
-            self.bag.write(name, data, log_time_ns=stamp)
+            tp = types[item[0]]
+            run = c.run_of(tp.type_name, item[1])
+            starts = tp is t.ROLLOUTS or (tp is t.RUN_STATUS and _state(item[1]) in ("waiting", "running"))
+            for kept in self.runs.offer(run, item, adopt=starts):
+                self._write(*kept)
+            if self.runs.new_other is not None:
+                other, self.runs.new_other = self.runs.new_other, None
+                self.get_logger().warning(
+                    f"another run ({other}) shares this ROS domain: its messages are not recorded (counted); "
+                    f"recording run {self.runs.run_id}"
+                )
+
+    def _write(self, name: str, data: bytes, stamp: int) -> None:
+        if name == self._costs_name and self._totals_only():
+            name, data = self._totals(data)
+        self.bag.write(name, data, log_time_ns=stamp)
 
     def _totals_only(self) -> bool:
         """Record a closed iteration's K totals instead of its K × N costs (see :mod:`.format`)."""
@@ -174,12 +210,27 @@ class RecorderNode(Node):
             return  # recorded as it came; not ours to interpret
         if self.run_id and status["run"] != self.run_id:
             return
+        if not self.run_id and status["state"] in ("done", "failed"):
+            return  # the end of a run before this recorder's: not the one to record
         first = self.config is None and isinstance(status.get("config"), dict)
         if isinstance(status.get("config"), dict):
             self.config = status["config"]
-        self.run_id, self.state = status["run"], status["state"]
+        self.run_id = status["run"]
+        if self.state != "failed":  # a failure is final (the learner's later "failed" repeats it)
+            self.state = status["state"]
+            self.failure = str(status.get("reason") or "")
         if first:
             self._write_run_metadata(final=False)
+        if self.state in ("done", "failed") and self._done_at is None:
+            self._done_at = time.monotonic()
+
+    def _finish_when_done(self) -> None:
+        """stop_when_done: a run that is done or failed is finalized DONE_LINGER s later (its last
+        messages on other topics may come after its run_status), without waiting for a stop."""
+        if self.stop_when_done and self._done_at is not None and time.monotonic() - self._done_at > DONE_LINGER:
+            if not self.finished:
+                self.get_logger().info(f"run {self.run_id} {self.state}: finalizing the recording")
+            self.finished = True
 
     # -- every node's parameters, through the standard parameter services ----------------------
     def _request_parameters(self) -> None:
@@ -233,6 +284,9 @@ class RecorderNode(Node):
         }
         if final:
             data.update(ended_at=_now_iso(), end=fmt.end_of(self.state))
+            if self.failure:
+                data["failure"] = self.failure
+            data["other_runs"] = json.dumps(dict(self.runs.others))
         self.bag.add_metadata(fmt.RUN_METADATA, data)
 
     def on_shutdown(self) -> None:
@@ -241,8 +295,10 @@ class RecorderNode(Node):
         self._writer.join(timeout=10)
         self._write_run_metadata(final=True)
         self.bag.close()
+        others = sum(self.runs.others.values())
         self.get_logger().info(
             f"recorded {self.bag.message_count} messages to {self.path} (run {self.run_id or '?'}, {self.state})"
+            + (f"; {others} message(s) of {len(self.runs.others)} other run(s) not recorded" if others else "")
         )
 
 

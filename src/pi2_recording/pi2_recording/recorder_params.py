@@ -27,7 +27,21 @@ RECORDER_PARAMS = {
         ),
         ParamSpec("compression", "string", "zstd", "chunk compression", choices=("zstd", "none")),
         ParamSpec("chunk_size", "integer", 1 << 20, "bytes per chunk (a SIGKILL loses at most one)", 1 << 12, 1 << 30),
-        ParamSpec("run_id", "string", "", "the run whose run_status fills the metadata (default: the first)"),
+        ParamSpec(
+            "run_id",
+            "string",
+            "",
+            "the run to record: other runs' messages on this domain are counted, not recorded "
+            "(default: the first run heard of on rollouts or run_status)",
+        ),
+        ParamSpec("overwrite", "bool", False, "replace the file at path if it exists (default: refuse to start)"),
+        ParamSpec(
+            "stop_when_done",
+            "bool",
+            True,
+            "finalize the file and exit once the run is done or failed (its run_status); the launcher, "
+            "which stops the recorder last, sets false",
+        ),
         ParamSpec(
             "wait_for_executed",
             "bool",

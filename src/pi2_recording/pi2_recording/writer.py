@@ -49,10 +49,11 @@ class _FileSink:
     """Unbuffered file for mcap's Writer: each finished chunk reaches the kernel immediately
     (the Writer already batches records, so there is no cost in small writes)."""
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, *, exclusive: bool = False) -> None:
         # readable and writable by the user only (0600), whatever the umask: a recording holds
-        # everything about a run
-        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+        # everything about a run; ``exclusive``: a file that exists is FileExistsError (O_EXCL), so
+        # that two writers never share one file
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | (os.O_EXCL if exclusive else os.O_TRUNC), 0o600)
         os.fchmod(fd, 0o600)
         self._f = open(fd, "wb", buffering=0)  # noqa: SIM115
         self._pos = 0
@@ -104,6 +105,7 @@ class BagWriter:
     * ``metadata``: ``{name: {key: value}}`` Metadata records written at once.
     * ``rosbag2_metadata``: write rosbag2's ``rosbag2``/``serialized_metadata`` record on close;
       ``profile``: the header's profile (:func:`~.recovery.recover` keeps the source's).
+    * ``exclusive``: create the file, FileExistsError if it exists (O_EXCL); else it is truncated.
     """
 
     def __init__(
@@ -115,6 +117,7 @@ class BagWriter:
         metadata: Mapping[str, Mapping[str, Any]] | None = None,
         rosbag2_metadata: bool = True,
         profile: str = "ros2",
+        exclusive: bool = False,
     ) -> None:
         if compression not in _COMPRESSION:
             raise ValueError(f"compression must be one of {sorted(_COMPRESSION)}, not {compression!r}")
@@ -130,7 +133,7 @@ class BagWriter:
         self._start_ns: int | None = None
         self._end_ns = 0
         self._closed = False
-        self._sink = _FileSink(self._path)
+        self._sink = _FileSink(self._path, exclusive=exclusive)
         try:
             self._writer = Writer(
                 self._sink,  # type: ignore[arg-type]

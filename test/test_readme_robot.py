@@ -1,0 +1,106 @@
+"""Every command of the README's robot section ("Learning on a robot", "Starting it") run exactly as
+written, from the repository root after ``source scripts/env.sh``; the external robot is the
+package's simulated arm started on its own (``sim_arm -p controller:=arm_controller`` in the root
+namespace: the names the README's command gives)."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _commands() -> list[str]:
+    """The commands of the bash block under '### Starting it' (continuation lines joined)."""
+    text = (ROOT / "README.md").read_text()
+    block = text.split("### Starting it", 1)[1].split("```bash\n", 1)[1].split("```", 1)[0]
+    joined = re.sub(r"\\\n\s*", "", block)
+    return [line for line in joined.splitlines() if line.strip() and not line.lstrip().startswith("#")]
+
+
+COMMANDS = _commands()
+
+
+def _shell(command: str, env: dict, **kw) -> subprocess.Popen:
+    return subprocess.Popen(
+        ["bash", "-c", f"source scripts/env.sh && exec {command}"],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+        **kw,
+    )
+
+
+def _stop(p: subprocess.Popen) -> str:
+    if p.poll() is None:
+        os.killpg(p.pid, signal.SIGINT)
+    try:
+        return p.communicate(timeout=15)[0]
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGKILL)
+        return p.communicate()[0]
+
+
+def _completed(out: str, code: int) -> None:
+    assert code == 0, out[-3000:]
+    assert "Traceback" not in out
+    assert re.search(r"^recording: .*\.mcap$", out, re.M), out[-1500:]  # the default name, under $PI2_RUNS_DIR
+
+
+def test_the_readme_robot_block_is_what_this_test_runs():
+    assert len(COMMANDS) == 6, COMMANDS
+    assert "--robot external" in COMMANDS[2] and "--reset-service" not in COMMANDS[2]
+
+
+@pytest.mark.parametrize("index", [0, 1])
+def test_the_simulated_arm_commands(index, ros_env, tmp_path):
+    env = {**ros_env, "PI2_RUNS_DIR": str(tmp_path)}
+    p = _shell(COMMANDS[index], env)
+    out = p.communicate(timeout=300)[0]
+    _completed(out, p.returncode)
+
+
+def test_the_external_robot_command_without_a_reset_service(ros_env, tmp_path):
+    env = {**ros_env, "PI2_RUNS_DIR": str(tmp_path)}
+    arm = _shell(
+        ".venv/lib/sim_robot/sim_arm --ros-args -p model:=arm_2dof -p controller:=arm_controller "
+        '-p initial_positions:="[0.0, 0.0]"',
+        env,
+    )
+    try:
+        time.sleep(1.0)
+        p = _shell(COMMANDS[2], env)
+        out = p.communicate(timeout=300)[0]
+    finally:
+        arm_out = _stop(arm)
+    _completed(out, p.returncode)
+    assert "Traceback" not in arm_out
+    result = next(tmp_path.glob("*.json"))  # costed on the arm: the run has no other executor
+    assert len(json.loads(result.read_text())["runs"][0]["costs"]) == 4
+
+
+def test_the_nodes_by_hand_then_a_run_that_waits_for_them(ros_env, tmp_path):
+    env = {**ros_env, "PI2_RUNS_DIR": str(tmp_path)}
+    by_hand = [_shell(COMMANDS[3], env), _shell(COMMANDS[4], env)]
+    try:
+        p = _shell(COMMANDS[5], env)
+        out = p.communicate(timeout=300)[0]
+        assert all(n.poll() is None for n in by_hand)  # they stay (serving that run) until stopped
+    finally:
+        outs = [_stop(n) for n in by_hand]
+    _completed(out, p.returncode)
+    assert "Traceback" not in "".join(outs)
+    result = next(tmp_path.glob("*.json"))  # --executors 0: the hand-started robot executor did the work
+    assert len(json.loads(result.read_text())["runs"][0]["costs"]) == 4
