@@ -25,6 +25,7 @@ def broken_cost_task(tmp_path):
             """
             class Broken:
                 PARAMS = ()
+                TASK_FIELDS = ("via_point", "via_time")  # the discrete_2d file's
 
                 def __init__(self, context):
                     raise RuntimeError("no licence server")
