@@ -3,6 +3,7 @@ missing value or text in a number or another header, a misspelt variant, a learn
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import textwrap
@@ -39,7 +40,7 @@ def broken_cost_task(tmp_path):
     task.write_text(
         (ROOT / "config" / "discrete_2d.yaml").read_text().replace("cost: via_point", "cost: broken_cost:Broken")
     )
-    return task, f"{tmp_path}:{ROOT / 'src'}"
+    return task, os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")])  # the plug-in's directory first
 
 
 def test_run_experiment_refuses_a_cost_whose_constructor_raises_anything(broken_cost_task, tmp_path):
@@ -49,7 +50,7 @@ def test_run_experiment_refuses_a_cost_whose_constructor_raises_anything(broken_
         capture_output=True,
         text=True,
         timeout=120,
-        env={**__import__("os").environ, "PYTHONPATH": path},
+        env={**os.environ, "PYTHONPATH": path},
     )
     assert p.returncode == 2, p.stderr
     lines = p.stderr.strip().splitlines()
