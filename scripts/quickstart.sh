@@ -8,8 +8,9 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bash scripts/bootstrap.sh
 source scripts/env.sh
 mkdir -p runs
-echo "quickstart: python scripts/run_pipeline.py --task discrete_3d --variant pibb-cma --updates 1000 --record runs/quickstart.mcap $*"
-python scripts/run_pipeline.py --task discrete_3d --variant pibb-cma --updates 1000 --record runs/quickstart.mcap "$@"
+# --overwrite: the quickstart replaces its own recording of an earlier quickstart
+echo "quickstart: python scripts/run_pipeline.py --task discrete_3d --variant pibb-cma --updates 1000 --record runs/quickstart.mcap --overwrite $*"
+python scripts/run_pipeline.py --task discrete_3d --variant pibb-cma --updates 1000 --record runs/quickstart.mcap --overwrite "$@"
 echo
 echo "quickstart: python scripts/analyse_runs.py runs/quickstart.mcap --out runs/quickstart"
 python scripts/analyse_runs.py runs/quickstart.mcap --out runs/quickstart

@@ -267,9 +267,10 @@ def _check_before_start(ap, args, task, task_file: Path):
         args.run_id = saved["run_id"]
     new_dirs = []  # at most one missing level each (runs/ of a fresh checkout), made once all is checked
 
-    def check_path(path, what):  # an existing file is refused unless --overwrite
+    def check_path(path, what, *, own_on_resume=False):  # an existing file is refused unless --overwrite
+        exists_ok = args.overwrite or (own_on_resume and args.resume)  # a resumed run's result is its own
         try:
-            return check_output_path(path, what, exists_ok=args.overwrite, one_new_directory=True)
+            return check_output_path(path, what, exists_ok=exists_ok, one_new_directory=True)
         except PathError as exc:
             raise PathError(f"{exc} (--overwrite replaces it)" if "exists already" in str(exc) else str(exc)) from None
 
@@ -283,11 +284,11 @@ def _check_before_start(ap, args, task, task_file: Path):
         new_dirs.append(("the recording", check_path(args.record, "the default recording (runs/ or $PI2_RUNS_DIR)")))
     else:
         new_dirs.append(("--record", check_path(args.record, "--record")))
-    new_dirs.append(("--result", check_path(args.result, "--result")))
+    new_dirs.append(("--result", check_path(args.result, "--result", own_on_resume=True)))
     # the result beside the recording, else a temporary directory removed at the end
     result_file = args.result or (args.record.with_suffix(".json") if args.record else None)
     if result_file is not None and not args.result:
-        check_path(result_file, "the result beside the recording")
+        check_path(result_file, "the result beside the recording", own_on_resume=True)
     check(run_config(args, task_file, result_file or Path("result.json")))
     return saved, new_dirs, result_file
 

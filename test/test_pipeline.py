@@ -505,9 +505,14 @@ def test_a_flood_of_bad_messages_on_every_topic_changes_nothing(ros_env, tmp_pat
     # message the flooder sends it (garbage/truncated/wrong-size/NaN; unknown-run/stale/duplicate)
     dropped = result["dropped"]
     print(f"the learner dropped {dropped}")
-    assert set(dropped) == {"iteration_costs:malformed", "iteration_costs:stale or unknown iteration"}, dropped
+    assert set(dropped) == {"iteration_costs:malformed", "iteration_costs:unknown run"}, dropped
     assert min(dropped.values()) >= 10, dropped
     _assert_rate_limited_drop_logs(log, dropped)
+    # the flooder's other run is counted, and said once per node, not per message
+    for node in ("executor", "coordinator", "learner"):
+        said = re.findall(rf"^\[{node}\] .*another run \((\S+)\) shares this ROS domain", log, re.M)
+        assert len(said) == len(set(said)), (node, said)
+        assert said or node == "executor", node  # the executor hears the other run only in malformed messages
 
 
 DROP_LOG_PERIOD = 5.0  # s: ros_io.DropCounter's throttle, one line per node at most this often

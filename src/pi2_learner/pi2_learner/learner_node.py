@@ -78,7 +78,7 @@ class LearnerNode(Node):
             options["eigenvalue_floor"] = None  # 0: the default, DEFAULT_FLOOR·λ_init
         run_id = p["run_id"] or secrets.token_hex(4)
         for name in ("result_file", "checkpoint"):
-            exists_ok = p["overwrite"] or (name == "checkpoint" and p["resume"])
+            exists_ok = p["overwrite"] or p["resume"]  # a resumed run continues its own files
             try:
                 check_output_path(p[name], f"parameter {name!r}", exists_ok=exists_ok)
             except PathError as exc:
@@ -91,7 +91,7 @@ class LearnerNode(Node):
             self._resume()
         self._reserved = False  # this node created result_file (empty until the end)
         if self.result_file:
-            self._reserve_result(p["overwrite"])
+            self._reserve_result(p["overwrite"] or p["resume"])
         self.failure: str | None = None  # run_node's hook: the run failed (exit 1, "error: …")
         self.exit_code = 0
         self.drops = DropCounter(self)

@@ -106,7 +106,8 @@ LEARNER_PARAMS = by_name(
         "overwrite",
         "bool",
         False,
-        "replace result_file (and a checkpoint that is not resumed) if it exists (default: refuse to start)",
+        "replace result_file and checkpoint if they exist (default: refuse to start; with resume they "
+        "are the run's own and continued)",
     ),
 )
 

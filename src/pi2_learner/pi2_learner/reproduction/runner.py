@@ -92,6 +92,7 @@ class Runner:
             str(job.mcap.with_suffix(".result.json")),
             "--progress-every",
             "100",
+            "--overwrite",  # the reproduction owns its runs directory: a job run again replaces its files
         ]
 
     def run(self, job: Job, n: int, total: int) -> Job:
