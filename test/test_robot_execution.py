@@ -283,3 +283,17 @@ def test_the_share_policy_limits_retries_and_giving_up():
     log, gave_up, done = ex.tick(12.0)
     assert "giving up rollouts [c, d]" in log.text and "no JointState on /arm0/joint_states" in log.text
     assert gave_up == GaveUp(("c", "d"), False) and isinstance(done, ShareDone) and ex.faults == 2
+
+
+def test_a_cost_that_fails_gives_that_rollout_no_cost_and_the_share_goes_on():
+    failed = []
+
+    def guard(compute, key):
+        if key == "bad":
+            failed.append(key)
+            return None
+        return compute()
+
+    ex = RobotExecution(_Task(), _settings(), guard=guard)
+    acts = ex.submit([("bad", np.array([[0.0]])), ("good", np.array([[9.0]]))], now=0.0)
+    assert failed == ["bad"] and [type(a) for a in acts] == [Log, Costed, ShareDone] and acts[1].key == "good"

@@ -367,7 +367,15 @@ class RobotExecution:
     ``Skipped``, ``Log``, ``GaveUp`` and ``ShareDone`` (the share is finished: ask for more).
     """
 
-    def __init__(self, task, settings: RobotSettings, wanted: Callable[[object], bool] = lambda key: True) -> None:
+    def __init__(
+        self,
+        task,
+        settings: RobotSettings,
+        wanted: Callable[[object], bool] = lambda key: True,
+        guard: Callable[[Callable, object], object] = lambda compute, key: compute(),
+    ) -> None:
+        """guard(compute, key): ``compute()`` (the task's planning or costing of rollout ``key``), or None
+        when it failed (the caller says so): that rollout then gets no cost and the share goes on."""
         self.task = task
         limits = task.limits
         self.session = RobotSession(
@@ -379,6 +387,7 @@ class RobotExecution:
         )
         self.settings = settings
         self.wanted = wanted
+        self.guard = guard
         self._pending: list[tuple[object, np.ndarray]] = []
         self._active: tuple[object, np.ndarray, Rollouts, int] | None = None  # key, θ, planned, attempt
         self.limit_violations = 0
@@ -399,7 +408,10 @@ class RobotExecution:
             if not self.wanted(key):
                 continue
             with np.errstate(over="ignore", invalid="ignore"):
-                planned, planned_cost = self.task.evaluate(theta)
+                evaluated = self.guard(lambda theta=theta: self.task.evaluate(theta), key)
+            if evaluated is None:
+                continue
+            planned, planned_cost = evaluated
             if not np.all(np.isfinite(planned_cost)):
                 out.append(Skipped(key, "non-finite costs"))
                 continue
@@ -447,8 +459,8 @@ class RobotExecution:
         key, theta, planned, _ = self._active
         self._active = None
         with np.errstate(over="ignore", invalid="ignore"):
-            cost = self.task.cost(measured, theta)
-        return [Costed(key, planned, cost, measured)] + self._next(now)
+            cost = self.guard(lambda: self.task.cost(measured, theta), key)
+        return ([] if cost is None else [Costed(key, planned, cost, measured)]) + self._next(now)
 
     def _fault(self, reason: str, now: float) -> list:
         self.faults += 1

@@ -300,6 +300,7 @@ class RobotExecutorNode(ExecutorNode):
             self.task,
             RobotSettings(**{**self._settings.__dict__, "action": self.command_path == "action"}),
             wanted=self._wanted,
+            guard=lambda compute, key: self._costing(compute, key.msg, [key.k]),
         )
         self.execution.on_joint_state(*self._latest)  # where the robot is (idle: no actions)
         self._robot_seen = True

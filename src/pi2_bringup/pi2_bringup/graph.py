@@ -69,6 +69,7 @@ class RunConfig:
     checkpoint: Path | None = None
     resume: bool = False
     progress_every: int = 50
+    overwrite: bool = False  # replace the recording, the result and a new checkpoint if they exist
 
     @property
     def robot_count(self) -> int:
@@ -134,6 +135,10 @@ def build_nodes(config: RunConfig) -> list[NodeSpec]:
             f"record_intermediate:={_flag(config.record_intermediate)}",
             "-p",
             f"wait_for_executed:={_flag(config.robot_count > 0)}",
+            "-p",
+            f"overwrite:={_flag(config.overwrite)}",
+            "-p",
+            "stop_when_done:=false",  # the launcher stops it last, after every node's last message
         ]
         nodes.append(NodeSpec("recorder", "pi2_recording", "recorder", recorder, stop_last=True))
     coord = list(common)
@@ -169,6 +174,8 @@ def build_nodes(config: RunConfig) -> list[NodeSpec]:
         f"result_file:={config.result_file}",
         "-p",
         f"progress_every:={config.progress_every}",
+        "-p",
+        f"overwrite:={_flag(config.overwrite)}",
     ]
     if config.lambda_init is not None:
         learner += ["-p", f"lambda_init:={float(config.lambda_init)!r}"]
@@ -220,7 +227,7 @@ def robot_nodes(config: RunConfig, common: Sequence[str]) -> list[NodeSpec]:
         if config.robot == "sim" and config.real_time_factor > 0:  # the arm's clock runs on: start a little
             ex += ["-p", "start_delay:=0.1"]  # ahead so that the trajectory arrives before its stamp
         for key, value in topics.items():
-            if value:  # rcl refuses an empty "-p NAME:=" (no reset service: the parameter's default, none)
+            if value:  # empty: the node's default (no reset service); "-p name:=" is no override rule
                 ex += ["-p", f"{key}:={value.replace('{i}', str(i))}"]
         # not essential: the coordinator hands a dead robot's rollouts to another (retry_timeout)
         nodes.append(
