@@ -124,3 +124,60 @@ def test_the_launcher_refuses_bad_arguments_before_starting_anything(args, words
     assert p.returncode == 2
     for w in words:
         assert w in p.stderr, (w, p.stderr)
+
+
+HAND_STARTED = [  # package, executable, a misspelled parameter, the name it should suggest
+    ("pi2_learner", "learner", "lamda_init:=10", "lambda_init"),
+    ("pi2_learner", "coordinator", "retry_timout:=1.0", "retry_timeout"),
+    ("dmp_executor", "executor", "latensy:=0.1", "latency"),
+    ("dmp_executor", "robot_executor", "position_tolerence:=0.01", "position_tolerance"),
+    ("pi2_recording", "recorder", "compresion:=none", "compression"),
+    ("sim_robot", "sim_arm", "real_time_factr:=1.0", "real_time_factor"),
+]
+
+
+@pytest.mark.parametrize("pkg,exe,param,near", HAND_STARTED, ids=[h[1] for h in HAND_STARTED])
+def test_a_node_started_by_hand_refuses_an_unknown_parameter_with_the_launchers_words(pkg, exe, param, near, ros_env):
+    """``lib/<pkg>/<exe> --ros-args -p lamda_init:=10`` (as ``ros2 run`` starts it): exit 2 and the
+    launcher's message, word for word (rclpy alone would ignore the name)."""
+    from pi2_learner.preflight import NODE_TABLES, check_node_args
+    from pi2_msgs_py.params import ParamError
+
+    # the learner as the README shows it; the others with a task file, whose /** section holds the
+    # learner's lambda_init too (another node's name there is fine)
+    args = ["--params-file", D3, "-p", param] if exe not in ("learner", "sim_arm") else ["-p", param]
+    p = subprocess.run(
+        [str(find_executable(pkg, exe)), "--ros-args", *args], env=ros_env, capture_output=True, text=True, timeout=60
+    )
+    assert p.returncode == 2, p.stdout + p.stderr
+    assert "Traceback" not in p.stderr
+    line = f"error: unknown parameter {param.split(':=')[0]!r} of the {exe} ({pkg}/{exe}); did you mean {near!r}?"
+    assert line in p.stderr.splitlines(), p.stderr
+    if (pkg, exe) in NODE_TABLES:  # the launcher checks this node: its words are these
+        with pytest.raises(ParamError) as refused:
+            check_node_args(pkg, exe, exe, args)
+        assert f"error: {refused.value}" == line
+
+
+def test_a_name_in_a_nodes_own_params_file_section_must_be_its_own(ros_env, tmp_path):
+    """A ``learner:`` section is the learner's alone: a name it does not take is refused by the node
+    and by the launcher alike; a ``/**`` section may hold other nodes' names (lambda_init for all)."""
+    from pi2_learner.preflight import check_node_args
+    from pi2_msgs_py.params import ParamError
+
+    own = tmp_path / "own.yaml"
+    own.write_text("learner:\n  ros__parameters:\n    retry_timeout: 1.0\n")
+    args = ["--params-file", D3, "--params-file", str(own)]
+    p = subprocess.run(
+        [str(find_executable("pi2_learner", "learner")), "--ros-args", *args],
+        env=ros_env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert p.returncode == 2, p.stdout + p.stderr
+    with pytest.raises(ParamError) as refused:
+        check_node_args("pi2_learner", "learner", "learner", args)
+    assert f"error: {refused.value}" in p.stderr.splitlines(), p.stderr
+    assert str(own) in str(refused.value) and "'retry_timeout'" in str(refused.value)
+    check_node_args("pi2_learner", "coordinator", "coordinator", args)  # the coordinator takes it

@@ -23,13 +23,15 @@ def _declared(args):
     from rclpy.node import Node
 
     from dmp_executor.task_params import declare_task
+    from pi2_msgs_py.params import CommandLine
 
     ctx = Context()
-    rclpy.init(context=ctx, args=["x", "--ros-args", *args])
+    argv = ["x", "--ros-args", *args]
+    rclpy.init(context=ctx, args=argv)
     try:
         node = Node("cost_params_probe", context=ctx)
         try:
-            task = declare_task(node)
+            task = declare_task(node, CommandLine.parse(argv).given(node.get_name()))
             described = (
                 node.describe_parameter("task.cost_params.region_center").description
                 if node.has_parameter("task.cost_params.region_center")

@@ -375,3 +375,16 @@ def test_bad_dmp_arguments_raise_naming_the_argument(bad):
         DiscreteDmp(start=[0.0], goal=[1.0], **bad)
     with pytest.raises(ValueError, match=name):
         RhythmicDmp(goal=[0.0], **bad)
+
+
+@pytest.mark.parametrize("dmp", [DiscreteDmp(start=[0.0, 0.5], goal=[1.0, -1.0]), RhythmicDmp(goal=[0.2, 0.0])])
+def test_free_motion_is_the_theta_zero_movement_and_rollouts_are_affine_around_it(dmp):
+    """y_free (dmp.free_motion, 3 × N × J) is integrate(θ = 0); any θ gives y_free + s ⊙ Φθ."""
+    r0 = dmp.integrate(np.zeros(dmp.n_params))
+    free = dmp.free_motion
+    assert free.shape == (3, dmp.n_steps, dmp.n_dofs)
+    np.testing.assert_array_equal(free, np.stack([r0.positions[0], r0.velocities[0], r0.accelerations[0]]))
+    theta = np.random.default_rng(0).normal(size=dmp.n_params)
+    y = dmp.integrate(theta).positions[0]
+    phi_theta = dmp.response[0] @ theta.reshape(dmp.n_dofs, dmp.n_kernels).T  # (N, J)
+    np.testing.assert_allclose(y, free[0] + dmp.scale * phi_theta, atol=1e-9)

@@ -16,8 +16,16 @@ from conftest import run_launcher
 from dmp_executor.executor_params import EXECUTOR_PARAMS
 from pi2_learner.launcher import find_executable
 from pi2_learner.node_params import COORDINATOR_PARAMS, LEARNER_PARAMS
-from pi2_learner.preflight import check_node_args, parse_ros_args
-from pi2_msgs_py.params import ParamError, ParamSpec, check_value, nearest, parse_value, read_params_files
+from pi2_learner.preflight import check_node_args
+from pi2_msgs_py.params import (
+    CommandLine,
+    ParamError,
+    ParamSpec,
+    check_value,
+    nearest,
+    parse_value,
+    read_params_files,
+)
 from pi2_recording.recorder_params import RECORDER_PARAMS
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -73,8 +81,11 @@ def test_command_line_values_are_read_as_ros_reads_them():
     assert parse_value("5") == 5 and parse_value("5.0") == 5.0 and parse_value("-1") == -1
     assert parse_value("true") is True and parse_value("[1.0, 2]") == [1.0, 2]
     assert parse_value("runs/x.mcap") == "runs/x.mcap" and parse_value("") == ""
-    files, assignments = parse_ros_args(["--params-file", "a.yaml", "-r", "__node:=x", "-p", "h:=5"])
-    assert files == ["a.yaml"] and assignments == [("h", 5)]
+    line = CommandLine.parse(["--params-file", "a.yaml", "-r", "__node:=x", "-p", "h:=5"], ros_args_only=True)
+    assert line.params_files == ["a.yaml"] and line.assignments == [("h", 5)] and line.node_name == "x"
+    # a process's argv: only what follows --ros-args (up to --) is ROS's
+    line = CommandLine.parse(["prog", "-p", "a:=1", "--ros-args", "-p", "b:=2", "--", "-p", "c:=3"])
+    assert line.assignments == [("b", 2)]
 
 
 def test_nearest_known_name():
@@ -183,7 +194,7 @@ def test_the_launcher_refuses_a_misspelled_name_and_lists_task_names(ros_env):
 def test_a_node_that_fails_for_another_reason_is_not_reported_as_refusing_its_parameters(ros_env):
     code = (
         "import sys; from pi2_msgs_py.ros_io import run_node\n"
-        "def make():\n    raise RuntimeError('no robot here')\n"
+        "def make(_command_line):\n    raise RuntimeError('no robot here')\n"
         "sys.exit(run_node(make, ['x']))\n"
     )
     p = subprocess.run([sys.executable, "-c", code], env=ros_env, capture_output=True, text=True, timeout=60)
@@ -239,10 +250,11 @@ def test_every_node_declares_what_its_table_says(tmp_path):
         (RecorderNode, RECORDER_PARAMS),
         (RobotExecutorNode, ROBOT_EXECUTOR_PARAMS),
     ]
-    rclpy.init(args=["x", "--ros-args", "-p", f"path:={tmp_path / 'r.mcap'}"])
+    argv = ["x", "--ros-args", "-p", f"path:={tmp_path / 'r.mcap'}"]
+    rclpy.init(args=argv)
     try:
         for cls, table in cases:
-            node = cls()
+            node = cls(CommandLine.parse(argv if cls is RecorderNode else ["x"]))  # path: the recorder's only
             try:
                 names = {n for n in node._parameters if not n.startswith("task.")}
                 names -= {"use_sim_time", "start_type_description_service"}  # rclpy's own

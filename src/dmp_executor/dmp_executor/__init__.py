@@ -1,14 +1,25 @@
-"""DMP integration and the paper's cost functions (numpy only, no ROS import)."""
+"""DMP integration and the paper's cost functions (numpy only, no ROS import).
 
-from .quiet_start import quiet_until_running
+The names below load their module on first use (PEP 562), so that ``import dmp_executor`` is cheap:
+a node process installs its quiet stop handler (:mod:`pi2_msgs_py.quiet_start`) before numpy loads.
+"""
 
-quiet_until_running()  # first: a stop while a node process imports prints one line, no traceback
+from importlib import import_module
 
-from .amplitude_cost import AmplitudeCost
-from .discrete_dmp import DiscreteDmp
-from .rhythmic_dmp import RhythmicDmp
-from .task import Task, TaskError, load_task
-from .transformation_system import Rollouts
-from .via_point_cost import ViaPointCost
+_EXPORTS = {
+    "AmplitudeCost": ".amplitude_cost",
+    "DiscreteDmp": ".discrete_dmp",
+    "RhythmicDmp": ".rhythmic_dmp",
+    "Rollouts": ".transformation_system",
+    "Task": ".task",
+    "TaskError": ".task",
+    "ViaPointCost": ".via_point_cost",
+    "load_task": ".task",
+}
+__all__ = list(_EXPORTS)
 
-__all__ = ["AmplitudeCost", "DiscreteDmp", "RhythmicDmp", "Rollouts", "Task", "TaskError", "ViaPointCost", "load_task"]
+
+def __getattr__(name: str):
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(import_module(_EXPORTS[name], __name__), name)

@@ -227,7 +227,7 @@ def check_cost(spec: str, cost, dmp: TransformationSystem) -> None:
     second row is the noiseless movement shifted by 0.01 (any other movement will do): the θ = 0
     movement is integrated once, nothing more, so the check costs a node almost nothing."""
     n, p = dmp.n_steps, dmp.n_params
-    free = dmp._free  # (3, N, J): the θ = 0 movement, which every evaluation needs anyway
+    free = dmp.free_motion  # (3, N, J): the θ = 0 movement, which every evaluation needs anyway
     one = Rollouts(free[0][None], free[1][None], free[2][None])
     two = Rollouts(*(np.stack([x, x + 0.01]) for x in (free[0], free[1], free[2])))
     results = []

@@ -104,7 +104,7 @@ def fit_theta(
         f = tau * tau * a - dmp.alpha_y * (dmp.beta * (dmp.goal - y) - tau * v)  # (N, J)
         rows = [(dmp.scale[j] * B, f[:, j]) for j in range(dmp.n_dofs)]
     else:
-        free, Phi = dmp._free[0], dmp.response[0]  # (N, J), (N, D)
+        free, Phi = dmp.free_motion[0], dmp.response[0]  # (N, J), (N, D)
         rows = [(dmp.scale[j] * Phi, y[:, j] - free[:, j]) for j in range(dmp.n_dofs)]
     parts = []
     for A, b in rows:

@@ -16,6 +16,10 @@ coordinator costs a second, not the run.
 
 from __future__ import annotations
 
+from pi2_msgs_py.quiet_start import quiet_start
+
+quiet_start("executor", __name__)  # first: a stop while this node imports prints one line, no traceback
+
 import secrets
 import time
 
@@ -24,6 +28,7 @@ from rclpy.node import Node
 
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
+from pi2_msgs_py.params import CommandLine
 from pi2_msgs_py.ros_io import DropCounter, StartupError, declare_table, publisher, run_node, subscription
 
 from .executor_params import EXECUTOR_PARAMS
@@ -38,11 +43,16 @@ class ExecutorNode(Node):
     only when ``_busy()`` is false (after calling ``_share_done``)."""
 
     PARAMS = EXECUTOR_PARAMS  # a robot executor's table has no 'latency' (a robot has latency of its own)
+    EXTRA_PARAMS: dict = {}  # a subclass's own parameters, declared here too (their values: self.extra_params)
+    EXECUTABLE = "dmp_executor/executor"
 
-    def __init__(self, node_name: str = "executor") -> None:
+    def __init__(self, command_line: CommandLine | None = None, node_name: str = "executor") -> None:
         super().__init__(node_name)
-        self.task = declare_task(self)
-        p = declare_table(self, self.PARAMS)
+        given = (command_line or CommandLine()).given(self.get_name())
+        self.task = declare_task(self, given)
+        p = declare_table(self, self.PARAMS, given)
+        self.extra_params = declare_table(self, self.EXTRA_PARAMS, given)
+        given.refuse_unknown(f"{self.get_name()} ({self.EXECUTABLE})")
         self.trajectories, self.latency = p["publish_trajectories"], p.get("latency", 0.0)
         self.expected = p["expected_subscribers"]
         self.batch, self.executor_id, self.run_id = p["batch"], p["executor_id"], p["run_id"]

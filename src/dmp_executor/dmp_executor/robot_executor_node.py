@@ -29,6 +29,10 @@ exits with code 1.
 
 from __future__ import annotations
 
+from pi2_msgs_py.quiet_start import quiet_start
+
+quiet_start("robot_executor", __name__)  # first: a stop while this node imports prints one line, no traceback
+
 import time
 
 import numpy as np
@@ -38,8 +42,9 @@ from std_srvs.srv import Trigger
 from pi2_msgs_py import cdr
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
+from pi2_msgs_py.params import CommandLine
 from pi2_msgs_py.qos import qos_for
-from pi2_msgs_py.ros_io import declare_table, message_class, publisher, run_node
+from pi2_msgs_py.ros_io import message_class, publisher, run_node
 
 from .executor_node import ExecutorNode
 from .executor_params import EXECUTOR_PARAMS, ROBOT_EXECUTOR_PARAMS
@@ -50,10 +55,12 @@ from .transformation_system import Rollouts
 
 class RobotExecutorNode(ExecutorNode):
     PARAMS = {n: spec for n, spec in EXECUTOR_PARAMS.items() if n in ROBOT_EXECUTOR_PARAMS}
+    EXTRA_PARAMS = {n: spec for n, spec in ROBOT_EXECUTOR_PARAMS.items() if n not in EXECUTOR_PARAMS}
+    EXECUTABLE = "dmp_executor/robot_executor"
 
-    def __init__(self) -> None:
-        super().__init__("robot_executor")
-        p = declare_table(self, {n: spec for n, spec in ROBOT_EXECUTOR_PARAMS.items() if n not in EXECUTOR_PARAMS})
+    def __init__(self, command_line: CommandLine | None = None) -> None:
+        super().__init__(command_line, "robot_executor")
+        p = self.extra_params
         self.controller, self.states_topic = p["controller"], p["joint_states_topic"]
         reliability, self.reset_name = p["joint_states_reliability"], p["reset_service"]
         settings = {

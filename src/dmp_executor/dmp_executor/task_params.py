@@ -12,6 +12,7 @@ from __future__ import annotations
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from pi2_msgs_py.params import GivenParameters
 from pi2_msgs_py.ros_io import StartupError, declare
 
 from .cost_plugins import cost_params
@@ -38,10 +39,11 @@ def _value(value):
     return list(value) if isinstance(value, (list, tuple)) or hasattr(value, "tolist") else value
 
 
-def declare_task(node: Node) -> Task:
-    """Declare every ``task.*`` parameter on ``node`` and build the task (the cost is imported and
-    dry-evaluated); StartupError if anything is invalid."""
-    kind = declare(node, "task.kind", "discrete", "discrete or rhythmic", choices=TASK_KINDS)
+def declare_task(node: Node, given: GivenParameters | None = None) -> Task:
+    """Declare every ``task.*`` parameter on ``node`` with the values ``given`` (its command line) and
+    build the task (the cost is imported and dry-evaluated); StartupError if anything is invalid."""
+    given = GivenParameters() if given is None else given
+    kind = declare(node, "task.kind", "discrete", "discrete or rhythmic", choices=TASK_KINDS, given=given)
     fields: dict = {"kind": kind}
     declared = {"task.kind"}
     for spec in TASK_FIELDS:
@@ -53,6 +55,7 @@ def declare_task(node: Node) -> Task:
             low=spec.low,
             high=spec.high,
             type_=parameter_type(spec.type) if spec.ros_default is None else None,
+            given=given,
         )
         declared.add(f"task.{spec.name}")
         if value is not None:
@@ -73,12 +76,12 @@ def declare_task(node: Node) -> Task:
             low=p.low,
             high=p.high,
             type_=parameter_type(p.type) if p.default is None else None,
+            given=given,
         )
         declared.add(name)
         if value is not None:
             fields[f"cost_params.{p.name}"] = _value(value)
-    overrides = getattr(node, "_parameter_overrides", {}) or {}  # rclpy keeps -p and --params-file values here
-    stray = sorted(n for n in overrides if n.startswith("task.") and n not in declared)
+    stray = sorted(n for n in given.values if n.startswith("task.") and n not in declared)
     if stray:
         takes = ", ".join(f"task.cost_params.{p.name}" for p in cost_params(cost_cls)) or "none"
         raise StartupError(

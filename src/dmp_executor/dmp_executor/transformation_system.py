@@ -199,8 +199,9 @@ class TransformationSystem:
 
     # -- affine fast path --------------------------------------------------------------------
     @cached_property
-    def _free(self) -> np.ndarray:
-        """(3, N, J): position, velocity, acceleration of the θ = 0 movement."""
+    def free_motion(self) -> np.ndarray:
+        """y_free: (3, N, J), position, velocity, acceleration of the θ = 0 movement (integrated once;
+        every rollout is y_free + s ⊙ Φθ, see the module docstring)."""
         r = self.integrate(np.zeros(self.n_params))
         return np.stack([r.positions[0], r.velocities[0], r.accelerations[0]])
 
@@ -256,7 +257,7 @@ class TransformationSystem:
     @cached_property
     def _free_kj(self) -> np.ndarray:
         """The θ = 0 movement as (J, 3, N), the layout of the fast path."""
-        return np.ascontiguousarray(self._free.transpose(2, 0, 1))
+        return np.ascontiguousarray(self.free_motion.transpose(2, 0, 1))
 
     def rollouts(self, theta) -> Rollouts:
         """Fast affine evaluation of K rollouts, equal to :meth:`integrate` to rounding.

@@ -1,15 +1,25 @@
-"""The PI² family of learners (numpy only, ask/tell) and the nodes that run them over ROS 2."""
+"""The PI² family of learners (numpy only, ask/tell) and the nodes that run them over ROS 2.
 
-from dmp_executor.quiet_start import quiet_until_running
+The names below load their module on first use (PEP 562), so that ``import pi2_learner`` is cheap:
+a node process installs its quiet stop handler (:mod:`pi2_msgs_py.quiet_start`) before numpy loads.
+"""
 
-quiet_until_running()  # first: a stop while a node process imports prints one line, no traceback
+from importlib import import_module
 
-from .cma_es import CmaEs
-from .learner import Learner
-from .pi2 import Pi2
-from .pi2_cma import Pi2Cma
-from .pibb import PiBb
-from .pibb_cma import PiBbCma
-from .variants import VARIANTS, make_learner
+_EXPORTS = {
+    "CmaEs": ".cma_es",
+    "Learner": ".learner",
+    "Pi2": ".pi2",
+    "Pi2Cma": ".pi2_cma",
+    "PiBb": ".pibb",
+    "PiBbCma": ".pibb_cma",
+    "VARIANTS": ".variants",
+    "make_learner": ".variants",
+}
+__all__ = list(_EXPORTS)
 
-__all__ = ["CmaEs", "Learner", "Pi2", "Pi2Cma", "PiBb", "PiBbCma", "VARIANTS", "make_learner"]
+
+def __getattr__(name: str):
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(import_module(_EXPORTS[name], __name__), name)

@@ -21,6 +21,10 @@ and publishes what they decide.
 
 from __future__ import annotations
 
+from pi2_msgs_py.quiet_start import quiet_start
+
+quiet_start("coordinator", __name__)  # first: a stop while this node imports prints one line, no traceback
+
 import time
 
 from rclpy.node import Node
@@ -28,6 +32,7 @@ from rclpy.node import Node
 from dmp_executor.task_params import declare_task
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
+from pi2_msgs_py.params import CommandLine
 from pi2_msgs_py.ros_io import DropCounter, LatchedPublisher, declare_table, flush, publisher, run_node, subscription
 
 from .coordination import (
@@ -43,11 +48,13 @@ from .node_params import COORDINATOR_PARAMS
 
 
 class CoordinatorNode(Node):
-    def __init__(self) -> None:
+    def __init__(self, command_line: CommandLine | None = None) -> None:
         super().__init__("coordinator")
-        p = declare_table(self, COORDINATOR_PARAMS)
+        given = (command_line or CommandLine()).given(self.get_name())
+        p = declare_table(self, COORDINATOR_PARAMS, given)
         self.retry_timeout, run_id = p["retry_timeout"], p["run_id"]
-        self.n_steps = declare_task(self).n_steps  # costs of any other length are malformed
+        self.n_steps = declare_task(self, given).n_steps  # costs of any other length are malformed
+        given.refuse_unknown(f"{self.get_name()} (pi2_learner/coordinator)")
         self.drops = DropCounter(self)
         self._closed_pub = publisher(self, t.ITERATION_COSTS)
         self._requests = publisher(self, t.ROLLOUT_REQUESTS)

@@ -15,6 +15,10 @@ slower), then exits 0 after the last update.
 
 from __future__ import annotations
 
+from pi2_msgs_py.quiet_start import quiet_start
+
+quiet_start("learner", __name__)  # first: a stop while this node imports prints one line, no traceback
+
 import json
 import secrets
 import time
@@ -26,11 +30,11 @@ from rclpy.node import Node
 from dmp_executor.task_params import declare_task
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
+from pi2_msgs_py.params import CommandLine
 from pi2_msgs_py.ros_io import (
     DropCounter,
     LatchedPublisher,
     StartupError,
-    command_line_parameters,
     declare_table,
     flush,
     publisher,
@@ -49,14 +53,16 @@ LINGER = 0.5  # s the learner keeps spinning after the end, so that its last mes
 
 
 class LearnerNode(Node):
-    def __init__(self) -> None:
+    def __init__(self, command_line: CommandLine | None = None) -> None:
         super().__init__("learner")
-        p = declare_table(self, LEARNER_PARAMS)
-        task = declare_task(self)
+        given = (command_line or CommandLine()).given(self.get_name())
+        p = declare_table(self, LEARNER_PARAMS, given)
+        task = declare_task(self, given)
+        given.refuse_unknown(f"{self.get_name()} (pi2_learner/learner)")
         variant, updates, seed = p["variant"], p["updates"], p["seed"]
         self.progress_every, self.result_file, self.checkpoint = p["progress_every"], p["result_file"], p["checkpoint"]
         try:  # an option given on the command line that the variant does not take is an error ...
-            check_options(variant, {k: v for k, v in command_line_parameters().items() if k in LEARNER_OPTIONS})
+            check_options(variant, {k: given.values[k] for k in given.assigned if k in LEARNER_OPTIONS})
         except ValueError as exc:
             raise StartupError(str(exc).replace("option ", "parameter ", 1)) from None
         # ... a task file's setting for other variants (a CMA eigenvalue floor) is not

@@ -16,14 +16,14 @@ from typing import Any
 
 from dmp_executor.executor_params import EXECUTOR_PARAMS, ROBOT_EXECUTOR_PARAMS
 from dmp_executor.task import Task, TaskError
-from pi2_msgs_py.params import ParamError, ParamSpec, check_value, parse_assignment, read_params_files, unknown_message
+from pi2_msgs_py.params import CommandLine, ParamError, ParamSpec, check_value, unknown_message
 from pi2_recording.recorder_params import RECORDER_PARAMS
 
 from .learning_run import learner_for_task
 from .node_params import COORDINATOR_PARAMS, LEARNER_PARAMS
 from .variants import LEARNER_OPTIONS, check_options, variant_options
 
-__all__ = ["NODE_TABLES", "TASK_NODES", "parse_ros_args", "check_node_args", "check_nodes"]
+__all__ = ["NODE_TABLES", "TASK_NODES", "check_node_args", "check_nodes"]
 
 NODE_TABLES: dict[tuple[str, str], Mapping[str, ParamSpec]] = {
     ("pi2_learner", "learner"): LEARNER_PARAMS,
@@ -41,21 +41,6 @@ TASK_NODES = {
 _ALL_NAMES = {name for table in NODE_TABLES.values() for name in table}
 
 
-def parse_ros_args(ros_args: Sequence[str]) -> tuple[list[str], list[tuple[str, Any]]]:
-    """The params files and the ``-p`` assignments (in order) of a ``--ros-args`` list; remaps
-    (``-r``) are skipped."""
-    files, assignments = [], []
-    it = iter(ros_args)
-    for a in it:
-        if a == "--params-file":
-            files.append(next(it, ""))
-        elif a in ("-p", "--param"):
-            assignments.append(parse_assignment(next(it, "")))
-        elif a in ("-r", "--remap"):
-            next(it, None)
-    return files, assignments
-
-
 def check_node_args(
     package: str, executable: str, node: str, ros_args: Sequence[str], *, user_params: Iterable[str] = ()
 ) -> dict[str, Any]:
@@ -66,29 +51,27 @@ def check_node_args(
     table = NODE_TABLES.get((package, executable))
     if table is None:
         return {}
-    files, assignments = parse_ros_args(ros_args)
-    from_files = read_params_files(files, node)
+    command_line = CommandLine.parse(ros_args, ros_args_only=True)
+    files = command_line.params_files
+    given = command_line.given(node)
     values: dict[str, Any] = {}
     task: dict[str, Any] = {}
     where = f"{node} ({package}/{executable})"
-    for name, value in from_files.items():
-        if name.startswith("task."):
-            task[name] = value
+    takes_task = (package, executable) in TASK_NODES
+    known = list(table) + (["task.<field>"] if takes_task else [])
+    for name in given.values:
+        if name.startswith("task.") and (takes_task or name not in given.assigned):
+            task[name] = given.values[name]
         elif name in table:
-            values[name] = value
+            values[name] = given.values[name]
+        elif name in given.assigned:
+            raise ParamError(unknown_message(name, where, known))
+        elif name in given.specific:  # a section of this node's own: its names must be the node's
+            raise ParamError(f"params file {given.specific[name]}: {unknown_message(name, where, known)}")
         elif name not in _ALL_NAMES:
             raise ParamError(f"params file {', '.join(files)}: {unknown_message(name, 'nodes', _ALL_NAMES)}")
-    for name, value in assignments:
-        if name.startswith("task.") and (package, executable) in TASK_NODES:
-            task[name] = value
-        elif name in table:
-            values[name] = value
-        else:
-            raise ParamError(
-                unknown_message(
-                    name, where, list(table) + (["task.<field>"] if (package, executable) in TASK_NODES else [])
-                )
-            )
+    if not takes_task:
+        task = {}
     checked = {name: check_value(table[name], v) for name, v in values.items()}
     built = None
     if (package, executable) in TASK_NODES and task:

@@ -14,7 +14,7 @@ import difflib
 import math
 import re
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +27,9 @@ __all__ = [
     "nearest",
     "unknown_message",
     "read_params_files",
+    "CommandLine",
+    "GivenParameters",
+    "ROS_OWN_PARAMS",
     "TYPES",
     "RUN_ID_PATTERN",
     "RUN_ID_TEXT",
@@ -212,3 +215,113 @@ def read_params_files(paths: Sequence[str | Path], node: str) -> dict[str, Any]:
             if key in ("/**", node, f"/{node}") or key.endswith(f"/{node}"):
                 flatten("", params, out)
     return out
+
+
+ROS_OWN_PARAMS = ("use_sim_time", "start_type_description_service")  # declared by rclpy for every node
+
+
+def _section_for(key: str, node: str) -> str | None:
+    """'all' for a ``/**`` section, 'node' for a section of node ``node`` (``node``, ``/node``,
+    ``/ns/node``), None for another node's."""
+    if key == "/**":
+        return "all"
+    if key in (node, f"/{node}") or key.endswith(f"/{node}"):
+        return "node"
+    return None
+
+
+@dataclass(frozen=True)
+class CommandLine:
+    """What a node process was given in its ``--ros-args`` (read once, by the project's parser, as
+    ROS 2 reads it): the params files and the ``-p NAME:=VALUE`` assignments in their order, and
+    the node name of a ``-r __node:=NAME`` remap.  Remaps (``-r``) are otherwise skipped."""
+
+    items: tuple[tuple[str, Any], ...] = ()  # ("file", path) or ("param", (name, value)), in order
+    node_name: str | None = None
+
+    @classmethod
+    def parse(cls, args: Sequence[str], *, ros_args_only: bool = False) -> CommandLine:
+        """The ``--ros-args`` of a process's ``argv`` (up to ``--``); ``ros_args_only``: ``args`` is
+        a ``--ros-args`` list itself (a launcher's :class:`NodeSpec`).  ParamError for a ``-p``
+        without ``:=``."""
+        items: list[tuple[str, Any]] = []
+        node_name = None
+        in_ros = ros_args_only
+        it = iter(args)
+        for a in it:
+            if a == "--ros-args":
+                in_ros = True
+            elif a == "--":
+                in_ros = ros_args_only
+            elif not in_ros:
+                continue
+            elif a == "--params-file":
+                items.append(("file", next(it, "")))
+            elif a in ("-p", "--param"):
+                items.append(("param", parse_assignment(next(it, ""))))
+            elif a in ("-r", "--remap"):
+                rule = next(it, "")
+                if rule.startswith(("__node:=", "__name:=")):
+                    node_name = rule.partition(":=")[2]
+        return cls(tuple(items), node_name)
+
+    @property
+    def params_files(self) -> list[str]:
+        return [v for kind, v in self.items if kind == "file"]
+
+    @property
+    def assignments(self) -> list[tuple[str, Any]]:
+        return [v for kind, v in self.items if kind == "param"]
+
+    def given(self, node: str) -> GivenParameters:
+        """The parameters node ``node`` gets (params-file sections ``/**`` and the node's, and every
+        ``-p``; a later one wins); ParamError naming a params file that cannot be read."""
+        values: dict[str, Any] = {}
+        specific: dict[str, str] = {}
+        assigned: set[str] = set()
+        for kind, value in self.items:
+            if kind == "param":
+                name, v = value
+                values[name] = v
+                assigned.add(name)
+                continue
+            for key, params in params_file_sections(value):
+                which = _section_for(key, node)
+                if which is not None:
+                    section: dict[str, Any] = {}
+                    flatten("", params, section)
+                    values.update(section)
+                    if which == "node":
+                        specific.update(dict.fromkeys(section, value))
+        return GivenParameters(values, frozenset(assigned), specific)
+
+
+@dataclass
+class GivenParameters:
+    """The values a node was given, by name; which came from ``-p`` (``assigned``) and which from a
+    params-file section of this node itself (``specific``: name → file), which must be the node's
+    own.  ``declared`` collects the names the node declared (:meth:`get`)."""
+
+    values: dict[str, Any] = field(default_factory=dict)
+    assigned: frozenset[str] = frozenset()
+    specific: Mapping[str, str] = field(default_factory=dict)
+    declared: set[str] = field(default_factory=set)
+
+    def get(self, name: str) -> Any:
+        """The value given for parameter ``name`` (None if none), which is now declared."""
+        self.declared.add(name)
+        return self.values.get(name)
+
+    def refuse_unknown(self, where: str) -> None:
+        """ParamError in the launcher's words (:func:`unknown_message`) for a ``-p`` name, or a name
+        of the node's own params-file section, that the node did not declare; ``where`` names the
+        node as the launcher does ('learner (pi2_learner/learner)')."""
+        known = self.declared | set(ROS_OWN_PARAMS)
+        listed = sorted(n for n in self.declared if not n.startswith("task."))
+        if any(n.startswith("task.") for n in self.declared):
+            listed.append("task.<field>")
+        for name in sorted(self.assigned - known):
+            raise ParamError(unknown_message(name, where, listed))
+        for name, path in sorted(self.specific.items()):
+            if name not in known:
+                raise ParamError(f"params file {path}: {unknown_message(name, where, listed)}")

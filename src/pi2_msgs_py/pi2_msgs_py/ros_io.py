@@ -30,7 +30,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile
 from rclpy.signals import SignalHandlerOptions
 
 from .contract import MessageError
-from .params import ParamError, ParamSpec, check_value, parse_assignment
+from .params import CommandLine, GivenParameters, ParamError, ParamSpec, check_value
 from .qos import qos_for
 from .topics import Topic
 
@@ -43,7 +43,6 @@ __all__ = [
     "declare",
     "declare_spec",
     "declare_table",
-    "command_line_parameters",
     "DropCounter",
     "run_node",
     "NodeHooks",
@@ -158,33 +157,37 @@ def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
     return d
 
 
-def declare_spec(node: Node, spec: ParamSpec) -> Any:
+def declare_spec(node: Node, spec: ParamSpec, given: GivenParameters | None = None) -> Any:
     """Declare a read-only parameter from its :class:`ParamSpec` and return its value.
 
-    The value given (``-p``, params file) is checked against the spec first, so that the message is
-    the launcher's (:func:`pi2_msgs_py.params.check_value`: the parameter, the value, what is
-    allowed); an integer given for a double parameter is taken as that number.
+    The value comes from ``given`` (the node's command line, read by :class:`CommandLine` in
+    :func:`run_node`), checked against the spec first so that the message is the launcher's
+    (:func:`pi2_msgs_py.params.check_value`: the parameter, the value, what is allowed); an integer
+    given for a double parameter is taken as that number.  rclpy's own reading of the command line
+    is not used (``ignore_override``): one parser, one set of messages.
     """
-    overrides = getattr(node, "_parameter_overrides", {})  # rclpy: the -p and params-file values
-    given = overrides.get(spec.name)
-    if given is not None:
+    value = None if given is None else given.get(spec.name)
+    if value is not None:
         try:
-            value = check_value(spec, given.value)
+            value = check_value(spec, value)  # of the parameter's type: 5 → 5.0 for a double
         except ParamError as exc:
             raise StartupError(str(exc)) from None
-        if spec.type in ("double", "double_array") and given.type_ != _ROS_TYPES[spec.type]:
-            overrides[spec.name] = Parameter(spec.name, _ROS_TYPES[spec.type], value)
-    default = spec.default if spec.default is not None else _ROS_TYPES[spec.type]
+        if value == []:  # rclpy cannot tell an empty list's type: declared typed, and unset
+            value = _ROS_TYPES[spec.type]
+    elif spec.default is not None:
+        value = spec.default
+    else:
+        value = _ROS_TYPES[spec.type]
     try:
-        p = node.declare_parameter(spec.name, default, _descriptor(spec))
+        p = node.declare_parameter(spec.name, value, _descriptor(spec), ignore_override=True)
     except ParameterException as exc:
         raise StartupError(f"parameter {spec.name!r}: {exc}") from None
     return p.value
 
 
-def declare_table(node: Node, table: Mapping[str, ParamSpec]) -> dict[str, Any]:
-    """Declare every parameter of ``table`` (name → ParamSpec); their values by name."""
-    return {name: declare_spec(node, spec) for name, spec in table.items()}
+def declare_table(node: Node, table: Mapping[str, ParamSpec], given: GivenParameters | None = None) -> dict[str, Any]:
+    """Declare every parameter of ``table`` (name → ParamSpec) with the values ``given``; their values by name."""
+    return {name: declare_spec(node, spec, given) for name, spec in table.items()}
 
 
 def declare(
@@ -197,6 +200,7 @@ def declare(
     high: float | None = None,
     choices: Sequence[str] | None = None,
     type_: Parameter.Type | None = None,
+    given: GivenParameters | None = None,
 ) -> Any:
     """Declare one read-only parameter (see :func:`declare_spec`) and return its value.
 
@@ -212,30 +216,8 @@ def declare(
     else:
         kind = _SPEC_TYPES[type(default)]
     return declare_spec(
-        node, ParamSpec(name, kind, default, description, low, high, choices=tuple(choices) if choices else None)
+        node, ParamSpec(name, kind, default, description, low, high, choices=tuple(choices) if choices else None), given
     )
-
-
-_COMMAND_LINE: list[str] = []
-
-
-def command_line_parameters() -> dict[str, Any]:
-    """The parameters this process was given with ``-p NAME:=VALUE`` (not from params files), by name."""
-    out: dict[str, Any] = {}
-    args = _COMMAND_LINE
-    in_ros = False
-    for i, a in enumerate(args):
-        if a == "--ros-args":
-            in_ros = True
-        elif a == "--":
-            in_ros = False
-        elif in_ros and a in ("-p", "--param") and i + 1 < len(args):
-            try:
-                name, value = parse_assignment(args[i + 1])
-            except ParamError:
-                continue
-            out[name] = value
-    return out
 
 
 class DropCounter:
@@ -328,12 +310,17 @@ def hooks_of(node: Node) -> dict[str, Any]:
 EXIT_REFUSED, EXIT_FAILED = 2, 1
 
 
-def run_node(make_node: Callable[[], Node], args: Sequence[str] | None = None) -> int:
-    """Create the node, spin until it is finished (:class:`NodeHooks`) or the process is told to stop.
+def run_node(make_node: Callable[[CommandLine], Node], args: Sequence[str] | None = None) -> int:
+    """Create the node from its command line, spin until it is finished (:class:`NodeHooks`) or the
+    process is told to stop.
+
+    The command line (``args``, default ``sys.argv``) is read once, by :class:`CommandLine`, and
+    handed to ``make_node``: the node declares its parameters with the values it gives
+    (:func:`declare_table`) and refuses a name it does not declare (``GivenParameters.refuse_unknown``).
 
     Returns the exit code: the node's ``exit_code`` (default 0) when it finished; 2 when it refused
-    its parameters (:class:`StartupError`, or rclpy refusing ``--ros-args``/``--params-file``: one
-    line ``error: …`` on stderr naming the parameter); 1 when its construction failed otherwise
+    its parameters (:class:`StartupError` or ParamError, or rclpy refusing ``--ros-args``/``--params-file``:
+    one line ``error: …`` on stderr naming the parameter); 1 when its construction failed otherwise
     (``error: could not create the node: …``, not reported as a parameter); 130/143 after
     SIGINT/SIGTERM, at any moment, without a traceback.
     """
@@ -344,7 +331,6 @@ def run_node(make_node: Callable[[], Node], args: Sequence[str] | None = None) -
 
     old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     argv = list(sys.argv if args is None else args)
-    _COMMAND_LINE[:] = argv
     use_fastdds_profile()
     try:
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
@@ -352,12 +338,18 @@ def run_node(make_node: Callable[[], Node], args: Sequence[str] | None = None) -
         text = str(exc).split(", at /")[0]
         print(f"error: {text}", file=sys.stderr, flush=True)
         return EXIT_REFUSED
+    try:
+        command_line = CommandLine.parse(argv)
+    except ParamError as exc:
+        print(f"error: {exc}", file=sys.stderr, flush=True)
+        rclpy.try_shutdown()
+        return EXIT_REFUSED
     node = None
     code = 0
     try:
         try:
-            node = make_node()
-        except StartupError as exc:
+            node = make_node(command_line)
+        except (StartupError, ParamError) as exc:
             print(f"error: {exc}", file=sys.stderr, flush=True)
             return EXIT_REFUSED
         except (KeyboardInterrupt, ExternalShutdownException):

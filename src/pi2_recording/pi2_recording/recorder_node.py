@@ -21,6 +21,10 @@ every finished chunk.
 
 from __future__ import annotations
 
+from pi2_msgs_py.quiet_start import quiet_start
+
+quiet_start("recorder", __name__)  # first: a stop while this node imports prints one line, no traceback
+
 import datetime as _dt
 import importlib.metadata
 import json
@@ -35,7 +39,8 @@ from rclpy.parameter_client import AsyncParameterClient
 
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
-from pi2_msgs_py.ros_io import StartupError, declare_table, subscription
+from pi2_msgs_py.params import CommandLine
+from pi2_msgs_py.ros_io import StartupError, declare_table, run_node, subscription
 
 from . import format as fmt
 from .recorder_params import RECORDER_PARAMS
@@ -69,9 +74,11 @@ def package_versions() -> dict[str, str]:
 
 
 class RecorderNode(Node):
-    def __init__(self) -> None:
+    def __init__(self, command_line: CommandLine | None = None) -> None:
         super().__init__("recorder")
-        p = declare_table(self, RECORDER_PARAMS)
+        given = (command_line or CommandLine()).given(self.get_name())
+        p = declare_table(self, RECORDER_PARAMS, given)
+        given.refuse_unknown(f"{self.get_name()} (pi2_recording/recorder)")
         path = Path(p["path"] or f"runs/run_{_dt.datetime.now().strftime('%Y%m%d_%H%M%S')}.mcap")
         self.record_trajectories, self.record_intermediate = p["record_trajectories"], p["record_intermediate"]
         compression, chunk = p["compression"], p["chunk_size"]
@@ -247,8 +254,6 @@ class RecorderNode(Node):
 
 
 def main(args=None) -> int:
-    from pi2_msgs_py.ros_io import run_node
-
     return run_node(RecorderNode, args)
 
 

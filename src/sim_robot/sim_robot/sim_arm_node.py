@@ -19,6 +19,10 @@ every 0.1 s of wall time, with the same stamp).  The simulation itself is sim_ro
 
 from __future__ import annotations
 
+from pi2_msgs_py.quiet_start import quiet_start
+
+quiet_start("sim_arm", __name__)  # first: a stop while this node imports prints one line, no traceback
+
 import time
 
 import numpy as np
@@ -28,6 +32,7 @@ from std_srvs.srv import Trigger
 
 from pi2_msgs_py import cdr
 from pi2_msgs_py import topics as t
+from pi2_msgs_py.params import CommandLine
 from pi2_msgs_py.qos import qos_for
 from pi2_msgs_py.ros_io import DropCounter, StartupError, declare, message_class, publisher, run_node
 
@@ -38,17 +43,27 @@ FAST_BUDGET = 0.02  # s of wall time one callback may simulate before it lets me
 
 
 class SimArmNode(Node):
-    def __init__(self) -> None:
+    def __init__(self, command_line: CommandLine | None = None) -> None:
         super().__init__("sim_arm")
-        model = declare(self, "model", "arm_3dof", f"the arm: one of {', '.join(MODELS)} or a path to an MJCF file")
+        given = (command_line or CommandLine()).given(self.get_name())
+        model = declare(
+            self, "model", "arm_3dof", f"the arm: one of {', '.join(MODELS)} or a path to an MJCF file", given=given
+        )
         self.controller = declare(
             self,
             "controller",
             "joint_trajectory_controller",
             "controller name: the trajectory topic is <controller>/joint_trajectory",
+            given=given,
         )
         rate = declare(
-            self, "rate", 100.0, "joint_states (and /clock) per second of simulated time", low=1.0, high=1000.0
+            self,
+            "rate",
+            100.0,
+            "joint_states (and /clock) per second of simulated time",
+            low=1.0,
+            high=1000.0,
+            given=given,
         )
         self.rtf = declare(
             self,
@@ -58,6 +73,7 @@ class SimArmNode(Node):
             "time advancing only while there is something to do",
             low=0.0,
             high=1000.0,
+            given=given,
         )
         initial = declare(
             self,
@@ -65,6 +81,7 @@ class SimArmNode(Node):
             None,
             "joint positions of reset_simulation (default all 0), one per joint of the model",
             type_=Parameter.Type.DOUBLE_ARRAY,
+            given=given,
         )
         order = declare(
             self,
@@ -73,7 +90,9 @@ class SimArmNode(Node):
             "the order of the joints in joint_states, and extra "
             "names published with zeros (default: the model's order)",
             type_=Parameter.Type.STRING_ARRAY,
+            given=given,
         )
+        given.refuse_unknown(f"{self.get_name()} (sim_robot/sim_arm)")
         try:
             self.sim = ArmSimulator(model, None if initial is None else list(initial))
         except SimulatorError as exc:
