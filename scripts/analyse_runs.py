@@ -23,7 +23,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from pi2_learner.analysis import (
+from pi2_analysis import (
     load_runs,
     per_update_table,
     plot_costs,

@@ -13,14 +13,14 @@ docs/reproduction/ is overwritten only when asked for with `--out docs/reproduct
 Every run is one ``scripts/run_pipeline.py`` process (recorder, coordinator, executor and learner as
 separate ROS 2 processes, localhost-only discovery, a domain id of the job's own: --domain-base + the
 job's slot), recorded to ``RUNS_DIR/<task>_<variant>.mcap`` with ``--publish-trajectories none``.  Then
-every recording is read with ``pi2_learner.analysis``; the in-process runner is run again for the runs
+every recording is read with ``pi2_analysis``; the in-process runner is run again for the runs
 of --verify and compared bit for bit; with --lambda-sweep the in-process runner also runs every λ_init
 of --sweep-lambdas × tasks × variants × --sweep-seeds in --sweep-workers processes; and --out gets
 ``report.md`` (how it was made, the figures, the table, the paper's claims beside the measurements,
 the claims across λ_init, the differences from the paper), ``fig1_costs_2d.png``, ``fig2_costs_3d.png``,
 ``exploration.png``, ``trajectory_<task>_pibb-cma.png``, ``summary.csv`` and, with --lambda-sweep,
 ``lambda_sweep.json`` (every sweep run's numbers), ``lambda_sweep.png`` and ``lambda_sweep.md``.
-The steps are the modules of ``pi2_learner.reproduction``.
+The steps are the modules of ``pi2_reproduction``.
 
 Exit status: 0 every run complete and every verified run identical; 1 otherwise (the report is still
 written, with what failed); 2 bad usage; 130 interrupted.
@@ -41,10 +41,13 @@ from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
-os.environ.setdefault("PI2_ROOT", str(ROOT))  # the checkout, for pi2_learner.reproduction when not installed editable
+os.environ.setdefault("PI2_ROOT", str(ROOT))  # the checkout, for pi2_reproduction when not installed editable
 
-from pi2_learner.reproduction import sweep as sw  # noqa: E402
-from pi2_learner.reproduction.common import ALL_VARIANTS, PAPER_TASKS, code, git_state, loadavg, now, rel, task_file  # noqa: E402
+from dmp_executor.task import load_task
+from pi2_analysis import to_csv
+from pi2_reproduction import compare, figures, measure, report, runner
+from pi2_reproduction import sweep as sw
+from pi2_reproduction.common import ALL_VARIANTS, PAPER_TASKS, code, git_state, loadavg, now, rel, task_file  # noqa: E402
 
 DEFAULT_OUT = ROOT / "runs" / "reproduction" / "report"
 DEFAULT_RUNS = ROOT / "runs" / "reproduction"
@@ -220,8 +223,6 @@ def record_history(args, jobs, timing: dict[str, Any]) -> list[dict]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from pi2_learner.reproduction import compare, figures, measure, report, runner
-
     args = parse_args(argv)
     args.runs_dir.mkdir(parents=True, exist_ok=True)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -262,9 +263,6 @@ def main(argv: list[str] | None = None) -> int:
     timing["verify"] = time.perf_counter() - t0
 
     # 4.-5. rows, table, figures
-    from dmp_executor.task import load_task
-    from pi2_learner.analysis import to_csv
-
     t0 = time.perf_counter()
     opt_cons = {k[0]: measure.optimum_constraints(load_task(task_file(task_of[k]))) for k in runs}
     rows = measure.run_rows(jobs, runs, read_time, verify, opt_cons, problems)
@@ -276,7 +274,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.lambda_sweep:
         t1 = time.perf_counter()
         try:
-            sweep, sweep_fig, _ = sw.sweep_step(sweep_config(args), args.out, reuse=args.skip_existing)
+            sweep, sweep_fig, _ = report.sweep_step(sweep_config(args), args.out, reuse=args.skip_existing)
         except KeyboardInterrupt:
             print(
                 f"reproduce_paper: interrupted in the λ_init sweep; the runs so far are in "

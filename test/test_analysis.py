@@ -1,4 +1,4 @@
-"""Post-analysis of run recordings (pi2_learner.analysis, scripts/analyse_runs.py).
+"""Post-analysis of run recordings (pi2_analysis, scripts/analyse_runs.py).
 
 Recordings are synthetic but exact: test/tools/make_recording.py runs the in-process learner and
 writes every message in the recorder's layout with BagWriter and the contract's encoders, so the
@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pi2_learner import analysis as an
+import pi2_analysis as an
 from pi2_learner.convergence import convergence, first_within
 from pi2_learner.experiment import run_experiment
 from pi2_msgs_py import contract as c

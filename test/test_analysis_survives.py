@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pi2_learner import analysis as an
+import pi2_analysis as an
 from pi2_learner.convergence import convergence
 from pi2_msgs_py import contract as c
 from pi2_recording import BagWriter, iter_raw, read_metadata

@@ -15,7 +15,7 @@ import pytest
 from conftest import run_launcher
 
 from dmp_executor.task import learner_params, load_task
-from pi2_learner.analysis import load_run, plot_costs, plot_trajectory, summary
+from pi2_analysis import load_run, plot_costs, plot_trajectory, summary
 from pi2_learner.experiment import run_experiment
 
 pytestmark = pytest.mark.ros

@@ -20,7 +20,7 @@ import pytest
 from conftest import run_launcher
 
 from dmp_executor.task import load_task
-from pi2_learner.analysis import load_run
+from pi2_analysis import load_run
 from pi2_learner.experiment import run_experiment
 from pi2_learner.launcher import find_executable
 from pi2_msgs_py.contract import decode_rollout_request

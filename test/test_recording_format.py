@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import yaml
 
-from pi2_learner import analysis as an
+import pi2_analysis as an
 from pi2_learner.experiment import learner_for_task
 from pi2_learner.variants import VARIANTS
 from pi2_msgs_py import contract as c

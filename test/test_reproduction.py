@@ -1,4 +1,4 @@
-"""The reproduction's steps (pi2_learner.reproduction, scripts/reproduce_paper.py) without ROS:
+"""The reproduction's steps (pi2_reproduction, scripts/reproduce_paper.py) without ROS:
 the paper's claims as data on synthetic rows, the default output directory, the λ_init sweep on a
 tiny configuration."""
 
@@ -13,10 +13,11 @@ import pytest
 
 from dmp_executor.task import learner_params
 from pi2_learner.learner import resolve_floor, resolve_relative_floor
-from pi2_learner.reproduction import claims as C
-from pi2_learner.reproduction import sweep as sw
-from pi2_learner.reproduction.common import PI2_FAMILY, task_file
-from pi2_learner.reproduction.report import claims_section
+from pi2_reproduction import claims as C
+from pi2_reproduction import report
+from pi2_reproduction import sweep as sw
+from pi2_reproduction.common import PI2_FAMILY, task_file
+from pi2_reproduction.report import claims_section
 
 ROOT = Path(__file__).resolve().parent.parent
 TASKS = ["discrete_2d", "rhythmic_2d"]
@@ -198,7 +199,7 @@ def test_sweep_step_tiny(tmp_path):
         updates=4,
         workers=2,
     )
-    data, fig, md = sw.sweep_step(cfg, tmp_path)
+    data, fig, md = report.sweep_step(cfg, tmp_path)
     saved = json.loads((tmp_path / sw.SWEEP_JSON).read_text())
     assert saved["config"]["updates"] == 4 and len(saved["runs"]) == 2 * 3 * 2 == len(data["runs"])
     assert {(r["task"], r["variant"], r["lambda_init"]) for r in saved["runs"]} == {

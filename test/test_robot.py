@@ -18,7 +18,7 @@ import pytest
 from conftest import run_launcher
 
 from dmp_executor.task import load_task
-from pi2_learner.analysis import load_run, summary
+from pi2_analysis import load_run, summary
 from pi2_learner.launcher import find_executable
 from pi2_msgs_py.contract import decode_trajectory
 from pi2_recording.reader import iter_raw

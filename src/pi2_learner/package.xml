@@ -3,7 +3,7 @@
 <package format="3">
   <name>pi2_learner</name>
   <version>0.1.0</version>
-  <description>PI2, PIBB and CMA-ES learners for DMP parameters, with ROS 2 learner and coordinator nodes, and the analysis of recorded runs.</description>
+  <description>PI2, PIBB and CMA-ES learners for DMP parameters, with ROS 2 learner and coordinator nodes, and the launcher of a run.</description>
   <maintainer email="pi2-maintainers@example.com">PI2 maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -12,7 +12,6 @@
   <exec_depend>pi2_recording</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-cma-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

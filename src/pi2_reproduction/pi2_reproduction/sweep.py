@@ -41,12 +41,32 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
+from dmp_executor.optimum import exact_optimum
+from dmp_executor.task import learner_params, load_task
+from pi2_analysis import VARIANT_STYLES
+from pi2_learner.convergence import convergence, first_within
+from pi2_learner.experiment import run_experiment
+from pi2_learner.learner import resolve_floor, resolve_relative_floor
 from pi2_learner.machine import blas
 from pi2_learner.variants import DEFAULT_LAMBDA_INIT as FALLBACK_LAMBDA_INIT  # λ_init where a task file sets none
 
 from .claims import CHECKS, Case, evaluate, plain, verdict
-from .common import CMA_VARIANTS, NAMES, cpu_model, git_state, now, order_key, task_file, task_name
+from .common import (
+    ALL_VARIANTS,
+    CMA_VARIANTS,
+    NAMES,
+    cpu_model,
+    git_state,
+    now,
+    order_key,
+    ordered_tasks,
+    task_file,
+    task_name,
+)
+from .measure import optimum_constraints, rebound, rises, success
 
 __all__ = [
     "LAMBDAS",
@@ -65,7 +85,6 @@ __all__ = [
     "plot",
     "SWEEP_JSON",
     "SWEEP_FIGURE",
-    "sweep_step",
 ]
 
 LAMBDAS = (1.0, 10.0, 100.0, 1000.0, 10000.0)
@@ -139,8 +158,6 @@ class SweepJob:
 def learner_options(task: str, variant: str, lambda_init: float, floor_scaling: str) -> tuple[dict, int]:
     """The learner options of ``variant`` on ``task`` at ``lambda_init`` (the task file's, with its
     absolute eigenvalue floor scaled as ``floor_scaling`` says), and K."""
-    from dmp_executor.task import learner_params
-    from pi2_learner.learner import resolve_floor
 
     params = dict(learner_params(task_file(task)))
     file_lambda = float(params.pop("lambda_init", FALLBACK_LAMBDA_INIT))
@@ -164,10 +181,6 @@ def learner_options(task: str, variant: str, lambda_init: float, floor_scaling: 
 
 def sweep_jobs(cfg: SweepConfig) -> list[SweepJob]:
     """Every run of the sweep, with each task's J* and θ*'s constraint values (computed once per task)."""
-    from dmp_executor.optimum import exact_optimum
-    from dmp_executor.task import load_task
-
-    from .measure import optimum_constraints
 
     jobs = []
     for t in cfg.tasks:
@@ -183,12 +196,6 @@ def sweep_jobs(cfg: SweepConfig) -> list[SweepJob]:
 
 def run_one(job: SweepJob) -> dict[str, Any]:
     """One in-process run → its row (every number the table, the figure and the claims need)."""
-    from dmp_executor.task import load_task
-    from pi2_learner.convergence import convergence, first_within
-    from pi2_learner.experiment import run_experiment
-    from pi2_learner.learner import resolve_floor, resolve_relative_floor
-
-    from .measure import rebound, rises, success
 
     cpu0 = time.process_time()
     res = run_experiment(
@@ -361,8 +368,6 @@ def rows_at(runs: Iterable[dict], lambda_init: float, seed: int) -> dict[tuple[s
 
 
 def _axes(data: dict) -> tuple[list[float], list[int], list[str], list[str]]:
-    from .common import ALL_VARIANTS, ordered_tasks
-
     runs = data["runs"]
     lambdas = sorted({float(r["lambda_init"]) for r in runs})
     seeds = sorted({int(r["seed"]) for r in runs})
@@ -454,10 +459,6 @@ def timings(data: dict) -> dict[str, dict[str, float]]:
 def plot(data: dict, path: Path) -> Path:
     """Updates to 1 % of J* (top) and final/J* − 1 (bottom) against λ_init, per variant, one column per
     task: the median over the seeds, bars from the best to the worst seed; 'never' drawn at U as ×."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    from pi2_learner.analysis import VARIANT_STYLES
 
     lambdas, seeds, tasks, variants = _axes(data)
     updates = max(int(r["updates"]) for r in data["runs"])
@@ -534,17 +535,3 @@ def plot(data: dict, path: Path) -> Path:
     path = Path(path)
     fig.savefig(path, dpi=90)
     return path
-
-
-def sweep_step(cfg: SweepConfig, out: Path, *, reuse: bool = False) -> tuple[dict, Path, Path]:
-    """The whole step: run (or reuse) the sweep, then ``lambda_sweep.json``, ``lambda_sweep.png`` and
-    ``lambda_sweep.md`` (the report's section on its own) in ``out``.  Returns (data, figure, section)."""
-    from .figures import shrink_png
-    from .report import sweep_section
-
-    data = run_sweep(cfg, out, reuse=reuse)
-    fig = plot(data, out / SWEEP_FIGURE)
-    shrink_png(fig)
-    md = out / "lambda_sweep.md"
-    md.write_text("\n".join(sweep_section(data, fig)), encoding="utf-8")
-    return data, fig, md

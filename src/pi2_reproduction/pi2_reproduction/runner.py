@@ -24,7 +24,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .common import ROOT, loadavg, now, size, task_name
+from pi2_analysis import RecordingError, load_run
+
+from .common import ROOT, loadavg, now, rel, size, task_name
 
 __all__ = ["Job", "Runner", "make_jobs", "reuse_existing", "run_jobs", "check_recording"]
 
@@ -206,8 +208,6 @@ def learner_time(log: Path) -> float | None:
 def check_recording(path: Path) -> tuple[bool, str]:
     """The recording holds the whole run: complete (final evaluation, end 'completed') and nothing
     missing or odd (``RecordedRun.notes``)."""
-    from pi2_learner.analysis import RecordingError, load_run
-
     if not path.exists():
         return False, "no recording"
     try:
@@ -221,8 +221,6 @@ def check_recording(path: Path) -> tuple[bool, str]:
 
 def _reusable(job: Job, updates: int, seed: int) -> bool:
     """A complete recording of exactly this run (task, variant, updates, seed)."""
-    from pi2_learner.analysis import RecordingError, load_run
-
     if not job.mcap.exists():
         return False
     try:
@@ -283,8 +281,6 @@ def run_jobs(todo: list[Job], args: argparse.Namespace) -> bool:
 
 def run_problems(jobs: list[Job]) -> list[str]:
     """What went wrong with the runs themselves (failed, interrupted, repeated attempts)."""
-    from .common import rel
-
     problems: list[str] = []
     for j in jobs:
         if j.status == "failed" and j.info.get("exit_code") == 0:

@@ -13,11 +13,12 @@ from typing import Any
 import numpy as np
 
 from . import sweep as sw
-from .claims import CHECKS, CLAIMS, TIE, Case, evaluate, plain, verdict
+from .claims import CHECKS, CLAIMS, TIE, Case, constraint_text, evaluate, plain, verdict
 from .common import NAMES, PAPER_TASKS, ROOT, code, cpu_model, fmt, rel, size, upd
+from .figures import shrink_png
 from .measure import RISE, success
 
-__all__ = ["write_report", "claims_section", "bench_rows", "sweep_section"]
+__all__ = ["write_report", "claims_section", "bench_rows", "sweep_section", "sweep_step"]
 
 
 def _mark(holds: bool | None) -> str:
@@ -256,7 +257,6 @@ def _results_table(rows: dict, tasks: list[str]) -> list[str]:
         "its largest error at the phase-0/π samples. Run: wall time of the run_pipeline.py process (learner "
         "loop in brackets); read: time to load the recording.\n",
     ]
-    from .claims import constraint_text
 
     for t in tasks:
         rs = [r for r in rows.values() if r["task"] == t]
@@ -288,7 +288,7 @@ def _claims(args, rows, tasks, opt_cons) -> list[str]:
         "PI^BB), then every testable part of it with its verdict and, case by case, the numbers that decided "
         f"it (✓ holds, ✗ does not, tie: within {TIE_TEXT}) — from our pipeline runs (seed {args.seed}; one seed "
         "per run, as the paper's figures show one curve per variant). The verdicts and the numbers come from "
-        "the same checks (`pi2_learner.reproduction.claims`). 'Convergence' is the paper's criterion as "
+        "the same checks (`pi2_reproduction.claims`). 'Convergence' is the paper's criterion as "
         "implemented in `pi2_learner.convergence`; because it is relative to c_0 and not to the optimum, a run "
         "can 'converge' far from J*, so the first update within 1 % of J* is given beside it. Rises: updates "
         f"(after update 10) at which the noiseless cost rises by more than {RISE:.0%}.\n",
@@ -515,3 +515,14 @@ def write_report(
     path = out / "report.md"
     path.write_text("\n".join(L), encoding="utf-8")
     return path
+
+
+def sweep_step(cfg: sw.SweepConfig, out: Path, *, reuse: bool = False) -> tuple[dict, Path, Path]:
+    """The whole step: run (or reuse) the sweep, then ``lambda_sweep.json``, ``lambda_sweep.png`` and
+    ``lambda_sweep.md`` (the report's section on its own) in ``out``.  Returns (data, figure, section)."""
+    data = sw.run_sweep(cfg, out, reuse=reuse)
+    fig = sw.plot(data, out / sw.SWEEP_FIGURE)
+    shrink_png(fig)
+    md = out / "lambda_sweep.md"
+    md.write_text("\n".join(sweep_section(data, fig)), encoding="utf-8")
+    return data, fig, md

@@ -15,7 +15,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from .common import NAMES, PI2_FAMILY, order_key, upd
+from .common import NAMES, PI2_FAMILY, fmt, order_key, upd
 from .measure import RISE, SUCCESS_TOL
 
 __all__ = ["TIE", "Case", "Check", "Claim", "CLAIMS", "CHECKS", "evaluate", "verdict", "lower"]
@@ -294,7 +294,6 @@ def _notes_1(rows: Rows, tasks: Sequence[str], results: dict[str, list[Case]]) -
     ts = [t for t in tasks if _have(rows, t, ("pi2-cma", "pibb")) and "best_over_optimum" in rows[(t, "pi2-cma")]]
     if not ts:
         return []
-    from .common import fmt
 
     per = "; ".join(
         f"{t}: best {rows[(t, 'pi2-cma')]['best_over_optimum']:.4f} J* at update "

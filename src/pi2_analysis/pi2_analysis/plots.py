@@ -10,8 +10,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
-from ..convergence import convergence
+from pi2_learner.convergence import convergence
+
 from .recordings import RecordedRun, _as_run
 
 #: Line styles after the paper's Figures 1-2: PI² dashed, PI²-CMA solid, PI^BB dotted, PI^BB-CMA
@@ -28,8 +32,6 @@ _VARIANT_ORDER = list(VARIANT_STYLES)
 
 
 def _figure(n_panels: int, *, width: float = 6.4, height: float = 4.2, ncols: int | None = None):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
 
     ncols = ncols or min(2, max(n_panels, 1))
     nrows = max(1, math.ceil(n_panels / ncols))
@@ -133,8 +135,6 @@ def plot_costs(
 
 def _update_axis(ax, task: str, ylabel: str, shown: list[RecordedRun]) -> None:
     """A log-scale panel against the update number, x from 0 to the last update shown."""
-    from matplotlib.ticker import MaxNLocator
-
     ax.set_yscale("log")
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("update u (number of updates of θ)")

@@ -15,7 +15,7 @@ from pi2_learner.machine import cpu_model  # noqa: F401  (re-exported for the st
 
 def _repository_root() -> Path:
     """The checkout this file lies in (an editable install); else $PI2_ROOT (scripts/env.sh sets it)."""
-    here = Path(__file__).resolve().parents[4]  # src/pi2_learner/pi2_learner/reproduction/common.py
+    here = Path(__file__).resolve().parents[3]  # src/pi2_reproduction/pi2_reproduction/common.py
     if (here / "config").is_dir() and (here / "scripts").is_dir():
         return here
     env = os.environ.get("PI2_ROOT")

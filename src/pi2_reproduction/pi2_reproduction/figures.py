@@ -7,6 +7,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from PIL import Image
+
+from pi2_analysis import plot_costs, plot_exploration, plot_trajectory
+
 from .common import PAPER_TASKS, size
 
 __all__ = ["MAX_PNG_BYTES", "shrink_png", "make_figures", "figure_paths"]
@@ -16,10 +20,6 @@ MAX_PNG_BYTES = 300_000
 
 def shrink_png(path: Path) -> None:
     """Re-save a plot as a 256-colour palette PNG (line plots look the same; a third of the size)."""
-    try:
-        from PIL import Image
-    except ImportError:
-        return
     with Image.open(path) as im:
         q = im.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
     q.save(path, optimize=True)
@@ -31,8 +31,6 @@ def figure_paths(figures: dict[str, Any]) -> list[Path]:
 
 def make_figures(runs: dict, out: Path, seed: int, problems: list[str]) -> dict[str, Any]:
     """name → path (``trajectories``: a list of paths) of every figure made from ``runs``."""
-    from pi2_learner.analysis import plot_costs, plot_exploration, plot_trajectory
-
     figures: dict[str, Any] = {}
     order = {t: i for i, t in enumerate(PAPER_TASKS)}
     ordered = sorted(runs, key=lambda k: (order.get(k[0], 99), k[0]))

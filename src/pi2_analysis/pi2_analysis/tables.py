@@ -11,7 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from ..convergence import convergence, first_within
+from pi2_learner.convergence import convergence, first_within
+
 from .recordings import RecordedRun, _as_run
 
 UPDATE_COLUMNS = ("update", "cost", "exploration", "best_rollout_cost", "cost_over_optimum")

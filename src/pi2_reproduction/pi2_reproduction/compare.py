@@ -8,6 +8,10 @@ from typing import Any
 
 import numpy as np
 
+from dmp_executor.task import load_task
+from pi2_learner.experiment import run_experiment
+from pi2_learner.variants import task_file_options
+
 from .common import task_file
 
 __all__ = ["in_process", "compare", "verify_keys", "verify"]
@@ -15,9 +19,6 @@ __all__ = ["in_process", "compare", "verify_keys", "verify"]
 
 def in_process(task: str, variant: str, updates: int, seed: int):
     """The in-process run with the task file's learner parameters (as the learner node reads them)."""
-    from dmp_executor.task import load_task
-    from pi2_learner.experiment import run_experiment
-    from pi2_learner.variants import task_file_options
 
     path = task_file(task)
     params = task_file_options(path, variant)

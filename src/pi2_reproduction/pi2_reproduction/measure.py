@@ -10,6 +10,9 @@ from typing import Any
 
 import numpy as np
 
+from dmp_executor.optimum import exact_optimum
+from pi2_analysis import RecordingError, load_run, summary
+
 from .common import size
 
 __all__ = [
@@ -90,8 +93,6 @@ def success(row: dict[str, Any], opt: dict[str, float]) -> bool | None:
 
 def optimum_constraints(task) -> dict[str, float]:
     """The constraint values (via-point distance, or limit violation and extremum error) of θ*."""
-    from dmp_executor.optimum import exact_optimum
-
     opt = exact_optimum(task)
     r, _ = task.evaluate(opt.theta[None])
     return task.constraint_report(r.positions[0])
@@ -99,8 +100,6 @@ def optimum_constraints(task) -> dict[str, float]:
 
 def load_runs(jobs, problems: list[str]) -> tuple[dict, dict]:
     """Every job's recording read: ({key: RecordedRun}, {key: read time in s})."""
-    from pi2_learner.analysis import RecordingError, load_run
-
     runs, read_time = {}, {}
     for j in jobs:
         if not j.mcap.exists():
@@ -123,9 +122,7 @@ def load_runs(jobs, problems: list[str]) -> tuple[dict, dict]:
 def run_rows(
     jobs, runs: dict, read_time: dict, verify: dict, opt_cons: dict[str, dict], problems: list[str]
 ) -> dict[tuple[str, str], dict]:
-    """One row per read recording, in the jobs' order: ``pi2_learner.analysis.summary`` and the rest."""
-    from pi2_learner.analysis import summary
-
+    """One row per read recording, in the jobs' order: ``pi2_analysis.summary`` and the rest."""
     keys = [j.key for j in jobs if j.key in runs]
     job_of = {j.key: j for j in jobs}
     rows: dict[tuple[str, str], dict] = {}

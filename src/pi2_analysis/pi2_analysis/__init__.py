@@ -1,6 +1,6 @@
 """Post-analysis of run recordings: the MCAP files the recorder writes (one per run).
 
-    from pi2_learner.analysis import load_run, summary, to_markdown, plot_costs
+    from pi2_analysis import load_run, summary, to_markdown, plot_costs
     runs = [load_run(p) for p in ["runs/a.mcap", "runs/b.mcap"]]
     print(to_markdown(summary(runs)))
     plot_costs(runs, "costs.png")
