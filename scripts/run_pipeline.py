@@ -197,10 +197,12 @@ def _parser() -> argparse.ArgumentParser:
     )
     ap.add_argument(
         "--controller",
-        default="joint_trajectory_controller",
+        default=RunConfig.controller,
         help="--robot external: the joint_trajectory_controller ({i}: the robot's index)",
     )
-    ap.add_argument("--joint-states-topic", default="joint_states", help="--robot external: the JointState topic")
+    ap.add_argument(
+        "--joint-states-topic", default=RunConfig.joint_states_topic, help="--robot external: the JointState topic"
+    )
     ap.add_argument(
         "--reset-service",
         default="",

@@ -121,3 +121,21 @@ def test_check_refuses_a_learner_option_the_variant_does_not_take():
         check(RunConfig(task_file=TASK, run_id="r1", variant="pi2", learner_params=["decay:=0.5"]))
     with pytest.raises(ParamError, match="lambda_init"):
         check(RunConfig(task_file=TASK, run_id="r1", learner_params=["lamda_init:=10.0"]))
+
+
+def test_the_robot_executor_and_its_arm_meet_on_the_contracts_topic_names():
+    """The robot executor's topics (its parameters, from the graph) resolved at the run's root are the
+    arm's own (relative names in its namespace arm<i>), all from pi2_msgs_py.topics."""
+    from pi2_msgs_py import topics as t
+
+    assert t.CONTROLLER_TRAJECTORY.under("arm0/jtc/") == "arm0/jtc/joint_trajectory"
+    assert t.CONTROLLER_TRAJECTORY.under("") == "joint_trajectory"
+    config = RunConfig(task_file=TASK, run_id="r1", executors=0, robot="sim", robots=2, sim_model="arm_2dof")
+    nodes = by_name(build_nodes(config))
+    for i in range(2):
+        ex, ns = params(nodes[f"robot_executor_{i}"]), nodes[f"sim_arm_{i}"].sub_namespace
+        arm_controller = params(nodes[f"sim_arm_{i}"]).get("controller", t.DEFAULT_CONTROLLER)
+        arm_topic = f"{ns}/{t.CONTROLLER_TRAJECTORY.under(arm_controller)}"
+        assert t.CONTROLLER_TRAJECTORY.under(ex["controller"]) == arm_topic
+        assert ex["joint_states_topic"] == f"{ns}/{t.JOINT_STATES.name}"
+        assert ex["reset_service"] == f"{ns}/{t.RESET_SIMULATION}"

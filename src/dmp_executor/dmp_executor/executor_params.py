@@ -4,6 +4,7 @@ parameters are the task's (``task_params``)."""
 
 from __future__ import annotations
 
+from pi2_msgs_py import topics as t
 from pi2_msgs_py.params import RUN_ID_PATTERN, RUN_ID_TEXT, ParamSpec
 
 __all__ = ["EXECUTOR_PARAMS", "ROBOT_EXECUTOR_PARAMS", "TRAJECTORY_POLICIES", "RELIABILITIES"]
@@ -70,10 +71,10 @@ ROBOT_EXECUTOR_PARAMS = {
             ParamSpec(
                 "controller",
                 "string",
-                "joint_trajectory_controller",
+                t.DEFAULT_CONTROLLER,
                 "the robot's joint_trajectory_controller: trajectories go to <controller>/joint_trajectory",
             ),
-            ParamSpec("joint_states_topic", "string", "joint_states", "the robot's sensor_msgs/JointState topic"),
+            ParamSpec("joint_states_topic", "string", t.JOINT_STATES.name, "the robot's sensor_msgs/JointState topic"),
             ParamSpec(
                 "joint_states_reliability",
                 "string",

@@ -76,7 +76,7 @@ class RobotExecutorNode(ExecutorNode):
         }
         self.startup_timeout, self.max_attempts = p["startup_timeout"], p["max_attempts"]
         self.states_name = self.resolve_topic_name(self.states_topic)
-        self.traj_name = self.resolve_topic_name(f"{self.controller}/joint_trajectory")
+        self.traj_name = self.resolve_topic_name(t.CONTROLLER_TRAJECTORY.under(self.controller))
         dmp = self.task.dmp
         limits = self.task.limits
         self.session = RobotSession(

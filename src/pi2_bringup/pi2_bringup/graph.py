@@ -25,6 +25,7 @@ from dmp_executor.task import Task
 from pi2_learner.launcher import NodeSpec
 from pi2_learner.preflight import check_nodes
 from pi2_learner.variants import DEFAULT_VARIANT
+from pi2_msgs_py import topics as t
 from pi2_msgs_py.params import parse_assignment
 from sim_robot.simulator import ArmSimulator
 
@@ -63,8 +64,8 @@ class RunConfig:
     real_time_factor: float = 0.0
     sim_params: Sequence[str] = ()  # NAME:=VALUE or I:NAME:=VALUE
     robot_params: Sequence[str] = ()  # NAME:=VALUE or I:NAME:=VALUE
-    controller: str = "joint_trajectory_controller"  # robot == "external" ({i}: the robot's index)
-    joint_states_topic: str = "joint_states"
+    controller: str = t.DEFAULT_CONTROLLER  # robot == "external" ({i}: the robot's index)
+    joint_states_topic: str = t.JOINT_STATES.name
     reset_service: str = ""
     checkpoint: Path | None = None
     resume: bool = False
@@ -199,9 +200,9 @@ def robot_nodes(config: RunConfig, common: Sequence[str]) -> list[NodeSpec]:
             arm_name = "sim_arm" if config.robots == 1 else f"sim_arm_{i}"
             nodes.append(NodeSpec(arm_name, "sim_robot", "sim_arm", arm, essential=False, sub_namespace=ns))
             topics = {
-                "controller": f"{ns}/joint_trajectory_controller",
-                "joint_states_topic": f"{ns}/joint_states",
-                "reset_service": f"{ns}/reset_simulation",
+                "controller": f"{ns}/{t.DEFAULT_CONTROLLER}",
+                "joint_states_topic": t.JOINT_STATES.under(ns),
+                "reset_service": f"{ns}/{t.RESET_SIMULATION}",
             }
         else:
             topics = {

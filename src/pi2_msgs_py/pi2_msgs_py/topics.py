@@ -31,6 +31,8 @@ __all__ = [
     "CONTROLLER_TRAJECTORY",
     "CLOCK",
     "ROBOT_TOPICS",
+    "DEFAULT_CONTROLLER",
+    "RESET_SIMULATION",
     "ALL_TOPICS",
     "TOPICS_BY_NAME",
     "FLOAT64_MULTIARRAY",
@@ -67,6 +69,12 @@ class Topic:
     @property
     def latched(self) -> bool:
         return self.qos == "LATCHED"
+
+    def under(self, prefix: str) -> str:
+        """The name below ``prefix`` (a controller, a namespace): ``arm0/joint_trajectory_controller``
+        → ``arm0/joint_trajectory_controller/joint_trajectory``; an empty prefix gives the name."""
+        prefix = prefix.rstrip("/")
+        return f"{prefix}/{self.name}" if prefix else self.name
 
 
 ROLLOUTS = Topic(
@@ -244,4 +252,6 @@ CLOCK = Topic(
     "decode_clock",
 )
 ROBOT_TOPICS: tuple[Topic, ...] = (JOINT_STATES, CONTROLLER_TRAJECTORY, CLOCK)
+DEFAULT_CONTROLLER = "joint_trajectory_controller"  # ros2_control's usual name of the controller
+RESET_SIMULATION = "reset_simulation"  # the std_srvs/Trigger service of a simulated robot (sim_arm's)
 TOPICS_BY_NAME: dict[str, Topic] = {t.name: t for t in ALL_TOPICS}

@@ -52,7 +52,7 @@ class SimArmNode(Node):
         self.controller = declare(
             self,
             "controller",
-            "joint_trajectory_controller",
+            t.DEFAULT_CONTROLLER,
             "controller name: the trajectory topic is <controller>/joint_trajectory",
             given=given,
         )
@@ -114,7 +114,7 @@ class SimArmNode(Node):
         self.drops = DropCounter(self)
         self._states = publisher(self, t.JOINT_STATES)
         self._clock_pub = publisher(self, t.CLOCK)
-        self._traj_topic = f"{self.controller}/joint_trajectory"
+        self._traj_topic = t.CONTROLLER_TRAJECTORY.under(self.controller)
         self.create_subscription(
             message_class(t.CONTROLLER_TRAJECTORY.type_name),
             self._traj_topic,
@@ -122,7 +122,7 @@ class SimArmNode(Node):
             qos_for(t.CONTROLLER_TRAJECTORY),
             raw=True,
         )
-        self.create_service(Trigger, "reset_simulation", self._on_reset)
+        self.create_service(Trigger, t.RESET_SIMULATION, self._on_reset)
         self._wall0 = time.monotonic()
         self._step0 = 0
         self._last_publish = 0.0
