@@ -53,7 +53,7 @@ def test_every_module_is_named_in_its_packages_row(package):
 
 def test_every_topic_is_in_the_data_flow_picture():
     picture = section("The data flow of one iteration").split("```")[1]
-    missing = [tp.name for tp in t.ALL_TOPICS + t.ROBOT_TOPICS if tp.name.lstrip("/") not in picture]
+    missing = [tp.name for tp in t.ALL_TOPICS + t.ROBOT_INTERFACE_TOPICS if tp.name.lstrip("/") not in picture]
     assert not missing, f"topics missing from the data-flow picture: {missing}"
     assert t.RESET_SIMULATION in picture
 

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from dmp_executor.task import learner_params
 from pi2_learner.learner import resolve_floor, resolve_relative_floor
+from pi2_learner.variants import learner_settings
 from pi2_reproduction import claims as C
 from pi2_reproduction import report
 from pi2_reproduction import sweep as sw
@@ -175,7 +175,7 @@ def _task_copy(tmp_path, task: str, floor: float | None) -> str:
 
 def test_floor_scaling_follows_the_task_file(tmp_path):
     own = _task_copy(tmp_path, "rhythmic_2d", 0.02)
-    p = learner_params(own)
+    p = learner_settings(own)
     assert p["eigenvalue_floor"] == 0.02
     lam = float(p["lambda_init"])
     opts, _ = sw.learner_options(own, "pibb-cma", 10 * lam, "proportional")
@@ -187,7 +187,7 @@ def test_floor_scaling_follows_the_task_file(tmp_path):
     none = _task_copy(tmp_path, "discrete_2d", None)
     assert "eigenvalue_floor" not in sw.learner_options(none, "pi2-cma", 1.0, "proportional")[0]
     fixed = sw.learner_options(none, "pi2-cma", 1.0, "fixed")[0]["eigenvalue_floor"]
-    assert fixed == resolve_floor(None, float(learner_params(none)["lambda_init"]))
+    assert fixed == resolve_floor(None, float(learner_settings(none)["lambda_init"]))
 
 
 def test_sweep_step_tiny(tmp_path):

@@ -10,7 +10,7 @@ Per rollout: reset → at the start and at rest → move → measured.
 * move: the rollout's trajectory is sent with header.stamp = that joint state's stamp +
   ``start_delay`` (the robot's clock, so the start is known exactly and lies on a simulated arm's
   step grid), and every joint state is kept until one lies a step past the movement's end;
-* measured: :func:`.measured_motion.resample` gives the motion on the task's step times.
+* measured: :func:`.measured_motion.measured_rollout` gives the motion on the task's step times.
 
 Faults end the rollout with no measurement (never a half-measured cost): no joint state for
 ``joint_state_timeout`` s of wall time (the message names the topic; while moving, none that
@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .measured_motion import MeasurementError, resample
+from .measured_motion import MeasurementError, measured_rollout
 from .reset_trajectory import reset_trajectory
 from .transformation_system import Rollouts
 
@@ -89,14 +89,21 @@ class RobotSession:
     (waiting to be at the start and at rest), ``moving``."""
 
     def __init__(
-        self, start: np.ndarray, times: np.ndarray, settings: RobotSettings, velocity_max: np.ndarray | None = None
+        self,
+        start: np.ndarray,
+        times: np.ndarray,
+        settings: RobotSettings,
+        velocity_max: np.ndarray | None = None,
+        acceleration_max: np.ndarray | None = None,
     ) -> None:
+        """velocity_max, acceleration_max: the task's limits (None: none), which a reset trajectory keeps."""
         self.start_position = np.asarray(start, dtype=float)
         self.times = np.asarray(times, dtype=float)
         self.settings = settings
         self.velocity_max = (
             settings.reset_velocity if velocity_max is None else np.minimum(settings.reset_velocity, velocity_max)
         )
+        self.acceleration_max = acceleration_max
         self.phase = "idle"
         self.latest: JointSample | None = None
         self._latest_wall: float | None = None
@@ -126,7 +133,9 @@ class RobotSession:
             return [CallReset()]
         self.phase = "to_start"
         q = self.latest.positions if self.latest is not None else self.start_position
-        times, pos, vel, acc = reset_trajectory(q, self.start_position, self.velocity_max)
+        times, pos, vel, acc = reset_trajectory(
+            q, self.start_position, self.velocity_max, acceleration_max=self.acceleration_max
+        )
         self._deadline += float(times[-1])
         return [Send(0, times, pos, vel, acc, reset=True)]
 
@@ -184,7 +193,7 @@ class RobotSession:
             stamps = np.array([x.stamp_ns for x in samples], dtype=np.int64)
             q = np.array([x.positions for x in samples])
             v = None if samples[0].velocities is None else np.array([x.velocities for x in samples])
-            return [Measured(resample(stamps, q, v, self._start_ns, self.times))]
+            return [Measured(measured_rollout(stamps, q, v, self._start_ns, self.times))]
         except MeasurementError as exc:
             return [Fault(f"movement not measured: {exc}")]
 

@@ -30,7 +30,7 @@ __all__ = [
     "JOINT_STATES",
     "CONTROLLER_TRAJECTORY",
     "CLOCK",
-    "ROBOT_TOPICS",
+    "ROBOT_INTERFACE_TOPICS",
     "DEFAULT_CONTROLLER",
     "RESET_SIMULATION",
     "ALL_TOPICS",
@@ -251,7 +251,7 @@ CLOCK = Topic(
     "encode_clock",
     "decode_clock",
 )
-ROBOT_TOPICS: tuple[Topic, ...] = (JOINT_STATES, CONTROLLER_TRAJECTORY, CLOCK)
+ROBOT_INTERFACE_TOPICS: tuple[Topic, ...] = (JOINT_STATES, CONTROLLER_TRAJECTORY, CLOCK)
 DEFAULT_CONTROLLER = "joint_trajectory_controller"  # ros2_control's usual name of the controller
 RESET_SIMULATION = "reset_simulation"  # the std_srvs/Trigger service of a simulated robot (sim_arm's)
 TOPICS_BY_NAME: dict[str, Topic] = {t.name: t for t in ALL_TOPICS}

@@ -31,7 +31,7 @@ __all__ = [
     "ENDS",
     "end_of",
     "INTERMEDIATE_TOPICS",
-    "ROBOT_TOPICS",
+    "ROBOT_EXECUTOR_TOPICS",
     "recorded_topics",
     "offered_qos",
     "ITERATION_TOTAL_COSTS",
@@ -51,7 +51,7 @@ INTERMEDIATE_TOPICS = (t.ROLLOUT_COSTS, t.NOISELESS_TRAJECTORY, t.EXECUTOR_READY
 """They repeat ``iteration_costs`` and ``learned_trajectory``, or only say who is free: recorded
 with ``record_intermediate`` only."""
 
-ROBOT_TOPICS = (t.EXECUTED_TRAJECTORIES,)
+ROBOT_EXECUTOR_TOPICS = (t.EXECUTED_TRAJECTORIES,)
 """Published by robot executors only: recorded whenever they are there, waited for (before the run
 starts) only when the recorder is told that robots take part."""
 
@@ -62,7 +62,9 @@ Float64MultiArray in ``iteration_costs``' layout with one column, the K totals
 
 BLACK_BOX_VARIANTS = ("pibb", "pibb-cma", "cma-es")
 """The variants whose update uses only each rollout's total cost; pi2 and pi2-cma use the per-step
-costs (each step's cost-to-go).  Tested against the learners in test_recording_format.py."""
+costs (each step's cost-to-go).  The recorder's copy of ``pi2_learner.variants.VARIANTS[v].per_step_costs``
+(this package cannot import the learners, which depend on it); test_recording_format.py holds the two
+equal and both true to the learners' updates."""
 
 ANALYSED_TOPICS = ("progress", "run_status", "learned_trajectory", "noiseless_trajectory")
 PROJECT_TOPICS = frozenset({tp.name for tp in t.ALL_TOPICS} | {ITERATION_TOTAL_COSTS})

@@ -45,13 +45,14 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from dmp_executor.optimum import exact_optimum
-from dmp_executor.task import learner_params, load_task
-from pi2_analysis import VARIANT_STYLES
+from dmp_executor.task import load_task
+from pi2_analysis import VARIANT_STYLES, variant_label
 from pi2_learner.convergence import convergence, first_within
 from pi2_learner.experiment import run_experiment
 from pi2_learner.learner import resolve_floor, resolve_relative_floor
 from pi2_learner.machine import blas
 from pi2_learner.variants import DEFAULT_LAMBDA_INIT as FALLBACK_LAMBDA_INIT  # λ_init where a task file sets none
+from pi2_learner.variants import LEARNER_OPTIONS, learner_settings, options_of
 
 from .claims import CHECKS, Case, evaluate, plain, verdict
 from .common import (
@@ -159,16 +160,17 @@ def learner_options(task: str, variant: str, lambda_init: float, floor_scaling: 
     """The learner options of ``variant`` on ``task`` at ``lambda_init`` (the task file's, with its
     absolute eigenvalue floor scaled as ``floor_scaling`` says), and K."""
 
-    params = dict(learner_params(task_file(task)))
+    takes = options_of(variant)
+    params = dict(learner_settings(task_file(task)))
     file_lambda = float(params.pop("lambda_init", FALLBACK_LAMBDA_INIT))
-    k = int(params.pop("n_rollouts", 100))
+    k = int(params.pop("n_rollouts", LEARNER_OPTIONS["n_rollouts"].default))
     floor = params.pop("eigenvalue_floor", None)
     relative = params.pop("eigenvalue_floor_relative", None)
     decay = params.pop("decay", None)
     opts = dict(params)  # h (every variant takes it)
-    if variant == "pibb" and decay is not None:
+    if "decay" in takes and decay is not None:
         opts["decay"] = decay
-    if variant in CMA_VARIANTS:
+    if "eigenvalue_floor" in takes:
         if floor_scaling == "proportional":
             if floor is not None:
                 opts["eigenvalue_floor"] = float(floor) * lambda_init / file_lambda
@@ -468,7 +470,7 @@ def plot(data: dict, path: Path) -> Path:
     n = len(variants)
     for j, t in enumerate(tasks):
         for i, v in enumerate(variants):
-            st = {k: VARIANT_STYLES.get(v, {}).get(k) for k in ("color", "linestyle", "label")}
+            st = {k: VARIANT_STYLES.get(v, {}).get(k) for k in ("color", "linestyle")} | {"label": variant_label(v)}
             shift = 10 ** (0.06 * (i - (n - 1) / 2))  # side by side, not on top of each other
             xs, w_med, w_lo, w_hi, never, f_med, f_lo, f_hi = [], [], [], [], [], [], [], []
             for lam in lambdas:
