@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Idempotent set-up from a fresh clone: .venv, the pinned requirements, the four packages of src/.
+# Idempotent set-up from a fresh clone: .venv, the pinned requirements, the packages of src/.
 # Needs python3.10-3.13 on x86_64 (the ROS 2 Jazzy wheels exist only there) and access to PyPI.
 # PYTHON=/path/to/python3.x picks the interpreter that creates .venv (default: python3).
 set -euo pipefail
@@ -45,15 +45,15 @@ else
   echo "$want" > "$stamp"
 fi
 
-# 3. the four packages, editable (tests and nodes run the current source), without dependencies.
+# 3. the packages, editable (tests and nodes run the current source), without dependencies.
 #    Redone only when their packaging files or (sub)package directories change, or their install is gone
 #    (the editable finder knows only the packages that had an __init__.py when it was installed).
-pkgs=(pi2_msgs_py dmp_executor pi2_recording pi2_learner sim_robot)
+pkgs=(pi2_msgs_py dmp_executor pi2_recording pi2_learner sim_robot robot_model)
 stamp=$venv/.pi2-packages.sha256
 want=$( { for p in "${pkgs[@]}"; do cat "src/$p/setup.py" "src/$p/setup.cfg" "src/$p/package.xml"; done
           find src -name __init__.py -not -path '*/build/*' | LC_ALL=C sort; echo "$root $want"; } | sha256sum | cut -d' ' -f1)
 installed=yes
-for f in share/ament_index/resource_index/packages/{pi2_msgs_py,dmp_executor,pi2_recording,pi2_learner,sim_robot} \
+for f in share/ament_index/resource_index/packages/{pi2_msgs_py,dmp_executor,pi2_recording,pi2_learner,sim_robot,robot_model} \
          lib/dmp_executor/{executor,robot_executor} lib/pi2_learner/{learner,coordinator} \
          lib/pi2_recording/recorder lib/sim_robot/sim_arm; do
   [ -e "$venv/$f" ] || installed=no

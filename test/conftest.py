@@ -28,7 +28,7 @@ from pathlib import Path
 import pytest
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("pi2_msgs_py", "dmp_executor", "pi2_recording", "pi2_learner", "sim_robot")
+PACKAGES = ("pi2_msgs_py", "dmp_executor", "pi2_recording", "pi2_learner", "sim_robot", "robot_model")
 _MAX_DOMAIN_ID = 232  # Fast DDS of these wheels exits inside node creation above 232
 
 

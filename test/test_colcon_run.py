@@ -30,7 +30,7 @@ pytestmark = [pytest.mark.slow, pytest.mark.ros]
 
 ALLOWED_VARIANTS = ("pi2", "pi2-cma", "pibb", "pibb-cma", "cma-es")
 # colcon sources the packages in topological order and each prepends itself: the last one comes first
-SOURCE_ORDER = ("pi2_msgs_py", "dmp_executor", "pi2_recording", "pi2_learner", "sim_robot")
+SOURCE_ORDER = ("pi2_msgs_py", "robot_model", "dmp_executor", "pi2_recording", "pi2_learner", "sim_robot")
 LEARNER_IMPORTS = ("pi2_msgs_py", "dmp_executor", "pi2_learner")  # what the learner executable loads
 START_TIMEOUT = 120  # guards against a hang only; no test asserts on how long start-up takes
 

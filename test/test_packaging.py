@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-PACKAGES = ("pi2_msgs_py", "dmp_executor", "pi2_recording", "pi2_learner", "sim_robot")
+PACKAGES = ("pi2_msgs_py", "dmp_executor", "pi2_recording", "pi2_learner", "sim_robot", "robot_model")
 EXECUTABLES = {  # package -> {executable: module that the console script and the wrapper run}
     "dmp_executor": {"executor": "dmp_executor.executor_node", "robot_executor": "dmp_executor.robot_executor_node"},
     "sim_robot": {"sim_arm": "sim_robot.sim_arm_node"},

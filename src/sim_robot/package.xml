@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>pi2_msgs_py</exec_depend>
+  <exec_depend>robot_model</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
