@@ -9,7 +9,15 @@ executables = {"sim_arm": "sim_robot.sim_arm_node"}
 data_files = [
     ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
     ("share/" + package_name, ["package.xml"]),
-    ("share/" + package_name + "/models", ["sim_robot/models/arm_2dof.xml", "sim_robot/models/arm_3dof.xml"]),
+    (
+        "share/" + package_name + "/models",
+        [
+            "sim_robot/models/arm_2dof.xml",
+            "sim_robot/models/arm_3dof.xml",
+            "sim_robot/models/arm_7dof.xml",
+            "sim_robot/models/arm_7dof.urdf",
+        ],
+    ),
 ]
 if "editable_wheel" in sys.argv:
     # pip install -e: setuptools' editable_wheel installs data_files only if the distribution has
@@ -35,7 +43,7 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test", "test.*"]),
-    package_data={package_name: ["models/*.xml"]},
+    package_data={package_name: ["models/*.xml", "models/*.urdf"]},
     data_files=data_files,
     install_requires=["setuptools"],
     zip_safe=True,
