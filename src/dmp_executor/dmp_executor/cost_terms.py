@@ -15,6 +15,9 @@ __all__ = [
     "magnitude_hinge",
     "region_hinge",
     "normalised_distance",
+    "sphere_distance",
+    "box_distance",
+    "clearance_hinge",
 ]
 
 
@@ -80,4 +83,24 @@ def region_hinge(positions: np.ndarray, center: np.ndarray, radius: np.ndarray, 
     """max(0, 1 + m − d)² with d = ‖(q − c) / r‖: zero outside the forbidden ellipsoid (grown by
     the relative margin m), growing towards its centre; (K, N)."""
     depth = np.maximum(1.0 + margin - normalised_distance(positions, center, radius), 0.0)
+    return depth * depth
+
+
+def sphere_distance(points: np.ndarray, center: np.ndarray, radius: float) -> np.ndarray:
+    """Signed distance of points (..., 3) to a sphere: ‖p − c‖ − r (< 0 inside); (...)."""
+    return np.sqrt(sum_of_squares(points - center)) - radius
+
+
+def box_distance(points: np.ndarray, center: np.ndarray, half_size: np.ndarray) -> np.ndarray:
+    """Signed distance of points (..., 3) to an axis-aligned box of centre c and half sizes h:
+    with e = |p − c| − h, ‖max(e, 0)‖ outside and max_k e_k (< 0) inside; (...)."""
+    e = np.abs(points - center) - half_size
+    outside = np.sqrt(sum_of_squares(np.maximum(e, 0.0)))
+    inside = np.minimum(np.maximum(np.maximum(e[..., 0], e[..., 1]), e[..., 2]), 0.0)
+    return outside + inside
+
+
+def clearance_hinge(distance: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    """max(0, m − d)² of a signed distance d: zero beyond the margin m, growing into the region."""
+    depth = np.maximum(margin - distance, 0.0)
     return depth * depth

@@ -10,6 +10,8 @@ Per step i (q, q̇, q̈ of rollout k at t_i; every weight w ≥ 0, a term with w
         + w_via ‖q − q_v‖²                  at the step of t_v only    a via-point
         + w_goal ‖q − g‖²                   at the last step only      the goal at the end
 
+plus the task-space terms on the robot's hand (a Cartesian goal, via-point, forbidden sphere or box,
+speed bound: :mod:`dmp_executor.task_space_terms`, by the forward kinematics of ``task.robot_model``),
 with the squared hinge h(v; lo, hi) = max(0, v − hi)² + max(0, lo − v)² (zero inside the margin).
 The limits are the task's own (``task.position_min`` …, :class:`~dmp_executor.joint_limits.JointLimits`):
 a limit weight without the limit in the task is refused.  Each term is a function of
@@ -29,6 +31,7 @@ from .cost_terms import (
     region_hinge,
     sum_of_squares,
 )
+from .task_space_terms import TASK_SPACE_PARAMS, TaskSpaceTerms
 from .transformation_system import Rollouts
 
 __all__ = ["WeightedTerms"]
@@ -63,11 +66,16 @@ class WeightedTerms:
         CostParam("via_time", float, 0.0, "via-point time t_v (s), a sample time", 0.0, _BIG),
         _w("goal_weight", 0.0, "‖q(T) − g‖² at the last step"),
         CostParam("goal", list, None, "g of the goal term, J values (default: the discrete task's goal)"),
+        *TASK_SPACE_PARAMS,
     )
 
     def __init__(self, context: CostContext, **p) -> None:
         J, times, lim = context.n_dofs, context.times, context.limits
-        self.weights = {k: float(p[k]) for k in p if k.endswith("_weight")}
+        self.task_space = None
+        if any(p[q.name] > 0 for q in TASK_SPACE_PARAMS if q.name.endswith("_weight")):
+            self.task_space = TaskSpaceTerms(context, p)
+        self.times = times
+        self.weights = {k: float(p[k]) for k in p if k.endswith("_weight") and not k.startswith(("hand_", "obstacle_"))}
         self.acceleration_weight, self.control_weight = p["acceleration_weight"], p["control_weight"]
         self.margins = {k: p[f"{k}_margin"] for k in ("position", "velocity", "acceleration")}
         self.limits = lim
@@ -135,6 +143,8 @@ class WeightedTerms:
             cost[:, i] += w["via_weight"] * sum_of_squares(q[:, i, :] - point)
         if self.goal is not None:
             cost[:, -1] += w["goal_weight"] * sum_of_squares(q[:, -1, :] - self.goal)
+        if self.task_space is not None:
+            cost += self.task_space(rollouts)
         return cost
 
     def constraint_report(self, positions: np.ndarray) -> dict[str, float]:
@@ -156,4 +166,6 @@ class WeightedTerms:
             out["via_point_distance"] = float(np.sqrt(sum_of_squares(q[:, self.via[0]] - self.via[1]))[0])
         if self.goal is not None:
             out["goal_distance"] = float(np.sqrt(sum_of_squares(q[:, -1] - self.goal))[0])
+        if self.task_space is not None:
+            out.update(self.task_space.report(q[0], self.times))
         return out

@@ -1,0 +1,220 @@
+"""Task-space terms of the cost ``terms``: the robot's "hand" (a named site or body of the task's robot
+model) in Cartesian space, p(q) by the model's forward kinematics (:mod:`robot_model.kinematics`) from
+the joint positions the executor gives (simulated or measured), ṗ = J(q) q̇ from the velocities.
+
+Per step i (every weight w ≥ 0; a term with w = 0 is left out; distances in metres, the world frame
+of the model):
+
+    + w_hgoal ‖p(t_N) − x_g‖²                    at the last step only        the hand's goal
+    + w_hvia  ‖p(t_v) − x_v‖²                    at the step of t_v only       the hand's via-point
+    + w_obs Σ_f max(0, m_obs − d(p_f))²          every step                    the forbidden region
+    + w_speed max(0, ‖ṗ‖ − (v_max − m_speed))²   every step                    the hand's speed bound
+
+d is the signed distance to the region (a sphere ‖p − c‖ − r, or an axis-aligned box), negative
+inside; the points p_f are the hand, the frames of ``obstacle_frames`` and, with
+``obstacle_link_points`` = n > 0, n points evenly spaced on each segment between consecutive ones
+(the chain obstacle_frames…, hand in the order given: the links between them).  Each rollout's
+numbers come from elementwise operations and fixed-order sums: batch-independent.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .cost_plugins import CostContext, CostError, CostParam
+from .cost_terms import box_distance, clearance_hinge, sphere_distance, sum_of_squares
+from .transformation_system import Rollouts
+
+__all__ = ["TaskSpaceTerms", "TASK_SPACE_PARAMS", "REGION_SHAPES"]
+
+_BIG = 1e300
+REGION_SHAPES = ("sphere", "box")
+
+
+def _w(name: str, what: str) -> CostParam:
+    return CostParam(name, float, 0.0, f"weight of {what} (0: off)", 0.0, _BIG)
+
+
+TASK_SPACE_PARAMS: tuple[CostParam, ...] = (
+    CostParam("hand_frame", str, "", "the hand: a site or body of task.robot_model (task-space terms need it)"),
+    _w("hand_goal_weight", "‖p(T) − x_g‖², the hand at the end (m²)"),
+    CostParam("hand_goal", list, None, "x_g, the hand's goal position (x, y, z) in m"),
+    _w("hand_via_weight", "‖p(t_v) − x_v‖², the hand at the via-point time (m²)"),
+    CostParam("hand_via_point", list, None, "x_v, the hand's via-point (x, y, z) in m"),
+    CostParam("hand_via_time", float, 0.0, "t_v, the hand's via-point time (s), a sample time", 0.0, _BIG),
+    _w("obstacle_weight", "Σ_f max(0, margin − d_f)², the hand (and obstacle_frames) in the forbidden region"),
+    CostParam("obstacle_shape", str, "sphere", "the forbidden region: sphere or box (axis-aligned)"),
+    CostParam("obstacle_center", list, None, "the region's centre (x, y, z) in m"),
+    CostParam("obstacle_radius", float, 0.0, "sphere: its radius (m)", 0.0, _BIG),
+    CostParam("obstacle_half_size", list, None, "box: its half sizes (x, y, z) in m, > 0"),
+    CostParam("obstacle_margin", float, 0.0, "the hinge starts this far (m) outside the region", 0.0, _BIG),
+    CostParam(
+        "obstacle_frames",
+        str,
+        "",
+        "other sites or bodies that must avoid the region, comma-separated, along the chain towards the hand",
+    ),
+    CostParam(
+        "obstacle_link_points",
+        int,
+        0,
+        "points checked on each segment between consecutive obstacle frames and the hand (0: the frames only)",
+        0,
+        1000,
+    ),
+    _w("hand_speed_weight", "max(0, ‖ṗ‖ − (hand_speed_max − margin))², the hand's speed bound"),
+    CostParam("hand_speed_max", float, 0.0, "the hand's speed bound (m/s)", 0.0, _BIG),
+    CostParam("hand_speed_margin", float, 0.0, "the speed hinge starts this far below the bound (m/s)", 0.0, _BIG),
+)
+_WEIGHTS = ("hand_goal_weight", "hand_via_weight", "obstacle_weight", "hand_speed_weight")
+
+
+def _point(p: dict, name: str) -> np.ndarray:
+    value = p.get(name)
+    weight = {"hand_goal": "hand_goal_weight", "hand_via_point": "hand_via_weight"}.get(name, "obstacle_weight")
+    if value is None:
+        raise CostError(f"cost 'terms': task.cost_params.{weight} > 0 needs task.cost_params.{name} (x, y, z in m)")
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (3,):
+        raise CostError(f"cost 'terms': task.cost_params.{name} must have 3 values (x, y, z in m), got {list(value)}")
+    return arr
+
+
+class TaskSpaceTerms:
+    """The task-space terms above, built once from the cost context (its ``robot``: the task's robot
+    description, ``robot.model`` a MuJoCo model, ``robot.joint_names`` the task's joints)."""
+
+    def __init__(self, context: CostContext, p: dict) -> None:
+        from robot_model.kinematics import ForwardKinematics, KinematicsError
+
+        self.weights = {k: float(p[k]) for k in _WEIGHTS}
+        robot = getattr(context, "robot", None)
+        if robot is None:
+            raise CostError(
+                "cost 'terms': the task-space terms (" + ", ".join(k for k in _WEIGHTS if self.weights[k] > 0) + ") "
+                "need the robot's model: set task.robot_model (an MJCF or URDF file)"
+            )
+        hand = p["hand_frame"].strip()
+        if not hand:
+            raise CostError("cost 'terms': the task-space terms need task.cost_params.hand_frame (a site or body)")
+        others: list[str] = []
+        self.region = None
+        if self.weights["obstacle_weight"] > 0:
+            shape = p["obstacle_shape"]
+            if shape not in REGION_SHAPES:
+                raise CostError(
+                    f"cost 'terms': task.cost_params.obstacle_shape must be one of {', '.join(REGION_SHAPES)}, "
+                    f"got {shape!r}"
+                )
+            center = _point(p, "obstacle_center")
+            if shape == "sphere":
+                if p["obstacle_radius"] <= 0:
+                    raise CostError("cost 'terms': a sphere needs task.cost_params.obstacle_radius > 0 (m)")
+                size = float(p["obstacle_radius"])
+            else:
+                size = _point(p, "obstacle_half_size")
+                if np.any(size <= 0):
+                    raise CostError(
+                        f"cost 'terms': task.cost_params.obstacle_half_size must be > 0, got {size.tolist()}"
+                    )
+            self.region = (shape, center, size, float(p["obstacle_margin"]))
+            others = [n.strip() for n in p["obstacle_frames"].split(",") if n.strip()]
+        self.n_link_points = int(p["obstacle_link_points"]) if self.region is not None else 0
+        self.frames = (hand, *others)
+        try:
+            self.kinematics = ForwardKinematics(
+                robot.model, tuple(robot.joint_names), self.frames, qpos=getattr(robot, "qpos", None)
+            )
+        except KinematicsError as exc:
+            which = "hand_frame" if hand in str(exc).split(";")[0] else "obstacle_frames"
+            raise CostError(f"cost 'terms': task.cost_params.{which}: {exc}") from None
+        if tuple(robot.joint_names) != tuple(context.joint_names):
+            raise CostError(
+                f"cost 'terms': the robot model's task joints {list(robot.joint_names)} are not the task's "
+                f"joints {list(context.joint_names)}"
+            )
+        times = context.times
+        self.goal = _point(p, "hand_goal") if self.weights["hand_goal_weight"] > 0 else None
+        self.via = None
+        if self.weights["hand_via_weight"] > 0:
+            dt = times[1] - times[0]
+            i = int(np.argmin(np.abs(times - p["hand_via_time"])))
+            if abs(times[i] - p["hand_via_time"]) > 0.5 * dt + 1e-12:
+                raise CostError(
+                    f"cost 'terms': task.cost_params.hand_via_time must lie within the sample times "
+                    f"[{times[0]:g}, {times[-1]:g}] s, got {p['hand_via_time']!r}"
+                )
+            self.via = (i, _point(p, "hand_via_point"))
+        self.speed = None
+        if self.weights["hand_speed_weight"] > 0:
+            if p["hand_speed_max"] <= 0:
+                raise CostError("cost 'terms': hand_speed_weight > 0 needs task.cost_params.hand_speed_max > 0 (m/s)")
+            self.speed = (float(p["hand_speed_max"]), float(p["hand_speed_margin"]))
+
+    @property
+    def active(self) -> bool:
+        return any(w > 0 for w in self.weights.values())
+
+    def hand_path(self, positions: np.ndarray) -> np.ndarray:
+        """p(q) of the hand, (..., 3) for joint positions (..., J)."""
+        return self.kinematics.positions(positions)[..., 0, :]
+
+    def _points(self, frames: np.ndarray) -> np.ndarray:
+        """The points the region must keep out: the frames (…, F, 3) and the link points between them."""
+        if self.n_link_points == 0 or frames.shape[-2] < 2:
+            return frames
+        chain = np.concatenate([frames[..., 1:, :], frames[..., :1, :]], axis=-2)  # others…, hand
+        s = np.arange(1, self.n_link_points + 1) / (self.n_link_points + 1)
+        a, b = chain[..., :-1, None, :], chain[..., 1:, None, :]
+        links = a + s[:, None] * (b - a)  # (..., F - 1, n, 3)
+        return np.concatenate([frames, links.reshape(links.shape[:-3] + (-1, 3))], axis=-2)
+
+    def distances(self, positions: np.ndarray) -> np.ndarray:
+        """Signed distances (..., P) of the checked points to the region (< 0: inside)."""
+        shape, center, size, _ = self.region
+        points = self._points(self.kinematics.positions(positions))
+        return sphere_distance(points, center, size) if shape == "sphere" else box_distance(points, center, size)
+
+    def __call__(self, rollouts: Rollouts) -> np.ndarray:
+        """The task-space part of S, (K, N)."""
+        q, w = rollouts.positions, self.weights
+        if self.speed is not None:
+            frames, velocity = self.kinematics.positions_and_velocities(q, rollouts.velocities)
+        else:
+            frames, velocity = self.kinematics.positions(q), None
+        hand = frames[..., 0, :]
+        cost = np.zeros(q.shape[:2])
+        if self.region is not None:
+            shape, center, size, margin = self.region
+            points = self._points(frames)
+            d = sphere_distance(points, center, size) if shape == "sphere" else box_distance(points, center, size)
+            hinge = clearance_hinge(d, margin)
+            acc = hinge[..., 0]
+            for f in range(1, hinge.shape[-1]):  # fixed-order sum over the points
+                acc = acc + hinge[..., f]
+            cost += w["obstacle_weight"] * acc
+        if self.speed is not None:
+            bound, margin = self.speed
+            over = np.maximum(np.sqrt(sum_of_squares(velocity[..., 0, :])) - (bound - margin), 0.0)
+            cost += w["hand_speed_weight"] * (over * over)
+        if self.via is not None:
+            i, point = self.via
+            cost[:, i] += w["hand_via_weight"] * sum_of_squares(hand[:, i] - point)
+        if self.goal is not None:
+            cost[:, -1] += w["hand_goal_weight"] * sum_of_squares(hand[:, -1] - self.goal)
+        return cost
+
+    def report(self, positions: np.ndarray, times: np.ndarray) -> dict[str, float]:
+        """Of one movement (N, J): the hand's distances to its goal and via-point (m), the region's
+        clearance min d (m, < 0: inside) and the hand's peak speed (m/s, by differences)."""
+        hand = self.hand_path(positions)
+        out: dict[str, float] = {}
+        if self.goal is not None:
+            out["hand_goal_distance"] = float(np.sqrt(sum_of_squares(hand[-1] - self.goal)))
+        if self.via is not None:
+            out["hand_via_distance"] = float(np.sqrt(sum_of_squares(hand[self.via[0]] - self.via[1])))
+        if self.region is not None:
+            out["obstacle_clearance"] = float(self.distances(positions).min())
+        if self.speed is not None:
+            out["hand_peak_speed"] = float(np.sqrt(sum_of_squares(np.gradient(hand, times, axis=0))).max())
+        return out
