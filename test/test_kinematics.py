@@ -8,7 +8,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
-from robot_model.kinematics import ForwardKinematics, KinematicsError, frame_names
+from robot_model.kinematics import ForwardKinematics, KinematicsError, frame_names, sincos
 
 MODELS = Path(__file__).resolve().parent.parent / "src" / "sim_robot" / "sim_robot" / "models"
 ARM_JOINTS = [f"joint_{i}" for i in range(1, 8)]
@@ -202,3 +202,11 @@ def test_refusals_name_the_valid_names():
     with pytest.raises(ValueError, match=r"q must have shape \(\.\.\., 2\)"):
         ForwardKinematics(model, ["j1", "j2"], ["tip"]).positions(np.zeros((4, 3)))
     assert frame_names(model)[:2] == ["object_site", "tip"]
+
+
+def test_sincos_matches_numpy_to_the_last_bits():
+    x = np.concatenate([np.linspace(-40.0, 40.0, 100001), [0.0, -0.0, np.pi / 4, np.pi / 2, -np.pi, 1e-300]])
+    s, c = np.empty_like(x), np.empty_like(x)
+    sincos(x, s, c, np.empty((5, x.size)))
+    np.testing.assert_allclose(s, np.sin(x), rtol=0, atol=4.5e-16)
+    np.testing.assert_allclose(c, np.cos(x), rtol=0, atol=4.5e-16)

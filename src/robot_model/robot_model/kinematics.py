@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["ForwardKinematics", "KinematicsError", "frame_names"]
+__all__ = ["ForwardKinematics", "KinematicsError", "frame_names", "sincos"]
 
 _HINGE, _SLIDE, _BALL, _FREE = 3, 2, 1, 0  # mujoco.mjtJoint values
 
@@ -62,6 +62,73 @@ def _quat_to_mat(q: np.ndarray) -> np.ndarray:
     )
 
 
+# sin and cos by fdlibm's kernels (|r| ≤ π/4, error below 1 ulp there) after a Cody–Waite reduction
+# x = k·π/2 + r: numpy's own float64 sin and cos cost some 50 multiplications each on this kind of CPU.
+_PIO2_HI, _PIO2_LO, _TWO_OVER_PI = 1.57079632673412561417e00, 6.07710050650619224932e-11, 0.6366197723675814
+_SIN = (-1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04,
+        2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10)  # fmt: skip
+_COS = (4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05,
+        -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11)  # fmt: skip
+_SINCOS_ROWS = 5  # scratch rows sincos needs
+
+
+def sincos(x: np.ndarray, sin_out: np.ndarray, cos_out: np.ndarray, scratch: np.ndarray) -> None:
+    """sin x and cos x of a float64 array (|x| < 10⁶) into ``sin_out``, ``cos_out``; ``scratch``
+    (5, x.size) is work space.  Elementwise: each value's result depends on that value alone."""
+    k, r, z, ps, pc = scratch
+    np.multiply(x, _TWO_OVER_PI, out=k)
+    np.rint(k, out=k)
+    np.multiply(k, _PIO2_HI, out=r)
+    np.subtract(x, r, out=r)
+    np.multiply(k, _PIO2_LO, out=z)
+    np.subtract(r, z, out=r)  # r = x − k·π/2, |r| ≤ π/4 (plus rounding)
+    np.multiply(r, r, out=z)
+    np.multiply(z, _SIN[5], out=ps)
+    np.multiply(z, _COS[5], out=pc)
+    for cs, cc in zip(_SIN[4::-1], _COS[4::-1]):
+        np.add(ps, cs, out=ps)
+        np.multiply(ps, z, out=ps)
+        np.add(pc, cc, out=pc)
+        np.multiply(pc, z, out=pc)
+    np.multiply(ps, r, out=ps)
+    np.add(ps, r, out=ps)  # sin r = r + r·z·(S1 + z·(…))
+    np.multiply(pc, z, out=pc)
+    np.multiply(z, 0.5, out=z)
+    np.subtract(pc, z, out=pc)
+    np.add(pc, 1.0, out=pc)  # cos r = 1 − z/2 + z²·(C1 + z·(…))
+    # quadrant n = k mod 4: (sin, cos) = (s, c), (c, −s), (−s, −c), (−c, s), by arithmetic (no masks:
+    # masked copies and fmod cost more than the polynomials): with odd = n mod 2 and the signs
+    # σ_s = 1 − 2·⌊n/2⌋, σ_c = 1 − 2·(⌊(n+1)/2⌋ mod 2): sin = σ_s·(s + odd·(c − s)), cos = σ_c·(c + odd·(s − c))
+    n, odd, half = k, r, z  # reuse the scratch rows
+    np.multiply(k, 0.25, out=odd)
+    np.floor(odd, out=odd)
+    np.multiply(odd, 4.0, out=odd)
+    np.subtract(k, odd, out=n)  # n ∈ {0, 1, 2, 3}
+    np.multiply(n, 0.5, out=half)
+    np.floor(half, out=half)  # ⌊n/2⌋
+    np.multiply(half, 2.0, out=odd)
+    np.subtract(n, odd, out=odd)  # n mod 2
+    np.subtract(pc, ps, out=sin_out)
+    np.multiply(sin_out, odd, out=sin_out)
+    np.add(sin_out, ps, out=sin_out)  # odd ? c : s
+    np.subtract(ps, pc, out=cos_out)
+    np.multiply(cos_out, odd, out=cos_out)
+    np.add(cos_out, pc, out=cos_out)  # odd ? s : c
+    np.multiply(half, -2.0, out=half)
+    np.add(half, 1.0, out=half)
+    np.multiply(sin_out, half, out=sin_out)
+    np.add(n, 1.0, out=n)
+    np.multiply(n, 0.5, out=n)
+    np.floor(n, out=n)  # ⌊(n+1)/2⌋ ∈ {0, 1, 2}: odd for n = 1, 2
+    np.multiply(n, 0.5, out=half)
+    np.floor(half, out=half)
+    np.multiply(half, 2.0, out=half)
+    np.subtract(n, half, out=n)
+    np.multiply(n, -2.0, out=n)
+    np.add(n, 1.0, out=n)
+    np.multiply(cos_out, n, out=cos_out)
+
+
 class _Var:
     """A value that depends on q (a register of a :class:`_Tape`); constants are Python floats."""
 
@@ -76,7 +143,7 @@ class _Tape:
     once (constants folded) and replayed on arrays into a reused workspace: no array is allocated
     per operation (allocation, not arithmetic, is what costs on K·N = 10⁴ configurations)."""
 
-    _UFUNCS = {"mul": np.multiply, "add": np.add, "sub": np.subtract, "cos": np.cos, "sin": np.sin}
+    _UFUNCS = {"mul": np.multiply, "add": np.add, "sub": np.subtract}
 
     def __init__(self, n_inputs: int):
         self.n_inputs = n_inputs
@@ -90,8 +157,17 @@ class _Tape:
         if key not in self._memo:
             out = _Var(self, self._next)
             self._next += 1
-            self.ops.append((name, out.reg, a, b))
+            self.ops.append((name, (out.reg,), a, b))
             self._memo[key] = out
+        return self._memo[key]
+
+    def sincos(self, x: _Var) -> tuple[_Var, _Var]:
+        key = ("sincos", x.reg)
+        if key not in self._memo:
+            s, c = _Var(self, self._next), _Var(self, self._next + 1)
+            self._next += 2
+            self.ops.append(("sincos", (s.reg, c.reg), x, None))
+            self._memo[key] = (s, c)
         return self._memo[key]
 
     def compile(self, outputs: list) -> None:
@@ -103,33 +179,35 @@ class _Tape:
             for x in (a, b):
                 if ref(x) is not None:
                     last[ref(x)] = i
-        keep = {ref(o) for o in outputs if ref(o) is not None}
-        for r in keep:
-            last[r] = len(self.ops)
+        for o in outputs:
+            if ref(o) is not None:
+                last[ref(o)] = len(self.ops)
         row: dict[int, int] = {}
         free: list[int] = []
         n_rows = 0
         program = []
-        for i, (name, out, a, b) in enumerate(self.ops):
-            args = []
-            for x in (a, b):
-                if x is None:
-                    continue
-                r = ref(x)
-                args.append(x if r is None else (("in", r) if r < self.n_inputs else ("ws", row[r])))
-            for x in {ref(a), ref(b)} - {None}:
-                if x >= self.n_inputs and last.get(x) == i:
-                    free.append(row.pop(x))
-            if free:
-                row[out] = free.pop()
-            else:
-                row[out], n_rows = n_rows, n_rows + 1
-            program.append((self._UFUNCS[name], row[out], args))
-        self.program, self.n_rows = program, n_rows
-        self.outputs = [
-            o if ref(o) is None else (("in", ref(o)) if ref(o) < self.n_inputs else ("ws", row[ref(o)]))
-            for o in outputs
-        ]
+
+        def where(r):
+            return ("in", r) if r < self.n_inputs else ("ws", row[r])
+
+        for i, (name, outs, a, b) in enumerate(self.ops):
+            args = [x if ref(x) is None else where(ref(x)) for x in (a, b) if x is not None]
+            if name != "sincos":  # sincos reads x after writing: its input row is not reused for its output
+                for x in {ref(a), ref(b)} - {None}:
+                    if x >= self.n_inputs and last.get(x) == i:
+                        free.append(row.pop(x))
+            for out in outs:
+                if free:
+                    row[out] = free.pop()
+                else:
+                    row[out], n_rows = n_rows, n_rows + 1
+            if name == "sincos":
+                for x in {ref(a)} - {None}:
+                    if x >= self.n_inputs and last.get(x) == i:
+                        free.append(row.pop(x))
+            program.append((name, [row[o] for o in outs], args))
+        self.program, self.n_rows = program, n_rows + _SINCOS_ROWS  # the last rows: sincos's scratch
+        self.outputs = [o if ref(o) is None else where(ref(o)) for o in outputs]
 
     def run(self, inputs: list[np.ndarray], work: np.ndarray, out: np.ndarray) -> None:
         """Replay on ``inputs`` (arrays of shape (M,)) into ``work`` (rows, M); ``out`` (O, M)."""
@@ -139,8 +217,12 @@ class _Tape:
                 return inputs[x[1]] if x[0] == "in" else work[x[1]]
             return x
 
-        for ufunc, dst, args in self.program:
-            ufunc(*[value(x) for x in args], out=work[dst])
+        scratch = work[self.n_rows - _SINCOS_ROWS :]
+        for name, dst, args in self.program:
+            if name == "sincos":
+                sincos(value(args[0]), work[dst[0]], work[dst[1]], scratch)
+            else:
+                self._UFUNCS[name](*[value(x) for x in args], out=work[dst[0]])
         for i, o in enumerate(self.outputs):
             out[i] = value(o)
 
@@ -188,12 +270,8 @@ def _sub(a, b):
     return _tape_of(a, b).op("sub", a, b)
 
 
-def _cos(x):
-    return float(np.cos(x)) if isinstance(x, float) else x.tape.op("cos", x)
-
-
-def _sin(x):
-    return float(np.sin(x)) if isinstance(x, float) else x.tape.op("sin", x)
+def _sincos(x):
+    return (float(np.sin(x)), float(np.cos(x))) if isinstance(x, float) else x.tape.sincos(x)
 
 
 def _sum(terms):
@@ -213,7 +291,7 @@ def _const(m) -> list:
 def _axis_angle(axis: np.ndarray, angle):
     """Rodrigues: the nine entries of Rot(a, angle) = a·aᵀ + cos·(I − a·aᵀ) + sin·[a]×."""
     a = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
-    c, s = _cos(angle), _sin(angle)
+    s, c = _sincos(angle)
     outer = np.outer(a, a)
     cross = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
     return [
