@@ -15,7 +15,8 @@ The contract of a cost (a class):
   ``task.via_point``… as before); these are required.  ``KINDS``: the task kinds it is for
   (default both).
 - Construction, once per node: ``Cost(context, **params)`` with a :class:`CostContext` (the
-  DMP, the step times t_i = (i + 1)·T/N, J, the joint names and limits, the task fields) and the
+  DMP, the step times t_i = (i + 1)·T/N, J, the joint names and limits, the task fields, the robot
+  description when the task names a robot model) and the
   validated parameters (a class may define ``from_task(context, **params)`` instead).
 - ``cost(rollouts, theta) -> (K, N)``: ``rollouts`` (``Rollouts``: positions, velocities and
   accelerations of shape (K, N, J)) and θ ((K, P), or (K, N, P) with per-step exploration) give
@@ -123,6 +124,9 @@ class CostContext:
     joint_names: tuple[str, ...]
     limits: JointLimits
     fields: Mapping[str, Any] = field(default_factory=dict)  # the task's fields (canonical values)
+    #: the robot description (task.robot_model; robot_model.description.RobotDescription) or None:
+    #: ``robot.model`` (the MjModel), ``robot.joint_names`` (= joint_names), ``robot.frame(name)``
+    robot: Any = None
 
     @property
     def n_dofs(self) -> int:

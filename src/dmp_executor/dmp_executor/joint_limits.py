@@ -2,7 +2,9 @@
 
 Each bound is None (no bound) or J values, one per DOF: positions within
 [``position_min``, ``position_max``], |q̇| ≤ ``velocity_max``, |q̈| ≤ ``acceleration_max``.
-The paper's four tasks have none; a task for a robot gives at least the position limits.
+The paper's four tasks have none; a task for a robot gives at least the position limits, or names
+its robot model (task.robot_model), whose limits then apply (:meth:`JointLimits.within`: the task
+may only narrow them).
 Pure numpy: the robot executor checks a rollout with :meth:`JointLimits.violations` before it
 is sent, and cost terms penalise a movement beyond them.
 """
@@ -54,6 +56,44 @@ class JointLimits:
             if b[name] is not None and np.any(b[name] <= 0):
                 raise ValueError(f"task.{name} must be > 0 for every DOF, got {b[name].tolist()}")
         return cls(n_dofs=n_dofs, **b)
+
+    def within(
+        self,
+        position_min: np.ndarray,
+        position_max: np.ndarray,
+        velocity_max: np.ndarray | None = None,
+    ) -> JointLimits:
+        """These limits inside a robot model's (J values each, ±inf where the model sets none): every
+        bound the tighter of the task's and the model's; a bound neither sets stays None.  ValueError
+        when the result leaves a joint no room."""
+
+        def tight(mine, model, pick):
+            model = None if model is None else np.asarray(model, dtype=float)
+            if model is not None and not np.isfinite(model).any():
+                model = None
+            if mine is None or model is None:
+                out = mine if model is None else model.copy()
+            else:
+                out = pick(mine, model)
+            if out is not None:
+                out = np.array(out, dtype=float)
+                out.setflags(write=False)
+            return out
+
+        lo = tight(self.position_min, position_min, np.maximum)
+        hi = tight(self.position_max, position_max, np.minimum)
+        if lo is not None and hi is not None and np.any(lo >= hi):
+            bad = np.flatnonzero(lo >= hi).tolist()
+            raise ValueError(
+                f"task.position_min/position_max leave DOF(s) {bad} no room within the robot model's limits"
+            )
+        return JointLimits(
+            n_dofs=self.n_dofs,
+            position_min=lo,
+            position_max=hi,
+            velocity_max=tight(self.velocity_max, velocity_max, np.minimum),
+            acceleration_max=self.acceleration_max,
+        )
 
     @property
     def bounded(self) -> bool:

@@ -15,6 +15,9 @@ runner and ``--params-file`` of the nodes::
           goal: [1.0, 1.0]
           via_point: [0.5, 0.2]
           via_time: 0.3
+          robot_model: arm.urdf     # optional: the robot's MJCF or URDF (relative: to this file); its
+                                    # joints (task.joint_names) bound the task's limits, its frames
+                                    # serve task-space costs (context.robot)
           # rhythmic instead: baseline (g), amplitude (A), amplitude_scale (r, default 1)
           n_kernels: 10             # D, optional: n_steps (N) 100, duration (s) 1.0,
                                     # q_e 1000, r_e 1, penalty 1e10, substeps 10
@@ -34,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from pi2_msgs_py.params import ParamError, flatten, params_file_sections
+from robot_model.description import MESH_POLICIES, DescriptionError, load_description
 
 from . import cost_plugins
 from .cost_plugins import CostContext, CostError
@@ -196,6 +200,19 @@ TASK_FIELDS: tuple[TaskField, ...] = (
     _f("position_max", list, "joint position upper limits, J values (default: none)"),
     _f("velocity_max", list, "joint speed limits |q̇|, J values (default: none)"),
     _f("acceleration_max", list, "joint acceleration limits |q̈|, J values (default: none)"),
+    _f(
+        "robot_model",
+        str,
+        "the robot's MJCF or URDF file (relative: to the task file; default: none): task.joint_names are its "
+        "joints, its joint limits bound the task's, its frames serve task-space costs",
+        ros_default="",
+    ),
+    _f(
+        "robot_meshes",
+        str,
+        "a mesh the robot model names but that is missing: error (the default) or drop (leave out the geometry)",
+        ros_default="",
+    ),
     _f("demo_source", str, "the demonstration θ_init was fitted to (scripts/fit_demo.py; default: none)"),
     _f("demo_rms_error", list, "the fit's RMS error per joint, relative to the joint's amplitude"),
     _f("demo_max_error", list, "the fit's largest error per joint, relative to the joint's amplitude"),
@@ -271,6 +288,8 @@ class Task:
     def n_steps(self) -> int:
         return self.dmp.n_steps
 
+    robot: Any = None  # the robot description (robot_model.description.RobotDescription) or None
+
     def evaluate(self, theta) -> tuple[Rollouts, np.ndarray]:
         """Integrate K rollouts (θ of shape (K, P) or (K, N, P)) and give their (K, N) costs."""
         r = self.dmp.rollouts(theta)
@@ -298,9 +317,11 @@ class Task:
         return {f"task.{k}": v for k, v in self.params.items()}
 
     @classmethod
-    def from_params(cls, params: Mapping[str, Any]) -> Task:
+    def from_params(cls, params: Mapping[str, Any], base_dir: str | Path | None = None) -> Task:
         """Build from flat ``task.*`` parameters (or a mapping of the fields without the prefix).
 
+        A relative ``task.robot_model`` is taken relative to ``base_dir`` (default: the working
+        directory; :func:`load_task` passes the task file's directory) and kept absolute.
         The cost is imported, built from its parameters and dry-evaluated on the noiseless
         rollout (:func:`cost_plugins.check_cost`); TaskError names what is wrong."""
         fields = {k[5:]: v for k, v in params.items() if k.startswith("task.")}
@@ -345,6 +366,11 @@ class Task:
             if len(names) != n_dofs:
                 raise TaskError(f"task.joint_names must have {n_dofs} names (one per DOF), got {list(names)}")
             limits = JointLimits.from_fields(n_dofs, f)
+            robot = None
+            if f.get("robot_model"):
+                f["robot_model"], robot = _robot(f, names, base_dir)
+                limits = limits.within(robot.position_min, robot.position_max, robot.velocity_max)
+                _check_within_model(kind, f, robot)
             common = dict(
                 n_kernels=f["n_kernels"], n_steps=f["n_steps"], duration=f["duration"], substeps=f["substeps"]
             )
@@ -368,10 +394,10 @@ class Task:
         canon.setdefault("name", f"{kind}_{n_dofs}d")
         try:
             cparams = cost_plugins.validated_params(cost_name, cost_cls, given_cost_params)
-            context = CostContext(kind=kind, dmp=dmp, joint_names=names, limits=limits, fields=dict(canon))
+            context = CostContext(kind=kind, dmp=dmp, joint_names=names, limits=limits, fields=dict(canon), robot=robot)
             cost = cost_plugins.build_cost(cost_name, cost_cls, context, cparams)
             cost_plugins.check_cost(cost_name, cost, dmp)
-        except CostError as exc:
+        except (CostError, DescriptionError) as exc:  # a task-space term naming a frame the model lacks
             raise TaskError(str(exc)) from None
         canon.update({f"cost_params.{k}": v for k, v in cparams.items()})
         return cls(
@@ -383,7 +409,35 @@ class Task:
             params=canon,
             limits=limits,
             cost_name=cost_name,
+            robot=robot,
         )
+
+
+def _robot(f: dict[str, Any], names: tuple[str, ...], base_dir: str | Path | None):
+    """The absolute path of task.robot_model and its description with the task's joints; TaskError
+    naming the model and the joint, with the valid names."""
+    meshes = f.get("robot_meshes") or "error"
+    if meshes not in MESH_POLICIES:
+        raise TaskError(f"task.robot_meshes must be one of {', '.join(MESH_POLICIES)}; got {meshes!r}")
+    path = Path(f["robot_model"]).expanduser()
+    if not path.is_absolute():
+        path = Path(base_dir if base_dir is not None else Path.cwd()) / path
+    path = path.resolve()
+    try:
+        return str(path), load_description(path, names, meshes=meshes)
+    except DescriptionError as exc:
+        raise TaskError(f"task.robot_model: {exc}") from None
+
+
+def _check_within_model(kind: str, f: dict[str, Any], robot) -> None:
+    """The start and goal (rhythmic: the baseline) inside the model's position limits; TaskError naming the joint."""
+    for name in ("start", "goal") if kind == "discrete" else ("baseline",):
+        if name in f:
+            bad = robot.limits_violated(f[name])
+            if bad:
+                raise TaskError(
+                    f"task.{name} lies outside the joint limits of robot model {robot.source}: {'; '.join(bad)}"
+                )
 
 
 def _empty(value: Any) -> bool:
@@ -420,8 +474,8 @@ def _typed(name: str, value: Any, typ: type) -> Any:
 
 
 def load_task(path: str | Path) -> Task:
-    """Read a task from a ``config/*.yaml`` params file."""
-    return Task.from_params(read_params_file(path))
+    """Read a task from a ``config/*.yaml`` params file (a relative task.robot_model: relative to it)."""
+    return Task.from_params(read_params_file(path), base_dir=Path(path).resolve().parent)
 
 
 LEARNER_PARAMS = (

@@ -1,27 +1,36 @@
 """A MuJoCo arm tracking JointTrajectory commands the way a ros2_control joint_trajectory_controller
-with an effort interface does (pure: numpy and mujoco, no ROS).
+does on the robot's command interface (pure: numpy and mujoco, no ROS).
 
-Controller, at every physics step s (timestep h: 2 ms, a 500 Hz controller, in the package's models), with the reference
-(q_r, q̇_r, q̈_r) sampled from the trajectory at t = s·h − t_start (:mod:`.interpolation`):
+Any arm model (MJCF or URDF, loaded by :mod:`robot_model.description`): with no actuators, with motors
+(torque = gear·gain·ctrl, within ctrlrange / forcerange), with position servos (MuJoCo's
+``<position>``), or with the package's PD effort loops.  The controller drives ``joints`` (the task's);
+the model's other joints are simulated as the model says (a cart on a slide, a box on a free joint),
+or held at their initial position where the model has an actuator for them (a gripper).  Gravity is
+the model's.  At every physics step s (timestep h) the reference (q_r, q̇_r, q̈_r) is sampled from the
+trajectory at t = s·h − t_start (:mod:`.interpolation`), and per joint:
 
-    τ = clip(τ_ff + K_p (q_r − q) + K_d (q̇_r − q̇), −τ_max, τ_max)
-    τ_ff = diag(M(0)) q̈_r + b q̇_r
-
-K_p, K_d and τ_max are the model's (each actuator: force = ctrl − K_p q − K_d q̇ clamped to its
-forcerange, with ctrl = τ_ff + K_p q_r + K_d q̇_r, so MuJoCo applies the law and the clamp).  The
-feed-forward knows only a decoupled nominal model: the diagonal of the joint-space inertia at q = 0
-(rotor inertia included) and the joints' viscous damping b; coupling, Coriolis forces and friction
-are left to the feedback, so the arm lags where the movement is fast, and saturates where τ_max is
-reached.
+* ``command_interface: effort`` (the default, unless every driven joint has a position servo):
+  τ = clip(τ_id(q_r, q̇_r, q̈_r) + K_p (q_r − q) + K_d (q̇_r − q̇), −τ_max, τ_max), with τ_id MuJoCo's
+  inverse dynamics along the reference (inertia, gravity, Coriolis and the joints' damping), K_p =
+  M_jj ω², K_d = 2 M_jj ω (critically damped at ω = 2π·``gains_frequency``, M_jj the joint-space
+  inertia at the initial pose) and τ_max the model's effort limit (:func:`joint_effort_limit`); it goes
+  to the joint's motor (ctrl = τ / (gain·gear)) or, on a joint without actuator, is applied directly.
+  On the package's arms (each actuator a PD loop, force = ctrl − K_p q − K_d q̇ clamped to its
+  forcerange, K_p and K_d the model's) the law stays theirs, so that their costs do not change:
+  ctrl = τ_ff + K_p q_r + K_d q̇_r with τ_ff = diag(M(0)) q̈_r + b q̇_r, a decoupled nominal model.
+* ``command_interface: position``: the joint's position servo gets ctrl = q_r; a joint without one
+  has an ideal position interface (it is where the reference says, as a mock ros2_control system).
 
 Time is an integer step count, so that a trajectory started on step s₀ sees exactly the same
 reference wherever s₀ lies: the same command from the same state gives the same motion, bit for
-bit.  :meth:`ArmSimulator.reset` puts the arm at rest at given positions with the controller
-holding them and every other piece of state (solver warm start) cleared: an exact start state.
+bit.  :meth:`ArmSimulator.reset` puts the arm at rest at given positions, every other body where the
+model puts it, with the controller holding and every other piece of state (solver warm start)
+cleared: an exact start state.
 """
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -30,16 +39,30 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from robot_model.description import DescriptionError, joint_effort_limit, load_model
+
 from .interpolation import sample_trajectory
 
-__all__ = ["ArmSimulator", "TrajectoryCommand", "MODELS", "model_path", "SimulatorError"]
+__all__ = [
+    "ArmSimulator",
+    "TrajectoryCommand",
+    "MODELS",
+    "model_path",
+    "SimulatorError",
+    "COMMAND_INTERFACES",
+    "DEFAULT_GAINS_FREQUENCY",
+    "actuator_kind",
+    "default_interface",
+]
 
 MODELS = ("arm_2dof", "arm_3dof")
+COMMAND_INTERFACES = ("effort", "position")
+DEFAULT_GAINS_FREQUENCY = 10.0  # Hz: the effort interface's PD loop
 _MODEL_DIR = Path(__file__).resolve().parent / "models"
 
 
 class SimulatorError(ValueError):
-    """A command the arm cannot take (unknown joints, bad shapes); the message says why."""
+    """A model or command the arm cannot take (unknown joints, bad shapes); the message says why."""
 
 
 def model_path(model: str) -> Path:
@@ -48,8 +71,34 @@ def model_path(model: str) -> Path:
         return _MODEL_DIR / f"{model}.xml"
     path = Path(model)
     if not path.is_file():
-        raise SimulatorError(f"model must be one of {', '.join(MODELS)} or an MJCF file; got {model!r}")
+        raise SimulatorError(f"model must be one of {', '.join(MODELS)} or an MJCF or URDF file; got {model!r}")
     return path
+
+
+def actuator_kind(model: mujoco.MjModel, a: int) -> str:
+    """What actuator ``a`` is to the controller: motor, servo (a position servo), pd_loop (force =
+    ctrl − K_p q − K_d q̇, the package's arms) or unsupported."""
+    if (
+        model.actuator_trntype[a] != mujoco.mjtTrn.mjTRN_JOINT
+        or model.actuator_gaintype[a] != mujoco.mjtGain.mjGAIN_FIXED
+    ):
+        return "unsupported"
+    gain, bias = model.actuator_gainprm[a], model.actuator_biasprm[a]
+    if model.actuator_biastype[a] == mujoco.mjtBias.mjBIAS_NONE:
+        return "motor"
+    if model.actuator_biastype[a] == mujoco.mjtBias.mjBIAS_AFFINE and bias[0] == 0 and bias[1] < 0:
+        if gain[0] == -bias[1]:
+            return "servo"
+        if gain[0] == 1:
+            return "pd_loop"
+    return "unsupported"
+
+
+def default_interface(model: mujoco.MjModel, actuators_of_driven: Sequence[Sequence[int]], kinds=None) -> str:
+    """position when every driven joint has one position servo, else effort."""
+    kinds = kinds or {a: actuator_kind(model, a) for a in range(model.nu)}
+    servo = all(len(on) == 1 and kinds[on[0]] == "servo" for on in actuators_of_driven)
+    return "position" if actuators_of_driven and servo else "effort"
 
 
 @dataclass(frozen=True, eq=False)
@@ -68,9 +117,13 @@ class TrajectoryCommand:
 class ArmSimulator:
     """One arm: ``reset``, ``command`` a trajectory from a step on, ``advance`` the physics.
 
+    ``joints``: the joints the trajectory controller drives (its ``joints`` parameter; the task's
+    joints, any subset of the model's hinge and slide joints; default: those with an actuator, or all
+    of them when the model has none).  ``command_interface``: ``effort`` or ``position`` (default
+    :func:`default_interface`).  ``gains_frequency``: the effort interface's PD loop, ω = 2π·f (Hz).
     ``settle_time``: after its last point a trajectory keeps the arm "busy" this long, and then for
-    as long as some joint moves faster than ``rest_velocity`` (at most ``max_settle`` more seconds),
-    so that an as-fast-as-possible driver simulates the end of a movement but no idle time.
+    as long as some controlled joint moves faster than ``rest_velocity`` (at most ``max_settle`` more
+    seconds), so that an as-fast-as-possible driver simulates the end of a movement but no idle time.
     """
 
     def __init__(
@@ -78,46 +131,136 @@ class ArmSimulator:
         model: str = "arm_3dof",
         initial_positions: Sequence[float] | None = None,
         *,
+        joints: Sequence[str] | None = None,
+        command_interface: str = "",
+        gains_frequency: float = DEFAULT_GAINS_FREQUENCY,
+        meshes: str = "error",
         settle_time: float = 0.02,
         rest_velocity: float = 1e-3,
         max_settle: float = 2.0,
     ) -> None:
         path = model_path(model)
         try:
-            self.model = mujoco.MjModel.from_xml_path(str(path))
-        except Exception as exc:  # mujoco raises ValueError with the parser's message
-            raise SimulatorError(f"model {str(path)!r} could not be loaded: {exc}") from None
+            self.model, _ = load_model(path, meshes=meshes)
+        except DescriptionError as exc:
+            raise SimulatorError(str(exc)) from None
         m = self.model
         self.data = mujoco.MjData(m)
-        if m.nu != m.njnt or any(m.jnt_type[j] != mujoco.mjtJoint.mjJNT_HINGE for j in range(m.njnt)):
-            raise SimulatorError(f"model {str(path)!r} must have hinge joints only, one actuator each")
-        self.joint_names = tuple(m.joint(j).name for j in range(m.njnt))
-        self._act_joint = np.array([m.actuator_trnid[i, 0] for i in range(m.nu)])  # joint of actuator i
-        if sorted(self._act_joint.tolist()) != list(range(m.njnt)):
-            raise SimulatorError(f"model {str(path)!r}: every joint needs exactly one actuator")
+        self.path = path
+        scalar = [
+            j
+            for j in range(m.njnt)
+            if int(m.jnt_type[j]) in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+        ]
+        #: every hinge and slide joint of the model (joint_states); free and ball joints are simulated, not published
+        self.joint_names = tuple(m.joint(j).name for j in scalar)
+        self._qadr = m.jnt_qposadr[scalar].astype(int)
+        self._dadr = m.jnt_dofadr[scalar].astype(int)
+        self._index = {n: k for k, n in enumerate(self.joint_names)}
         self.h = float(m.opt.timestep)
         self.h_ns = int(round(self.h * 1e9))
         if abs(self.h_ns - self.h * 1e9) > 1e-3:
             raise SimulatorError(f"model timestep {self.h} s is not a whole number of ns")
-        J = m.njnt
-        dof = m.jnt_dofadr
-        self.kp = -m.actuator_biasprm[:, 1].copy()  # per actuator
-        self.kd = -m.actuator_biasprm[:, 2].copy()
-        self.torque_max = m.actuator_forcerange[:, 1].copy()
+        where = f"model {str(path)!r}"
+        acts: dict[int, list[int]] = {}  # scalar joint index -> actuators on it
+        for a in range(m.nu):
+            if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT and m.actuator_trnid[a, 0] in scalar:
+                acts.setdefault(scalar.index(int(m.actuator_trnid[a, 0])), []).append(a)
+        if joints is None or len(joints) == 0:
+            driven = [k for k in range(len(scalar)) if k in acts] if acts else list(range(len(scalar)))
+        else:
+            unknown = [n for n in joints if n not in self._index]
+            if unknown or len(set(joints)) != len(joints):
+                raise SimulatorError(
+                    f"joints {list(joints)}: each must be one of the hinge and slide joints of {where} "
+                    f"({', '.join(self.joint_names)}), once"
+                )
+            driven = [self._index[n] for n in joints]
+        kinds = {a: actuator_kind(m, a) for a in range(m.nu)}
+        self.command_interface = command_interface or default_interface(m, [acts.get(k, []) for k in driven], kinds)
+        if self.command_interface not in COMMAND_INTERFACES:
+            raise SimulatorError(
+                f"command_interface must be one of {', '.join(COMMAND_INTERFACES)} (or empty: the default); "
+                f"got {command_interface!r}"
+            )
+        modes: list[tuple[int, str, int]] = []  # (scalar joint index, mode, actuator or -1)
+        for k in driven:
+            on = acts.get(k, [])
+            name = self.joint_names[k]
+            if len(on) > 1:
+                raise SimulatorError(
+                    f"{where}: joint {name!r} has {len(on)} actuators; the controller needs at most one"
+                )
+            a = on[0] if on else -1
+            kind = kinds[a] if on else "none"
+            if self.command_interface == "effort":
+                mode = {"motor": "motor", "pd_loop": "pd_loop", "none": "applied"}.get(kind)
+                if mode is None:
+                    raise SimulatorError(
+                        f"{where}: joint {name!r} has a {kind} actuator ({m.actuator(a).name!r}); command_interface "
+                        f"effort needs a motor, a PD effort loop or no actuator (use command_interface: position "
+                        f"for position servos)"
+                    )
+            else:
+                mode = "servo" if kind == "servo" else "ideal"
+            modes.append((k, mode, a))
+        for k, on in sorted(acts.items()):  # joints the task does not drive: held where the model has actuators
+            if k not in driven and len(on) == 1 and kinds[on[0]] in ("motor", "pd_loop", "servo"):
+                modes.append((k, {"motor": "motor", "pd_loop": "pd_loop", "servo": "servo"}[kinds[on[0]]], on[0]))
+        self.controlled_names = tuple(self.joint_names[k] for k, _, _ in modes)
+        self.driven_names = tuple(self.joint_names[k] for k in driven)
+        self._cidx = {n: c for c, n in enumerate(self.controlled_names)}
+        ctrl_joint = np.array([k for k, _, _ in modes], dtype=int)
+        self._cq, self._cv = self._qadr[ctrl_joint], self._dadr[ctrl_joint]
+
+        def cols(*wanted):
+            return np.array([c for c, (_, md, _) in enumerate(modes) if md in wanted], dtype=int)
+
+        def actuators(*wanted):
+            return np.array([a for _, md, a in modes if md in wanted], dtype=int)
+
+        # the package's arms: each actuator a PD loop (force = ctrl - kp q - kd q̇); the law of the module docstring
+        pd_order = np.argsort(actuators("pd_loop"), kind="stable")
+        self._pd_cols, self._pd_acts = cols("pd_loop")[pd_order], actuators("pd_loop")[pd_order]
+        self.kp = -m.actuator_biasprm[self._pd_acts, 1].copy()  # per PD-loop actuator
+        self.kd = -m.actuator_biasprm[self._pd_acts, 2].copy()
         mujoco.mj_forward(m, self.data)
         M = np.zeros((m.nv, m.nv))
         mujoco.mj_fullM(m, self.data, M)
-        self.ff_inertia = np.diag(M)[dof][self._act_joint]  # per actuator
-        self.ff_damping = m.dof_damping[dof][self._act_joint]
+        pd_dofs = self._cv[self._pd_cols]
+        self.ff_inertia = np.diag(M)[pd_dofs]
+        self.ff_damping = m.dof_damping[pd_dofs]
+        # effort interface on motors or on joints without actuators: inverse dynamics + PD
+        self._eff_cols = cols("motor", "applied")
+        self._motor_cols, self._motor_acts = cols("motor"), actuators("motor")
+        self._motor_scale = m.actuator_gainprm[self._motor_acts, 0] * m.actuator_gear[self._motor_acts, 0]
+        self._applied_cols = cols("applied")
+        self._applied_dofs = self._cv[self._applied_cols]
+        self._servo_cols, self._servo_acts = cols("servo"), actuators("servo")
+        self._ideal_cols = cols("ideal")
+        self.effort_max = np.array([joint_effort_limit(m, int(scalar[k])) for k in range(len(scalar))])
+        self.torque_max = self.effort_max  # per joint (the PD loops' forcerange on the package's arms)
+        self._tau_max = self.effort_max[ctrl_joint[self._eff_cols]]
+        self._motor_in_eff = np.searchsorted(self._eff_cols, self._motor_cols)
+        self._applied_in_eff = np.searchsorted(self._eff_cols, self._applied_cols)
+        # inverse dynamics without constraints: the feed-forward does not push against limits or contacts
+        self._inverse_model = copy.deepcopy(m)
+        self._inverse_model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+        self._inverse = mujoco.MjData(self._inverse_model)
+        self.gains_frequency = float(gains_frequency)
         self.settle_steps = int(round(settle_time / self.h))
         self.max_settle_steps = int(round(max_settle / self.h))
         self.rest_velocity = float(rest_velocity)
         self.step = 0
-        self._index = {n: j for j, n in enumerate(self.joint_names)}
         self.initial_positions = self._positions(
-            initial_positions if initial_positions is not None else np.zeros(J), "initial_positions"
+            initial_positions if initial_positions is not None else m.qpos0[self._qadr], "initial_positions"
         )
         self.reset()
+        # PD gains of the effort law, fixed at the initial pose: k_p = M_jj ω², k_d = 2 M_jj ω (critical damping)
+        mujoco.mj_fullM(m, self.data, M)
+        omega = 2.0 * math.pi * self.gains_frequency
+        inertia = np.diag(M)[self._cv[self._eff_cols]]
+        self.effort_kp, self.effort_kd = inertia * omega**2, 2.0 * inertia * omega
 
     # -- state ---------------------------------------------------------------------------------
     def _positions(self, values, what: str) -> np.ndarray:
@@ -130,36 +273,67 @@ class ArmSimulator:
         return arr
 
     def reset(self, positions: Sequence[float] | None = None) -> None:
-        """At rest at ``positions`` (default: the initial positions), the controller holding them,
-        no trajectory, every solver state cleared.  The step count (the clock) keeps running."""
+        """At rest at ``positions`` (per joint of :attr:`joint_names`; default: the initial positions), every
+        other body (free joints: objects) where the model puts it, the controller holding, no trajectory,
+        every solver state cleared.  The step count (the clock) keeps running."""
         q = self.initial_positions if positions is None else self._positions(positions, "positions")
         mujoco.mj_resetData(self.model, self.data)
-        self.data.qpos[self.model.jnt_qposadr] = q
+        self.data.qpos[self._qadr] = q
         mujoco.mj_forward(self.model, self.data)
-        self._hold = q.copy()  # per joint: what the controller holds without a trajectory
-        self._ref_start = 0  # step of the first row of _ctrl
-        self._ctrl = np.zeros((0, self.model.nu))  # one control row per step of the current trajectory
-        self._ref_q = np.zeros((0, len(q)))
+        self._hold = self.data.qpos[self._cq].copy()  # per controlled joint: held without a trajectory
+        self._ref_start = 0  # step of the first row of the reference
+        C = len(self.controlled_names)
+        self._ctrl = np.zeros((0, len(self._pd_acts)))  # PD-loop actuator controls, one row per step
+        self._ref_q = np.zeros((0, C))
+        self._ref_v = np.zeros((0, C))
+        self._ff = np.zeros((0, len(self._eff_cols)))
         self._end_step = -1  # step of the trajectory's last point (-1: none)
-        self._set_hold_ctrl()
+        self._set_hold()
 
-    def _set_hold_ctrl(self) -> None:
-        self._hold_ctrl = self.kp * self._hold[self._act_joint]
+    def _set_hold(self) -> None:
+        self._hold_ctrl = self.kp * self._hold[self._pd_cols]
+        self._hold_v = np.zeros_like(self._hold)
+        if len(self._eff_cols):
+            self._hold_ff = self._inverse_dynamics(self._hold[None], self._hold_v[None], self._hold_v[None])[0]
+        self._apply_hold_outputs()
+
+    def _apply_hold_outputs(self) -> None:
+        d = self.data
+        if len(self._servo_acts):
+            d.ctrl[self._servo_acts] = self._hold[self._servo_cols]
+        if len(self._ideal_cols):
+            d.qpos[self._cq[self._ideal_cols]] = self._hold[self._ideal_cols]
+            d.qvel[self._cv[self._ideal_cols]] = 0.0
+
+    def _inverse_dynamics(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """τ (S, E) that moves the effort-law joints along (q, q̇, q̈) (S, C), gravity, Coriolis and the
+        model's damping included, constraints (limits, contacts) not, the other joints where they are now."""
+        m, inv = self._inverse_model, self._inverse
+        out = np.zeros((len(q), len(self._eff_cols)))
+        dofs = self._cv[self._eff_cols]
+        for s in range(len(q)):
+            inv.qpos[:] = self.data.qpos
+            inv.qvel[:] = 0.0
+            inv.qacc[:] = 0.0
+            inv.qpos[self._cq] = q[s]
+            inv.qvel[self._cv] = v[s]
+            inv.qacc[self._cv] = a[s]
+            mujoco.mj_inverse(m, inv)
+            out[s] = inv.qfrc_inverse[dofs]
+        return out
 
     @property
     def positions(self) -> np.ndarray:
-        return self.data.qpos[self.model.jnt_qposadr].copy()
+        return self.data.qpos[self._qadr].copy()
 
     @property
     def velocities(self) -> np.ndarray:
-        return self.data.qvel[self.model.jnt_dofadr].copy()
+        return self.data.qvel[self._dadr].copy()
 
     @property
     def efforts(self) -> np.ndarray:
-        """Joint torques applied by the actuators (after the clamp), per joint."""
-        out = np.zeros(len(self.joint_names))
-        out[self._act_joint] = self.data.actuator_force
-        return out
+        """Joint torques (forces on slide joints) applied by the controller, after the clamp, per joint."""
+        return self.data.qfrc_actuator[self._dadr] + self.data.qfrc_applied[self._dadr]
 
     @property
     def time_ns(self) -> int:
@@ -174,10 +348,10 @@ class ArmSimulator:
             return True
         if self.step > self._end_step + self.settle_steps + self.max_settle_steps:
             return False
-        return bool(np.max(np.abs(self.data.qvel)) > self.rest_velocity)
+        return bool(np.max(np.abs(self.data.qvel[self._cv]), initial=0.0) > self.rest_velocity)
 
     def desired(self, step: int) -> np.ndarray:
-        """The controller's reference position per joint at ``step``."""
+        """The controller's reference position per controlled joint (:attr:`controlled_names`) at ``step``."""
         i = step - self._ref_start
         if 0 <= i < len(self._ref_q):
             return self._ref_q[i].copy()
@@ -189,15 +363,15 @@ class ArmSimulator:
 
         A start in the past is honoured as joint_trajectory_controller does: the reference is
         sampled at (now − start), so the arm joins the trajectory where it should be by now.  The
-        first segment starts at rest from the reference at the time of the command; joints the
-        command does not name hold their reference.
+        first segment starts at rest from the reference at the time of the command; controlled
+        joints the command does not name hold their reference.
         """
         names = tuple(traj.joint_names)
-        unknown = [n for n in names if n not in self._index]
+        unknown = [n for n in names if n not in self._cidx]
         if unknown or len(set(names)) != len(names) or not names:
             raise SimulatorError(
                 f"trajectory joint names {list(names)}: each must be one of this arm's "
-                f"joints {', '.join(self.joint_names)}, once"
+                f"joints {', '.join(self.controlled_names)}, once"
             )
         times = np.asarray(traj.times, dtype=float)
         N, Jc = len(times), len(names)
@@ -218,7 +392,7 @@ class ArmSimulator:
         now = self.step
         start = now if start_step is None else int(start_step)
         q_hold = self.desired(now)
-        cols = np.array([self._index[n] for n in names])
+        cols = np.array([self._cidx[n] for n in names])
         end = start + int(math.ceil(times[-1] / self.h - 1e-9))
         first = max(start, now)
         steps = np.arange(first, end + 1)
@@ -235,32 +409,62 @@ class ArmSimulator:
         ref_v = np.zeros_like(ref_q)
         ref_a = np.zeros_like(ref_q)
         ref_q[:, cols], ref_v[:, cols], ref_a[:, cols] = q, qd, qdd
-        aj = self._act_joint
-        ff = self.ff_inertia * ref_a[:, aj] + self.ff_damping * ref_v[:, aj]
-        self._ctrl = ff + self.kp * ref_q[:, aj] + self.kd * ref_v[:, aj]
-        self._ref_q = ref_q
+        pc = self._pd_cols
+        ff = self.ff_inertia * ref_a[:, pc] + self.ff_damping * ref_v[:, pc]
+        self._ctrl = ff + self.kp * ref_q[:, pc] + self.kd * ref_v[:, pc]
+        if len(self._eff_cols):
+            self._ff = self._inverse_dynamics(ref_q, ref_v, ref_a)
+        self._ref_q, self._ref_v = ref_q, ref_v
         self._ref_start = first
         # before the start the controller holds where it is; from the end on, the last point
         self._hold = q_hold.copy()
         self._final = ref_q[-1].copy()
         self._end_step = end
-        self._set_hold_ctrl()
+        self._set_hold()
+
+    def _effort(self, ff: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray) -> None:
+        """τ = clip(τ_id + K_p (q_r − q) + K_d (q̇_r − q̇)) onto the motors' ctrl and the applied forces."""
+        d, e = self.data, self._eff_cols
+        q, v = d.qpos[self._cq[e]], d.qvel[self._cv[e]]
+        tau = ff + self.effort_kp * (q_ref[e] - q) + self.effort_kd * (v_ref[e] - v)
+        tau = np.clip(tau, -self._tau_max, self._tau_max)
+        if len(self._motor_acts):
+            d.ctrl[self._motor_acts] = tau[self._motor_in_eff] / self._motor_scale
+        if len(self._applied_dofs):
+            d.qfrc_applied[self._applied_dofs] = tau[self._applied_in_eff]
 
     def advance(self, n_steps: int) -> None:
         """Simulate ``n_steps`` physics steps under the controller."""
         m, d = self.model, self.data
-        ctrl, start, rows = self._ctrl, self._ref_start, len(self._ctrl)
+        ctrl, start, rows = self._ctrl, self._ref_start, len(self._ref_q)
+        pd, servo, ideal, effort = self._pd_acts, self._servo_acts, self._ideal_cols, len(self._eff_cols)
         for _ in range(int(n_steps)):
             i = self.step - start
             if 0 <= i < rows:
-                d.ctrl[:] = ctrl[i]
+                d.ctrl[pd] = ctrl[i]
+                if len(servo):
+                    d.ctrl[servo] = self._ref_q[i, self._servo_cols]
+                if effort:
+                    self._effort(self._ff[i], self._ref_q[i], self._ref_v[i])
             else:
                 if i >= rows and rows:  # the trajectory is over: hold its last point from now on
                     self._hold = self._final
-                    self._set_hold_ctrl()
-                    self._ctrl = ctrl = np.zeros((0, m.nu))
+                    self._ctrl = ctrl = np.zeros((0, len(pd)))
                     self._ref_q = np.zeros((0, len(self._hold)))
+                    self._ref_v = np.zeros((0, len(self._hold)))
+                    self._ff = np.zeros((0, effort))
+                    self._set_hold()
                     rows = 0
-                d.ctrl[:] = self._hold_ctrl
+                d.ctrl[pd] = self._hold_ctrl
+                if effort:
+                    self._effort(self._hold_ff, self._hold, self._hold_v)
             mujoco.mj_step(m, d)
             self.step += 1
+            if len(ideal):  # an ideal position interface: the joints are where the reference says
+                j = self.step - start
+                if 0 <= j < rows:
+                    d.qpos[self._cq[ideal]] = self._ref_q[j, ideal]
+                    d.qvel[self._cv[ideal]] = self._ref_v[j, ideal]
+                else:  # before the start: the hold; after the end: the last point
+                    d.qpos[self._cq[ideal]] = (self._final if rows and j >= rows else self._hold)[ideal]
+                    d.qvel[self._cv[ideal]] = 0.0
