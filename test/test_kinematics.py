@@ -210,3 +210,14 @@ def test_sincos_matches_numpy_to_the_last_bits():
     sincos(x, s, c, np.empty((5, x.size)))
     np.testing.assert_allclose(s, np.sin(x), rtol=0, atol=4.5e-16)
     np.testing.assert_allclose(c, np.cos(x), rtol=0, atol=4.5e-16)
+
+
+def test_the_arm_s_urdf_is_its_mjcf():
+    """arm_7dof.urdf is arm_7dof.xml: the same hand (a site there, a link here) and elbow for any q."""
+    mjcf = mujoco.MjModel.from_xml_path(str(MODELS / "arm_7dof.xml"))
+    urdf = mujoco.MjModel.from_xml_path(str(MODELS / "arm_7dof.urdf"))
+    q = _random_q(mjcf, ARM_JOINTS, (200,), np.random.default_rng(5))
+    a = ForwardKinematics(mjcf, ARM_JOINTS, ["hand", "link_4"]).positions(q)
+    b = ForwardKinematics(urdf, ARM_JOINTS, ["hand", "link_4"]).positions(q)
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(mjcf.jnt_range, urdf.jnt_range[: mjcf.njnt], rtol=0, atol=0)

@@ -210,3 +210,35 @@ def test_refused_without_a_robot_model(arm):
     with pytest.raises(CostError, match=r"hand_goal_weight.*need the robot's model: set task\.robot_model"):
         _cost(ctx, hand_frame="hand", hand_goal_weight=1.0, hand_goal=[0, 0, 0])
     _cost(ctx, goal_weight=1.0)  # the joint-space terms need no model
+
+
+# -- the example task (the 7-DOF arm) ----------------------------------------------------------
+def test_reach_around_7d_learns_in_process():
+    """config/reach_around_7d.yaml: θ = 0 takes the hand through the sphere and 0.13 m from its
+    via-point; 60 PI^BB-CMA updates bring the hand out of the sphere, within 2 cm of the via-point
+    and at its goal, the cost falling by a large factor."""
+    from dmp_executor.task import load_task
+    from pi2_learner.experiment import run_experiment
+
+    task = load_task(Path(__file__).resolve().parent.parent / "config" / "reach_around_7d.yaml")
+    assert task.robot is not None and task.cost.task_space is not None
+    before = task.constraint_report(task.dmp.rollouts(np.zeros(task.n_params)).positions[0])
+    assert before["obstacle_clearance"] < -0.03 and before["hand_via_distance"] > 0.1
+    res = run_experiment(task, "pibb-cma", seed=1, updates=60, lambda_init=100.0)
+    assert res.costs[-1] < 0.05 * res.costs[0]
+    after = task.constraint_report(task.dmp.rollouts(np.array(res.final_theta)).positions[0])
+    assert after["obstacle_clearance"] > 0.02 and after["hand_via_distance"] < 0.02
+    assert after["hand_goal_distance"] < 0.005 and after["limit_violation"] == 0.0
+
+
+def test_reach_around_7d_on_the_urdf_costs_the_same():
+    """The same task on the arm's URDF (the hand a link there): the same costs to 1e-9."""
+    from dmp_executor.task import Task, read_params_file
+
+    config = Path(__file__).resolve().parent.parent / "config"
+    params = read_params_file(config / "reach_around_7d.yaml")
+    mjcf = Task.from_params(params, base_dir=config)
+    params["task.robot_model"] = str(MODELS / "arm_7dof.urdf")
+    urdf = Task.from_params(params, base_dir=config)
+    theta = np.random.default_rng(2).normal(scale=30.0, size=(5, mjcf.n_params))
+    np.testing.assert_allclose(urdf.evaluate(theta)[1], mjcf.evaluate(theta)[1], rtol=1e-9)

@@ -4,9 +4,10 @@
      masses and inertias; each joint has a range (the task's limits), viscous damping, Coulomb
      friction and rotor inertia.  One actuator per joint is the joint_trajectory_controller's
      effort loop: force = ctrl - kp*q - kd*qdot, clamped to forcerange, kp = -biasprm[1],
-     kd = -biasprm[2].  A box "obstacle" (no contacts) marks where the example's forbidden region
+     kd = -biasprm[2].  A sphere "obstacle" (no contacts) marks where the example's forbidden region
      lies.  arm_7dof.urdf is the same arm as a URDF. -->
 <mujoco model="arm_7dof">
+  <compiler angle="radian"/>
   <option timestep="0.002" integrator="implicitfast" gravity="0 0 -9.81"/>
   <default>
     <joint type="hinge" damping="0.5" frictionloss="0.05" armature="0.02" limited="true"/>
@@ -51,7 +52,7 @@
         </body>
       </body>
     </body>
-    <geom name="obstacle" type="sphere" size="0.08" pos="0.45 0.05 0.55" rgba="1 0.3 0.3 0.4"/>
+    <geom name="obstacle" type="sphere" size="0.06" pos="0.42 0.03 0.64" rgba="1 0.3 0.3 0.4"/>
   </worldbody>
   <actuator>
     <general name="joint_1" joint="joint_1" biasprm="0 -2000 -80" forcerange="-120 120"/>
