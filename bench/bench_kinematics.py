@@ -27,14 +27,13 @@ import mujoco
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-from robot_model.kinematics import ForwardKinematics
-
 from dmp_executor.cost_plugins import validated_params
 from dmp_executor.discrete_dmp import DiscreteDmp
 from dmp_executor.joint_limits import JointLimits
 from dmp_executor.transformation_system import Rollouts
 from dmp_executor.weighted_terms import WeightedTerms
 from pi2_learner.machine import machine_line
+from robot_model.kinematics import ForwardKinematics
 
 K, N, J = 100, 100, 7
 JOINTS = tuple(f"joint_{i}" for i in range(1, J + 1))

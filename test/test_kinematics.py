@@ -8,6 +8,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+
 from robot_model.kinematics import ForwardKinematics, KinematicsError, frame_names, sincos
 
 MODELS = Path(__file__).resolve().parent.parent / "src" / "sim_robot" / "sim_robot" / "models"
