@@ -24,10 +24,12 @@ import sys
 from pathlib import Path
 
 from pi2_learner.analysis import (
+    has_hand_path,
     load_runs,
     per_update_table,
     plot_costs,
     plot_exploration,
+    plot_hand_path,
     plot_trajectory,
     run_notes,
     summary,
@@ -132,6 +134,8 @@ def main(argv: list[str] | None = None) -> int:
         for run, stem in zip(runs, stems):
             try:
                 written.append(plot_trajectory(run, out / f"{stem}_trajectory.png"))
+                if has_hand_path(run):  # task-space terms: the hand's path beside the joints'
+                    written.append(plot_hand_path(run, out / f"{stem}_hand_path.png"))
             except LookupError as exc:
                 print(f"analyse_runs: {run.file}: no trajectory plot: {exc}", file=sys.stderr)
     print(f"\nwrote {len(written)} files to {out}", file=sys.stderr)

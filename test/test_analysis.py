@@ -561,3 +561,45 @@ def test_1000_update_recording(tmp_path_factory, capsys):
             f"\n[1000-update recording: {size / 1e6:.0f} MB, {exp.messages} messages, written in {made:.1f} s] "
             f"load_run {t_load:.2f} s, + summary/tables {t_tables:.2f} s, + 3 plots {total:.2f} s total"
         )
+
+
+# --------------------------------------------------------------------------------------------------
+# the hand's path (task-space terms on a robot model)
+
+
+def test_hand_path_plot_shows_planned_executed_goal_via_and_region(tmp_path, monkeypatch):
+    from dmp_executor.task import read_params_file
+
+    config = Path(__file__).resolve().parent.parent / "config"
+    params = read_params_file(config / "reach_around_7d.yaml")
+    params["task.robot_model"] = str((config / params["task.robot_model"]).resolve())
+    exp = make_recording(tmp_path / "arm.mcap", task=params, updates=3, n_rollouts=6, executed=True, run_id="arm")
+    run = an.load_run(exp.path)
+    assert an.has_hand_path(run) and not an.has_hand_path(
+        an.load_run(make_recording(tmp_path / "d.mcap", updates=2).path)
+    )
+    executed = run.executed_trajectory(3)
+    planned = run.learned_trajectory(3)
+    np.testing.assert_array_equal(executed.positions[1:], planned.positions[:-1])  # the stand-in: a step late
+    assert run.executed_trajectory(99) is None
+    _check_png(an.plot_hand_path(run, tmp_path / "hand.png"))
+    figures = []
+    monkeypatch.setattr(an.plots, "_save", lambda fig, path: figures.append(fig) or Path(path))
+    an.plot_hand_path(run, tmp_path / "x.png")
+    top, side, clearance = [a for a in figures[0].axes if a.get_visible()]
+    terms = run.task.cost.task_space
+    hand = terms.hand_path(planned.positions)
+    lines = {ln.get_label(): ln for ln in top.get_lines()}
+    np.testing.assert_allclose(lines["planned (iteration 3)"].get_xdata(), hand[:, 0])
+    np.testing.assert_allclose(side.get_lines()[2].get_ydata(), hand[:, 2])  # initial, its start, planned
+    assert "executed on the robot (iteration 3)" in lines and "initial (iteration 0)" in lines
+    (via,) = [ln for ln in top.get_lines() if ln.get_label().startswith("via-point")]
+    assert (via.get_xdata()[0], via.get_ydata()[0]) == (0.30, 0.10)
+    (goal,) = [ln for ln in side.get_lines() if ln.get_label() == "hand goal"]
+    assert (goal.get_xdata()[0], goal.get_ydata()[0]) == (0.396, 0.516)
+    sphere = [p for p in side.patches if p.get_label() == "forbidden sphere"][0]
+    assert sphere.center == (0.42, 0.64) and sphere.radius == 0.06
+    curve = [ln for ln in clearance.get_lines() if ln.get_label() == "planned (iteration 3)"][0]
+    np.testing.assert_allclose(curve.get_ydata(), terms.distances(planned.positions).min(-1))
+    with pytest.raises(ValueError, match="no task-space terms"):
+        an.plot_hand_path(an.load_run(tmp_path / "d.mcap"), tmp_path / "y.png")

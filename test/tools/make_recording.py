@@ -81,11 +81,15 @@ def make_recording(
     end: str | None = None,
     crash: bool = False,
     rollout_trajectories: bool = False,
+    executed: bool = False,
     executors: int = 2,
     chunk_size: int = 1 << 20,
     compression: str = "zstd",
 ) -> Expected:
     """Write the recording of one run to ``path``; returns what was written (see module doc).
+
+    ``executed``: also rollout 0's ``executed_trajectories`` as a stand-in robot measures it (the
+    planned positions one step late).
 
     ``end``: the final ``pi2_run`` end value (default: 'completed' for a full run, 'interrupted' when
     ``stop_after`` is set); ignored with ``crash``.
@@ -190,6 +194,14 @@ def make_recording(
                 write("rollout_costs", c.encode_costs(run=run_id, iteration=u, first=int(a), costs=costs[a:b]))
                 if a == 0:
                     write("noiseless_trajectory", _traj(tk, run_id, u, 0, stamp, rollouts, 0))
+                    if executed:
+                        late = type(rollouts)(
+                            *(
+                                np.concatenate([x[:, :1], x[:, :-1]], axis=1)
+                                for x in (rollouts.positions, rollouts.velocities, rollouts.accelerations)
+                            )
+                        )
+                        write("executed_trajectories", _traj(tk, run_id, u, 0, stamp, late, 0))
             write("iteration_costs", c.encode_iteration_costs(run=run_id, iteration=u, costs=costs))
             expl = learner.exploration
             write(

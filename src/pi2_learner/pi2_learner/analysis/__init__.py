@@ -26,7 +26,7 @@ interrupted or lost its last iterations is analysed as far as it goes and report
 
 from __future__ import annotations
 
-from .plots import VARIANT_STYLES, plot_costs, plot_exploration, plot_trajectory
+from .plots import VARIANT_STYLES, has_hand_path, plot_costs, plot_exploration, plot_hand_path, plot_trajectory
 from .recordings import RecordedRun, RecordingError, load_run, load_runs, merge_resumed
 from .tables import SUMMARY_COLUMNS, UPDATE_COLUMNS, per_update_table, run_notes, summary, to_csv, to_markdown
 
@@ -43,6 +43,8 @@ __all__ = [
     "to_csv",
     "plot_costs",
     "plot_trajectory",
+    "plot_hand_path",
+    "has_hand_path",
     "plot_exploration",
     "VARIANT_STYLES",
     "SUMMARY_COLUMNS",

@@ -271,3 +271,112 @@ def plot_trajectory(
         ax.legend(fontsize="x-small", loc="best", ncols=2)  # every panel: the via-point/limits are per joint
     axes[-1].set_xlabel("time (s)")
     return _save(fig, path)
+
+
+def has_hand_path(run: RecordedRun | str | os.PathLike[str]) -> bool:
+    """The run's task has task-space terms (a hand on a robot model) whose path can be drawn."""
+    return getattr(_as_run(run).task.cost, "task_space", None) is not None
+
+
+def _region_outline(ax, region, axes_ij: tuple[int, int]) -> None:
+    """The forbidden region's outline in the projection on axes (i, j): a circle or a rectangle,
+    and dashed its margin."""
+    from matplotlib.patches import Circle, Rectangle
+
+    shape, center, size, margin = region
+    i, j = axes_ij
+    style = dict(facecolor="#d62728", alpha=0.25, edgecolor="#d62728", label=f"forbidden {shape}")
+    if shape == "sphere":
+        ax.add_patch(Circle((center[i], center[j]), size, **style))
+        if margin > 0:
+            ax.add_patch(Circle((center[i], center[j]), size + margin, fill=False, ls="--", ec="#d62728", lw=0.8))
+    else:
+        lo = (center[i] - size[i], center[j] - size[j])
+        ax.add_patch(Rectangle(lo, 2 * size[i], 2 * size[j], **style))
+        if margin > 0:
+            lo_m = (lo[0] - margin, lo[1] - margin)
+            ax.add_patch(
+                Rectangle(lo_m, 2 * (size[i] + margin), 2 * (size[j] + margin), fill=False, ls="--", ec="#d62728")
+            )
+
+
+def plot_hand_path(
+    run: RecordedRun | str | os.PathLike[str],
+    path: str | os.PathLike[str],
+    iteration: int | None = None,
+    *,
+    initial: bool = True,
+) -> Path:
+    """The hand's path in Cartesian space (the task's ``hand_frame``, by the robot model's forward
+    kinematics of the joint positions): the learned (planned) movement of ``iteration`` (default:
+    the last), what the robot did with it where the run was measured on a robot (executed), and
+    iteration 0 (grey) — seen from above (x–y) and from the side (x–z), with the hand's goal, its
+    via-point and the forbidden region; a third panel gives the region's clearance against time.
+    ValueError when the task has no task-space terms."""
+    r = _as_run(run)
+    terms = getattr(r.task.cost, "task_space", None)
+    if terms is None:
+        raise ValueError(f"{r.file}: task {r.task.name!r} has no task-space terms (no hand to draw)")
+    traj = r.learned_trajectory(iteration)
+    paths = []
+    if initial and traj.iteration != 0:
+        try:
+            paths.append(("initial (iteration 0)", r.learned_trajectory(0), dict(color="0.6", ls="--", lw=1.0)))
+        except LookupError:
+            pass
+    color = VARIANT_STYLES.get(r.variant, _OTHER_STYLE)["color"]
+    paths.append((f"planned (iteration {traj.iteration})", traj, dict(color=color, lw=2.0)))
+    executed = r.executed_trajectory(traj.iteration)
+    if executed is not None:
+        paths.append((f"executed on the robot (iteration {traj.iteration})", executed, dict(color="black", lw=1.0)))
+    fig, axes = _figure(3, width=5.2, height=4.4, ncols=3)
+    names = "xyz"
+    report = terms.report(traj.positions, r.task.dmp.times)
+    head = (
+        f"{r.task.name} — hand '{terms.frames[0]}' — {VARIANT_STYLES.get(r.variant, {}).get('label', r.variant)}, "
+        f"run {r.run_id}, iteration {traj.iteration}" + ("" if r.complete else " [incomplete run]")
+    )
+    sub = ", ".join(f"{k.replace('_', ' ')} {v:.3g}" for k, v in report.items())
+    fig.suptitle(f"{head}\n{sub}", fontsize="medium")
+    for ax, (i, j) in zip(axes[:2], ((0, 1), (0, 2))):
+        if terms.region is not None:
+            _region_outline(ax, terms.region, (i, j))
+        for label, tr, style in paths:
+            hand = terms.hand_path(tr.positions)
+            ax.plot(hand[:, i], hand[:, j], label=label, **style)
+            ax.plot(hand[0, i], hand[0, j], marker="o", color=style["color"], markersize=4, linestyle="none")
+        if terms.via is not None:
+            step, point = terms.via
+            ax.plot(
+                point[i], point[j], marker="X", markersize=10, color="black", linestyle="none",
+                label=f"via-point (t_v = {r.task.dmp.times[step]:g} s)",
+            )  # fmt: skip
+        if terms.goal is not None:
+            ax.plot(
+                terms.goal[i], terms.goal[j], marker="s", markersize=8, markerfacecolor="none", color="0.2",
+                linestyle="none", label="hand goal",
+            )  # fmt: skip
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel(f"{names[i]} (m, world frame)")
+        ax.set_ylabel(f"{names[j]} (m)")
+        ax.set_title("from above" if j == 1 else "from the side")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize="x-small", loc="best")
+    ax = axes[2]
+    if terms.region is not None:
+        for label, tr, style in paths:
+            ax.plot(tr.times, terms.distances(tr.positions).min(axis=-1), label=label, **style)
+        ax.axhline(0.0, color="#d62728", linewidth=1.0, label="the region's surface")
+        if terms.region[3] > 0:
+            ax.axhline(terms.region[3], color="#d62728", linestyle="--", linewidth=0.8, label="margin")
+        ax.set_ylabel("clearance (m): min signed distance of the points")
+    else:
+        for label, tr, style in paths:
+            hand = terms.hand_path(tr.positions)
+            ax.plot(tr.times, np.sqrt(((np.gradient(hand, tr.times, axis=0)) ** 2).sum(-1)), label=label, **style)
+        ax.set_ylabel("hand speed (m/s)")
+    ax.set_xlabel("time (s)")
+    ax.set_title("clearance from the region" if terms.region is not None else "hand speed")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="x-small", loc="best")
+    return _save(fig, path)

@@ -162,6 +162,24 @@ class RecordedRun:
         span = f"{have[0]}..{have[-1]} ({len(have)} iterations)" if have else "none"
         raise LookupError(f"{self.path}: no trajectory of iteration {it}; recorded: {span}")
 
+    def executed_trajectory(self, iteration: int) -> c.Trajectory | None:
+        """What the robot did with the mean of ``iteration`` (rollout 0, measured and resampled onto
+        the step times: ``executed_trajectories``), read from the file on each call; None when the
+        run was not measured on a robot or the file does not hold it."""
+        base = self.topics.get("progress") or self.topics.get("run_status")
+        if base is None:
+            return None
+        found = None
+        for path in self.parts or [self.path]:
+            for _topic, _type, _t, data in iter_raw(path, topics=[_namespace(base) + "/executed_trajectories"]):
+                try:
+                    tr = c.decode_trajectory(data, n_joints=len(self.task.joint_names))
+                except c.MessageError:
+                    continue
+                if tr.rollout == 0 and tr.iteration == int(iteration) and (not self.run_id or tr.run == self.run_id):
+                    found = tr  # a re-executed rollout: the last one counts
+        return found
+
     def __repr__(self) -> str:
         return (
             f"RecordedRun({str(self.path)!r}, run {self.run_id!r}, {self.variant} on {self.task.name}, "
