@@ -56,6 +56,8 @@ def build_nodes(args, task_file: Path, result_file: Path) -> list[NodeSpec]:
     common = ["--params-file", str(task_file), "-p", f"run_id:={args.run_id}"]
     for extra in args.params_file:
         common += ["--params-file", str(extra)]
+    if getattr(args, "robot_model", ""):  # resolved against the task file, for nodes started anywhere
+        common += ["-p", f"task.robot_model:={args.robot_model}"]
     nodes = []
     # nodes that must see every message: the learner waits for them on rollouts, executors on
     # rollout_costs (which the recorder only subscribes to with --record-intermediate)
@@ -159,6 +161,10 @@ def robot_nodes(args, common: list[str], on_costs: int) -> list[NodeSpec]:
                 f"real_time_factor:={float(args.real_time_factor)!r}",
                 "-p",
                 f"initial_positions:={args.initial_positions}",
+                "-p",
+                f"joints:={args.sim_joints}",
+                "-p",
+                f"meshes:={args.sim_meshes}",
             ] + _for(i, args.sim_param)
             nodes.append(
                 NodeSpec(
@@ -288,7 +294,8 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--sim-model",
         default=None,
-        help="--robot sim: arm_2dof, arm_3dof (default: by the task's number of joints) or an MJCF file",
+        help="--robot sim: arm_2dof, arm_3dof or an MJCF or URDF file (default: the task's robot_model, "
+        "else by the task's number of joints)",
     )
     ap.add_argument(
         "--sim-param",
@@ -416,16 +423,20 @@ def main(argv: list[str] | None = None) -> int:
         task_file = paper_task_file(args.task, ROOT / "config")
         task = load_task(task_file)
         env = run_env(domain_id=args.domain_id, discovery_range=args.discovery_range)
-        args.sim_model = args.sim_model or {2: "arm_2dof", 3: "arm_3dof"}.get(task.dmp.n_dofs, "")
+        args.robot_model = task.params.get("robot_model", "")
+        args.sim_model = args.sim_model or args.robot_model or {2: "arm_2dof", 3: "arm_3dof"}.get(task.dmp.n_dofs, "")
         if args.robot == "sim":
-            from sim_robot.simulator import ArmSimulator
+            from sim_robot.simulator import ArmSimulator, SimulatorError
 
-            arm = ArmSimulator(args.sim_model)
-            missing = [n for n in task.joint_names if n not in arm.joint_names]
-            if missing:
-                raise ValueError(f"--sim-model {args.sim_model!r} has no joint(s) {missing} of task {task.name}")
+            try:
+                args.sim_meshes = task.params.get("robot_meshes") or "error"
+                arm = ArmSimulator(args.sim_model, joints=task.joint_names, meshes=args.sim_meshes)
+            except SimulatorError as exc:
+                raise ValueError(f"--sim-model {args.sim_model!r} for task {task.name}: {exc}") from None
             start = dict(zip(task.joint_names, task.dmp.start))
-            args.initial_positions = "[" + ", ".join(repr(float(start.get(n, 0.0))) for n in arm.joint_names) + "]"
+            initial = [float(start.get(n, q)) for n, q in zip(arm.joint_names, arm.initial_positions)]
+            args.initial_positions = "[" + ", ".join(map(repr, initial)) + "]"
+            args.sim_joints = "[" + ", ".join(task.joint_names) + "]"
     except (TaskError, ValueError) as exc:
         print(f"error: --task: {exc}" if isinstance(exc, TaskError) else f"error: {exc}", file=sys.stderr)
         return 2

@@ -75,8 +75,13 @@ def vertical_arm(actuators: str = "none", objects: bool = False) -> str:
 
 def vertical_urdf(mesh: str | None = None) -> str:
     """The same 2-link arm as a URDF, with velocity and effort limits, a fixed tool link and, with
-    ``mesh``, a visual mesh of that file name on the upper link."""
-    visual = f'<visual><geometry><mesh filename="{mesh}"/></geometry></visual>' if mesh else ""
+    ``mesh``, a collision mesh of that file name on the upper link (and a visual one that is never there)."""
+    visual = (
+        f'<visual><geometry><mesh filename="package://nowhere/{mesh}"/></geometry></visual>'
+        f'<collision><geometry><mesh filename="{mesh}"/></geometry></collision>'
+        if mesh
+        else ""
+    )
     return f"""<?xml version="1.0"?>
 <robot name="vertical_urdf">
   <link name="base"/>

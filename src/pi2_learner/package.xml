@@ -10,6 +10,7 @@
   <exec_depend>dmp_executor</exec_depend>
   <exec_depend>pi2_msgs_py</exec_depend>
   <exec_depend>pi2_recording</exec_depend>
+  <exec_depend>sim_robot</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

@@ -18,6 +18,7 @@ from dmp_executor.executor_params import EXECUTOR_PARAMS, ROBOT_EXECUTOR_PARAMS
 from dmp_executor.task import Task, TaskError
 from pi2_msgs_py.params import ParamError, ParamSpec, check_value, parse_assignment, read_params_files, unknown_message
 from pi2_recording.recorder_params import RECORDER_PARAMS
+from sim_robot.sim_params import SIM_ARM_PARAMS, simulator_options
 
 from .learning_run import learner_for_task
 from .node_params import COORDINATOR_PARAMS, LEARNER_PARAMS
@@ -31,6 +32,7 @@ NODE_TABLES: dict[tuple[str, str], Mapping[str, ParamSpec]] = {
     ("pi2_recording", "recorder"): RECORDER_PARAMS,
     ("dmp_executor", "executor"): EXECUTOR_PARAMS,
     ("dmp_executor", "robot_executor"): ROBOT_EXECUTOR_PARAMS,
+    ("sim_robot", "sim_arm"): SIM_ARM_PARAMS,
 }
 TASK_NODES = {
     ("pi2_learner", "learner"),
@@ -98,7 +100,21 @@ def check_node_args(
             raise ParamError(str(exc)) from None
     if (package, executable) == ("pi2_learner", "learner"):
         _check_learner(checked, built, set(user_params))
+    if (package, executable) == ("sim_robot", "sim_arm"):
+        _check_sim_arm(checked, where)
     return checked
+
+
+def _check_sim_arm(values: dict[str, Any], where: str) -> None:
+    """The simulator as the node would build it: the model loads, its joints and actuators suit the controller."""
+    from sim_robot.simulator import ArmSimulator, SimulatorError  # mujoco: only when an arm is started
+
+    try:
+        ArmSimulator(**simulator_options(values))
+    except SimulatorError as exc:
+        raise ParamError(
+            f"{where}: parameter 'model'/'joints'/'command_interface'/'initial_positions': {exc}"
+        ) from None
 
 
 def _check_learner(values: dict[str, Any], task: Task | None, user_params: set[str]) -> None:

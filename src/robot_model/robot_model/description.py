@@ -12,8 +12,9 @@ Meshes: MuJoCo compiles a URDF itself, but a URDF names its meshes as ``package:
 ``file://<path>`` or a path relative to the file.  They are resolved here: relative paths and
 ``file://`` against the URDF's directory, ``package://<pkg>/<path>`` against the nearest directory
 named ``<pkg>`` above the URDF (a package's ``urdf/`` beside its ``meshes/``), else against the URDF's
-directory.  A mesh not found is a :class:`DescriptionError` naming the file and where it was looked
-for; ``meshes="drop"`` instead removes the geometry that uses a missing mesh (kinematics and
+directory.  Visual elements are left out (looks only).  A collision mesh not found is a
+:class:`DescriptionError` naming the file and where it was looked for; ``meshes="drop"``
+(``task.robot_meshes: drop``) instead leaves out the collision geometry that uses it (kinematics and
 dynamics come from the URDF's ``<inertial>`` and ``<joint>`` elements, which do not need meshes).
 MJCF files resolve their own assets (``meshdir``); a missing one is the same error.
 
@@ -108,22 +109,23 @@ def _prepare_urdf(text: str, base: Path | None, source: str, meshes: str) -> tup
     except ET.ParseError as exc:
         raise DescriptionError(f"robot model {source}: not well-formed XML: {exc}") from None
     for parent in list(root.iter()):
-        for geometry_owner in list(parent):
-            if geometry_owner.tag not in ("visual", "collision"):
+        for element in list(parent):
+            if element.tag == "visual":  # looks only: neither simulation nor kinematics needs them
+                parent.remove(element)
                 continue
-            mesh = geometry_owner.find("geometry/mesh")
+            mesh = element.find("geometry/mesh") if element.tag == "collision" else None
             if mesh is None or not mesh.get("filename"):
                 continue
             path = _resolve_mesh(mesh.get("filename"), base if base is not None else Path.cwd())
             if path.is_file():
                 mesh.set("filename", str(path.resolve()))
             elif meshes == "drop":
-                parent.remove(geometry_owner)
+                parent.remove(element)
             else:
                 raise DescriptionError(
-                    f"robot model {source}: mesh {mesh.get('filename')!r} not found (looked for {str(path)!r}); "
-                    f"put it there, or load with meshes='drop' (robot_meshes: drop) to leave out the geometry "
-                    f"that uses it"
+                    f"robot model {source}: collision mesh {mesh.get('filename')!r} not found (looked for "
+                    f"{str(path)!r}); put it there, or set task.robot_meshes: drop to leave out the collision "
+                    f"geometry that uses it"
                 )
     for old in root.findall("mujoco"):
         root.remove(old)

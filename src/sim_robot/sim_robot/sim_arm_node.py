@@ -23,15 +23,15 @@ import time
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
 from pi2_msgs_py import cdr
 from pi2_msgs_py import topics as t
 from pi2_msgs_py.qos import qos_for
-from pi2_msgs_py.ros_io import DropCounter, StartupError, declare, message_class, publisher, run_node
+from pi2_msgs_py.ros_io import DropCounter, StartupError, declare_table, message_class, publisher, run_node
 
-from .simulator import MODELS, ArmSimulator, SimulatorError, TrajectoryCommand
+from .sim_params import SIM_ARM_PARAMS, simulator_options
+from .simulator import ArmSimulator, SimulatorError, TrajectoryCommand
 
 IDLE_REPEAT = 0.1  # s of wall time between repeated joint states of an idle as-fast-as-possible arm
 FAST_BUDGET = 0.02  # s of wall time one callback may simulate before it lets messages in
@@ -40,44 +40,14 @@ FAST_BUDGET = 0.02  # s of wall time one callback may simulate before it lets me
 class SimArmNode(Node):
     def __init__(self) -> None:
         super().__init__("sim_arm")
-        model = declare(self, "model", "arm_3dof", f"the arm: one of {', '.join(MODELS)} or a path to an MJCF file")
-        self.controller = declare(
-            self,
-            "controller",
-            "joint_trajectory_controller",
-            "controller name: the trajectory topic is <controller>/joint_trajectory",
-        )
-        rate = declare(
-            self, "rate", 100.0, "joint_states (and /clock) per second of simulated time", low=1.0, high=1000.0
-        )
-        self.rtf = declare(
-            self,
-            "real_time_factor",
-            0.0,
-            "simulated seconds per wall second (1: real time); 0: as fast as it can, simulated "
-            "time advancing only while there is something to do",
-            low=0.0,
-            high=1000.0,
-        )
-        initial = declare(
-            self,
-            "initial_positions",
-            None,
-            "joint positions of reset_simulation (default all 0), one per joint of the model",
-            type_=Parameter.Type.DOUBLE_ARRAY,
-        )
-        order = declare(
-            self,
-            "joint_state_order",
-            None,
-            "the order of the joints in joint_states, and extra "
-            "names published with zeros (default: the model's order)",
-            type_=Parameter.Type.STRING_ARRAY,
+        p = declare_table(self, SIM_ARM_PARAMS)
+        model, self.controller, rate, self.rtf, order = (
+            p[k] for k in ("model", "controller", "rate", "real_time_factor", "joint_state_order")
         )
         try:
-            self.sim = ArmSimulator(model, None if initial is None else list(initial))
+            self.sim = ArmSimulator(**simulator_options(p))
         except SimulatorError as exc:
-            raise StartupError(f"parameter 'model'/'initial_positions': {exc}") from None
+            raise StartupError(f"parameter 'model'/'joints'/'initial_positions': {exc}") from None
         every = 1.0 / (rate * self.sim.h)
         if abs(every - round(every)) > 1e-9:
             raise StartupError(f"parameter 'rate' must divide the model's {1 / self.sim.h:g} steps/s; got {rate}")
@@ -114,7 +84,8 @@ class SimArmNode(Node):
         self.create_timer(period, self._run)
         mode = "as fast as it can" if self.rtf == 0 else f"at {self.rtf:g}x real time"
         self.get_logger().info(
-            f"sim_arm {model}: joints {', '.join(self.sim.joint_names)}, {rate:g} Hz, {mode}; "
+            f"sim_arm {model}: joints {', '.join(self.sim.joint_names)} ({self.sim.command_interface} interface "
+            f"on {', '.join(self.sim.driven_names)}), {rate:g} Hz, {mode}; "
             f"trajectories on {self.resolve_topic_name(self._traj_topic)}"
         )
 

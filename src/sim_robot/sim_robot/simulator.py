@@ -42,6 +42,7 @@ import numpy as np
 from robot_model.description import DescriptionError, joint_effort_limit, load_model
 
 from .interpolation import sample_trajectory
+from .sim_params import COMMAND_INTERFACES, MODELS, SIM_ARM_PARAMS
 
 __all__ = [
     "ArmSimulator",
@@ -55,9 +56,7 @@ __all__ = [
     "default_interface",
 ]
 
-MODELS = ("arm_2dof", "arm_3dof")
-COMMAND_INTERFACES = ("effort", "position")
-DEFAULT_GAINS_FREQUENCY = 10.0  # Hz: the effort interface's PD loop
+DEFAULT_GAINS_FREQUENCY = SIM_ARM_PARAMS["gains_frequency"].default  # Hz: the effort interface's PD loop
 _MODEL_DIR = Path(__file__).resolve().parent / "models"
 
 

@@ -1,0 +1,99 @@
+"""The sim_arm node's parameters as data (no rclpy, no mujoco): declared by the node
+(``ros_io.declare_table``) and checked by the launcher before anything starts
+(``pi2_learner.preflight``, which also builds the simulator from them: the model loads, the joints exist)."""
+
+from __future__ import annotations
+
+from pi2_msgs_py.params import ParamSpec
+
+__all__ = ["SIM_ARM_PARAMS", "MODELS", "COMMAND_INTERFACES", "INTERFACE_CHOICES", "simulator_options"]
+
+MODELS = ("arm_2dof", "arm_3dof")  # the package's own arms (models/<name>.xml)
+COMMAND_INTERFACES = ("effort", "position")
+INTERFACE_CHOICES = ("auto",) + COMMAND_INTERFACES
+MESH_CHOICES = ("error", "drop")
+
+SIM_ARM_PARAMS = {
+    s.name: s
+    for s in (
+        ParamSpec(
+            "model", "string", "arm_3dof", f"the arm: one of {', '.join(MODELS)} or a path to an MJCF or URDF file"
+        ),
+        ParamSpec(
+            "controller",
+            "string",
+            "joint_trajectory_controller",
+            "controller name: the trajectory topic is <controller>/joint_trajectory",
+        ),
+        ParamSpec(
+            "joints",
+            "string_array",
+            None,
+            "the joints the controller drives (the task's; default: the model's joints with an actuator, or all "
+            "its hinge and slide joints when it has none); the model's other joints are simulated as it says, "
+            "or held where it has an actuator for them",
+        ),
+        ParamSpec(
+            "command_interface",
+            "string",
+            "auto",
+            "effort (inverse dynamics + PD onto motors or joint torques), position (the model's position "
+            "servos, else an ideal position interface), or auto: position when every driven joint has a "
+            "position servo, else effort",
+            choices=INTERFACE_CHOICES,
+        ),
+        ParamSpec(
+            "gains_frequency",
+            "double",
+            10.0,
+            "effort interface: the PD loop's natural frequency f (Hz), K_p = M_jj (2πf)², K_d = 2 M_jj 2πf",
+            0.1,
+            100.0,
+        ),
+        ParamSpec(
+            "meshes",
+            "string",
+            "error",
+            "a URDF collision mesh that is missing: error, or drop its geometry",
+            choices=MESH_CHOICES,
+        ),
+        ParamSpec("rate", "double", 100.0, "joint_states (and /clock) per second of simulated time", 1.0, 1000.0),
+        ParamSpec(
+            "real_time_factor",
+            "double",
+            0.0,
+            "simulated seconds per wall second (1: real time); 0: as fast as it can, simulated "
+            "time advancing only while there is something to do",
+            0.0,
+            1000.0,
+        ),
+        ParamSpec(
+            "initial_positions",
+            "double_array",
+            None,
+            "joint positions of reset_simulation (default: the model's reference pose), one per hinge and "
+            "slide joint of the model",
+        ),
+        ParamSpec(
+            "joint_state_order",
+            "string_array",
+            None,
+            "the order of the joints in joint_states, and extra names published with zeros "
+            "(default: the model's order)",
+        ),
+    )
+}
+
+
+def simulator_options(values: dict) -> dict:
+    """The ArmSimulator keyword arguments of checked sim_arm parameter values (defaults filled in)."""
+    full = {n: values.get(n, s.default) for n, s in SIM_ARM_PARAMS.items()}
+    initial = full["initial_positions"]
+    return {
+        "model": full["model"],
+        "initial_positions": None if initial is None or len(initial) == 0 else list(initial),
+        "joints": None if not full["joints"] else list(full["joints"]),
+        "command_interface": "" if full["command_interface"] == "auto" else full["command_interface"],
+        "gains_frequency": full["gains_frequency"],
+        "meshes": full["meshes"],
+    }
