@@ -1,0 +1,92 @@
+"""A task that names its own robot model (task.robot_model), through the launcher and ROS 2: every
+mistake of the description is refused before any node starts (exit 2, naming the model, the joint and
+the valid names), and learning on simulated arms of that model gives the same costs on 1 and 2 arms."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from arm_models import vertical_arm, write
+from conftest import run_launcher
+
+pytestmark = pytest.mark.ros
+ROOT = Path(__file__).resolve().parent.parent
+RUN = [sys.executable, str(ROOT / "scripts" / "run_pipeline.py")]
+
+
+def _task(directory: Path, model: str = "models/arm.xml", **fields) -> Path:
+    """A discrete reach of the vertical arm's two joints through a via-point (eq. 1), its model beside it."""
+    (directory / "models").mkdir(exist_ok=True)
+    write(directory / "models", "arm.xml", vertical_arm("motor"))
+    write(directory / "models", "servo.xml", vertical_arm("servo"))
+    task = {
+        "name": "vertical_reach",
+        "kind": "discrete",
+        "robot_model": model,
+        "joint_names": ["shoulder", "elbow"],
+        "start": [0.0, 0.0],
+        "goal": [0.8, -1.0],
+        "via_point": [0.5, -0.2],
+        "via_time": 0.3,
+        **fields,
+    }
+    lines = ["/**:", "  ros__parameters:", "    lambda_init: 100.0", "    task:"]
+    lines += [f"      {k}: {json.dumps(v)}" for k, v in task.items()]
+    path = directory / "task.yaml"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.mark.parametrize(
+    "fields,extra,words",
+    [
+        ({"model": "models/gone.xml"}, [], ["task.robot_model", "gone.xml", "no such file"]),
+        ({"joint_names": ["shoulder", "wrist"]}, [], ["arm.xml", "no joint 'wrist'", "shoulder, elbow"]),
+        ({"goal": [0.8, -2.9]}, [], ["task.goal", "arm.xml", "elbow = -2.9 outside [-2.6, 2.6]"]),
+        ({}, ["--sim-param", "command_interface:=torque"], ["command_interface", "torque", "auto, effort, position"]),
+        ({}, ["--sim-param", "gains_frequency:=0.0"], ["gains_frequency", "0.0", "[0.1, 100]"]),
+        (
+            {"model": "models/servo.xml"},
+            ["--sim-param", "command_interface:=effort"],
+            ["servo.xml", "'shoulder'", "command_interface: position"],
+        ),
+    ],
+)
+def test_the_launcher_refuses_a_bad_robot_description_before_any_node_starts(fields, extra, words, ros_env, tmp_path):
+    task = _task(tmp_path, **fields)
+    p = subprocess.run(
+        RUN + ["--task", str(task), "--robot", "sim", "--no-record", "--updates", "2"] + extra,
+        env=ros_env,
+        capture_output=True,
+        text=True,
+        timeout=90,
+    )
+    assert p.returncode == 2, p.stdout + p.stderr
+    assert "Traceback" not in p.stderr
+    for w in words:
+        assert w in p.stderr, (w, p.stderr)
+    assert "[learner]" not in p.stdout and "[sim_arm" not in p.stdout  # nothing was started
+
+
+@pytest.mark.slow
+def test_learning_on_arms_of_the_tasks_own_model_one_and_two_arms(ros_env, tmp_path):
+    task = _task(tmp_path)
+    costs = {}
+    for robots in ("1", "2"):
+        res = tmp_path / f"r{robots}.json"
+        p = run_launcher(
+            RUN
+            + ["--task", str(task), "--robot", "sim", "--robots", robots, "--no-record", "--updates", "20"]
+            + ["-p", "n_rollouts:=10", "--seed", "3", "--result", str(res)],
+            ros_env,
+            240,
+        )
+        assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+        assert "effort interface on shoulder, elbow" in p.stdout
+        costs[robots] = json.loads(res.read_text())["runs"][0]["costs"]
+    assert costs["1"] == costs["2"]  # bit for bit, however many arms
+    assert costs["1"][-1] < costs["1"][0] / 3, costs["1"]  # the measured cost falls
