@@ -243,6 +243,11 @@ class ArmSimulator:
         self._motor_in_eff = np.searchsorted(self._eff_cols, self._motor_cols)
         self._applied_in_eff = np.searchsorted(self._eff_cols, self._applied_cols)
         # inverse dynamics without constraints: the feed-forward does not push against limits or contacts
+        self._pd_only = (
+            np.array_equal(self._pd_acts, np.arange(m.nu))
+            and len(self._pd_acts) == len(modes)
+            and not len(self._eff_cols)
+        )
         self._inverse_model = copy.deepcopy(m)
         self._inverse_model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
         self._inverse = mujoco.MjData(self._inverse_model)
@@ -421,6 +426,26 @@ class ArmSimulator:
         self._end_step = end
         self._set_hold()
 
+    def _advance_pd_loops(self, n_steps: int) -> None:
+        """:meth:`advance` when every actuator is a PD loop of a controlled joint (the package's arms): their
+        control rows only, the same numbers as the general loop, without its bookkeeping."""
+        m, d = self.model, self.data
+        ctrl, start, rows = self._ctrl, self._ref_start, len(self._ref_q)
+        for _ in range(n_steps):
+            i = self.step - start
+            if 0 <= i < rows:
+                d.ctrl[:] = ctrl[i]
+            else:
+                if i >= rows and rows:  # the trajectory is over: hold its last point from now on
+                    self._hold = self._final
+                    self._ctrl = ctrl = np.zeros((0, m.nu))
+                    self._ref_q = self._ref_v = np.zeros((0, len(self._hold)))
+                    self._set_hold()
+                    rows = 0
+                d.ctrl[:] = self._hold_ctrl
+            mujoco.mj_step(m, d)
+            self.step += 1
+
     def _effort(self, ff: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray) -> None:
         """τ = clip(τ_id + K_p (q_r − q) + K_d (q̇_r − q̇)) onto the motors' ctrl and the applied forces."""
         d, e = self.data, self._eff_cols
@@ -434,6 +459,8 @@ class ArmSimulator:
 
     def advance(self, n_steps: int) -> None:
         """Simulate ``n_steps`` physics steps under the controller."""
+        if self._pd_only:
+            return self._advance_pd_loops(int(n_steps))
         m, d = self.model, self.data
         ctrl, start, rows = self._ctrl, self._ref_start, len(self._ref_q)
         pd, servo, ideal, effort = self._pd_acts, self._servo_acts, self._ideal_cols, len(self._eff_cols)
