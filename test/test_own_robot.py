@@ -7,10 +7,11 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import uuid
 from pathlib import Path
 
 import pytest
-from arm_models import vertical_arm, write
+from arm_models import vertical_arm, vertical_urdf, write
 from conftest import run_launcher
 
 pytestmark = pytest.mark.ros
@@ -90,3 +91,53 @@ def test_learning_on_arms_of_the_tasks_own_model_one_and_two_arms(ros_env, tmp_p
         costs[robots] = json.loads(res.read_text())["runs"][0]["costs"]
     assert costs["1"] == costs["2"]  # bit for bit, however many arms
     assert costs["1"][-1] < costs["1"][0] / 3, costs["1"]  # the measured cost falls
+
+
+PUBLISHER = """
+import sys, time, rclpy
+from pi2_msgs_py import topics as t
+from pi2_msgs_py.contract import encode_robot_description
+from pi2_msgs_py.ros_io import message_class
+from pi2_msgs_py.qos import qos_for
+rclpy.init()
+node = rclpy.create_node("robot_state_publisher_stand_in")
+kind = message_class(t.ROBOT_DESCRIPTION.type_name)
+pub = node.create_publisher(kind, "robot_description", qos_for(t.ROBOT_DESCRIPTION))
+pub.publish(encode_robot_description(open(sys.argv[1]).read()))
+end = time.monotonic() + float(sys.argv[2])
+while time.monotonic() < end:
+    rclpy.spin_once(node, timeout_sec=0.1)
+"""
+
+
+def test_a_robot_executor_reads_the_urdf_from_robot_description_and_keeps_its_limits(ros_env, tmp_path):
+    """No task.robot_model: the URDF comes from a latched robot_description topic (as robot_state_publisher
+    offers it); its speed limit (0.5 rad/s at the shoulder, the movement needs more) bounds what is sent."""
+    urdf = write(tmp_path, "arm.urdf", vertical_urdf().replace('velocity="3.0"', 'velocity="0.5"'))
+    task = _task(tmp_path)
+    text = task.read_text().replace('      robot_model: "models/arm.xml"\n', "")
+    task.write_text(text)
+    ns = f"/rd_{uuid.uuid4().hex[:8]}"
+    pub = subprocess.Popen(
+        [sys.executable, "-c", PUBLISHER, str(urdf), "120", "--ros-args", "-r", f"__ns:={ns}"],
+        env=ros_env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        res = tmp_path / "res.json"
+        p = run_launcher(
+            RUN
+            + ["--task", str(task), "--robot", "sim", "--sim-model", str(urdf), "--no-record", "--updates", "1"]
+            + ["-p", "n_rollouts:=4", "--robot-param", f"robot_description_topic:={ns}/robot_description"]
+            + ["--result", str(res)],
+            ros_env,
+            120,
+        )
+    finally:
+        pub.terminate()
+        pub.wait(10)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    assert f"robot description on {ns}/robot_description: joints shoulder, elbow" in p.stdout
+    assert p.stdout.count("leaves the task's joint limits: not sent") == 4 + 1  # every rollout, and the final mean

@@ -187,3 +187,20 @@ def test_a_cost_gets_the_robot_and_a_missing_frame_is_refused(tmp_path):
     assert 0.0 < cost[0, -1] < 0.65  # the hand below the arm's full height once the arm leans
     with pytest.raises(TaskError, match="no frame.*'palm'.*hand, upper, fore"):
         Task.from_params({**task.to_params(), "task.cost_params.frame": "palm"})
+
+
+def test_the_urdf_of_a_robot_description_topic_gives_the_same_limits(tmp_path):
+    from pi2_msgs_py.cdr import encode_string
+    from pi2_msgs_py.contract import MessageError, decode_robot_description, encode_robot_description
+
+    text = vertical_urdf("package://somewhere_else/meshes/upper.stl")  # a robot's meshes are not here: left out
+    assert decode_robot_description(encode_robot_description(text)) == text
+    with pytest.raises(MessageError, match="robot_description: empty"):
+        decode_robot_description(encode_string(" "))
+    write(tmp_path, "arm.xml", vertical_arm())
+    task = load_task(_task_file(tmp_path, "arm.xml"))
+    from_topic = Task.from_params({**task.to_params(), "task.robot_model": ""}, robot_text=text)
+    np.testing.assert_array_equal(from_topic.limits.velocity_max, [3.0, 4.0])
+    np.testing.assert_array_equal(from_topic.limits.position_min, [-2.5, -2.6])
+    with pytest.raises(TaskError, match="no joint 'shoulder'"):
+        Task.from_params(task.to_params(), robot_text=text.replace('"shoulder"', '"hip"'))

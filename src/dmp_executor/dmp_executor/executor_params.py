@@ -88,6 +88,14 @@ ROBOT_EXECUTOR_PARAMS = {
                 "std_srvs/Trigger service that puts the robot exactly at the start "
                 "at rest (a simulator's, e.g. arm0/reset_simulation); empty: a reset trajectory",
             ),
+            ParamSpec(
+                "robot_description_topic",
+                "string",
+                "",
+                "read the robot's URDF from this topic (std_msgs/String, transient local, as robot_state_publisher "
+                "offers it; e.g. robot_description) instead of task.robot_model: no work is taken before it "
+                "arrives, and its joint limits bound what is sent; empty: none",
+            ),
             ParamSpec("position_tolerance", "double", 0.01, "at the start: |q - start| below this (rad)", 1e-9, 10.0),
             ParamSpec("velocity_tolerance", "double", 0.01, "at rest: |q̇| below this (rad/s)", 1e-9, 10.0),
             ParamSpec(

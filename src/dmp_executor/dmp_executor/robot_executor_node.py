@@ -14,7 +14,8 @@ Published: ``rollout_costs``, ``rollout_trajectories`` (planned), ``noiseless_tr
 against executed for every rollout.
 
 Safety: a rollout whose planned motion leaves the task's joint limits (task.position_min/max,
-velocity_max, acceleration_max) is never sent; its cost is the planned cost plus task.penalty at
+velocity_max, acceleration_max, within the robot model's: task.robot_model, or the URDF read from
+``robot_description_topic`` before any work is taken) is never sent; its cost is the planned cost plus task.penalty at
 every step, counted (``limit_violations``) and logged.
 
 Faults give a log line and no cost: the rollout is re-executed (up to ``max_attempts``), and a
@@ -45,6 +46,7 @@ from .executor_node import ExecutorNode
 from .executor_params import EXECUTOR_PARAMS, ROBOT_EXECUTOR_PARAMS
 from .measured_motion import JointSelection, MeasurementError
 from .robot_execution import CallReset, Fault, JointSample, Measured, RobotSession, RobotSettings, Send
+from .task import Task, TaskError
 from .transformation_system import Rollouts
 
 
@@ -70,14 +72,20 @@ class RobotExecutorNode(ExecutorNode):
         self.startup_timeout, self.max_attempts = p["startup_timeout"], p["max_attempts"]
         self.states_name = self.resolve_topic_name(self.states_topic)
         self.traj_name = self.resolve_topic_name(f"{self.controller}/joint_trajectory")
-        dmp = self.task.dmp
-        limits = self.task.limits
-        self.session = RobotSession(
-            dmp.start,
-            dmp.times,
-            RobotSettings(joint_states_topic=self.states_name, exact_reset=bool(self.reset_name), **settings),
-            velocity_max=None if limits is None else limits.velocity_max,
+        self._settings = RobotSettings(
+            joint_states_topic=self.states_name, exact_reset=bool(self.reset_name), **settings
         )
+        self._new_session()
+        self.description_name = p["robot_description_topic"] and self.resolve_topic_name(p["robot_description_topic"])
+        self._described = not self.description_name  # no work before the robot's description, if it is read
+        if self.description_name:
+            self.create_subscription(
+                message_class(t.ROBOT_DESCRIPTION.type_name),
+                self.description_name,
+                self._on_description,
+                qos_for(t.ROBOT_DESCRIPTION),
+                raw=True,
+            )
         self.joints = JointSelection(self.task.joint_names)
         self._read_state = c.JointStateReader()
         self._executed = publisher(self, t.EXECUTED_TRAJECTORIES)
@@ -110,9 +118,42 @@ class RobotExecutorNode(ExecutorNode):
             f"{'by ' + self.resolve_topic_name(self.reset_name) if self.reset_name else 'trajectory'}"
         )
 
+    def _new_session(self) -> None:
+        limits = self.task.limits
+        self.session = RobotSession(
+            self.task.dmp.start,
+            self.task.dmp.times,
+            self._settings,
+            velocity_max=None if limits is None else limits.velocity_max,
+        )
+
+    def _on_description(self, data: bytes) -> None:
+        """The robot's URDF (robot_description_topic): the task rebuilt with its limits, once."""
+        if self._described:
+            return
+        try:
+            text = c.decode_robot_description(data)
+        except c.MessageError as exc:
+            return self.drops.drop(self.description_name, "malformed", str(exc))
+        try:
+            self.task = Task.from_params(self.task.to_params(), robot_text=text)
+        except TaskError as exc:
+            self.get_logger().error(f"robot description on {self.description_name}: {exc}")
+            self.exit_code, self.finished = 2, True
+            return
+        self._new_session()
+        self._described = True
+        lim = self.task.limits
+        self.get_logger().info(
+            f"robot description on {self.description_name}: joints {', '.join(self.task.joint_names)}, "
+            f"positions within {lim.position_min.tolist() if lim.position_min is not None else 'no lower'} .. "
+            f"{lim.position_max.tolist() if lim.position_max is not None else 'no upper'}"
+        )
+        self._tick()
+
     # -- pulling work (ExecutorNode) -------------------------------------------------------------
     def _connected(self) -> bool:
-        return self._robot_seen and super()._connected()
+        return self._described and self._robot_seen and super()._connected()
 
     def _busy(self) -> bool:
         return bool(self._pending) or self._active is not None
@@ -267,6 +308,13 @@ class RobotExecutorNode(ExecutorNode):
 
     def _robot_tick(self) -> None:
         now = time.monotonic()
+        if not self._described and now - self._born > self.startup_timeout:
+            self.get_logger().error(
+                f"no robot description on {self.description_name} within {self.startup_timeout:g} s: is "
+                f"robot_state_publisher running?"
+            )
+            self.exit_code, self.finished = 1, True
+            return
         if self.session.latest is None and now - self._born > self.startup_timeout:
             waited = [self.states_name, self.traj_name] + (
                 [self.resolve_topic_name(self.reset_name)] if self.reset_name else []

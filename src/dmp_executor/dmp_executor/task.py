@@ -317,11 +317,15 @@ class Task:
         return {f"task.{k}": v for k, v in self.params.items()}
 
     @classmethod
-    def from_params(cls, params: Mapping[str, Any], base_dir: str | Path | None = None) -> Task:
+    def from_params(
+        cls, params: Mapping[str, Any], base_dir: str | Path | None = None, robot_text: str | None = None
+    ) -> Task:
         """Build from flat ``task.*`` parameters (or a mapping of the fields without the prefix).
 
         A relative ``task.robot_model`` is taken relative to ``base_dir`` (default: the working
-        directory; :func:`load_task` passes the task file's directory) and kept absolute.
+        directory; :func:`load_task` passes the task file's directory) and kept absolute.  ``robot_text``:
+        the robot's URDF text (a robot's ``robot_description`` topic) instead of task.robot_model's file;
+        collision meshes it names that are not found are left out (limits and kinematics need none).
         The cost is imported, built from its parameters and dry-evaluated on the noiseless
         rollout (:func:`cost_plugins.check_cost`); TaskError names what is wrong."""
         fields = {k[5:]: v for k, v in params.items() if k.startswith("task.")}
@@ -367,8 +371,11 @@ class Task:
                 raise TaskError(f"task.joint_names must have {n_dofs} names (one per DOF), got {list(names)}")
             limits = JointLimits.from_fields(n_dofs, f)
             robot = None
-            if f.get("robot_model"):
+            if robot_text is not None:
+                robot = _robot_from_text(robot_text, names, base_dir)
+            elif f.get("robot_model"):
                 f["robot_model"], robot = _robot(f, names, base_dir)
+            if robot is not None:
                 limits = limits.within(robot.position_min, robot.position_max, robot.velocity_max)
                 _check_within_model(kind, f, robot)
             common = dict(
@@ -427,6 +434,13 @@ def _robot(f: dict[str, Any], names: tuple[str, ...], base_dir: str | Path | Non
         return str(path), load_description(path, names, meshes=meshes)
     except DescriptionError as exc:
         raise TaskError(f"task.robot_model: {exc}") from None
+
+
+def _robot_from_text(text: str, names: tuple[str, ...], base_dir: str | Path | None):
+    try:
+        return load_description(text=text, joint_names=names, base_dir=base_dir, meshes="drop")
+    except DescriptionError as exc:
+        raise TaskError(str(exc)) from None
 
 
 def _check_within_model(kind: str, f: dict[str, Any], robot) -> None:

@@ -60,6 +60,8 @@ from . import cdr
 
 __all__ = [
     "MessageError",
+    "encode_robot_description",
+    "decode_robot_description",
     "STATES",
     "format_id",
     "parse_id",
@@ -683,6 +685,21 @@ def _check_status(status: object) -> dict:
 
 def _reject_constant(name: str) -> Any:
     raise MessageError(f"run_status: JSON constant {name} is not allowed")
+
+
+def encode_robot_description(urdf: str) -> bytes:
+    """std_msgs/String with a robot's URDF (or MJCF) text, as robot_state_publisher publishes it."""
+    if not isinstance(urdf, str) or not urdf.strip():
+        raise MessageError("robot_description: the text must be a non-empty string")
+    return cdr.encode_string(urdf)
+
+
+def decode_robot_description(buf: bytes) -> str:
+    """Inverse of :func:`encode_robot_description`; MessageError when it is not a String or empty."""
+    text = _decoding("robot_description", cdr.decode_string, buf)
+    if not text.strip():
+        raise MessageError("robot_description: empty")
+    return text
 
 
 def encode_status(status: Mapping[str, Any]) -> bytes:

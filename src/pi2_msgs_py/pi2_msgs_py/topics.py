@@ -30,6 +30,7 @@ __all__ = [
     "JOINT_STATES",
     "CONTROLLER_TRAJECTORY",
     "CLOCK",
+    "ROBOT_DESCRIPTION",
     "ROBOT_TOPICS",
     "ALL_TOPICS",
     "TOPICS_BY_NAME",
@@ -244,4 +245,16 @@ CLOCK = Topic(
     "decode_clock",
 )
 ROBOT_TOPICS: tuple[Topic, ...] = (JOINT_STATES, CONTROLLER_TRAJECTORY, CLOCK)
+# A real robot's description, as robot_state_publisher offers it (transient local, reliable, keep last 1):
+# a robot executor may read its URDF here instead of a file (robot_executor's robot_description_topic).
+ROBOT_DESCRIPTION = Topic(
+    "robot_description",
+    STRING,
+    "LATCHED",
+    "The robot's URDF text (robot_state_publisher's); its joint limits bound what a robot executor sends.",
+    "robot",
+    ("robot_executor", "any"),
+    "encode_robot_description",
+    "decode_robot_description",
+)
 TOPICS_BY_NAME: dict[str, Topic] = {t.name: t for t in ALL_TOPICS}
