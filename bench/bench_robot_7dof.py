@@ -1,0 +1,139 @@
+#!/usr/bin/env python3
+"""The 7-DOF example on the simulated arm through ROS 2 (run_pipeline.py --robot sim, as fast as it goes).
+
+1. rollouts/s on one arm against the number of joints: discrete_2d (arm_2dof), discrete_3d
+   (arm_3dof), reach_around_7d (arm_7dof), K = 100, a few updates each (1 s movements, 2 ms
+   physics steps, 100 Hz joint states); target >= 40 rollouts/s on the 7-DOF arm;
+2. the example learned on the arm (config/reach_around_7d.yaml, PI^BB-CMA, K = 20, recorded): wall
+   time, the measured cost against the same θ's in-process (kinematic) cost at the first and the
+   last update, the hand's clearance from the obstacle and its distances to the via-point and goal
+   (executed), and the picture of the hand's path (docs/own_task/reach_around_7d_hand_path.png).
+
+    python bench/bench_robot_7dof.py [--updates-speed 3] [--updates-learn 30]
+
+Writes bench/results/robot_7dof.json and robot_7dof.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from dmp_executor.task import load_task
+from pi2_learner.analysis import load_run, plot_hand_path
+from pi2_learner.machine import machine_line
+
+ROOT = Path(__file__).resolve().parent.parent
+EXAMPLE = ROOT / "config" / "reach_around_7d.yaml"
+BY_JOINTS = (("discrete_2d", 2), ("discrete_3d", 3), (str(EXAMPLE), 7))
+
+
+def run(task: str, updates: int, k: int, record: Path | None = None, seed: int = 1) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        res = Path(tmp) / "r.json"
+        cmd = [sys.executable, str(ROOT / "scripts" / "run_pipeline.py"), "--task", task, "--robot", "sim"]
+        cmd += ["--updates", str(updates), "-p", f"n_rollouts:={k}", "--seed", str(seed), "--result", str(res)]
+        cmd += ["--record", str(record)] if record else ["--no-record", "--publish-trajectories", "none"]
+        t0 = time.monotonic()
+        p = subprocess.run(cmd, capture_output=True, text=True)
+        wall = time.monotonic() - t0
+        if p.returncode != 0:
+            raise SystemExit(p.stdout[-3000:] + p.stderr[-3000:])
+        r = json.loads(res.read_text())["runs"][0]
+    n = updates * k + 1
+    return {
+        "task": Path(task).stem,
+        "updates": updates,
+        "K": k,
+        "rollouts": n,
+        "learning_s": r["wall_time"],
+        "command_s": wall,
+        "rollouts_per_s": n / r["wall_time"],
+        "costs": r["costs"],
+        "final_theta": r["final_theta"],
+    }
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--updates-speed", type=int, default=3)
+    ap.add_argument("--updates-learn", type=int, default=30)
+    ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results")
+    ap.add_argument("--figure", type=Path, default=ROOT / "docs" / "own_task" / "reach_around_7d_hand_path.png")
+    args = ap.parse_args()
+    load_before = os.getloadavg()
+    speed = []
+    for task, joints in BY_JOINTS:
+        r = run(task, args.updates_speed, 100)
+        r["joints"] = joints
+        speed.append(r)
+        print(f"{r['task']}: {joints} joints, {r['rollouts_per_s']:.1f} rollouts/s", flush=True)
+    task = load_task(EXAMPLE)
+    with tempfile.TemporaryDirectory() as tmp:
+        rec = Path(tmp) / "arm7.mcap"
+        learn = run(str(EXAMPLE), args.updates_learn, 20, record=rec)
+        recorded = load_run(rec)
+        executed = recorded.executed_trajectory(args.updates_learn)
+        plot_hand_path(recorded, args.figure)
+    first = task.evaluate(np.zeros((1, task.n_params)))[1].sum()
+    last = task.evaluate(np.array(learn["final_theta"])[None])[1].sum()
+    report = task.constraint_report(executed.positions)
+    planned = task.constraint_report(task.dmp.rollouts(np.array(learn["final_theta"])).positions[0])
+    load = [round(x, 2) for x in load_before + os.getloadavg()]
+    out = {
+        "machine": machine_line(),
+        "load_average_before_after": load,
+        "by_joints": [{k: v for k, v in r.items() if k not in ("costs", "final_theta")} for r in speed],
+        "learned": {k: v for k, v in learn.items() if k != "final_theta"},
+        "kinematic_first": first,
+        "kinematic_last": last,
+        "executed_report": report,
+        "planned_report": planned,
+    }
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "robot_7dof.json").write_text(json.dumps(out, indent=1))
+    c = learn["costs"]
+    md = [
+        "# bench_robot_7dof",
+        "",
+        out["machine"],
+        "",
+        f"Load average (1, 5, 15 min) before: {load[:3]}, after: {load[3:]} (other work on the machine slows "
+        "every figure down).",
+        "",
+        f"Rollouts per second on one simulated arm (K = 100, {args.updates_speed} updates, 1 s movements, 2 ms steps, "
+        "100 Hz joint states):",
+        "",
+        "| task | joints | rollouts | learning (s) | rollouts/s |",
+        "|---|---:|---:|---:|---:|",
+        *[
+            f"| {r['task']} | {r['joints']} | {r['rollouts']} | {r['learning_s']:.1f} | {r['rollouts_per_s']:.1f} |"
+            for r in speed
+        ],
+        "",
+        f"reach_around_7d learned on the arm, PI^BB-CMA, K = 20, {args.updates_learn} updates: "
+        f"{learn['learning_s']:.1f} s learning ({learn['command_s']:.1f} s whole command, "
+        f"{learn['rollouts_per_s']:.1f} rollouts/s recorded); measured cost {c[0]:.4g} -> {c[-1]:.4g} "
+        f"({c[0] / c[-1]:.1f}x); the same θ in process (kinematic): {first:.4g} -> {last:.4g} "
+        f"(measured / kinematic {c[0] / first:.3f} and {c[-1] / last:.3f}).",
+        "",
+        f"Executed final movement: obstacle clearance {report['obstacle_clearance'] * 100:.1f} cm "
+        f"(planned {planned['obstacle_clearance'] * 100:.1f} cm), via-point distance "
+        f"{report['hand_via_distance'] * 100:.1f} cm, goal distance {report['hand_goal_distance'] * 100:.2f} cm, "
+        f"hand peak speed {report['hand_peak_speed']:.2f} m/s.",
+    ]
+    (args.out / "robot_7dof.md").write_text("\n".join(md) + "\n")
+    print("\n".join(md))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
