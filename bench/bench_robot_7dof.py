@@ -3,7 +3,8 @@
 
 1. rollouts/s on one arm against the number of joints: discrete_2d (arm_2dof), discrete_3d
    (arm_3dof), reach_around_7d (arm_7dof), K = 100, a few updates each (1 s movements, 2 ms
-   physics steps, 100 Hz joint states); target >= 40 rollouts/s on the 7-DOF arm;
+   physics steps, 100 Hz joint states); target >= 40 rollouts/s on the 7-DOF arm; and the CPU
+   time all processes spend per rollout (less sensitive than wall time to other work on the machine);
 2. the example learned on the arm (config/reach_around_7d.yaml, PI^BB-CMA, K = 20, recorded): wall
    time, the measured cost against the same θ's in-process (kinematic) cost at the first and the
    last update, the hand's clearance from the obstacle and its distances to the via-point and goal
@@ -19,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -42,9 +44,9 @@ def run(task: str, updates: int, k: int, record: Path | None = None, seed: int =
         cmd = [sys.executable, str(ROOT / "scripts" / "run_pipeline.py"), "--task", task, "--robot", "sim"]
         cmd += ["--updates", str(updates), "-p", f"n_rollouts:={k}", "--seed", str(seed), "--result", str(res)]
         cmd += ["--record", str(record)] if record else ["--no-record", "--publish-trajectories", "none"]
-        t0 = time.monotonic()
+        t0, ru0 = time.monotonic(), resource.getrusage(resource.RUSAGE_CHILDREN)
         p = subprocess.run(cmd, capture_output=True, text=True)
-        wall = time.monotonic() - t0
+        wall, ru1 = time.monotonic() - t0, resource.getrusage(resource.RUSAGE_CHILDREN)
         if p.returncode != 0:
             raise SystemExit(p.stdout[-3000:] + p.stderr[-3000:])
         r = json.loads(res.read_text())["runs"][0]
@@ -56,6 +58,7 @@ def run(task: str, updates: int, k: int, record: Path | None = None, seed: int =
         "rollouts": n,
         "learning_s": r["wall_time"],
         "command_s": wall,
+        "cpu_s": (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime),  # every process of the run
         "rollouts_per_s": n / r["wall_time"],
         "costs": r["costs"],
         "final_theta": r["final_theta"],
@@ -72,8 +75,10 @@ def main() -> int:
     load_before = os.getloadavg()
     speed = []
     for task, joints in BY_JOINTS:
+        short = run(task, 1, 100)  # the start-up's CPU time cancels in the difference
         r = run(task, args.updates_speed, 100)
         r["joints"] = joints
+        r["cpu_ms_per_rollout"] = 1e3 * (r["cpu_s"] - short["cpu_s"]) / (r["rollouts"] - short["rollouts"])
         speed.append(r)
         print(f"{r['task']}: {joints} joints, {r['rollouts_per_s']:.1f} rollouts/s", flush=True)
     task = load_task(EXAMPLE)
@@ -112,12 +117,16 @@ def main() -> int:
         f"Rollouts per second on one simulated arm (K = 100, {args.updates_speed} updates, 1 s movements, 2 ms steps, "
         "100 Hz joint states):",
         "",
-        "| task | joints | rollouts | learning (s) | rollouts/s |",
-        "|---|---:|---:|---:|---:|",
+        "| task | joints | rollouts | learning (s) | rollouts/s | CPU ms per rollout (all processes) |",
+        "|---|---:|---:|---:|---:|---:|",
         *[
-            f"| {r['task']} | {r['joints']} | {r['rollouts']} | {r['learning_s']:.1f} | {r['rollouts_per_s']:.1f} |"
+            f"| {r['task']} | {r['joints']} | {r['rollouts']} | {r['learning_s']:.1f} | {r['rollouts_per_s']:.1f} "
+            f"| {r['cpu_ms_per_rollout']:.1f} |"
             for r in speed
         ],
+        "",
+        "CPU per rollout: the CPU time of every process of the run (simulator, robot executor, coordinator, "
+        f"learner) over {args.updates_speed} updates less that over 1 update, per extra rollout.",
         "",
         f"reach_around_7d learned on the arm, PI^BB-CMA, K = 20, {args.updates_learn} updates: "
         f"{learn['learning_s']:.1f} s learning ({learn['command_s']:.1f} s whole command, "

@@ -6,6 +6,7 @@ hand path is recorded, clears the obstacle and is drawn beside the planned one."
 from __future__ import annotations
 
 import json
+import subprocess
 import sys
 from pathlib import Path
 
@@ -43,3 +44,8 @@ def test_reach_around_7d_learns_on_the_simulated_arm(ros_env, tmp_path):
     assert np.abs(executed.positions - planned).max() < 0.05  # rad: the arm tracks its plan
     png = plot_hand_path(run, tmp_path / "hand.png")
     assert png.stat().st_size > 20_000
+    # the README's analysis command: the hand's path beside the joint-space plot
+    analyse = [sys.executable, str(ROOT / "scripts" / "analyse_runs.py"), str(rec), "--out", str(tmp_path / "arm7")]
+    p = subprocess.run(analyse, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert {"arm7_trajectory.png", "arm7_hand_path.png"} <= {f.name for f in (tmp_path / "arm7").iterdir()}
