@@ -169,11 +169,13 @@ class ArmSimulator:
             driven = [k for k in range(len(scalar)) if k in acts] if acts else list(range(len(scalar)))
         else:
             unknown = [n for n in joints if n not in self._index]
-            if unknown or len(set(joints)) != len(joints):
+            if unknown:
                 raise SimulatorError(
-                    f"joints {list(joints)}: each must be one of the hinge and slide joints of {where} "
-                    f"({', '.join(self.joint_names)}), once"
+                    f"{where} has no joint(s) {unknown} to drive; its hinge and slide joints: "
+                    f"{', '.join(self.joint_names)}"
                 )
+            if len(set(joints)) != len(joints):
+                raise SimulatorError(f"joints {list(joints)}: each joint once")
             driven = [self._index[n] for n in joints]
         kinds = {a: actuator_kind(m, a) for a in range(m.nu)}
         self.command_interface = command_interface or default_interface(m, [acts.get(k, []) for k in driven], kinds)
