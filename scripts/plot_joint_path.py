@@ -63,7 +63,8 @@ def main(argv=None) -> int:
     first, learned = task.dmp.rollouts(theta0), task.dmp.rollouts(theta)
     names, lim, cost = task.joint_names, task.limits, task.cost
     fig, (ax, av) = plt.subplots(1, 2, figsize=(11, 4.8), gridspec_kw={"width_ratios": [1.1, 1]})
-    if lim.position_min is not None and lim.position_max is not None:
+    finite = lim.position_min is not None and lim.position_max is not None
+    if finite and np.all(np.isfinite(lim.position_min[:2])) and np.all(np.isfinite(lim.position_max[:2])):
         lo, hi = lim.position_min, lim.position_max
         ax.add_patch(Rectangle(lo, *(hi - lo), fill=False, linestyle="--", color="0.3", label="position limits"))
     region = getattr(cost, "region", None)

@@ -221,7 +221,7 @@ def test_an_integer_literal_is_taken_for_a_double_by_the_node_itself(ros_env, tm
 
 @pytest.mark.ros
 def test_every_node_declares_what_its_table_says(tmp_path):
-    """The five nodes' declared parameters (names, defaults, ranges, choices) are their tables'."""
+    """The six nodes' declared parameters (names, defaults, ranges, choices) are their tables'."""
     import rclpy
     from rcl_interfaces.msg import ParameterType
 
@@ -231,6 +231,8 @@ def test_every_node_declares_what_its_table_says(tmp_path):
     from pi2_learner.coordinator_node import CoordinatorNode
     from pi2_learner.learner_node import LearnerNode
     from pi2_recording.recorder_node import RecorderNode
+    from sim_robot.sim_arm_node import SimArmNode
+    from sim_robot.sim_params import SIM_ARM_PARAMS
 
     cases = [
         (LearnerNode, LEARNER_PARAMS),
@@ -238,6 +240,7 @@ def test_every_node_declares_what_its_table_says(tmp_path):
         (CoordinatorNode, COORDINATOR_PARAMS),
         (RecorderNode, RECORDER_PARAMS),
         (RobotExecutorNode, ROBOT_EXECUTOR_PARAMS),
+        (SimArmNode, SIM_ARM_PARAMS),
     ]
     rclpy.init(args=["x", "--ros-args", "-p", f"path:={tmp_path / 'r.mcap'}"])
     try:

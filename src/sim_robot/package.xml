@@ -3,7 +3,7 @@
 <package format="3">
   <name>sim_robot</name>
   <version>0.1.0</version>
-  <description>A MuJoCo-simulated hinge arm that speaks the interfaces of a ros2_control robot (joint_trajectory_controller's joint_trajectory topic, joint_states, /clock), for learning on a robot without one.</description>
+  <description>A MuJoCo-simulated arm (the package's planar arms, or any MJCF/URDF arm model) that speaks the interfaces of a ros2_control robot (joint_trajectory_controller's joint_trajectory topic, joint_states, /clock), for learning on a robot without one.</description>
   <maintainer email="pi2-maintainers@example.com">PI2 maintainers</maintainer>
   <license>Apache-2.0</license>
 
