@@ -37,7 +37,6 @@ from typing import Any
 import numpy as np
 
 from pi2_msgs_py.params import ParamError, flatten, params_file_sections
-from robot_model.description import MESH_POLICIES, DescriptionError, load_description
 
 from . import cost_plugins
 from .cost_plugins import CostContext, CostError
@@ -404,7 +403,7 @@ class Task:
             context = CostContext(kind=kind, dmp=dmp, joint_names=names, limits=limits, fields=dict(canon), robot=robot)
             cost = cost_plugins.build_cost(cost_name, cost_cls, context, cparams)
             cost_plugins.check_cost(cost_name, cost, dmp)
-        except (CostError, DescriptionError) as exc:  # a task-space term naming a frame the model lacks
+        except CostError as exc:  # also a task-space term naming a frame the model lacks
             raise TaskError(str(exc)) from None
         canon.update({f"cost_params.{k}": v for k, v in cparams.items()})
         return cls(
@@ -423,6 +422,8 @@ class Task:
 def _robot(f: dict[str, Any], names: tuple[str, ...], base_dir: str | Path | None):
     """The absolute path of task.robot_model and its description with the task's joints; TaskError
     naming the model and the joint, with the valid names."""
+    from robot_model.description import MESH_POLICIES, DescriptionError, load_description  # mujoco: only here
+
     meshes = f.get("robot_meshes") or "error"
     if meshes not in MESH_POLICIES:
         raise TaskError(f"task.robot_meshes must be one of {', '.join(MESH_POLICIES)}; got {meshes!r}")
@@ -437,6 +438,8 @@ def _robot(f: dict[str, Any], names: tuple[str, ...], base_dir: str | Path | Non
 
 
 def _robot_from_text(text: str, names: tuple[str, ...], base_dir: str | Path | None):
+    from robot_model.description import DescriptionError, load_description
+
     try:
         return load_description(text=text, joint_names=names, base_dir=base_dir, meshes="drop")
     except DescriptionError as exc:
