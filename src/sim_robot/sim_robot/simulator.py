@@ -113,6 +113,13 @@ class TrajectoryCommand:
     accelerations: np.ndarray | None = None
 
 
+def _index(idx: np.ndarray) -> slice | np.ndarray:
+    """A slice where the indices are consecutive (numpy reads a slice faster than a list of indices)."""
+    if len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
+        return slice(int(idx[0]), int(idx[0]) + len(idx))
+    return idx
+
+
 class ArmSimulator:
     """One arm: ``reset``, ``command`` a trajectory from a step on, ``advance`` the physics.
 
@@ -242,6 +249,13 @@ class ArmSimulator:
         self.effort_max = np.array([joint_effort_limit(m, int(scalar[k])) for k in range(len(scalar))])
         self.torque_max = self.effort_max  # per joint (the PD loops' forcerange on the package's arms)
         self._tau_max = self.effort_max[ctrl_joint[self._eff_cols]]
+        self._tau_min = -self._tau_max
+        self._eq, self._ev = _index(self._cq[self._eff_cols]), _index(self._cv[self._eff_cols])
+        self._motor_gain = 1.0 / self._motor_scale  # ctrl per joint torque
+        self._has_motor, self._has_applied = bool(len(self._motor_acts)), bool(len(self._applied_cols))
+        # MjData's arrays are views that live as long as the data: looked up once, not at every step
+        self._qpos, self._qvel = self.data.qpos, self.data.qvel
+        self._ctrl_view, self._applied_view = self.data.ctrl, self.data.qfrc_applied
         self._motor_in_eff = np.searchsorted(self._eff_cols, self._motor_cols)
         self._applied_in_eff = np.searchsorted(self._eff_cols, self._applied_cols)
         # inverse dynamics without constraints: the feed-forward does not push against limits or contacts
@@ -261,12 +275,14 @@ class ArmSimulator:
         self.initial_positions = self._positions(
             initial_positions if initial_positions is not None else m.qpos0[self._qadr], "initial_positions"
         )
+        self.effort_kp = self.effort_kd = np.zeros(len(self._eff_cols))
         self.reset()
         # PD gains of the effort law, fixed at the initial pose: k_p = M_jj ω², k_d = 2 M_jj ω (critical damping)
         mujoco.mj_fullM(m, self.data, M)
         omega = 2.0 * math.pi * self.gains_frequency
         inertia = np.diag(M)[self._cv[self._eff_cols]]
         self.effort_kp, self.effort_kd = inertia * omega**2, 2.0 * inertia * omega
+        self.reset()
 
     # -- state ---------------------------------------------------------------------------------
     def _positions(self, values, what: str) -> np.ndarray:
@@ -300,7 +316,8 @@ class ArmSimulator:
         self._hold_ctrl = self.kp * self._hold[self._pd_cols]
         self._hold_v = np.zeros_like(self._hold)
         if len(self._eff_cols):
-            self._hold_ff = self._inverse_dynamics(self._hold[None], self._hold_v[None], self._hold_v[None])[0]
+            tau_id = self._inverse_dynamics(self._hold[None], self._hold_v[None], self._hold_v[None])[0]
+            self._hold_ff = tau_id + self.effort_kp * self._hold[self._eff_cols]
         self._apply_hold_outputs()
 
     def _apply_hold_outputs(self) -> None:
@@ -315,17 +332,20 @@ class ArmSimulator:
         """τ (S, E) that moves the effort-law joints along (q, q̇, q̈) (S, C), gravity, Coriolis and the
         model's damping included, constraints (limits, contacts) not, the other joints where they are now."""
         m, inv = self._inverse_model, self._inverse
-        out = np.zeros((len(q), len(self._eff_cols)))
+        out = np.empty((len(q), len(self._eff_cols)))
         dofs = self._cv[self._eff_cols]
+        qpos, qvel, qacc, tau = inv.qpos, inv.qvel, inv.qacc, inv.qfrc_inverse
+        base = self.data.qpos.copy()
+        qvel[:] = 0.0
+        qacc[:] = 0.0
+        cq, cv = self._cq, self._cv
         for s in range(len(q)):
-            inv.qpos[:] = self.data.qpos
-            inv.qvel[:] = 0.0
-            inv.qacc[:] = 0.0
-            inv.qpos[self._cq] = q[s]
-            inv.qvel[self._cv] = v[s]
-            inv.qacc[self._cv] = a[s]
+            qpos[:] = base
+            qpos[cq] = q[s]
+            qvel[cv] = v[s]
+            qacc[cv] = a[s]
             mujoco.mj_inverse(m, inv)
-            out[s] = inv.qfrc_inverse[dofs]
+            out[s] = tau[dofs]
         return out
 
     @property
@@ -418,8 +438,10 @@ class ArmSimulator:
         pc = self._pd_cols
         ff = self.ff_inertia * ref_a[:, pc] + self.ff_damping * ref_v[:, pc]
         self._ctrl = ff + self.kp * ref_q[:, pc] + self.kd * ref_v[:, pc]
-        if len(self._eff_cols):
-            self._ff = self._inverse_dynamics(ref_q, ref_v, ref_a)
+        if len(self._eff_cols):  # per step: τ_id + K_p q_r + K_d q̇_r, the part of the law known in advance
+            e = self._eff_cols
+            tau_id = self._inverse_dynamics(ref_q, ref_v, ref_a)
+            self._ff = tau_id + self.effort_kp * ref_q[:, e] + self.effort_kd * ref_v[:, e]
         self._ref_q, self._ref_v = ref_q, ref_v
         self._ref_start = first
         # before the start the controller holds where it is; from the end on, the last point
@@ -448,16 +470,16 @@ class ArmSimulator:
             mujoco.mj_step(m, d)
             self.step += 1
 
-    def _effort(self, ff: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray) -> None:
-        """τ = clip(τ_id + K_p (q_r − q) + K_d (q̇_r − q̇)) onto the motors' ctrl and the applied forces."""
-        d, e = self.data, self._eff_cols
-        q, v = d.qpos[self._cq[e]], d.qvel[self._cv[e]]
-        tau = ff + self.effort_kp * (q_ref[e] - q) + self.effort_kd * (v_ref[e] - v)
-        tau = np.clip(tau, -self._tau_max, self._tau_max)
-        if len(self._motor_acts):
-            d.ctrl[self._motor_acts] = tau[self._motor_in_eff] / self._motor_scale
-        if len(self._applied_dofs):
-            d.qfrc_applied[self._applied_dofs] = tau[self._applied_in_eff]
+    def _effort(self, base: np.ndarray) -> None:
+        """τ = clip(base − K_p q − K_d q̇) with base = τ_id + K_p q_r + K_d q̇_r of this step, onto the motors'
+        ctrl and the applied forces."""
+        tau = base - self.effort_kp * self._qpos[self._eq] - self.effort_kd * self._qvel[self._ev]
+        np.minimum(tau, self._tau_max, out=tau)
+        np.maximum(tau, self._tau_min, out=tau)
+        if self._has_motor:
+            self._ctrl_view[self._motor_acts] = tau[self._motor_in_eff] * self._motor_gain
+        if self._has_applied:
+            self._applied_view[self._applied_dofs] = tau[self._applied_in_eff]
 
     def advance(self, n_steps: int) -> None:
         """Simulate ``n_steps`` physics steps under the controller."""
@@ -465,15 +487,19 @@ class ArmSimulator:
             return self._advance_pd_loops(int(n_steps))
         m, d = self.model, self.data
         ctrl, start, rows = self._ctrl, self._ref_start, len(self._ref_q)
-        pd, servo, ideal, effort = self._pd_acts, self._servo_acts, self._ideal_cols, len(self._eff_cols)
+        out, pd, servo, effort = self._ctrl_view, self._pd_acts, self._servo_acts, len(self._eff_cols)
+        has_pd, has_servo, ideal = bool(len(pd)), bool(len(servo)), self._ideal_cols
+        servo_ref = self._ref_q[:, self._servo_cols] if has_servo else None
+        iq, iv = self._cq[ideal], self._cv[ideal]
         for _ in range(int(n_steps)):
             i = self.step - start
             if 0 <= i < rows:
-                d.ctrl[pd] = ctrl[i]
-                if len(servo):
-                    d.ctrl[servo] = self._ref_q[i, self._servo_cols]
+                if has_pd:
+                    out[pd] = ctrl[i]
+                if has_servo:
+                    out[servo] = servo_ref[i]
                 if effort:
-                    self._effort(self._ff[i], self._ref_q[i], self._ref_v[i])
+                    self._effort(self._ff[i])
             else:
                 if i >= rows and rows:  # the trajectory is over: hold its last point from now on
                     self._hold = self._final
@@ -481,18 +507,19 @@ class ArmSimulator:
                     self._ref_q = np.zeros((0, len(self._hold)))
                     self._ref_v = np.zeros((0, len(self._hold)))
                     self._ff = np.zeros((0, effort))
-                    self._set_hold()
+                    self._set_hold()  # the servos' ctrl: the last point
                     rows = 0
-                d.ctrl[pd] = self._hold_ctrl
+                if has_pd:
+                    out[pd] = self._hold_ctrl
                 if effort:
-                    self._effort(self._hold_ff, self._hold, self._hold_v)
+                    self._effort(self._hold_ff)
             mujoco.mj_step(m, d)
             self.step += 1
             if len(ideal):  # an ideal position interface: the joints are where the reference says
                 j = self.step - start
                 if 0 <= j < rows:
-                    d.qpos[self._cq[ideal]] = self._ref_q[j, ideal]
-                    d.qvel[self._cv[ideal]] = self._ref_v[j, ideal]
+                    self._qpos[iq] = self._ref_q[j, ideal]
+                    self._qvel[iv] = self._ref_v[j, ideal]
                 else:  # before the start: the hold; after the end: the last point
-                    d.qpos[self._cq[ideal]] = (self._final if rows and j >= rows else self._hold)[ideal]
-                    d.qvel[self._cv[ideal]] = 0.0
+                    self._qpos[iq] = (self._final if rows and j >= rows else self._hold)[ideal]
+                    self._qvel[iv] = 0.0
