@@ -5,6 +5,7 @@ the valid names), and learning on simulated arms of that model gives the same co
 from __future__ import annotations
 
 import json
+import signal
 import subprocess
 import sys
 import uuid
@@ -141,3 +142,27 @@ def test_a_robot_executor_reads_the_urdf_from_robot_description_and_keeps_its_li
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     assert f"robot description on {ns}/robot_description: joints shoulder, elbow" in p.stdout
     assert p.stdout.count("leaves the task's joint limits: not sent") == 4 + 1  # every rollout, and the final mean
+
+
+def test_a_node_started_by_hand_finds_the_model_beside_its_task_file(ros_env, tmp_path):
+    from pi2_learner.launcher import find_executable
+
+    task = _task(tmp_path)
+    node = subprocess.Popen(
+        [str(find_executable("dmp_executor", "executor")), "--ros-args", "--params-file", str(task)],
+        env=ros_env,
+        cwd="/",  # not the task file's directory
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        lines = []
+        for line in node.stdout:
+            lines.append(line)
+            if "ready: task vertical_reach" in line or len(lines) > 50:
+                break
+    finally:
+        node.send_signal(signal.SIGINT)
+        node.wait(30)
+    assert any("ready: task vertical_reach" in line for line in lines), "".join(lines)

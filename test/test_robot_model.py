@@ -204,3 +204,18 @@ def test_the_urdf_of_a_robot_description_topic_gives_the_same_limits(tmp_path):
     np.testing.assert_array_equal(from_topic.limits.position_min, [-2.5, -2.6])
     with pytest.raises(TaskError, match="no joint 'shoulder'"):
         Task.from_params(task.to_params(), robot_text=text.replace('"shoulder"', '"hip"'))
+
+
+def test_a_node_resolves_a_relative_robot_model_against_its_params_file(tmp_path, monkeypatch):
+    from pi2_learner.preflight import check_node_args
+    from pi2_msgs_py.params import ParamError
+
+    (tmp_path / "models").mkdir()
+    write(tmp_path / "models", "arm.xml", vertical_arm())
+    task_file = _task_file(tmp_path, "models/arm.xml")
+    monkeypatch.chdir("/")  # anywhere but the task file's directory
+    check_node_args("dmp_executor", "executor", "executor", ["--params-file", str(task_file)])
+    with pytest.raises(ParamError, match="task.robot_model.*models/gone.xml.*no such file"):
+        check_node_args(
+            "dmp_executor", "executor", "executor", ["--params-file", str(_task_file(tmp_path, "models/gone.xml"))]
+        )

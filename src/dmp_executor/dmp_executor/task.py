@@ -29,7 +29,7 @@ The fields, their defaults and their ROS parameter descriptions are one table, :
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -53,6 +53,7 @@ __all__ = [
     "load_task",
     "learner_params",
     "read_params_file",
+    "robot_model_base",
     "TASK_KINDS",
     "DEFAULT_COSTS",
     "LEARNER_PARAMS",
@@ -240,6 +241,20 @@ def read_params_file(path: str | Path) -> dict[str, Any]:
     for _node, params in sections:
         flatten("", params, flat)
     return flat
+
+
+def robot_model_base(params_files: Sequence[str | Path], value: Any) -> Path | None:
+    """The directory a relative ``task.robot_model`` of a node is relative to: that of the last of its
+    params files that sets it to ``value`` (None when no file does: then the working directory)."""
+    if not isinstance(value, str) or not value or Path(value).is_absolute():
+        return None
+    for path in reversed(list(params_files)):
+        try:
+            if read_params_file(path).get("task.robot_model") == value:
+                return Path(path).resolve().parent
+        except TaskError:
+            continue
+    return None
 
 
 def resolve_task_cost(kind: str, spec: Any) -> tuple[str, type]:

@@ -9,13 +9,15 @@ takes is refused (rclpy would ignore it silently).
 
 from __future__ import annotations
 
+import sys
+
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from pi2_msgs_py.ros_io import StartupError, declare
 
 from .cost_plugins import cost_params
-from .task import TASK_FIELDS, TASK_KINDS, Task, TaskError, allowed_fields, resolve_task_cost
+from .task import TASK_FIELDS, TASK_KINDS, Task, TaskError, allowed_fields, resolve_task_cost, robot_model_base
 
 __all__ = ["declare_task", "parameter_type"]
 
@@ -85,7 +87,9 @@ def declare_task(node: Node) -> Task:
             f"parameter(s) {', '.join(stray)} are not task fields of a {kind} task with cost "
             f"{cost_name!r} (its cost parameters: {takes})"
         )
+    # a relative task.robot_model is relative to the params file that sets it, as for the launcher
+    files = [a for prev, a in zip(sys.argv, sys.argv[1:]) if prev == "--params-file"]
     try:
-        return Task.from_params(fields)
+        return Task.from_params(fields, base_dir=robot_model_base(files, fields.get("robot_model")))
     except TaskError as exc:
         raise StartupError(str(exc)) from None

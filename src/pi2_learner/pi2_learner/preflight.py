@@ -15,7 +15,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from dmp_executor.executor_params import EXECUTOR_PARAMS, ROBOT_EXECUTOR_PARAMS
-from dmp_executor.task import Task, TaskError
+from dmp_executor.task import Task, TaskError, robot_model_base
 from pi2_msgs_py.params import ParamError, ParamSpec, check_value, parse_assignment, read_params_files, unknown_message
 from pi2_recording.recorder_params import RECORDER_PARAMS
 from sim_robot.sim_params import SIM_ARM_PARAMS, simulator_options
@@ -95,7 +95,7 @@ def check_node_args(
     built = None
     if (package, executable) in TASK_NODES and task:
         try:
-            built = Task.from_params(task)
+            built = Task.from_params(task, base_dir=robot_model_base(files, task.get("task.robot_model")))
         except TaskError as exc:
             raise ParamError(str(exc)) from None
     if (package, executable) == ("pi2_learner", "learner"):
