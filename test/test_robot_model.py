@@ -219,3 +219,19 @@ def test_a_node_resolves_a_relative_robot_model_against_its_params_file(tmp_path
         check_node_args(
             "dmp_executor", "executor", "executor", ["--params-file", str(_task_file(tmp_path, "models/gone.xml"))]
         )
+
+
+def test_joint_limits_within_a_models_are_the_tighter_bound_of_each():
+    from dmp_executor.joint_limits import JointLimits
+
+    task = JointLimits.from_fields(3, {"position_min": [-1.0, -5.0, -1.0], "velocity_max": [2.0, 2.0, 2.0]})
+    inf = np.inf
+    out = task.within(np.array([-2.0, -3.0, -inf]), np.array([2.0, inf, inf]), np.array([inf, 1.5, inf]))
+    np.testing.assert_array_equal(out.position_min, [-1.0, -3.0, -1.0])
+    np.testing.assert_array_equal(out.position_max, [2.0, inf, inf])
+    np.testing.assert_array_equal(out.velocity_max, [2.0, 1.5, 2.0])
+    assert out.acceleration_max is None
+    unbounded = JointLimits.from_fields(2, {}).within(np.full(2, -inf), np.full(2, inf), np.full(2, inf))
+    assert not unbounded.bounded  # a model without limits adds none
+    with pytest.raises(ValueError, match="no room"):
+        JointLimits.from_fields(1, {"position_min": [3.0]}).within(np.array([-1.0]), np.array([1.0]))
