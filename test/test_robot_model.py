@@ -204,3 +204,34 @@ def test_the_urdf_of_a_robot_description_topic_gives_the_same_limits(tmp_path):
     np.testing.assert_array_equal(from_topic.limits.position_min, [-2.5, -2.6])
     with pytest.raises(TaskError, match="no joint 'shoulder'"):
         Task.from_params(task.to_params(), robot_text=text.replace('"shoulder"', '"hip"'))
+
+
+def test_a_node_resolves_a_relative_robot_model_against_its_params_file(tmp_path, monkeypatch):
+    from pi2_learner.preflight import check_node_args
+    from pi2_msgs_py.params import ParamError
+
+    (tmp_path / "models").mkdir()
+    write(tmp_path / "models", "arm.xml", vertical_arm())
+    task_file = _task_file(tmp_path, "models/arm.xml")
+    monkeypatch.chdir("/")  # anywhere but the task file's directory
+    check_node_args("dmp_executor", "executor", "executor", ["--params-file", str(task_file)])
+    with pytest.raises(ParamError, match="task.robot_model.*models/gone.xml.*no such file"):
+        check_node_args(
+            "dmp_executor", "executor", "executor", ["--params-file", str(_task_file(tmp_path, "models/gone.xml"))]
+        )
+
+
+def test_joint_limits_within_a_models_are_the_tighter_bound_of_each():
+    from dmp_executor.joint_limits import JointLimits
+
+    task = JointLimits.from_fields(3, {"position_min": [-1.0, -5.0, -1.0], "velocity_max": [2.0, 2.0, 2.0]})
+    inf = np.inf
+    out = task.within(np.array([-2.0, -3.0, -inf]), np.array([2.0, inf, inf]), np.array([inf, 1.5, inf]))
+    np.testing.assert_array_equal(out.position_min, [-1.0, -3.0, -1.0])
+    np.testing.assert_array_equal(out.position_max, [2.0, inf, inf])
+    np.testing.assert_array_equal(out.velocity_max, [2.0, 1.5, 2.0])
+    assert out.acceleration_max is None
+    unbounded = JointLimits.from_fields(2, {}).within(np.full(2, -inf), np.full(2, inf), np.full(2, inf))
+    assert not unbounded.bounded  # a model without limits adds none
+    with pytest.raises(ValueError, match="no room"):
+        JointLimits.from_fields(1, {"position_min": [3.0]}).within(np.array([-1.0]), np.array([1.0]))

@@ -29,7 +29,7 @@ The fields, their defaults and their ROS parameter descriptions are one table, :
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,7 +37,6 @@ from typing import Any
 import numpy as np
 
 from pi2_msgs_py.params import ParamError, flatten, params_file_sections
-from robot_model.description import MESH_POLICIES, DescriptionError, load_description
 
 from . import cost_plugins
 from .cost_plugins import CostContext, CostError
@@ -54,6 +53,7 @@ __all__ = [
     "load_task",
     "learner_params",
     "read_params_file",
+    "robot_model_base",
     "TASK_KINDS",
     "DEFAULT_COSTS",
     "LEARNER_PARAMS",
@@ -243,6 +243,20 @@ def read_params_file(path: str | Path) -> dict[str, Any]:
     return flat
 
 
+def robot_model_base(params_files: Sequence[str | Path], value: Any) -> Path | None:
+    """The directory a relative ``task.robot_model`` of a node is relative to: that of the last of its
+    params files that sets it to ``value`` (None when no file does: then the working directory)."""
+    if not isinstance(value, str) or not value or Path(value).is_absolute():
+        return None
+    for path in reversed(list(params_files)):
+        try:
+            if read_params_file(path).get("task.robot_model") == value:
+                return Path(path).resolve().parent
+        except TaskError:
+            continue
+    return None
+
+
 def resolve_task_cost(kind: str, spec: Any) -> tuple[str, type]:
     """The cost name and class of a task of ``kind`` (``spec`` empty: the kind's paper cost)."""
     name = DEFAULT_COSTS[kind] if _empty(spec) else spec
@@ -404,7 +418,7 @@ class Task:
             context = CostContext(kind=kind, dmp=dmp, joint_names=names, limits=limits, fields=dict(canon), robot=robot)
             cost = cost_plugins.build_cost(cost_name, cost_cls, context, cparams)
             cost_plugins.check_cost(cost_name, cost, dmp)
-        except (CostError, DescriptionError) as exc:  # a task-space term naming a frame the model lacks
+        except CostError as exc:  # also a task-space term naming a frame the model lacks
             raise TaskError(str(exc)) from None
         canon.update({f"cost_params.{k}": v for k, v in cparams.items()})
         return cls(
@@ -423,6 +437,8 @@ class Task:
 def _robot(f: dict[str, Any], names: tuple[str, ...], base_dir: str | Path | None):
     """The absolute path of task.robot_model and its description with the task's joints; TaskError
     naming the model and the joint, with the valid names."""
+    from robot_model.description import MESH_POLICIES, DescriptionError, load_description  # mujoco: only here
+
     meshes = f.get("robot_meshes") or "error"
     if meshes not in MESH_POLICIES:
         raise TaskError(f"task.robot_meshes must be one of {', '.join(MESH_POLICIES)}; got {meshes!r}")
@@ -437,6 +453,8 @@ def _robot(f: dict[str, Any], names: tuple[str, ...], base_dir: str | Path | Non
 
 
 def _robot_from_text(text: str, names: tuple[str, ...], base_dir: str | Path | None):
+    from robot_model.description import DescriptionError, load_description
+
     try:
         return load_description(text=text, joint_names=names, base_dir=base_dir, meshes="drop")
     except DescriptionError as exc:
