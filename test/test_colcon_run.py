@@ -29,14 +29,15 @@ from test_packaging import EXECUTABLES, PACKAGES, assert_ament_layout
 pytestmark = [pytest.mark.slow, pytest.mark.ros]
 
 ALLOWED_VARIANTS = ("pi2", "pi2-cma", "pibb", "pibb-cma", "cma-es")
-# colcon sources the packages in topological order and each prepends itself: the last one comes first
+# colcon sources the packages in topological order (ties by name) and each prepends itself: the last
+# one comes first
 SOURCE_ORDER = (
     "pi2_msgs_py",
+    "pi2_recording",
     "robot_model",
     "dmp_executor",
-    "pi2_recording",
-    "pi2_learner",
     "sim_robot",
+    "pi2_learner",
     "pi2_bringup",
 )
 LEARNER_IMPORTS = ("pi2_msgs_py", "dmp_executor", "pi2_learner")  # what the learner executable loads
