@@ -42,6 +42,7 @@ from pi2_msgs_py import topics as t
 from pi2_msgs_py.qos import qos_for
 from pi2_msgs_py.ros_io import declare_table, message_class, publisher, run_node
 
+from .cost_terms import PAPER_WEIGHTS
 from .executor_node import ExecutorNode
 from .executor_params import EXECUTOR_PARAMS, ROBOT_EXECUTOR_PARAMS
 from .measured_motion import JointSelection, MeasurementError
@@ -101,8 +102,8 @@ class RobotExecutorNode(ExecutorNode):
             message_class(t.JOINT_STATES.type_name), self.states_name, self._on_state, state_qos, raw=True
         )
         self._reset = self.create_client(Trigger, self.reset_name) if self.reset_name else None
-        self._pending: list[tuple[c.Rollouts, int]] = []  # this share's rollouts still to execute
-        self._active: tuple[c.Rollouts, int, Rollouts, int] | None = None  # msg, k, planned, attempt
+        self._pending: list[tuple[c.IterationSamples, int]] = []  # this share's rollouts still to execute
+        self._active: tuple[c.IterationSamples, int, Rollouts, int] | None = None  # msg, k, planned, attempt
         self.limit_violations = 0
         self._in_execute = False
         self.faults = 0
@@ -125,6 +126,7 @@ class RobotExecutorNode(ExecutorNode):
             self.task.dmp.times,
             self._settings,
             velocity_max=None if limits is None else limits.velocity_max,
+            acceleration_max=None if limits is None else limits.acceleration_max,
         )
 
     def _on_description(self, data: bytes) -> None:
@@ -158,7 +160,7 @@ class RobotExecutorNode(ExecutorNode):
     def _busy(self) -> bool:
         return bool(self._pending) or self._active is not None
 
-    def _execute(self, msg: c.Rollouts, indices: list[int]) -> None:
+    def _execute(self, msg: c.IterationSamples, indices: list[int]) -> None:
         self._pending += [(msg, k) for k in indices]
         self._in_execute = True  # _tick says ready itself if the share is done at once (all beyond limits)
         try:
@@ -190,7 +192,7 @@ class RobotExecutorNode(ExecutorNode):
                     f"rollout {msg.run}/{msg.iteration}/{k} leaves the task's joint limits: "
                     f"not sent, penalty cost ({self.limit_violations} so far)"
                 )
-                cost = planned_cost + self.task.params.get("penalty", 1e10)
+                cost = planned_cost + self.task.params.get("penalty", PAPER_WEIGHTS.penalty)
                 self._publish_results(msg, [k], planned, cost)
                 continue
             self._active = (msg, k, planned, 1)

@@ -31,7 +31,7 @@ __all__ = [
     "CONTROLLER_TRAJECTORY",
     "CLOCK",
     "ROBOT_DESCRIPTION",
-    "ROBOT_TOPICS",
+    "ROBOT_INTERFACE_TOPICS",
     "ALL_TOPICS",
     "TOPICS_BY_NAME",
     "FLOAT64_MULTIARRAY",
@@ -244,7 +244,7 @@ CLOCK = Topic(
     "encode_clock",
     "decode_clock",
 )
-ROBOT_TOPICS: tuple[Topic, ...] = (JOINT_STATES, CONTROLLER_TRAJECTORY, CLOCK)
+ROBOT_INTERFACE_TOPICS: tuple[Topic, ...] = (JOINT_STATES, CONTROLLER_TRAJECTORY, CLOCK)
 # A real robot's description, as robot_state_publisher offers it (transient local, reliable, keep last 1):
 # a robot executor may read its URDF here instead of a file (robot_executor's robot_description_topic).
 ROBOT_DESCRIPTION = Topic(
