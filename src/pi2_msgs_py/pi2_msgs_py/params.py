@@ -120,8 +120,11 @@ def _num(x: float) -> str:
 
 
 def _fail(spec: ParamSpec, value: Any, reason: str = "type") -> ParamError:
-    """The message of a refused ROS parameter value (every ``reason`` alike)."""
-    return ParamError(f"parameter {spec.name!r} must be {spec.allowed()}; got {value!r}")
+    """The message of a refused ROS parameter value (every ``reason`` alike); a misspelt choice gets
+    the nearest one ("did you mean 'pibb-cma'?")."""
+    near = nearest(value.lower(), spec.choices) if spec.choices and isinstance(value, str) else None
+    hint = f" (did you mean {near!r}?)" if near else ""
+    return ParamError(f"parameter {spec.name!r} must be {spec.allowed()}; got {value!r}{hint}")
 
 
 class _Refused(Exception):
