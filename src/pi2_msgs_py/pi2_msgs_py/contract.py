@@ -65,7 +65,7 @@ __all__ = [
     "STATES",
     "format_id",
     "parse_id",
-    "Rollouts",
+    "IterationSamples",
     "CostChunk",
     "IterationCosts",
     "RolloutRequest",
@@ -97,6 +97,7 @@ __all__ = [
     "JointStateReader",
     "encode_clock",
     "decode_clock",
+    "run_of",
 ]
 
 STATES = frozenset({"waiting", "running", "done", "failed", "interrupted"})
@@ -232,7 +233,7 @@ def _expect(topic: str, what: str, got: int, want: int | None) -> None:
 
 
 @dataclass(frozen=True, eq=False)
-class Rollouts:
+class IterationSamples:
     """All parameter samples of one iteration: ``samples`` (K, P), or (K, N, P) when per-step."""
 
     run: str
@@ -264,7 +265,7 @@ def encode_rollouts(*, run: str, iteration: int, samples: np.ndarray) -> bytes:
     return cdr.encode_float64_multiarray([(ident, k, k * s * p), ("step", s, s * p), ("theta", p, p)], arr)
 
 
-def decode_rollouts(buf: bytes, *, n_params: int | None = None, n_steps: int | None = None) -> Rollouts:
+def decode_rollouts(buf: bytes, *, n_params: int | None = None, n_steps: int | None = None) -> IterationSamples:
     """Inverse of :func:`encode_rollouts`; optionally checks P == n_params and S in {1, n_steps}."""
     t = "rollouts"
     ident, (k, s, p), _, data = _multiarray(t, buf, (None, "step", "theta"))
@@ -273,7 +274,7 @@ def decode_rollouts(buf: bytes, *, n_params: int | None = None, n_steps: int | N
     if n_steps is not None and s not in (1, n_steps):
         raise MessageError(f"{t}: step size is {s}, expected 1 or {n_steps}")
     samples = data.reshape((k, p) if s == 1 else (k, s, p))
-    return Rollouts(run=run, iteration=iteration, samples=samples)
+    return IterationSamples(run=run, iteration=iteration, samples=samples)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -722,6 +723,34 @@ def decode_status(buf: bytes) -> dict:
     except RecursionError:
         raise MessageError("run_status: JSON nested too deeply") from None
     return _check_status(value)
+
+
+# --------------------------------------------------------------------------------------------------
+# the run of any message of the project, without decoding it all
+
+
+def run_of(type_name: str, buf: bytes) -> str | None:
+    """The run id a message of the project's topics carries (``type_name``: the topic's
+    'pkg/msg/Type'), read from its first string only: Float64MultiArray's ``layout.dim[0].label``,
+    JointTrajectory's ``header.frame_id``, run_status' ``"run"``.  None for a message that does not
+    carry one the contract's way (malformed: whoever decodes it drops it)."""
+    try:
+        buf = cdr._as_bytes(buf)
+        cdr._check_header(buf, type_name)
+        if type_name == "std_msgs/msg/Float64MultiArray":
+            n, pos = cdr._u32(buf, 4, "layout.dim length")
+            if n == 0:
+                return None
+            text = cdr._string(buf, pos, "layout.dim[0].label")[0]
+        elif type_name == "trajectory_msgs/msg/JointTrajectory":
+            text = cdr._string(buf, 12, "header.frame_id")[0]  # after stamp.sec, stamp.nanosec
+        elif type_name == "std_msgs/msg/String":
+            return decode_status(buf)["run"]
+        else:
+            return None
+        return parse_id(text)[0]
+    except (cdr.CdrError, MessageError):
+        return None
 
 
 # --------------------------------------------------------------------------------------------------

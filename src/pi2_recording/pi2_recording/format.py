@@ -2,9 +2,12 @@
 
 * Metadata record :data:`RUN_METADATA` (``pi2_run``), keys :data:`RUN_KEYS`: ``run_id``,
   ``config`` (the learner's configuration, from ``run_status``; JSON), ``started_at``,
-  ``versions`` (JSON), ``recorded_topics`` (JSON list), and in the final record ``ended_at`` and
-  ``end`` (one of :data:`ENDS`).  The recorder writes it when it starts, again when the run's
-  configuration is known and a last time at the end: the last record counts.
+  ``versions`` (JSON), ``recorded_topics`` (JSON list), and in the final record ``ended_at``,
+  ``end`` (one of :data:`ENDS`: ``failed`` when the run's ``run_status`` said so, the learner's
+  or the coordinator's), ``failure`` (why it failed, one line; only then) and ``other_runs`` (JSON
+  ``{run id: messages}`` of other runs on the same ROS domain, counted, not recorded).  The
+  recorder writes it when it starts, again when the run's configuration is known and a last time
+  at the end: the last record counts.
 * Metadata records ``parameters:<node>`` (:data:`PARAMETERS_PREFIX`): every node's parameters,
   JSON-encoded values.
 * Topics: every topic of the contract with its own QoS (:func:`offered_qos`), except those of
@@ -31,7 +34,7 @@ __all__ = [
     "ENDS",
     "end_of",
     "INTERMEDIATE_TOPICS",
-    "ROBOT_TOPICS",
+    "ROBOT_EXECUTOR_TOPICS",
     "recorded_topics",
     "offered_qos",
     "ITERATION_TOTAL_COSTS",
@@ -43,7 +46,7 @@ __all__ = [
 ]
 
 RUN_METADATA = "pi2_run"
-RUN_KEYS = ("run_id", "config", "started_at", "versions", "recorded_topics", "ended_at", "end")
+RUN_KEYS = ("run_id", "config", "started_at", "versions", "recorded_topics", "ended_at", "end", "failure", "other_runs")
 PARAMETERS_PREFIX = "parameters:"
 ENDS = ("completed", "interrupted", "failed")
 
@@ -51,7 +54,7 @@ INTERMEDIATE_TOPICS = (t.ROLLOUT_COSTS, t.NOISELESS_TRAJECTORY, t.EXECUTOR_READY
 """They repeat ``iteration_costs`` and ``learned_trajectory``, or only say who is free: recorded
 with ``record_intermediate`` only."""
 
-ROBOT_TOPICS = (t.EXECUTED_TRAJECTORIES,)
+ROBOT_EXECUTOR_TOPICS = (t.EXECUTED_TRAJECTORIES,)
 """Published by robot executors only: recorded whenever they are there, waited for (before the run
 starts) only when the recorder is told that robots take part."""
 
@@ -62,7 +65,9 @@ Float64MultiArray in ``iteration_costs``' layout with one column, the K totals
 
 BLACK_BOX_VARIANTS = ("pibb", "pibb-cma", "cma-es")
 """The variants whose update uses only each rollout's total cost; pi2 and pi2-cma use the per-step
-costs (each step's cost-to-go).  Tested against the learners in test_recording_format.py."""
+costs (each step's cost-to-go).  The recorder's copy of ``pi2_learner.variants.VARIANTS[v].per_step_costs``
+(this package cannot import the learners, which depend on it); test_recording_format.py holds the two
+equal and both true to the learners' updates."""
 
 ANALYSED_TOPICS = ("progress", "run_status", "learned_trajectory", "noiseless_trajectory")
 PROJECT_TOPICS = frozenset({tp.name for tp in t.ALL_TOPICS} | {ITERATION_TOTAL_COSTS})
