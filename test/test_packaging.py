@@ -15,6 +15,7 @@ PACKAGES = (
     "pi2_recording",
     "pi2_learner",
     "sim_robot",
+    "robot_model",
     "pi2_bringup",
     "pi2_analysis",
     "pi2_reproduction",

@@ -27,9 +27,19 @@ from pi2_learner.preflight import check_nodes
 from pi2_learner.variants import DEFAULT_VARIANT
 from pi2_msgs_py import topics as t
 from pi2_msgs_py.params import parse_assignment
-from sim_robot.simulator import ArmSimulator
+from sim_robot.simulator import ArmSimulator, SimulatorError
 
-__all__ = ["RunConfig", "ROBOT_KINDS", "SIM_ARMS", "build_nodes", "robot_nodes", "sim_arm_for", "check", "per_node"]
+__all__ = [
+    "RunConfig",
+    "ROBOT_KINDS",
+    "SIM_ARMS",
+    "build_nodes",
+    "robot_nodes",
+    "sim_arm_for",
+    "task_robot",
+    "check",
+    "per_node",
+]
 
 ROBOT_KINDS = ("none", "sim", "external")
 SIM_ARMS = {2: "arm_2dof", 3: "arm_3dof"}  # the simulated arm for a task of this many joints
@@ -61,6 +71,9 @@ class RunConfig:
     coordinator_params: Sequence[str] = ()
     sim_model: str = ""  # robot == "sim": the arm's model (sim_arm_for)
     initial_positions: str = ""  # robot == "sim": the arm's start, a "[q0, q1, ...]" list (sim_arm_for)
+    sim_joints: str = ""  # robot == "sim": the joints its controller drives (the task's), a "[a, b]" list
+    sim_meshes: str = "error"  # robot == "sim": a missing URDF collision mesh (the task's robot_meshes)
+    robot_model: str = ""  # the task's robot model, absolute, for the task nodes (wherever they start)
     real_time_factor: float = 0.0
     sim_params: Sequence[str] = ()  # NAME:=VALUE or I:NAME:=VALUE
     robot_params: Sequence[str] = ()  # NAME:=VALUE or I:NAME:=VALUE
@@ -89,16 +102,28 @@ class RunConfig:
 
 
 def sim_arm_for(task: Task, model: str | None = None) -> tuple[str, str]:
-    """The simulated arm of ``task``: ``model`` (default: by the task's number of joints, SIM_ARMS) and
-    its initial positions (the task's start for its joints, 0 for the others) as a ``-p`` list.
-    ValueError when the model lacks a joint of the task."""
-    model = model or SIM_ARMS.get(task.dmp.n_dofs, "")
-    arm = ArmSimulator(model)
-    missing = [n for n in task.joint_names if n not in arm.joint_names]
-    if missing:
-        raise ValueError(f"--sim-model {model!r} has no joint(s) {missing} of task {task.name}")
+    """The simulated arm of ``task``: ``model`` (default: the task's robot_model, else by its number of
+    joints, SIM_ARMS) and its initial positions (the task's start for its joints, the model's reference
+    pose for the others) as a ``-p`` list.  ValueError when the model lacks a joint of the task or does
+    not suit the controller."""
+    model = model or task.params.get("robot_model") or SIM_ARMS.get(task.dmp.n_dofs, "")
+    try:
+        arm = ArmSimulator(model, joints=task.joint_names, meshes=task.params.get("robot_meshes") or "error")
+    except SimulatorError as exc:
+        raise ValueError(f"--sim-model {model!r} (task {task.name}): {exc}") from None
     start = dict(zip(task.joint_names, task.dmp.start))
-    return model, "[" + ", ".join(repr(float(start.get(n, 0.0))) for n in arm.joint_names) + "]"
+    initial = [float(start.get(n, q)) for n, q in zip(arm.joint_names, arm.initial_positions)]
+    return model, "[" + ", ".join(map(repr, initial)) + "]"
+
+
+def task_robot(task: Task) -> dict[str, str]:
+    """The RunConfig fields that come from the task's robot: its model file (absolute), the joints the
+    simulated arm drives, and what to do with a missing mesh."""
+    return {
+        "robot_model": task.params.get("robot_model", ""),
+        "sim_joints": "[" + ", ".join(task.joint_names) + "]",
+        "sim_meshes": task.params.get("robot_meshes") or "error",
+    }
 
 
 def per_node(i: int, extras: Sequence[str]) -> list[str]:
@@ -123,6 +148,8 @@ def build_nodes(config: RunConfig) -> list[NodeSpec]:
     common = ["--params-file", str(config.task_file), "-p", f"run_id:={config.run_id}"]
     for extra in config.params_files:
         common += ["--params-file", str(extra)]
+    if config.robot_model:  # resolved against the task file: the same model for nodes started anywhere
+        common += ["-p", f"task.robot_model:={config.robot_model}"]
     nodes = []
     if config.record:
         recorder = [
@@ -203,7 +230,12 @@ def robot_nodes(config: RunConfig, common: Sequence[str]) -> list[NodeSpec]:
                 f"real_time_factor:={float(config.real_time_factor)!r}",
                 "-p",
                 f"initial_positions:={config.initial_positions}",
-            ] + per_node(i, config.sim_params)
+                "-p",
+                f"meshes:={config.sim_meshes}",
+            ]
+            if config.sim_joints:
+                arm += ["-p", f"joints:={config.sim_joints}"]
+            arm += per_node(i, config.sim_params)
             arm_name = "sim_arm" if config.robots == 1 else f"sim_arm_{i}"
             nodes.append(NodeSpec(arm_name, "sim_robot", "sim_arm", arm, essential=False, sub_namespace=ns))
             topics = {
