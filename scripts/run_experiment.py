@@ -25,6 +25,7 @@ from dmp_executor.paper_tasks import task_file as paper_task_file
 from dmp_executor.task import TaskError, load_task
 from pi2_learner.experiment import learner_for_task, run_experiment, write_results
 from pi2_learner.paths import PathError, check_output_path, make_missing_directory
+from pi2_learner.presets import PRESETS, preset_options
 from pi2_learner.summary import summary_table
 from pi2_learner.variants import DEFAULT_LAMBDA_INIT, DEFAULT_VARIANT, VARIANTS, task_file_options
 
@@ -49,7 +50,13 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--seeds", nargs="+", type=int, default=[1])
     ap.add_argument("--updates", type=int, default=1000)
-    ap.add_argument("--rollouts", type=int, default=100, help="K (one of them noiseless)")
+    ap.add_argument("--rollouts", type=int, default=None, help="K (one of them noiseless; default 100)")
+    ap.add_argument(
+        "--preset",
+        default=None,
+        choices=tuple(PRESETS),
+        help="a named set of learner options (robot: few rollouts per update, reuse); --rollouts overrides K",
+    )
     ap.add_argument(
         "--lambda-init",
         type=float,
@@ -77,7 +84,11 @@ def main(argv: list[str] | None = None) -> int:
         for path in _task_files(args.task):
             task = load_task(path)
             for v in variants:
-                options = {**task_file_options(path, v), "n_rollouts": args.rollouts}
+                options = {**task_file_options(path, v), "n_rollouts": 100}
+                if args.preset:
+                    options.update(preset_options(args.preset, v))
+                if args.rollouts is not None:
+                    options["n_rollouts"] = args.rollouts
                 if args.lambda_init:
                     options["lambda_init"] = args.lambda_init
                 learner_for_task(task, v, seed=0, **options)  # the options, checked

@@ -44,6 +44,7 @@ from pi2_learner.launcher import DISCOVERY_RANGES, EXIT_COMPLETED, Launcher, Nod
 from pi2_learner.learning_run import CheckpointError, read_checkpoint, resume_point
 from pi2_learner.paths import PathError, check_output_path, make_missing_directory
 from pi2_learner.preflight import check_nodes
+from pi2_learner.presets import PRESETS, preset_options
 from pi2_learner.summary import summary_table
 from pi2_learner.variants import DEFAULT_VARIANT, VARIANTS
 from pi2_msgs_py.params import ParamError, parse_assignment
@@ -235,6 +236,13 @@ def _parser() -> argparse.ArgumentParser:
         "-p", "--param", action="append", default=[], metavar="NAME:=VALUE", help="a learner parameter (repeatable)"
     )
     ap.add_argument(
+        "--preset",
+        default=None,
+        choices=tuple(PRESETS),
+        help="a named set of learner parameters (robot: few rollouts per update, reuse; README "
+        "'Learning in few rollouts'); -p overrides them",
+    )
+    ap.add_argument(
         "--extra-subscribers",
         type=int,
         default=0,
@@ -396,6 +404,14 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.variant not in VARIANTS:
         ap.error(f"--variant must be one of {', '.join(VARIANTS)}; got {args.variant!r}")
+    if args.preset:
+        try:
+            preset = preset_options(args.preset, args.variant)
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        given = {parse_assignment(p)[0] for p in args.param if ":=" in p}
+        args.param = [f"{k}:={v!r}" for k, v in preset.items() if k not in given] + args.param
     if args.robot != "none":
         if args.robots < 1:
             ap.error(f"--robots must be >= 1; got {args.robots}")

@@ -431,6 +431,7 @@ LEARNER_PARAMS = (
     "eigenvalue_floor",
     "eigenvalue_floor_relative",
     "n_rollouts",
+    "reuse",
     "theta_init",
 )
 

@@ -5,6 +5,12 @@ difference between consecutive iterations".  Read literally, the second criterio
 first flat step even before learning has started; here it is the first update from which every
 later consecutive change stays below 1 % (a curve that settles).  The convergence update is the
 earlier of the two.  ``within`` gives the first update within a factor of the optimum J*.
+
+Rollouts as the measure (what a robot pays): :func:`rollouts_at` u is the rollouts executed until
+c_u is known, u·K + 1 (the K rollouts of each of the u updates, then θ_u's noiseless rollout; with
+reuse the K are all new: a reused rollout is never executed again), so a learner's curve can be set
+against another's with another K (pycma at its own population size) or on a robot (× the seconds a
+rollout takes there, movement plus reset).
 """
 
 from __future__ import annotations
@@ -13,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Convergence", "convergence", "first_within"]
+__all__ = ["Convergence", "convergence", "first_within", "rollouts_at", "rollouts_axis"]
 
 
 @dataclass(frozen=True)
@@ -41,3 +47,13 @@ def first_within(costs, optimum: float, tolerance: float) -> int | None:
     """First u with c_u ≤ (1 + tolerance)·J*."""
     hit = np.flatnonzero(np.asarray(costs, dtype=float) <= (1.0 + tolerance) * optimum)
     return int(hit[0]) if hit.size else None
+
+
+def rollouts_at(update: int | None, n_rollouts: int) -> int | None:
+    """Rollouts executed until the cost after ``update`` updates is known: u·K + 1 (None stays None)."""
+    return None if update is None else int(update) * int(n_rollouts) + 1
+
+
+def rollouts_axis(n_costs: int, n_rollouts: int) -> np.ndarray:
+    """:func:`rollouts_at` of u = 0 … n_costs − 1: the x axis of a cost curve counted in rollouts."""
+    return np.arange(n_costs, dtype=np.int64) * int(n_rollouts) + 1

@@ -12,6 +12,17 @@ for the black-box variants, the whole update) leaves the mean unchanged.
     learner = make_learner("pibb-cma", n_params=P, n_steps=N, lambda_init=...)
     samples = learner.ask()            # (K, P), or (K, N, P) for pi2 (noise per time step)
     learner.tell(samples, costs)       # costs (K, N)
+
+Reuse of earlier rollouts (``reuse`` = R ≥ 0, the PI² variants; 0 by default, the paper's protocol).
+Each update asks for K new rollouts (the robot executes K per update, whatever R) and updates from
+those K and the R best rollouts kept from earlier updates, never re-executed: their θ_k (and, for
+pi2, θ_{k,i} per step) and per-step costs C_k are stored, and their noise is re-expressed against
+the current mean, ε_k = θ_k − θ.  The K + R rows enter each variant's update exactly as the K rows
+do without reuse (the same probabilities, normalised over all K + R; no importance weights), so
+R = 0 is the paper's update, bit for bit.  After the update the buffer holds the R lowest total
+costs Σ_i C_{k,i} among those K + R (ties: new before kept, then in order), each with its origin
+(update, rollout) for the recording (:attr:`Learner.reused_origins`).  (Elite reuse as in Stulp &
+Sigaud's PI²-CMA and USC-CLMC's policy_improvement ``num_reused_rollouts``.)
 """
 
 from __future__ import annotations
@@ -135,12 +146,14 @@ class Learner:
         h: float = 10.0,
         theta_init=None,
         seed: int | np.random.Generator | None = None,
+        reuse: int = 0,
     ) -> None:
         self.n_params = _int_at_least("n_params (P = J·D)", n_params, 1)
         self.n_steps = _int_at_least("n_steps (N)", n_steps, 1)
         self.n_rollouts = _int_at_least("n_rollouts (K)", n_rollouts, 2)
         self.lambda_init = _positive("lambda_init", lambda_init)
         self.h = _positive("h", h)
+        self.reuse = _int_at_least("reuse (R, rollouts kept from earlier updates)", reuse, 0)
         if theta_init is None:
             mean = np.zeros(self.n_params)
         else:
@@ -155,6 +168,13 @@ class Learner:
         self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         self.updates = 0
         self._asked: np.ndarray | None = None
+        # the reuse buffer: R' ≤ R kept rollouts (θ, per-step costs, origin (update, rollout))
+        self._kept_samples = np.zeros((0,) + self.sample_shape[1:])
+        self._kept_costs = np.zeros((0, self.n_steps))
+        self._kept_origins = np.zeros((0, 2), dtype=np.int64)
+        #: origins (update, rollout) and total costs of the rollouts the last update reused, (R', 2), (R',)
+        self.reused_origins = np.zeros((0, 2), dtype=np.int64)
+        self.reused_totals = np.zeros(0)
 
     # -- the contract --------------------------------------------------------------------------
     @property
@@ -185,9 +205,34 @@ class Learner:
             raise ValueError(f"costs must have shape (K, N) = {(self.n_rollouts, self.n_steps)}, got {costs.shape}")
         if not (np.all(np.isfinite(costs)) and np.all(np.isfinite(samples))):
             raise ValueError("samples and costs must be finite (no NaN or inf)")
+        if self.reuse:
+            samples, costs, origins = self._with_kept(samples, costs)
         self._update(samples - self.mean, costs)
+        if self.reuse:
+            self._keep_best(samples, costs, origins)
         self.updates += 1
         self._asked = None
+
+    # -- reuse of earlier rollouts -------------------------------------------------------------
+    @property
+    def kept(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The reuse buffer: θ (R', …), per-step costs (R', N), origins (update, rollout) (R', 2)."""
+        return self._kept_samples.copy(), self._kept_costs.copy(), self._kept_origins.copy()
+
+    def _with_kept(self, samples: np.ndarray, costs: np.ndarray):
+        """The K new rows followed by the R' kept ones, and every row's origin."""
+        new = np.stack([np.full(len(samples), self.updates), np.arange(len(samples))], axis=1).astype(np.int64)
+        self.reused_origins = self._kept_origins.copy()
+        self.reused_totals = self._kept_costs.sum(axis=1)
+        return (
+            np.concatenate([samples, self._kept_samples]),
+            np.concatenate([costs, self._kept_costs]),
+            np.concatenate([new, self._kept_origins]),
+        )
+
+    def _keep_best(self, samples: np.ndarray, costs: np.ndarray, origins: np.ndarray) -> None:
+        best = np.argsort(costs.sum(axis=1), kind="stable")[: self.reuse]
+        self._kept_samples, self._kept_costs, self._kept_origins = samples[best], costs[best], origins[best]
 
     # -- helpers for subclasses ----------------------------------------------------------------
     def _gaussian(self, shape: tuple[int, ...]) -> np.ndarray:
@@ -208,14 +253,22 @@ class Learner:
 
     # -- checkpoints ---------------------------------------------------------------------------
     def state_dict(self) -> dict:
-        """Everything needed to continue exactly where this learner is (JSON-able)."""
-        return {
+        """Everything needed to continue exactly where this learner is (JSON-able); with reuse, the
+        reuse buffer too (floats round-trip exactly through JSON)."""
+        state = {
             "variant": self.variant,
             "updates": self.updates,
             "mean": self.mean.tolist(),
             "covariance": self.covariance.tolist(),
             "rng": self.rng.bit_generator.state,
         }
+        if self.reuse:
+            state["kept"] = {
+                "samples": self._kept_samples.tolist(),
+                "costs": self._kept_costs.tolist(),
+                "origins": self._kept_origins.tolist(),
+            }
+        return state
 
     def load_state_dict(self, state: dict) -> None:
         if state.get("variant") != self.variant:
@@ -224,3 +277,9 @@ class Learner:
         self.mean = np.asarray(state["mean"], dtype=float)
         self.covariance = np.asarray(state["covariance"], dtype=float)
         self.rng.bit_generator.state = state["rng"]
+        if self.reuse:
+            kept = state["kept"]
+            n = len(kept["costs"])
+            self._kept_samples = np.asarray(kept["samples"], dtype=float).reshape((n,) + self.sample_shape[1:])
+            self._kept_costs = np.asarray(kept["costs"], dtype=float).reshape(n, self.n_steps)
+            self._kept_origins = np.asarray(kept["origins"], dtype=np.int64).reshape(n, 2)

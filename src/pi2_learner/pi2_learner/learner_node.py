@@ -1,7 +1,8 @@
 """learner: the ask/tell learner of one variant, driven over topics.
 
 Publishes ``rollouts`` (latched θ samples of the current iteration), ``progress`` (per update:
-noiseless cost, exploration λ = trace(Σ)/P, best rollout cost) and ``run_status`` (latched JSON);
+noiseless cost, exploration λ = trace(Σ)/P, best rollout cost), ``reused_rollouts`` (with reuse: the
+earlier rollouts each update reused) and ``run_status`` (latched JSON);
 subscribes ``iteration_costs`` (the K × N costs the coordinator closed).  Iteration u = 0 … U−1
 samples K rollouts around θ_u and updates; iteration U evaluates the final mean alone.  It
 starts once ``expected_subscribers`` nodes subscribe to ``rollouts`` and a coordinator
@@ -80,6 +81,7 @@ class LearnerNode(Node):
         self.drops = DropCounter(self)
         self._rollouts = LatchedPublisher(self, t.ROLLOUTS)
         self._progress = publisher(self, t.PROGRESS)
+        self._reused = publisher(self, t.REUSED_ROLLOUTS)
         self._status = LatchedPublisher(self, t.RUN_STATUS)
         subscription(self, t.ITERATION_COSTS, self._on_costs)
         self.finished = False  # run_node's hook: the node is done
@@ -179,6 +181,12 @@ class LearnerNode(Node):
                 best_cost=step.best_cost,
             )
         )
+        if step.reused_origins is not None:
+            self._reused.publish(
+                c.encode_reused_rollouts(
+                    run=run.run_id, iteration=step.iteration, origins=step.reused_origins, costs=step.reused_costs
+                )
+            )
         if step.final:
             return self._finish()
         if self.checkpoint:
@@ -204,7 +212,7 @@ class LearnerNode(Node):
 
     def _end(self) -> None:
         self._end_timer.cancel()
-        flush(self._rollouts, self._status, self._progress)
+        flush(self._rollouts, self._status, self._progress, self._reused)
         self.finished = True
 
     def _send_status(self, state: str) -> None:

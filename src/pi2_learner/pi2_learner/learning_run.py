@@ -35,7 +35,7 @@ import numpy as np
 
 from dmp_executor.task import Task
 
-from .convergence import convergence, first_within
+from .convergence import convergence, first_within, rollouts_at
 from .learner import Learner
 from .variants import make_learner, options_of
 
@@ -96,13 +96,16 @@ class RunResult:
 @dataclass(frozen=True)
 class Step:
     """What one closed iteration gave: its noiseless cost, the exploration before its update, its
-    best rollout's total cost; ``final`` for iteration U (the mean alone, no update)."""
+    best rollout's total cost; ``final`` for iteration U (the mean alone, no update); with reuse, the
+    earlier rollouts its update reused."""
 
     iteration: int
     cost: float
     exploration: float
     best_cost: float
     final: bool
+    reused_origins: np.ndarray | None = None  # (R', 2) (iteration, rollout) the update reused (reuse > 0)
+    reused_costs: np.ndarray | None = None  # (R',) their total costs
 
 
 def convergence_fields(costs) -> dict:
@@ -171,6 +174,7 @@ class LearningRun:
             "decay": getattr(lr, "decay", None),
             "eigenvalue_floor": getattr(lr, "eigenvalue_floor", None),
             "eigenvalue_floor_relative": getattr(lr, "eigenvalue_floor_relative", None),
+            "reuse": lr.reuse,
             "seed": options.get("seed"),
             "theta_init": _jsonable(options.get("theta_init")),
         }
@@ -231,15 +235,18 @@ class LearningRun:
         totals = costs.sum(axis=1)
         exploration = self.learner.exploration
         final = self.iteration == self.updates
+        reused = (None, None)
         if not final:
             self.learner.tell(self.samples, costs)
             self.best_rollout_cost.append(float(totals.min()))
+            if self.learner.reuse and len(self.learner.reused_origins):
+                reused = (self.learner.reused_origins.copy(), self.learner.reused_totals.copy())
         self.costs.append(float(totals[0]))
         self.exploration.append(exploration)
         self.samples = None
         if self.done:
             self.wall_time = self._clock() - (self._started or self._clock())
-        return Step(self.iteration, float(totals[0]), exploration, float(totals.min()), final)
+        return Step(self.iteration, float(totals[0]), exploration, float(totals.min()), final, *reused)
 
     # -- reporting ----------------------------------------------------------------------------
     def time_left(self) -> float | None:
@@ -267,10 +274,15 @@ class LearningRun:
         lr = self.learner
         final, _ = self.task.evaluate(lr.mean[None])
         conv = convergence_fields(self.costs)
+        K = lr.n_rollouts
+        conv["rollouts_executed"] = self.updates * K + 1
         if optimum is not None:
+            w5, w1 = first_within(self.costs, optimum, 0.05), first_within(self.costs, optimum, 0.01)
             conv.update(
-                within_5pct_at=first_within(self.costs, optimum, 0.05),
-                within_1pct_at=first_within(self.costs, optimum, 0.01),
+                within_5pct_at=w5,
+                within_1pct_at=w1,
+                rollouts_to_5pct=rollouts_at(w5, K),
+                rollouts_to_1pct=rollouts_at(w1, K),
             )
         return RunResult(
             task=self.task.name,

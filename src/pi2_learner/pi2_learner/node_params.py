@@ -52,6 +52,7 @@ LEARNER_PARAMS = by_name(
         0.0,
         0.999,
     ),
+    ParamSpec("reuse", "integer", _default("reuse"), _opt("reuse"), 0, _BIG),
     ParamSpec("seed", "integer", 1, _opt("seed"), 0, 2**63 - 1),
     ParamSpec("theta_init", "double_array", None, _opt("theta_init")),
     ParamSpec(

@@ -1,7 +1,9 @@
 """The learners by name, the options each variant takes, and their construction with checked options.
 
 Every variant takes the common options (K, λ_init, h, seed, θ_init); ``decay`` is PI^BB's, the
-eigenvalue floors are the CMA variants' (PI²-CMA, PI^BB-CMA).  An option given to a variant that
+eigenvalue floors are the CMA variants' (PI²-CMA, PI^BB-CMA), ``reuse`` (R rollouts of earlier
+updates, see ``learner``) the PI² family's: not cma-es's, whose pycma update (evolution paths,
+step size) assumes the samples it is told are its own generation's.  An option given to a variant that
 does not take it is an error naming the options the variant does take (:func:`check_options`).
 """
 
@@ -45,6 +47,7 @@ DEFAULT_LAMBDA_INIT = 100.0  # λ_init of the paper's tasks (Σ_init = λ_init·
 
 _ALL = tuple(VARIANTS)
 _CMA = ("pi2-cma", "pibb-cma")
+_PI2_FAMILY = ("pi2", "pi2-cma", "pibb", "pibb-cma")
 
 
 @dataclass(frozen=True)
@@ -76,6 +79,14 @@ LEARNER_OPTIONS: dict[str, LearnerOption] = {
             "pi2-cma, pibb-cma: lower bound of Σ's "
             "eigenvalues relative to its largest (Stulp & Sigaud; 0: the absolute floor only)",
             _CMA,
+        ),
+        LearnerOption(
+            "reuse",
+            0,
+            "pi2, pi2-cma, pibb, pibb-cma: R best rollouts of earlier updates reused in each update beside "
+            "its K new ones, never re-executed (0: the paper's update; cma-es: pycma's update assumes "
+            "samples of its current distribution)",
+            _PI2_FAMILY,
         ),
         LearnerOption("seed", None, "seed of the numpy Generator (same seed, same costs)"),
         LearnerOption("theta_init", None, "initial mean θ, J·D values (default zeros)"),

@@ -87,6 +87,9 @@ __all__ = [
     "decode_learned_cost",
     "encode_progress",
     "decode_progress",
+    "ReusedRollouts",
+    "encode_reused_rollouts",
+    "decode_reused_rollouts",
     "encode_status",
     "decode_status",
     "JointState",
@@ -659,6 +662,56 @@ def decode_progress(buf: bytes) -> Progress:
     return Progress(
         run=run, iteration=iteration, cost=float(data[0]), exploration=float(data[1]), best_cost=float(data[2])
     )
+
+
+# --------------------------------------------------------------------------------------------------
+# reused_rollouts: learner -> recorder, anyone
+
+
+@dataclass(frozen=True, eq=False)
+class ReusedRollouts:
+    """The rollouts of earlier iterations that iteration ``iteration``'s update reused beside its K
+    new ones (never re-executed): ``origins`` (R', 2) their (iteration, rollout) ids, ``costs`` (R',)
+    their total costs."""
+
+    run: str
+    iteration: int
+    origins: np.ndarray
+    costs: np.ndarray
+
+
+def encode_reused_rollouts(*, run: str, iteration: int, origins, costs) -> bytes:
+    """Float64MultiArray: dims [(id(run, iteration, 0), R', 3·R'), ("iteration_rollout_cost", 3, 3)],
+    one row [origin iteration, origin rollout, total cost] per reused rollout (R' ≥ 1)."""
+    t = "reused_rollouts"
+    ident = format_id(run, iteration, 0)
+    o = np.asarray(origins)
+    if o.ndim != 2 or o.shape[1] != 2 or o.shape[0] == 0:
+        raise MessageError(f"{t}: origins must have shape (R', 2) with R' >= 1, got {o.shape}")
+    for a, b in o.tolist():
+        _index(a, f"{t}: origin iteration")
+        _index(b, f"{t}: origin rollout")
+        if a >= iteration:
+            raise MessageError(f"{t}: origin iteration {a} is not earlier than iteration {iteration}")
+    cost = _array(costs, f"{t}: costs", (1,))
+    if cost.size != o.shape[0]:
+        raise MessageError(f"{t}: {cost.size} costs for {o.shape[0]} origins")
+    rows = np.column_stack([o.astype(np.float64), cost])
+    return cdr.encode_float64_multiarray([(ident, len(rows), rows.size), ("iteration_rollout_cost", 3, 3)], rows)
+
+
+def decode_reused_rollouts(buf: bytes) -> ReusedRollouts:
+    """Inverse of :func:`encode_reused_rollouts`."""
+    t = "reused_rollouts"
+    ident, (n, _), _, data = _multiarray(t, buf, (None, "iteration_rollout_cost"))
+    run, iteration = _whole_iteration(t, ident)
+    rows = data.reshape(n, 3)
+    origins = rows[:, :2]
+    if not np.all((origins >= 0) & (origins < _INDEX_LIMIT) & (origins == np.floor(origins))):
+        raise MessageError(f"{t}: origins must be whole numbers in [0, 2**31)")
+    if np.any(origins[:, 0] >= iteration):
+        raise MessageError(f"{t}: an origin iteration is not earlier than iteration {iteration}")
+    return ReusedRollouts(run=run, iteration=iteration, origins=origins.astype(np.int64), costs=rows[:, 2].copy())
 
 
 # --------------------------------------------------------------------------------------------------

@@ -25,6 +25,7 @@ __all__ = [
     "LEARNED_TRAJECTORY",
     "LEARNED_COST",
     "PROGRESS",
+    "REUSED_ROLLOUTS",
     "RUN_STATUS",
     "EXECUTED_TRAJECTORIES",
     "JOINT_STATES",
@@ -169,6 +170,16 @@ PROGRESS = Topic(
     "encode_progress",
     "decode_progress",
 )
+REUSED_ROLLOUTS = Topic(
+    "reused_rollouts",
+    FLOAT64_MULTIARRAY,
+    "WORK",
+    "Per update with reuse: the rollouts of earlier iterations it reused, [origin iteration, rollout, total cost] rows.",
+    "learner",
+    ("recorder", "any"),
+    "encode_reused_rollouts",
+    "decode_reused_rollouts",
+)
 RUN_STATUS = Topic(
     "run_status",
     STRING,
@@ -203,6 +214,7 @@ ALL_TOPICS: tuple[Topic, ...] = (
     LEARNED_TRAJECTORY,
     LEARNED_COST,
     PROGRESS,
+    REUSED_ROLLOUTS,
     RUN_STATUS,
     EXECUTED_TRAJECTORIES,
 )

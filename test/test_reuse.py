@@ -1,0 +1,184 @@
+"""Reuse of earlier rollouts (``reuse`` = R, the PI² variants): R = 0 is the paper's update; the kept
+rollouts are the R best of the last update's K + R, their noise is re-expressed against the current
+mean and they are weighted as if they had just been executed (checked against an independent
+computation); the reuse buffer survives a checkpoint; cma-es refuses the option; the recording's
+``reused_rollouts`` message round-trips."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dmp_executor.task import load_task
+from pi2_learner.convergence import rollouts_at, rollouts_axis
+from pi2_learner.experiment import run_experiment
+from pi2_learner.learner import floor_eigenvalues
+from pi2_learner.learning_run import LearningRun
+from pi2_learner.variants import check_options, make_learner
+from pi2_msgs_py.contract import MessageError, decode_reused_rollouts, encode_reused_rollouts
+
+ROOT = Path(__file__).resolve().parent.parent
+PI2_FAMILY = ("pi2", "pi2-cma", "pibb", "pibb-cma")
+
+
+@pytest.fixture(scope="module")
+def task():
+    return load_task(ROOT / "config" / "discrete_2d.yaml")
+
+
+def _learner(task, variant, k, r, seed=5, lam=100.0):
+    opts = {"n_rollouts": k, "lambda_init": lam, "seed": seed}
+    if r is not None:
+        opts["reuse"] = r
+    return make_learner(variant, n_params=task.n_params, n_steps=task.n_steps, basis=task.dmp.basis(), **opts)
+
+
+@pytest.mark.parametrize("variant", PI2_FAMILY)
+def test_reuse_zero_is_the_update_without_the_option(task, variant):
+    """R = 0 (given) and no option: the same means, covariances and random stream, bit for bit."""
+    a, b = _learner(task, variant, 6, None), _learner(task, variant, 6, 0)
+    for _ in range(5):
+        sa, sb = a.ask(), b.ask()
+        assert np.array_equal(sa, sb)
+        _, costs = task.evaluate(sa)
+        a.tell(sa, costs)
+        b.tell(sb, costs)
+        assert np.array_equal(a.mean, b.mean) and np.array_equal(a.covariance, b.covariance)
+    assert "kept" not in b.state_dict()  # a checkpoint without reuse is as before
+
+
+@pytest.mark.parametrize("variant", PI2_FAMILY)
+def test_an_update_with_reuse_is_the_papers_update_of_the_k_new_and_the_r_kept(task, variant):
+    """The update from K new + R kept equals the R = 0 update of a learner with K + R rollouts told
+    those K + R samples (the kept ones as if just executed) from the same mean and covariance; the
+    kept ones are the R lowest totals of the previous update's K + R, with their origins."""
+    k, r = 6, 3
+    lr = _learner(task, variant, k, r)
+    ref = _learner(task, variant, k + r, 0)
+    pool_s, pool_c, pool_o = np.zeros((0,) + lr.sample_shape[1:]), np.zeros((0, task.n_steps)), []
+    for u in range(4):
+        s = lr.ask()
+        _, c = task.evaluate(s)
+        # the buffer before this update, computed independently: the R lowest totals of the pool
+        order = sorted(range(len(pool_c)), key=lambda i: (pool_c[i].sum(), i))[:r]
+        kept_s, kept_c, kept_o = lr.kept
+        assert np.array_equal(kept_s, pool_s[order]) and np.array_equal(kept_c, pool_c[order])
+        assert kept_o.tolist() == [pool_o[i] for i in order]
+        all_s, all_c = np.concatenate([s, pool_s[order]]), np.concatenate([c, pool_c[order]])
+        ref.covariance = lr.covariance.copy()
+        ref.mean = lr.mean.copy()
+        ref.n_rollouts = len(all_s)  # this update's K + R' (R' < R before the buffer fills)
+        lr.tell(s, c)
+        ref.tell(all_s, all_c)
+        assert np.array_equal(lr.mean, ref.mean), u
+        assert np.array_equal(lr.covariance, ref.covariance), u
+        assert lr.reused_origins.tolist() == [pool_o[i] for i in order]
+        pool_s, pool_c = all_s, all_c
+        pool_o = [[u, i] for i in range(k)] + [pool_o[i] for i in order]
+    assert len(lr.kept[0]) == r
+
+
+def test_pibb_cma_with_reuse_against_the_closed_form(task):
+    """PI^BB-CMA, second update with R = 2: ε of the kept rollouts is θ_kept − θ_1, the weights are
+    exp(−h (J − min J)/(max J − min J)) normalised over the K + R totals, θ_2 = θ_1 + Σ P ε and
+    Σ_2 = Σ P ε εᵀ (bounded below as without reuse)."""
+    k, r, h = 5, 2, 10.0
+    lr = _learner(task, "pibb-cma", k, r, seed=11)
+    s0 = lr.ask()
+    _, c0 = task.evaluate(s0)
+    lr.tell(s0, c0)
+    best = np.argsort(c0.sum(axis=1), kind="stable")[:r]
+    theta1 = lr.mean.copy()
+    s1 = lr.ask()
+    _, c1 = task.evaluate(s1)
+    theta_all = np.vstack([s1, s0[best]])
+    totals = np.concatenate([c1.sum(axis=1), c0[best].sum(axis=1)])
+    eps = theta_all - theta1
+    w = np.exp(-h * (totals - totals.min()) / (totals.max() - totals.min()))
+    p = w / w.sum()
+    lr.tell(s1, c1)
+    np.testing.assert_allclose(lr.mean, theta1 + p @ eps, rtol=1e-12, atol=1e-12)
+    cov = floor_eigenvalues((eps * p[:, None]).T @ eps, lr.eigenvalue_floor, lr.eigenvalue_floor_relative)
+    np.testing.assert_allclose(lr.covariance, cov, rtol=1e-10, atol=1e-12 * np.abs(cov).max())
+    assert lr.reused_origins.tolist() == [[0, int(i)] for i in best]
+    np.testing.assert_array_equal(lr.reused_totals, c0[best].sum(axis=1))
+
+
+@pytest.mark.parametrize("variant", ["pibb-cma", "pi2"])
+def test_a_run_with_reuse_resumed_from_its_checkpoint_gives_the_same_costs(task, variant, tmp_path):
+    opts = {"n_rollouts": 8, "lambda_init": 100.0, "seed": 2, "reuse": 4}
+    ref = run_experiment(task, variant, updates=12, with_optimum=False, **opts)
+    first = LearningRun(task, variant, updates=12, options=opts)
+    while first.completed_updates < 7:
+        _, c = task.evaluate(first.next_samples())
+        first.tell(c)
+    first.save_checkpoint(tmp_path / "ck.json")
+    second = LearningRun(task, variant, updates=12, options=opts)
+    second.resume(tmp_path / "ck.json")
+    while not second.done:
+        _, c = task.evaluate(second.next_samples())
+        second.tell(c)
+    assert second.costs == ref.costs and second.exploration == ref.exploration  # bit for bit
+    assert second.config["reuse"] == 4
+
+
+def test_reuse_changes_the_run_and_records_what_it_reused(task):
+    opts = {"n_rollouts": 6, "lambda_init": 100.0, "seed": 3}
+    plain = run_experiment(task, "pibb-cma", updates=10, with_optimum=False, **opts)
+    run = LearningRun(task, "pibb-cma", updates=10, options={**opts, "reuse": 3})
+    steps = []
+    while not run.done:
+        _, c = task.evaluate(run.next_samples())
+        steps.append(run.tell(c))
+    assert run.costs[:2] == plain.costs[:2]  # the first update has nothing to reuse
+    assert run.costs != plain.costs
+    assert steps[0].reused_origins is None and steps[-1].final and steps[-1].reused_origins is None
+    for st in steps[1:-1]:
+        assert st.reused_origins.shape == (3, 2) and np.all(st.reused_origins[:, 0] < st.iteration)
+        assert st.reused_costs.shape == (3,)
+
+
+def test_reuse_is_refused_for_cma_es_and_must_be_a_whole_number(task):
+    with pytest.raises(ValueError, match=r"option 'reuse' is an option of pi2, pi2-cma, pibb, pibb-cma only.*cma-es"):
+        check_options("cma-es", {"reuse": 2})
+    with pytest.raises(ValueError, match="reuse"):
+        _learner(task, "pibb-cma", 6, -1)
+    with pytest.raises(ValueError, match="reuse"):
+        _learner(task, "pibb-cma", 6, 1.5)
+
+
+def test_rollouts_are_counted_u_times_k_plus_the_evaluation():
+    assert rollouts_at(None, 10) is None
+    assert rollouts_at(0, 10) == 1 and rollouts_at(7, 13) == 92
+    assert rollouts_axis(4, 5).tolist() == [1, 6, 11, 16]
+
+
+def test_the_result_gives_rollouts_beside_updates(task):
+    res = run_experiment(task, "pibb-cma", seed=1, updates=60, n_rollouts=10, lambda_init=100.0, with_optimum=False)
+    from dmp_executor.optimum import exact_optimum
+
+    opt = exact_optimum(task).cost
+    run = LearningRun(task, "pibb-cma", updates=60, options={"seed": 1, "n_rollouts": 10, "lambda_init": 100.0})
+    while not run.done:
+        _, c = task.evaluate(run.next_samples())
+        run.tell(c)
+    conv = run.result(optimum=opt).convergence
+    assert conv["rollouts_executed"] == 60 * 10 + 1
+    w = conv["within_5pct_at"]
+    assert conv["rollouts_to_5pct"] == (None if w is None else w * 10 + 1)
+    assert run.costs == res.costs
+
+
+def test_reused_rollouts_message_round_trips_and_refuses_bad_origins():
+    origins = np.array([[3, 0], [1, 7]], dtype=np.int64)
+    msg = decode_reused_rollouts(encode_reused_rollouts(run="r1", iteration=4, origins=origins, costs=[1.5, 2.0]))
+    assert (msg.run, msg.iteration) == ("r1", 4)
+    assert msg.origins.tolist() == origins.tolist() and msg.costs.tolist() == [1.5, 2.0]
+    with pytest.raises(MessageError, match="not earlier"):
+        encode_reused_rollouts(run="r1", iteration=3, origins=origins, costs=[1.0, 2.0])
+    with pytest.raises(MessageError, match="2 origins"):
+        encode_reused_rollouts(run="r1", iteration=4, origins=origins, costs=[1.0])
+    with pytest.raises(MessageError):
+        encode_reused_rollouts(run="r1", iteration=4, origins=np.zeros((0, 2), dtype=np.int64), costs=[])
