@@ -6,14 +6,16 @@
 
 For the four tasks and seeds 1-5, in process, each configuration runs until a fixed budget of
 rollouts (``--budget``; U = budget // K updates, then the final evaluation): the PI² variants with K
-new rollouts per update, R of earlier updates reused (``reuse``), λ_init around its default; pycma
+new rollouts per update, R of earlier updates reused (``reuse``), λ_init around its default, and
+for the CMA variants a covariance learning rate c (``covariance_learning_rate``); pycma
 (``cma-es``) at its default population size 4 + ⌊3 ln P⌋ (K = that + 1: the mean is evaluated once
 per generation, like the PI² variants' noiseless rollout) and at the PI² variants' K.  Per
 configuration and task: the rollouts to the first cost within 1 % of J* (u·K + 1,
 ``convergence.rollouts_at``), median and worst over the seeds ('-' when a seed never gets there),
 and the median final c/J* after the budget.  The grid is staged to fit the machine (2 shared
-cores): every variant at every K with R ∈ {0, K/2, K}; λ_init ∈ {30, 300} at the K that need
-fewest rollouts.  Writes bench/results/rollouts.{md,json} and rollouts.png (cost against rollouts,
+cores, ≲ 40 min): the variants at K ∈ {5, 10, 20, 100} (pi2, pibb, pi2-cma at fewer) with R ∈
+{0, K/2}; the CMA variants with c = 0.3 at K ∈ {10, 20}; λ_init ∈ {30, 300} and c = 0.1 where
+the exploration found the fewest rollouts.  Writes bench/results/rollouts.{md,json} and rollouts.png (cost against rollouts,
 median over seeds, of the best configuration of each variant and pycma).  It measures; it asserts
 nothing.
 """
@@ -64,22 +66,30 @@ def pycma_default_k(n_params: int) -> int:
 
 
 def configurations(grid: str, tasks) -> list[dict]:
-    """The staged grid: (variant, K, R, λ_init); K = 0 for pycma stands for its default population."""
+    """The staged grid: (variant, K, R, λ_init, c); K = 0 for pycma stands for its default population,
+    c the CMA variants' covariance learning rate (1: the paper's update)."""
     lam = DEFAULT_LAMBDA_INIT
-    ks = KS if grid == "full" else (10, 20)
-    out = [{"variant": "cma-es", "K": 0, "R": 0, "lambda_init": lam}]
-    out += [{"variant": "cma-es", "K": k, "R": 0, "lambda_init": lam} for k in ks]
-    for v in PI2_VARIANTS:
-        for k in ks:
-            for r in sorted({0, k // 2, k}):
-                if v == "pi2" and k == 100 and r:  # pi2 is the slowest learner: its reuse at small K only
+
+    def cfg(v, k, r=0, lam=lam, c=1.0):
+        return {"variant": v, "K": k, "R": r, "lambda_init": lam, "c": c}
+
+    if grid == "small":
+        return [cfg("cma-es", 0), cfg("pibb-cma", 10), cfg("pibb-cma", 10, 5), cfg("pibb-cma", 10, 5, c=0.3)]
+    out = [cfg("cma-es", 0)] + [cfg("cma-es", k) for k in KS]
+    for v in ("pibb-cma", "pi2-cma", "pibb", "pi2"):
+        for k in KS:
+            if v == "pi2" and k in (5, 20) or v in ("pibb", "pi2-cma") and k == 5:
+                continue  # the slowest learners (per-step noise, or no covariance adaptation) at fewer K
+            for r in (0, k // 2):
+                if v == "pi2" and k == 100 and r:
                     continue
-                out.append({"variant": v, "K": k, "R": r, "lambda_init": lam})
-    lambdas = (lam * 0.3, lam * 3.0)
+                out.append(cfg(v, k, r))
     for v in ("pibb-cma", "pi2-cma"):
-        for k in (10, 20) if grid == "full" else (10,):
-            for r in (k // 2, k):
-                out += [{"variant": v, "K": k, "R": r, "lambda_init": x} for x in lambdas]
+        for k in (10, 20):
+            for r in (0, k // 2):
+                out.append(cfg(v, k, r, c=0.3))
+    out += [cfg("pibb-cma", 10, 5, lam=x, c=0.3) for x in (lam * 0.3, lam * 3.0)]
+    out += [cfg("pibb-cma", 10, 5, c=0.1), cfg("pibb-cma", 20, 10, c=0.1)]
     return out
 
 
@@ -91,6 +101,8 @@ def _run(job):
     kw = {"n_rollouts": k, "lambda_init": cfg["lambda_init"]}
     if cfg["R"]:
         kw["reuse"] = cfg["R"]
+    if cfg["c"] != 1.0:
+        kw["covariance_learning_rate"] = cfg["c"]
     t0 = time.perf_counter()
     res = run_experiment(task, cfg["variant"], seed=seed, updates=updates, with_optimum=False, **kw)
     costs = np.asarray(res.costs) / opt
@@ -113,14 +125,15 @@ def _run(job):
 
 
 def _key(c: dict) -> tuple:
-    return (c["variant"], c["K"], c["R"], c["lambda_init"])
+    return (c["variant"], c["K"], c["R"], c["lambda_init"], c["c"])
 
 
 def _label(c: dict) -> str:
     k = "pycma default" if c["K"] == 0 else f"K={c['K']}"
     r = f", R={c['R']}" if c["variant"] != "cma-es" else ""
     lam = "" if c["lambda_init"] == DEFAULT_LAMBDA_INIT else f", λ={c['lambda_init']:g}"
-    return f"{c['variant']} {k}{r}{lam}"
+    rate = "" if c["c"] == 1.0 else f", c={c['c']:g}"
+    return f"{c['variant']} {k}{r}{lam}{rate}"
 
 
 def summarise(rows: list[dict], tasks) -> dict:
@@ -151,7 +164,7 @@ def _fmt(n):
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--budget", type=int, default=6000, help="rollouts per run")
+    ap.add_argument("--budget", type=int, default=10000, help="rollouts per run")
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4, 5])
     ap.add_argument("--tasks", nargs="+", default=TASKS, choices=TASKS)
     ap.add_argument("--grid", default="full", choices=GRIDS)
@@ -193,11 +206,11 @@ def main() -> None:
         "|---|" + "---|" * len(args.tasks) + "---:|",
     ]
 
-    def score(key):  # fewer is better: tasks missed, then the sum of median ratios to pycma
+    def score(key):  # fewer is better: tasks missed, then the sum of median ratios to pycma, then final costs
         e = summary[key]
         miss = sum(1 for t in args.tasks if e[t]["worst"] is None)
         ratio = sum((e[t]["median"] or 10 * args.budget) / (base[t]["median"] or args.budget) for t in args.tasks)
-        return (miss, ratio)
+        return (miss, ratio, sum(e[t]["final"] for t in args.tasks))
 
     ordered = sorted(summary, key=score)
     for key in ordered:
@@ -213,7 +226,8 @@ def main() -> None:
     best = {}
     for key in ordered:
         best.setdefault(key[0], key)
-    lines += ["", "Best configuration of each learner (fewest tasks missed, then the sum of median ratios to pycma):", ""]
+    lines += ["", "Best configuration of each learner (fewest tasks missed, then the sum of median ratios to pycma, "
+        "then of the final costs):", ""]
     for v, key in best.items():
         e = summary[key]
         ratios = ", ".join(

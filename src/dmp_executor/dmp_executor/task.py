@@ -430,6 +430,7 @@ LEARNER_PARAMS = (
     "decay",
     "eigenvalue_floor",
     "eigenvalue_floor_relative",
+    "covariance_learning_rate",
     "n_rollouts",
     "reuse",
     "theta_init",

@@ -29,7 +29,16 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["Learner", "cost_to_go", "probabilities", "floor_eigenvalues", "resolve_floor", "resolve_relative_floor"]
+__all__ = [
+    "Learner",
+    "cost_to_go",
+    "probabilities",
+    "floor_eigenvalues",
+    "resolve_floor",
+    "resolve_relative_floor",
+    "resolve_learning_rate",
+    "blend_covariance",
+]
 
 # The CMA variants' covariance bound: Σ's eigenvalues ≥ max(DEFAULT_FLOOR·λ_init, DEFAULT_RELATIVE_FLOOR·λ_max).
 # Chosen by bench/bench_covariance_bound.py (4 tasks, seeds 1-3, 1000 updates; bench/results/covariance_bound.md):
@@ -109,6 +118,26 @@ def resolve_relative_floor(eigenvalue_floor_relative: float | None) -> float:
             f"got {eigenvalue_floor_relative!r}"
         )
     return r
+
+
+def resolve_learning_rate(covariance_learning_rate: float | None) -> float:
+    """The CMA variants' covariance learning rate c ∈ (0, 1] (default 1: the paper's Σ_new)."""
+    c = 1.0 if covariance_learning_rate is None else covariance_learning_rate
+    try:
+        c = float(c)
+    except (TypeError, ValueError):
+        c = float("nan")
+    if not (0.0 < c <= 1.0):
+        raise ValueError(
+            f"covariance_learning_rate must be a number in (0, 1] (1: the paper's update), got {covariance_learning_rate!r}"
+        )
+    return c
+
+
+def blend_covariance(old: np.ndarray, new: np.ndarray, rate: float) -> np.ndarray:
+    """(1 − c)·Σ_old + c·Σ_new (Stulp & Sigaud's covariance learning rate; dmpbbo's
+    ``learning_rate``); c = 1 returns ``new`` itself, so the paper's update is unchanged bit for bit."""
+    return new if rate == 1.0 else (1.0 - rate) * old + rate * new
 
 
 def _int_at_least(name: str, value, low: int) -> int:

@@ -174,6 +174,7 @@ class LearningRun:
             "decay": getattr(lr, "decay", None),
             "eigenvalue_floor": getattr(lr, "eigenvalue_floor", None),
             "eigenvalue_floor_relative": getattr(lr, "eigenvalue_floor_relative", None),
+            "covariance_learning_rate": getattr(lr, "covariance_learning_rate", None),
             "reuse": lr.reuse,
             "seed": options.get("seed"),
             "theta_init": _jsonable(options.get("theta_init")),

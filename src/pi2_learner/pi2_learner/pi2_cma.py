@@ -14,14 +14,23 @@ grow in directions the mean does not follow (measured on the discrete tasks: exp
 cost stalled at 5–30 J*, or diverged).  With the same weights for both, the update is consistent
 (with equal probabilities the diagonal of Σ is kept exactly).  Steps whose K costs-to-go are all
 equal keep their share of Σ and move nothing.  Eigenvalues are bounded below by
-max(``eigenvalue_floor``, ``eigenvalue_floor_relative``·λ_max), as in PI^BB-CMA.
+max(``eigenvalue_floor``, ``eigenvalue_floor_relative``·λ_max), as in PI^BB-CMA, after the
+blend (1 − c)·Σ + c·Σ_new with ``covariance_learning_rate`` c (1 by default: Σ_new as above).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .learner import cost_to_go, floor_eigenvalues, probabilities, resolve_floor, resolve_relative_floor
+from .learner import (
+    blend_covariance,
+    cost_to_go,
+    floor_eigenvalues,
+    probabilities,
+    resolve_floor,
+    resolve_learning_rate,
+    resolve_relative_floor,
+)
 from .pi2 import Pi2
 
 __all__ = ["Pi2Cma"]
@@ -32,11 +41,17 @@ class Pi2Cma(Pi2):
     per_step_noise = False
 
     def __init__(
-        self, *, eigenvalue_floor: float | None = None, eigenvalue_floor_relative: float | None = None, **kwargs
+        self,
+        *,
+        eigenvalue_floor: float | None = None,
+        eigenvalue_floor_relative: float | None = None,
+        covariance_learning_rate: float | None = None,
+        **kwargs,
     ) -> None:
         super().__init__(**kwargs)
         self.eigenvalue_floor = resolve_floor(eigenvalue_floor, self.lambda_init)
         self.eigenvalue_floor_relative = resolve_relative_floor(eigenvalue_floor_relative)
+        self.covariance_learning_rate = resolve_learning_rate(covariance_learning_rate)
 
     def _update(self, eps: np.ndarray, costs: np.ndarray) -> None:
         p, informative = probabilities(cost_to_go(costs), self.h)  # (K, N), (N,)
@@ -51,5 +66,5 @@ class Pi2Cma(Pi2):
         X = scaled.reshape(-1, self.n_params)
         cov = X.T @ X
         keep = (tw[~informative, :, None] * tw[~informative, None, :]).sum(axis=0)
-        cov = cov + keep * self.covariance
+        cov = blend_covariance(self.covariance, cov + keep * self.covariance, self.covariance_learning_rate)
         self.covariance = floor_eigenvalues(cov, self.eigenvalue_floor, self.eigenvalue_floor_relative)

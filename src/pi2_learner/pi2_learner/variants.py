@@ -81,6 +81,12 @@ LEARNER_OPTIONS: dict[str, LearnerOption] = {
             _CMA,
         ),
         LearnerOption(
+            "covariance_learning_rate",
+            1.0,
+            "pi2-cma, pibb-cma: c in (0, 1], Σ ← (1 − c)·Σ + c·Σ_new before the bound (1: the paper's update)",
+            _CMA,
+        ),
+        LearnerOption(
             "reuse",
             0,
             "pi2, pi2-cma, pibb, pibb-cma: R best rollouts of earlier updates reused in each update beside "
