@@ -13,9 +13,10 @@ per generation, like the PI² variants' noiseless rollout) and at the PI² varia
 configuration and task: the rollouts to the first cost within 1 % of J* (u·K + 1,
 ``convergence.rollouts_at``), median and worst over the seeds ('-' when a seed never gets there),
 and the median final c/J* after the budget.  The grid is staged to fit the machine (2 shared
-cores, ≲ 40 min): the variants at K ∈ {5, 10, 20, 100} (pi2, pibb, pi2-cma at fewer) with R ∈
-{0, K/2}; the CMA variants with c = 0.3 at K ∈ {10, 20}; λ_init ∈ {30, 300} and c = 0.1 where
-the exploration found the fewest rollouts.  Writes bench/results/rollouts.{md,json} and rollouts.png (cost against rollouts,
+cores shared with other work, ≲ 40 min): PI^BB-CMA at K ∈ {5, 10, 20, 100}, with R ∈ {0, K/2}
+and c ∈ {1, 0.3} at K ∈ {10, 20}, c = 0.1 and λ_init ∈ {30, 300} at K = 10, R = 5; the other
+variants at K ∈ {10, 100} (R = 5 at K = 10, PI²-CMA with c = 0.3); pycma at its default and at
+K ∈ {10, 20, 100}.  Writes bench/results/rollouts.{md,json} and rollouts.png (cost against rollouts,
 median over seeds, of the best configuration of each variant and pycma).  It measures; it asserts
 nothing.
 """
@@ -75,21 +76,14 @@ def configurations(grid: str, tasks) -> list[dict]:
 
     if grid == "small":
         return [cfg("cma-es", 0), cfg("pibb-cma", 10), cfg("pibb-cma", 10, 5), cfg("pibb-cma", 10, 5, c=0.3)]
-    out = [cfg("cma-es", 0)] + [cfg("cma-es", k) for k in KS]
-    for v in ("pibb-cma", "pi2-cma", "pibb", "pi2"):
-        for k in KS:
-            if v == "pi2" and k in (5, 20) or v in ("pibb", "pi2-cma") and k == 5:
-                continue  # the slowest learners (per-step noise, or no covariance adaptation) at fewer K
-            for r in (0, k // 2):
-                if v == "pi2" and k == 100 and r:
-                    continue
-                out.append(cfg(v, k, r))
-    for v in ("pibb-cma", "pi2-cma"):
-        for k in (10, 20):
-            for r in (0, k // 2):
-                out.append(cfg(v, k, r, c=0.3))
-    out += [cfg("pibb-cma", 10, 5, lam=x, c=0.3) for x in (lam * 0.3, lam * 3.0)]
-    out += [cfg("pibb-cma", 10, 5, c=0.1), cfg("pibb-cma", 20, 10, c=0.1)]
+    out = [cfg("cma-es", 0)] + [cfg("cma-es", k) for k in (10, 20, 100)]
+    out += [cfg("pibb-cma", 5), cfg("pibb-cma", 100)]
+    for c in (1.0, 0.3):
+        out += [cfg("pibb-cma", k, r, c=c) for k in (10, 20) for r in (0, k // 2)]
+    out += [cfg("pibb-cma", 10, 5, c=0.1)] + [cfg("pibb-cma", 10, 5, lam=x, c=0.3) for x in (lam * 0.3, lam * 3.0)]
+    out += [cfg("pi2-cma", 10), cfg("pi2-cma", 10, 5, c=0.3), cfg("pi2-cma", 100)]
+    for v in ("pibb", "pi2"):
+        out += [cfg(v, 10), cfg(v, 10, 5), cfg(v, 100)]
     return out
 
 
@@ -164,7 +158,7 @@ def _fmt(n):
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--budget", type=int, default=10000, help="rollouts per run")
+    ap.add_argument("--budget", type=int, default=8000, help="rollouts per run")
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4, 5])
     ap.add_argument("--tasks", nargs="+", default=TASKS, choices=TASKS)
     ap.add_argument("--grid", default="full", choices=GRIDS)
@@ -174,7 +168,7 @@ def main() -> None:
     print(machine_line(), flush=True)
     configs = configurations(args.grid, args.tasks)
     jobs = [(c, t, s, args.budget, 120) for c in configs for t in args.tasks for s in args.seeds]
-    jobs.sort(key=lambda j: -(j[0]["variant"] == "pi2") * 1000 - (j[0]["R"] > 0))  # slow ones first
+    jobs.sort(key=lambda j: (j[0]["variant"] != "pi2", j[0]["K"]))  # the slow ones (pi2, small K) first
     load_before = os.getloadavg()
     t0 = time.perf_counter()
     rows = []

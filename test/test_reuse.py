@@ -182,3 +182,90 @@ def test_reused_rollouts_message_round_trips_and_refuses_bad_origins():
         encode_reused_rollouts(run="r1", iteration=4, origins=origins, costs=[1.0])
     with pytest.raises(MessageError):
         encode_reused_rollouts(run="r1", iteration=4, origins=np.zeros((0, 2), dtype=np.int64), costs=[])
+
+
+@pytest.mark.ros
+def test_a_run_with_reuse_through_ros_equals_the_in_process_run_and_records_what_it_reused(ros_env, tmp_path):
+    """--preset robot (K new rollouts, R kept) with 2 executors: the in-process run's costs bit for bit;
+    the recording's reused_rollouts say, per update, the origins the in-process learner reused."""
+    import json
+    import sys
+
+    from conftest import run_launcher
+
+    from pi2_learner.presets import PRESETS
+    from pi2_msgs_py.contract import decode_reused_rollouts
+    from pi2_recording.reader import iter_raw
+
+    preset = PRESETS["robot"]
+    res, bag = tmp_path / "r.json", tmp_path / "r.mcap"
+    cmd = [sys.executable, str(ROOT / "scripts" / "run_pipeline.py"), "--task", "discrete_2d", "--updates", "12"]
+    cmd += ["--seed", "3", "--executors", "2", "--preset", "robot", "--record", str(bag), "--result", str(res)]
+    p = run_launcher(cmd, ros_env, 180)
+    assert p.returncode == 0, p.stdout + p.stderr
+    ros = json.loads(res.read_text())["runs"][0]
+    task = load_task(ROOT / "config" / "discrete_2d.yaml")
+    run = LearningRun(task, "pibb-cma", updates=12, options={"seed": 3, "lambda_init": 100.0, **preset})
+    reused = {}
+    while not run.done:
+        _, c = task.evaluate(run.next_samples())
+        step = run.tell(c)
+        if step.reused_origins is not None:
+            reused[step.iteration] = (step.reused_origins.tolist(), step.reused_costs.tolist())
+    assert ros["costs"] == run.costs and ros["exploration"] == run.exploration  # bit for bit
+    assert ros["n_rollouts"] == preset["n_rollouts"]
+    recorded = {}
+    for _topic, _type, _t, data in iter_raw(bag, topics=["/reused_rollouts"]):
+        msg = decode_reused_rollouts(data)
+        recorded[msg.iteration] = (msg.origins.tolist(), msg.costs.tolist())
+    assert recorded == reused and len(recorded) == 11  # every update but the first
+
+
+@pytest.mark.parametrize("variant", ["pibb-cma", "pi2-cma"])
+def test_covariance_learning_rate_blends_the_old_and_the_new_covariance(task, variant):
+    """c = 1 (given) is the update without the option bit for bit; c < 1 gives (1 − c)·Σ + c·Σ_new,
+    Σ_new the c = 1 update from the same state (before the eigenvalue bound, which neither hits here
+    with r = 0 and a tiny absolute floor)."""
+    kw = {"n_rollouts": 8, "lambda_init": 100.0, "seed": 4, "eigenvalue_floor_relative": 0.0, "eigenvalue_floor": 1e-200}
+
+    def make(**more):
+        return make_learner(variant, n_params=task.n_params, n_steps=task.n_steps, basis=task.dmp.basis(), **kw, **more)
+
+    plain, one, half = make(), make(covariance_learning_rate=1.0), make(covariance_learning_rate=0.5)
+    s = plain.ask()
+    assert np.array_equal(s, one.ask()) and np.array_equal(s, half.ask())
+    _, c = task.evaluate(s)
+    old = half.covariance.copy()
+    for lr in (plain, one, half):
+        lr.tell(s, c)
+    assert np.array_equal(plain.covariance, one.covariance) and np.array_equal(plain.mean, half.mean)
+    np.testing.assert_allclose(half.covariance, 0.5 * old + 0.5 * plain.covariance, rtol=1e-12)
+
+
+def test_covariance_learning_rate_is_the_cma_variants_and_in_0_1(task):
+    for variant in ("pibb", "pi2", "cma-es"):
+        with pytest.raises(ValueError, match="'covariance_learning_rate' is an option of pi2-cma, pibb-cma only"):
+            check_options(variant, {"covariance_learning_rate": 0.3})
+    for bad in (0.0, 1.5, "x"):
+        with pytest.raises(ValueError, match=r"covariance_learning_rate must be a number in \(0, 1\]"):
+            make_learner("pibb-cma", n_params=task.n_params, lambda_init=1.0, covariance_learning_rate=bad)
+
+
+def test_the_robot_preset_is_refused_for_a_variant_that_cannot_take_it(tmp_path, capsys):
+    """cma-es takes no reuse: both entry points refuse --preset robot before running anything (exit 2)."""
+    import subprocess
+    import sys
+
+    from pi2_learner.presets import preset_options
+
+    with pytest.raises(ValueError, match=r"--preset robot: option 'reuse' is an option of .* not of variant 'cma-es'"):
+        preset_options("robot", "cma-es")
+    with pytest.raises(ValueError, match="--preset must be one of robot"):
+        preset_options("lab", "pibb-cma")
+    assert set(preset_options("robot", "pibb-cma")) >= {"n_rollouts", "reuse"}
+    for script, extra in (("run_experiment.py", ["--out", str(tmp_path / "x.json")]), ("run_pipeline.py", [])):
+        cmd = [sys.executable, str(ROOT / "scripts" / script), "--variant", "cma-es", "--preset", "robot", *extra]
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        assert p.returncode == 2, p.stdout + p.stderr
+        assert "option 'reuse'" in p.stderr and "'cma-es'" in p.stderr
+    assert not (tmp_path / "x.json").exists()
