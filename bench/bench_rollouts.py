@@ -13,10 +13,10 @@ per generation, like the PI² variants' noiseless rollout) and at the PI² varia
 configuration and task: the rollouts to the first cost within 1 % of J* (u·K + 1,
 ``convergence.rollouts_at``), median and worst over the seeds ('-' when a seed never gets there),
 and the median final c/J* after the budget.  The grid is staged to fit the machine (2 shared
-cores shared with other work, ≲ 40 min): PI^BB-CMA at K ∈ {5, 10, 20, 100}, with R ∈ {0, K/2}
-and c ∈ {1, 0.3} at K ∈ {10, 20}, c = 0.1 and λ_init ∈ {30, 300} at K = 10, R = 5; the other
-variants at K ∈ {10, 100} (R = 5 at K = 10, PI²-CMA with c = 0.3); pycma at its default and at
-K ∈ {10, 20, 100}.  Writes bench/results/rollouts.{md,json} and rollouts.png (cost against rollouts,
+cores shared with other work, ≲ 40 min): PI^BB-CMA at K ∈ {5, 10, 20, 100}, with R = 5 at K =
+10, with c = 0.3 at K = 10 (R ∈ {0, 5}) and K = 20 (R = 10), λ_init ∈ {30, 300} at K = 10, R = 5,
+c = 0.3; PI²-CMA at K = 10 (R = 5, c = 0.3) and K = 100; PI^BB and PI² at K = 10 with R ∈ {0, 5};
+pycma at its default and at K ∈ {10, 20, 100}.  Writes bench/results/rollouts.{md,json} and rollouts.png (cost against rollouts,
 median over seeds, of the best configuration of each variant and pycma).  It measures; it asserts
 nothing.
 """
@@ -77,13 +77,11 @@ def configurations(grid: str, tasks) -> list[dict]:
     if grid == "small":
         return [cfg("cma-es", 0), cfg("pibb-cma", 10), cfg("pibb-cma", 10, 5), cfg("pibb-cma", 10, 5, c=0.3)]
     out = [cfg("cma-es", 0)] + [cfg("cma-es", k) for k in (10, 20, 100)]
-    out += [cfg("pibb-cma", 5), cfg("pibb-cma", 100)]
-    for c in (1.0, 0.3):
-        out += [cfg("pibb-cma", k, r, c=c) for k in (10, 20) for r in (0, k // 2)]
-    out += [cfg("pibb-cma", 10, 5, c=0.1)] + [cfg("pibb-cma", 10, 5, lam=x, c=0.3) for x in (lam * 0.3, lam * 3.0)]
-    out += [cfg("pi2-cma", 10), cfg("pi2-cma", 10, 5, c=0.3), cfg("pi2-cma", 100)]
-    for v in ("pibb", "pi2"):
-        out += [cfg(v, 10), cfg(v, 10, 5), cfg(v, 100)]
+    out += [cfg("pibb-cma", k) for k in KS] + [cfg("pibb-cma", 10, 5)]
+    out += [cfg("pibb-cma", 10, 0, c=0.3), cfg("pibb-cma", 10, 5, c=0.3), cfg("pibb-cma", 20, 10, c=0.3)]
+    out += [cfg("pibb-cma", 10, 5, lam=x, c=0.3) for x in (lam * 0.3, lam * 3.0)]
+    out += [cfg("pi2-cma", 10, 5, c=0.3), cfg("pi2-cma", 100)]
+    out += [cfg(v, 10, r) for v in ("pibb", "pi2") for r in (0, 5)]
     return out
 
 
@@ -168,14 +166,13 @@ def main() -> None:
     print(machine_line(), flush=True)
     configs = configurations(args.grid, args.tasks)
     jobs = [(c, t, s, args.budget, 120) for c in configs for t in args.tasks for s in args.seeds]
-    jobs.sort(key=lambda j: (j[0]["variant"] != "pi2", j[0]["K"]))  # the slow ones (pi2, small K) first
     load_before = os.getloadavg()
     t0 = time.perf_counter()
     rows = []
     with mp.Pool(args.workers) as pool:
         for i, row in enumerate(pool.imap_unordered(_run, jobs, chunksize=1)):
             rows.append(row)
-            if (i + 1) % 50 == 0:
+            if (i + 1) % 20 == 0:
                 print(f"{i + 1}/{len(jobs)} runs, {time.perf_counter() - t0:.0f} s", flush=True)
     wall = time.perf_counter() - t0
     head = (

@@ -84,6 +84,12 @@ def main(argv: list[str] | None = None) -> int:
         "--format", choices=("md", "csv", "both"), default="both", help="summary file format(s) (default both)"
     )
     ap.add_argument("--no-plots", action="store_true", help="tables only")
+    ap.add_argument(
+        "--x",
+        choices=("update", "rollouts"),
+        default="update",
+        help="x axis of costs.png: the update, or the rollouts executed (u·K + 1; runs of different K compare)",
+    )
     args = ap.parse_args(argv)
 
     paths = _inputs(args.files)
@@ -127,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
     for run, stem in zip(runs, stems):
         written.append(to_csv(per_update_table(run), out / f"{stem}_updates.csv"))
     if not args.no_plots:
-        written.append(plot_costs(runs, out / "costs.png"))
+        written.append(plot_costs(runs, out / "costs.png", x=args.x))
         written.append(plot_exploration(runs, out / "exploration.png"))
         for run, stem in zip(runs, stems):
             try:

@@ -219,6 +219,16 @@ def test_a_run_with_reuse_through_ros_equals_the_in_process_run_and_records_what
         msg = decode_reused_rollouts(data)
         recorded[msg.iteration] = (msg.origins.tolist(), msg.costs.tolist())
     assert recorded == reused and len(recorded) == 11  # every update but the first
+    # the analysis counts rollouts: u·K + 1 per update, and plots against them
+    from pi2_learner import analysis as an
+
+    rec = an.load_run(bag)
+    k = preset["n_rollouts"]
+    assert [row["rollouts"] for row in an.per_update_table(rec)] == [u * k + 1 for u in range(13)]
+    row = an.summary([rec])[0]
+    w = row["within_1pct_at"]
+    assert row["rollouts_to_1pct"] == (None if w is None else w * k + 1)
+    assert an.plot_costs([rec], tmp_path / "c.png", x="rollouts").stat().st_size > 0
 
 
 @pytest.mark.parametrize("variant", ["pibb-cma", "pi2-cma"])

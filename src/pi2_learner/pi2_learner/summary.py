@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 
-from .convergence import convergence, first_within
+from .convergence import convergence, first_within, rollouts_at
 
 __all__ = ["summary_table"]
 
@@ -14,10 +14,11 @@ def _fmt(x) -> str:
 
 
 def summary_table(runs: Iterable[Mapping], optima: Mapping[str, float] | None = None) -> str:
-    """One line per run: initial/final cost, final/J*, constraint, convergence updates, time."""
+    """One line per run: initial/final cost, final/J*, constraint, convergence updates, the rollouts
+    executed to 1 % of J* (u·K + 1: what a robot pays), time."""
     lines = [
         f"{'task':12} {'variant':9} {'seed':>4} {'initial':>11} {'final':>11} {'final/J*':>10} "
-        f"{'constraint':>26} {'conv':>5} {'≤5%J*':>6} {'≤1%J*':>6} {'time':>7}"
+        f"{'constraint':>26} {'conv':>5} {'≤5%J*':>6} {'≤1%J*':>6} {'rollouts':>8} {'time':>7}"
     ]
     for r in runs:
         c = r["costs"]
@@ -36,9 +37,11 @@ def summary_table(runs: Iterable[Mapping], optima: Mapping[str, float] | None = 
         ratio = f"{c[-1] / opt:10.6f}" if opt else f"{'-':>10}"
         w5 = first_within(c, opt, 0.05) if opt else None
         w1 = first_within(c, opt, 0.01) if opt else None
+        k = r.get("n_rollouts")
+        n1 = rollouts_at(w1, k) if k else None
         lines.append(
             f"{r['task']:12} {r['variant']:9} {_fmt(r.get('seed')):>4} {c[0]:11.4g} {c[-1]:11.5g} "
-            f"{ratio} {text:>26} {_fmt(conv):>5} {_fmt(w5):>6} {_fmt(w1):>6} "
+            f"{ratio} {text:>26} {_fmt(conv):>5} {_fmt(w5):>6} {_fmt(w1):>6} {_fmt(n1):>8} "
             f"{r.get('wall_time', 0):6.1f}s"
         )
     return "\n".join(lines)

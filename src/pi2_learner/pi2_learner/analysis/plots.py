@@ -96,10 +96,19 @@ def plot_costs(
     *,
     title: str | None = "Noiseless (iteration) cost",
     optimum: bool = True,
+    x: str = "update",
 ) -> Path:
     """Cost against update (log y), one line per run, one panel per task; variants styled as in the
-    paper; a dot marks each run's convergence update, a thin grey line the exact optimum J*."""
+    paper; a dot marks each run's convergence update, a thin grey line the exact optimum J*.
+    ``x="rollouts"``: against the rollouts executed (u·K + 1, what a robot pays), so that runs of
+    different K compare."""
+    if x not in ("update", "rollouts"):
+        raise ValueError(f"x must be 'update' or 'rollouts', got {x!r}")
     rs = [_as_run(r) for r in runs]
+    if x == "rollouts":
+        missing = [r.file for r in rs if not r.n_rollouts]
+        if missing:
+            raise ValueError(f"x='rollouts' needs each run's K (n_rollouts in its configuration); not in {missing}")
     groups = _by_task(rs)
     fig, axes = _figure(len(groups))
     for ax, (task, group) in zip(axes, groups.items()):
@@ -109,10 +118,11 @@ def plot_costs(
                 continue
             conv = convergence(r.costs).update
             label = _label(r, group) + (f", conv. {int(r.iterations[conv])}" if conv is not None else "")
-            ax.plot(r.iterations, _positive(r.costs), label=label, **style)
+            xs = r.iterations * r.n_rollouts + 1 if x == "rollouts" else r.iterations
+            ax.plot(xs, _positive(r.costs), label=label, **style)
             if conv is not None:
                 ax.plot(
-                    [r.iterations[conv]],
+                    [xs[conv]],
                     [r.costs[conv]],
                     marker="o",
                     markersize=5,
@@ -123,7 +133,12 @@ def plot_costs(
             opt = group[0].optimum
             if opt is not None and opt > 0:
                 ax.axhline(opt, color="0.55", linewidth=0.8, zorder=0, label=f"J* = {opt:.6g}")
-        _update_axis(ax, task, "noiseless cost J (task cost units, log scale)", [r for r in group if r.costs.size])
+        shown = [r for r in group if r.costs.size]
+        _update_axis(ax, task, "noiseless cost J (task cost units, log scale)", shown)
+        if x == "rollouts":
+            ax.set_xlabel("rollouts executed (u·K + 1)")
+            if shown:
+                ax.set_xlim(0, max(int(r.iterations[-1]) * r.n_rollouts + 1 for r in shown))
         ax.grid(True, which="minor", alpha=0.1)
         ax.legend(fontsize="small")
     if title:

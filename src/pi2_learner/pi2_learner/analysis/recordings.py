@@ -91,6 +91,12 @@ class RecordedRun:
         return self.updates_planned is not None and bool(np.any(self.iterations == self.updates_planned))
 
     @property
+    def n_rollouts(self) -> int | None:
+        """K, the rollouts executed per update (from the run's configuration; None if unknown)."""
+        k = self.config.get("n_rollouts")
+        return int(k) if isinstance(k, (int, float)) and k >= 1 else None
+
+    @property
     def measured_on_robot(self) -> bool:
         """The costs were measured on a robot (robot executors served the run, their parameters are
         recorded), not integrated from the DMP: J* is then the kinematic reference only."""

@@ -11,10 +11,10 @@ from typing import Any
 
 import numpy as np
 
-from ..convergence import convergence, first_within
+from ..convergence import convergence, first_within, rollouts_at
 from .recordings import RecordedRun, _as_run
 
-UPDATE_COLUMNS = ("update", "cost", "exploration", "best_rollout_cost", "cost_over_optimum")
+UPDATE_COLUMNS = ("update", "rollouts", "cost", "exploration", "best_rollout_cost", "cost_over_optimum")
 SUMMARY_COLUMNS = (
     "file",
     "run_id",
@@ -34,6 +34,7 @@ SUMMARY_COLUMNS = (
     "settled_1pct_at",
     "within_5pct_at",
     "within_1pct_at",
+    "rollouts_to_1pct",
     "via_point_distance",
     "limit_violation",
     "extremum_error",
@@ -51,6 +52,7 @@ _LABELS = {
     "settled_1pct_at": "<1% Δ",
     "within_5pct_at": "≤5% J*",
     "within_1pct_at": "≤1% J*",
+    "rollouts_to_1pct": "rollouts ≤1% J*",
     "via_point_distance": "via dist",
     "limit_violation": "limit viol",
     "extremum_error": "extremum err",
@@ -61,12 +63,15 @@ _LABELS = {
 
 
 def per_update_table(run: RecordedRun | str | os.PathLike[str]) -> list[dict[str, Any]]:
-    """One row per recorded iteration: update, cost, exploration, best_rollout_cost, cost_over_optimum."""
+    """One row per recorded iteration: update, rollouts (executed until its cost is known, u·K + 1),
+    cost, exploration, best_rollout_cost, cost_over_optimum."""
     r = _as_run(run)
     opt = r.optimum
+    k = r.n_rollouts
     return [
         {
             "update": int(u),
+            "rollouts": rollouts_at(int(u), k) if k else None,
             "cost": float(cst),
             "exploration": float(e),
             "best_rollout_cost": float(b),
@@ -113,6 +118,8 @@ def summary(runs: Iterable[RecordedRun | str | os.PathLike[str]]) -> list[dict[s
                 within_5pct_at=at(first_within(cst, opt, 0.05)) if opt else None,
                 within_1pct_at=at(first_within(cst, opt, 0.01)) if opt else None,
             )
+            if r.n_rollouts and row["within_1pct_at"] is not None:
+                row["rollouts_to_1pct"] = rollouts_at(row["within_1pct_at"], r.n_rollouts)
         try:
             row.update(r.task.constraint_report(r.learned_trajectory().positions))
         except LookupError:
