@@ -16,8 +16,9 @@ and the median final c/J* after the budget.  The grid is staged to fit the machi
 cores shared with other work, ≲ 40 min): PI^BB-CMA at K ∈ {5, 10, 20, 100}, with R = 5 at K =
 10, with c = 0.3 at K = 10 (R ∈ {0, 5}) and K = 20 (R = 10), λ_init ∈ {30, 300} at K = 10, R = 5,
 c = 0.3; PI²-CMA at K = 10 (R = 5, c = 0.3) and K = 100; PI^BB and PI² at K = 10 with R ∈ {0, 5};
-pycma at its default and at K ∈ {10, 20, 100}.  Writes bench/results/rollouts.{md,json} and rollouts.png (cost against rollouts,
-median over seeds, of the best configuration of each variant and pycma).  It measures; it asserts
+pycma at its default and at K ∈ {10, 20, 100}.  Writes bench/results/rollouts.{md,json} and
+rollouts.png (cost against rollouts, median over seeds, of the best configuration of each variant
+and pycma).  It measures; it asserts
 nothing.
 """
 
@@ -217,9 +218,13 @@ def main() -> None:
     best = {}
     for key in ordered:
         best.setdefault(key[0], key)
-    lines += ["", "Best configuration of each learner (fewest tasks missed, then the sum of median ratios to pycma, "
-        "then of the final costs):", ""]
-    for v, key in best.items():
+    lines += [
+        "",
+        "Best configuration of each learner (fewest tasks missed, then the sum of median ratios to pycma, "
+        "then of the final costs):",
+        "",
+    ]
+    for key in best.values():
         e = summary[key]
         ratios = ", ".join(
             f"{t} {e[t]['median'] / base[t]['median']:.2f}×" if e[t]["median"] and base[t]["median"] else f"{t} -"

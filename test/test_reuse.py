@@ -236,7 +236,8 @@ def test_covariance_learning_rate_blends_the_old_and_the_new_covariance(task, va
     """c = 1 (given) is the update without the option bit for bit; c < 1 gives (1 − c)·Σ + c·Σ_new,
     Σ_new the c = 1 update from the same state (before the eigenvalue bound, which neither hits here
     with r = 0 and a tiny absolute floor)."""
-    kw = {"n_rollouts": 8, "lambda_init": 100.0, "seed": 4, "eigenvalue_floor_relative": 0.0, "eigenvalue_floor": 1e-200}
+    kw = {"n_rollouts": 8, "lambda_init": 100.0, "seed": 4, "eigenvalue_floor_relative": 0.0}
+    kw["eigenvalue_floor"] = 1e-200
 
     def make(**more):
         return make_learner(variant, n_params=task.n_params, n_steps=task.n_steps, basis=task.dmp.basis(), **kw, **more)

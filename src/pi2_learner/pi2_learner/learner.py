@@ -129,7 +129,8 @@ def resolve_learning_rate(covariance_learning_rate: float | None) -> float:
         c = float("nan")
     if not (0.0 < c <= 1.0):
         raise ValueError(
-            f"covariance_learning_rate must be a number in (0, 1] (1: the paper's update), got {covariance_learning_rate!r}"
+            "covariance_learning_rate must be a number in (0, 1] (1: the paper's update), "
+            f"got {covariance_learning_rate!r}"
         )
     return c
 

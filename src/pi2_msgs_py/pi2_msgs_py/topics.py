@@ -174,7 +174,7 @@ REUSED_ROLLOUTS = Topic(
     "reused_rollouts",
     FLOAT64_MULTIARRAY,
     "WORK",
-    "Per update with reuse: the rollouts of earlier iterations it reused, [origin iteration, rollout, total cost] rows.",
+    "Per update with reuse: the earlier rollouts it reused, rows [origin iteration, origin rollout, total cost].",
     "learner",
     ("recorder", "any"),
     "encode_reused_rollouts",
