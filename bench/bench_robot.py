@@ -5,10 +5,17 @@
 2. the same with 2 arms (speed-up);
 3. a paper task learned on the arm (discrete_2d, 100 updates, K = 100): wall time, the measured
    final cost, and its ratio to the kinematic optimum J* (dmp_executor.optimum).
+4. ``--preset robot``: discrete_2d learned on the arm with run_pipeline's ``--preset robot`` (few
+   rollouts per update, reuse), against 3.'s K = 100 curve: the rollouts (u·K + 1) and the simulated
+   robot time until the measured cost is within 1 % of the best cost 3. measured.  Simulated robot
+   time = rollouts × the movement's duration (1 s): the simulated arm's exact reset takes none (a
+   real robot adds its reset to every rollout).  ``--preset-only`` runs 4. alone, reading 3. from
+   bench/results/robot.json, and writes robot_preset.{json,md}.
 
     python bench/bench_robot.py [--updates-speed 10] [--updates-learn 100]
+    nice -n 10 python bench/bench_robot.py --preset-only [--updates-preset 400]
 
-Writes bench/results/robot.json and robot.md.
+Writes bench/results/robot.json and robot.md (robot_preset.json and .md for 4.).
 """
 
 from __future__ import annotations
@@ -29,7 +36,7 @@ from dmp_executor.task import load_task  # noqa: E402
 from pi2_learner.machine import machine_line  # noqa: E402
 
 
-def run(task: str, updates: int, robots: int, k: int = 100) -> dict:
+def run(task: str, updates: int, robots: int, k: int = 100, preset: str | None = None) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         res = Path(tmp) / "r.json"
         t0 = time.monotonic()
@@ -45,8 +52,7 @@ def run(task: str, updates: int, robots: int, k: int = 100) -> dict:
                 str(robots),
                 "--updates",
                 str(updates),
-                "-p",
-                f"n_rollouts:={k}",
+                *(["--preset", preset] if preset else ["-p", f"n_rollouts:={k}"]),
                 "--no-record",
                 "--publish-trajectories",
                 "none",
@@ -81,7 +87,11 @@ def main() -> int:
     ap.add_argument("--updates-speed", type=int, default=10)
     ap.add_argument("--updates-learn", type=int, default=100)
     ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results")
+    ap.add_argument("--preset-only", action="store_true", help="only 4.: --preset robot against robot.json's run")
+    ap.add_argument("--updates-preset", type=int, default=400)
     args = ap.parse_args()
+    if args.preset_only:
+        return preset_run(args)
     load_before = os.getloadavg()
     one = run("discrete_3d", args.updates_speed, 1)
     two = run("discrete_3d", args.updates_speed, 2)
@@ -125,6 +135,66 @@ def main() -> int:
         f"{learn['final_cost']:.4g}; kinematic J* {jstar:.4g}; final / J* = {learn['final_over_J*']:.3f}.",
     ]
     (args.out / "robot.md").write_text("\n".join(md) + "\n")
+    print("\n".join(md))
+    return 0
+
+
+def _within(costs: list[float], target: float) -> int | None:
+    return next((u for u, c in enumerate(costs) if c <= target), None)
+
+
+def preset_run(args) -> int:
+    """4.: the robot preset on the arm against the K = 100 run recorded in robot.json."""
+    from pi2_learner.presets import PRESETS
+
+    long = json.loads((args.out / "robot.json").read_text())["learned"]
+    best = min(long["costs"])
+    target = 1.01 * best
+    load_before = os.getloadavg()
+    k = PRESETS["robot"]["n_rollouts"]
+    mine = run("discrete_2d", args.updates_preset, 1, k=k, preset="robot")
+    duration = load_task(ROOT / "config" / "discrete_2d.yaml").dmp.times[-1]
+    rows = []
+    for name, r in (("paper, K = 100", long), (f"--preset robot {PRESETS['robot']}", mine)):
+        u = _within(r["costs"], target)
+        n = None if u is None else u * r["K"] + 1
+        rows.append(
+            {
+                "configuration": name,
+                "updates": u,
+                "rollouts": n,
+                "robot_s": None if n is None else n * duration,
+                "final_cost": r["costs"][-1],
+                "learning_s": r["learning_s"],
+                "rollouts_per_s": r["rollouts_per_s"],
+            }
+        )
+    load = [round(x, 2) for x in load_before + os.getloadavg()]
+    out = {"machine": machine_line(), "load_average_before_after": load, "target": target, "rows": rows}
+    (args.out / "robot_preset.json").write_text(json.dumps({**out, "preset_run": mine}, indent=1))
+
+    def f(x, spec):
+        return "-" if x is None else format(x, spec)
+
+    md = [
+        "# bench_robot --preset-only",
+        "",
+        out["machine"],
+        "",
+        f"Load average before: {load[:3]}, after: {load[3:]}. discrete_2d on one simulated arm; target: within 1 % "
+        f"of the best measured cost of the K = 100 run ({best:.6g}), i.e. ≤ {target:.6g}. Simulated robot time = "
+        f"rollouts × {duration:g} s (the simulator's reset takes none).",
+        "",
+        "| configuration | updates to target | rollouts to target | simulated robot time | final measured cost | "
+        "wall time of the run (s) |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    for r in rows:
+        md.append(
+            f"| {r['configuration']} | {f(r['updates'], 'd')} | {f(r['rollouts'], ',')} | "
+            f"{f(r['robot_s'] and r['robot_s'] / 60, '.1f')} min | {r['final_cost']:.6g} | {r['learning_s']:.1f} |"
+        )
+    (args.out / "robot_preset.md").write_text("\n".join(md) + "\n")
     print("\n".join(md))
     return 0
 

@@ -13,12 +13,14 @@ per generation, like the PI² variants' noiseless rollout) and at the PI² varia
 configuration and task: the rollouts to the first cost within 1 % of J* (u·K + 1,
 ``convergence.rollouts_at``), median and worst over the seeds ('-' when a seed never gets there),
 and the median final c/J* after the budget.  The grid is staged to fit the machine (2 shared
-cores shared with other work, ≲ 40 min): PI^BB-CMA at K ∈ {5, 10, 20, 100}, with R = 5 at K =
-10, with c = 0.3 at K = 10 (R ∈ {0, 5}) and K = 20 (R = 10), λ_init ∈ {30, 300} at K = 10, R = 5,
-c = 0.3; PI²-CMA at K = 10 (R = 5, c = 0.3) and K = 100; PI^BB and PI² at K = 10 with R ∈ {0, 5};
-pycma at its default and at K ∈ {10, 20, 100}.  Writes bench/results/rollouts.{md,json} and
-rollouts.png (cost against rollouts, median over seeds, of the best configuration of each variant
-and pycma).  It measures; it asserts
+cores shared with 7 other engineers, ≲ 40 min under nice): PI^BB-CMA at K = 10 with R ∈ {0, 5}
+and c ∈ {1, 0.3}, at K = 20 (c = 0.3, R ∈ {0, 10}), K = 5 (c = 0.3) and K = 100 (the paper's),
+λ_init ∈ {30, 300} at K = 10, R = 5, c = 0.3; PI²-CMA, PI^BB and PI² at K = 10, R = 5 (PI²-CMA with
+c = 0.3); pycma at its default population and at K ∈ {10, 20}.  Every finished run is appended to
+bench/results/<out>.rows.jsonl as it ends; ``--from-rows`` makes the tables and the figure from
+such a file (a run cut short by the clock still gives the configurations it finished).  Writes
+bench/results/rollouts.{md,json} and rollouts.png (cost against rollouts, median over seeds, of
+the best configuration of each variant and pycma).  It measures; it asserts
 nothing.
 """
 
@@ -77,12 +79,12 @@ def configurations(grid: str, tasks) -> list[dict]:
 
     if grid == "small":
         return [cfg("cma-es", 0), cfg("pibb-cma", 10), cfg("pibb-cma", 10, 5), cfg("pibb-cma", 10, 5, c=0.3)]
-    out = [cfg("cma-es", 0)] + [cfg("cma-es", k) for k in (10, 20, 100)]
-    out += [cfg("pibb-cma", k) for k in KS] + [cfg("pibb-cma", 10, 5)]
-    out += [cfg("pibb-cma", 10, 0, c=0.3), cfg("pibb-cma", 10, 5, c=0.3), cfg("pibb-cma", 20, 10, c=0.3)]
+    # in order of what the answer needs most (a run cut short still has the first ones complete)
+    out = [cfg("cma-es", 0), cfg("pibb-cma", 10, 5, c=0.3), cfg("pibb-cma", 10), cfg("pibb-cma", 10, 5)]
+    out += [cfg("pibb-cma", 10, 0, c=0.3), cfg("pibb-cma", 20, 10, c=0.3), cfg("pibb-cma", 100), cfg("cma-es", 10)]
+    out += [cfg("pi2-cma", 10, 5, c=0.3), cfg("pibb", 10, 5), cfg("pi2", 10, 5), cfg("pibb-cma", 5, 0, c=0.3)]
+    out += [cfg("pibb-cma", 20, 0, c=0.3), cfg("cma-es", 20)]
     out += [cfg("pibb-cma", 10, 5, lam=x, c=0.3) for x in (lam * 0.3, lam * 3.0)]
-    out += [cfg("pi2-cma", 10, 5, c=0.3), cfg("pi2-cma", 100)]
-    out += [cfg(v, 10, r) for v in ("pibb", "pi2") for r in (0, 5)]
     return out
 
 
@@ -163,23 +165,38 @@ def main() -> None:
     ap.add_argument("--grid", default="full", choices=GRIDS)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="rollouts", help="name of the result files under bench/results/")
+    ap.add_argument("--from-rows", type=Path, default=None, help="summarise this .rows.jsonl instead of running")
     args = ap.parse_args()
     print(machine_line(), flush=True)
     configs = configurations(args.grid, args.tasks)
-    jobs = [(c, t, s, args.budget, 120) for c in configs for t in args.tasks for s in args.seeds]
-    load_before = os.getloadavg()
-    t0 = time.perf_counter()
-    rows = []
-    with mp.Pool(args.workers) as pool:
-        for i, row in enumerate(pool.imap_unordered(_run, jobs, chunksize=1)):
-            rows.append(row)
-            if (i + 1) % 20 == 0:
-                print(f"{i + 1}/{len(jobs)} runs, {time.perf_counter() - t0:.0f} s", flush=True)
-    wall = time.perf_counter() - t0
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    if args.from_rows:
+        lines_in = args.from_rows.read_text().splitlines()
+        meta, rows = json.loads(lines_in[0]), [json.loads(x) for x in lines_in[1:]]
+        done = {_key(c) for c in configs if sum(_key(r) == _key(c) for r in rows) == len(args.tasks) * len(args.seeds)}
+        configs = [c for c in configs if _key(c) in done]
+        rows = [r for r in rows if _key(r) in done]
+        wall, n_jobs, load_before = meta["wall"] or (time.time() - meta["started"]), len(rows), meta["load"]
+    else:
+        jobs = [(c, t, s, args.budget, 120) for c in configs for t in args.tasks for s in args.seeds]
+        n_jobs = len(jobs)
+        load_before = os.getloadavg()
+        t0 = time.perf_counter()
+        rows = []
+        partial = RESULTS / f"{args.out}.rows.jsonl"
+        with open(partial, "w") as f, mp.Pool(args.workers) as pool:
+            f.write(json.dumps({"started": time.time(), "load": load_before, "wall": None}) + "\n")
+            for i, row in enumerate(pool.imap(_run, jobs, chunksize=1)):
+                rows.append(row)
+                f.write(json.dumps(row) + "\n")
+                f.flush()
+                if (i + 1) % 20 == 0:
+                    print(f"{i + 1}/{len(jobs)} runs, {time.perf_counter() - t0:.0f} s", flush=True)
+        wall = time.perf_counter() - t0
     head = (
         f"{machine_line()}; OPENBLAS_NUM_THREADS=1, {args.workers} worker processes under nice; load average "
         f"before {[round(x, 2) for x in load_before]}, after {[round(x, 2) for x in os.getloadavg()]}; "
-        f"budget {args.budget} rollouts per run, seeds {args.seeds}; {len(jobs)} runs, wall time {wall:.0f} s."
+        f"budget {args.budget} rollouts per run, seeds {args.seeds}; {n_jobs} runs, wall time {wall:.0f} s."
     )
     summary = summarise(rows, args.tasks)
     key_of = {_key(c): c for c in configs}
@@ -231,7 +248,6 @@ def main() -> None:
             for t in args.tasks
         )
         lines.append(f"- {_label(key_of[key])}: median rollouts / pycma default's: {ratios}")
-    RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / f"{args.out}.md").write_text("\n".join(lines) + "\n")
     (RESULTS / f"{args.out}.json").write_text(
         json.dumps({"header": head, "budget": args.budget, "runs": rows}, separators=(",", ":"))

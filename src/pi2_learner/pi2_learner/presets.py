@@ -16,7 +16,7 @@ from .variants import check_options
 __all__ = ["PRESETS", "preset_options"]
 
 PRESETS: dict[str, dict[str, Any]] = {
-    "robot": {"n_rollouts": 10, "reuse": 5},
+    "robot": {"n_rollouts": 10, "reuse": 5, "covariance_learning_rate": 0.3},
 }
 
 
