@@ -280,3 +280,19 @@ def test_the_robot_preset_is_refused_for_a_variant_that_cannot_take_it(tmp_path,
         assert p.returncode == 2, p.stdout + p.stderr
         assert "option 'reuse'" in p.stderr and "'cma-es'" in p.stderr
     assert not (tmp_path / "x.json").exists()
+
+
+@pytest.mark.ros
+def test_the_readme_robot_preset_command_learns_on_the_simulated_arm(ros_env):
+    """README "Learning in few rollouts", as written: the preset on one simulated arm."""
+    import re
+    import sys
+
+    from conftest import run_launcher
+
+    cmd = "python scripts/run_pipeline.py --task discrete_2d --robot sim --preset robot --updates 30 --no-record"
+    argv = [sys.executable if a == "python" else str(ROOT / a) if a.endswith(".py") else a for a in cmd.split()]
+    p = run_launcher(argv, ros_env, 240)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    first, last = (float(x) for x in re.search(r"cost ([0-9.e+]+) -> ([0-9.e+]+)", p.stdout + p.stderr).groups())
+    assert last < first
