@@ -119,6 +119,10 @@ def _run(job):
     }
 
 
+def cfg_of(variant: str, k: int, r: int, c: float) -> dict:
+    return {"variant": variant, "K": k, "R": r, "lambda_init": DEFAULT_LAMBDA_INIT, "c": c}
+
+
 def _key(c: dict) -> tuple:
     return (c["variant"], c["K"], c["R"], c["lambda_init"], c["c"])
 
@@ -252,7 +256,17 @@ def main() -> None:
     (RESULTS / f"{args.out}.json").write_text(
         json.dumps({"header": head, "budget": args.budget, "runs": rows}, separators=(",", ":"))
     )
-    _figure(rows, [key_of[k] for k in best.values()], args, RESULTS / f"{args.out}.png", head)
+    from pi2_learner.presets import PRESETS
+
+    pr = PRESETS["robot"]
+    extra = [
+        configs[0],
+        cfg_of("pibb-cma", 100, 0, 1.0),
+        cfg_of("pibb-cma", pr["n_rollouts"], pr.get("reuse", 0), pr.get("covariance_learning_rate", 1.0)),
+    ]
+    chosen = [key_of[k] for k in best.values()] + [c for c in extra if _key(c) in key_of]
+    chosen = list({_key(c): c for c in chosen}.values())
+    _figure(rows, chosen, args, RESULTS / f"{args.out}.png", head)
     print("\n".join(lines))
 
 
@@ -268,13 +282,13 @@ def _figure(rows, chosen, args, path, head) -> None:
         for c in chosen:
             curves = [r["curve"] for r in rows if r["task"] == t and _key(r) == _key(c)]
             if curves:
-                ax.plot(x, np.median(np.asarray(curves), axis=0), label=_label(c), lw=1.2)
-        ax.axhline(1.01, color="grey", lw=0.6, ls="--")
+                ax.plot(x, np.median(np.asarray(curves), axis=0) - 1.0, label=_label(c), lw=1.2)
+        ax.axhline(0.01, color="grey", lw=0.6, ls="--")
         ax.set_yscale("log")
-        ax.set_ylim(0.99, 10.0)
+        ax.set_ylim(1e-5, 10.0)
         ax.set_title(t)
         ax.set_xlabel("rollouts executed")
-    axes[0][0].set_ylabel("noiseless cost / J* (median of seeds)")
+    axes[0][0].set_ylabel("noiseless cost / J* − 1 (median of seeds; dashed: 1 %)")
     axes[0][-1].legend(fontsize=7)
     fig.suptitle(head.split(";")[0], fontsize=7)
     fig.tight_layout()
