@@ -166,16 +166,9 @@ class LearningRun:
         self.task, self.variant, self.updates, self.run_id = task, variant, int(updates), run_id
         self.learner = learner_for_task(task, variant, **options)
         self._clock = clock
-        lr = self.learner
+        # the options as the learner resolved them (its defaults filled in), the seed and θ_init as given
         effective = {
-            "n_rollouts": lr.n_rollouts,
-            "lambda_init": lr.lambda_init,
-            "h": lr.h,
-            "decay": getattr(lr, "decay", None),
-            "eigenvalue_floor": getattr(lr, "eigenvalue_floor", None),
-            "eigenvalue_floor_relative": getattr(lr, "eigenvalue_floor_relative", None),
-            "covariance_learning_rate": getattr(lr, "covariance_learning_rate", None),
-            "reuse": lr.reuse,
+            **self.learner.option_values(),
             "seed": options.get("seed"),
             "theta_init": _jsonable(options.get("theta_init")),
         }
@@ -275,15 +268,14 @@ class LearningRun:
         lr = self.learner
         final, _ = self.task.evaluate(lr.mean[None])
         conv = convergence_fields(self.costs)
-        K = lr.n_rollouts
-        conv["rollouts_executed"] = self.updates * K + 1
+        conv["rollouts_executed"] = self.updates * lr.n_rollouts + 1
         if optimum is not None:
             w5, w1 = first_within(self.costs, optimum, 0.05), first_within(self.costs, optimum, 0.01)
             conv.update(
                 within_5pct_at=w5,
                 within_1pct_at=w1,
-                rollouts_to_5pct=rollouts_at(w5, K),
-                rollouts_to_1pct=rollouts_at(w1, K),
+                rollouts_to_5pct=rollouts_at(w5, lr.n_rollouts),
+                rollouts_to_1pct=rollouts_at(w1, lr.n_rollouts),
             )
         return RunResult(
             task=self.task.name,

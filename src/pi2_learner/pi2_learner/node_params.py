@@ -7,9 +7,10 @@ The ``task.*`` parameters are the task's (``dmp_executor.task_params``), checked
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from pi2_msgs_py.params import RUN_ID_PATTERN, RUN_ID_TEXT, ParamSpec
 
-from .learner import DEFAULT_FLOOR
 from .variants import DEFAULT_VARIANT, LEARNER_OPTIONS, VARIANTS
 
 __all__ = ["LEARNER_PARAMS", "COORDINATOR_PARAMS", "by_name"]
@@ -21,49 +22,20 @@ def by_name(*specs: ParamSpec) -> dict[str, ParamSpec]:
     return {s.name: s for s in specs}
 
 
-def _opt(name: str) -> str:
-    return LEARNER_OPTIONS[name].description
-
-
-def _default(name: str):
-    return LEARNER_OPTIONS[name].default
-
+#: what the learner node declares otherwise than the option's own default: a ROS parameter cannot be
+#: unset, so 0 stands for the learner's default floor, and a node run is seeded (1) unless told otherwise
+_NODE_DEFAULTS = {
+    "eigenvalue_floor": {
+        "default": 0.0,
+        "description": LEARNER_OPTIONS["eigenvalue_floor"].description.replace("(default ", "(0: "),
+    },
+    "seed": {"default": 1},
+}
 
 LEARNER_PARAMS = by_name(
     ParamSpec("variant", "string", DEFAULT_VARIANT, "learner: " + ", ".join(VARIANTS), choices=tuple(VARIANTS)),
     ParamSpec("updates", "integer", 1000, "number of updates U", 1, 10**8),
-    ParamSpec("n_rollouts", "integer", _default("n_rollouts"), _opt("n_rollouts"), 2, _BIG),
-    ParamSpec("lambda_init", "double", _default("lambda_init"), _opt("lambda_init"), 0.0, 1e300, low_open=True),
-    ParamSpec("h", "double", _default("h"), _opt("h"), 0.0, 1e9, low_open=True),
-    ParamSpec("decay", "double", _default("decay"), _opt("decay"), 0.0, 1.0, low_open=True),
-    ParamSpec(
-        "eigenvalue_floor",
-        "double",
-        0.0,
-        f"pi2-cma, pibb-cma: absolute lower bound of Σ's eigenvalues (0: {DEFAULT_FLOOR:g}·λ_init)",
-        0.0,
-        1e300,
-    ),
-    ParamSpec(
-        "eigenvalue_floor_relative",
-        "double",
-        _default("eigenvalue_floor_relative"),
-        _opt("eigenvalue_floor_relative"),
-        0.0,
-        0.999,
-    ),
-    ParamSpec(
-        "covariance_learning_rate",
-        "double",
-        _default("covariance_learning_rate"),
-        _opt("covariance_learning_rate"),
-        0.0,
-        1.0,
-        low_open=True,
-    ),
-    ParamSpec("reuse", "integer", _default("reuse"), _opt("reuse"), 0, _BIG),
-    ParamSpec("seed", "integer", 1, _opt("seed"), 0, 2**63 - 1),
-    ParamSpec("theta_init", "double_array", None, _opt("theta_init")),
+    *(replace(option, **_NODE_DEFAULTS.get(name, {})) for name, option in LEARNER_OPTIONS.items()),
     ParamSpec(
         "run_id",
         "string",
@@ -90,6 +62,14 @@ LEARNER_PARAMS = by_name(
         1e6,
     ),
     ParamSpec(
+        "watcher_timeout",
+        "double",
+        60.0,
+        "seconds to wait for the coordinator and the watchers before the run fails (0: no limit)",
+        0.0,
+        1e6,
+    ),
+    ParamSpec(
         "watchers",
         "integer",
         0,
@@ -104,6 +84,13 @@ LEARNER_PARAMS = by_name(
         "checkpoint", "string", "", "save the run's state here (JSON) after every update (its directory must exist)"
     ),
     ParamSpec("resume", "bool", False, "continue from the checkpoint (same run id, same random stream)"),
+    ParamSpec(
+        "overwrite",
+        "bool",
+        False,
+        "replace result_file and checkpoint if they exist (default: refuse to start; with resume they "
+        "are the run's own and continued)",
+    ),
 )
 
 COORDINATOR_PARAMS = by_name(
@@ -114,6 +101,23 @@ COORDINATOR_PARAMS = by_name(
         "seconds without progress before missing rollouts are requested again",
         0.01,
         3600.0,
+    ),
+    ParamSpec(
+        "executor_timeout",
+        "double",
+        60.0,
+        "seconds an open iteration waits with no executor connected before the run fails (0: forever)",
+        0.0,
+        1e6,
+    ),
+    ParamSpec(
+        "stall_timeout",
+        "double",
+        300.0,
+        "seconds an open iteration waits for a new cost, its rollouts handed out again every "
+        "retry_timeout, before the run fails (0: forever)",
+        0.0,
+        1e6,
     ),
     ParamSpec("run_id", "string", "", "serve only this run (default: the first run heard of)"),
 )

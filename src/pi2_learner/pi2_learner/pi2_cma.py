@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from .learner import (
+    DEFAULT_RELATIVE_FLOOR,
     blend_covariance,
     cost_to_go,
     floor_eigenvalues,
@@ -44,8 +45,8 @@ class Pi2Cma(Pi2):
         self,
         *,
         eigenvalue_floor: float | None = None,
-        eigenvalue_floor_relative: float | None = None,
-        covariance_learning_rate: float | None = None,
+        eigenvalue_floor_relative: float | None = DEFAULT_RELATIVE_FLOOR,
+        covariance_learning_rate: float = 1.0,
         **kwargs,
     ) -> None:
         super().__init__(**kwargs)

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from .learner import (
+    DEFAULT_RELATIVE_FLOOR,
     Learner,
     blend_covariance,
     floor_eigenvalues,
@@ -37,8 +38,8 @@ class PiBbCma(Learner):
         self,
         *,
         eigenvalue_floor: float | None = None,
-        eigenvalue_floor_relative: float | None = None,
-        covariance_learning_rate: float | None = None,
+        eigenvalue_floor_relative: float | None = DEFAULT_RELATIVE_FLOOR,
+        covariance_learning_rate: float = 1.0,
         **kwargs,
     ) -> None:
         super().__init__(**kwargs)
