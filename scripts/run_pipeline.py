@@ -40,7 +40,7 @@ from dmp_executor.optimum import known_optimum
 from dmp_executor.paper_tasks import PAPER_TASKS
 from dmp_executor.paper_tasks import task_file as paper_task_file
 from dmp_executor.task import TaskError, load_task
-from pi2_bringup.graph import ROBOT_KINDS, RunConfig, build_nodes, check, sim_arm_for
+from pi2_bringup.graph import ROBOT_KINDS, RunConfig, build_nodes, check, sim_arm_for, task_robot
 from pi2_learner.launcher import DISCOVERY_RANGES, EXIT_COMPLETED, Launcher, run_env
 from pi2_learner.learning_run import CheckpointError, read_checkpoint, resume_point
 from pi2_learner.paths import PathError, check_output_path, make_missing_directory
@@ -56,6 +56,7 @@ RUNS_DIR = Path(os.environ.get("PI2_RUNS_DIR") or ROOT / "runs")  # default plac
 def run_config(args: argparse.Namespace, task_file: Path, result_file: Path) -> RunConfig:
     """The run the checked options describe (pi2_bringup.graph makes the nodes of it)."""
     return RunConfig(
+        **args.task_robot,
         task_file=task_file,
         run_id=args.run_id,
         result_file=result_file,
@@ -196,7 +197,8 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--sim-model",
         default=None,
-        help="--robot sim: arm_2dof, arm_3dof (default: by the task's number of joints) or an MJCF file",
+        help="--robot sim: arm_2dof, arm_3dof or an MJCF or URDF file (default: the task's robot_model, "
+        "else by the task's number of joints)",
     )
     ap.add_argument(
         "--sim-param",
@@ -335,6 +337,7 @@ def main(argv: list[str] | None = None) -> int:
         task = load_task(task_file)
         env = run_env(domain_id=args.domain_id, discovery_range=args.discovery_range)
         args.initial_positions = ""
+        args.task_robot = task_robot(task)
         if args.robot == "sim":
             args.sim_model, args.initial_positions = sim_arm_for(task, args.sim_model)
     except (TaskError, ValueError) as exc:
