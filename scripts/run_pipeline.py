@@ -44,9 +44,10 @@ from pi2_bringup.graph import ROBOT_KINDS, RunConfig, build_nodes, check, sim_ar
 from pi2_learner.launcher import DISCOVERY_RANGES, EXIT_COMPLETED, Launcher, run_env
 from pi2_learner.learning_run import CheckpointError, read_checkpoint, resume_point
 from pi2_learner.paths import PathError, check_output_path, make_missing_directory
+from pi2_learner.presets import PRESETS, preset_options
 from pi2_learner.summary import summary_table
 from pi2_learner.variants import DEFAULT_VARIANT, VARIANTS, unknown_variant
-from pi2_msgs_py.params import ParamError
+from pi2_msgs_py.params import ParamError, parse_assignment
 
 ROOT = Path(__file__).resolve().parent.parent
 RUNS_DIR = Path(os.environ.get("PI2_RUNS_DIR") or ROOT / "runs")  # default place of recordings (tests: a temp dir)
@@ -126,6 +127,13 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--params-file", action="append", default=[], type=Path, help="more params files for every node")
     ap.add_argument(
         "-p", "--param", action="append", default=[], metavar="NAME:=VALUE", help="a learner parameter (repeatable)"
+    )
+    ap.add_argument(
+        "--preset",
+        default=None,
+        choices=tuple(PRESETS),
+        help="a named set of learner parameters (robot: few rollouts per update, reuse; README "
+        "'Learning in few rollouts'); -p overrides them",
     )
     ap.add_argument(
         "--extra-subscribers",
@@ -302,6 +310,14 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.variant not in VARIANTS:
         ap.error(unknown_variant(args.variant, "--variant"))
+    if args.preset:
+        try:
+            preset = preset_options(args.preset, args.variant)
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        given = {parse_assignment(p)[0] for p in args.param if ":=" in p}
+        args.param = [f"{k}:={v!r}" for k, v in preset.items() if k not in given] + args.param
     if args.robot != "none":
         if args.robots < 1:
             ap.error(f"--robots must be >= 1; got {args.robots}")

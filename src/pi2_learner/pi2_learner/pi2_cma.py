@@ -14,7 +14,8 @@ grow in directions the mean does not follow (measured on the discrete tasks: exp
 cost stalled at 5–30 J*, or diverged).  With the same weights for both, the update is consistent
 (with equal probabilities the diagonal of Σ is kept exactly).  Steps whose K costs-to-go are all
 equal keep their share of Σ and move nothing.  Eigenvalues are bounded below by
-max(``eigenvalue_floor``, ``eigenvalue_floor_relative``·λ_max), as in PI^BB-CMA.
+max(``eigenvalue_floor``, ``eigenvalue_floor_relative``·λ_max), as in PI^BB-CMA, after the
+blend (1 − c)·Σ + c·Σ_new with ``covariance_learning_rate`` c (1 by default: Σ_new as above).
 """
 
 from __future__ import annotations
@@ -23,10 +24,12 @@ import numpy as np
 
 from .learner import (
     DEFAULT_RELATIVE_FLOOR,
+    blend_covariance,
     cost_to_go,
     floor_eigenvalues,
     probabilities,
     resolve_floor,
+    resolve_learning_rate,
     resolve_relative_floor,
 )
 from .pi2 import Pi2
@@ -43,11 +46,13 @@ class Pi2Cma(Pi2):
         *,
         eigenvalue_floor: float | None = None,
         eigenvalue_floor_relative: float | None = DEFAULT_RELATIVE_FLOOR,
+        covariance_learning_rate: float = 1.0,
         **kwargs,
     ) -> None:
         super().__init__(**kwargs)
         self.eigenvalue_floor = resolve_floor(eigenvalue_floor, self.lambda_init)
         self.eigenvalue_floor_relative = resolve_relative_floor(eigenvalue_floor_relative)
+        self.covariance_learning_rate = resolve_learning_rate(covariance_learning_rate)
 
     def _update(self, eps: np.ndarray, costs: np.ndarray) -> None:
         p, informative = probabilities(cost_to_go(costs), self.h)  # (K, N), (N,)
@@ -62,5 +67,5 @@ class Pi2Cma(Pi2):
         X = scaled.reshape(-1, self.n_params)
         cov = X.T @ X
         keep = (tw[~informative, :, None] * tw[~informative, None, :]).sum(axis=0)
-        cov = cov + keep * self.covariance
+        cov = blend_covariance(self.covariance, cov + keep * self.covariance, self.covariance_learning_rate)
         self.covariance = floor_eigenvalues(cov, self.eigenvalue_floor, self.eigenvalue_floor_relative)

@@ -3,8 +3,11 @@ basis and uses per-step costs), the options it takes (its learner's ``__init__``
 parameters, whose defaults are the only ones) and their construction with checked options.
 
 Every variant takes the common options (K, λ_init, h, seed, θ_init); ``decay`` is PI^BB's, the
-eigenvalue floors are the CMA variants' (PI²-CMA, PI^BB-CMA).  An option given to a variant that
-does not take it is an error naming the options the variant does take (:func:`check_options`).
+eigenvalue floors and ``covariance_learning_rate`` are the CMA variants' (PI²-CMA, PI^BB-CMA),
+``reuse`` (R rollouts of earlier updates, see ``learner``) the PI² family's: not cma-es's, whose
+pycma update (evolution paths, step size) assumes the samples it is told are its own generation's.
+An option given to a variant that does not take it is an error naming the options the variant
+does take (:func:`check_options`).
 """
 
 from __future__ import annotations
@@ -133,6 +136,22 @@ LEARNER_OPTIONS: dict[str, ParamSpec] = {
             "lower bound of Σ's eigenvalues relative to its largest (Stulp & Sigaud; 0: the absolute floor only)",
             0.0,
             0.999,
+        ),
+        _option(
+            "covariance_learning_rate",
+            "double",
+            "c in (0, 1]: Σ ← (1 − c)·Σ + c·Σ_new before the bound (1: the paper's update)",
+            0.0,
+            1.0,
+            low_open=True,
+        ),
+        _option(
+            "reuse",
+            "integer",
+            "R best rollouts of earlier updates reused in each update beside its K new ones, never "
+            "executed again (0: the paper's update; not cma-es: pycma's update assumes its own generation)",
+            0,
+            _BIG,
         ),
         _option("seed", "integer", "seed of the numpy Generator (same seed, same costs)", 0, 2**63 - 1),
         _option("theta_init", "double_array", "initial mean θ, J·D values (default zeros)"),

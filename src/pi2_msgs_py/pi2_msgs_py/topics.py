@@ -25,6 +25,7 @@ __all__ = [
     "LEARNED_TRAJECTORY",
     "LEARNED_COST",
     "PROGRESS",
+    "REUSED_ROLLOUTS",
     "RUN_STATUS",
     "EXECUTED_TRAJECTORIES",
     "JOINT_STATES",
@@ -178,6 +179,16 @@ PROGRESS = Topic(
     "encode_progress",
     "decode_progress",
 )
+REUSED_ROLLOUTS = Topic(
+    "reused_rollouts",
+    FLOAT64_MULTIARRAY,
+    "WORK",
+    "Per update with reuse: the earlier rollouts it reused, rows [origin iteration, origin rollout, total cost].",
+    "learner",
+    ("recorder", "any"),
+    "encode_reused_rollouts",
+    "decode_reused_rollouts",
+)
 RUN_STATUS = Topic(
     "run_status",
     STRING,
@@ -212,6 +223,7 @@ ALL_TOPICS: tuple[Topic, ...] = (
     LEARNED_TRAJECTORY,
     LEARNED_COST,
     PROGRESS,
+    REUSED_ROLLOUTS,
     RUN_STATUS,
     EXECUTED_TRAJECTORIES,
 )
