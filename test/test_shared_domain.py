@@ -39,6 +39,7 @@ def _every_message(run: str) -> dict[str, bytes]:
         "executor_ready": c.encode_executor_ready(run=run, iteration=3, executor="e"),
         "learned_cost": c.encode_learned_cost(run=run, iteration=3, cost=1.0),
         "progress": c.encode_progress(run=run, iteration=3, cost=1.0, exploration=1.0, best_cost=1.0),
+        "reused_rollouts": c.encode_reused_rollouts(run=run, iteration=3, origins=[[1, 4]], costs=[2.0]),
         "run_status": c.encode_status({"run": run, "state": "running"}),
         "learned_trajectory": c.encode_trajectory(run=run, iteration=3, rollout=0, **traj),
         "executed_trajectories": c.encode_trajectory(run=run, iteration=3, rollout=2, **traj),
