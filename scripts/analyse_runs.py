@@ -23,11 +23,13 @@ import argparse
 import sys
 from pathlib import Path
 
-from pi2_learner.analysis import (
+from pi2_analysis import (
+    has_hand_path,
     load_runs,
     per_update_table,
     plot_costs,
     plot_exploration,
+    plot_hand_path,
     plot_trajectory,
     run_notes,
     summary,
@@ -84,6 +86,12 @@ def main(argv: list[str] | None = None) -> int:
         "--format", choices=("md", "csv", "both"), default="both", help="summary file format(s) (default both)"
     )
     ap.add_argument("--no-plots", action="store_true", help="tables only")
+    ap.add_argument(
+        "--x",
+        choices=("update", "rollouts"),
+        default="update",
+        help="x axis of costs.png: the update, or the rollouts executed (u·K + 1; runs of different K compare)",
+    )
     args = ap.parse_args(argv)
 
     paths = _inputs(args.files)
@@ -127,11 +135,13 @@ def main(argv: list[str] | None = None) -> int:
     for run, stem in zip(runs, stems):
         written.append(to_csv(per_update_table(run), out / f"{stem}_updates.csv"))
     if not args.no_plots:
-        written.append(plot_costs(runs, out / "costs.png"))
+        written.append(plot_costs(runs, out / "costs.png", x=args.x))
         written.append(plot_exploration(runs, out / "exploration.png"))
         for run, stem in zip(runs, stems):
             try:
                 written.append(plot_trajectory(run, out / f"{stem}_trajectory.png"))
+                if has_hand_path(run):  # task-space terms: the hand's path beside the joints'
+                    written.append(plot_hand_path(run, out / f"{stem}_hand_path.png"))
             except LookupError as exc:
                 print(f"analyse_runs: {run.file}: no trajectory plot: {exc}", file=sys.stderr)
     print(f"\nwrote {len(written)} files to {out}", file=sys.stderr)

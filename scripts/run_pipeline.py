@@ -40,13 +40,14 @@ from dmp_executor.optimum import known_optimum
 from dmp_executor.paper_tasks import PAPER_TASKS
 from dmp_executor.paper_tasks import task_file as paper_task_file
 from dmp_executor.task import TaskError, load_task
-from pi2_bringup.graph import ROBOT_KINDS, RunConfig, build_nodes, check, sim_arm_for
+from pi2_bringup.graph import ROBOT_KINDS, RunConfig, build_nodes, check, sim_arm_for, task_robot
 from pi2_learner.launcher import DISCOVERY_RANGES, EXIT_COMPLETED, Launcher, run_env
 from pi2_learner.learning_run import CheckpointError, read_checkpoint, resume_point
 from pi2_learner.paths import PathError, check_output_path, make_missing_directory
+from pi2_learner.presets import PRESETS, preset_options
 from pi2_learner.summary import summary_table
 from pi2_learner.variants import DEFAULT_VARIANT, VARIANTS, unknown_variant
-from pi2_msgs_py.params import ParamError
+from pi2_msgs_py.params import ParamError, parse_assignment
 
 ROOT = Path(__file__).resolve().parent.parent
 RUNS_DIR = Path(os.environ.get("PI2_RUNS_DIR") or ROOT / "runs")  # default place of recordings (tests: a temp dir)
@@ -55,6 +56,7 @@ RUNS_DIR = Path(os.environ.get("PI2_RUNS_DIR") or ROOT / "runs")  # default plac
 def run_config(args: argparse.Namespace, task_file: Path, result_file: Path) -> RunConfig:
     """The run the checked options describe (pi2_bringup.graph makes the nodes of it)."""
     return RunConfig(
+        **args.task_robot,
         task_file=task_file,
         run_id=args.run_id,
         result_file=result_file,
@@ -127,6 +129,13 @@ def _parser() -> argparse.ArgumentParser:
         "-p", "--param", action="append", default=[], metavar="NAME:=VALUE", help="a learner parameter (repeatable)"
     )
     ap.add_argument(
+        "--preset",
+        default=None,
+        choices=tuple(PRESETS),
+        help="a named set of learner parameters (robot: few rollouts per update, reuse; README "
+        "'Learning in few rollouts'); -p overrides them",
+    )
+    ap.add_argument(
         "--extra-subscribers",
         type=int,
         default=0,
@@ -188,7 +197,8 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--sim-model",
         default=None,
-        help="--robot sim: arm_2dof, arm_3dof (default: by the task's number of joints) or an MJCF file",
+        help="--robot sim: arm_2dof, arm_3dof or an MJCF or URDF file (default: the task's robot_model, "
+        "else by the task's number of joints)",
     )
     ap.add_argument(
         "--sim-param",
@@ -206,10 +216,12 @@ def _parser() -> argparse.ArgumentParser:
     )
     ap.add_argument(
         "--controller",
-        default="joint_trajectory_controller",
+        default=RunConfig.controller,
         help="--robot external: the joint_trajectory_controller ({i}: the robot's index)",
     )
-    ap.add_argument("--joint-states-topic", default="joint_states", help="--robot external: the JointState topic")
+    ap.add_argument(
+        "--joint-states-topic", default=RunConfig.joint_states_topic, help="--robot external: the JointState topic"
+    )
     ap.add_argument(
         "--reset-service",
         default="",
@@ -298,6 +310,14 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.variant not in VARIANTS:
         ap.error(unknown_variant(args.variant, "--variant"))
+    if args.preset:
+        try:
+            preset = preset_options(args.preset, args.variant)
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        given = {parse_assignment(p)[0] for p in args.param if ":=" in p}
+        args.param = [f"{k}:={v!r}" for k, v in preset.items() if k not in given] + args.param
     if args.robot != "none":
         if args.robots < 1:
             ap.error(f"--robots must be >= 1; got {args.robots}")
@@ -319,6 +339,7 @@ def main(argv: list[str] | None = None) -> int:
         task = load_task(task_file)
         env = run_env(domain_id=args.domain_id, discovery_range=args.discovery_range)
         args.initial_positions = ""
+        args.task_robot = task_robot(task)
         if args.robot == "sim":
             args.sim_model, args.initial_positions = sim_arm_for(task, args.sim_model)
     except (TaskError, ValueError) as exc:

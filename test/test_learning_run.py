@@ -191,14 +191,12 @@ def test_an_option_the_variant_does_not_take_is_refused_naming_those_it_takes():
 
 def test_every_variant_takes_the_common_options_and_only_its_own():
     common = {"n_rollouts", "lambda_init", "h", "seed", "theta_init"}
-    assert set(LEARNER_OPTIONS) == common | {"decay", "eigenvalue_floor", "eigenvalue_floor_relative"}
-    assert set(options_of("pibb")) == common | {"decay"}
-    assert (
-        set(options_of("pi2-cma"))
-        == set(options_of("pibb-cma"))
-        == common | {"eigenvalue_floor", "eigenvalue_floor_relative"}
-    )
-    assert set(options_of("pi2")) == set(options_of("cma-es")) == common
+    cma = {"eigenvalue_floor", "eigenvalue_floor_relative", "covariance_learning_rate"}
+    assert set(LEARNER_OPTIONS) == common | {"decay", "reuse"} | cma
+    assert set(options_of("pibb")) == common | {"decay", "reuse"}
+    assert set(options_of("pi2-cma")) == set(options_of("pibb-cma")) == common | cma | {"reuse"}
+    assert set(options_of("pi2")) == common | {"reuse"}
+    assert set(options_of("cma-es")) == common  # pycma's update: its own generation's samples only
     # a task file's settings apply to the variants that take them
     settings = {"lambda_init": 5.0, "eigenvalue_floor": 0.01}
     assert variant_options("pibb", settings) == {"lambda_init": 5.0}
@@ -210,7 +208,7 @@ def test_a_variant_is_described_in_one_place_and_its_learner_keeps_the_descripti
     built with the table's default, bit for bit; the basis is asked for exactly where the learner
     needs it; the node's and the reproduction's tables read the same descriptions."""
     from pi2_learner.node_params import LEARNER_PARAMS
-    from pi2_learner.reproduction.common import CMA_VARIANTS, NAMES, PI2_FAMILY
+    from pi2_reproduction.common import CMA_VARIANTS, NAMES, PI2_FAMILY
 
     task = H.cached_task("discrete_2d")
     for name, v in VARIANTS.items():

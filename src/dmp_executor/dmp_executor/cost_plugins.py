@@ -17,7 +17,8 @@ costs keep it like any plug-in:
   ``task.q_e``, ``r_e``, ``penalty``); those a task cannot do without (``task.via_point``) are
   required.  ``KINDS``: the task kinds it is for (default both).
 - Construction, once per node: ``Cost(context, **params)`` with a :class:`CostContext` (the
-  DMP, the step times t_i = (i + 1)·T/N, J, the joint names and limits, the task fields) and the
+  DMP, the step times t_i = (i + 1)·T/N, J, the joint names and limits, the task fields, the robot
+  description when the task names a robot model) and the
   validated parameters (a class may define ``from_task(context, **params)`` instead).
 - ``cost(rollouts, theta) -> (K, N)``: ``rollouts`` (``Rollouts``: positions, velocities and
   accelerations of shape (K, N, J)) and θ ((K, P), or (K, N, P) with per-step exploration) give
@@ -126,6 +127,9 @@ class CostContext:
     joint_names: tuple[str, ...]
     limits: JointLimits
     fields: Mapping[str, Any] = field(default_factory=dict)  # the task's fields (canonical values)
+    #: the robot description (task.robot_model; robot_model.description.RobotDescription) or None:
+    #: ``robot.model`` (the MjModel), ``robot.joint_names`` (= joint_names), ``robot.frame(name)``
+    robot: Any = None
 
     @property
     def n_dofs(self) -> int:
@@ -233,7 +237,7 @@ def check_cost(spec: str, cost, dmp: TransformationSystem) -> None:
     second row is the noiseless movement shifted by 0.01 (any other movement will do): the θ = 0
     movement is integrated once, nothing more, so the check costs a node almost nothing."""
     n, p = dmp.n_steps, dmp.n_params
-    free = dmp._free  # (3, N, J): the θ = 0 movement, which every evaluation needs anyway
+    free = dmp.free_motion  # (3, N, J): the θ = 0 movement, which every evaluation needs anyway
     one = Rollouts(free[0][None], free[1][None], free[2][None])
     two = Rollouts(*(np.stack([x, x + 0.01]) for x in (free[0], free[1], free[2])))
     results = []

@@ -4,6 +4,7 @@ parameters are the task's (``task_params``)."""
 
 from __future__ import annotations
 
+from pi2_msgs_py import topics as t
 from pi2_msgs_py.params import RUN_ID_PATTERN, RUN_ID_TEXT, ParamSpec
 
 from .robot_execution import RobotSettings
@@ -74,7 +75,7 @@ ROBOT_EXECUTOR_PARAMS = {
             ParamSpec(
                 "controller",
                 "string",
-                "joint_trajectory_controller",
+                t.DEFAULT_CONTROLLER,
                 "the robot's joint_trajectory_controller: trajectories go to <controller>/joint_trajectory",
             ),
             ParamSpec(
@@ -93,6 +94,14 @@ ROBOT_EXECUTOR_PARAMS = {
                 "",
                 "std_srvs/Trigger service that puts the robot exactly at the start "
                 "at rest (a simulator's, e.g. arm0/reset_simulation); empty: a reset trajectory",
+            ),
+            ParamSpec(
+                "robot_description_topic",
+                "string",
+                "",
+                "read the robot's URDF from this topic (std_msgs/String, transient local, as robot_state_publisher "
+                "offers it; e.g. robot_description) instead of task.robot_model: no work is taken before it "
+                "arrives, and its joint limits bound what is sent; empty: none",
             ),
             ParamSpec(
                 "position_tolerance",

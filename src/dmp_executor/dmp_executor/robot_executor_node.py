@@ -22,7 +22,8 @@ Published: ``rollout_costs``, ``rollout_trajectories`` (planned), ``noiseless_tr
 against executed for every rollout.
 
 Safety: a rollout whose planned motion leaves the task's joint limits (task.position_min/max,
-velocity_max, acceleration_max) is never sent; its cost is the planned cost plus task.penalty at
+velocity_max, acceleration_max, within the robot model's: task.robot_model, or the URDF read from
+``robot_description_topic`` before any work is taken) is never sent; its cost is the planned cost plus task.penalty at
 every step, counted (``limit_violations``) and logged.
 
 Faults give a log line and no cost: the rollout is re-executed (up to ``max_attempts``), and a
@@ -37,6 +38,10 @@ exits with code 1.
 
 from __future__ import annotations
 
+from pi2_msgs_py.quiet_start import quiet_start
+
+quiet_start("robot_executor", __name__)  # first: a stop while this node imports prints one line, no traceback
+
 import time
 
 import numpy as np
@@ -47,8 +52,9 @@ from pi2_msgs_py import cdr
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
 from pi2_msgs_py import trajectory_action as ta
+from pi2_msgs_py.params import CommandLine
 from pi2_msgs_py.qos import qos_for
-from pi2_msgs_py.ros_io import StartupError, declare_table, message_class, publisher, run_node
+from pi2_msgs_py.ros_io import StartupError, message_class, publisher, run_node
 
 from .executor_node import ExecutorNode
 from .executor_params import EXECUTOR_PARAMS, ROBOT_EXECUTOR_PARAMS
@@ -65,6 +71,7 @@ from .robot_execution import (
     ShareDone,
     Skipped,
 )
+from .task import Task, TaskError
 
 SUCCEEDED = 4  # action_msgs/GoalStatus.STATUS_SUCCEEDED
 
@@ -83,10 +90,12 @@ class RolloutKey:
 
 class RobotExecutorNode(ExecutorNode):
     PARAMS = {n: spec for n, spec in EXECUTOR_PARAMS.items() if n in ROBOT_EXECUTOR_PARAMS}
+    EXTRA_PARAMS = {n: spec for n, spec in ROBOT_EXECUTOR_PARAMS.items() if n not in EXECUTOR_PARAMS}
+    EXECUTABLE = "dmp_executor/robot_executor"
 
-    def __init__(self) -> None:
-        super().__init__("robot_executor")
-        p = declare_table(self, {n: spec for n, spec in ROBOT_EXECUTOR_PARAMS.items() if n not in EXECUTOR_PARAMS})
+    def __init__(self, command_line: CommandLine | None = None) -> None:
+        super().__init__(command_line, "robot_executor")
+        p = self.extra_params
         self.controller, self.states_topic = p["controller"], p["joint_states_topic"]
         reliability, self.reset_name = p["joint_states_reliability"], p["reset_service"]
         settings = {
@@ -104,7 +113,7 @@ class RobotExecutorNode(ExecutorNode):
         self.startup_timeout = p["startup_timeout"]
         self.command_path, self.action_timeout = p["command_path"], p["action_timeout"]
         self.states_name = self.resolve_topic_name(self.states_topic)
-        self.traj_name = self.resolve_topic_name(f"{self.controller}/{t.CONTROLLER_TRAJECTORY.name}")
+        self.traj_name = self.resolve_topic_name(t.CONTROLLER_TRAJECTORY.under(self.controller))
         self.action_name = self.resolve_topic_name(ta.action_name(self.controller))
         names = self.task.joint_names
         self._tolerances = {
@@ -131,6 +140,16 @@ class RobotExecutorNode(ExecutorNode):
                 from rclpy.action import ActionClient
 
                 self._action_client = ActionClient(self, action, self.action_name)
+        self.description_name = p["robot_description_topic"] and self.resolve_topic_name(p["robot_description_topic"])
+        self._described = not self.description_name  # no work before the robot's description, if it is read
+        if self.description_name:
+            self.create_subscription(
+                message_class(t.ROBOT_DESCRIPTION.type_name),
+                self.description_name,
+                self._on_description,
+                qos_for(t.ROBOT_DESCRIPTION),
+                raw=True,
+            )
         self.joints = JointSelection(names)
         self._read_state = c.JointStateReader()
         self._executed = publisher(self, t.EXECUTED_TRAJECTORIES)
@@ -166,9 +185,33 @@ class RobotExecutorNode(ExecutorNode):
             f"{'by ' + self.resolve_topic_name(self.reset_name) if self.reset_name else 'trajectory'}"
         )
 
+    def _on_description(self, data: bytes) -> None:
+        """The robot's URDF (robot_description_topic): the task rebuilt with its limits, once."""
+        if self._described:
+            return
+        try:
+            text = c.decode_robot_description(data)
+        except c.MessageError as exc:
+            return self.drops.drop(self.description_name, "malformed", str(exc))
+        try:
+            self.task = Task.from_params(self.task.to_params(), robot_text=text)
+        except TaskError as exc:
+            self.get_logger().error(f"robot description on {self.description_name}: {exc}")
+            self.exit_code, self.finished = 2, True
+            return
+        self._described = True
+        lim = self.task.limits
+        self.get_logger().info(
+            f"robot description on {self.description_name}: joints {', '.join(self.task.joint_names)}, "
+            f"positions within {lim.position_min.tolist() if lim.position_min is not None else 'no lower'} .. "
+            f"{lim.position_max.tolist() if lim.position_max is not None else 'no upper'}"
+        )
+        if self.execution is None and self._first_state is not None:
+            self._choose_path(time.monotonic())  # the robot answered before its description came
+
     # -- pulling work (ExecutorNode) -------------------------------------------------------------
     def _connected(self) -> bool:
-        return self._robot_seen and self.execution is not None and super()._connected()
+        return self._described and self._robot_seen and self.execution is not None and super()._connected()
 
     def _busy(self) -> bool:
         return self.execution is not None and self.execution.busy
@@ -284,7 +327,10 @@ class RobotExecutorNode(ExecutorNode):
 
     # -- the robot --------------------------------------------------------------------------------
     def _choose_path(self, now: float) -> None:
-        """Once the robot answers: the command path (auto: the action if its server is there)."""
+        """Once the robot answers (and its description, if read, came): the command path (auto: the action
+        if its server is there)."""
+        if not self._described:
+            return  # the execution takes the task with the description's limits
         if self.command_path == "auto":
             if not self._action_client.server_is_ready():
                 if now - self._first_state < self.action_timeout:
@@ -331,6 +377,13 @@ class RobotExecutorNode(ExecutorNode):
 
     def _robot_tick(self) -> None:
         now = time.monotonic()
+        if not self._described and now - self._born > self.startup_timeout:
+            self.get_logger().error(
+                f"no robot description on {self.description_name} within {self.startup_timeout:g} s: is "
+                f"robot_state_publisher running?"
+            )
+            self.exit_code, self.finished = 1, True
+            return
         if self.execution is None:
             if self._first_state is not None:
                 self._choose_path(now)

@@ -15,6 +15,9 @@ runner and ``--params-file`` of the nodes::
           goal: [1.0, 1.0]
           via_point: [0.5, 0.2]
           via_time: 0.3
+          robot_model: arm.urdf     # optional: the robot's MJCF or URDF (relative: to this file); its
+                                    # joints (task.joint_names) bound the task's limits, its frames
+                                    # serve task-space costs (context.robot)
           # rhythmic instead: baseline (g), amplitude (A), amplitude_scale (r, default 1)
           n_kernels: 10             # D, optional: n_steps (N) 100, duration (s) 1.0,
                                     # q_e 1000, r_e 1, penalty 1e10, substeps 10
@@ -26,7 +29,7 @@ The fields, their defaults and their ROS parameter descriptions are one table, :
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -50,6 +53,7 @@ __all__ = [
     "TASK_FIELDS",
     "load_task",
     "read_params_file",
+    "robot_model_base",
     "TASK_KINDS",
     "DEFAULT_COSTS",
 ]
@@ -189,6 +193,19 @@ TASK_FIELDS: tuple[TaskField, ...] = (
     _f("position_max", list, "joint position upper limits, J values (default: none)"),
     _f("velocity_max", list, "joint speed limits |q̇|, J values (default: none)"),
     _f("acceleration_max", list, "joint acceleration limits |q̈|, J values (default: none)"),
+    _f(
+        "robot_model",
+        str,
+        "the robot's MJCF or URDF file (relative: to the task file; default: none): task.joint_names are its "
+        "joints, its joint limits bound the task's, its frames serve task-space costs",
+        ros_default="",
+    ),
+    _f(
+        "robot_meshes",
+        str,
+        "a mesh the robot model names but that is missing: error (the default) or drop (leave out the geometry)",
+        ros_default="",
+    ),
     _f("demo_source", str, "the demonstration θ_init was fitted to (scripts/fit_demo.py; default: none)"),
     _f("demo_rms_error", list, "the fit's RMS error per joint, relative to the joint's amplitude"),
     _f("demo_max_error", list, "the fit's largest error per joint, relative to the joint's amplitude"),
@@ -217,6 +234,20 @@ def read_params_file(path: str | Path) -> dict[str, Any]:
     for _node, params in sections:
         flatten("", params, flat)
     return flat
+
+
+def robot_model_base(params_files: Sequence[str | Path], value: Any) -> Path | None:
+    """The directory a relative ``task.robot_model`` of a node is relative to: that of the last of its
+    params files that sets it to ``value`` (None when no file does: then the working directory)."""
+    if not isinstance(value, str) or not value or Path(value).is_absolute():
+        return None
+    for path in reversed(list(params_files)):
+        try:
+            if read_params_file(path).get("task.robot_model") == value:
+                return Path(path).resolve().parent
+        except TaskError:
+            continue
+    return None
 
 
 def resolve_task_cost(kind: str, spec: Any) -> tuple[str, type]:
@@ -262,6 +293,8 @@ class Task:
     def n_steps(self) -> int:
         return self.dmp.n_steps
 
+    robot: Any = None  # the robot description (robot_model.description.RobotDescription) or None
+
     def evaluate(self, theta) -> tuple[Rollouts, np.ndarray]:
         """Integrate K rollouts (θ of shape (K, P) or (K, N, P)) and give their (K, N) costs."""
         r = self.dmp.rollouts(theta)
@@ -278,9 +311,15 @@ class Task:
         return {f"task.{k}": v for k, v in self.params.items()}
 
     @classmethod
-    def from_params(cls, params: Mapping[str, Any]) -> Task:
+    def from_params(
+        cls, params: Mapping[str, Any], base_dir: str | Path | None = None, robot_text: str | None = None
+    ) -> Task:
         """Build from flat ``task.*`` parameters (or a mapping of the fields without the prefix).
 
+        A relative ``task.robot_model`` is taken relative to ``base_dir`` (default: the working
+        directory; :func:`load_task` passes the task file's directory) and kept absolute.  ``robot_text``:
+        the robot's URDF text (a robot's ``robot_description`` topic) instead of task.robot_model's file;
+        collision meshes it names that are not found are left out (limits and kinematics need none).
         The cost is imported, built from its parameters and dry-evaluated on the noiseless
         rollout (:func:`cost_plugins.check_cost`); TaskError names what is wrong."""
         fields = {k[5:]: v for k, v in params.items() if k.startswith("task.")}
@@ -325,6 +364,14 @@ class Task:
             if len(names) != n_dofs:
                 raise TaskError(f"task.joint_names must have {n_dofs} names (one per DOF), got {list(names)}")
             limits = JointLimits.from_fields(n_dofs, f)
+            robot = None
+            if robot_text is not None:
+                robot = _robot_from_text(robot_text, names, base_dir)
+            elif f.get("robot_model"):
+                f["robot_model"], robot = _robot(f, names, base_dir)
+            if robot is not None:
+                limits = limits.within(robot.position_min, robot.position_max, robot.velocity_max)
+                _check_within_model(kind, f, robot)
             common = dict(
                 n_kernels=f["n_kernels"], n_steps=f["n_steps"], duration=f["duration"], substeps=f["substeps"]
             )
@@ -348,10 +395,10 @@ class Task:
         canon.setdefault("name", f"{kind}_{n_dofs}d")
         try:
             cparams = cost_plugins.validated_params(cost_name, cost_cls, given_cost_params)
-            context = CostContext(kind=kind, dmp=dmp, joint_names=names, limits=limits, fields=dict(canon))
+            context = CostContext(kind=kind, dmp=dmp, joint_names=names, limits=limits, fields=dict(canon), robot=robot)
             cost = cost_plugins.build_cost(cost_name, cost_cls, context, cparams)
             cost_plugins.check_cost(cost_name, cost, dmp)
-        except CostError as exc:
+        except CostError as exc:  # also a task-space term naming a frame the model lacks
             raise TaskError(str(exc)) from None
         canon.update({f"cost_params.{k}": v for k, v in cparams.items()})
         return cls(
@@ -363,7 +410,46 @@ class Task:
             params=canon,
             limits=limits,
             cost_name=cost_name,
+            robot=robot,
         )
+
+
+def _robot(f: dict[str, Any], names: tuple[str, ...], base_dir: str | Path | None):
+    """The absolute path of task.robot_model and its description with the task's joints; TaskError
+    naming the model and the joint, with the valid names."""
+    from robot_model.description import MESH_POLICIES, DescriptionError, load_description  # mujoco: only here
+
+    meshes = f.get("robot_meshes") or "error"
+    if meshes not in MESH_POLICIES:
+        raise TaskError(f"task.robot_meshes must be one of {', '.join(MESH_POLICIES)}; got {meshes!r}")
+    path = Path(f["robot_model"]).expanduser()
+    if not path.is_absolute():
+        path = Path(base_dir if base_dir is not None else Path.cwd()) / path
+    path = path.resolve()
+    try:
+        return str(path), load_description(path, names, meshes=meshes)
+    except DescriptionError as exc:
+        raise TaskError(f"task.robot_model: {exc}") from None
+
+
+def _robot_from_text(text: str, names: tuple[str, ...], base_dir: str | Path | None):
+    from robot_model.description import DescriptionError, load_description
+
+    try:
+        return load_description(text=text, joint_names=names, base_dir=base_dir, meshes="drop")
+    except DescriptionError as exc:
+        raise TaskError(str(exc)) from None
+
+
+def _check_within_model(kind: str, f: dict[str, Any], robot) -> None:
+    """The start and goal (rhythmic: the baseline) inside the model's position limits; TaskError naming the joint."""
+    for name in ("start", "goal") if kind == "discrete" else ("baseline",):
+        if name in f:
+            bad = robot.limits_violated(f[name])
+            if bad:
+                raise TaskError(
+                    f"task.{name} lies outside the joint limits of robot model {robot.source}: {'; '.join(bad)}"
+                )
 
 
 def _empty(value: Any) -> bool:
@@ -378,5 +464,5 @@ def _task_error(spec: ParamSpec, value: Any, reason: str) -> TaskError:
 
 
 def load_task(path: str | Path) -> Task:
-    """Read a task from a ``config/*.yaml`` params file."""
-    return Task.from_params(read_params_file(path))
+    """Read a task from a ``config/*.yaml`` params file (a relative task.robot_model: relative to it)."""
+    return Task.from_params(read_params_file(path), base_dir=Path(path).resolve().parent)

@@ -9,13 +9,16 @@ takes is refused (rclpy would ignore it silently).
 
 from __future__ import annotations
 
+import sys
+
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from pi2_msgs_py.params import GivenParameters
 from pi2_msgs_py.ros_io import StartupError, declare
 
 from .cost_plugins import cost_params
-from .task import TASK_FIELDS, TASK_KINDS, Task, TaskError, allowed_fields, resolve_task_cost
+from .task import TASK_FIELDS, TASK_KINDS, Task, TaskError, allowed_fields, resolve_task_cost, robot_model_base
 
 __all__ = ["declare_task", "parameter_type"]
 
@@ -38,10 +41,11 @@ def _value(value):
     return list(value) if isinstance(value, (list, tuple)) or hasattr(value, "tolist") else value
 
 
-def declare_task(node: Node) -> Task:
-    """Declare every ``task.*`` parameter on ``node`` and build the task (the cost is imported and
-    dry-evaluated); StartupError if anything is invalid."""
-    kind = declare(node, "task.kind", "discrete", "discrete or rhythmic", choices=TASK_KINDS)
+def declare_task(node: Node, given: GivenParameters | None = None) -> Task:
+    """Declare every ``task.*`` parameter on ``node`` with the values ``given`` (its command line) and
+    build the task (the cost is imported and dry-evaluated); StartupError if anything is invalid."""
+    given = GivenParameters() if given is None else given
+    kind = declare(node, "task.kind", "discrete", "discrete or rhythmic", choices=TASK_KINDS, given=given)
     fields: dict = {"kind": kind}
     declared = {"task.kind"}
     for spec in TASK_FIELDS:
@@ -53,6 +57,7 @@ def declare_task(node: Node) -> Task:
             low=spec.low,
             high=spec.high,
             type_=parameter_type(spec.type) if spec.ros_default is None else None,
+            given=given,
         )
         declared.add(f"task.{spec.name}")
         if value is not None:
@@ -73,19 +78,21 @@ def declare_task(node: Node) -> Task:
             low=p.low,
             high=p.high,
             type_=parameter_type(p.type) if p.default is None else None,
+            given=given,
         )
         declared.add(name)
         if value is not None:
             fields[f"cost_params.{p.name}"] = _value(value)
-    overrides = getattr(node, "_parameter_overrides", {}) or {}  # rclpy keeps -p and --params-file values here
-    stray = sorted(n for n in overrides if n.startswith("task.") and n not in declared)
+    stray = sorted(n for n in given.values if n.startswith("task.") and n not in declared)
     if stray:
         takes = ", ".join(f"task.cost_params.{p.name}" for p in cost_params(cost_cls)) or "none"
         raise StartupError(
             f"parameter(s) {', '.join(stray)} are not task fields of a {kind} task with cost "
             f"{cost_name!r} (its cost parameters: {takes})"
         )
+    # a relative task.robot_model is relative to the params file that sets it, as for the launcher
+    files = [a for prev, a in zip(sys.argv, sys.argv[1:]) if prev == "--params-file"]
     try:
-        return Task.from_params(fields)
+        return Task.from_params(fields, base_dir=robot_model_base(files, fields.get("robot_model")))
     except TaskError as exc:
         raise StartupError(str(exc)) from None

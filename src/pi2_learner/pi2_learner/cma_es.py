@@ -34,6 +34,7 @@ class _Randn:
 
 class CmaEs(Learner):
     variant = "cma-es"
+    _NOT_OPTIONS = (*Learner._NOT_OPTIONS, "reuse")  # pycma's update takes its own generation only
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)

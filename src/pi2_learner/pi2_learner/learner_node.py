@@ -1,7 +1,8 @@
 """learner: the ask/tell learner of one variant, driven over topics.
 
 Publishes ``rollouts`` (latched θ samples of the current iteration), ``progress`` (per update:
-noiseless cost, exploration λ = trace(Σ)/P, best rollout cost) and ``run_status`` (latched JSON);
+noiseless cost, exploration λ = trace(Σ)/P, best rollout cost), ``reused_rollouts`` (with reuse: the
+earlier rollouts each update reused) and ``run_status`` (latched JSON);
 subscribes ``iteration_costs`` (the K × N costs the coordinator closed).  Iteration u = 0 … U−1
 samples K rollouts around θ_u and updates; iteration U evaluates the final mean alone.  It
 starts once ``expected_subscribers`` nodes subscribe to ``rollouts`` and a coordinator
@@ -15,6 +16,10 @@ slower), then exits 0 after the last update.
 
 from __future__ import annotations
 
+from pi2_msgs_py.quiet_start import quiet_start
+
+quiet_start("learner", __name__)  # first: a stop while this node imports prints one line, no traceback
+
 import json
 import os
 import secrets
@@ -27,12 +32,12 @@ from rclpy.node import Node
 from dmp_executor.task_params import declare_task
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
+from pi2_msgs_py.params import CommandLine
 from pi2_msgs_py.ros_io import (
     OTHER_RUN,
     DropCounter,
     LatchedPublisher,
     StartupError,
-    command_line_parameters,
     declare_table,
     flush,
     publisher,
@@ -60,14 +65,16 @@ def converged_text(update: int | None) -> str:
 
 
 class LearnerNode(Node):
-    def __init__(self) -> None:
+    def __init__(self, command_line: CommandLine | None = None) -> None:
         super().__init__("learner")
-        p = declare_table(self, LEARNER_PARAMS)
-        task = declare_task(self)
+        given = (command_line or CommandLine()).given(self.get_name())
+        p = declare_table(self, LEARNER_PARAMS, given)
+        task = declare_task(self, given)
+        given.refuse_unknown(f"{self.get_name()} (pi2_learner/learner)")
         variant, updates, seed = p["variant"], p["updates"], p["seed"]
         self.progress_every, self.result_file, self.checkpoint = p["progress_every"], p["result_file"], p["checkpoint"]
         try:  # an option given on the command line that the variant does not take is an error ...
-            check_options(variant, {k: v for k, v in command_line_parameters().items() if k in LEARNER_OPTIONS})
+            check_options(variant, {k: given.values[k] for k in given.assigned if k in LEARNER_OPTIONS})
         except ValueError as exc:
             raise StartupError(str(exc).replace("option ", "parameter ", 1)) from None
         # ... a task file's setting for other variants (a CMA eigenvalue floor) is not
@@ -97,6 +104,7 @@ class LearnerNode(Node):
         self.drops = DropCounter(self)
         self._rollouts = LatchedPublisher(self, t.ROLLOUTS)
         self._progress = publisher(self, t.PROGRESS)
+        self._reused = publisher(self, t.REUSED_ROLLOUTS)
         self._status = LatchedPublisher(self, t.RUN_STATUS)
         subscription(self, t.ITERATION_COSTS, self._on_costs)
         subscription(self, t.RUN_STATUS, self._on_status)  # a coordinator that fails the run
@@ -209,6 +217,12 @@ class LearnerNode(Node):
                 best_cost=step.best_cost,
             )
         )
+        if step.reused_origins is not None:
+            self._reused.publish(
+                c.encode_reused_rollouts(
+                    run=run.run_id, iteration=step.iteration, origins=step.reused_origins, costs=step.reused_costs
+                )
+            )
         if step.final:
             return self._finish()
         if self.checkpoint:
@@ -281,7 +295,7 @@ class LearnerNode(Node):
 
     def _end(self) -> None:
         self._end_timer.cancel()
-        flush(self._rollouts, self._status, self._progress)
+        flush(self._rollouts, self._status, self._progress, self._reused)
         self.finished = True
 
     def _send_status(self, state: str, *, reason: str = "") -> None:

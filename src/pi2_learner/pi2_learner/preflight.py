@@ -15,15 +15,16 @@ from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from dmp_executor.executor_params import EXECUTOR_PARAMS, ROBOT_EXECUTOR_PARAMS
-from dmp_executor.task import Task, TaskError
-from pi2_msgs_py.params import ParamError, ParamSpec, check_value, parse_assignment, read_params_files, unknown_message
+from dmp_executor.task import Task, TaskError, robot_model_base
+from pi2_msgs_py.params import CommandLine, ParamError, ParamSpec, check_value, unknown_message
 from pi2_recording.recorder_params import RECORDER_PARAMS
+from sim_robot.sim_params import SIM_ARM_PARAMS, simulator_options
 
 from .learning_run import learner_for_task
 from .node_params import COORDINATOR_PARAMS, LEARNER_PARAMS
 from .variants import LEARNER_OPTIONS, check_options, variant_options
 
-__all__ = ["NODE_TABLES", "TASK_NODES", "parse_ros_args", "check_node_args", "check_nodes"]
+__all__ = ["NODE_TABLES", "TASK_NODES", "check_node_args", "check_nodes"]
 
 NODE_TABLES: dict[tuple[str, str], Mapping[str, ParamSpec]] = {
     ("pi2_learner", "learner"): LEARNER_PARAMS,
@@ -31,6 +32,7 @@ NODE_TABLES: dict[tuple[str, str], Mapping[str, ParamSpec]] = {
     ("pi2_recording", "recorder"): RECORDER_PARAMS,
     ("dmp_executor", "executor"): EXECUTOR_PARAMS,
     ("dmp_executor", "robot_executor"): ROBOT_EXECUTOR_PARAMS,
+    ("sim_robot", "sim_arm"): SIM_ARM_PARAMS,
 }
 TASK_NODES = {
     ("pi2_learner", "learner"),
@@ -39,21 +41,6 @@ TASK_NODES = {
     ("dmp_executor", "robot_executor"),
 }
 _ALL_NAMES = {name for table in NODE_TABLES.values() for name in table}
-
-
-def parse_ros_args(ros_args: Sequence[str]) -> tuple[list[str], list[tuple[str, Any]]]:
-    """The params files and the ``-p`` assignments (in order) of a ``--ros-args`` list; remaps
-    (``-r``) are skipped."""
-    files, assignments = [], []
-    it = iter(ros_args)
-    for a in it:
-        if a == "--params-file":
-            files.append(next(it, ""))
-        elif a in ("-p", "--param"):
-            assignments.append(parse_assignment(next(it, "")))
-        elif a in ("-r", "--remap"):
-            next(it, None)
-    return files, assignments
 
 
 def check_node_args(
@@ -66,39 +53,51 @@ def check_node_args(
     table = NODE_TABLES.get((package, executable))
     if table is None:
         return {}
-    files, assignments = parse_ros_args(ros_args)
-    from_files = read_params_files(files, node)
+    command_line = CommandLine.parse(ros_args, ros_args_only=True)
+    files = command_line.params_files
+    given = command_line.given(node)
     values: dict[str, Any] = {}
     task: dict[str, Any] = {}
     where = f"{node} ({package}/{executable})"
-    for name, value in from_files.items():
-        if name.startswith("task."):
-            task[name] = value
+    takes_task = (package, executable) in TASK_NODES
+    known = list(table) + (["task.<field>"] if takes_task else [])
+    for name in given.values:
+        if name.startswith("task.") and (takes_task or name not in given.assigned):
+            task[name] = given.values[name]
         elif name in table:
-            values[name] = value
+            values[name] = given.values[name]
+        elif name in given.assigned:
+            raise ParamError(unknown_message(name, where, known))
+        elif name in given.specific:  # a section of this node's own: its names must be the node's
+            raise ParamError(f"params file {given.specific[name]}: {unknown_message(name, where, known)}")
         elif name not in _ALL_NAMES:
             raise ParamError(f"params file {', '.join(files)}: {unknown_message(name, 'nodes', _ALL_NAMES)}")
-    for name, value in assignments:
-        if name.startswith("task.") and (package, executable) in TASK_NODES:
-            task[name] = value
-        elif name in table:
-            values[name] = value
-        else:
-            raise ParamError(
-                unknown_message(
-                    name, where, list(table) + (["task.<field>"] if (package, executable) in TASK_NODES else [])
-                )
-            )
+    if not takes_task:
+        task = {}
     checked = {name: check_value(table[name], v) for name, v in values.items()}
     built = None
     if (package, executable) in TASK_NODES and task:
         try:
-            built = Task.from_params(task)
+            built = Task.from_params(task, base_dir=robot_model_base(files, task.get("task.robot_model")))
         except TaskError as exc:
             raise ParamError(str(exc)) from None
     if (package, executable) == ("pi2_learner", "learner"):
         _check_learner(checked, built, set(user_params))
+    if (package, executable) == ("sim_robot", "sim_arm"):
+        _check_sim_arm(checked, where)
     return checked
+
+
+def _check_sim_arm(values: dict[str, Any], where: str) -> None:
+    """The simulator as the node would build it: the model loads, its joints and actuators suit the controller."""
+    from sim_robot.simulator import ArmSimulator, SimulatorError  # mujoco: only when an arm is started
+
+    try:
+        ArmSimulator(**simulator_options(values))
+    except SimulatorError as exc:
+        raise ParamError(
+            f"{where}: parameter 'model'/'joints'/'command_interface'/'initial_positions': {exc}"
+        ) from None
 
 
 def _check_learner(values: dict[str, Any], task: Task | None, user_params: set[str]) -> None:

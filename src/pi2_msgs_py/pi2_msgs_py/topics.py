@@ -25,12 +25,16 @@ __all__ = [
     "LEARNED_TRAJECTORY",
     "LEARNED_COST",
     "PROGRESS",
+    "REUSED_ROLLOUTS",
     "RUN_STATUS",
     "EXECUTED_TRAJECTORIES",
     "JOINT_STATES",
     "CONTROLLER_TRAJECTORY",
     "CLOCK",
+    "ROBOT_DESCRIPTION",
     "ROBOT_INTERFACE_TOPICS",
+    "DEFAULT_CONTROLLER",
+    "RESET_SIMULATION",
     "ALL_TOPICS",
     "TOPICS_BY_NAME",
     "FLOAT64_MULTIARRAY",
@@ -67,6 +71,12 @@ class Topic:
     @property
     def latched(self) -> bool:
         return self.qos == "LATCHED"
+
+    def under(self, prefix: str) -> str:
+        """The name below ``prefix`` (a controller, a namespace): ``arm0/joint_trajectory_controller``
+        → ``arm0/joint_trajectory_controller/joint_trajectory``; an empty prefix gives the name."""
+        prefix = prefix.rstrip("/")
+        return f"{prefix}/{self.name}" if prefix else self.name
 
 
 ROLLOUTS = Topic(
@@ -169,6 +179,16 @@ PROGRESS = Topic(
     "encode_progress",
     "decode_progress",
 )
+REUSED_ROLLOUTS = Topic(
+    "reused_rollouts",
+    FLOAT64_MULTIARRAY,
+    "WORK",
+    "Per update with reuse: the earlier rollouts it reused, rows [origin iteration, origin rollout, total cost].",
+    "learner",
+    ("recorder", "any"),
+    "encode_reused_rollouts",
+    "decode_reused_rollouts",
+)
 RUN_STATUS = Topic(
     "run_status",
     STRING,
@@ -203,6 +223,7 @@ ALL_TOPICS: tuple[Topic, ...] = (
     LEARNED_TRAJECTORY,
     LEARNED_COST,
     PROGRESS,
+    REUSED_ROLLOUTS,
     RUN_STATUS,
     EXECUTED_TRAJECTORIES,
 )
@@ -244,4 +265,18 @@ CLOCK = Topic(
     "decode_clock",
 )
 ROBOT_INTERFACE_TOPICS: tuple[Topic, ...] = (JOINT_STATES, CONTROLLER_TRAJECTORY, CLOCK)
+# A real robot's description, as robot_state_publisher offers it (transient local, reliable, keep last 1):
+# a robot executor may read its URDF here instead of a file (robot_executor's robot_description_topic).
+ROBOT_DESCRIPTION = Topic(
+    "robot_description",
+    STRING,
+    "LATCHED",
+    "The robot's URDF text (robot_state_publisher's); its joint limits bound what a robot executor sends.",
+    "robot",
+    ("robot_executor", "any"),
+    "encode_robot_description",
+    "decode_robot_description",
+)
+DEFAULT_CONTROLLER = "joint_trajectory_controller"  # ros2_control's usual name of the controller
+RESET_SIMULATION = "reset_simulation"  # the std_srvs/Trigger service of a simulated robot (sim_arm's)
 TOPICS_BY_NAME: dict[str, Topic] = {t.name: t for t in ALL_TOPICS}

@@ -29,20 +29,25 @@ every 0.1 s of wall time, with the same stamp).  The simulation itself is sim_ro
 
 from __future__ import annotations
 
+from pi2_msgs_py.quiet_start import quiet_start
+
+quiet_start("sim_arm", __name__)  # first: a stop while this node imports prints one line, no traceback
+
 import time
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
 from pi2_msgs_py import cdr
 from pi2_msgs_py import topics as t
 from pi2_msgs_py import trajectory_action as ta
+from pi2_msgs_py.params import CommandLine
 from pi2_msgs_py.qos import qos_for
-from pi2_msgs_py.ros_io import DropCounter, StartupError, declare, message_class, publisher, run_node
+from pi2_msgs_py.ros_io import DropCounter, StartupError, declare_table, message_class, publisher, run_node
 
-from .simulator import MODELS, ArmSimulator, SimulatorError, TrajectoryCommand
+from .sim_params import SIM_ARM_PARAMS, simulator_options
+from .simulator import ArmSimulator, SimulatorError, TrajectoryCommand
 from .trajectory_goal import PREEMPTED, GoalRejected, GoalTracker, Outcome, check_goal, goal_tolerances
 
 IDLE_REPEAT = 0.1  # s of wall time between repeated joint states of an idle as-fast-as-possible arm
@@ -50,46 +55,19 @@ FAST_BUDGET = 0.02  # s of wall time one callback may simulate before it lets me
 
 
 class SimArmNode(Node):
-    def __init__(self) -> None:
+    def __init__(self, command_line: CommandLine | None = None) -> None:
         super().__init__("sim_arm")
-        model = declare(self, "model", "arm_3dof", f"the arm: one of {', '.join(MODELS)} or a path to an MJCF file")
-        self.controller = declare(
-            self,
-            "controller",
-            "joint_trajectory_controller",
-            "controller name: the trajectory topic is <controller>/joint_trajectory",
+        given = (command_line or CommandLine()).given(self.get_name())
+        p = declare_table(self, SIM_ARM_PARAMS, given)
+        given.refuse_unknown(f"{self.get_name()} (sim_robot/sim_arm)")
+        model, self.controller, rate, self.rtf, order = (
+            p[k] for k in ("model", "controller", "rate", "real_time_factor", "joint_state_order")
         )
-        rate = declare(
-            self, "rate", 100.0, "joint_states (and /clock) per second of simulated time", low=1.0, high=1000.0
-        )
-        self.rtf = declare(
-            self,
-            "real_time_factor",
-            0.0,
-            "simulated seconds per wall second (1: real time); 0: as fast as it can, simulated "
-            "time advancing only while there is something to do",
-            low=0.0,
-            high=1000.0,
-        )
-        initial = declare(
-            self,
-            "initial_positions",
-            None,
-            "joint positions of reset_simulation (default all 0), one per joint of the model",
-            type_=Parameter.Type.DOUBLE_ARRAY,
-        )
-        order = declare(
-            self,
-            "joint_state_order",
-            None,
-            "the order of the joints in joint_states, and extra "
-            "names published with zeros (default: the model's order)",
-            type_=Parameter.Type.STRING_ARRAY,
-        )
+        given.refuse_unknown(f"{self.get_name()} (sim_robot/sim_arm)")
         try:
-            self.sim = ArmSimulator(model, None if initial is None else list(initial))
+            self.sim = ArmSimulator(**simulator_options(p))
         except SimulatorError as exc:
-            raise StartupError(f"parameter 'model'/'initial_positions': {exc}") from None
+            raise StartupError(f"parameter 'model'/'joints'/'initial_positions': {exc}") from None
         every = 1.0 / (rate * self.sim.h)
         if abs(every - round(every)) > 1e-9:
             raise StartupError(f"parameter 'rate' must divide the model's {1 / self.sim.h:g} steps/s; got {rate}")
@@ -107,7 +85,7 @@ class SimArmNode(Node):
         self.drops = DropCounter(self)
         self._states = publisher(self, t.JOINT_STATES)
         self._clock_pub = publisher(self, t.CLOCK)
-        self._traj_topic = f"{self.controller}/joint_trajectory"
+        self._traj_topic = t.CONTROLLER_TRAJECTORY.under(self.controller)
         self.create_subscription(
             message_class(t.CONTROLLER_TRAJECTORY.type_name),
             self._traj_topic,
@@ -115,41 +93,15 @@ class SimArmNode(Node):
             qos_for(t.CONTROLLER_TRAJECTORY),
             raw=True,
         )
-        self.create_service(Trigger, "reset_simulation", self._on_reset)
+        self.create_service(Trigger, t.RESET_SIMULATION, self._on_reset)
         self._tolerance_defaults = {
-            "default_path": declare(
-                self,
-                "path_tolerance",
-                0.0,
-                "default path position tolerance of a goal (rad; 0: none)",
-                low=0.0,
-                high=100.0,
-            ),
-            "default_goal": declare(
-                self,
-                "goal_tolerance",
-                0.0,
-                "default goal position tolerance of a goal (rad; 0: none)",
-                low=0.0,
-                high=100.0,
-            ),
-            "stopped_velocity": declare(
-                self,
-                "stopped_velocity_tolerance",
-                0.01,
-                "default goal velocity tolerance: at rest below this (rad/s; 0: none)",
-                low=0.0,
-                high=100.0,
-            ),
-            "default_goal_time": declare(
-                self, "goal_time", 0.0, "default goal_time_tolerance (s; 0: no time limit)", low=0.0, high=3600.0
-            ),
+            "default_path": p["path_tolerance"],
+            "default_goal": p["goal_tolerance"],
+            "stopped_velocity": p["stopped_velocity_tolerance"],
+            "default_goal_time": p["goal_time"],
         }
-        monitor = declare(
-            self, "action_monitor_rate", 20.0, "goal feedback per second of simulated time", low=0.1, high=1000.0
-        )
-        self._feedback_every = max(1, int(round(1.0 / (monitor * self.sim.h))))
-        self._goal = None  # (handle, tracker, joint columns, next feedback step)
+        self._feedback_every = max(1, int(round(1.0 / (p["action_monitor_rate"] * self.sim.h))))
+        self._goal = None  # (handle, tracker, reference columns, state columns, next feedback step)
         self._finished: list[tuple] = []  # (handle, outcome): executed (result set) by the next _run
         self.goals = 0
         action = ta.action_type()
@@ -178,7 +130,8 @@ class SimArmNode(Node):
         mode = "as fast as it can" if self.rtf == 0 else f"at {self.rtf:g}x real time"
         served = f" and {self.resolve_topic_name(self._action_name)}" if action is not None else f" ({ta.UNAVAILABLE})"
         self.get_logger().info(
-            f"sim_arm {model}: joints {', '.join(self.sim.joint_names)}, {rate:g} Hz, {mode}; "
+            f"sim_arm {model}: joints {', '.join(self.sim.joint_names)} ({self.sim.command_interface} interface "
+            f"on {', '.join(self.sim.driven_names)}), {rate:g} Hz, {mode}; "
             f"trajectories on {self.resolve_topic_name(self._traj_topic)}{served}"
         )
 
@@ -253,7 +206,7 @@ class SimArmNode(Node):
             g = ta.read_goal(goal)
             tr = g.trajectory
             check_goal(
-                self.sim.joint_names,
+                self.sim.controlled_names,
                 tr.joint_names,
                 tr.times,
                 tr.stamp_ns,
@@ -278,10 +231,11 @@ class SimArmNode(Node):
         tol = goal_tolerances(
             names, g.path_tolerance, g.goal_tolerance, g.goal_time_tolerance, **self._tolerance_defaults
         )
-        cols = np.array([self.sim.joint_names.index(n) for n in names])
-        final = self.sim.reference(end)[0][cols]
+        ref_cols = np.array([self.sim.controlled_names.index(n) for n in names])  # the reference's columns
+        state_cols = np.array([self.sim.joint_names.index(n) for n in names])  # the joint states' columns
+        final = self.sim.reference(end)[0][ref_cols]
         tracker = GoalTracker(names, tol, start, end, self.sim.h, final)
-        self._goal = (handle, tracker, cols, self.sim.step)
+        self._goal = (handle, tracker, ref_cols, state_cols, self.sim.step)
         self.goals += 1
         if self.rtf == 0:
             self._run()
@@ -295,20 +249,22 @@ class SimArmNode(Node):
         return CancelResponse.ACCEPT
 
     def _follow_goal(self) -> None:
-        handle, tracker, cols, next_feedback = self._goal
+        handle, tracker, rc, sc, next_feedback = self._goal
         step = self.sim.step
         q_r, v_r = self.sim.reference(step)
         q, v = self.sim.positions, self.sim.velocities
-        outcome = tracker.check(step, (q_r[cols], v_r[cols]), (q[cols], v[cols]))
+        desired, actual = (q_r[rc], v_r[rc]), (q[sc], v[sc])
+        outcome = tracker.check(step, desired, actual)
         if step >= next_feedback or outcome is not None:
-            self._goal = (handle, tracker, cols, step + self._feedback_every)
-            self._feedback(handle, tracker.joint_names, cols, (q_r, v_r), (q, v))
+            self._goal = (handle, tracker, rc, sc, step + self._feedback_every)
+            self._feedback(handle, tracker.joint_names, desired, actual)
         if outcome is not None:
             if not outcome.succeeded:
                 self.sim.hold()
             self._end_goal(outcome.code, outcome.text)
 
-    def _feedback(self, handle, names, cols, desired, actual) -> None:
+    def _feedback(self, handle, names, desired, actual) -> None:
+        """Feedback of the goal's joints: ``desired`` and ``actual`` are (q, q̇) over ``names``."""
         from trajectory_msgs.msg import JointTrajectoryPoint
 
         fb = self._Action.Feedback()
@@ -317,7 +273,7 @@ class SimArmNode(Node):
         fb.joint_names = names
         points = []
         for q, v in (desired, actual, (desired[0] - actual[0], desired[1] - actual[1])):
-            points.append(JointTrajectoryPoint(positions=q[cols].tolist(), velocities=v[cols].tolist()))
+            points.append(JointTrajectoryPoint(positions=q.tolist(), velocities=v.tolist()))
         fb.desired, fb.actual, fb.error = points
         handle.publish_feedback(fb)
 

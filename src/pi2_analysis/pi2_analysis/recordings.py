@@ -91,6 +91,12 @@ class RecordedRun:
         return self.updates_planned is not None and bool(np.any(self.iterations == self.updates_planned))
 
     @property
+    def n_rollouts(self) -> int | None:
+        """K, the rollouts executed per update (from the run's configuration; None if unknown)."""
+        k = self.config.get("n_rollouts")
+        return int(k) if isinstance(k, (int, float)) and k >= 1 else None
+
+    @property
     def measured_on_robot(self) -> bool:
         """The costs were measured on a robot (robot executors served the run, their parameters are
         recorded), not integrated from the DMP: J* is then the kinematic reference only."""
@@ -161,6 +167,24 @@ class RecordedRun:
         have = self.trajectory_iterations
         span = f"{have[0]}..{have[-1]} ({len(have)} iterations)" if have else "none"
         raise LookupError(f"{self.path}: no trajectory of iteration {it}; recorded: {span}")
+
+    def executed_trajectory(self, iteration: int) -> c.Trajectory | None:
+        """What the robot did with the mean of ``iteration`` (rollout 0, measured and resampled onto
+        the step times: ``executed_trajectories``), read from the file on each call; None when the
+        run was not measured on a robot or the file does not hold it."""
+        base = self.topics.get("progress") or self.topics.get("run_status")
+        if base is None:
+            return None
+        found = None
+        for path in self.parts or [self.path]:
+            for _topic, _type, _t, data in iter_raw(path, topics=[_namespace(base) + "/executed_trajectories"]):
+                try:
+                    tr = c.decode_trajectory(data, n_joints=len(self.task.joint_names))
+                except c.MessageError:
+                    continue
+                if tr.rollout == 0 and tr.iteration == int(iteration) and (not self.run_id or tr.run == self.run_id):
+                    found = tr  # a re-executed rollout: the last one counts
+        return found
 
     def __repr__(self) -> str:
         return (

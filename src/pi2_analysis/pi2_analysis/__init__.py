@@ -1,6 +1,6 @@
 """Post-analysis of run recordings: the MCAP files the recorder writes (one per run).
 
-    from pi2_learner.analysis import load_run, summary, to_markdown, plot_costs
+    from pi2_analysis import load_run, summary, to_markdown, plot_costs
     runs = [load_run(p) for p in ["runs/a.mcap", "runs/b.mcap"]]
     print(to_markdown(summary(runs)))
     plot_costs(runs, "costs.png")
@@ -26,7 +26,15 @@ interrupted or lost its last iterations is analysed as far as it goes and report
 
 from __future__ import annotations
 
-from .plots import VARIANT_STYLES, plot_costs, plot_exploration, plot_trajectory, variant_label
+from .plots import (
+    VARIANT_STYLES,
+    has_hand_path,
+    plot_costs,
+    plot_exploration,
+    plot_hand_path,
+    plot_trajectory,
+    variant_label,
+)
 from .recordings import RecordedRun, RecordingError, load_run, load_runs, merge_resumed
 from .tables import SUMMARY_COLUMNS, UPDATE_COLUMNS, per_update_table, run_notes, summary, to_csv, to_markdown
 
@@ -43,6 +51,8 @@ __all__ = [
     "to_csv",
     "plot_costs",
     "plot_trajectory",
+    "plot_hand_path",
+    "has_hand_path",
     "plot_exploration",
     "VARIANT_STYLES",
     "variant_label",
