@@ -238,7 +238,10 @@ def test_the_reset_timeout_fires_after_its_time_not_before():
 def test_the_movement_is_measured_once_a_state_lies_a_step_past_its_end_not_before():
     s = RobotSession(np.zeros(2), TIMES, _settings(exact_reset=True))
     s.start(*_plan(), now=0.0)
-    s.on_reset_reply(True, "stamp_ns=1000000000", now=0.0)
+    assert s.on_reset_reply(True, "at rest", now=0.0) == []
+    # the movement starts on the stamp of the first joint state at rest at the start after the reset
+    (send,) = s.on_joint_state(JointSample(1_000_000_000, np.zeros(2), np.zeros(2)), now=0.0)
+    assert isinstance(send, Send) and not send.reset and send.stamp_ns == 1_000_000_000
     step = 10_000_000
     end = 1_000_000_000 + int(round((TIMES[-1] + TIMES[0]) * 1e9))  # one step past the last step time
     for stamp in range(1_000_000_000 + step, end, step):  # up to one step before that
