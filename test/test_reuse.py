@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import pi2_analysis as an
 from dmp_executor.task import load_task
 from pi2_learner.convergence import rollouts_at, rollouts_axis
 from pi2_learner.experiment import run_experiment
@@ -220,8 +221,6 @@ def test_a_run_with_reuse_through_ros_equals_the_in_process_run_and_records_what
         recorded[msg.iteration] = (msg.origins.tolist(), msg.costs.tolist())
     assert recorded == reused and len(recorded) == 11  # every update but the first
     # the analysis counts rollouts: u·K + 1 per update, and plots against them
-    from pi2_learner import analysis as an
-
     rec = an.load_run(bag)
     k = preset["n_rollouts"]
     assert [row["rollouts"] for row in an.per_update_table(rec)] == [u * k + 1 for u in range(13)]
