@@ -12,7 +12,7 @@
 
     python bench/bench_robot_7dof.py [--updates-speed 3] [--updates-learn 30]
 
-Writes bench/results/robot_7dof.json and robot_7dof.md.
+Writes bench/results/robot_7dof.json and robot_7dof.md (robot_7dof_<path>.* with --command-path topic or action).
 """
 
 from __future__ import annotations
@@ -38,12 +38,13 @@ EXAMPLE = ROOT / "config" / "reach_around_7d.yaml"
 BY_JOINTS = (("discrete_2d", 2), ("discrete_3d", 3), (str(EXAMPLE), 7))
 
 
-def run(task: str, updates: int, k: int, record: Path | None = None, seed: int = 1) -> dict:
+def run(task: str, updates: int, k: int, record: Path | None = None, seed: int = 1, path: str = "auto") -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         res = Path(tmp) / "r.json"
         cmd = [sys.executable, str(ROOT / "scripts" / "run_pipeline.py"), "--task", task, "--robot", "sim"]
         cmd += ["--updates", str(updates), "-p", f"n_rollouts:={k}", "--seed", str(seed), "--result", str(res)]
         cmd += ["--record", str(record)] if record else ["--no-record", "--publish-trajectories", "none"]
+        cmd += ["--robot-param", f"command_path:={path}"]
         t0, ru0 = time.monotonic(), resource.getrusage(resource.RUSAGE_CHILDREN)
         p = subprocess.run(cmd, capture_output=True, text=True)
         wall, ru1 = time.monotonic() - t0, resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -70,13 +71,19 @@ def main() -> int:
     ap.add_argument("--updates-speed", type=int, default=3)
     ap.add_argument("--updates-learn", type=int, default=30)
     ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results")
+    ap.add_argument(
+        "--command-path",
+        choices=("auto", "action", "topic"),
+        default="auto",
+        help="the robot executor's command_path (auto: the action, which the simulated arm serves)",
+    )
     ap.add_argument("--figure", type=Path, default=ROOT / "docs" / "own_task" / "reach_around_7d_hand_path.png")
     args = ap.parse_args()
     load_before = os.getloadavg()
     speed = []
     for task, joints in BY_JOINTS:
-        short = run(task, 1, 100)  # the start-up's CPU time cancels in the difference
-        r = run(task, args.updates_speed, 100)
+        short = run(task, 1, 100, path=args.command_path)  # the start-up's CPU time cancels in the difference
+        r = run(task, args.updates_speed, 100, path=args.command_path)
         r["joints"] = joints
         r["cpu_ms_per_rollout"] = 1e3 * (r["cpu_s"] - short["cpu_s"]) / (r["rollouts"] - short["rollouts"])
         speed.append(r)
@@ -84,7 +91,7 @@ def main() -> int:
     task = load_task(EXAMPLE)
     with tempfile.TemporaryDirectory() as tmp:
         rec = Path(tmp) / "arm7.mcap"
-        learn = run(str(EXAMPLE), args.updates_learn, 20, record=rec)
+        learn = run(str(EXAMPLE), args.updates_learn, 20, record=rec, path=args.command_path)
         recorded = load_run(rec)
         executed = recorded.executed_trajectory(args.updates_learn)
         plot_hand_path(recorded, args.figure)
@@ -95,6 +102,7 @@ def main() -> int:
     load = [round(x, 2) for x in load_before + os.getloadavg()]
     out = {
         "machine": machine_line(),
+        "command_path": args.command_path,
         "load_average_before_after": load,
         "by_joints": [{k: v for k, v in r.items() if k not in ("costs", "final_theta")} for r in speed],
         "learned": {k: v for k, v in learn.items() if k != "final_theta"},
@@ -104,7 +112,8 @@ def main() -> int:
         "planned_report": planned,
     }
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "robot_7dof.json").write_text(json.dumps(out, indent=1))
+    stem = "robot_7dof" if args.command_path == "auto" else f"robot_7dof_{args.command_path}"
+    (args.out / f"{stem}.json").write_text(json.dumps(out, indent=1))
     c = learn["costs"]
     md = [
         "# bench_robot_7dof",
@@ -115,7 +124,7 @@ def main() -> int:
         "every figure down).",
         "",
         f"Rollouts per second on one simulated arm (K = 100, {args.updates_speed} updates, 1 s movements, 2 ms steps, "
-        "100 Hz joint states):",
+        f"100 Hz joint states; command_path {args.command_path}):",
         "",
         "| task | joints | rollouts | learning (s) | rollouts/s | CPU ms per rollout (all processes) |",
         "|---|---:|---:|---:|---:|---:|",
@@ -139,7 +148,7 @@ def main() -> int:
         f"{report['hand_via_distance'] * 100:.1f} cm, goal distance {report['hand_goal_distance'] * 100:.2f} cm, "
         f"hand peak speed {report['hand_peak_speed']:.2f} m/s.",
     ]
-    (args.out / "robot_7dof.md").write_text("\n".join(md) + "\n")
+    (args.out / f"{stem}.md").write_text("\n".join(md) + "\n")
     print("\n".join(md))
     return 0
 
