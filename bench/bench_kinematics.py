@@ -32,7 +32,7 @@ from dmp_executor.discrete_dmp import DiscreteDmp
 from dmp_executor.joint_limits import JointLimits
 from dmp_executor.transformation_system import Rollouts
 from dmp_executor.weighted_terms import WeightedTerms
-from pi2_learner.machine import machine_line
+from pi2_learner.machine import machine_line, report_header
 from robot_model.kinematics import ForwardKinematics
 
 K, N, J = 100, 100, 7
@@ -135,13 +135,7 @@ def main() -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "kinematics.json").write_text(json.dumps(out, indent=1))
     md = [
-        "# bench_kinematics",
-        "",
-        out["machine"],
-        "",
-        f"Load average (1, 5, 15 min) before: {load[:3]}, after: {load[3:]} (other work on the machine slows "
-        "every figure down).",
-        "",
+        *report_header("bench_kinematics", out["machine"], load),
         f"One update of K = {K} rollouts × N = {N} steps of the {J}-DOF arm (arm_7dof.xml), median CPU time of "
         f"{args.repeats} in one process:",
         "",

@@ -35,7 +35,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "src" / "dmp_executor"))
 from dmp_executor.optimum import exact_optimum  # noqa: E402
 from dmp_executor.task import load_task  # noqa: E402
-from pi2_learner.machine import machine_line  # noqa: E402
+from pi2_learner.machine import machine_line, report_header  # noqa: E402
 
 
 def run(
@@ -155,13 +155,7 @@ def main() -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "robot.json").write_text(json.dumps(out, indent=1))
     md = [
-        "# bench_robot",
-        "",
-        out["machine"],
-        "",
-        f"Load average (1, 5, 15 min) before: {load[:3]}, after: {load[3:]} (other work on the machine slows "
-        "every figure down).",
-        "",
+        *report_header("bench_robot", out["machine"], load),
         "| configuration | rollouts | learning (s) | rollouts/s | speed-up |",
         "|---|---:|---:|---:|---:|",
         f"| discrete_3d, 1 arm, K = 100, {args.updates_speed} updates | {one['rollouts']} | "

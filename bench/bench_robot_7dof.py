@@ -31,7 +31,7 @@ import numpy as np
 
 from dmp_executor.task import load_task
 from pi2_analysis import load_run, plot_hand_path
-from pi2_learner.machine import machine_line
+from pi2_learner.machine import machine_line, report_header
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "config" / "reach_around_7d.yaml"
@@ -116,13 +116,7 @@ def main() -> int:
     (args.out / f"{stem}.json").write_text(json.dumps(out, indent=1))
     c = learn["costs"]
     md = [
-        "# bench_robot_7dof",
-        "",
-        out["machine"],
-        "",
-        f"Load average (1, 5, 15 min) before: {load[:3]}, after: {load[3:]} (other work on the machine slows "
-        "every figure down).",
-        "",
+        *report_header("bench_robot_7dof", out["machine"], load),
         f"Rollouts per second on one simulated arm (K = 100, {args.updates_speed} updates, 1 s movements, 2 ms steps, "
         f"100 Hz joint states; command_path {args.command_path}):",
         "",

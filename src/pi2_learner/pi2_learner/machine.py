@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["cpu_model", "blas", "machine_line"]
+__all__ = ["cpu_model", "blas", "machine_line", "report_header"]
 
 
 def cpu_model() -> str:
@@ -49,3 +49,17 @@ def machine_line() -> str:
         f"CPU: {cpu_model()}, {os.cpu_count()} cores; Python {platform.python_version()}; "
         f"numpy {np.__version__} with {blas()}" + (f"; OPENBLAS_CORETYPE={core}" if core else "")
     )
+
+
+def report_header(title: str, machine: str, load: list[float]) -> list[str]:
+    """The first lines of a bench's Markdown report: its title, the machine line and the load
+    average (1, 5, 15 min) before and after the run (``load``: the six numbers)."""
+    return [
+        f"# {title}",
+        "",
+        machine,
+        "",
+        f"Load average (1, 5, 15 min) before: {load[:3]}, after: {load[3:]} (other work on the machine slows "
+        "every figure down).",
+        "",
+    ]
