@@ -455,7 +455,7 @@ def test_a_killed_node_leaves_the_graph_within_the_project_lease(ros_env):
 def test_a_flood_of_bad_messages_on_every_topic_changes_nothing(ros_env, tmp_path):
     """Garbage, truncated, wrong-size, NaN/inf, unknown-run, stale and duplicate messages on every
     topic of a run, from another process: dropped and counted, never a crash, never in an update."""
-    updates = 60
+    updates = 30  # ~15 s under the flood: at least two drop-log periods (5 s) per node
     ref = run_experiment(
         load_task(ROOT / "config" / "discrete_2d.yaml"),
         "pibb-cma",
