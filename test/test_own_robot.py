@@ -83,7 +83,8 @@ def test_learning_on_arms_of_the_tasks_own_model_one_and_two_arms(ros_env, tmp_p
         p = run_launcher(
             RUN
             + ["--task", str(task), "--robot", "sim", "--robots", robots, "--no-record", "--updates", "20"]
-            + ["-p", "n_rollouts:=10", "--seed", "3", "--result", str(res)],
+            + ["-p", "n_rollouts:=10", "--seed", "3", "--result", str(res)]
+            + ["--robot-param", "command_path:=topic"],  # not about the action (test_trajectory_action.py)
             ros_env,
             240,
         )
