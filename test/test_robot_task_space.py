@@ -27,6 +27,7 @@ def test_reach_around_7d_learns_on_the_simulated_arm(ros_env, tmp_path):
     rec, res = tmp_path / "arm7.mcap", tmp_path / "arm7.json"
     cmd = [sys.executable, str(ROOT / "scripts" / "run_pipeline.py"), "--task", str(TASK), "--robot", "sim"]
     cmd += ["-p", "n_rollouts:=20", "--seed", "1", "--updates", "10", "--record", str(rec), "--result", str(res)]
+    cmd += ["--robot-param", "command_path:=topic"]  # not about the action (test_trajectory_action.py): 3x faster
     p = run_launcher(cmd, ros_env, 400)
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     costs = json.loads(res.read_text())["runs"][0]["costs"]
