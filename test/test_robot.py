@@ -28,6 +28,10 @@ ROOT = Path(__file__).resolve().parent.parent
 RUN = [sys.executable, str(ROOT / "scripts" / "run_pipeline.py")]
 TRACKING_TOLERANCE = 0.02  # rad: the README's stated tolerance of executed against planned positions
 QUICK = ["--task", "discrete_2d", "--robot", "sim", "-p", "n_rollouts:=20", "--seed", "2"]
+TOPIC = [
+    "--robot-param",
+    "command_path:=topic",
+]  # for runs not about the action (test_trajectory_action.py is): 3x faster
 
 
 def _alive(marker):
@@ -44,7 +48,7 @@ def test_learning_on_sim_arms_one_two_and_one_killed(ros_env, tmp_path):
     # one arm, 30 updates, recorded with every planned trajectory
     rec, res = tmp_path / "one.mcap", tmp_path / "one.json"
     p = run_launcher(
-        RUN + QUICK + ["--updates", "30", "--record", str(rec), "--record-trajectories", "--result", str(res)],
+        RUN + QUICK + TOPIC + ["--updates", "30", "--record", str(rec), "--record-trajectories", "--result", str(res)],
         ros_env,
         240,
     )
@@ -70,7 +74,7 @@ def test_learning_on_sim_arms_one_two_and_one_killed(ros_env, tmp_path):
     # two arms: the same costs, bit for bit (the first 10 updates)
     res2 = tmp_path / "two.json"
     p = run_launcher(
-        RUN + QUICK + ["--updates", "10", "--robots", "2", "--no-record", "--result", str(res2)], ros_env, 240
+        RUN + QUICK + TOPIC + ["--updates", "10", "--robots", "2", "--no-record", "--result", str(res2)], ros_env, 240
     )
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     assert _costs(res2) == one[:11]
@@ -82,6 +86,7 @@ def test_learning_on_sim_arms_one_two_and_one_killed(ros_env, tmp_path):
     run = subprocess.Popen(
         RUN
         + QUICK
+        + TOPIC
         + [
             "--updates",
             "10",
