@@ -547,6 +547,7 @@ def _assert_rate_limited_drop_logs(log: str, learner_dropped: dict[str, int]) ->
                 assert n <= learner_dropped[key]
     for node in ("executor", "coordinator"):  # they heard most of the flood: thousands, a dozen lines
         entries = seen[node]
+        assert len(entries) >= 2, (node, entries)  # the run outlasts one period: the throttle was exercised
         assert max(n for _, _, n in entries) > 20 * len(entries), (node, entries)
 
 
