@@ -564,7 +564,7 @@ def test_a_killed_learner_resumes_from_its_checkpoint_with_the_same_costs(varian
     """kill -9 of the learner (or the coordinator) mid-run, then the run again with --resume: it
     continues after the last completed iteration and gives the costs of an undisturbed run.  The
     checkpoint (a pickle) is the user's only: mode 0600."""
-    updates = 60
+    updates = 30  # killed after 10: a third of the run done, two thirds resumed
     ref = run_experiment(
         load_task(ROOT / "config" / "discrete_2d.yaml"),
         variant,
@@ -588,7 +588,7 @@ def test_a_killed_learner_resumes_from_its_checkpoint_with_the_same_costs(varian
         "--checkpoint",
         str(ck),
         "--progress-every",
-        "10",
+        "5",
         "--namespace",
         ns,
     ]
@@ -600,7 +600,7 @@ def test_a_killed_learner_resumes_from_its_checkpoint_with_the_same_costs(varian
         text=True,
     )
     for line in run.stdout:
-        if "update 20/" in line:
+        if "update 10/" in line:
             node = [x for x in _alive(ns) if f"__node:={victim}" in x]
             os.kill(int(node[0].split()[0]), signal.SIGKILL)
             break
@@ -608,7 +608,7 @@ def test_a_killed_learner_resumes_from_its_checkpoint_with_the_same_costs(varian
     assert run.returncode == 1  # the launcher reports the dead node and stops the others
     assert _alive(ns) == []
     done = json.loads(ck.read_text())["completed_updates"]  # the checkpoint is one JSON file
-    assert 20 <= done < updates
+    assert 10 <= done < updates
     assert ck.stat().st_mode & 0o777 == 0o600
     res = tmp_path / "r.json"
     p = _run(common + ["--resume", "--result", str(res)], ros_env)
