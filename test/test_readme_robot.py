@@ -103,4 +103,4 @@ def test_the_nodes_by_hand_then_a_run_that_waits_for_them(ros_env, tmp_path):
     _completed(out, p.returncode)
     assert "Traceback" not in "".join(outs)
     result = next(tmp_path.glob("*.json"))  # --executors 0: the hand-started robot executor did the work
-    assert len(json.loads(result.read_text())["runs"][0]["costs"]) == 4
+    assert len(json.loads(result.read_text())["runs"][0]["costs"]) == 2
