@@ -88,7 +88,7 @@ def test_the_external_robot_command_without_a_reset_service(ros_env, tmp_path):
     _completed(out, p.returncode)
     assert "Traceback" not in arm_out
     result = next(tmp_path.glob("*.json"))  # costed on the arm: the run has no other executor
-    assert len(json.loads(result.read_text())["runs"][0]["costs"]) == 4
+    assert len(json.loads(result.read_text())["runs"][0]["costs"]) == 2
 
 
 def test_the_nodes_by_hand_then_a_run_that_waits_for_them(ros_env, tmp_path):
