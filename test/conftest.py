@@ -127,3 +127,29 @@ def ros_env():
 def repo_root():
     """The repository root (Path)."""
     return REPO_ROOT
+
+
+@pytest.fixture(scope="session")
+def colcon_build(tmp_path_factory):
+    """``colcon build`` of the Python packages of src/ (not --symlink-install) into a fresh temporary
+    workspace, once for the session (test_packaging.py checks it, test_colcon_run.py runs it).
+    Returns the finished process (returncode, output) and the workspace (``install/`` inside)."""
+    colcon = Path(sys.executable).parent / "colcon"
+    if not colcon.exists():
+        pytest.fail("colcon not installed in this venv (bash scripts/bootstrap.sh)")
+    base = tmp_path_factory.mktemp("colcon_ws")
+    cmd = [
+        str(colcon),
+        "--log-base",
+        str(base / "log"),
+        "build",
+        "--base-paths",  # the Python packages; control_msgs (ament_cmake) is built by scripts/bootstrap.sh
+        *(str(REPO_ROOT / "src" / pkg) for pkg in PACKAGES),
+        "--build-base",
+        str(base / "build"),
+        "--install-base",
+        str(base / "install"),
+        "--event-handlers",
+        "console_direct-",
+    ]
+    return subprocess.run(cmd, cwd=base, capture_output=True, text=True, timeout=240), base

@@ -1,12 +1,13 @@
 """The colcon-installed nodes, run as a user would run them (issue 3 §7).
 
-A module fixture builds the workspace once with colcon (no --symlink-install) into a temporary
-directory; the tests start ``install/<pkg>/lib/<pkg>/<exe>`` with the environment a user has after
-sourcing the install's setup script (emulated: PYTHONPATH and AMENT_PREFIX_PATH prepended with the
-install's prefixes, in colcon's order; the venv stays on AMENT_PREFIX_PATH and PATH) and check that
-the learner refuses an unknown variant listing the allowed ones, starts with ``variant:=pi2-cma``
-and stops on SIGINT with 130, imports the packages from the install (not from src), and that the
-executor and coordinator refuse a bad parameter naming it.
+A session fixture (conftest, shared with test_packaging.py) builds the workspace once with colcon
+(no --symlink-install) into a temporary directory; the tests start ``install/<pkg>/lib/<pkg>/<exe>``
+with the environment a user has after sourcing the install's setup script (emulated: PYTHONPATH and
+AMENT_PREFIX_PATH prepended with the install's prefixes, in colcon's order; the venv stays on
+AMENT_PREFIX_PATH and PATH) and check that the learner refuses an unknown variant listing the
+allowed ones, starts with ``variant:=pi2-cma`` and stops on SIGINT with 130, imports the packages
+from the install (not from src), and that the executor and coordinator refuse a bad parameter
+naming it.
 
 Every process gets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (conftest) and a domain id of its own.
 """
@@ -47,28 +48,9 @@ START_TIMEOUT = 120  # guards against a hang only; no test asserts on how long s
 
 
 @pytest.fixture(scope="module")
-def install(tmp_path_factory) -> Path:
-    """``colcon build`` of src/ into a fresh temporary directory, once for the module."""
-    repo = Path(__file__).resolve().parent.parent
-    colcon = Path(sys.executable).parent / "colcon"
-    if not colcon.exists():
-        pytest.fail("colcon not installed in this venv (bash scripts/bootstrap.sh)")
-    base = tmp_path_factory.mktemp("colcon_ws")
-    cmd = [
-        str(colcon),
-        "--log-base",
-        str(base / "log"),
-        "build",
-        "--base-paths",  # the Python packages; control_msgs (ament_cmake) is built by scripts/bootstrap.sh
-        *(str(repo / "src" / pkg) for pkg in PACKAGES),
-        "--build-base",
-        str(base / "build"),
-        "--install-base",
-        str(base / "install"),
-        "--event-handlers",
-        "console_direct-",
-    ]
-    proc = subprocess.run(cmd, cwd=base, capture_output=True, text=True, timeout=240)
+def install(colcon_build) -> Path:
+    """The session's colcon build of src/ into a fresh temporary directory (conftest)."""
+    proc, base = colcon_build
     assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]
     return base / "install"
 

@@ -1,7 +1,6 @@
 """The workspace layout: colcon build, the pip route (.venv), and the package manifests."""
 
 import os
-import subprocess
 import sys
 import xml.etree.ElementTree as ET
 from importlib import metadata
@@ -51,27 +50,12 @@ def assert_ament_layout(prefix, pkg):
 
 
 @pytest.mark.slow
-def test_colcon_build(tmp_path, repo_root):
-    colcon = Path(sys.executable).parent / "colcon"
-    assert colcon.exists(), "colcon not installed in this venv (bash scripts/bootstrap.sh)"
-    cmd = [
-        str(colcon),
-        "--log-base",
-        str(tmp_path / "log"),
-        "build",
-        "--base-paths",  # the Python packages; control_msgs (ament_cmake) is built by scripts/bootstrap.sh
-        *(str(repo_root / "src" / pkg) for pkg in PACKAGES),
-        "--build-base",
-        str(tmp_path / "build"),
-        "--install-base",
-        str(tmp_path / "install"),
-        "--event-handlers",
-        "console_direct-",
-    ]
-    proc = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=240)
+def test_colcon_build(colcon_build):
+    """The session's one colcon build of the workspace (conftest; test_colcon_run.py runs it)."""
+    proc, base = colcon_build
     assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]
     for pkg in PACKAGES:
-        assert_ament_layout(tmp_path / "install" / pkg, pkg)
+        assert_ament_layout(base / "install" / pkg, pkg)
 
 
 @pytest.mark.parametrize("pkg", PACKAGES)
