@@ -108,6 +108,48 @@ def test_learner_options_at_the_edges_of_their_ranges(variant, options, ok):
             _make(variant, **options)
 
 
+def _numeric_options():
+    from pi2_learner.variants import LEARNER_OPTIONS, takers_of
+
+    return [
+        (spec, v)
+        for spec in LEARNER_OPTIONS.values()
+        if spec.type in ("integer", "double") and spec.name != "seed"
+        for v in takers_of(spec.name)
+        if (spec.name, v) != ("n_rollouts", "cma-es")  # pycma's own K >= 4: tested above
+    ]
+
+
+@pytest.mark.parametrize("spec, variant", _numeric_options(), ids=lambda x: getattr(x, "name", x))
+def test_the_option_table_and_the_learner_refuse_the_same_values(spec, variant):
+    """A learner option's table range (the learner node's parameter, preflight) is the learner's own:
+    at each bound and the nearest values beyond and within it, both accept or both refuse.  (The
+    table's upper caps of counts and scales, 10⁶ rollouts, h ≤ 1e9, are the node's sanity limits; the
+    bounds compared are the lower ones and the upper ones of rates and fractions, ≤ 1.)"""
+    from pi2_msgs_py.params import ParamError, check_value
+
+    step = (lambda x, d: int(x) + d) if spec.type == "integer" else (lambda x, d: float(np.nextafter(x, d * np.inf)))
+    values = []
+    for bound, inward in ((spec.low, +1), (spec.high if spec.high is not None and spec.high <= 1 else None, -1)):
+        if bound is not None:
+            values += [bound, step(bound, inward), step(bound, -inward)]
+    if variant == "cma-es" and spec.name == "n_rollouts":
+        values = [v for v in values if v >= 4]  # pycma's own lower bound, checked above
+    assert values
+    for value in values:
+        try:
+            check_value(spec, int(value) if spec.type == "integer" else float(value))
+            table_ok = True
+        except ParamError:
+            table_ok = False
+        try:
+            _make(variant, **{spec.name: value})
+            learner_ok = True
+        except ValueError:
+            learner_ok = False
+        assert table_ok == learner_ok, f"{variant} {spec.name}={value!r}: table {table_ok}, learner {learner_ok}"
+
+
 @pytest.mark.parametrize("relative", [0.0, 0.1])
 def test_an_eigenvalue_on_the_bound_is_kept_one_just_below_is_raised(relative):
     rng = np.random.default_rng(1)

@@ -148,7 +148,7 @@ def _just(spec, x: float, direction: int):
 @pytest.mark.parametrize("spec", _bounded_specs(), ids=lambda s: s.name)
 def test_every_bounded_parameter_at_inside_and_outside_its_bounds(spec):
     """The range a ParamSpec states (``allowed()``, the text of the error) is the range it takes:
-    [low, high] inclusive, or (low, high] with low_open."""
+    [low, high] inclusive, or open at an end with low_open / high_open (and the error says which)."""
     from pi2_msgs_py.params import ParamError, check_value
 
     cast = int if spec.type == "integer" else float
@@ -164,7 +164,11 @@ def test_every_bounded_parameter_at_inside_and_outside_its_bounds(spec):
             check_value(spec, _just(spec, low, -1))
     if spec.high is not None and abs(spec.high) < 1e300:
         high = cast(spec.high)
-        assert check_value(spec, high) == high
+        if spec.high_open:
+            with pytest.raises(ParamError, match=rf"'{spec.name}'.*{spec.high:g}\)"):
+                check_value(spec, high)
+        else:
+            assert check_value(spec, high) == high
         assert check_value(spec, _just(spec, high, -1)) == _just(spec, high, -1)
         with pytest.raises(ParamError, match=f"'{spec.name}'"):
             check_value(spec, _just(spec, high, +1))

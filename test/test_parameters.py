@@ -5,6 +5,7 @@ learner's options checked per variant; nothing started and no file made when the
 
 from __future__ import annotations
 
+import math
 import subprocess
 import sys
 import uuid
@@ -306,7 +307,9 @@ def test_every_node_declares_what_its_table_says(tmp_path):
                         assert d.type in (ParameterType.PARAMETER_INTEGER, ParameterType.PARAMETER_NOT_SET)
                     if spec.type == "double" and spec.low is not None:
                         r = d.floating_point_range[0]
-                        assert r.from_value == pytest.approx(spec.low, abs=1e-9) and r.to_value == spec.high, (
+                        # ROS ranges are closed: an open end is declared as the nearest double inside
+                        high = math.nextafter(spec.high, -math.inf) if spec.high_open else spec.high
+                        assert r.from_value == pytest.approx(spec.low, abs=1e-9) and r.to_value == high, (
                             cls.__name__,
                             name,
                         )

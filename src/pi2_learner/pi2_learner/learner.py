@@ -28,6 +28,7 @@ Sigaud's PI²-CMA and USC-CLMC's policy_improvement ``num_reused_rollouts``.)
 from __future__ import annotations
 
 import inspect
+import sys
 
 import numpy as np
 
@@ -98,8 +99,9 @@ def floor_eigenvalues(cov: np.ndarray, floor: float, relative: float = 0.0) -> n
 
 
 def resolve_floor(eigenvalue_floor: float | None, lambda_init: float) -> float:
-    """The absolute eigenvalue floor: as given, or DEFAULT_FLOOR·λ_init; must be finite and > 0."""
-    floor = DEFAULT_FLOOR * lambda_init if eigenvalue_floor is None else eigenvalue_floor
+    """The absolute eigenvalue floor: as given, or DEFAULT_FLOOR·λ_init (at least the smallest normal
+    float, so that a λ_init the option table allows never gives a floor of 0); must be finite and > 0."""
+    floor = max(DEFAULT_FLOOR * lambda_init, sys.float_info.min) if eigenvalue_floor is None else eigenvalue_floor
     try:
         floor = float(floor)
     except (TypeError, ValueError):

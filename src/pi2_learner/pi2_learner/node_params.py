@@ -27,6 +27,7 @@ def by_name(*specs: ParamSpec) -> dict[str, ParamSpec]:
 _NODE_DEFAULTS = {
     "eigenvalue_floor": {
         "default": 0.0,
+        "low_open": False,  # 0 is the node's "unset"
         "description": LEARNER_OPTIONS["eigenvalue_floor"].description.replace("(default ", "(0: "),
     },
     "seed": {"default": 1},

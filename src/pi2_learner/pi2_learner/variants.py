@@ -129,13 +129,15 @@ LEARNER_OPTIONS: dict[str, ParamSpec] = {
             f"absolute lower bound of Σ's eigenvalues (default {DEFAULT_FLOOR:g}·λ_init)",
             0.0,
             1e300,
+            low_open=True,
         ),
         _option(
             "eigenvalue_floor_relative",
             "double",
             "lower bound of Σ's eigenvalues relative to its largest (Stulp & Sigaud; 0: the absolute floor only)",
             0.0,
-            0.999,
+            1.0,
+            high_open=True,
         ),
         _option(
             "covariance_learning_rate",

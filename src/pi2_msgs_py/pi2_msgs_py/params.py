@@ -3,7 +3,7 @@
 so that a bad value gets the same message from both.
 
 A :class:`ParamSpec` is a name, a type, a default, a description and what is allowed (an
-inclusive range ``low``/``high``, ``low_open`` for "> low", or ``choices``).  Values come as ROS
+inclusive range ``low``/``high``, ``low_open``/``high_open`` for "> low"/"< high", or ``choices``).  Values come as ROS
 gives them: ``-p name:=value`` is read as YAML (``5`` an integer, ``5.0`` a double, ``[1, 2]`` a
 list), and an integer is accepted for a double parameter (``-p lambda_init:=100``).
 """
@@ -82,6 +82,7 @@ class ParamSpec:
     low: float | None = None
     high: float | None = None
     low_open: bool = False  # "> low" rather than ">= low"
+    high_open: bool = False  # "< high" rather than "<= high"
     choices: tuple[str, ...] | None = None
     pattern: str | None = None  # a string parameter: a regular expression it must match in full
     pattern_text: str = ""  # what ``pattern`` allows, in words
@@ -110,11 +111,11 @@ class ParamSpec:
             return what
         lo, hi, big = self.low, self.high, 1e15
         if lo is not None and hi is not None and abs(hi) < big:
-            return f"{what} in {'(' if self.low_open else '['}{_num(lo)}, {_num(hi)}]"
+            return f"{what} in {'(' if self.low_open else '['}{_num(lo)}, {_num(hi)}{')' if self.high_open else ']'}"
         if lo is not None:
             return f"{what} {'>' if self.low_open else '>='} {_num(lo)}"
         if hi is not None and abs(hi) < big:
-            return f"{what} <= {_num(hi)}"
+            return f"{what} {'<' if self.high_open else '<='} {_num(hi)}"
         return what
 
 
@@ -238,7 +239,7 @@ def check_value(
         if ranges and spec.type in ("integer", "double"):
             if spec.low is not None and (v < spec.low or (spec.low_open and v == spec.low)):
                 raise _Refused("range")
-            if spec.high is not None and v > spec.high:
+            if spec.high is not None and (v > spec.high or (spec.high_open and v == spec.high)):
                 raise _Refused("range")
     except _Refused as refused:
         raise fail(spec, value, refused.reason) from None

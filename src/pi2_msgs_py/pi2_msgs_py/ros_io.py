@@ -148,11 +148,8 @@ def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
         ]
     elif spec.type == "double" and (spec.low is not None or spec.high is not None):
         low = -1e308 if spec.low is None else math.nextafter(spec.low, math.inf) if spec.low_open else spec.low
-        d.floating_point_range = [
-            FloatingPointRange(
-                from_value=float(low), to_value=float(spec.high if spec.high is not None else 1e308), step=0.0
-            )
-        ]
+        high = 1e308 if spec.high is None else math.nextafter(spec.high, -math.inf) if spec.high_open else spec.high
+        d.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
     if spec.choices or spec.low is not None or spec.high is not None:
         d.additional_constraints = spec.allowed()
     return d
