@@ -72,6 +72,8 @@ class CmaEs(Learner):
 
     @covariance.setter
     def covariance(self, value) -> None:
+        if hasattr(self, "es"):  # the base class sets λ_init·I before pycma's strategy exists
+            raise AttributeError("cma-es's covariance is pycma's σ²·C: it cannot be set (give lambda_init)")
         self._cov0 = np.asarray(value)
 
     @property
