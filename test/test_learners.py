@@ -418,7 +418,6 @@ def test_cma_es_initial_step_size_is_sqrt_lambda():
     np.testing.assert_allclose(learner.covariance, 9.0 * np.eye(learner.n_params), rtol=1e-4, atol=0)
 
 
-
 def test_setting_cma_es_covariance_is_refused_not_ignored():
     """pycma owns σ and C: a covariance set from outside would be silently dropped, so it is refused."""
     learner = _make("cma-es", lam=9.0)
@@ -429,6 +428,7 @@ def test_setting_cma_es_covariance_is_refused_not_ignored():
     pibb = _make("pibb", lam=9.0)  # the others' Σ is theirs to set
     pibb.covariance = 2.0 * np.eye(pibb.n_params)
     assert pibb.exploration == 2.0
+
 
 # ---------------------------------------------------------------------------------------------
 # probabilities() and cost_to_go()
