@@ -5,20 +5,19 @@
     nice -n 10 .venv/bin/python bench/bench_rollouts.py --budget 2000 --seeds 1 --tasks discrete_2d --grid small
 
 For the four tasks and seeds 1-5, in process, each configuration runs until a fixed budget of
-rollouts (``--budget``; U = budget // K updates, then the final evaluation): the PI² variants with K
-new rollouts per update, R of earlier updates reused (``reuse``), λ_init around its default, and
-for the CMA variants a covariance learning rate c (``covariance_learning_rate``); pycma
-(``cma-es``) at its default population size 4 + ⌊3 ln P⌋ (K = that + 1: the mean is evaluated once
-per generation, like the PI² variants' noiseless rollout) and at the PI² variants' K.  Per
+rollouts (``--budget``; U = budget // K updates, then the final evaluation).  Stage 1 is the
+factorial grid: pycma (``cma-es``) at its default population size 4 + ⌊3 ln P⌋ (K = that + 1: the
+mean is evaluated once per generation, like the PI² variants' noiseless rollout) and at every K;
+every PI² variant at every K ∈ {5, 10, 20, 100}, with R ∈ {0, K/2, K} rollouts of earlier updates
+reused (``reuse``), λ_init ∈ {30, 100, 300} and, for the CMA variants, a covariance learning rate
+c ∈ {1, 0.3} (``covariance_learning_rate``).  Stage 2 varies the eliteness h ∈ {3, 30} (and, for
+the CMA variants, c = 0.1) around each variant's best configuration of stage 1.  Then the best PI²
+configuration runs again, with ``--long-budget`` rollouts, on the tasks some seed missed.  Per
 configuration and task: the rollouts to the first cost within 1 % of J* (u·K + 1,
 ``convergence.rollouts_at``), median and worst over the seeds ('-' when a seed never gets there),
-and the median final c/J* after the budget.  The grid is staged to fit the machine (2 shared
-cores shared with 7 other engineers, ≲ 40 min under nice): PI^BB-CMA at K = 10 with R ∈ {0, 5}
-and c ∈ {1, 0.3}, at K = 20 (c = 0.3, R ∈ {0, 10}), K = 5 (c = 0.3) and K = 100 (the paper's),
-λ_init ∈ {30, 300} at K = 10, R = 5, c = 0.3; PI²-CMA, PI^BB and PI² at K = 10, R = 5 (PI²-CMA with
-c = 0.3); pycma at its default population and at K ∈ {10, 20}.  Every finished run is appended to
+and the median final c/J* after the budget.  Every finished run is appended to
 bench/results/<out>.rows.jsonl as it ends; ``--from-rows`` makes the tables and the figure from
-such a file (a run cut short by the clock still gives the configurations it finished).  Writes
+such a file (a run cut short still gives the configurations it finished).  Writes
 bench/results/rollouts.{md,json} and rollouts.png (cost against rollouts, median over seeds, of
 the best configuration of each variant and pycma).  It measures; it asserts
 nothing.
@@ -53,6 +52,7 @@ RESULTS = ROOT / "bench" / "results"
 TASKS = ["discrete_2d", "discrete_3d", "rhythmic_2d", "rhythmic_3d"]
 PI2_VARIANTS = ["pibb-cma", "pi2-cma", "pibb", "pi2"]
 KS = (5, 10, 20, 100)
+CMA_VARIANTS = ("pibb-cma", "pi2-cma")
 GRIDS = ("full", "small")
 _CACHE: dict[str, tuple] = {}
 
@@ -69,23 +69,44 @@ def pycma_default_k(n_params: int) -> int:
     return 4 + int(3 * math.log(n_params)) + 1
 
 
-def configurations(grid: str, tasks) -> list[dict]:
-    """The staged grid: (variant, K, R, λ_init, c); K = 0 for pycma stands for its default population,
-    c the CMA variants' covariance learning rate (1: the paper's update)."""
+def cfg_of(variant: str, k: int, r: int = 0, c: float = 1.0, lam: float = DEFAULT_LAMBDA_INIT, h: float = 10.0) -> dict:
+    """One configuration: (variant, K, R, λ_init, c, h); K = 0 for pycma stands for its default
+    population, c the CMA variants' covariance learning rate (1: the paper's update), h the eliteness."""
+    return {"variant": variant, "K": k, "R": r, "lambda_init": lam, "c": c, "h": h}
+
+
+def configurations(grid: str) -> list[dict]:
+    """Stage 1, the factorial grid (in an order such that a run cut short has the default λ_init
+    complete first): pycma at its default population and at every K; every PI² variant at every K,
+    R ∈ {0, K/2, K}, λ_init ∈ {λ, λ/3.3, 3λ} (λ = the paper's 100) and, for the CMA variants,
+    c ∈ {1, 0.3}."""
     lam = DEFAULT_LAMBDA_INIT
-
-    def cfg(v, k, r=0, lam=lam, c=1.0):
-        return {"variant": v, "K": k, "R": r, "lambda_init": lam, "c": c}
-
     if grid == "small":
-        return [cfg("cma-es", 0), cfg("pibb-cma", 10), cfg("pibb-cma", 10, 5), cfg("pibb-cma", 10, 5, c=0.3)]
-    # in order of what the answer needs most (a run cut short still has the first ones complete)
-    out = [cfg("cma-es", 0), cfg("pibb-cma", 10, 5, c=0.3), cfg("pibb-cma", 10), cfg("pibb-cma", 10, 5)]
-    out += [cfg("pibb-cma", 10, 0, c=0.3), cfg("pibb-cma", 20, 10, c=0.3), cfg("pibb-cma", 100), cfg("cma-es", 10)]
-    out += [cfg("pi2-cma", 10, 5, c=0.3), cfg("pibb", 10, 5), cfg("pi2", 10, 5), cfg("pibb-cma", 5, 0, c=0.3)]
-    out += [cfg("pibb-cma", 20, 0, c=0.3), cfg("cma-es", 20)]
-    out += [cfg("pibb-cma", 10, 5, lam=x, c=0.3) for x in (lam * 0.3, lam * 3.0)]
+        return [cfg_of("cma-es", 0), cfg_of("pibb-cma", 10), cfg_of("pibb-cma", 10, 5), cfg_of("pibb-cma", 10, 5, 0.3)]
+    out = [cfg_of("cma-es", 0)] + [cfg_of("cma-es", k) for k in KS]
+    for x in (lam, lam * 0.3, lam * 3.0):
+        for v in PI2_VARIANTS:
+            for k in KS:
+                for r in (0, k // 2, k):
+                    for c in (1.0, 0.3) if v in CMA_VARIANTS else (1.0,):
+                        out.append(cfg_of(v, k, r, c, x))
     return out
+
+
+def around_best(summary: dict, configs: list[dict], tasks) -> list[dict]:
+    """Stage 2: around each PI² variant's best configuration of stage 1, the eliteness h ∈ {3, 30}
+    (the paper's 10 elsewhere) and, for the CMA variants, c = 0.1."""
+    base = summary[_key(configs[0])]
+    out = []
+    for v in PI2_VARIANTS:
+        mine = [c for c in configs if c["variant"] == v and _key(c) in summary]
+        if not mine:
+            continue
+        b = min(mine, key=lambda c: _score(summary[_key(c)], base, tasks))
+        out += [{**b, "h": h} for h in (3.0, 30.0)]
+        if v in CMA_VARIANTS:
+            out.append({**b, "c": 0.1})
+    return [c for c in out if _key(c) not in summary]
 
 
 def _run(job):
@@ -94,6 +115,8 @@ def _run(job):
     k = cfg["K"] or pycma_default_k(task.n_params)
     updates = max(1, budget // k)
     kw = {"n_rollouts": k, "lambda_init": cfg["lambda_init"]}
+    if cfg.get("h", 10.0) != 10.0:
+        kw["h"] = cfg["h"]
     if cfg["R"]:
         kw["reuse"] = cfg["R"]
     if cfg["c"] != 1.0:
@@ -119,12 +142,8 @@ def _run(job):
     }
 
 
-def cfg_of(variant: str, k: int, r: int, c: float) -> dict:
-    return {"variant": variant, "K": k, "R": r, "lambda_init": DEFAULT_LAMBDA_INIT, "c": c}
-
-
 def _key(c: dict) -> tuple:
-    return (c["variant"], c["K"], c["R"], c["lambda_init"], c["c"])
+    return (c["variant"], c["K"], c["R"], c["lambda_init"], c["c"], c.get("h", 10.0))
 
 
 def _label(c: dict) -> str:
@@ -132,7 +151,8 @@ def _label(c: dict) -> str:
     r = f", R={c['R']}" if c["variant"] != "cma-es" else ""
     lam = "" if c["lambda_init"] == DEFAULT_LAMBDA_INIT else f", λ={c['lambda_init']:g}"
     rate = "" if c["c"] == 1.0 else f", c={c['c']:g}"
-    return f"{c['variant']} {k}{r}{lam}{rate}"
+    elite = "" if c.get("h", 10.0) == 10.0 else f", h={c['h']:g}"
+    return f"{c['variant']} {k}{r}{lam}{rate}{elite}"
 
 
 def summarise(rows: list[dict], tasks) -> dict:
@@ -161,6 +181,36 @@ def _fmt(n):
     return "-" if n is None else f"{n:,}"
 
 
+def _score(entry: dict, base: dict, tasks) -> tuple:
+    """Fewer is better: tasks some seed misses, then the sum of median ratios to pycma's default
+    (a missed median counts 10× the budget), then the sum of the median final costs."""
+    miss = sum(1 for t in tasks if entry[t]["worst"] is None)
+    ratio = sum((entry[t]["median"] or 10 * 10**6) / (base[t]["median"] or 10**6) for t in tasks)
+    return (miss, ratio, sum(entry[t]["final"] for t in tasks))
+
+
+def _complete(rows: list[dict], n_cells: int) -> list[dict]:
+    """The configurations (in the order first seen) that have all their task × seed runs."""
+    count: dict[tuple, int] = {}
+    first: dict[tuple, dict] = {}
+    for r in rows:
+        count[_key(r)] = count.get(_key(r), 0) + 1
+        first.setdefault(
+            _key(r), {k: r[k] for k in ("variant", "K", "R", "lambda_init", "c")} | {"h": r.get("h", 10.0)}
+        )
+    return [first[k] for k in first if count[k] == n_cells]
+
+
+def _run_all(configs, args, f, pool, rows, t0) -> None:
+    jobs = [(c, t, s, args.budget, 120) for c in configs for t in args.tasks for s in args.seeds]
+    for row in pool.imap(_run, jobs, chunksize=1):
+        rows.append(row)
+        f.write(json.dumps(row) + "\n")
+        f.flush()
+        if len(rows) % 100 == 0:
+            print(f"{len(rows)} runs, {time.perf_counter() - t0:.0f} s", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--budget", type=int, default=8000, help="rollouts per run")
@@ -170,41 +220,83 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="rollouts", help="name of the result files under bench/results/")
     ap.add_argument("--from-rows", type=Path, default=None, help="summarise this .rows.jsonl instead of running")
+    ap.add_argument(
+        "--long-budget",
+        type=int,
+        default=32000,
+        help="rollouts per run for the best PI² configuration on the tasks it misses within --budget (0: none)",
+    )
     args = ap.parse_args()
     print(machine_line(), flush=True)
-    configs = configurations(args.grid, args.tasks)
     RESULTS.mkdir(parents=True, exist_ok=True)
+    n_cells = len(args.tasks) * len(args.seeds)
     if args.from_rows:
         lines_in = args.from_rows.read_text().splitlines()
         meta, rows = json.loads(lines_in[0]), [json.loads(x) for x in lines_in[1:]]
-        done = {_key(c) for c in configs if sum(_key(r) == _key(c) for r in rows) == len(args.tasks) * len(args.seeds)}
-        configs = [c for c in configs if _key(c) in done]
+        configs = _complete(rows, n_cells)
+        done = {_key(c) for c in configs}
         rows = [r for r in rows if _key(r) in done]
-        wall, n_jobs, load_before = meta["wall"] or (time.time() - meta["started"]), len(rows), meta["load"]
+        wall, load_before = meta["wall"] or (time.time() - meta["started"]), meta["load"]
     else:
-        jobs = [(c, t, s, args.budget, 120) for c in configs for t in args.tasks for s in args.seeds]
-        n_jobs = len(jobs)
+        configs = configurations(args.grid)
         load_before = os.getloadavg()
         t0 = time.perf_counter()
-        rows = []
-        partial = RESULTS / f"{args.out}.rows.jsonl"
-        with open(partial, "w") as f, mp.Pool(args.workers) as pool:
+        rows: list[dict] = []
+        with open(RESULTS / f"{args.out}.rows.jsonl", "w") as f, mp.Pool(args.workers) as pool:
             f.write(json.dumps({"started": time.time(), "load": load_before, "wall": None}) + "\n")
-            for i, row in enumerate(pool.imap(_run, jobs, chunksize=1)):
-                rows.append(row)
-                f.write(json.dumps(row) + "\n")
-                f.flush()
-                if (i + 1) % 20 == 0:
-                    print(f"{i + 1}/{len(jobs)} runs, {time.perf_counter() - t0:.0f} s", flush=True)
+            _run_all(configs, args, f, pool, rows, t0)
+            if args.grid == "full":
+                stage2 = around_best(summarise(rows, args.tasks), configs, args.tasks)
+                print(f"stage 2: {len(stage2)} configurations around each variant's best", flush=True)
+                _run_all(stage2, args, f, pool, rows, t0)
+                configs += stage2
         wall = time.perf_counter() - t0
+    report(rows, configs, args, load_before, wall)
+
+
+def report(rows: list[dict], configs: list[dict], args, load_before, wall: float) -> None:
+    """rollouts.md (every configuration, ranked; the best of each learner; the best of each variant
+    at each K; what R, λ_init, c and h change), rollouts.json (every run) and rollouts.png."""
+    tasks = args.tasks
     head = (
         f"{machine_line()}; OPENBLAS_NUM_THREADS=1, {args.workers} worker processes under nice; load average "
         f"before {[round(x, 2) for x in load_before]}, after {[round(x, 2) for x in os.getloadavg()]}; "
-        f"budget {args.budget} rollouts per run, seeds {args.seeds}; {n_jobs} runs, wall time {wall:.0f} s."
+        f"budget {args.budget} rollouts per run, seeds {args.seeds}; {len(configs)} configurations, "
+        f"{len(rows)} runs, wall time {wall:.0f} s."
     )
-    summary = summarise(rows, args.tasks)
+    summary = summarise(rows, tasks)
     key_of = {_key(c): c for c in configs}
     base = summary[_key(configs[0])]
+    ordered = sorted((k for k in key_of if k in summary), key=lambda k: _score(summary[k], base, tasks))
+
+    def cells(key):
+        e = summary[key]
+        return [f"{_fmt(e[t]['median'])} / {_fmt(e[t]['worst'])}, {e[t]['final']:.4f}" for t in tasks]
+
+    def wins(key):
+        e = summary[key]
+        return sum(
+            e[t]["worst"] is not None and base[t]["median"] is not None and e[t]["median"] <= base[t]["median"]
+            for t in tasks
+        )
+
+    def ratios(key):
+        e = summary[key]
+        return ", ".join(
+            f"{t} {e[t]['median'] / base[t]['median']:.2f}×" if e[t]["median"] and base[t]["median"] else f"{t} -"
+            for t in tasks
+        )
+
+    table_head = [
+        "| configuration | " + " | ".join(tasks) + " | tasks at ≤ pycma (median, all seeds) |",
+        "|---|" + "---|" * len(tasks) + "---:|",
+    ]
+    best: dict[str, tuple] = {}
+    for key in ordered:
+        best.setdefault(key[0], key)
+    per_k: dict[tuple, tuple] = {}
+    for key in ordered:
+        per_k.setdefault((key[0], key[1]), key)
     lines = [
         "# Rollouts to 1 % of J*: the PI² variants with small K and reuse against pycma",
         "",
@@ -213,61 +305,121 @@ def main() -> None:
         "Cells: rollouts executed until the noiseless cost is within 1 % of J* (u·K + 1), median over seeds "
         "/ worst seed ('-': a seed (or, for the median, most seeds) never got there within the budget), "
         "and the median final c/J* after the budget. R: rollouts of earlier updates reused in each update "
-        "(K new ones are executed per update whatever R).",
+        "(K new ones are executed per update whatever R); λ: λ_init (default 100); c: the CMA variants' "
+        "covariance learning rate (default 1); h: the eliteness (default 10). Ranked by: tasks some seed "
+        "misses, then the sum of the median ratios to pycma's default, then the final costs.",
         "",
-        "| configuration | " + " | ".join(args.tasks) + " | tasks at ≤ pycma (median, all seeds) |",
-        "|---|" + "---|" * len(args.tasks) + "---:|",
+        "## The best configuration of each learner",
+        "",
+        *table_head,
+        *(f"| {_label(key_of[k])} | " + " | ".join(cells(k)) + f" | {wins(k)} |" for k in best.values()),
+        "",
+        *(f"- {_label(key_of[k])}: median rollouts / pycma default's: {ratios(k)}" for k in best.values()),
+        "",
+        "## The best of each variant at each K",
+        "",
+        *table_head,
+        *(
+            f"| {_label(key_of[per_k[(v, k)]])} | " + " | ".join(cells(per_k[(v, k)])) + f" | {wins(per_k[(v, k)])} |"
+            for v in ["cma-es", *PI2_VARIANTS]
+            for k in (0, *KS)
+            if (v, k) in per_k
+        ),
+        "",
+        "## What each factor changes",
+        "",
+        "For each PI² variant's best configuration, the same configuration with one factor changed: the sum "
+        "over the tasks of the median rollouts to 1 % (a task not reached by most seeds counts the budget "
+        "and is marked +) and the median final c/J* summed over the tasks.",
+        "",
+        "| variant (best) | factor | value | Σ median rollouts | Σ final c/J* |",
+        "|---|---|---|---:|---:|",
     ]
-
-    def score(key):  # fewer is better: tasks missed, then the sum of median ratios to pycma, then final costs
-        e = summary[key]
-        miss = sum(1 for t in args.tasks if e[t]["worst"] is None)
-        ratio = sum((e[t]["median"] or 10 * args.budget) / (base[t]["median"] or args.budget) for t in args.tasks)
-        return (miss, ratio, sum(e[t]["final"] for t in args.tasks))
-
-    ordered = sorted(summary, key=score)
-    for key in ordered:
-        e = summary[key]
-        cells = []
-        wins = 0
-        for t in args.tasks:
-            x = e[t]
-            cells.append(f"{_fmt(x['median'])} / {_fmt(x['worst'])}, {x['final']:.4f}")
-            b = base[t]["median"]
-            wins += x["worst"] is not None and b is not None and x["median"] <= b
-        lines.append(f"| {_label(key_of[key])} | " + " | ".join(cells) + f" | {wins} |")
-    best = {}
-    for key in ordered:
-        best.setdefault(key[0], key)
-    lines += [
-        "",
-        "Best configuration of each learner (fewest tasks missed, then the sum of median ratios to pycma, "
-        "then of the final costs):",
-        "",
-    ]
-    for key in best.values():
-        e = summary[key]
-        ratios = ", ".join(
-            f"{t} {e[t]['median'] / base[t]['median']:.2f}×" if e[t]["median"] and base[t]["median"] else f"{t} -"
-            for t in args.tasks
-        )
-        lines.append(f"- {_label(key_of[key])}: median rollouts / pycma default's: {ratios}")
+    for v in PI2_VARIANTS:
+        if v not in best:
+            continue
+        b = key_of[best[v]]
+        for factor, values in (
+            ("K", KS),
+            ("R", sorted({0, b["K"] // 2, b["K"]})),
+            ("lambda_init", (DEFAULT_LAMBDA_INIT * 0.3, DEFAULT_LAMBDA_INIT, DEFAULT_LAMBDA_INIT * 3.0)),
+            ("c", (1.0, 0.3, 0.1) if v in CMA_VARIANTS else ()),
+            ("h", (3.0, 10.0, 30.0)),
+        ):
+            for x in values:
+                alt = {**b, factor: x}
+                if factor == "K":
+                    alt["R"] = b["R"] * x // b["K"]  # the same R/K
+                key = _key(alt)
+                if key not in summary:
+                    continue
+                e = summary[key]
+                total = sum(e[t]["median"] or args.budget for t in tasks)
+                missed = "+" if any(e[t]["median"] is None for t in tasks) else ""
+                fin = sum(e[t]["final"] for t in tasks)
+                mark = " (best)" if key == best[v] else ""
+                name = "R/K kept" if factor == "K" else factor
+                lines.append(f"| {_label(b)} | {name} | {x:g}{mark} | {total:,}{missed} | {fin:.4f} |")
+    pi2_best = next((k for k in ordered if k[0] != "cma-es"), None)
+    long_rows: list[dict] = []
+    if args.long_budget and pi2_best is not None:
+        missed = [t for t in tasks if summary[pi2_best][t]["worst"] is None]
+        jobs = [(key_of[pi2_best], t, s, args.long_budget, 120) for t in missed for s in args.seeds]
+        with mp.Pool(args.workers) as pool:
+            long_rows = list(pool.imap(_run, jobs, chunksize=1))
+        if long_rows:
+            lines += [
+                "",
+                f"## Beyond the budget: {_label(key_of[pi2_best])} with {args.long_budget:,} rollouts",
+                "",
+                "The best PI² configuration on the tasks where some seed misses 1 % of J* within "
+                f"{args.budget:,} rollouts, run again with {args.long_budget:,}:",
+                "",
+                "| task | rollouts to 1 % (median / worst) | seeds there | median final c/J* "
+                "| pycma default (median) |",
+                "|---|---:|---:|---:|---:|",
+            ]
+            long_summary = summarise(long_rows, missed)[_key(key_of[pi2_best])]
+            for t in missed:
+                e = long_summary[t]
+                lines.append(
+                    f"| {t} | {_fmt(e['median'])} / {_fmt(e['worst'])} | {e['reached']} | {e['final']:.4f} "
+                    f"| {_fmt(base[t]['median'])} |"
+                )
+    lines += ["", "## Every configuration, ranked", "", *table_head]
+    lines += [f"| {_label(key_of[k])} | " + " | ".join(cells(k)) + f" | {wins(k)} |" for k in ordered]
     (RESULTS / f"{args.out}.md").write_text("\n".join(lines) + "\n")
     (RESULTS / f"{args.out}.json").write_text(
-        json.dumps({"header": head, "budget": args.budget, "runs": rows}, separators=(",", ":"))
+        json.dumps(
+            {
+                "header": head,
+                "budget": args.budget,
+                "runs": rows,
+                "long_budget": args.long_budget,
+                "long_runs": long_rows,
+            },
+            separators=(",", ":"),
+        )
     )
     from pi2_learner.presets import PRESETS
 
     pr = PRESETS["robot"]
     extra = [
         configs[0],
-        cfg_of("pibb-cma", 100, 0, 1.0),
-        cfg_of("pibb-cma", pr["n_rollouts"], pr.get("reuse", 0), pr.get("covariance_learning_rate", 1.0)),
+        cfg_of("pibb-cma", 100),
+        cfg_of(
+            "pibb-cma",
+            pr["n_rollouts"],
+            pr.get("reuse", 0),
+            pr.get("covariance_learning_rate", 1.0),
+            pr.get("lambda_init", DEFAULT_LAMBDA_INIT),
+            pr.get("h", 10.0),
+        ),
     ]
     chosen = [key_of[k] for k in best.values()] + [c for c in extra if _key(c) in key_of]
     chosen = list({_key(c): c for c in chosen}.values())
     _figure(rows, chosen, args, RESULTS / f"{args.out}.png", head)
-    print("\n".join(lines))
+    print("\n".join(lines[: lines.index("## What each factor changes")]))
 
 
 def _figure(rows, chosen, args, path, head) -> None:
