@@ -453,7 +453,7 @@ def test_status_decode_rejects(text, match):
 
 def test_topics_table():
     names = [t.name for t in topics.ALL_TOPICS]
-    assert len(set(names)) == len(names) == 13
+    assert len(set(names)) == len(names) == 14
     for t in topics.ALL_TOPICS:
         assert re.fullmatch(r"[a-z][a-z_]*", t.name), "relative, no leading slash"
         assert t.type_name in (topics.FLOAT64_MULTIARRAY, topics.JOINT_TRAJECTORY, topics.STRING)

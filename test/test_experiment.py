@@ -100,7 +100,16 @@ def test_seeds_reproduce_and_differ():
 def test_without_optimum():
     res = _run(with_optimum=False)
     assert res.optimum is None
-    assert "within_5pct_at" not in res.convergence
+    # no J*: "within 1 %" of the best noiseless cost the run recorded, and the result says so
+    conv = res.convergence
+    assert conv["reference"] == "best recorded" and conv["reference_cost"] == min(res.costs)
+    best = min(res.costs)
+    for tol, key in ((0.05, "within_5pct_at"), (0.01, "within_1pct_at")):
+        assert conv[key] == next(u for u, c in enumerate(res.costs) if c <= (1 + tol) * best)
+        assert conv[key.replace("within", "rollouts_to").replace("_at", "")] == conv[key] * res.n_rollouts + 1
+    assert conv["robot_time_to_1pct"] is None and res.robot_time is None  # in process: no robot
+    with_j = _run(with_optimum=True).convergence
+    assert with_j["reference"] == "J*" and with_j["reference_cost"] == _run(with_optimum=True).optimum
     s = res.summary()
     assert "optimum" not in s and s["final_cost"] == res.costs[-1] and s["initial_cost"] == res.costs[0]
 
@@ -167,6 +176,9 @@ def test_write_results_round_trip(tmp_path):
         "optimum",
         "wall_time",
         "convergence",
+        "robot_time",
+        "robot_time_by_robot",
+        "cumulative_robot_time",
     }
     for rec, run in zip(doc["runs"], runs):
         assert set(rec) == fields
@@ -176,3 +188,4 @@ def test_write_results_round_trip(tmp_path):
         assert rec["wall_time"] > 0
         assert RunResult(**rec).summary() == run.summary()  # a reader can rebuild the records
     assert doc["runs"][1]["optimum"] is None
+    assert all(rec["robot_time"] is None and rec["cumulative_robot_time"] is None for rec in doc["runs"])

@@ -10,6 +10,7 @@ from dmp_executor.reset_trajectory import PEAK_SPEED_FACTOR, reset_trajectory
 from dmp_executor.robot_execution import (
     CallReset,
     Costed,
+    Executed,
     Fault,
     GaveUp,
     JointSample,
@@ -19,6 +20,7 @@ from dmp_executor.robot_execution import (
     RobotExecution,
     RobotSession,
     RobotSettings,
+    RolloutTime,
     Send,
     ShareDone,
 )
@@ -267,6 +269,10 @@ def test_the_share_policy_limits_retries_and_giving_up():
     # b faults mid-movement while the robot answers: executed again
     _feed(ex.session, 10**9 + 10**7, 5, 0.0)
     acts = ex.on_joint_state(JointSample(10**7, np.zeros(2), np.zeros(2)), 0.1)  # the clock went back
+    # its robot time: no reset (the first state was the reset state), 50 ms of movement until the fault
+    assert isinstance(acts[0], Executed) and acts[0].key == "b" and not acts[0].measured
+    assert acts[0].time.reset == 0.0 and acts[0].time.movement == pytest.approx(0.05, abs=1e-12)
+    acts = acts[1:]
     assert isinstance(acts[0], Log) and "executing it again (attempt 2 of 2)" in acts[0].text
     assert acts[1] == CallReset()
     # the second attempt: measured, costed from the measured motion, the share done
@@ -275,12 +281,18 @@ def test_the_share_policy_limits_retries_and_giving_up():
     acts = []
     for i in range(1, 102):
         acts += ex.on_joint_state(JointSample(2 * 10**9 + i * 10**7, np.zeros(2), np.zeros(2)), 0.2)
-    costed, done = acts
+    executed, costed, done = acts
+    # from the latest state when the attempt began (the restarted clock's 10 ms) to the reset state, 1.99 s;
+    # the movement to the joint state one step past its end, 1.01 s
+    assert executed.key == "b" and executed.measured
+    assert executed.time.reset == pytest.approx(1.99, abs=1e-12)
+    assert executed.time.movement == pytest.approx(1.01, abs=1e-12)
     assert isinstance(costed, Costed) and costed.key == "b" and costed.measured is not None
     assert costed.cost[0, 0] == 0.0 and isinstance(done, ShareDone) and not ex.busy
     # a robot that stops answering: the rollout and the rest of the share are given up
     ex.submit([("c", np.array([[0.0]])), ("d", np.array([[0.0]]))], now=10.0)
-    log, gave_up, done = ex.tick(12.0)
+    executed, log, gave_up, done = ex.tick(12.0)
+    assert executed == Executed("c", RolloutTime(0.0, 0.0), False)  # the robot's clock did not advance
     assert "giving up rollouts [c, d]" in log.text and "no JointState on /arm0/joint_states" in log.text
     assert gave_up == GaveUp(("c", "d"), False) and isinstance(done, ShareDone) and ex.faults == 2
 
@@ -297,3 +309,82 @@ def test_a_cost_that_fails_gives_that_rollout_no_cost_and_the_share_goes_on():
     ex = RobotExecution(_Task(), _settings(), guard=guard)
     acts = ex.submit([("bad", np.array([[0.0]])), ("good", np.array([[9.0]]))], now=0.0)
     assert failed == ["bad"] and [type(a) for a in acts] == [Log, Costed, ShareDone] and acts[1].key == "good"
+
+
+# -- robot time ---------------------------------------------------------------------------------
+def _plan():
+    return np.ones((100, 2)), np.zeros((100, 2)), np.zeros((100, 2))
+
+
+def test_robot_time_of_an_exact_reset_and_a_movement_in_closed_form():
+    """Idle at 1.5 s, reset state at 2.0 s, start_delay 0.05 s, joint states every 10 ms: reset =
+    2.05 − 1.5 = 0.55 s, movement = T + dt = 1.01 s (to the state one step past the end)."""
+    s = RobotSession(np.zeros(2), TIMES, _settings(start_delay=0.05))
+    s.on_joint_state(JointSample(1_500_000_000, np.zeros(2), np.zeros(2)), 0.0)
+    s.start(*_plan(), now=0.0)
+    (send,) = _reset(s, 2_000_000_000, 0.01)
+    assert send.stamp_ns == 2_050_000_000
+    acts = _feed(s, 2_010_000_000, 106, 0.02)
+    (m,) = acts
+    assert isinstance(m, Measured)
+    assert m.time.reset == pytest.approx(0.55, abs=1e-12) and m.time.movement == pytest.approx(1.01, abs=1e-12)
+    assert m.time.seconds == pytest.approx(1.56, abs=1e-12)
+
+
+def test_robot_time_of_a_reset_trajectory_and_with_the_action():
+    """A reset trajectory from 0.3 rad: the robot is at the start at rest at 0.25 s; the movement's 1.01 s;
+    with the action the time is the measurement's, whenever the controller's result comes."""
+    for action in (False, True):
+        s = RobotSession(np.zeros(2), TIMES, _settings(exact_reset=False, action=action))
+        s.on_joint_state(JointSample(0, np.array([0.3, 0.0]), np.zeros(2)), 0.0)
+        (reset,) = s.start(*_plan(), now=0.0)
+        assert _feed(s, 10**7, 24, 0.0, q=np.array([0.1, 0.0])) == []  # 10 .. 240 ms: on its way
+        (move,) = _feed(s, 250_000_000, 1, 0.1)
+        acts = _feed(s, 260_000_000, 101, 0.2)
+        if action:
+            assert acts == [] and _feed(s, 2 * 10**9, 3, 0.3) == []  # later states change nothing
+            acts = s.on_goal_result(move.goal, True, True, "SUCCESSFUL (0): ok", 0.4)
+        (m,) = acts
+        assert m.time.reset == pytest.approx(0.25, abs=1e-12) and m.time.movement == pytest.approx(1.01, abs=1e-12)
+
+
+def test_robot_time_of_a_share_sums_every_execution_faulted_ones_included():
+    """Three rollouts on one robot, the second faulting once 0.3 s into its movement, then executed again: the Executed rows sum to 4 × reset + 3 × 1.01 s + 0.3 s, each
+    before its rollout's Costed."""
+    gap = 200_000_000  # the arm settles 0.2 s before each reset state (an exact reset's clock as found)
+    ex = RobotExecution(_Task(), _settings(joint_state_timeout=1.0))
+    clock = [10**9]
+    ex.on_joint_state(JointSample(clock[0], np.zeros(2), np.zeros(2)), 0.0)
+    acts = ex.submit([(k, np.array([[0.0]])) for k in ("a", "b", "c")], now=0.0)
+    out, wall, faulted = list(acts), 0.0, False
+    while ex.busy:
+        clock[0] += gap
+        out += ex.on_joint_state(JointSample(clock[0], np.zeros(2), np.zeros(2)), wall)
+        out += ex.on_reset_reply(True, "at rest", wall)
+        active = ex._active[0]
+        n = 30 if active == "b" and not faulted else 101
+        for _ in range(n):
+            clock[0] += 10_000_000
+            out += ex.on_joint_state(JointSample(clock[0], np.zeros(2), np.zeros(2)), wall)
+        if n == 30:
+            faulted = True
+            out += ex.fail("the command could not be given", wall)  # the robot answers: executed again
+        wall += 0.01
+    executed = [a for a in out if isinstance(a, Executed)]
+    assert [(a.key, a.measured) for a in executed] == [("a", True), ("b", False), ("b", True), ("c", True)]
+    for a in executed:
+        assert a.time.reset == pytest.approx(0.2, abs=1e-12)
+    moves = [a.time.movement for a in executed]
+    assert moves == pytest.approx([1.01, 0.3, 1.01, 1.01], abs=1e-12)
+    assert sum(a.time.seconds for a in executed) == pytest.approx(4 * 0.2 + 3 * 1.01 + 0.3, abs=1e-9)
+    order = [(type(a).__name__, a.key) for a in out if isinstance(a, (Executed, Costed))]
+    assert order == [("Executed", "a"), ("Costed", "a"), ("Executed", "b"), ("Executed", "b"), ("Costed", "b")] + [
+        ("Executed", "c"),
+        ("Costed", "c"),
+    ]
+
+
+def test_a_rollout_beyond_the_limits_takes_no_robot_time():
+    ex = RobotExecution(_Task(), _settings())
+    acts = ex.submit([("far", np.array([[9.0]]))], now=0.0)
+    assert not any(isinstance(a, Executed) for a in acts) and isinstance(acts[-1], ShareDone)

@@ -43,6 +43,9 @@ def _every_message(run: str) -> dict[str, bytes]:
         "run_status": c.encode_status({"run": run, "state": "running"}),
         "learned_trajectory": c.encode_trajectory(run=run, iteration=3, rollout=0, **traj),
         "executed_trajectories": c.encode_trajectory(run=run, iteration=3, rollout=2, **traj),
+        "robot_time": c.encode_robot_time(
+            run=run, iteration=3, rollout=2, executor="arm0", reset=0.5, movement=1.01, measured=True
+        ),
     }
 
 

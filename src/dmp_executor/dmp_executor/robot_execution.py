@@ -25,6 +25,15 @@ goal is a fault naming the controller's error; a movement is measured once its j
 and its goal succeeded (within ``reset_timeout`` of the measurement, else a fault).  Results of earlier
 goals (a reset preempted by the movement) are ignored.
 
+Robot time (:class:`RolloutTime`, on the robot's clock: joint_states stamps, a simulator's simulated
+time): every execution of a rollout is timed from the robot's latest joint state when it began (or the
+first one after, if none was seen yet) to the movement's start (``reset``: the reset service or
+trajectory, the wait at rest, ``start_delay``), and from there to the joint state that completed the
+movement (``movement``: one step past its end).  An execution a fault ends is timed up to the latest
+joint state before the fault.  What comes after a movement (the controller's result, the arm settling,
+waiting for work) belongs to no rollout: a simulated arm's settling after one rollout lies in the next
+one's reset when that follows at once (an exact reset takes the clock as it finds it).
+
 Faults end the rollout with no measurement (never a half-measured cost): no joint state for
 ``joint_state_timeout`` s of wall time (the message names the topic; while moving, none that
 advances the movement), the start not reached, a movement cut short (stamps going back once it
@@ -50,11 +59,13 @@ __all__ = [
     "RobotSession",
     "RobotExecution",
     "JointSample",
+    "RolloutTime",
     "CallReset",
     "Send",
     "Measured",
     "Fault",
     "Costed",
+    "Executed",
     "Skipped",
     "Log",
     "GaveUp",
@@ -92,6 +103,19 @@ class JointSample:
     velocities: np.ndarray | None
 
 
+@dataclass(frozen=True)
+class RolloutTime:
+    """The robot time of one execution of a rollout, in s of the robot's clock: ``reset`` (to the start,
+    at rest, and ``start_delay``) and ``movement`` (from its start to the joint state completing it)."""
+
+    reset: float
+    movement: float
+
+    @property
+    def seconds(self) -> float:
+        return self.reset + self.movement
+
+
 # -- actions of RobotSession ----------------------------------------------------------------------
 @dataclass(frozen=True)
 class CallReset:
@@ -112,11 +136,13 @@ class Send:
 @dataclass(frozen=True, eq=False)
 class Measured:
     rollouts: Rollouts
+    time: RolloutTime | None = None
 
 
 @dataclass(frozen=True)
 class Fault:
     reason: str
+    time: RolloutTime | None = None  # the robot time the execution took until the fault
 
 
 # -- actions of RobotExecution (besides CallReset and Send) -----------------------------------------
@@ -129,6 +155,17 @@ class Costed:
     planned: Rollouts
     cost: np.ndarray
     measured: Rollouts | None
+
+
+@dataclass(frozen=True)
+class Executed:
+    """Rollout ``key`` was executed once on the robot, taking ``time`` (``measured``: its motion was
+    measured; False: a fault ended it).  Comes before the rollout's ``Costed``; one per execution, so
+    a rollout executed again has several."""
+
+    key: object
+    time: RolloutTime
+    measured: bool
 
 
 @dataclass(frozen=True)
@@ -195,6 +232,9 @@ class RobotSession:
         self._goal = 0  # the number of the latest goal sent
         self._goal_succeeded = False  # the movement's goal (with the action)
         self._measured: Rollouts | None = None  # measured, waiting for the goal's result
+        self._began_ns: int | None = None  # the robot's clock when this execution began
+        self._until_ns: int | None = None  # its latest stamp since (no later than a clock going back)
+        self._timing: RolloutTime | None = None  # the measured execution's, waiting for the goal's result
 
     @property
     def busy(self) -> bool:
@@ -204,10 +244,21 @@ class RobotSession:
         """Whether the robot has published a joint state within the last ``joint_state_timeout`` s."""
         return self._latest_wall is not None and now - self._latest_wall < self.settings.joint_state_timeout
 
+    def _time(self, until_ns: int | None) -> RolloutTime:
+        """This execution's robot time up to stamp ``until_ns`` (the movement, once it started)."""
+        began = self._began_ns
+        if began is None or until_ns is None:
+            return RolloutTime(0.0, 0.0)
+        if self.phase is Phase.MOVING:
+            start = self._start_ns
+            return RolloutTime(max(0, start - began) * 1e-9, max(0, until_ns - start) * 1e-9)
+        return RolloutTime(max(0, until_ns - began) * 1e-9, 0.0)
+
     def _fault(self, reason: str) -> list:
+        spent = self._time(self._until_ns)
         self.phase = Phase.IDLE
-        self._samples, self._measured = [], None
-        return [Fault(reason)]
+        self._samples, self._measured, self._timing = [], None, None
+        return [Fault(reason, spent)]
 
     def fail(self, reason: str) -> list:
         """End the rollout with a fault from outside (a command that could not be given)."""
@@ -223,7 +274,8 @@ class RobotSession:
             raise RuntimeError("one rollout at a time")
         self._plan = (positions, velocities, accelerations)
         self._deadline = now + self.settings.reset_timeout
-        self._goal_succeeded, self._measured = False, None
+        self._goal_succeeded, self._measured, self._timing = False, None, None
+        self._began_ns = self._until_ns = self.latest.stamp_ns if self.latest is not None else None
         if self.settings.exact_reset:
             self.phase = Phase.RESETTING
             self._reset_state = None
@@ -270,6 +322,11 @@ class RobotSession:
 
     def on_joint_state(self, sample: JointSample, now: float) -> list:
         self.latest, self._latest_wall = sample, now
+        if self.busy:
+            if self._began_ns is None:
+                self._began_ns = sample.stamp_ns
+            if self._until_ns is None or sample.stamp_ns > self._until_ns:
+                self._until_ns = sample.stamp_ns
         if self.phase is Phase.RESETTING:
             if self._at_reset_state(sample):
                 self._reset_state = sample
@@ -300,12 +357,13 @@ class RobotSession:
             measured = measured_rollout(stamps, q, v, self._start_ns, self.times)
         except MeasurementError as exc:
             return self._fault(f"movement not measured: {exc}")
+        timing = self._time(sample.stamp_ns)
         if self.settings.action and not self._goal_succeeded:
-            self._measured = measured  # the controller's result decides
+            self._measured, self._timing = measured, timing  # the controller's result decides
             self._deadline = now + self.settings.reset_timeout
             return []
         self.phase = Phase.IDLE
-        return [Measured(measured)]
+        return [Measured(measured, timing)]
 
     def on_goal_result(self, goal: int, accepted: bool, succeeded: bool, text: str, now: float) -> list:
         """The end of goal number ``goal``: rejected (``accepted`` False), succeeded, or aborted (``text``:
@@ -323,7 +381,7 @@ class RobotSession:
         if self._measured is not None:
             measured, self._measured = self._measured, None
             self.phase = Phase.IDLE
-            return [Measured(measured)]
+            return [Measured(measured, self._timing)]
         return []
 
     def tick(self, now: float) -> list:
@@ -363,8 +421,9 @@ class RobotExecution:
     answers; then it and the rest of the share are given up.  ``wanted(key)`` is asked before a queued
     rollout starts (False: its iteration closed without it; it is dropped).
 
-    Every method returns the actions for the node: ``CallReset``, ``Send`` (the session's), ``Costed``,
-    ``Skipped``, ``Log``, ``GaveUp`` and ``ShareDone`` (the share is finished: ask for more).
+    Every method returns the actions for the node: ``CallReset``, ``Send`` (the session's), ``Executed``
+    (an execution's robot time, measured or faulted, before its ``Costed``), ``Costed``, ``Skipped``,
+    ``Log``, ``GaveUp`` and ``ShareDone`` (the share is finished: ask for more).
     """
 
     def __init__(
@@ -448,26 +507,28 @@ class RobotExecution:
         out: list = []
         for a in actions:
             if isinstance(a, Measured):
-                out += self._measured(a.rollouts, now)
+                out += self._measured(a.rollouts, a.time, now)
             elif isinstance(a, Fault):
-                out += self._fault(a.reason, now)
+                out += self._fault(a.reason, a.time, now)
             else:
                 out.append(a)
         return out
 
-    def _measured(self, measured: Rollouts, now: float) -> list:
+    def _measured(self, measured: Rollouts, time: RolloutTime | None, now: float) -> list:
         key, theta, planned, _ = self._active
         self._active = None
+        executed = [Executed(key, time, True)] if time is not None else []
         with np.errstate(over="ignore", invalid="ignore"):
             cost = self.guard(lambda: self.task.cost(measured, theta), key)
-        return ([] if cost is None else [Costed(key, planned, cost, measured)]) + self._next(now)
+        return executed + ([] if cost is None else [Costed(key, planned, cost, measured)]) + self._next(now)
 
-    def _fault(self, reason: str, now: float) -> list:
+    def _fault(self, reason: str, time: RolloutTime | None, now: float) -> list:
         self.faults += 1
         if self._active is None:
             return [Log("error", reason)]
         key, theta, planned, attempt = self._active
         self._active = None
+        executed = [Executed(key, time, False)] if time is not None else []
         answering = self.session.answering(now)
         if attempt < self.settings.max_attempts and answering:
             self._active = (key, theta, planned, attempt + 1)
@@ -476,7 +537,7 @@ class RobotExecution:
                 f"rollout {key}: {reason}; no cost, executing it again "
                 f"(attempt {attempt + 1} of {self.settings.max_attempts})",
             )
-            return [log] + self._session(self.session.start(*self._plan(planned), now), now)
+            return executed + [log] + self._session(self.session.start(*self._plan(planned), now), now)
         given_up = (key,) + tuple(k for k, _ in self._pending)
         self._pending = []
         log = Log(
@@ -484,7 +545,7 @@ class RobotExecution:
             f"rollout {key}: {reason}; no cost; giving up rollouts [{', '.join(map(str, given_up))}] "
             f"(the coordinator hands them to another executor)",
         )
-        return [log, GaveUp(given_up, answering)] + self._next(now)
+        return executed + [log, GaveUp(given_up, answering)] + self._next(now)
 
     # -- what the robot says ------------------------------------------------------------------------
     def on_joint_state(self, sample: JointSample, now: float) -> list:

@@ -17,9 +17,10 @@ on its ``<controller>/joint_trajectory`` topic: ``command_path`` action, topic, 
 when its server is found within ``action_timeout`` s of the robot's first joint state; the log says
 which).  The reset trajectory takes the same path.
 
-Published: ``rollout_costs``, ``rollout_trajectories`` (planned), ``noiseless_trajectory``, and
+Published: ``rollout_costs``, ``rollout_trajectories`` (planned), ``noiseless_trajectory``,
 ``executed_trajectories`` (measured; frame_id is the rollout id), so a recording shows planned
-against executed for every rollout.
+against executed for every rollout, and ``robot_time`` (every execution's reset and movement
+seconds on the robot's clock, before its cost: the learner sums them into the result's robot time).
 
 Safety: a rollout whose planned motion leaves the task's joint limits (task.position_min/max,
 velocity_max, acceleration_max, within the robot model's: task.robot_model, or the URDF read from
@@ -62,6 +63,7 @@ from .measured_motion import JointSelection, MeasurementError
 from .robot_execution import (
     CallReset,
     Costed,
+    Executed,
     GaveUp,
     JointSample,
     Log,
@@ -153,6 +155,7 @@ class RobotExecutorNode(ExecutorNode):
         self.joints = JointSelection(names)
         self._read_state = c.JointStateReader()
         self._executed = publisher(self, t.EXECUTED_TRAJECTORIES)
+        self._robot_time = publisher(self, t.ROBOT_TIME)
         self._command = self.create_publisher(
             message_class(t.CONTROLLER_TRAJECTORY.type_name), self.traj_name, qos_for(t.CONTROLLER_TRAJECTORY)
         )
@@ -239,6 +242,19 @@ class RobotExecutorNode(ExecutorNode):
                 self._reset.call_async(Trigger.Request()).add_done_callback(self._on_reset_reply)
             elif isinstance(a, Send):
                 self._send(a)
+            elif isinstance(a, Executed):
+                msg = a.key.msg
+                self._robot_time.publish(
+                    c.encode_robot_time(
+                        run=msg.run,
+                        iteration=msg.iteration,
+                        rollout=a.key.k,
+                        executor=self.executor_id,
+                        reset=a.time.reset,
+                        movement=a.time.movement,
+                        measured=a.measured,
+                    )
+                )
             elif isinstance(a, Costed):
                 self._costed(a)
             elif isinstance(a, Skipped):

@@ -10,7 +10,11 @@ Rollouts as the measure (what a robot pays): :func:`rollouts_at` u is the rollou
 c_u is known, u·K + 1 (the K rollouts of each of the u updates, then θ_u's noiseless rollout; with
 reuse the K are all new: a reused rollout is never executed again), so a learner's curve can be set
 against another's with another K (pycma at its own population size) or on a robot (× the seconds a
-rollout takes there, movement plus reset).
+rollout takes there, movement plus reset; measured on a robot: :mod:`.robot_time`).
+
+The reference of "within 1 %": J* where the task has one (``dmp_executor.optimum``), else the best
+(lowest) noiseless cost recorded in the run (:func:`reference`): for a plug-in cost or a robot's
+measured costs, "1 % of the best cost known" (only as good as the run itself).
 """
 
 from __future__ import annotations
@@ -19,7 +23,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Convergence", "convergence", "first_within", "rollouts_at", "rollouts_axis"]
+__all__ = [
+    "Convergence",
+    "convergence",
+    "first_within",
+    "rollouts_at",
+    "rollouts_axis",
+    "reference",
+    "REFERENCE_OPTIMUM",
+    "REFERENCE_BEST",
+]
+
+REFERENCE_OPTIMUM = "J*"
+REFERENCE_BEST = "best recorded"
 
 
 @dataclass(frozen=True)
@@ -57,3 +73,12 @@ def rollouts_at(update: int | None, n_rollouts: int) -> int | None:
 def rollouts_axis(n_costs: int, n_rollouts: int) -> np.ndarray:
     """:func:`rollouts_at` of u = 0 … n_costs − 1: the x axis of a cost curve counted in rollouts."""
     return np.arange(n_costs, dtype=np.int64) * int(n_rollouts) + 1
+
+
+def reference(costs, optimum: float | None) -> tuple[float | None, str | None]:
+    """The cost "within 1 %" is measured against, and its name: (J*, "J*") where ``optimum`` is known
+    (and not 0), else (min c_u, "best recorded"); (None, None) for an empty curve."""
+    if optimum:
+        return float(optimum), REFERENCE_OPTIMUM
+    c = np.asarray(costs, dtype=float)
+    return (float(c.min()), REFERENCE_BEST) if c.size else (None, None)

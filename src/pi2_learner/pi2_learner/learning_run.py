@@ -35,8 +35,9 @@ import numpy as np
 
 from dmp_executor.task import Task
 
-from .convergence import convergence, first_within, rollouts_at
+from .convergence import convergence, first_within, reference, rollouts_at
 from .learner import Learner
+from .robot_time import RobotTimeLedger
 from .variants import make_learner, options_of
 
 __all__ = [
@@ -75,6 +76,9 @@ class RunResult:
     optimum: float | None = None  # J*
     wall_time: float = 0.0
     convergence: dict = field(default_factory=dict)
+    robot_time: float | None = None  # s of robot time over all robots (None: not run on a robot)
+    robot_time_by_robot: dict[str, float] | None = None  # s per robot (executor id)
+    cumulative_robot_time: list[float] | None = None  # s until costs[u] was known, u = 0 … U
 
     def summary(self) -> dict:
         c = self.costs
@@ -88,6 +92,8 @@ class RunResult:
             **self.constraints,
             **self.convergence,
         }
+        if self.robot_time is not None:
+            s["robot_time"] = self.robot_time
         if self.optimum is not None:
             s.update(optimum=self.optimum, final_over_optimum=c[-1] / self.optimum)
         return s
@@ -184,6 +190,7 @@ class LearningRun:
         self.costs: list[float] = []
         self.exploration: list[float] = []
         self.best_rollout_cost: list[float] = []
+        self.robot_time = RobotTimeLedger()  # the robot executors' rows (empty: not run on a robot)
         self._started: float | None = None
         self._resumed_at = 0  # updates done when this process took the run over (for the estimate)
         self.wall_time = 0.0
@@ -242,6 +249,16 @@ class LearningRun:
             self.wall_time = self._clock() - (self._started or self._clock())
         return Step(self.iteration, float(totals[0]), exploration, float(totals.min()), final, *reused)
 
+    def record_robot_time(self, iteration: int, rollout: int, seconds: float, robot: str = "") -> None:
+        """One execution of a rollout on a robot (its ``robot_time`` row); ValueError for an iteration
+        not opened yet or a rollout outside it (nothing recorded)."""
+        if not 0 <= int(iteration) <= self.iteration:
+            raise ValueError(f"robot time of iteration {iteration}: not opened (open: {self.iteration})")
+        k = self.learner.n_rollouts if int(iteration) < self.updates else 1
+        if not 0 <= int(rollout) < k:
+            raise ValueError(f"robot time of rollout {rollout} of iteration {iteration}: it has {k} rollouts")
+        self.robot_time.add(iteration, rollout, seconds, robot)
+
     # -- reporting ----------------------------------------------------------------------------
     def time_left(self) -> float | None:
         """Estimated seconds to the end, from this process's pace so far (None before an update)."""
@@ -262,21 +279,30 @@ class LearningRun:
         )
 
     def result(self, *, optimum: float | None = None) -> RunResult:
-        """The run's result (after the final evaluation); ``optimum`` J* adds the within-5 %/1 % updates."""
+        """The run's result (after the final evaluation).  The within-5 %/1 % updates, and the rollouts
+        and robot time until then, are measured against ``optimum`` J* where given, else against the best
+        noiseless cost of the run (``convergence["reference"]`` says which); the robot time fields are
+        None unless robot executors reported (:meth:`record_robot_time`)."""
         if not self.done:
             raise RuntimeError(f"the run is not done ({len(self.costs)} of {self.updates + 1} costs)")
         lr = self.learner
         final, _ = self.task.evaluate(lr.mean[None])
         conv = convergence_fields(self.costs)
         conv["rollouts_executed"] = self.updates * lr.n_rollouts + 1
-        if optimum is not None:
-            w5, w1 = first_within(self.costs, optimum, 0.05), first_within(self.costs, optimum, 0.01)
-            conv.update(
-                within_5pct_at=w5,
-                within_1pct_at=w1,
-                rollouts_to_5pct=rollouts_at(w5, lr.n_rollouts),
-                rollouts_to_1pct=rollouts_at(w1, lr.n_rollouts),
-            )
+        ref, ref_name = reference(self.costs, optimum)
+        w5, w1 = first_within(self.costs, ref, 0.05), first_within(self.costs, ref, 0.01)
+        robot = self.robot_time if self.robot_time else None
+        curve = robot.curve(len(self.costs)) if robot else None
+        conv.update(
+            within_5pct_at=w5,
+            within_1pct_at=w1,
+            rollouts_to_5pct=rollouts_at(w5, lr.n_rollouts),
+            rollouts_to_1pct=rollouts_at(w1, lr.n_rollouts),
+            robot_time_to_5pct=None if curve is None or w5 is None else curve[w5],
+            robot_time_to_1pct=None if curve is None or w1 is None else curve[w1],
+            reference=ref_name,
+            reference_cost=ref,
+        )
         return RunResult(
             task=self.task.name,
             variant=self.variant,
@@ -292,12 +318,15 @@ class LearningRun:
             optimum=optimum,
             wall_time=self.wall_time,
             convergence=conv,
+            robot_time=robot.total if robot else None,
+            robot_time_by_robot=robot.by_robot if robot else None,
+            cumulative_robot_time=curve,
         )
 
     # -- checkpoints --------------------------------------------------------------------------
     def state_dict(self) -> dict:
         """The state after the last closed iteration (JSON-able; floats round-trip exactly)."""
-        return {
+        state = {
             "format": CHECKPOINT_FORMAT,
             "run_id": self.run_id,
             "config": self.config,
@@ -307,6 +336,9 @@ class LearningRun:
             "best_rollout_cost": list(self.best_rollout_cost),
             "learner": self.learner.state_dict(),
         }
+        if self.robot_time:  # a run on robots: the robot time so far (an interrupted iteration's is lost)
+            state["robot_time"] = self.robot_time.state_dict()
+        return state
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         """Continue from ``state`` (of a run of the same configuration; CheckpointError otherwise)."""
@@ -327,6 +359,7 @@ class LearningRun:
             raise CheckpointError(f"the checkpoint's learner state cannot be loaded: {exc}") from None
         self.costs, self.best_rollout_cost = costs, best
         self.exploration = list(state["exploration"])
+        self.robot_time = RobotTimeLedger.from_state(state.get("robot_time") or {})
         self.run_id = str(state.get("run_id", self.run_id))
         self.iteration, self.samples = len(costs) - 1, None
         self._resumed_at = len(best)

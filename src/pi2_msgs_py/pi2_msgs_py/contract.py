@@ -30,6 +30,10 @@ learned_cost        (id(r=0), 1, 1), ("value", 1, 1)                        [tot
 progress            (id(r=0), 1, 3), ("value", 3, 3)                        [noiseless cost,
                                                                             exploration,
                                                                             best rollout cost]
+robot_time          (id(r=rollout), 1, 3), (executor, 3, 3)                 [reset s, movement s,
+                                                                            measured 1 | faulted 0]:
+                                                                            one execution on a
+                                                                            robot, its robot clock
 ==================  ======================================================  ====================
 
 Trajectories (rollout_trajectories, learned_trajectory): header.stamp = ``stamp_ns``,
@@ -91,6 +95,9 @@ __all__ = [
     "decode_progress",
     "ReusedRollouts",
     "encode_reused_rollouts",
+    "RobotTime",
+    "encode_robot_time",
+    "decode_robot_time",
     "decode_reused_rollouts",
     "encode_status",
     "decode_status",
@@ -715,6 +722,69 @@ def decode_reused_rollouts(buf: bytes) -> ReusedRollouts:
     if np.any(origins[:, 0] >= iteration):
         raise MessageError(f"{t}: an origin iteration is not earlier than iteration {iteration}")
     return ReusedRollouts(run=run, iteration=iteration, origins=origins.astype(np.int64), costs=rows[:, 2].copy())
+
+
+# --------------------------------------------------------------------------------------------------
+# robot_time: robot executor -> learner, recorder, anyone
+
+
+@dataclass(frozen=True)
+class RobotTime:
+    """One execution of rollout ``rollout`` of ``iteration`` on the robot of ``executor``, timed on the
+    robot's clock (its joint_states stamps): ``reset`` s bringing it to the start and at rest (the reset
+    service or trajectory, the wait at rest, ``start_delay``), ``movement`` s from the movement's start
+    to the joint state that completed it (or to the last one before a fault); ``measured``: its motion
+    was measured (False: a fault ended it; the rollout may be executed again, another row)."""
+
+    run: str
+    iteration: int
+    rollout: int
+    executor: str
+    reset: float
+    movement: float
+    measured: bool
+
+    @property
+    def seconds(self) -> float:
+        return self.reset + self.movement
+
+
+def encode_robot_time(
+    *, run: str, iteration: int, rollout: int, executor: str, reset: float, movement: float, measured: bool
+) -> bytes:
+    """Float64MultiArray: dims [(id(run, iteration, rollout), 1, 3), (executor, 3, 3)], data
+    [reset s, movement s, 1 measured | 0 faulted]."""
+    t = "robot_time"
+    ident = format_id(run, iteration, rollout)
+    who = _check_run(executor, f"{t}: executor")
+    values = _array([reset, movement], f"{t}: reset, movement", (1,))
+    if np.any(values < 0):
+        raise MessageError(f"{t}: reset and movement must be >= 0 s, got {values.tolist()}")
+    data = np.array([values[0], values[1], 1.0 if measured else 0.0])
+    return cdr.encode_float64_multiarray([(ident, 1, 3), (who, 3, 3)], data)
+
+
+def decode_robot_time(buf: bytes) -> RobotTime:
+    """Inverse of :func:`encode_robot_time`."""
+    t = "robot_time"
+    ident, sizes, labels, data = _multiarray(t, buf, (None, None))
+    _expect(t, "dim[0] size", sizes[0], 1)
+    _expect(t, "dim[1] size", sizes[1], 3)
+    who = _check_run(labels[1], f"{t}: layout.dim[1].label: executor")
+    if data[0] < 0 or data[1] < 0:
+        raise MessageError(f"{t}: reset and movement must be >= 0 s, got {data[:2].tolist()}")
+    if data[2] not in (0.0, 1.0):
+        raise MessageError(f"{t}: measured must be 1 or 0, got {data[2]}")
+    run, iteration, rollout = ident
+    return RobotTime(
+        run=run,
+        iteration=iteration,
+        rollout=rollout,
+        executor=who,
+        reset=float(data[0]),
+        movement=float(data[1]),
+        measured=bool(data[2]),
+    )
 
 
 # --------------------------------------------------------------------------------------------------

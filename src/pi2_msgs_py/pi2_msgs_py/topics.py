@@ -28,6 +28,7 @@ __all__ = [
     "REUSED_ROLLOUTS",
     "RUN_STATUS",
     "EXECUTED_TRAJECTORIES",
+    "ROBOT_TIME",
     "JOINT_STATES",
     "CONTROLLER_TRAJECTORY",
     "CLOCK",
@@ -211,6 +212,20 @@ EXECUTED_TRAJECTORIES = Topic(
     "encode_trajectory",
     "decode_trajectory",
 )
+ROBOT_TIME = Topic(
+    "robot_time",
+    FLOAT64_MULTIARRAY,
+    "WORK",
+    "Per execution of a rollout on a robot, on the robot's clock (joint_states stamps): [reset s, movement s, "
+    "measured 1 | faulted 0]; the id names the rollout, dim[1].label the executor.  Reset: from the latest "
+    "joint state when the rollout began to the movement's start (reset service or trajectory, wait at rest, "
+    "start_delay); movement: from its start to the joint state that completed it.  Sent before the "
+    "rollout's cost; a rollout not sent (beyond the limits) has none.",
+    "robot_executor",
+    ("learner", "recorder", "any"),
+    "encode_robot_time",
+    "decode_robot_time",
+)
 
 ALL_TOPICS: tuple[Topic, ...] = (
     ROLLOUTS,
@@ -226,6 +241,7 @@ ALL_TOPICS: tuple[Topic, ...] = (
     REUSED_ROLLOUTS,
     RUN_STATUS,
     EXECUTED_TRAJECTORIES,
+    ROBOT_TIME,
 )
 
 # The robot's side: the standard interfaces of a ros2_control robot (joint_trajectory_controller,

@@ -54,7 +54,7 @@ INTERMEDIATE_TOPICS = (t.ROLLOUT_COSTS, t.NOISELESS_TRAJECTORY, t.EXECUTOR_READY
 """They repeat ``iteration_costs`` and ``learned_trajectory``, or only say who is free: recorded
 with ``record_intermediate`` only."""
 
-ROBOT_EXECUTOR_TOPICS = (t.EXECUTED_TRAJECTORIES,)
+ROBOT_EXECUTOR_TOPICS = (t.EXECUTED_TRAJECTORIES, t.ROBOT_TIME)
 """Published by robot executors only: recorded whenever they are there, waited for (before the run
 starts) only when the recorder is told that robots take part."""
 
