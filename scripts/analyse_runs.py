@@ -6,7 +6,7 @@
 Prints the summary (markdown) on stdout, then a note per incomplete or damaged run, and for a run
 shared by several executors the rollouts the coordinator handed to each. Writes into
 --out: summary.md and/or summary.csv (--format, default both), <stem>_updates.csv per run (update,
-cost, exploration, best rollout cost, cost/J*), costs.png and exploration.png (all runs, one panel
+rollouts, robot time, cost, exploration, best rollout cost, cost/J*), costs.png and exploration.png (all runs, one panel
 per task, log scale), <stem>_trajectory.png per run (the last learned trajectory with the
 via-point or the amplitude limits). A directory argument stands for the *.mcap files in it.
 Files of the same run (same run id: a run resumed into a second recording) are analysed as one run.
@@ -24,6 +24,7 @@ import sys
 from pathlib import Path
 
 from pi2_analysis import (
+    X_AXES,
     has_hand_path,
     load_runs,
     per_update_table,
@@ -35,6 +36,7 @@ from pi2_analysis import (
     summary,
     to_csv,
     to_markdown,
+    without_robot_time,
 )
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -88,9 +90,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-plots", action="store_true", help="tables only")
     ap.add_argument(
         "--x",
-        choices=("update", "rollouts"),
+        choices=X_AXES,
         default="update",
-        help="x axis of costs.png: the update, or the rollouts executed (u·K + 1; runs of different K compare)",
+        help="x axis of costs.png: the update, the rollouts executed (u·K + 1; runs of different K compare), "
+        "or the robot time they took (s; runs on robots only)",
     )
     args = ap.parse_args(argv)
 
@@ -104,6 +107,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"analyse_runs: skipped {line}", file=sys.stderr)
     if not runs:
         print(f"analyse_runs: error: none of the {len(paths)} file(s) could be analysed", file=sys.stderr)
+        return 2
+    missing = without_robot_time(runs) if args.x == "robot_time" else []
+    if missing:
+        print(
+            f"analyse_runs: error: --x robot_time needs robot time, and {', '.join(missing)} recorded none "
+            f"(no robot_time messages: not run on a robot); use --x update or --x rollouts",
+            file=sys.stderr,
+        )
         return 2
 
     rows = summary(runs)

@@ -349,7 +349,8 @@ def test_robot_time_of_a_reset_trajectory_and_with_the_action():
 
 
 def test_robot_time_of_a_share_sums_every_execution_faulted_ones_included():
-    """Three rollouts on one robot, the second faulting once 0.3 s into its movement, then executed again: the Executed rows sum to 4 × reset + 3 × 1.01 s + 0.3 s, each
+    """Three rollouts on one robot, the second faulting once 0.3 s into its movement, then executed
+    again: the Executed rows sum to 4 × reset + 3 × 1.01 s + 0.3 s, each
     before its rollout's Costed."""
     gap = 200_000_000  # the arm settles 0.2 s before each reset state (an exact reset's clock as found)
     ex = RobotExecution(_Task(), _settings(joint_state_timeout=1.0))

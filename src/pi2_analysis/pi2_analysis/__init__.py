@@ -10,7 +10,9 @@ What is read (see ``pi2_recording.format`` and ``pi2_msgs_py.topics``/``contract
 * topics, matched by their last path component (``/ns/progress`` is the progress topic):
   ``progress`` (per iteration u = 0 … U: noiseless cost, exploration λ, best rollout cost; U is the
   final evaluation of the mean alone), ``run_status`` (JSON; its ``config`` is the learner's
-  configuration), ``learned_trajectory`` (fallback ``noiseless_trajectory``), and nothing else:
+  configuration), ``learned_trajectory`` (fallback ``noiseless_trajectory``), and, when asked
+  for, ``robot_time`` (``RecordedRun.robot_time``), ``rollout_requests`` and
+  ``executed_trajectories``, and nothing else:
   through the file's index (``iter_raw(path, topics=...)``), only chunks holding these topics are
   decompressed and only their messages decoded (trajectories lazily, when asked for).  The
   recorder's chunks mix all topics, so the cost of a read is mostly decompressing the file: about
@@ -28,12 +30,14 @@ from __future__ import annotations
 
 from .plots import (
     VARIANT_STYLES,
+    X_AXES,
     has_hand_path,
     plot_costs,
     plot_exploration,
     plot_hand_path,
     plot_trajectory,
     variant_label,
+    without_robot_time,
 )
 from .recordings import RecordedRun, RecordingError, load_run, load_runs, merge_resumed
 from .tables import SUMMARY_COLUMNS, UPDATE_COLUMNS, per_update_table, run_notes, summary, to_csv, to_markdown
@@ -55,7 +59,9 @@ __all__ = [
     "has_hand_path",
     "plot_exploration",
     "VARIANT_STYLES",
+    "X_AXES",
     "variant_label",
+    "without_robot_time",
     "SUMMARY_COLUMNS",
     "UPDATE_COLUMNS",
 ]

@@ -31,6 +31,8 @@ VARIANT_STYLES: dict[str, dict[str, Any]] = {
     "cma-es": {"linestyle": "-.", "color": "#7f7f7f", "linewidth": 1.4},
 }
 _OTHER_STYLE = {"linestyle": "-", "color": "#9467bd", "linewidth": 1.2}
+#: plot_costs' x axes: the update, the rollouts executed (u·K + 1), the robot time (s) until c_u
+X_AXES = ("update", "rollouts", "robot_time")
 _VARIANT_ORDER = list(VARIANTS)
 
 
@@ -109,14 +111,19 @@ def plot_costs(
     """Cost against update (log y), one line per run, one panel per task; variants styled as in the
     paper; a dot marks each run's convergence update, a thin grey line the exact optimum J*.
     ``x="rollouts"``: against the rollouts executed (u·K + 1, what a robot pays), so that runs of
-    different K compare."""
-    if x not in ("update", "rollouts"):
-        raise ValueError(f"x must be 'update' or 'rollouts', got {x!r}")
+    different K compare; ``x="robot_time"``: against the robot time those rollouts took (s on the
+    robots' clocks, ``RecordedRun.robot_time``), for runs on robots only."""
+    if x not in X_AXES:
+        raise ValueError(f"x must be one of {', '.join(X_AXES)}, got {x!r}")
     rs = [_as_run(r) for r in runs]
     if x == "rollouts":
         missing = [r.file for r in rs if not r.n_rollouts]
         if missing:
             raise ValueError(f"x='rollouts' needs each run's K (n_rollouts in its configuration); not in {missing}")
+    if x == "robot_time":
+        missing = without_robot_time(rs)
+        if missing:
+            raise ValueError(f"x='robot_time' needs robot time (a run on robots); none recorded in {missing}")
     groups = _by_task(rs)
     fig, axes = _figure(len(groups))
     for ax, (task, group) in zip(axes, groups.items()):
@@ -126,7 +133,7 @@ def plot_costs(
                 continue
             conv = convergence(r.costs).update
             label = _label(r, group) + (f", conv. {int(r.iterations[conv])}" if conv is not None else "")
-            xs = r.iterations * r.n_rollouts + 1 if x == "rollouts" else r.iterations
+            xs = _x_values(r, x)
             ax.plot(xs, _positive(r.costs), label=label, **style)
             if conv is not None:
                 ax.plot(
@@ -147,11 +154,30 @@ def plot_costs(
             ax.set_xlabel("rollouts executed (u·K + 1)")
             if shown:
                 ax.set_xlim(0, max(int(r.iterations[-1]) * r.n_rollouts + 1 for r in shown))
+        elif x == "robot_time":
+            ax.set_xlabel("robot time (s on the robots' clocks: resets and movements)")
+            if shown:
+                ax.set_xlim(0, max(float(_x_values(r, x)[-1]) for r in shown) or 1.0)
         ax.grid(True, which="minor", alpha=0.1)
         ax.legend(fontsize="small")
     if title:
         fig.suptitle(title)
     return _save(fig, path)
+
+
+def without_robot_time(runs: Iterable[RecordedRun]) -> list[str]:
+    """The files of the runs that recorded no robot time (``--x robot_time`` refuses them)."""
+    return [r.file for r in runs if r.robot_time is None]
+
+
+def _x_values(r: RecordedRun, x: str) -> np.ndarray:
+    """The x of each recorded iteration: the update, u·K + 1, or the robot time until its cost."""
+    if x == "rollouts":
+        return r.iterations * r.n_rollouts + 1
+    if x == "robot_time":
+        curve = r.robot_time.curve(int(r.iterations[-1]) + 1)
+        return np.array([curve[int(u)] for u in r.iterations])
+    return r.iterations
 
 
 def _update_axis(ax, task: str, ylabel: str, shown: list[RecordedRun]) -> None:

@@ -16,7 +16,9 @@ import numpy as np
 
 from dmp_executor.optimum import known_optimum
 from dmp_executor.task import Task, TaskError
+from pi2_learner.robot_time import RobotTimeLedger
 from pi2_msgs_py import contract as c
+from pi2_msgs_py.topics import ROBOT_TIME
 from pi2_recording import format as fmt
 from pi2_recording.reader import MCAP_MAGIC, channel_topics, iter_raw, read_metadata
 
@@ -64,6 +66,7 @@ class RecordedRun:
     parts: list[Path] = field(default_factory=list)  # the files of a resumed run (merge_resumed); else []
     _raw_trajectories: dict[str, list[bytes]] = field(default_factory=dict, repr=False)
     _trajectories: dict[str, dict[int, c.Trajectory]] = field(default_factory=dict, repr=False)
+    _robot_time: list[RobotTimeLedger | None] = field(default_factory=list, repr=False)  # [ledger], once read
 
     @property
     def name(self) -> str:
@@ -129,6 +132,33 @@ class RecordedRun:
                 if not self.run_id or req.run == self.run_id:
                     counts[req.executor] += len(req.rollouts)
         return dict(sorted(counts.items()))
+
+    @property
+    def robot_time(self) -> RobotTimeLedger | None:
+        """The robot time of the run (``robot_time``: every execution on a robot, its reset and movement
+        seconds on the robot's clock), read from the file once; None when none is recorded (not run on
+        a robot).  Every recorded execution counts: faulted ones, and a resumed run's repeated ones."""
+        if not self._robot_time:
+            self._robot_time.append(self._read_robot_time())
+        return self._robot_time[0]
+
+    def _read_robot_time(self) -> RobotTimeLedger | None:
+        base = self.topics.get("progress") or self.topics.get("run_status")
+        if base is None:
+            return None
+        ledger, bad = RobotTimeLedger(), 0
+        for path in self.parts or [self.path]:
+            for _topic, _type, _t, data in iter_raw(path, topics=[_namespace(base) + "/" + ROBOT_TIME.name]):
+                try:
+                    m = c.decode_robot_time(data)
+                except c.MessageError:
+                    bad += 1
+                    continue
+                if not self.run_id or m.run == self.run_id:
+                    ledger.add(m.iteration, m.rollout, m.seconds, m.executor)
+        if bad:
+            self.notes.append(f"{bad} malformed robot_time message(s) skipped")
+        return ledger if ledger else None
 
     def _decoded(self, topic: str) -> dict[int, c.Trajectory]:
         if topic not in self._trajectories:

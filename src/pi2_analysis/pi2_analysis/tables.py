@@ -11,11 +11,11 @@ from typing import Any
 
 import numpy as np
 
-from pi2_learner.convergence import convergence, first_within, rollouts_at
+from pi2_learner.convergence import convergence, first_within, reference, rollouts_at
 
 from .recordings import RecordedRun, _as_run
 
-UPDATE_COLUMNS = ("update", "rollouts", "cost", "exploration", "best_rollout_cost", "cost_over_optimum")
+UPDATE_COLUMNS = ("update", "rollouts", "robot_time", "cost", "exploration", "best_rollout_cost", "cost_over_optimum")
 SUMMARY_COLUMNS = (
     "file",
     "run_id",
@@ -33,9 +33,13 @@ SUMMARY_COLUMNS = (
     "converged_at",
     "decrease_95_at",
     "settled_1pct_at",
+    "reference",
     "within_5pct_at",
     "within_1pct_at",
     "rollouts_to_1pct",
+    "robot_time_to_1pct",
+    "rollouts_executed",
+    "robot_time",
     "via_point_distance",
     "limit_violation",
     "extremum_error",
@@ -51,9 +55,13 @@ _LABELS = {
     "converged_at": "conv",
     "decrease_95_at": "−95%",
     "settled_1pct_at": "<1% Δ",
-    "within_5pct_at": "≤5% J*",
-    "within_1pct_at": "≤1% J*",
-    "rollouts_to_1pct": "rollouts ≤1% J*",
+    "reference": "ref",
+    "within_5pct_at": "≤5% ref",
+    "within_1pct_at": "≤1% ref",
+    "rollouts_to_1pct": "rollouts ≤1% ref",
+    "robot_time_to_1pct": "robot s ≤1% ref",
+    "rollouts_executed": "rollouts",
+    "robot_time": "robot s",
     "via_point_distance": "via dist",
     "limit_violation": "limit viol",
     "extremum_error": "extremum err",
@@ -65,14 +73,18 @@ _LABELS = {
 
 def per_update_table(run: RecordedRun | str | os.PathLike[str]) -> list[dict[str, Any]]:
     """One row per recorded iteration: update, rollouts (executed until its cost is known, u·K + 1),
-    cost, exploration, best_rollout_cost, cost_over_optimum."""
+    robot_time (the seconds of robot time those rollouts took, on a robot; else None), cost,
+    exploration, best_rollout_cost, cost_over_optimum."""
     r = _as_run(run)
     opt = r.optimum
     k = r.n_rollouts
+    ledger = r.robot_time
+    curve = ledger.curve(int(r.iterations[-1]) + 1) if ledger is not None and r.iterations.size else None
     return [
         {
             "update": int(u),
             "rollouts": rollouts_at(int(u), k) if k else None,
+            "robot_time": curve[int(u)] if curve is not None else None,
             "cost": float(cst),
             "exploration": float(e),
             "best_rollout_cost": float(b),
@@ -85,7 +97,10 @@ def per_update_table(run: RecordedRun | str | os.PathLike[str]) -> list[dict[str
 def summary(runs: Iterable[RecordedRun | str | os.PathLike[str]]) -> list[dict[str, Any]]:
     """One row (dict, keys :data:`SUMMARY_COLUMNS`) per run.  Convergence and the constraint are
     computed on what was recorded: for an incomplete run, on the curve so far and its last
-    learned trajectory (``complete``/``end`` say so)."""
+    learned trajectory (``complete``/``end`` say so).  "Within 1 %" is of J* where the task has
+    one, else of the best noiseless cost recorded in the run (``reference``: ``J*`` or
+    ``best recorded``).  ``rollouts_executed``: K per update recorded, + 1 for the final evaluation;
+    ``robot_time``, ``robot_time_to_1pct``: seconds on the robots' clocks (None: not run on a robot)."""
     rows = []
     for run in runs:
         r = _as_run(run)
@@ -105,10 +120,16 @@ def summary(runs: Iterable[RecordedRun | str | os.PathLike[str]]) -> list[dict[s
             optimum=opt,
             costs_from="robot (measured)" if r.measured_on_robot else "model",
         )
+        ledger = r.robot_time
+        if r.n_rollouts:
+            row["rollouts_executed"] = r.updates_done * r.n_rollouts + int(r.has_final)
+        if ledger is not None:
+            row["robot_time"] = ledger.total
         if cst.size:
             conv = convergence(cst)
             # positions in the arrays are iterations when nothing is missing (the usual case)
             at = lambda i, r=r: None if i is None else int(r.iterations[i])
+            ref, ref_name = reference(cst, opt)
             row.update(
                 initial_cost=float(cst[0]),
                 final_cost=float(cst[-1]),
@@ -116,11 +137,14 @@ def summary(runs: Iterable[RecordedRun | str | os.PathLike[str]]) -> list[dict[s
                 converged_at=at(conv.update),
                 decrease_95_at=at(conv.decrease_95),
                 settled_1pct_at=at(conv.settled_1pct),
-                within_5pct_at=at(first_within(cst, opt, 0.05)) if opt else None,
-                within_1pct_at=at(first_within(cst, opt, 0.01)) if opt else None,
+                reference=ref_name,
+                within_5pct_at=at(first_within(cst, ref, 0.05)),
+                within_1pct_at=at(first_within(cst, ref, 0.01)),
             )
             if r.n_rollouts and row["within_1pct_at"] is not None:
                 row["rollouts_to_1pct"] = rollouts_at(row["within_1pct_at"], r.n_rollouts)
+            if ledger is not None and row["within_1pct_at"] is not None:
+                row["robot_time_to_1pct"] = ledger.at(row["within_1pct_at"])
         try:
             row.update(r.task.constraint_report(r.learned_trajectory().positions))
         except LookupError:

@@ -3,7 +3,8 @@
 Publishes ``rollouts`` (latched θ samples of the current iteration), ``progress`` (per update:
 noiseless cost, exploration λ = trace(Σ)/P, best rollout cost), ``reused_rollouts`` (with reuse: the
 earlier rollouts each update reused) and ``run_status`` (latched JSON);
-subscribes ``iteration_costs`` (the K × N costs the coordinator closed).  Iteration u = 0 … U−1
+subscribes ``iteration_costs`` (the K × N costs the coordinator closed) and ``robot_time`` (robot
+executors' timed executions, summed into the result's robot time; a run without robots has none).  Iteration u = 0 … U−1
 samples K rollouts around θ_u and updates; iteration U evaluates the final mean alone.  It
 starts once ``expected_subscribers`` nodes subscribe to ``rollouts`` and a coordinator
 publishes ``iteration_costs`` (after ``start_timeout`` s it starts with the coordinator and the
@@ -45,7 +46,7 @@ from pi2_msgs_py.ros_io import (
     subscription,
 )
 
-from .learning_run import CheckpointError, LearningRun, resume_point
+from .learning_run import CheckpointError, LearningRun, format_duration, resume_point
 from .node_params import LEARNER_PARAMS
 from .paths import PathError, check_output_path
 from .start_gate import StartGate
@@ -106,6 +107,9 @@ class LearnerNode(Node):
         self._progress = publisher(self, t.PROGRESS)
         self._reused = publisher(self, t.REUSED_ROLLOUTS)
         self._status = LatchedPublisher(self, t.RUN_STATUS)
+        # before iteration_costs: an executor sends a rollout's robot time before its cost, and a
+        # robot_time ready together with the costs it preceded is taken first
+        subscription(self, t.ROBOT_TIME, self._on_robot_time)
         subscription(self, t.ITERATION_COSTS, self._on_costs)
         subscription(self, t.RUN_STATUS, self._on_status)  # a coordinator that fails the run
         self.finished = False  # run_node's hook: the node is done
@@ -119,6 +123,7 @@ class LearnerNode(Node):
         )
         self._iteration_sent = self._stall_said = 0.0
         self._result_written = False
+        self._result_rows = -1  # robot time executions in the result file written
         self._send_status("waiting")
         self._gate_timer = self.create_timer(0.2, self._try_start)
         self._stall_timer = self._end_timer = None
@@ -231,6 +236,26 @@ class LearnerNode(Node):
             self.get_logger().info(run.progress_line())
         self._publish_next()
 
+    def _on_robot_time(self, data: bytes) -> None:
+        try:
+            msg = c.decode_robot_time(data)
+        except c.MessageError as exc:
+            return self.drops.drop(t.ROBOT_TIME.name, "malformed", str(exc))
+        if msg.run != self.run.run_id:
+            return self.drops.drop(t.ROBOT_TIME.name, OTHER_RUN, msg.run)
+        try:
+            self.run.record_robot_time(msg.iteration, msg.rollout, msg.seconds, msg.executor)
+        except ValueError as exc:
+            return self.drops.drop(t.ROBOT_TIME.name, "unknown iteration or rollout", str(exc))
+        if self._result_written and self.run.robot_time.executions != self._result_rows:
+            self._write_result()  # a row that came after the end's costs (within the linger)
+
+    def _write_result(self) -> None:
+        run = self.run
+        record = {**asdict(run.result()), "run_id": run.run_id, "dropped": self.drops.as_dict()}
+        Path(self.result_file).write_text(json.dumps({"runs": [record]}, indent=1))  # the file reserved
+        self._result_written, self._result_rows = True, run.robot_time.executions
+
     def _reserve_result(self, overwrite: bool) -> None:
         """Create result_file now, exclusively unless ``overwrite`` (O_EXCL): two runs never write
         one file, and a name taken is refused before the run, not after it."""
@@ -282,14 +307,13 @@ class LearnerNode(Node):
         self._stall_timer.cancel()
         result = run.result()
         conv = result.convergence
+        robot = "" if result.robot_time is None else f", {format_duration(result.robot_time)} of robot time"
         self.get_logger().info(
-            f"run {run.run_id} done: {run.updates} updates in {run.wall_time:.1f} s, cost {run.costs[0]:.6g} -> "
-            f"{run.costs[-1]:.6g}, {converged_text(conv['converged_at'])}; dropped messages: {self.drops.total}"
+            f"run {run.run_id} done: {run.updates} updates in {run.wall_time:.1f} s{robot}, cost {run.costs[0]:.6g} "
+            f"-> {run.costs[-1]:.6g}, {converged_text(conv['converged_at'])}; dropped messages: {self.drops.total}"
         )
         if self.result_file:
-            record = {**asdict(result), "run_id": run.run_id, "dropped": self.drops.as_dict()}
-            Path(self.result_file).write_text(json.dumps({"runs": [record]}, indent=1))  # the file reserved
-            self._result_written = True
+            self._write_result()
         self._send_status("done")
         self._end_timer = self.create_timer(LINGER, self._end)
 

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 
-from .convergence import convergence, first_within, rollouts_at
+from .convergence import REFERENCE_OPTIMUM, convergence, first_within, reference, rollouts_at
+from .learning_run import format_duration
 
 __all__ = ["summary_table"]
 
@@ -13,12 +14,21 @@ def _fmt(x) -> str:
     return "-" if x is None else str(x)
 
 
+def _duration(seconds: float | None) -> str:
+    return "-" if seconds is None else format_duration(seconds)
+
+
 def summary_table(runs: Iterable[Mapping], optima: Mapping[str, float] | None = None) -> str:
-    """One line per run: initial/final cost, final/J*, constraint, convergence updates, the rollouts
-    executed to 1 % of J* (u·K + 1: what a robot pays), time."""
+    """One line per run: initial/final cost, final/J*, constraint, convergence updates, the updates
+    within 5 % and 1 % of the reference (``ref``: J* where known, else ``best``, the best cost the run
+    recorded), the rollouts executed until 1 % (u·K + 1: what a robot pays), time; a run on robots
+    (a result with ``robot_time``) adds the robot time, in all and until 1 %."""
+    runs = list(runs)
+    robots = any(r.get("robot_time") is not None for r in runs)
     lines = [
         f"{'task':12} {'variant':9} {'seed':>4} {'initial':>11} {'final':>11} {'final/J*':>10} "
-        f"{'constraint':>26} {'conv':>5} {'≤5%J*':>6} {'≤1%J*':>6} {'rollouts':>8} {'time':>7}"
+        f"{'constraint':>26} {'conv':>5} {'ref':>4} {'≤5%':>5} {'≤1%':>5} {'rollouts':>8} {'time':>7}"
+        + (f" {'robot time':>14} {'robot ≤1%':>14}" if robots else "")
     ]
     for r in runs:
         c = r["costs"]
@@ -35,13 +45,19 @@ def summary_table(runs: Iterable[Mapping], optima: Mapping[str, float] | None = 
             text = "-"
         conv = convergence(c).update
         ratio = f"{c[-1] / opt:10.6f}" if opt else f"{'-':>10}"
-        w5 = first_within(c, opt, 0.05) if opt else None
-        w1 = first_within(c, opt, 0.01) if opt else None
+        ref, ref_name = reference(c, opt)
+        w5 = first_within(c, ref, 0.05)
+        w1 = first_within(c, ref, 0.01)
         k = r.get("n_rollouts")
         n1 = rollouts_at(w1, k) if k else None
-        lines.append(
+        line = (
             f"{r['task']:12} {r['variant']:9} {_fmt(r.get('seed')):>4} {c[0]:11.4g} {c[-1]:11.5g} "
-            f"{ratio} {text:>26} {_fmt(conv):>5} {_fmt(w5):>6} {_fmt(w1):>6} {_fmt(n1):>8} "
-            f"{r.get('wall_time', 0):6.1f}s"
+            f"{ratio} {text:>26} {_fmt(conv):>5} {'J*' if ref_name == REFERENCE_OPTIMUM else 'best':>4} "
+            f"{_fmt(w5):>5} {_fmt(w1):>5} {_fmt(n1):>8} {r.get('wall_time', 0):6.1f}s"
         )
+        if robots:
+            total, curve = r.get("robot_time"), r.get("cumulative_robot_time")
+            until = curve[w1] if curve and w1 is not None and w1 < len(curve) else None
+            line += f" {_duration(total):>14} {_duration(until):>14}"
+        lines.append(line)
     return "\n".join(lines)
