@@ -82,6 +82,7 @@ def make_recording(
     crash: bool = False,
     rollout_trajectories: bool = False,
     executed: bool = False,
+    robot_time: tuple[float, float] | None = None,
     executors: int = 2,
     chunk_size: int = 1 << 20,
     compression: str = "zstd",
@@ -89,7 +90,8 @@ def make_recording(
     """Write the recording of one run to ``path``; returns what was written (see module doc).
 
     ``executed``: also rollout 0's ``executed_trajectories`` as a stand-in robot measures it (the
-    planned positions one step late).
+    planned positions one step late).  ``robot_time`` = (reset s, movement s): every rollout's
+    ``robot_time`` row, each chunk's on robot ``arm<i>``, measured.
 
     ``end``: the final ``pi2_run`` end value (default: 'completed' for a full run, 'interrupted' when
     ``stop_after`` is set); ignored with ``crash``.
@@ -187,10 +189,22 @@ def make_recording(
             k = samples.shape[0]
             bounds = np.linspace(0, k, min(executors, k) + 1).astype(int)
             stamp = T0_NS + u * 1_000_000
-            for a, b in zip(bounds[:-1], bounds[1:]):
+            for chunk, (a, b) in enumerate(zip(bounds[:-1], bounds[1:])):
                 if rollout_trajectories:
                     for r in range(a, b):
                         write("rollout_trajectories", _traj(tk, run_id, u, r, stamp, rollouts, r))
+                if robot_time is not None:
+                    for r in range(a, b):
+                        row = c.encode_robot_time(
+                            run=run_id,
+                            iteration=u,
+                            rollout=r,
+                            executor=f"arm{chunk}",
+                            reset=robot_time[0],
+                            movement=robot_time[1],
+                            measured=True,
+                        )
+                        write("robot_time", row)
                 write("rollout_costs", c.encode_costs(run=run_id, iteration=u, first=int(a), costs=costs[a:b]))
                 if a == 0:
                     write("noiseless_trajectory", _traj(tk, run_id, u, 0, stamp, rollouts, 0))
