@@ -282,16 +282,85 @@ def test_the_robot_preset_is_refused_for_a_variant_that_cannot_take_it(tmp_path,
 
 
 @pytest.mark.ros
-def test_the_readme_robot_preset_command_learns_on_the_simulated_arm(ros_env):
-    """README "Learning in few rollouts", as written: the preset on one simulated arm."""
+def test_the_readme_robot_preset_command_learns_on_the_simulated_arm(ros_env, tmp_path):
+    """README "Learning in few rollouts", as written (runs/ in a temporary directory): the preset on one
+    simulated arm, its robot time measured, recorded, in the result file, the summary and the analysis.
+
+    Closed form: the simulated arm publishes joint states every 10 ms on a grid its exact reset keeps,
+    so every measured movement takes T + T/N = 1.01 s of its clock exactly; an exact reset takes the
+    clock as it finds it, and as fast as it can (real_time_factor 0) the arm's clock runs after a
+    movement only while it settles: at most settle_time + max_settle = 0.02 + 2 s (sim_robot's
+    ArmSimulator).  So each reset lies in [0, 2.02] s and the run's robot time in
+    [n·1.01, n·(1.01 + 2.02)] s for its n = U·K + 1 measured executions (plus any faulted ones)."""
+    import csv
+    import json
+    import math
     import re
+    import subprocess
     import sys
 
     from conftest import run_launcher
 
-    cmd = "python scripts/run_pipeline.py --task discrete_2d --robot sim --preset robot --updates 30 --no-record"
-    argv = [sys.executable if a == "python" else str(ROOT / a) if a.endswith(".py") else a for a in cmd.split()]
-    p = run_launcher(argv, ros_env, 240)
+    from pi2_msgs_py.contract import decode_robot_time
+    from pi2_recording.reader import iter_raw
+
+    commands = [
+        "python scripts/run_pipeline.py --task discrete_2d --robot sim --preset robot --updates 30 "
+        "--record runs/robot_preset.mcap --overwrite",
+        "python scripts/analyse_runs.py runs/robot_preset.mcap --x robot_time --out runs/robot_preset",
+    ]
+    readme = (ROOT / "README.md").read_text()
+    assert all(cmd in readme for cmd in commands)
+
+    def argv(cmd: str) -> list[str]:  # the scripts are the repository's, runs/ is this test's
+        return [
+            sys.executable
+            if a == "python"
+            else str(ROOT / a)
+            if a.endswith(".py")
+            else str(tmp_path / a)
+            if a.startswith("runs/")
+            else a
+            for a in cmd.split()
+        ]
+
+    p = run_launcher(argv(commands[0]), ros_env, 240)
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     first, last = (float(x) for x in re.search(r"cost ([0-9.e+]+) -> ([0-9.e+]+)", p.stdout + p.stderr).groups())
     assert last < first
+    assert re.search(r"robot time +robot ≤1%", p.stdout), p.stdout[-2000:]  # the summary's columns
+    k, updates, n = 10, 30, 30 * 10 + 1
+    # recorded: one row per execution, before its cost
+    bag = tmp_path / "runs" / "robot_preset.mcap"
+    rows = [decode_robot_time(d) for _t, _ty, _s, d in iter_raw(bag, topics=["/robot_time"])]
+    measured = [r for r in rows if r.measured]
+    assert sorted((r.iteration, r.rollout) for r in measured) == [(u, i) for u in range(updates) for i in range(k)] + [
+        (updates, 0)
+    ]
+    assert all(abs(r.movement - 1.01) < 1e-6 for r in measured), sorted({r.movement for r in measured})
+    assert all(0.0 <= r.reset <= 2.02 + 1e-9 for r in rows), max(r.reset for r in rows)
+    spent = math.fsum(r.seconds for r in rows)
+    faulted = math.fsum(r.seconds for r in rows if not r.measured)
+    assert n * 1.01 - 1e-6 <= spent <= n * (1.01 + 2.02) + faulted
+    # in the result file: the same sum, per robot, cumulative, and until 1 % of the best recorded cost
+    res = json.loads((tmp_path / "runs" / "robot_preset.json").read_text())["runs"][0]
+    assert res["robot_time"] == pytest.approx(spent, rel=1e-12)
+    assert list(res["robot_time_by_robot"].values()) == [pytest.approx(spent, rel=1e-12)]
+    curve = res["cumulative_robot_time"]
+    assert len(curve) == updates + 1 and curve[-1] == pytest.approx(spent, rel=1e-12)
+    conv = res["convergence"]
+    assert conv["reference"] == "best recorded" and conv["reference_cost"] == min(res["costs"])
+    w1 = conv["within_1pct_at"]
+    assert conv["rollouts_to_1pct"] == w1 * k + 1 and conv["robot_time_to_1pct"] == curve[w1]
+    # the analysis: the same robot time, and the costs against it
+    a = subprocess.run(argv(commands[1]), capture_output=True, text=True, timeout=120)
+    assert a.returncode == 0, a.stderr
+    out = tmp_path / "runs" / "robot_preset"
+    assert (out / "costs.png").stat().st_size > 0
+    (row,) = csv.DictReader(open(out / "summary.csv", encoding="utf-8"))
+    assert float(row["robot_time"]) == pytest.approx(spent, rel=1e-12) and int(row["rollouts_executed"]) == n
+    per_update = list(csv.DictReader(open(out / "robot_preset_updates.csv", encoding="utf-8")))
+    assert [float(r["robot_time"]) for r in per_update] == pytest.approx(curve, rel=1e-12)
+    print(
+        f"robot time of {n} rollouts: {spent:.2f} s (movements {n * 1.01:.2f} s), to 1 % of the best: {curve[w1]:.2f} s"
+    )

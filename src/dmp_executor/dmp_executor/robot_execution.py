@@ -31,8 +31,8 @@ first one after, if none was seen yet) to the movement's start (``reset``: the r
 trajectory, the wait at rest, ``start_delay``), and from there to the joint state that completed the
 movement (``movement``: one step past its end).  An execution a fault ends is timed up to the latest
 joint state before the fault.  What comes after a movement (the controller's result, the arm settling,
-waiting for work) belongs to no rollout: a simulated arm's settling after one rollout lies in the next
-one's reset when that follows at once (an exact reset takes the clock as it finds it).
+waiting for work) belongs to no rollout, unless the next rollout began before it was over: then it lies
+in that one's reset (an exact reset takes the clock as it finds it).
 
 Faults end the rollout with no measurement (never a half-measured cost): no joint state for
 ``joint_state_timeout`` s of wall time (the message names the topic; while moving, none that
