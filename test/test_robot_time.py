@@ -4,6 +4,7 @@ order), a learning run's result and checkpoint with it, and the reference withou
 from __future__ import annotations
 
 import random
+import re
 
 import core_helpers as H
 import numpy as np
@@ -112,3 +113,23 @@ def test_the_reference_is_j_star_where_known_else_the_best_recorded_cost():
     assert reference([3.0, 2.0, 2.5], 1.5) == (1.5, REFERENCE_OPTIMUM)
     assert reference([3.0, 2.0, 2.5], None) == (2.0, REFERENCE_BEST)
     assert reference([], None) == (None, None)
+
+
+def test_the_summary_table_shows_robot_time_when_a_result_has_it():
+    from pi2_learner.summary import summary_table
+
+    base = {
+        "task": "mine",
+        "variant": "pibb-cma",
+        "seed": 1,
+        "n_rollouts": 10,
+        "costs": [10.0, 5.0, 2.0, 1.005, 1.0],
+        "wall_time": 1.0,
+    }
+    robot = {**base, "robot_time": 605.0, "cumulative_robot_time": [2.0, 22.0, 42.0, 62.0, 82.0]}
+    head, plain_line = summary_table([base]).splitlines()
+    assert "robot time" not in head and " best " in plain_line  # no J*: the best recorded cost
+    head, line = summary_table([robot]).splitlines()
+    assert head.split()[-4:] == ["robot", "time", "robot", "≤1%"]
+    # within 1 % of the best (1.0) at update 3: 31 rollouts, 62 s of robot time; 605 s in all
+    assert re.search(r" best +3 +3 +31 +1\.0s +10 min 05 s +1 min 02 s$", line), line
