@@ -389,3 +389,14 @@ def test_a_rollout_beyond_the_limits_takes_no_robot_time():
     ex = RobotExecution(_Task(), _settings())
     acts = ex.submit([("far", np.array([[9.0]]))], now=0.0)
     assert not any(isinstance(a, Executed) for a in acts) and isinstance(acts[-1], ShareDone)
+
+
+def test_a_fault_during_the_start_delay_counts_the_reset_so_far():
+    """Reset state at 1 s, start_delay 0.5 s, a fault at 1.2 s: 0.2 s of reset, no movement."""
+    s = RobotSession(np.zeros(2), TIMES, _settings(start_delay=0.5))
+    s.on_joint_state(JointSample(10**9, np.zeros(2), np.zeros(2)), 0.0)
+    s.start(*_plan(), now=0.0)
+    _reset(s, 10**9, 0.0)
+    _feed(s, 1_010_000_000, 20, 0.0)  # 1.01 … 1.20 s: waiting for the start
+    (fault,) = s.fail("the command could not be given")
+    assert fault.time.reset == pytest.approx(0.2, abs=1e-12) and fault.time.movement == 0.0

@@ -251,7 +251,7 @@ class RobotSession:
             return RolloutTime(0.0, 0.0)
         if self.phase is Phase.MOVING:
             start = self._start_ns
-            return RolloutTime(max(0, start - began) * 1e-9, max(0, until_ns - start) * 1e-9)
+            return RolloutTime(max(0, min(start, until_ns) - began) * 1e-9, max(0, until_ns - start) * 1e-9)
         return RolloutTime(max(0, until_ns - began) * 1e-9, 0.0)
 
     def _fault(self, reason: str) -> list:
