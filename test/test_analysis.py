@@ -647,6 +647,21 @@ def test_robot_time_columns_and_the_best_recorded_reference(on_robots, discrete)
     assert "ref" in an.to_markdown([row, plain]) and "robot s" in an.to_markdown([row, plain])
 
 
+def test_a_paper_task_measured_on_a_robot_is_measured_against_its_own_best(rec_dir):
+    """J* is the model's optimum: a robot's measured costs get the best recorded as their reference
+    (as in the result file and the launcher's summary), and final/J* is still given."""
+    exp = make_recording(
+        rec_dir / "paper_on_robot.mcap", task="discrete_2d", updates=U, n_rollouts=K, seed=3, robot_time=(0.0, 1.01)
+    )
+    run = an.load_run(exp.path)
+    assert run.measured_on_robot and run.optimum is not None
+    row = an.summary([run])[0]
+    best = min(exp.costs)
+    assert row["reference"] == "best recorded" and row["costs_from"] == "robot (measured)"
+    assert row["within_1pct_at"] == next(u for u, cst in enumerate(exp.costs) if cst <= 1.01 * best)
+    assert row["final_over_optimum"] == pytest.approx(exp.costs[-1] / run.optimum, rel=1e-12)
+
+
 def test_costs_against_robot_time_and_a_run_without_it_refused(on_robots, discrete, monkeypatch, tmp_path):
     figures = []
     monkeypatch.setattr(an.plots, "_save", lambda fig, path: figures.append(fig) or Path(path))

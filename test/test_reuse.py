@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import pi2_analysis as an
+from dmp_executor.optimum import known_optimum
 from dmp_executor.task import load_task
 from pi2_learner.convergence import rollouts_at, rollouts_axis
 from pi2_learner.experiment import run_experiment
@@ -215,6 +216,10 @@ def test_a_run_with_reuse_through_ros_equals_the_in_process_run_and_records_what
             reused[step.iteration] = (step.reused_origins.tolist(), step.reused_costs.tolist())
     assert ros["costs"] == run.costs and ros["exploration"] == run.exploration  # bit for bit
     assert ros["n_rollouts"] == preset["n_rollouts"]
+    # kinematic executors: the learner node measures "within 1 %" against J*, like the in-process run
+    mine = run.result(optimum=known_optimum(task)).convergence
+    assert ros["optimum"] == known_optimum(task) and ros["convergence"]["reference"] == "J*"
+    assert {k: ros["convergence"][k] for k in mine} == mine
     recorded = {}
     for _topic, _type, _t, data in iter_raw(bag, topics=["/reused_rollouts"]):
         msg = decode_reused_rollouts(data)

@@ -93,6 +93,10 @@ def test_a_run_with_robot_time_gives_it_beside_the_rollouts_and_keeps_it_through
     plain = LearningRun(task, "pibb-cma", updates=20, options=opts)
     _learn(plain, rows=False)
     assert plain.costs == run.costs and plain.result().robot_time is None
+    # J* given: the model's costs are measured against it, a robot's against their own best
+    j_star = 0.5 * min(run.costs)
+    assert plain.result(optimum=j_star).convergence["reference"] == REFERENCE_OPTIMUM
+    assert run.result(optimum=j_star).convergence["reference"] == REFERENCE_BEST
     assert "robot_time" not in plain.state_dict()  # a checkpoint without robot time is as before
     # resumed from a checkpoint: the same robot time
     first = LearningRun(task, "pibb-cma", updates=20, options=opts)
@@ -113,6 +117,8 @@ def test_the_reference_is_j_star_where_known_else_the_best_recorded_cost():
     assert reference([3.0, 2.0, 2.5], 1.5) == (1.5, REFERENCE_OPTIMUM)
     assert reference([3.0, 2.0, 2.5], None) == (2.0, REFERENCE_BEST)
     assert reference([], None) == (None, None)
+    # a robot's measured costs: against their own best, even where the model's J* is known
+    assert reference([3.0, 2.0, 2.5], 1.5, measured_on_robot=True) == (2.0, REFERENCE_BEST)
 
 
 def test_the_summary_table_shows_robot_time_when_a_result_has_it():
@@ -129,6 +135,8 @@ def test_the_summary_table_shows_robot_time_when_a_result_has_it():
     robot = {**base, "robot_time": 605.0, "cumulative_robot_time": [2.0, 22.0, 42.0, 62.0, 82.0]}
     head, plain_line = summary_table([base]).splitlines()
     assert "robot time" not in head and " best " in plain_line  # no J*: the best recorded cost
+    assert " best " in summary_table([{**robot, "optimum": 0.5}]).splitlines()[1]  # measured: not J*
+    assert " J* " in summary_table([{**base, "optimum": 0.5}]).splitlines()[1]
     head, line = summary_table([robot]).splitlines()
     assert head.split()[-4:] == ["robot", "time", "robot", "≤1%"]
     # within 1 % of the best (1.0) at update 3: 31 rollouts, 62 s of robot time; 605 s in all

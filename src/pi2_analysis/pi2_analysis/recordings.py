@@ -102,8 +102,11 @@ class RecordedRun:
     @property
     def measured_on_robot(self) -> bool:
         """The costs were measured on a robot (robot executors served the run, their parameters are
-        recorded), not integrated from the DMP: J* is then the kinematic reference only."""
-        return any("joint_states_topic" in params for params in self.parameters.values())
+        recorded, or their robot time is), not integrated from the DMP: J* is then the kinematic
+        reference only, and "within 1 %" is of the best recorded cost (``convergence.reference``)."""
+        return any("joint_states_topic" in params for params in self.parameters.values()) or (
+            self.robot_time is not None
+        )
 
     @functools.cached_property
     def optimum(self) -> float | None:

@@ -129,7 +129,7 @@ def summary(runs: Iterable[RecordedRun | str | os.PathLike[str]]) -> list[dict[s
             conv = convergence(cst)
             # positions in the arrays are iterations when nothing is missing (the usual case)
             at = lambda i, r=r: None if i is None else int(r.iterations[i])
-            ref, ref_name = reference(cst, opt)
+            ref, ref_name = reference(cst, opt, measured_on_robot=r.measured_on_robot)
             row.update(
                 initial_cost=float(cst[0]),
                 final_cost=float(cst[-1]),

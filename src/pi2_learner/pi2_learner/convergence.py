@@ -75,10 +75,13 @@ def rollouts_axis(n_costs: int, n_rollouts: int) -> np.ndarray:
     return np.arange(n_costs, dtype=np.int64) * int(n_rollouts) + 1
 
 
-def reference(costs, optimum: float | None) -> tuple[float | None, str | None]:
+def reference(costs, optimum: float | None, *, measured_on_robot: bool = False) -> tuple[float | None, str | None]:
     """The cost "within 1 %" is measured against, and its name: (J*, "J*") where ``optimum`` is known
-    (and not 0), else (min c_u, "best recorded"); (None, None) for an empty curve."""
-    if optimum:
+    (and not 0) and the costs are the model's, else (min c_u, "best recorded"): a robot's measured
+    costs are measured against their own best, since J* is the model's optimum, which a measured
+    movement need not reach.  (None, None) for an empty curve.  The one rule of the result files,
+    the launcher's summary and the analysis."""
+    if optimum and not measured_on_robot:
         return float(optimum), REFERENCE_OPTIMUM
     c = np.asarray(costs, dtype=float)
     return (float(c.min()), REFERENCE_BEST) if c.size else (None, None)

@@ -30,6 +30,7 @@ from pathlib import Path
 
 from rclpy.node import Node
 
+from dmp_executor.optimum import known_optimum
 from dmp_executor.task_params import declare_task
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
@@ -123,6 +124,7 @@ class LearnerNode(Node):
         )
         self._iteration_sent = self._stall_said = 0.0
         self._result_written = False
+        self._optimum: float | None = None  # J*, known at the end
         self._result_rows = -1  # robot time executions in the result file written
         self._send_status("waiting")
         self._gate_timer = self.create_timer(0.2, self._try_start)
@@ -252,7 +254,7 @@ class LearnerNode(Node):
 
     def _write_result(self) -> None:
         run = self.run
-        record = {**asdict(run.result()), "run_id": run.run_id, "dropped": self.drops.as_dict()}
+        record = {**asdict(run.result(optimum=self._optimum)), "run_id": run.run_id, "dropped": self.drops.as_dict()}
         Path(self.result_file).write_text(json.dumps({"runs": [record]}, indent=1))  # the file reserved
         self._result_written, self._result_rows = True, run.robot_time.executions
 
@@ -305,7 +307,8 @@ class LearnerNode(Node):
     def _finish(self) -> None:
         run = self.run
         self._stall_timer.cancel()
-        result = run.result()
+        self._optimum = known_optimum(run.task)  # J* of the paper's costs (a few ms), None for others
+        result = run.result(optimum=self._optimum)
         conv = result.convergence
         robot = "" if result.robot_time is None else f", {format_duration(result.robot_time)} of robot time"
         self.get_logger().info(

@@ -280,8 +280,9 @@ class LearningRun:
 
     def result(self, *, optimum: float | None = None) -> RunResult:
         """The run's result (after the final evaluation).  The within-5 %/1 % updates, and the rollouts
-        and robot time until then, are measured against ``optimum`` J* where given, else against the best
-        noiseless cost of the run (``convergence["reference"]`` says which); the robot time fields are
+        and robot time until then, are measured against ``optimum`` J* where given and no robot measured
+        the costs, else against the best noiseless cost of the run (``convergence.reference``, the one
+        rule; ``convergence["reference"]`` says which); the robot time fields are
         None unless robot executors reported (:meth:`record_robot_time`)."""
         if not self.done:
             raise RuntimeError(f"the run is not done ({len(self.costs)} of {self.updates + 1} costs)")
@@ -289,9 +290,9 @@ class LearningRun:
         final, _ = self.task.evaluate(lr.mean[None])
         conv = convergence_fields(self.costs)
         conv["rollouts_executed"] = self.updates * lr.n_rollouts + 1
-        ref, ref_name = reference(self.costs, optimum)
-        w5, w1 = first_within(self.costs, ref, 0.05), first_within(self.costs, ref, 0.01)
         robot = self.robot_time if self.robot_time else None
+        ref, ref_name = reference(self.costs, optimum, measured_on_robot=robot is not None)
+        w5, w1 = first_within(self.costs, ref, 0.05), first_within(self.costs, ref, 0.01)
         curve = robot.curve(len(self.costs)) if robot else None
         conv.update(
             within_5pct_at=w5,

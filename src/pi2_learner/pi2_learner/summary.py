@@ -20,9 +20,9 @@ def _duration(seconds: float | None) -> str:
 
 def summary_table(runs: Iterable[Mapping], optima: Mapping[str, float] | None = None) -> str:
     """One line per run: initial/final cost, final/J*, constraint, convergence updates, the updates
-    within 5 % and 1 % of the reference (``ref``: J* where known, else ``best``, the best cost the run
-    recorded), the rollouts executed until 1 % (u·K + 1: what a robot pays), time; a run on robots
-    (a result with ``robot_time``) adds the robot time, in all and until 1 %."""
+    within 5 % and 1 % of the reference (``ref``: J* where known and no robot measured the costs, else
+    ``best``, the best cost the run recorded), the rollouts executed until 1 % (u·K + 1: what a robot
+    pays), time; a run on robots (a result with ``robot_time``) adds the robot time, in all and until 1 %."""
     runs = list(runs)
     robots = any(r.get("robot_time") is not None for r in runs)
     lines = [
@@ -45,7 +45,7 @@ def summary_table(runs: Iterable[Mapping], optima: Mapping[str, float] | None = 
             text = "-"
         conv = convergence(c).update
         ratio = f"{c[-1] / opt:10.6f}" if opt else f"{'-':>10}"
-        ref, ref_name = reference(c, opt)
+        ref, ref_name = reference(c, opt, measured_on_robot=r.get("robot_time") is not None)
         w5 = first_within(c, ref, 0.05)
         w1 = first_within(c, ref, 0.01)
         k = r.get("n_rollouts")
