@@ -7,11 +7,12 @@
 3. a paper task learned on the arm (discrete_2d, 100 updates, K = 100): wall time, the measured
    final cost, and its ratio to the kinematic optimum J* (dmp_executor.optimum).
 4. ``--preset robot``: discrete_2d learned on the arm with run_pipeline's ``--preset robot`` (few
-   rollouts per update, reuse), against 3.'s K = 100 curve: the rollouts (u·K + 1) and the simulated
-   robot time until the measured cost is within 1 % of the best cost 3. measured.  Simulated robot
-   time = rollouts × the movement's duration (1 s): the simulated arm's exact reset takes none (a
-   real robot adds its reset to every rollout).  ``--preset-only`` runs 4. alone, reading 3. from
-   bench/results/robot.json, and writes robot_preset.{json,md}.
+   rollouts per update, reuse), against 3.'s K = 100 run: the rollouts (u·K + 1) and the robot time
+   until the measured cost is within 1 % of the best cost 3. measured, the robot time as the robot
+   executor measures it on the simulated arm's clock (the arm's exact reset takes none; a real robot
+   adds its reset to every rollout).  ``--preset-only`` runs 4. alone, reading 3. from
+   bench/results/robot.json (and running it again for its robot time: same costs bit for bit), and
+   writes robot_preset.{json,md}.
 
     python bench/bench_robot.py [--updates-speed 10] [--updates-learn 100] [--paths-only]
     nice -n 10 python bench/bench_robot.py --preset-only [--updates-preset 400]
@@ -86,6 +87,8 @@ def run(
         "initial_cost": r["costs"][0],
         "final_cost": r["costs"][-1],
         "costs": r["costs"],
+        "robot_time": r.get("robot_time"),
+        "cumulative_robot_time": r.get("cumulative_robot_time"),
     }
 
 
@@ -183,34 +186,44 @@ def _within(costs: list[float], target: float) -> int | None:
 
 
 def preset_run(args) -> int:
-    """4.: the robot preset on the arm against the K = 100 run recorded in robot.json."""
+    """4.: the robot preset on the arm against the K = 100 run recorded in robot.json (run again here
+    for its measured robot time; the simulator is deterministic, so its costs must equal robot.json's)."""
     from pi2_learner.presets import PRESETS
 
-    long = json.loads((args.out / "robot.json").read_text())["learned"]
-    best = min(long["costs"])
+    recorded = json.loads((args.out / "robot.json").read_text())["learned"]
+    best = min(recorded["costs"])
     target = 1.01 * best
     load_before = os.getloadavg()
+    long = run("discrete_2d", recorded["updates"], 1, k=recorded["K"])
+    same = long["costs"] == recorded["costs"]
     k = PRESETS["robot"]["n_rollouts"]
     mine = run("discrete_2d", args.updates_preset, 1, k=k, preset="robot")
-    duration = load_task(ROOT / "config" / "discrete_2d.yaml").dmp.times[-1]
     rows = []
-    for name, r in (("paper, K = 100", long), (f"--preset robot {PRESETS['robot']}", mine)):
+    for name, r in ((f"paper, K = {recorded['K']}", long), (f"--preset robot {PRESETS['robot']}", mine)):
         u = _within(r["costs"], target)
         n = None if u is None else u * r["K"] + 1
+        curve = r["cumulative_robot_time"]
         rows.append(
             {
                 "configuration": name,
                 "updates": u,
                 "rollouts": n,
-                "robot_s": None if n is None else n * duration,
+                "robot_s": None if u is None else curve[u],
+                "robot_s_per_rollout": r["robot_time"] / r["rollouts"],
                 "final_cost": r["costs"][-1],
                 "learning_s": r["learning_s"],
                 "rollouts_per_s": r["rollouts_per_s"],
             }
         )
     load = [round(x, 2) for x in load_before + os.getloadavg()]
-    out = {"machine": machine_line(), "load_average_before_after": load, "target": target, "rows": rows}
-    (args.out / "robot_preset.json").write_text(json.dumps({**out, "preset_run": mine}, indent=1))
+    out = {
+        "machine": machine_line(),
+        "load_average_before_after": load,
+        "target": target,
+        "long_run_costs_equal_robot_json": same,
+        "rows": rows,
+    }
+    (args.out / "robot_preset.json").write_text(json.dumps({**out, "preset_run": mine, "long_run": long}, indent=1))
 
     def f(x, spec):
         return "-" if x is None else format(x, spec)
@@ -221,17 +234,20 @@ def preset_run(args) -> int:
         out["machine"],
         "",
         f"Load average before: {load[:3]}, after: {load[3:]}. discrete_2d on one simulated arm; target: within 1 % "
-        f"of the best measured cost of the K = 100 run ({best:.6g}), i.e. ≤ {target:.6g}. Simulated robot time = "
-        f"rollouts × {duration:g} s (the simulator's reset takes none).",
+        f"of the best measured cost of the K = 100 run in robot.json ({best:.6g}), i.e. ≤ {target:.6g}; that run "
+        f"again here: its costs {'equal' if same else 'DIFFER FROM'} robot.json's bit for bit. Robot time: measured "
+        "by the robot executor on the simulated arm's clock (reset + movement of every rollout, the result "
+        "file's cumulative_robot_time; the simulator's exact reset takes none, a real robot adds its own).",
         "",
-        "| configuration | updates to target | rollouts to target | simulated robot time | final measured cost | "
-        "wall time of the run (s) |",
-        "|---|---:|---:|---:|---:|---:|",
+        "| configuration | updates to target | rollouts to target | simulated robot time to target | "
+        "robot time per rollout | final measured cost | wall time of the run (s) |",
+        "|---|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         md.append(
             f"| {r['configuration']} | {f(r['updates'], 'd')} | {f(r['rollouts'], ',')} | "
-            f"{f(r['robot_s'] and r['robot_s'] / 60, '.1f')} min | {r['final_cost']:.6g} | {r['learning_s']:.1f} |"
+            f"{f(r['robot_s'] and r['robot_s'] / 60, '.1f')} min | {r['robot_s_per_rollout']:.3f} s | "
+            f"{r['final_cost']:.6g} | {r['learning_s']:.1f} |"
         )
     (args.out / "robot_preset.md").write_text("\n".join(md) + "\n")
     print("\n".join(md))
