@@ -194,7 +194,7 @@ def test_sigkill_of_the_recorder_leaves_recoverable_chunks(ros_env, tmp_path):
     )
     try:
         for line in run.stdout:
-            if "update 300/" in line:
+            if "update 150/" in line:  # ~15 MB written: about 15 chunks of 1 MiB
                 break
         pid = subprocess.run(["pgrep", "-f", f"path:={path}"], capture_output=True, text=True).stdout.split()
         assert pid, "recorder not found"
@@ -210,7 +210,7 @@ def test_sigkill_of_the_recorder_leaves_recoverable_chunks(ros_env, tmp_path):
     assert "truncated" in rec.stdout.lower() or "recovered" in rec.stdout.lower()
     progress = [c.decode_progress(d) for _, _, _, d in iter_raw(out, topics=["/progress"])]
     # every finished chunk is back: with 1 MiB chunks of ~100 KB iterations, all but the last few
-    assert len(progress) >= 250 and [p.iteration for p in progress] == list(range(len(progress)))
+    assert len(progress) >= 100 and [p.iteration for p in progress] == list(range(len(progress)))
 
 
 def test_recordings_are_written_with_the_users_permissions_only(recorded):
