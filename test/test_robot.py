@@ -140,6 +140,7 @@ def test_external_robot_mode_drives_a_running_arm(ros_env, tmp_path):
         p = run_launcher(
             RUN
             + QUICK[:2]
+            + TOPIC
             + [
                 "--robot",
                 "external",
@@ -167,7 +168,7 @@ def test_external_robot_mode_drives_a_running_arm(ros_env, tmp_path):
     finally:
         os.killpg(arm.pid, signal.SIGINT)
         arm.wait(timeout=20)
-    p = run_launcher(RUN + QUICK + ["--updates", "2", "--no-record", "--result", str(ref)], ros_env, 120)
+    p = run_launcher(RUN + QUICK + TOPIC + ["--updates", "2", "--no-record", "--result", str(ref)], ros_env, 120)
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     assert _costs(res) == _costs(ref)
 
@@ -178,6 +179,7 @@ def test_joint_states_in_another_order_with_an_extra_joint(ros_env, tmp_path):
     p = run_launcher(
         RUN
         + QUICK
+        + TOPIC
         + [
             "--updates",
             "2",
