@@ -501,11 +501,12 @@ def test_a_flood_of_bad_messages_on_every_topic_changes_nothing(ros_env, tmp_pat
     assert result["costs"] == ref.costs
     log = p.stdout
     assert "Traceback" not in log
-    # counted: the learner's counts (in its result) name the topic it reads and both kinds of bad
+    # counted: the learner's counts (in its result) name the topics it reads and both kinds of bad
     # message the flooder sends it (garbage/truncated/wrong-size/NaN; unknown-run/stale/duplicate)
     dropped = result["dropped"]
     print(f"the learner dropped {dropped}")
-    assert set(dropped) == {"iteration_costs:malformed", "iteration_costs:unknown run"}, dropped
+    kinds = ("malformed", "unknown run")
+    assert set(dropped) == {f"{topic}:{kind}" for topic in ("iteration_costs", "robot_time") for kind in kinds}, dropped
     assert min(dropped.values()) >= 10, dropped
     _assert_rate_limited_drop_logs(log, dropped)
     # the flooder's other run is counted, and said once per node, not per message

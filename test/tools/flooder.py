@@ -94,6 +94,12 @@ def main() -> int:
             msgs.append(c.encode_executor_ready(run=run, iteration=3, executor="flood", batch=100))
         elif name == t.RUN_STATUS.name:
             msgs.append(c.encode_status({"run": run, "state": "done"}))
+        elif name == t.ROBOT_TIME.name:
+            msgs.append(
+                c.encode_robot_time(
+                    run=run, iteration=1, rollout=0, executor="flood", reset=0.5, movement=1.0, measured=True
+                )
+            )
         elif name in (t.LEARNED_COST.name, t.PROGRESS.name):
             msgs.append(c.encode_learned_cost(run=run, iteration=5, cost=1.0))
         else:  # trajectories
