@@ -188,8 +188,9 @@ def test_reused_rollouts_message_round_trips_and_refuses_bad_origins():
 
 @pytest.mark.ros
 def test_a_run_with_reuse_through_ros_equals_the_in_process_run_and_records_what_it_reused(ros_env, tmp_path):
-    """--preset robot (K new rollouts, R kept) with 2 executors: the in-process run's costs bit for bit;
-    the recording's reused_rollouts say, per update, the origins the in-process learner reused."""
+    """--preset robot with reuse (K new rollouts, R = 5 kept) with 2 executors: the in-process run's
+    costs bit for bit; the recording's reused_rollouts say, per update, the origins the in-process
+    learner reused."""
     import json
     import sys
 
@@ -199,10 +200,11 @@ def test_a_run_with_reuse_through_ros_equals_the_in_process_run_and_records_what
     from pi2_msgs_py.contract import decode_reused_rollouts
     from pi2_recording.reader import iter_raw
 
-    preset = PRESETS["robot"]
+    preset = {**PRESETS["robot"], "reuse": 5}
     res, bag = tmp_path / "r.json", tmp_path / "r.mcap"
     cmd = [sys.executable, str(ROOT / "scripts" / "run_pipeline.py"), "--task", "discrete_2d", "--updates", "12"]
-    cmd += ["--seed", "3", "--executors", "2", "--preset", "robot", "--record", str(bag), "--result", str(res)]
+    cmd += ["--seed", "3", "--executors", "2", "--preset", "robot", "-p", "reuse:=5"]
+    cmd += ["--record", str(bag), "--result", str(res)]
     p = run_launcher(cmd, ros_env, 180)
     assert p.returncode == 0, p.stdout + p.stderr
     ros = json.loads(res.read_text())["runs"][0]
@@ -267,22 +269,25 @@ def test_covariance_learning_rate_is_the_cma_variants_and_in_0_1(task):
 
 
 def test_the_robot_preset_is_refused_for_a_variant_that_cannot_take_it(tmp_path, capsys):
-    """cma-es takes no reuse: both entry points refuse --preset robot before running anything (exit 2)."""
+    """cma-es takes no covariance learning rate: both entry points refuse --preset robot before
+    running anything (exit 2), naming the option."""
     import subprocess
     import sys
 
     from pi2_learner.presets import preset_options
 
-    with pytest.raises(ValueError, match=r"--preset robot: option 'reuse' is an option of .* not of variant 'cma-es'"):
-        preset_options("robot", "cma-es")
+    for variant in ("cma-es", "pibb", "pi2"):
+        refused = rf"--preset robot: option 'covariance_learning_rate' is an option of .* not of variant '{variant}'"
+        with pytest.raises(ValueError, match=refused):
+            preset_options("robot", variant)
     with pytest.raises(ValueError, match="--preset must be one of robot"):
         preset_options("lab", "pibb-cma")
-    assert set(preset_options("robot", "pibb-cma")) >= {"n_rollouts", "reuse"}
+    assert set(preset_options("robot", "pibb-cma")) == set(preset_options("robot", "pi2-cma")) >= {"n_rollouts"}
     for script, extra in (("run_experiment.py", ["--out", str(tmp_path / "x.json")]), ("run_pipeline.py", [])):
         cmd = [sys.executable, str(ROOT / "scripts" / script), "--variant", "cma-es", "--preset", "robot", *extra]
         p = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
         assert p.returncode == 2, p.stdout + p.stderr
-        assert "option 'reuse'" in p.stderr and "'cma-es'" in p.stderr
+        assert "option 'covariance_learning_rate'" in p.stderr and "'cma-es'" in p.stderr
     assert not (tmp_path / "x.json").exists()
 
 
@@ -306,11 +311,12 @@ def test_the_readme_robot_preset_command_learns_on_the_simulated_arm(ros_env, tm
 
     from conftest import run_launcher
 
+    from pi2_learner.presets import PRESETS
     from pi2_msgs_py.contract import decode_robot_time
     from pi2_recording.reader import iter_raw
 
     commands = [
-        "python scripts/run_pipeline.py --task discrete_2d --robot sim --preset robot --updates 30 "
+        "python scripts/run_pipeline.py --task discrete_2d --robot sim --preset robot --updates 15 "
         "--record runs/robot_preset.mcap --overwrite",
         "python scripts/analyse_runs.py runs/robot_preset.mcap --x robot_time --out runs/robot_preset",
     ]
@@ -334,7 +340,8 @@ def test_the_readme_robot_preset_command_learns_on_the_simulated_arm(ros_env, tm
     first, last = (float(x) for x in re.search(r"cost ([0-9.e+]+) -> ([0-9.e+]+)", p.stdout + p.stderr).groups())
     assert last < first
     assert re.search(r"robot time +robot ≤1%", p.stdout), p.stdout[-2000:]  # the summary's columns
-    k, updates, n = 10, 30, 30 * 10 + 1
+    k, updates = PRESETS["robot"]["n_rollouts"], 15
+    n = updates * k + 1
     # recorded: one row per execution, before its cost
     bag = tmp_path / "runs" / "robot_preset.mcap"
     rows = [decode_robot_time(d) for _t, _ty, _s, d in iter_raw(bag, topics=["/robot_time"])]
@@ -364,6 +371,8 @@ def test_the_readme_robot_preset_command_learns_on_the_simulated_arm(ros_env, tm
     assert (out / "costs.png").stat().st_size > 0
     (row,) = csv.DictReader(open(out / "summary.csv", encoding="utf-8"))
     assert float(row["robot_time"]) == pytest.approx(spent, rel=1e-12) and int(row["rollouts_executed"]) == n
+    # one reference rule: the analysis, like the result file, measures a robot's costs against their best
+    assert row["reference"] == "best recorded" and int(row["within_1pct_at"]) == w1
     per_update = list(csv.DictReader(open(out / "robot_preset_updates.csv", encoding="utf-8")))
     assert [float(r["robot_time"]) for r in per_update] == pytest.approx(curve, rel=1e-12)
     print(

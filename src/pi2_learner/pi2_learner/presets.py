@@ -1,10 +1,12 @@
 """Named sets of learner options (``--preset NAME`` of run_pipeline.py and run_experiment.py).
 
-``robot``: learn in few rollouts (what a robot pays), chosen by ``bench/bench_rollouts.py``
-(bench/results/rollouts.md): few rollouts per update, the best of earlier updates reused.  A
+``robot``: learn in few rollouts (what a robot pays), the configuration ``bench/bench_rollouts.py``
+finds best (bench/results/rollouts.md) among those at the task's own λ_init (the exploration's scale
+in θ's units, which belongs to the task, not to a preset): K = 20 rollouts per update, a covariance
+learning rate c = 0.3 and eliteness h = 30; no reuse (the bench finds it adds nothing here).  A
 preset's options are checked like any other (:func:`preset_options`): a variant that does not take
-one of them (cma-es takes no ``reuse``) is refused, naming the option; options given explicitly
-(``-p NAME:=VALUE``, ``--rollouts``) override the preset's.
+one of them (cma-es, pibb and pi2 take no ``covariance_learning_rate``) is refused, naming the
+option; options given explicitly (``-p NAME:=VALUE``, ``--rollouts``) override the preset's.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from .variants import check_options
 __all__ = ["PRESETS", "preset_options"]
 
 PRESETS: dict[str, dict[str, Any]] = {
-    "robot": {"n_rollouts": 10, "reuse": 5, "covariance_learning_rate": 0.3},
+    "robot": {"n_rollouts": 20, "covariance_learning_rate": 0.3, "h": 30.0},
 }
 
 
