@@ -17,7 +17,8 @@ configuration and task: the rollouts to the first cost within 1 % of J* (u·K + 
 ``convergence.rollouts_at``), median and worst over the seeds ('-' when a seed never gets there),
 and the median final c/J* after the budget.  Every finished run is appended to
 bench/results/<out>.rows.jsonl as it ends; ``--from-rows`` makes the tables and the figure from
-such a file (a run cut short still gives the configurations it finished).  Writes
+such a file (a run cut short still gives the configurations it finished), ``--resume`` continues it
+(the runs it has are kept, the others run).  Writes
 bench/results/rollouts.{md,json} and rollouts.png (cost against rollouts, median over seeds, of
 the best configuration of each variant and pycma).  It measures; it asserts
 nothing.
@@ -94,19 +95,22 @@ def configurations(grid: str) -> list[dict]:
 
 
 def around_best(summary: dict, configs: list[dict], tasks) -> list[dict]:
-    """Stage 2: around each PI² variant's best configuration of stage 1, the eliteness h ∈ {3, 30}
-    (the paper's 10 elsewhere) and, for the CMA variants, c = 0.1."""
+    """Stage 2: around each PI² variant's best configuration of stage 1, and around its best at the
+    task's own λ_init (a preset cannot set λ_init: it is the exploration's scale in θ's units, the
+    task's), the eliteness h ∈ {3, 30} (the paper's 10 elsewhere) and, for the CMA variants, c = 0.1."""
     base = summary[_key(configs[0])]
     out = []
     for v in PI2_VARIANTS:
         mine = [c for c in configs if c["variant"] == v and _key(c) in summary]
-        if not mine:
-            continue
-        b = min(mine, key=lambda c: _score(summary[_key(c)], base, tasks))
-        out += [{**b, "h": h} for h in (3.0, 30.0)]
-        if v in CMA_VARIANTS:
-            out.append({**b, "c": 0.1})
-    return [c for c in out if _key(c) not in summary]
+        own = [c for c in mine if c["lambda_init"] == DEFAULT_LAMBDA_INIT]
+        for group in (mine, own):
+            if not group:
+                continue
+            b = min(group, key=lambda c: _score(summary[_key(c)], base, tasks))
+            out += [{**b, "h": h} for h in (3.0, 30.0)]
+            if v in CMA_VARIANTS:
+                out.append({**b, "c": 0.1})
+    return [c for c in {_key(c): c for c in out}.values() if _key(c) not in {_key(x) for x in configs}]
 
 
 def _run(job):
@@ -202,7 +206,9 @@ def _complete(rows: list[dict], n_cells: int) -> list[dict]:
 
 
 def _run_all(configs, args, f, pool, rows, t0) -> None:
+    have = {(_key(r), r["task"], r["seed"]) for r in rows}  # --resume: what the rows file has
     jobs = [(c, t, s, args.budget, 120) for c in configs for t in args.tasks for s in args.seeds]
+    jobs = [j for j in jobs if (_key(j[0]), j[1], j[2]) not in have]
     for row in pool.imap(_run, jobs, chunksize=1):
         rows.append(row)
         f.write(json.dumps(row) + "\n")
@@ -220,6 +226,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="rollouts", help="name of the result files under bench/results/")
     ap.add_argument("--from-rows", type=Path, default=None, help="summarise this .rows.jsonl instead of running")
+    ap.add_argument("--resume", action="store_true", help="keep the runs in <out>.rows.jsonl, run the rest")
     ap.add_argument(
         "--long-budget",
         type=int,
@@ -242,15 +249,25 @@ def main() -> None:
         load_before = os.getloadavg()
         t0 = time.perf_counter()
         rows: list[dict] = []
-        with open(RESULTS / f"{args.out}.rows.jsonl", "w") as f, mp.Pool(args.workers) as pool:
-            f.write(json.dumps({"started": time.time(), "load": load_before, "wall": None}) + "\n")
+        path = RESULTS / f"{args.out}.rows.jsonl"
+        meta = {"started": time.time(), "load": load_before, "wall": None}
+        if args.resume and path.exists():
+            lines_in = path.read_text().splitlines()
+            meta, rows = json.loads(lines_in[0]), [json.loads(x) for x in lines_in[1:]]
+            load_before = meta["load"]
+            print(f"resuming {path}: {len(rows)} runs done", flush=True)
+        with open(path, "a" if rows else "w") as f, mp.Pool(args.workers) as pool:
+            if not rows:
+                f.write(json.dumps(meta) + "\n")
             _run_all(configs, args, f, pool, rows, t0)
             if args.grid == "full":
                 stage2 = around_best(summarise(rows, args.tasks), configs, args.tasks)
                 print(f"stage 2: {len(stage2)} configurations around each variant's best", flush=True)
                 _run_all(stage2, args, f, pool, rows, t0)
                 configs += stage2
-        wall = time.perf_counter() - t0
+        wall = time.perf_counter() - t0 + (meta["wall"] or 0.0)
+        lines_out = path.read_text().splitlines()  # the meta line gets the wall time of all the runs
+        path.write_text("\n".join([json.dumps({**meta, "wall": wall}), *lines_out[1:]]) + "\n")
     report(rows, configs, args, load_before, wall)
 
 
@@ -328,17 +345,20 @@ def report(rows: list[dict], configs: list[dict], args, load_before, wall: float
         "",
         "## What each factor changes",
         "",
-        "For each PI² variant's best configuration, the same configuration with one factor changed: the sum "
+        "For each PI² variant's best configuration of the factorial grid (the base), the same configuration with "
+        "one factor changed (h and c = 0.1: stage 2): the sum "
         "over the tasks of the median rollouts to 1 % (a task not reached by most seeds counts the budget "
         "and is marked +) and the median final c/J* summed over the tasks.",
         "",
-        "| variant (best) | factor | value | Σ median rollouts | Σ final c/J* |",
+        "| variant (base) | factor | value | Σ median rollouts | Σ final c/J* |",
         "|---|---|---|---:|---:|",
     ]
+    stage1 = [k for k in ordered if k[5] == 10.0 and k[4] in (1.0, 0.3)]  # h = 10, c ∈ {1, 0.3}
     for v in PI2_VARIANTS:
-        if v not in best:
+        first = next((k for k in stage1 if k[0] == v), None)
+        if first is None:
             continue
-        b = key_of[best[v]]
+        b = key_of[first]
         for factor, values in (
             ("K", KS),
             ("R", sorted({0, b["K"] // 2, b["K"]})),
@@ -357,7 +377,7 @@ def report(rows: list[dict], configs: list[dict], args, load_before, wall: float
                 total = sum(e[t]["median"] or args.budget for t in tasks)
                 missed = "+" if any(e[t]["median"] is None for t in tasks) else ""
                 fin = sum(e[t]["final"] for t in tasks)
-                mark = " (best)" if key == best[v] else ""
+                mark = " (base)" if key == first else ""
                 name = "R/K kept" if factor == "K" else factor
                 lines.append(f"| {_label(b)} | {name} | {x:g}{mark} | {total:,}{missed} | {fin:.4f} |")
     pi2_best = next((k for k in ordered if k[0] != "cma-es"), None)
