@@ -167,7 +167,9 @@ def test_progress_line_estimates_the_time_left_from_the_pace():
         run.tell(c)
     assert run.time_left() == pytest.approx(6 * 2.5)
     line = run.progress_line()
-    assert line.startswith("update 4/10: cost ") and line.endswith(", ~15 s left")
+    assert line.startswith("update 4/10: cost ") and line.endswith(f", {4 * K} rollouts, ~15 s left")
+    run.record_robot_time(3, 0, 75.0)  # a robot's row: the line adds the robot time so far
+    assert run.progress_line().endswith(f", {4 * K} rollouts, 1 min 15 s of robot time, ~15 s left")
     assert format_duration(125) == "2 min 05 s" and format_duration(3 * 3600 + 120) == "3 h 02 min"
 
 

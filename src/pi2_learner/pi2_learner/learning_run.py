@@ -269,13 +269,16 @@ class LearningRun:
         return pace * (self.updates - self.completed_updates)
 
     def progress_line(self) -> str:
-        """``update u/U: cost …, exploration …, best rollout …, ~T left`` for the last closed iteration."""
+        """``update u/U: cost …, exploration …, best rollout …, n rollouts[, robot time …], ~T left``
+        for the last closed iteration: n = u·K, the rollouts executed so far (what a robot pays), and
+        the robot time they took where robot executors report it."""
         u = self.completed_updates
         left = self.time_left()
         eta = "" if left is None else f", ~{format_duration(left)} left"
+        robot = f", {format_duration(self.robot_time.total)} of robot time" if self.robot_time else ""
         return (
             f"update {u}/{self.updates}: cost {self.costs[-1]:.6g}, exploration {self.exploration[-1]:.4g}, "
-            f"best rollout {self.best_rollout_cost[-1]:.6g}{eta}"
+            f"best rollout {self.best_rollout_cost[-1]:.6g}, {u * self.learner.n_rollouts:,} rollouts{robot}{eta}"
         )
 
     def result(self, *, optimum: float | None = None) -> RunResult:
