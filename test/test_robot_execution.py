@@ -166,6 +166,30 @@ def test_faults_name_the_topic_and_give_no_measurement():
     assert "did not reach the start" in acts[0].reason
 
 
+@pytest.mark.parametrize("exact_rest", [True, False])
+def test_a_homing_service_on_a_real_robot_needs_the_tolerance_rule(exact_rest):
+    """A real robot behind reset_service never reports q̇ = 0 exactly (sensor noise): the exact rule
+    (a simulator's reset) waits until reset_timeout and faults; with reset_service_rest tolerance the
+    first state within position_tolerance of the start and velocity_tolerance of rest is the reset
+    state, and the movement starts on its stamp.  A state still moving faster is not."""
+    s = RobotSession(np.zeros(2), TIMES, _settings(exact_rest=exact_rest, reset_timeout=0.5))
+    assert s.start(np.ones((100, 2)), np.zeros((100, 2)), np.zeros((100, 2)), now=0.0) == [CallReset()]
+    assert s.on_reset_reply(True, "homed", now=0.01) == []
+    moving = JointSample(1_000_000_000, np.array([0.002, 0.0]), np.array([0.05, 0.0]))  # |q̇| > 0.01
+    assert s.on_joint_state(moving, 0.02) == [] and s.phase is Phase.TO_START
+    acts = []
+    for i in range(1, 40):
+        noisy = JointSample(1_000_000_000 + i * 10_000_000, np.array([0.001, -0.002]), np.array([0.003, -0.004]))
+        acts = s.on_joint_state(noisy, 0.02 + 0.02 * i) + s.tick(0.02 + 0.02 * i)
+        if acts:
+            break
+    if exact_rest:
+        assert isinstance(acts[0], Fault) and "did not reach the start" in acts[0].reason
+    else:
+        assert i == 1 and isinstance(acts[0], Send) and not acts[0].reset
+        assert acts[0].stamp_ns == 1_010_000_000 and s.phase is Phase.MOVING
+
+
 def test_late_states_from_before_the_start_are_ignored_and_a_restarted_robot_times_out():
     s = RobotSession(np.zeros(2), TIMES, _settings())
     s.start(np.ones((100, 2)), np.zeros((100, 2)), np.zeros((100, 2)), now=0.0)

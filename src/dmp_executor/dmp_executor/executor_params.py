@@ -96,6 +96,14 @@ ROBOT_EXECUTOR_PARAMS = {
                 "at rest (a simulator's, e.g. arm0/reset_simulation); empty: a reset trajectory",
             ),
             ParamSpec(
+                "reset_service_rest",
+                "string",
+                "exact",
+                "after reset_service, the reset state is the first joint state at the start and at rest: exact "
+                "(q̇ = 0, a simulator's reset) or tolerance (|q̇| within velocity_tolerance, a real robot's homing)",
+                choices=("exact", "tolerance"),
+            ),
+            ParamSpec(
                 "robot_description_topic",
                 "string",
                 "",

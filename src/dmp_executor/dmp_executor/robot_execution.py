@@ -7,10 +7,11 @@ they return, as coordinator_node.py does with coordination.py.
 
 Per rollout: reset → at the start and at rest → move → measured.
 
-* reset: with an exact reset (a simulator's service) the executor calls it and starts from the reset
-  state: the first joint state since the call that is at rest exactly (q̇ = 0, as a simulator's reset
-  leaves it; any q̇ with joint states that carry none) within ``position_tolerance`` of the start, so
-  that the movement starts on the reset state's own stamp.  Otherwise it sends a smooth reset
+* reset: with a reset service (a simulator's exact reset) the executor calls it and starts from the
+  reset state: the first joint state since the call that is at rest exactly (q̇ = 0, as a simulator's
+  reset leaves it; any q̇ with joint states that carry none; within ``velocity_tolerance`` with
+  ``exact_rest`` False, for a real robot's homing service) within ``position_tolerance`` of the
+  start, so that the movement starts on the reset state's own stamp.  Otherwise it sends a smooth reset
   trajectory (:mod:`.reset_trajectory`) from where the robot is and waits for a joint state within
   ``position_tolerance`` of the start and ``velocity_tolerance`` of rest.  A robot that does not get
   there within ``reset_timeout`` is a fault;
@@ -83,7 +84,8 @@ class Phase(Enum):
 @dataclass(frozen=True)
 class RobotSettings:
     joint_states_topic: str = "joint_states"
-    exact_reset: bool = True
+    exact_reset: bool = True  # a reset service is called (else a reset trajectory is sent)
+    exact_rest: bool = True  # after the service: the reset state is at rest exactly (else within tolerances)
     position_tolerance: float = 0.01
     velocity_tolerance: float = 0.01
     joint_state_timeout: float = 2.0
@@ -300,19 +302,21 @@ class RobotSession:
         return []
 
     def _at_reset_state(self, s: JointSample) -> bool:
-        """An exact reset's state: at rest exactly, at the start."""
+        """At the start (within ``position_tolerance``) and at rest: exactly (q̇ = 0, an exact reset's
+        state, as a simulator's reset leaves it) or, after a reset trajectory or a reset service that
+        is not exact (``exact_rest`` False: a real robot's homing), within ``velocity_tolerance``."""
         err = float(np.max(np.abs(s.positions - self.start_position)))
-        return err <= self.settings.position_tolerance and (s.velocities is None or not np.any(s.velocities))
+        if err > self.settings.position_tolerance:
+            return False
+        if s.velocities is None:
+            return True
+        if self.settings.exact_reset and self.settings.exact_rest:
+            return not np.any(s.velocities)
+        return float(np.max(np.abs(s.velocities))) <= self.settings.velocity_tolerance
 
     def _check_at_start(self, s: JointSample, now: float) -> list:
-        if self.settings.exact_reset:
-            if not self._at_reset_state(s):
-                return []
-        else:
-            err = float(np.max(np.abs(s.positions - self.start_position)))
-            speed = float(np.max(np.abs(s.velocities))) if s.velocities is not None else 0.0
-            if err > self.settings.position_tolerance or speed > self.settings.velocity_tolerance:
-                return []
+        if not self._at_reset_state(s):
+            return []
         self.phase = Phase.MOVING
         self._progress_wall = now  # the movement's joint states are timed from here
         self._start_ns = s.stamp_ns + int(round(self.settings.start_delay * 1e9))

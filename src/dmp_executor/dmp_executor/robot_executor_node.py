@@ -128,7 +128,10 @@ class RobotExecutorNode(ExecutorNode):
             "goal_time_tolerance": p["goal_time_tolerance"],
         }
         self._settings = RobotSettings(
-            joint_states_topic=self.states_name, exact_reset=bool(self.reset_name), **settings
+            joint_states_topic=self.states_name,
+            exact_reset=bool(self.reset_name),
+            exact_rest=p["reset_service_rest"] == "exact",
+            **settings,
         )
         self.execution: RobotExecution | None = None  # made once the command path is known
         self._action_client = None
