@@ -455,7 +455,9 @@ def test_a_killed_node_leaves_the_graph_within_the_project_lease(ros_env):
 def test_a_flood_of_bad_messages_on_every_topic_changes_nothing(ros_env, tmp_path):
     """Garbage, truncated, wrong-size, NaN/inf, unknown-run, stale and duplicate messages on every
     topic of a run, from another process: dropped and counted, never a crash, never in an update."""
-    updates = 30  # ~15 s under the flood: at least two drop-log periods (5 s) per node
+    # 30 updates of K = 100 at 2 ms per rollout: at least 6 s however fast the machine, so more than
+    # one drop-log period (5 s) per node
+    updates, latency = 30, 0.002
     ref = run_experiment(
         load_task(ROOT / "config" / "discrete_2d.yaml"),
         "pibb-cma",
@@ -486,7 +488,7 @@ def test_a_flood_of_bad_messages_on_every_topic_changes_nothing(ros_env, tmp_pat
                 "--result",
                 str(res),
                 "--executor-param",
-                "latency:=0.0002",
+                f"latency:={latency}",
             ],
             ros_env,
             timeout=180,
@@ -546,7 +548,7 @@ def _assert_rate_limited_drop_logs(log: str, learner_dropped: dict[str, int]) ->
             so_far[key] = n
             if node == "learner":
                 assert n <= learner_dropped[key]
-    for node in ("executor", "coordinator"):  # they heard most of the flood: thousands, a dozen lines
+    for node in ("executor", "coordinator"):  # they heard most of the flood: thousands, a few lines
         entries = seen[node]
         assert len(entries) >= 2, (node, entries)  # the run outlasts one period: the throttle was exercised
         assert max(n for _, _, n in entries) > 20 * len(entries), (node, entries)
