@@ -27,15 +27,14 @@ import statistics  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from dmp_executor.optimum import exact_optimum  # noqa: E402
-from dmp_executor.task import load_task  # noqa: E402
+from bench_common import TASKS, task_and_optimum  # noqa: E402
+
 from pi2_learner.convergence import first_within  # noqa: E402
 from pi2_learner.experiment import run_experiment  # noqa: E402
 from pi2_learner.machine import machine_line  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "bench" / "results"
-TASKS = ["discrete_2d", "discrete_3d", "rhythmic_2d", "rhythmic_3d"]
 LAMBDA_INIT = 100.0
 RELATIVE = (0.0, 1e-3, 1e-2, 1e-1)  # r
 ABSOLUTE = (1e-3, 1e-4, 1e-6, 1e-9)  # a / λ_init (1e-3 and 1e-4: the old discrete and rhythmic floors)
@@ -43,19 +42,11 @@ GRID = {
     "pibb-cma": [(r, a) for r in RELATIVE for a in ABSOLUTE],
     "pi2-cma": [(r, a) for r in (0.0, 1e-2) for a in (1e-3, 1e-4, 1e-6)],
 }
-_CACHE: dict[str, tuple] = {}
-
-
-def _task(name):
-    if name not in _CACHE:
-        task = load_task(ROOT / "config" / f"{name}.yaml")
-        _CACHE[name] = (task, exact_optimum(task).cost)
-    return _CACHE[name]
 
 
 def _run(job):
     task_name, variant, seed, updates, r, a = job
-    task, opt = _task(task_name)
+    task, opt = task_and_optimum(task_name)
     kw = {} if variant == "cma-es" else {"eigenvalue_floor": a * LAMBDA_INIT, "eigenvalue_floor_relative": r}
     t0 = time.perf_counter()
     res = run_experiment(task, variant, seed=seed, updates=updates, lambda_init=LAMBDA_INIT, with_optimum=False, **kw)

@@ -40,29 +40,20 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
+from bench_common import TASKS, task_and_optimum  # noqa: E402
 
-from dmp_executor.optimum import exact_optimum  # noqa: E402
-from dmp_executor.task import load_task  # noqa: E402
 from pi2_learner.convergence import first_within, rollouts_at  # noqa: E402
 from pi2_learner.experiment import run_experiment  # noqa: E402
 from pi2_learner.machine import machine_line  # noqa: E402
+from pi2_learner.presets import PRESETS  # noqa: E402
 from pi2_learner.variants import DEFAULT_LAMBDA_INIT  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "bench" / "results"
-TASKS = ["discrete_2d", "discrete_3d", "rhythmic_2d", "rhythmic_3d"]
 PI2_VARIANTS = ["pibb-cma", "pi2-cma", "pibb", "pi2"]
 KS = (5, 10, 20, 100)
 CMA_VARIANTS = ("pibb-cma", "pi2-cma")
 GRIDS = ("full", "small")
-_CACHE: dict[str, tuple] = {}
-
-
-def _task(name):
-    if name not in _CACHE:
-        task = load_task(ROOT / "config" / f"{name}.yaml")
-        _CACHE[name] = (task, exact_optimum(task).cost)
-    return _CACHE[name]
 
 
 def pycma_default_k(n_params: int) -> int:
@@ -76,6 +67,19 @@ def cfg_of(variant: str, k: int, r: int = 0, c: float = 1.0, lam: float = DEFAUL
     return {"variant": variant, "K": k, "R": r, "lambda_init": lam, "c": c, "h": h}
 
 
+def robot_preset() -> dict:
+    """``--preset robot`` (pi2_learner.presets) as a configuration of this bench (PI^BB-CMA)."""
+    pr = PRESETS["robot"]
+    return cfg_of(
+        "pibb-cma",
+        pr["n_rollouts"],
+        pr.get("reuse", 0),
+        pr.get("covariance_learning_rate", 1.0),
+        pr.get("lambda_init", DEFAULT_LAMBDA_INIT),
+        pr.get("h", 10.0),
+    )
+
+
 def configurations(grid: str) -> list[dict]:
     """Stage 1, the factorial grid (in an order such that a run cut short has the default λ_init
     complete first): pycma at its default population and at every K; every PI² variant at every K,
@@ -83,7 +87,7 @@ def configurations(grid: str) -> list[dict]:
     c ∈ {1, 0.3}."""
     lam = DEFAULT_LAMBDA_INIT
     if grid == "small":
-        return [cfg_of("cma-es", 0), cfg_of("pibb-cma", 10), cfg_of("pibb-cma", 10, 5), cfg_of("pibb-cma", 10, 5, 0.3)]
+        return [cfg_of("cma-es", 0), cfg_of("pibb-cma", 100), robot_preset()]
     out = [cfg_of("cma-es", 0)] + [cfg_of("cma-es", k) for k in KS]
     for x in (lam, lam * 0.3, lam * 3.0):
         for v in PI2_VARIANTS:
@@ -115,7 +119,7 @@ def around_best(summary: dict, configs: list[dict], tasks) -> list[dict]:
 
 def _run(job):
     cfg, task_name, seed, budget, curve_points = job
-    task, opt = _task(task_name)
+    task, opt = task_and_optimum(task_name)
     k = cfg["K"] or pycma_default_k(task.n_params)
     updates = max(1, budget // k)
     kw = {"n_rollouts": k, "lambda_init": cfg["lambda_init"]}
@@ -421,21 +425,7 @@ def report(rows: list[dict], configs: list[dict], args, load_before, wall: float
             separators=(",", ":"),
         )
     )
-    from pi2_learner.presets import PRESETS
-
-    pr = PRESETS["robot"]
-    extra = [
-        configs[0],
-        cfg_of("pibb-cma", 100),
-        cfg_of(
-            "pibb-cma",
-            pr["n_rollouts"],
-            pr.get("reuse", 0),
-            pr.get("covariance_learning_rate", 1.0),
-            pr.get("lambda_init", DEFAULT_LAMBDA_INIT),
-            pr.get("h", 10.0),
-        ),
-    ]
+    extra = [configs[0], cfg_of("pibb-cma", 100), robot_preset()]
     chosen = [key_of[k] for k in best.values()] + [c for c in extra if _key(c) in key_of]
     chosen = list({_key(c): c for c in chosen}.values())
     _figure(rows, chosen, args, RESULTS / f"{args.out}.png", head)

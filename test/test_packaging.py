@@ -7,18 +7,8 @@ from importlib import metadata
 from pathlib import Path
 
 import pytest
+from conftest import PACKAGES  # the workspace's packages, in bootstrap order (one list)
 
-PACKAGES = (
-    "pi2_msgs_py",
-    "dmp_executor",
-    "pi2_recording",
-    "pi2_learner",
-    "sim_robot",
-    "robot_model",
-    "pi2_bringup",
-    "pi2_analysis",
-    "pi2_reproduction",
-)
 EXECUTABLES = {  # package -> {executable: module that the console script and the wrapper run}
     "dmp_executor": {"executor": "dmp_executor.executor_node", "robot_executor": "dmp_executor.robot_executor_node"},
     "sim_robot": {"sim_arm": "sim_robot.sim_arm_node"},

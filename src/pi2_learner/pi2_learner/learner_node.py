@@ -47,7 +47,7 @@ from pi2_msgs_py.ros_io import (
     subscription,
 )
 
-from .learning_run import CheckpointError, LearningRun, format_duration, resume_point
+from .learning_run import CheckpointError, LearningRun, RunResult, format_duration, resume_point
 from .node_params import LEARNER_PARAMS
 from .paths import PathError, check_output_path
 from .start_gate import StartGate
@@ -252,9 +252,11 @@ class LearnerNode(Node):
         if self._result_written and self.run.robot_time.executions != self._result_rows:
             self._write_result()  # a row that came after the end's costs (within the linger)
 
-    def _write_result(self) -> None:
+    def _write_result(self, result: RunResult | None = None) -> None:
+        """Write the run's result (``result``, if the caller has just made it, else made anew)."""
         run = self.run
-        record = {**asdict(run.result(optimum=self._optimum)), "run_id": run.run_id, "dropped": self.drops.as_dict()}
+        result = result or run.result(optimum=self._optimum)
+        record = {**asdict(result), "run_id": run.run_id, "dropped": self.drops.as_dict()}
         Path(self.result_file).write_text(json.dumps({"runs": [record]}, indent=1))  # the file reserved
         self._result_written, self._result_rows = True, run.robot_time.executions
 
@@ -316,7 +318,7 @@ class LearnerNode(Node):
             f"-> {run.costs[-1]:.6g}, {converged_text(conv['converged_at'])}; dropped messages: {self.drops.total}"
         )
         if self.result_file:
-            self._write_result()
+            self._write_result(result)
         self._send_status("done")
         self._end_timer = self.create_timer(LINGER, self._end)
 
