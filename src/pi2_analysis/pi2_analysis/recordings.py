@@ -66,7 +66,6 @@ class RecordedRun:
     parts: list[Path] = field(default_factory=list)  # the files of a resumed run (merge_resumed); else []
     _raw_trajectories: dict[str, list[bytes]] = field(default_factory=dict, repr=False)
     _trajectories: dict[str, dict[int, c.Trajectory]] = field(default_factory=dict, repr=False)
-    _robot_time: list[RobotTimeLedger | None] = field(default_factory=list, repr=False)  # [ledger], once read
 
     @property
     def name(self) -> str:
@@ -136,16 +135,11 @@ class RecordedRun:
                     counts[req.executor] += len(req.rollouts)
         return dict(sorted(counts.items()))
 
-    @property
+    @functools.cached_property
     def robot_time(self) -> RobotTimeLedger | None:
         """The robot time of the run (``robot_time``: every execution on a robot, its reset and movement
         seconds on the robot's clock), read from the file once; None when none is recorded (not run on
         a robot).  Every recorded execution counts: faulted ones, and a resumed run's repeated ones."""
-        if not self._robot_time:
-            self._robot_time.append(self._read_robot_time())
-        return self._robot_time[0]
-
-    def _read_robot_time(self) -> RobotTimeLedger | None:
         base = self.topics.get("progress") or self.topics.get("run_status")
         if base is None:
             return None
