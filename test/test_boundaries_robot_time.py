@@ -1,0 +1,160 @@
+"""The robot-time ledger at its boundary, 0 s, and one step either side, from the definitions
+(README "Robot time"; pi2_learner/robot_time.py; the ``robot_time`` message in pi2_msgs_py/contract.py):
+
+* an execution takes reset + movement ≥ 0 s on the robot's clock; one a fault ended before any joint
+  state takes 0 s (``RolloutTime(0.0, 0.0)``, measured False) and is a valid row: the message carries
+  it, the ledger accepts it, counts it as an execution, sums it (in all, by iteration, by robot) and
+  keeps it through a checkpoint; a run whose every row is 0 s ran on a robot (robot time 0.0, not
+  None), and a recording holding such rows is read with the same ledger;
+* the value one step below 0 s (``np.nextafter(0, -1)``) is refused, by the encoder, the decoder and
+  the ledger; the one step above (the smallest positive double) is accepted and summed.
+"""
+
+from __future__ import annotations
+
+import core_helpers as H
+import numpy as np
+import pytest
+
+from dmp_executor.robot_execution import RolloutTime
+from pi2_learner.learning_run import LearningRun
+from pi2_learner.robot_time import RobotTimeLedger
+from pi2_msgs_py import cdr
+from pi2_msgs_py import contract as c
+
+BELOW = float(np.nextafter(0.0, -1.0))  # one step below 0 s
+ABOVE = float(np.nextafter(0.0, 1.0))  # one step above: 5e-324 s
+
+
+def _row(reset: float, movement: float, measured: bool = False) -> bytes:
+    return c.encode_robot_time(
+        run="r1", iteration=0, rollout=0, executor="arm0", reset=reset, movement=movement, measured=measured
+    )
+
+
+# -- the message -------------------------------------------------------------------------------------
+def test_a_zero_second_execution_is_a_valid_robot_time_message():
+    """A fault before any joint state: RolloutTime(0, 0), not measured; the executor sends it as it is."""
+    t = RolloutTime(0.0, 0.0)
+    assert t.seconds == 0.0
+    m = c.decode_robot_time(_row(t.reset, t.movement, measured=False))
+    assert (m.reset, m.movement, m.seconds, m.measured) == (0.0, 0.0, 0.0, False)
+    for reset, movement in ((0.0, 1.01), (0.25, 0.0), (ABOVE, ABOVE)):  # each part on its own at 0, or one step above
+        m = c.decode_robot_time(_row(reset, movement, measured=True))
+        assert (m.reset, m.movement) == (reset, movement)
+
+
+@pytest.mark.parametrize("part", ["reset", "movement"])
+def test_one_step_below_zero_seconds_is_refused_by_the_encoder_and_the_decoder(part):
+    values = {"reset": 0.0, "movement": 0.0, part: BELOW}
+    with pytest.raises(c.MessageError, match=">= 0"):
+        _row(values["reset"], values["movement"])
+    # the same data as another node might send it: the layout of a good row, a negative value in it
+    good = c.decode_robot_time(_row(0.0, 0.0))
+    ident = c.format_id(good.run, good.iteration, good.rollout)
+    data = np.array([values["reset"], values["movement"], 0.0])
+    bad = cdr.encode_float64_multiarray([(ident, 1, 3), ("arm0", 3, 3)], data)
+    with pytest.raises(c.MessageError, match=">= 0"):
+        c.decode_robot_time(bad)
+    zero = cdr.encode_float64_multiarray([(ident, 1, 3), ("arm0", 3, 3)], np.array([0.0, 0.0, 0.0]))
+    assert c.decode_robot_time(zero).seconds == 0.0  # the same bytes with 0 s: taken
+
+
+# -- the ledger ----------------------------------------------------------------------------------------
+def test_the_ledger_takes_a_zero_second_row_counts_it_and_sums_it_everywhere():
+    a = RobotTimeLedger()
+    a.add(0, 0, 1.25, "arm0")
+    a.add(0, 1, 0.0, "arm1")  # a fault before any joint state, on another robot
+    a.add(0, 1, 1.0, "arm1")  # the same rollout executed again
+    a.add(1, 0, 0.0, "arm0")  # θ_1's rollout 0: 0 s too
+    a.add(1, 0, 2.0, "arm0")
+    assert a.executions == 5 and bool(a)
+    assert a.total == 1.25 + 1.0 + 2.0
+    assert a.by_robot == {"arm0": 3.25, "arm1": 1.0}
+    assert a.curve(2) == [1.25, 1.25 + 1.0 + 2.0]  # at(u): all of iterations < u, then u's rollout 0
+    again = RobotTimeLedger.from_state(a.state_dict())
+    assert (again.executions, again.total, again.by_robot, again.curve(2)) == (5, a.total, a.by_robot, a.curve(2))
+
+
+def test_a_ledger_of_zero_second_rows_only_is_a_run_on_a_robot_with_zero_robot_time():
+    a = RobotTimeLedger()
+    a.add(0, 0, 0.0, "arm0")
+    a.add(0, 1, 0.0, "arm1")
+    assert bool(a) and a.executions == 2  # on a robot: not the empty ledger of a kinematic run
+    assert a.total == 0.0 and a.by_robot == {"arm0": 0.0, "arm1": 0.0} and a.at(0) == 0.0
+    again = RobotTimeLedger.from_state(a.state_dict())
+    assert bool(again) and again.executions == 2 and again.by_robot == {"arm0": 0.0, "arm1": 0.0}
+    assert not RobotTimeLedger()
+
+
+def test_the_ledger_refuses_one_step_below_zero_and_sums_one_step_above():
+    a = RobotTimeLedger()
+    with pytest.raises(ValueError, match=">= 0"):
+        a.add(0, 0, BELOW, "arm0")
+    assert a.executions == 0 and not a and a.by_robot == {}  # nothing recorded
+    a.add(0, 0, ABOVE, "arm0")
+    assert a.executions == 1 and a.total == ABOVE and a.by_robot == {"arm0": ABOVE} and a.at(0) == ABOVE
+    a.add(0, 1, ABOVE, "arm0")
+    assert a.total == 2 * ABOVE  # correctly rounded: the smallest steps add up exactly
+
+
+# -- a learning run's result -------------------------------------------------------------------------------
+def _learn(run: LearningRun, seconds, until: int | None = None) -> None:
+    while not run.done and (until is None or run.completed_updates < until):
+        samples = run.next_samples()
+        _, costs = run.task.evaluate(samples)
+        for r in range(len(samples)):
+            run.record_robot_time(run.iteration, r, seconds(run.iteration, r), f"arm{r % 2}")
+        run.tell(costs)
+
+
+def test_a_run_whose_executions_took_zero_seconds_has_zero_robot_time_not_none(tmp_path):
+    task = H.cached_task("discrete_2d")
+    opts = {"n_rollouts": 3, "lambda_init": 100.0, "seed": 2}
+    run = LearningRun(task, "pibb-cma", updates=3, options=opts)
+    _learn(run, lambda i, r: 0.0)
+    res = run.result()
+    assert res.robot_time == 0.0 and res.robot_time_by_robot == {"arm0": 0.0, "arm1": 0.0}
+    assert res.cumulative_robot_time == [0.0] * 4
+    assert res.convergence["robot_time_to_1pct"] == 0.0  # known, and 0 s: not "not on a robot"
+    # a checkpoint keeps it: a run resumed after 1 update still ran on a robot
+    first = LearningRun(task, "pibb-cma", updates=3, options=opts)
+    _learn(first, lambda i, r: 0.0, until=1)
+    first.save_checkpoint(tmp_path / "ck.json")
+    resumed = LearningRun(task, "pibb-cma", updates=3, options=opts)
+    resumed.resume(tmp_path / "ck.json")
+    assert resumed.robot_time.executions == 3 and bool(resumed.robot_time)
+    _learn(resumed, lambda i, r: 0.0)
+    assert resumed.result().robot_time == 0.0 and resumed.robot_time.executions == 3 * 3 + 1
+    assert resumed.result().cumulative_robot_time == [0.0] * 4
+
+
+def test_zero_second_rows_between_others_are_summed_into_the_result():
+    """Rollout 1 of every update takes 0 s (a fault before any joint state), the others 1 s."""
+    task = H.cached_task("discrete_2d")
+    run = LearningRun(task, "pibb-cma", updates=3, options={"n_rollouts": 3, "lambda_init": 100.0, "seed": 2})
+    _learn(run, lambda i, r: 0.0 if r == 1 else 1.0)
+    res = run.result()
+    assert run.robot_time.executions == 3 * 3 + 1
+    assert res.robot_time == 3 * 2.0 + 1.0 and res.cumulative_robot_time == [1.0, 3.0, 5.0, 7.0]
+    assert res.robot_time_by_robot == {"arm0": 3 * 2.0 + 1.0, "arm1": 0.0}  # arm1 ran rollout 1 only
+
+
+# -- a recording -------------------------------------------------------------------------------------------
+def test_a_recording_of_zero_second_rows_is_read_with_the_same_ledger(tmp_path):
+    from make_recording import make_recording
+
+    import pi2_analysis as an
+
+    U, K = 2, 3
+    exp = make_recording(
+        tmp_path / "zero.mcap", task="discrete_2d", updates=U, n_rollouts=K, seed=3, robot_time=(0.0, 0.0)
+    )
+    run = an.load_run(exp.path)
+    ledger = run.robot_time
+    assert ledger is not None and ledger.executions == U * K + 1  # every row read, none dropped
+    assert ledger.total == 0.0 and ledger.by_robot == {"arm0": 0.0, "arm1": 0.0}
+    assert run.measured_on_robot and not run.notes
+    assert [row["robot_time"] for row in an.per_update_table(run)] == [0.0] * (U + 1)
+    row = an.summary([run])[0]
+    assert row["robot_time"] == 0.0 and row["reference"] == "best recorded"
