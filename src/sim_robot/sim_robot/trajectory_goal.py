@@ -7,13 +7,18 @@ numpy, no ROS): accept or reject, the tolerances in force, and when and why the 
   the goal's or below −1 (``INVALID_GOAL``).  A rejected goal gets no result: the reason is the
   server's log line.
 * tolerances (:func:`goal_tolerances`): per joint (position, velocity); the goal's value where it
-  gives one (> 0), none where it gives −1, the server's default where it gives 0 or nothing.  The goal
-  tolerance's velocity defaults to the stopped-velocity tolerance.  Accelerations are not measured,
-  so acceleration tolerances are accepted and not checked.
-* following (:class:`GoalTracker`): before the last point, a joint whose error e = desired − actual
-  leaves its path tolerance aborts the goal (``PATH_TOLERANCE_VIOLATED``); from the last point's time
-  on, the goal succeeds once every joint is within its goal tolerance of the last point, and aborts
-  (``GOAL_TOLERANCE_VIOLATED``) when it is not by the end + ``goal_time_tolerance`` (0: no limit).
+  gives one (> 0), none where it gives −1 (within float32's epsilon, as the controller compares), the
+  server's default where it gives 0 or nothing.  The goal tolerance's velocity defaults to the
+  stopped-velocity tolerance.  Accelerations are not measured, so acceleration tolerances are
+  accepted and not checked.
+* following (:class:`GoalTracker`): a joint is within a tolerance tol > 0 when |e| ≤ tol (0: not
+  checked).  Before the last point, a joint whose error e = desired − actual leaves its path
+  tolerance aborts the goal (``PATH_TOLERANCE_VIOLATED``; the path tolerance is also checked at the
+  goal's first check, should that be at or after the last point); from the last point's time on, the
+  goal tolerance is checked instead: the goal succeeds on the first check at which every joint is
+  within its goal tolerance of the last point, and aborts (``GOAL_TOLERANCE_VIOLATED``) at the first
+  check more than ``goal_time_tolerance`` after the end at which it is not (0: no limit; times in
+  whole ns, the action's Duration).
 
 Error codes and their names are the action's (pi2_msgs_py.trajectory_action.ERROR_CODES).
 """
@@ -39,6 +44,11 @@ __all__ = [
 ]
 
 PREEMPTED = "Current goal cancelled due to new incoming action."
+_ERASE_EPS = float(np.finfo(np.float32).eps)  # a tolerance within this of −1 is −1 (the controller's test)
+
+
+def _is_erase(value: float) -> bool:
+    return abs(value + 1.0) < _ERASE_EPS
 
 
 class GoalRejected(ValueError):
@@ -98,7 +108,7 @@ def check_goal(
         if tol.name not in names:
             raise GoalRejected("INVALID_GOAL", f"tolerance for joint {tol.name!r}, which is not in the goal {names}")
         for what in ("position", "velocity", "acceleration"):
-            if getattr(tol, what) < -1.0:
+            if getattr(tol, what) < -1.0 and not _is_erase(getattr(tol, what)):
                 raise GoalRejected(
                     "INVALID_GOAL", f"{what} tolerance {getattr(tol, what)} of joint {tol.name!r} is below -1"
                 )
@@ -111,7 +121,7 @@ def _merged(default: np.ndarray, joint_names: Sequence[str], given: Sequence[Joi
         for col, value in enumerate((tol.position, tol.velocity)):
             if value > 0:
                 out[j, col] = value
-            elif value == -1.0:
+            elif _is_erase(value):
                 out[j, col] = 0.0
     return out
 
@@ -134,7 +144,7 @@ def goal_tolerances(
     return Tolerances(
         path=_merged(path_default, joint_names, path),
         goal=_merged(goal_default, joint_names, goal),
-        goal_time=float(goal_time) if goal_time > 0 else float(default_goal_time),
+        goal_time=float(goal_time) if goal_time > 0 else 0.0 if _is_erase(goal_time) else float(default_goal_time),
     )
 
 
@@ -169,6 +179,9 @@ class GoalTracker:
         self.start_step, self.end_step, self.h = int(start_step), int(end_step), float(h)
         self.final = np.asarray(final, dtype=float)
         self.outcome: Outcome | None = None
+        self._h_ns = int(round(self.h * 1e9))
+        self._goal_time_ns = int(round(tolerances.goal_time * 1e9))
+        self._checked = False  # a check at or after the start happened (the controller's "first sample")
 
     def check(
         self, step: int, desired: tuple[np.ndarray, np.ndarray], actual: tuple[np.ndarray, np.ndarray]
@@ -180,7 +193,8 @@ class GoalTracker:
         if self.outcome is not None or step < self.start_step:
             return self.outcome
         q, v = (np.asarray(x, dtype=float) for x in actual)
-        if step < self.end_step:
+        first, self._checked = not self._checked, True
+        if step < self.end_step or first:
             error = np.column_stack([desired[0] - q, desired[1] - v])
             bad = _violations(error, self.tolerances.path, self.joint_names)
             if bad:
@@ -189,14 +203,16 @@ class GoalTracker:
                     f"Aborted due to path tolerance violation at {(step - self.start_step) * self.h:.3f} s: "
                     + "; ".join(bad),
                 )
-            return self.outcome
+            if step < self.end_step or self.outcome is not None:
+                return self.outcome
         error = np.column_stack([self.final - q, -v])
         bad = _violations(error, self.tolerances.goal, self.joint_names)
         if not bad:
             self.outcome = Outcome("SUCCESSFUL", "Goal successfully reached!")
             return self.outcome
-        late = (step - self.end_step) * self.h
-        if self.tolerances.goal_time > 0 and late > self.tolerances.goal_time:
+        late_ns = (step - self.end_step) * self._h_ns
+        late = late_ns * 1e-9
+        if self.tolerances.goal_time > 0 and late_ns > self._goal_time_ns:
             self.outcome = Outcome(
                 "GOAL_TOLERANCE_VIOLATED",
                 f"Aborted due to goal tolerance violation {late:.3f} s after the end "
