@@ -10,7 +10,12 @@
   a plain step only beyond [q_min, q_max];
 * the robot session: at the start within ``position_tolerance`` / ``velocity_tolerance`` (on the
   tolerance counts), the timeouts fire only after their time; and the reset trajectory it sends
-  stays inside the task's limits.
+  stays inside the task's limits;
+* one floating-point step (``np.nextafter``) either side of every bound, and the robot model's limits
+  (robot_model/description.py): the task's bound is the tighter of its own and the model's (at the
+  model's value: that value), position_min at the model's position_max leaves no room, a start or
+  goal on the model's range is taken and one step beyond it refused, a URDF's joint speed limit of
+  0 is none.
 """
 
 from __future__ import annotations
@@ -380,3 +385,104 @@ def test_a_sample_within_exact_ns_of_a_step_time_is_taken_as_it_is_one_beyond_is
             np.testing.assert_array_equal(out, q[4])
         else:
             assert np.all(np.abs(out - q[4]) > 1e-4)  # ≈ 1001 ns · 1000
+
+
+# -- one floating-point step either side (np.nextafter) ---------------------------------------------------
+def _out(x: float, side: float) -> float:
+    """One step from x: outwards (side +1: up, −1: down)."""
+    return float(np.nextafter(x, side * np.inf))
+
+
+@pytest.mark.parametrize("which, bound, side, name", BOUNDS, ids=[b[3] for b in BOUNDS])
+def test_violations_one_floating_point_step_either_side_of_every_bound(which, bound, side, name):
+    lim = _limits()
+    for dof in (0, 1):
+        b = float(bound[dof])
+        for value, flagged in ((b, False), (_out(b, -side), False), (_out(b, side), True)):
+            arrays = list(_inside())
+            arrays[which][0, 3, dof] = value
+            assert lim.violations(*arrays).tolist() == [flagged], (name, dof, value)
+
+
+def test_a_tasks_position_box_needs_min_below_max_by_one_step_at_least():
+    for hi, ok in ((1.0, False), (_out(1.0, +1), True), (_out(1.0, -1), False)):
+        fields = {"position_min": [1.0, 0.0], "position_max": [hi, 1.0]}
+        if ok:
+            assert JointLimits.from_fields(2, fields).position_max[0] == hi
+        else:
+            with pytest.raises(ValueError, match="position_min must be below"):
+                JointLimits.from_fields(2, fields)
+
+
+# -- the robot model's limits: the task narrows them, never widens (JointLimits.within, description.py) ---------
+MODEL_LO, MODEL_HI = np.array([-2.5, -2.6]), np.array([2.5, 2.6])  # test/arm_models.vertical_arm: shoulder, elbow
+MODEL_V = np.array([3.0, 4.0])  # vertical_urdf's <limit velocity>
+
+
+@pytest.mark.parametrize("field", ["position_min", "position_max", "velocity_max"])
+def test_a_tasks_bound_at_one_step_inside_and_outside_the_models_is_the_tighter(field):
+    model = {"position_min": MODEL_LO, "position_max": MODEL_HI, "velocity_max": MODEL_V}[field]
+    inward = +1.0 if field == "position_min" else -1.0
+    for dof in (0, 1):
+        m = float(model[dof])
+        for value, want in ((m, m), (_out(m, inward), _out(m, inward)), (_out(m, -inward), m)):
+            mine = model.copy()
+            mine[dof] = value
+            got = JointLimits.from_fields(2, {field: mine}).within(MODEL_LO, MODEL_HI, MODEL_V)
+            assert getattr(got, field)[dof] == want, (field, dof, value)
+
+
+def test_a_task_box_left_no_room_by_the_models_at_and_one_step_inside():
+    """position_min at the model's position_max leaves no room; one step below it leaves [that, max]."""
+    for dof in (0, 1):
+        for lo, ok in ((MODEL_HI[dof], False), (_out(MODEL_HI[dof], -1), True)):
+            mine = np.full(2, -1.0)
+            mine[dof] = lo
+            lim = JointLimits.from_fields(2, {"position_min": mine})
+            if ok:
+                got = lim.within(MODEL_LO, MODEL_HI)
+                assert got.position_min[dof] == lo and got.position_max[dof] == MODEL_HI[dof]
+            else:
+                with pytest.raises(ValueError, match=r"no room"):
+                    lim.within(MODEL_LO, MODEL_HI)
+
+
+@pytest.mark.parametrize(
+    "field, dof, bound, side", [("start", 0, -2.5, -1), ("goal", 1, 2.6, +1), ("start", 1, -2.6, -1)]
+)
+def test_a_start_or_goal_on_the_models_range_is_taken_one_step_beyond_is_refused(tmp_path, field, dof, bound, side):
+    from arm_models import vertical_arm, write
+
+    path = write(tmp_path, "arm.xml", vertical_arm("motor"))
+    base = {
+        "task.name": "reach",
+        "task.kind": "discrete",
+        "task.cost": "terms",
+        "task.joint_names": ["shoulder", "elbow"],
+        "task.start": [0.0, 0.0],
+        "task.goal": [0.8, -1.0],
+        "task.robot_model": str(path),
+    }
+    joint = ("shoulder", "elbow")[dof]
+    for value, ok in ((bound, True), (_out(bound, -side), True), (_out(bound, side), False)):
+        q = list(base[f"task.{field}"])
+        q[dof] = value
+        params = {**base, f"task.{field}": q}
+        if ok:
+            assert Task.from_params(params).params[field][dof] == value
+        else:
+            with pytest.raises(TaskError, match=rf"task\.{field} lies outside .* {joint} = "):
+                Task.from_params(params)
+
+
+def test_a_urdf_joint_speed_limit_of_zero_is_none_the_smallest_positive_one_is_a_limit():
+    """description.py reads a URDF's <limit velocity> where it is > 0 (0: the URDF's "not stated")."""
+    from arm_models import vertical_urdf
+
+    from robot_model.description import load_description
+
+    tiny = float(np.nextafter(0.0, 1.0))
+    for text, want in (("0", np.inf), (repr(tiny), tiny), ("-1", np.inf), ("3.0", 3.0)):
+        urdf = vertical_urdf().replace('velocity="3.0"', f'velocity="{text}"')
+        d = load_description(text=urdf, joint_names=["shoulder", "elbow"])
+        assert d.velocity_max.tolist() == [want, 4.0], text
