@@ -158,3 +158,60 @@ def test_a_recording_of_zero_second_rows_is_read_with_the_same_ledger(tmp_path):
     assert [row["robot_time"] for row in an.per_update_table(run)] == [0.0] * (U + 1)
     row = an.summary([run])[0]
     assert row["robot_time"] == 0.0 and row["reference"] == "best recorded"
+
+
+# -- the session's robot time at the movement's start ------------------------------------------------------------------
+def _moving_session(start_delay: float = 0.05):
+    """An exact reset: idle state at 1.0 s, the reset state at 1.5 s, the movement from 1.5 s + start_delay."""
+    from dmp_executor.robot_execution import JointSample, RobotSession, RobotSettings, Send
+
+    settings = RobotSettings(
+        joint_states_topic="js", joint_state_timeout=1.0, reset_timeout=5.0, start_delay=start_delay
+    )
+    s = RobotSession(np.zeros(2), 0.01 * np.arange(1, 11), settings)
+    s.on_joint_state(
+        JointSample(1_000_000_000, np.ones(2), np.zeros(2)), now=0.0
+    )  # where it is: the execution begins here
+    plan = np.zeros((10, 2))
+    s.start(plan, plan, plan, now=0.0)
+    s.on_joint_state(JointSample(1_500_000_000, np.zeros(2), np.zeros(2)), now=0.1)  # the reset state
+    (send,) = s.on_reset_reply(True, "at rest", now=0.1)
+    assert isinstance(send, Send) and not send.reset and send.stamp_ns == 1_550_000_000
+    return s, JointSample
+
+
+@pytest.mark.parametrize("last_ns, reset_ns, movement_ns", [
+    (1_500_000_000, 500_000_000, 0),  # the robot fell silent before the movement's start: no movement, not < 0
+    (1_550_000_000, 550_000_000, 0),  # its last state exactly at the start: movement 0 s
+    (1_550_000_001, 550_000_000, 1),  # one ns after: 1 ns of movement
+])  # fmt: skip
+def test_an_execution_cut_at_the_movements_start_has_a_movement_of_zero_seconds_never_less(
+    last_ns, reset_ns, movement_ns
+):
+    """A fault's robot time counts up to the last joint state: reset until the movement's start
+    (header.stamp = reset state + start_delay), movement from there, never below 0 s."""
+    from dmp_executor.robot_execution import Fault
+
+    s, JointSample = _moving_session()
+    if last_ns > 1_500_000_000:
+        assert s.on_joint_state(JointSample(last_ns, np.zeros(2), np.zeros(2)), now=0.2) == []
+    (fault,) = s.tick(5.0)  # no joint state for joint_state_timeout
+    assert isinstance(fault, Fault) and "no JointState on js" in fault.reason
+    assert fault.time == RolloutTime(reset_ns * 1e-9, movement_ns * 1e-9)
+    m = c.decode_robot_time(_row(fault.time.reset, fault.time.movement))  # a valid row
+    assert m.seconds == fault.time.seconds
+
+
+def test_a_fault_before_any_joint_state_of_the_execution_takes_zero_seconds():
+    """The robot falls silent as the rollout begins: the fault comes one step after joint_state_timeout
+    (not at it), and its execution took 0 s (the robot's clock did not advance)."""
+    from dmp_executor.robot_execution import Fault, JointSample, RobotSession, RobotSettings
+
+    settings = RobotSettings(joint_states_topic="js", joint_state_timeout=1.0)
+    s = RobotSession(np.zeros(2), 0.01 * np.arange(1, 11), settings)
+    s.on_joint_state(JointSample(7_000_000_000, np.ones(2), np.zeros(2)), now=0.0)
+    plan = np.zeros((10, 2))
+    s.start(plan, plan, plan, now=0.0)
+    assert s.tick(1.0) == [] and s.busy  # at the timeout: not yet
+    (fault,) = s.tick(float(np.nextafter(1.0, 2.0)))  # one step after
+    assert isinstance(fault, Fault) and fault.time == RolloutTime(0.0, 0.0) and not s.busy
