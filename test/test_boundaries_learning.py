@@ -7,7 +7,9 @@
   the relative eigenvalue bound in [0, 1), the absolute floor > 0;
 * Σ's eigenvalue bound max(a, r·λ_max): an eigenvalue on the bound is kept, one just below raised;
 * convergence (convergence.py): c_u ≤ 0.05·c_0 counts, a change of exactly 1 % does not settle,
-  c_u ≤ (1 + tol)·J* counts as within.
+  c_u ≤ (1 + tol)·J* counts as within;
+* reuse (learner.py): the kept rollouts are the R lowest totals of the last update's K + R, at one
+  step either side of the R-th lowest (ties: the earlier row), never more than R.
 """
 
 from __future__ import annotations
@@ -204,3 +206,39 @@ def test_a_non_finite_cost_of_the_final_evaluation_is_refused_too():
         run.tell(np.where(np.arange(costs.shape[1]) == 3, np.nan, costs))
     assert not run.done and len(run.costs) == 1
     assert run.tell(costs).final and run.done and np.isfinite(run.costs).all()
+
+
+# -- reuse: the R lowest totals of the last update's K + R (learner.Learner._keep_best) ------------------------
+def _reuse_learner(r=2):
+    return make_learner("pibb", n_params=3, n_steps=5, n_rollouts=4, lambda_init=1.0, reuse=r, seed=1)
+
+
+def _tell_totals(lr, totals):
+    samples = lr.ask()
+    costs = np.zeros((len(totals), 5))
+    costs[:, -1] = totals  # the totals exactly
+    lr.tell(samples, costs)
+    return [tuple(o) for o in lr.kept[2].tolist()]
+
+
+def test_the_kept_rollouts_at_one_step_either_side_of_the_rth_lowest_total():
+    """R = 2 of totals (2, 1, x, 5): x one step below 2 is kept instead of rollout 0, one step above
+    is not; equal, the earlier row is (the order the update sees them: the K new by rollout, then the
+    kept ones), so that a run is reproducible."""
+    for x, kept in ((2.0, [(0, 1), (0, 0)]), (float(np.nextafter(2.0, 0)), [(0, 1), (0, 2)]),
+                    (float(np.nextafter(2.0, 3)), [(0, 1), (0, 0)])):  # fmt: skip
+        assert _tell_totals(_reuse_learner(), [2.0, 1.0, x, 5.0]) == kept, x
+    # a new rollout whose total equals a kept one's comes first: the new one stays
+    lr = _reuse_learner()
+    _tell_totals(lr, [2.0, 1.0, 3.0, 5.0])  # keeps (0, 1) at 1.0 and (0, 0) at 2.0
+    assert _tell_totals(lr, [9.0, 2.0, 9.0, 9.0]) == [(0, 1), (1, 1)]
+    assert _tell_totals(lr, [9.0, 9.0, float(np.nextafter(1.0, 0)), 9.0]) == [(2, 2), (0, 1)]
+
+
+@pytest.mark.parametrize("r", [1, 3, 4, 5])
+def test_the_reuse_buffer_holds_min_r_rows_never_more(r):
+    """R up to and beyond K: the first update keeps min(R, K) of its K rows, later ones R of K + R'."""
+    lr = _reuse_learner(r)
+    assert len(_tell_totals(lr, [4.0, 3.0, 2.0, 1.0])) == min(r, 4)
+    assert len(_tell_totals(lr, [8.0, 7.0, 6.0, 5.0])) == min(r, 4 + min(r, 4))
+    assert lr.reused_origins.shape == (min(r, 4), 2)  # the second update reused what the first kept
