@@ -270,3 +270,28 @@ def test_a_goals_tolerance_value_at_and_around_zero_and_minus_one():
     # goal_time_tolerance −1: no limit (not the default)
     assert goal_tolerances(ARM, [], [], -1.0, default_goal_time=0.5).goal_time == 0.0
     assert goal_tolerances(ARM, [], [], up(0.0), default_goal_time=0.5).goal_time == up(0.0)
+
+
+# -- the client's side: the goal the robot executor sends (pi2_msgs_py/trajectory_action.py) ------------------
+@pytest.mark.skipif(ta.action_type() is None, reason=ta.UNAVAILABLE)
+def test_the_goal_carries_tolerances_as_given_and_goal_time_tolerance_in_whole_ns():
+    data = cdr.encode_joint_trajectory(
+        stamp_ns=0, frame_id="", joint_names=list(ARM), times=np.array([1.0]), positions=FINAL[None], velocities=None,
+        accelerations=None,
+    )  # fmt: skip
+    specs = [JointToleranceSpec("joint_x", -1.0, up(0.0)), JointToleranceSpec("joint_y", up(-1.0), 0.0)]
+    cases = [
+        (0.0, (0, 0)),  # the controller's default
+        (1e-9, (0, 1)),  # one ns
+        (1.0, (1, 0)),
+        (down(1.0), (1, 0)),  # a step below a whole second: that second (no nanosec of 10**9)
+        (1.0 - 1e-9, (0, 999_999_999)),
+        (2.5, (2, 500_000_000)),
+    ]
+    for gt, (sec, nanosec) in cases:
+        goal = ta.make_goal(data, path_tolerance=specs, goal_tolerance=specs, goal_time_tolerance=gt)
+        d = goal.goal_time_tolerance
+        assert (d.sec, d.nanosec) == (sec, nanosec), gt
+        back = ta.read_goal(goal)
+        assert back.goal_time_tolerance == sec + nanosec * 1e-9
+        assert back.path_tolerance == tuple(specs) and back.goal_tolerance == tuple(specs)  # to the last bit

@@ -486,3 +486,29 @@ def test_a_urdf_joint_speed_limit_of_zero_is_none_the_smallest_positive_one_is_a
         urdf = vertical_urdf().replace('velocity="3.0"', f'velocity="{text}"')
         d = load_description(text=urdf, joint_names=["shoulder", "elbow"])
         assert d.velocity_max.tolist() == [want, 4.0], text
+
+
+@pytest.mark.parametrize("exact_rest", [True, False])
+def test_the_reset_state_after_a_reset_service_at_its_tolerances_one_step_either_side(exact_rest):
+    """After the reset service: at the start within position_tolerance (on it counts, one step beyond
+    does not) and at rest: exactly (q̇ = 0; the smallest speed is not at rest) or, with
+    reset_service_rest tolerance, within velocity_tolerance (on it counts)."""
+    tq, tv = 0.01, 0.02
+    tiny = float(np.nextafter(0.0, 1.0))
+    cases = [
+        ([tq, 0.0], [0.0, 0.0], True),
+        ([0.0, -tq], [0.0, 0.0], True),
+        ([_out(tq, +1), 0.0], [0.0, 0.0], False),
+        ([0.0, _out(-tq, -1)], [0.0, 0.0], False),
+        ([0.0, 0.0], [0.0, tiny], not exact_rest),
+        ([0.0, 0.0], [-tv, 0.0], not exact_rest),
+        ([0.0, 0.0], [0.0, _out(tv, +1)], False),
+    ]
+    for q, v, reached in cases:
+        settings = _settings(exact_reset=True, exact_rest=exact_rest, position_tolerance=tq, velocity_tolerance=tv)
+        s = RobotSession(np.zeros(2), TIMES, settings)
+        s.start(*_plan(), now=0.0)
+        assert s.on_reset_reply(True, "at rest", now=0.0) == []
+        acts = s.on_joint_state(JointSample(10**7, np.array(q), np.array(v)), now=0.1)
+        moved = [a for a in acts if isinstance(a, Send) and not a.reset]
+        assert bool(moved) == reached, (q, v)
