@@ -295,3 +295,16 @@ def test_the_goal_carries_tolerances_as_given_and_goal_time_tolerance_in_whole_n
         back = ta.read_goal(goal)
         assert back.goal_time_tolerance == sec + nanosec * 1e-9
         assert back.path_tolerance == tuple(specs) and back.goal_tolerance == tuple(specs)  # to the last bit
+
+
+def test_a_goal_ending_exactly_now_is_accepted_one_ns_earlier_is_old():
+    """validate_trajectory_msg: a start stamp (≠ 0) whose trajectory ends before now is rejected
+    (OLD_HEADER_TIMESTAMP); ending exactly now is not before now."""
+    now = 10 * 10**9
+    times = np.array([0.5, 1.0])
+    check_goal(ARM, list(ARM), times, now - 10**9, now)  # ends exactly now
+    check_goal(ARM, list(ARM), times, now - 10**9 + 1, now)  # 1 ns later
+    with pytest.raises(GoalRejected, match="before now") as err:
+        check_goal(ARM, list(ARM), times, now - 10**9 - 1, now)  # 1 ns earlier
+    assert err.value.code == "OLD_HEADER_TIMESTAMP"
+    check_goal(ARM, list(ARM), times, 0, now)  # stamp 0: starts now, never old
