@@ -512,3 +512,16 @@ def test_the_reset_state_after_a_reset_service_at_its_tolerances_one_step_either
         acts = s.on_joint_state(JointSample(10**7, np.array(q), np.array(v)), now=0.1)
         moved = [a for a in acts if isinstance(a, Send) and not a.reset]
         assert bool(moved) == reached, (q, v)
+
+
+def test_the_robot_answers_exactly_as_long_as_no_joint_state_timeout_fires():
+    """joint_state_timeout after the latest joint state the robot still answers (a fault then is
+    executed again, not given up) and the timeout has not fired; one step later neither holds."""
+    s = RobotSession(np.zeros(2), TIMES, _settings(joint_state_timeout=1.0))
+    s.on_joint_state(JointSample(10**7, np.ones(2), np.zeros(2)), now=2.0)
+    s.start(*_plan(), now=2.0)  # a reset trajectory: the robot must now move to the start
+    assert s.answering(3.0) and s.tick(3.0) == []
+    later = float(np.nextafter(3.0, 4.0))
+    assert not s.answering(later)
+    (fault,) = s.tick(later)
+    assert "no JointState on js" in fault.reason

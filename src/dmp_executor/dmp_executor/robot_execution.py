@@ -244,7 +244,7 @@ class RobotSession:
 
     def answering(self, now: float) -> bool:
         """Whether the robot has published a joint state within the last ``joint_state_timeout`` s."""
-        return self._latest_wall is not None and now - self._latest_wall < self.settings.joint_state_timeout
+        return self._latest_wall is not None and now - self._latest_wall <= self.settings.joint_state_timeout
 
     def _time(self, until_ns: int | None) -> RolloutTime:
         """This execution's robot time up to stamp ``until_ns`` (the movement, once it started)."""
