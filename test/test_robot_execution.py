@@ -113,7 +113,7 @@ def _reset(session, stamp_ns, wall, before_reply=True):
 @pytest.mark.parametrize("before_reply", [True, False])
 def test_exact_reset_then_movement_then_measured(before_reply):
     s = RobotSession(np.zeros(2), TIMES, _settings())
-    plan = np.ones((100, 2)), np.zeros((100, 2)), np.zeros((100, 2))
+    plan = np.zeros((100, 2)), np.zeros((100, 2)), np.zeros((100, 2))
     assert s.start(*plan, now=0.0) == [CallReset()] and s.phase is Phase.RESETTING
     # states before the reset (moving, or not quite at the start) do not count, before or after the reply
     late = JointSample(1_990_000_000, np.array([0.001, 0.0]), np.array([1e-4, 0.0]))
@@ -131,16 +131,19 @@ def test_exact_reset_then_movement_then_measured(before_reply):
 def test_reset_trajectory_waits_for_the_start_at_rest():
     s = RobotSession(np.zeros(2), TIMES, _settings(exact_reset=False))
     s.on_joint_state(JointSample(0, np.array([0.3, 0.0]), np.zeros(2)), 0.0)
-    acts = s.start(np.ones((100, 2)), np.zeros((100, 2)), np.zeros((100, 2)), now=0.0)
+    acts = s.start(np.zeros((100, 2)), np.zeros((100, 2)), np.zeros((100, 2)), now=0.0)
     assert isinstance(acts[0], Send) and acts[0].reset and acts[0].stamp_ns == 0
     assert _feed(s, 10**7, 3, 0.1, q=np.array([0.1, 0.0])) == []  # not there yet
-    acts = _feed(s, 10**8, 1, 0.2)
-    assert isinstance(acts[0], Send) and acts[0].stamp_ns == 10**8 and not acts[0].reset
+    # at the start at rest, but before the reset trajectory (1.875 · 0.3 / 0.5 = 1.125 s) could have ended:
+    # a state of an arm that was there already, not of the reset (the first rollout of a robot at the start)
+    assert _feed(s, 10**8, 1, 0.2) == [] and s.phase is Phase.TO_START
+    acts = _feed(s, 1_125_000_000, 1, 0.3)
+    assert isinstance(acts[0], Send) and acts[0].stamp_ns == 1_125_000_000 and not acts[0].reset
 
 
 def test_faults_name_the_topic_and_give_no_measurement():
     s = RobotSession(np.zeros(2), TIMES, _settings())
-    s.start(np.ones((100, 2)), np.zeros((100, 2)), np.zeros((100, 2)), now=0.0)
+    s.start(np.zeros((100, 2)), np.zeros((100, 2)), np.zeros((100, 2)), now=0.0)
     _reset(s, 0, 0.0)
     _feed(s, 10_000_000, 40, 0.0)  # the robot dies 0.4 s into the movement
     assert s.tick(0.5) == []
@@ -148,16 +151,16 @@ def test_faults_name_the_topic_and_give_no_measurement():
     assert isinstance(fault, Fault) and "movement cut short" in fault.reason and "/arm0/joint_states" in fault.reason
     assert not s.busy
     # a clock going back mid-movement (a restarted robot)
-    s.start(np.ones((100, 2)), np.zeros((100, 2)), np.zeros((100, 2)), now=2.0)
+    s.start(np.zeros((100, 2)), np.zeros((100, 2)), np.zeros((100, 2)), now=2.0)
     _reset(s, 5_000_000_000, 2.0)
     assert s.on_joint_state(JointSample(5_010_000_000, np.zeros(2), np.zeros(2)), 2.01) == []
     (fault,) = s.on_joint_state(JointSample(10**7, np.zeros(2), np.zeros(2)), 2.02)
     assert "went back" in fault.reason
     # a refused reset, and a robot that never gets to the start
-    s.start(np.ones((100, 2)), np.zeros((100, 2)), np.zeros((100, 2)), now=3.0)
+    s.start(np.zeros((100, 2)), np.zeros((100, 2)), np.zeros((100, 2)), now=3.0)
     assert "refused" in s.on_reset_reply(False, "no", now=3.0)[0].reason
     t = RobotSession(np.zeros(2), TIMES, _settings(exact_reset=False, reset_timeout=0.5))
-    t.start(np.ones((100, 2)), np.zeros((100, 2)), np.zeros((100, 2)), now=0.0)
+    t.start(np.zeros((100, 2)), np.zeros((100, 2)), np.zeros((100, 2)), now=0.0)
     for i in range(30):
         t.on_joint_state(JointSample(i * 10**7, np.array([0.5, 0.0]), np.zeros(2)), 0.1 * i)
         acts = t.tick(0.1 * i)
@@ -173,7 +176,7 @@ def test_a_homing_service_on_a_real_robot_needs_the_tolerance_rule(exact_rest):
     first state within position_tolerance of the start and velocity_tolerance of rest is the reset
     state, and the movement starts on its stamp.  A state still moving faster is not."""
     s = RobotSession(np.zeros(2), TIMES, _settings(exact_rest=exact_rest, reset_timeout=0.5))
-    assert s.start(np.ones((100, 2)), np.zeros((100, 2)), np.zeros((100, 2)), now=0.0) == [CallReset()]
+    assert s.start(np.zeros((100, 2)), np.zeros((100, 2)), np.zeros((100, 2)), now=0.0) == [CallReset()]
     assert s.on_reset_reply(True, "homed", now=0.01) == []
     moving = JointSample(1_000_000_000, np.array([0.002, 0.0]), np.array([0.05, 0.0]))  # |q̇| > 0.01
     assert s.on_joint_state(moving, 0.02) == [] and s.phase is Phase.TO_START
@@ -192,7 +195,7 @@ def test_a_homing_service_on_a_real_robot_needs_the_tolerance_rule(exact_rest):
 
 def test_late_states_from_before_the_start_are_ignored_and_a_restarted_robot_times_out():
     s = RobotSession(np.zeros(2), TIMES, _settings())
-    s.start(np.ones((100, 2)), np.zeros((100, 2)), np.zeros((100, 2)), now=0.0)
+    s.start(np.zeros((100, 2)), np.zeros((100, 2)), np.zeros((100, 2)), now=0.0)
     _reset(s, 5_000_000_000, 0.0)
     assert s.on_joint_state(JointSample(4_990_000_000, np.ones(2), np.ones(2)), 0.01) == []  # overtaken
     assert s.busy
@@ -211,7 +214,7 @@ def _moved(session, start_ns, wall):
 
 def test_with_the_action_a_movement_counts_once_its_goal_succeeded():
     s = RobotSession(np.zeros(2), TIMES, _settings(action=True))
-    plan = np.ones((100, 2)), np.zeros((100, 2)), np.zeros((100, 2))
+    plan = np.zeros((100, 2)), np.zeros((100, 2)), np.zeros((100, 2))
     s.start(*plan, now=0.0)
     (send,) = _reset(s, 10**9, 0.0)
     assert _moved(s, 10**9, 0.1) == [] and s.busy  # measured, waiting for the result
@@ -235,7 +238,7 @@ def test_with_the_action_a_movement_counts_once_its_goal_succeeded():
 def test_with_the_action_a_rejected_or_aborted_goal_is_a_fault_naming_the_error():
     s = RobotSession(np.zeros(2), TIMES, _settings(action=True, exact_reset=False))
     s.on_joint_state(JointSample(0, np.array([0.3, 0.0]), np.zeros(2)), 0.0)
-    plan = np.ones((100, 2)), np.zeros((100, 2)), np.zeros((100, 2))
+    plan = np.zeros((100, 2)), np.zeros((100, 2)), np.zeros((100, 2))
     (reset,) = s.start(*plan, now=0.0)
     assert reset.reset
     (fault,) = s.on_goal_result(reset.goal, False, False, "goal rejected by /arm/jtc/follow_joint_trajectory", 0.1)
@@ -244,9 +247,9 @@ def test_with_the_action_a_rejected_or_aborted_goal_is_a_fault_naming_the_error(
         == "the controller rejected the reset trajectory: goal rejected by /arm/jtc/follow_joint_trajectory"
     )
     (reset,) = s.start(*plan, now=1.0)
-    (move,) = _feed(s, 10**8, 1, 1.1)  # at the start: the movement goes (the reset's goal is preempted)
+    (move,) = _feed(s, 1_200_000_000, 1, 1.1)  # at the start: the movement goes (the reset's goal is preempted)
     assert s.on_goal_result(reset.goal, True, False, "INVALID_GOAL (-1): preempted", 1.2) == []  # the reset's
-    _feed(s, 2 * 10**8, 30, 1.2)
+    _feed(s, 1_210_000_000, 30, 1.2)
     text = "PATH_TOLERANCE_VIOLATED (-4): Aborted due to path tolerance violation"
     (fault,) = s.on_goal_result(move.goal, True, False, text, 1.3)
     assert fault.reason == "the controller aborted the movement: " + text and not s.busy
@@ -337,7 +340,7 @@ def test_a_cost_that_fails_gives_that_rollout_no_cost_and_the_share_goes_on():
 
 # -- robot time ---------------------------------------------------------------------------------
 def _plan():
-    return np.ones((100, 2)), np.zeros((100, 2)), np.zeros((100, 2))
+    return np.zeros((100, 2)), np.zeros((100, 2)), np.zeros((100, 2))
 
 
 def test_robot_time_of_an_exact_reset_and_a_movement_in_closed_form():
@@ -356,20 +359,21 @@ def test_robot_time_of_an_exact_reset_and_a_movement_in_closed_form():
 
 
 def test_robot_time_of_a_reset_trajectory_and_with_the_action():
-    """A reset trajectory from 0.3 rad: the robot is at the start at rest at 0.25 s; the movement's 1.01 s;
+    """A reset trajectory from 0.3 rad (1.125 s at 0.5 rad/s): the robot is at the start at rest at 1.13 s;
+    the movement's 1.01 s;
     with the action the time is the measurement's, whenever the controller's result comes."""
     for action in (False, True):
         s = RobotSession(np.zeros(2), TIMES, _settings(exact_reset=False, action=action))
         s.on_joint_state(JointSample(0, np.array([0.3, 0.0]), np.zeros(2)), 0.0)
         (reset,) = s.start(*_plan(), now=0.0)
-        assert _feed(s, 10**7, 24, 0.0, q=np.array([0.1, 0.0])) == []  # 10 .. 240 ms: on its way
-        (move,) = _feed(s, 250_000_000, 1, 0.1)
-        acts = _feed(s, 260_000_000, 101, 0.2)
+        assert _feed(s, 10**7, 112, 0.0, q=np.array([0.1, 0.0])) == []  # 10 .. 1120 ms: on its way
+        (move,) = _feed(s, 1_130_000_000, 1, 0.1)
+        acts = _feed(s, 1_140_000_000, 101, 0.2)
         if action:
-            assert acts == [] and _feed(s, 2 * 10**9, 3, 0.3) == []  # later states change nothing
+            assert acts == [] and _feed(s, 3 * 10**9, 3, 0.3) == []  # later states change nothing
             acts = s.on_goal_result(move.goal, True, True, "SUCCESSFUL (0): ok", 0.4)
         (m,) = acts
-        assert m.time.reset == pytest.approx(0.25, abs=1e-12) and m.time.movement == pytest.approx(1.01, abs=1e-12)
+        assert m.time.reset == pytest.approx(1.13, abs=1e-12) and m.time.movement == pytest.approx(1.01, abs=1e-12)
 
 
 def test_robot_time_of_a_share_sums_every_execution_faulted_ones_included():

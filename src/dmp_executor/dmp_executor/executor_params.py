@@ -150,6 +150,17 @@ ROBOT_EXECUTOR_PARAMS = {
                 1e-6,
                 100.0,
             ),
+            ParamSpec(
+                "settle_time",
+                "double",
+                _ROBOT.settle_time,
+                "discrete tasks: after the movement's end T keep measuring until every task joint is at rest "
+                "(|q̇| within velocity_tolerance) or this many s of the robot's clock have passed; the terminal "
+                "terms are costed at that state and the motion after T is costed (not at rest by then: costed "
+                "where the arm was, logged)",
+                0.0,
+                600.0,
+            ),
             ParamSpec("startup_timeout", "double", 30.0, "s to wait for the robot's first joint state", 0.1, 3600.0),
             ParamSpec(
                 "max_attempts", "integer", _ROBOT.max_attempts, "executions of a rollout before it is given up", 1, 100
@@ -192,8 +203,10 @@ ROBOT_EXECUTOR_PARAMS = {
             ParamSpec(
                 "goal_time_tolerance",
                 "double",
-                0.0,
-                "action: s after the trajectory's end to be within goal_tolerance (0: the controller's default)",
+                _ROBOT.goal_time,
+                "action: s after the trajectory's end to be within goal_tolerance, else the controller aborts "
+                "with GOAL_TOLERANCE_VIOLATED (measured, costed where the arm is; the executor waits this long "
+                "plus joint_state_timeout for the result); 0: the controller's default, which may be no limit",
                 0.0,
                 3600.0,
             ),

@@ -22,12 +22,25 @@ The samples must cover [0, T + Δt]; :func:`measured_rollout` raises Measurement
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
+from .cost_terms import sum_of_squares
 from .transformation_system import Rollouts
 
-__all__ = ["MeasurementError", "JointSelection", "measured_rollout", "EXACT_NS"]
+__all__ = [
+    "MeasurementError",
+    "JointSelection",
+    "measured_rollout",
+    "EXACT_NS",
+    "Settle",
+    "measured_settle",
+    "settled_rollouts",
+    "settled_cost",
+    "step_sum",
+    "executed_with_settle",
+]
 
 EXACT_NS = 1000  # a sample this close (ns) to a grid time is taken as it is
 
@@ -78,12 +91,22 @@ def measured_rollout(
             f"{(stamps[-1] - start_ns) / 1e9:.4f} s of a movement that needs 0 to "
             f"{(grid_ns[-1] - start_ns) / 1e9:.4f} s"
         )
+    qg, vg = _resample(stamps, q, velocities, start_ns, grid_ns)
+    acc = (vg[2:] - vg[:-2]) / (2 * dt)
+    return Rollouts(qg[None, 1:-1].copy(), vg[None, 1:-1].copy(), acc[None])
+
+
+def _sample_velocities(stamps: np.ndarray, start_ns: int, q: np.ndarray, velocities) -> np.ndarray:
+    rel = (stamps - start_ns) / 1e9
+    if velocities is None or np.size(velocities) == 0:
+        return _velocities_from_positions(rel, q)
+    return np.asarray(velocities, dtype=float)
+
+
+def _resample(stamps: np.ndarray, q: np.ndarray, velocities, start_ns: int, grid_ns: np.ndarray):
+    """(q, q̇) on the grid stamps ``grid_ns`` (G,), which the samples cover: see the module docstring."""
     rel = (stamps - start_ns) / 1e9  # seconds since the start, small numbers
-    v = (
-        _velocities_from_positions(rel, q)
-        if velocities is None or np.size(velocities) == 0
-        else np.asarray(velocities, dtype=float)
-    )
+    v = _sample_velocities(stamps, start_ns, q, velocities)
     g = (grid_ns - start_ns) / 1e9
     j = np.clip(np.searchsorted(stamps, grid_ns, side="right") - 1, 0, len(stamps) - 2)
     h = (rel[j + 1] - rel[j])[:, None]
@@ -99,5 +122,118 @@ def measured_rollout(
     best = near[np.argmin(gap, axis=0), np.arange(len(grid_ns))]
     hit = gap.min(axis=0) <= EXACT_NS
     qg[hit], vg[hit] = q[best[hit]], v[best[hit]]
-    acc = (vg[2:] - vg[:-2]) / (2 * dt)
-    return Rollouts(qg[None, 1:-1].copy(), vg[None, 1:-1].copy(), acc[None])
+    return qg, vg
+
+
+# -- the settle phase --------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class Settle:
+    """The settle phase of a measured movement: from T until the arm was at rest or ``settle_time`` passed.
+
+    ``positions``, ``velocities`` (J,): the settled state (the first joint state from T on with every
+    task joint's |q̇| within the tolerance, or the first at T + settle_time); ``seconds``: its stamp − T;
+    ``at_rest``: whether it was at rest; ``rollouts``: the motion after T on the steps t_N + k·Δt,
+    k = 1 … M (every whole step up to the settled state; (1, M, J), None when M = 0), its accelerations
+    central differences of the resampled velocities (backward at the last step)."""
+
+    positions: np.ndarray
+    velocities: np.ndarray
+    seconds: float
+    at_rest: bool
+    rollouts: Rollouts | None = None
+
+    @property
+    def steps(self) -> int:
+        return 0 if self.rollouts is None else self.rollouts.positions.shape[1]
+
+
+def measured_settle(
+    stamps_ns: np.ndarray,
+    positions: np.ndarray,
+    velocities: np.ndarray | None,
+    start_ns: int,
+    times: np.ndarray,
+    settled: int,
+    at_rest: bool,
+) -> Settle:
+    """The settle phase of samples (M,) / (M, J) (the whole movement's, stamps increasing) whose sample
+    ``settled`` is the settled state (stamp ≥ T); see :class:`Settle`."""
+    stamps = np.asarray(stamps_ns, dtype=np.int64)
+    q = np.asarray(positions, dtype=float)
+    times = np.asarray(times, dtype=float)
+    v = _sample_velocities(stamps, start_ns, q, velocities)
+    dt_ns = int(round(float(times[0]) * 1e9))
+    end_ns = start_ns + int(round(float(times[-1]) * 1e9))
+    seconds = (int(stamps[settled]) - end_ns) * 1e-9
+    m = max(0, (int(stamps[settled]) - end_ns + EXACT_NS) // dt_ns)
+    rollouts = None
+    if m >= 1:
+        grid_ns = end_ns + dt_ns * np.arange(m + 1, dtype=np.int64)  # T, T + Δt, …, T + M·Δt
+        qg, vg = _resample(stamps, q, v, start_ns, grid_ns)
+        dt = dt_ns * 1e-9
+        acc = np.empty_like(vg)
+        acc[1:-1] = (vg[2:] - vg[:-2]) / (2 * dt)
+        acc[-1] = (vg[-1] - vg[-2]) / dt
+        rollouts = Rollouts(qg[None, 1:].copy(), vg[None, 1:].copy(), acc[None, 1:].copy())
+    return Settle(q[settled].copy(), v[settled].copy(), float(seconds), bool(at_rest), rollouts)
+
+
+def settled_rollouts(measured: Rollouts, settle: Settle) -> Rollouts:
+    """The measured rollout with its last step's positions and velocities those of the settled state
+    (its acceleration the measured one at T): what a cost's terminal terms see of a measured movement."""
+    q, v = measured.positions.copy(), measured.velocities.copy()
+    q[:, -1], v[:, -1] = settle.positions, settle.velocities
+    return Rollouts(q, v, measured.accelerations)
+
+
+def settled_cost(cost, measured: Rollouts, settle: Settle | None, theta: np.ndarray, q_e: float) -> np.ndarray:
+    """The (1, N) cost of a measured movement with its settle phase:
+
+        S = cost(settled_rollouts(measured, settle), θ),   S_N += C_after
+
+    the terminal terms at the settled state, and the motion after T, C_after, in the last step: the
+    cost's own ``settle_cost(rollouts) -> (K,)`` where it has one, else 0.5·q_e·Σ_k q̈_kᵀq̈_k over the
+    settle steps (the smoothness term carried on past T; no control term: θ acts up to T only).
+    Without a settle phase (``settle`` None) it is ``cost(measured, θ)``; an arm at rest at T on the
+    step grid gives the same bits as that."""
+    if settle is None:
+        return cost(measured, theta)
+    out = cost(settled_rollouts(measured, settle), theta)
+    if settle.rollouts is not None:
+        own = getattr(cost, "settle_cost", None)
+        after = (
+            own(settle.rollouts)
+            if own is not None
+            else 0.5 * q_e * step_sum(sum_of_squares(settle.rollouts.accelerations))
+        )
+        out[:, -1] += after
+    return out
+
+
+def step_sum(per_step: np.ndarray) -> np.ndarray:
+    """Σ over the steps (K, M) → (K,), in step order (batch-independent)."""
+    acc = per_step[:, 0].copy()
+    for k in range(1, per_step.shape[1]):
+        acc = acc + per_step[:, k]
+    return acc
+
+
+def executed_with_settle(measured: Rollouts, settle: Settle | None, times: np.ndarray):
+    """(times (N + M,), Rollouts (1, N + M, J)): the measured movement followed by its settle steps, as
+    recorded on executed_trajectories."""
+    if settle is None or settle.rollouts is None:
+        return np.asarray(times, dtype=float), measured
+    times = np.asarray(times, dtype=float)
+    extra = times[-1] + times[0] * np.arange(1, settle.steps + 1)
+    r = settle.rollouts
+    joined = Rollouts(
+        *(
+            np.concatenate([a, b], axis=1)
+            for a, b in (
+                (measured.positions, r.positions),
+                (measured.velocities, r.velocities),
+                (measured.accelerations, r.accelerations),
+            )
+        )
+    )
+    return np.concatenate([times, extra]), joined

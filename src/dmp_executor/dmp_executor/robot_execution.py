@@ -50,7 +50,7 @@ from enum import Enum
 import numpy as np
 
 from .cost_terms import PAPER_WEIGHTS
-from .measured_motion import MeasurementError, measured_rollout
+from .measured_motion import EXACT_NS, MeasurementError, Settle, measured_rollout, measured_settle, settled_cost
 from .reset_trajectory import reset_trajectory
 from .transformation_system import Rollouts
 
@@ -94,6 +94,8 @@ class RobotSettings:
     reset_velocity: float = 0.5
     action: bool = False  # commands are FollowJointTrajectory goals whose results count
     max_attempts: int = 2  # executions of a rollout before it is given up
+    settle_time: float = 2.0  # s on the robot's clock after T to come to rest (the settle phase)
+    goal_time: float = 2.0  # the goals' goal_time_tolerance (s; 0: the controller's default, unknown)
 
 
 @dataclass(frozen=True)
@@ -139,6 +141,8 @@ class Send:
 class Measured:
     rollouts: Rollouts
     time: RolloutTime | None = None
+    settle: Settle | None = None  # the settle phase after T (discrete tasks)
+    note: str = ""  # the controller's word on a goal measured but not within its tolerance
 
 
 @dataclass(frozen=True)
@@ -157,6 +161,7 @@ class Costed:
     planned: Rollouts
     cost: np.ndarray
     measured: Rollouts | None
+    settle: Settle | None = None
 
 
 @dataclass(frozen=True)
@@ -213,8 +218,10 @@ class RobotSession:
         settings: RobotSettings,
         velocity_max: np.ndarray | None = None,
         acceleration_max: np.ndarray | None = None,
+        settle: bool = True,
     ) -> None:
-        """velocity_max, acceleration_max: the task's limits (None: none), which a reset trajectory keeps."""
+        """velocity_max, acceleration_max: the task's limits (None: none), which a reset trajectory keeps;
+        settle: measure a settle phase after T (a discrete movement; a rhythmic one is not meant to stop)."""
         self.start_position = np.asarray(start, dtype=float)
         self.times = np.asarray(times, dtype=float)
         self.settings = settings
@@ -233,10 +240,20 @@ class RobotSession:
         self._reset_state: JointSample | None = None  # an exact reset's state, seen since the call
         self._goal = 0  # the number of the latest goal sent
         self._goal_succeeded = False  # the movement's goal (with the action)
-        self._measured: Rollouts | None = None  # measured, waiting for the goal's result
+        self._measured: tuple[Rollouts, Settle | None] | None = None  # measured, waiting for the goal's result
         self._began_ns: int | None = None  # the robot's clock when this execution began
         self._until_ns: int | None = None  # its latest stamp since (no later than a clock going back)
         self._timing: RolloutTime | None = None  # the measured execution's, waiting for the goal's result
+        self.settle = bool(settle)
+        dt = float(self.times[0])
+        self._dt_ns = int(round(dt * 1e9))
+        self._end_ns_rel = int(round(float(self.times[-1]) * 1e9))  # T
+        self._grid_end_rel = int(round((float(self.times[-1]) + dt) * 1e9))  # T + Δt
+        self._reset_done_ns: int | None = None  # no reset state before this stamp (a reset trajectory's end)
+        self._onset_rel: int | None = None  # the arm must have moved by this time after the start
+        self._moved = False
+        self._settled: tuple[int, bool] | None = None  # (sample index, at rest) of the settled state
+        self._goal_note = ""
 
     @property
     def busy(self) -> bool:
@@ -276,8 +293,14 @@ class RobotSession:
             raise RuntimeError("one rollout at a time")
         self._plan = (positions, velocities, accelerations)
         self._deadline = now + self.settings.reset_timeout
-        self._goal_succeeded, self._measured, self._timing = False, None, None
+        self._goal_succeeded, self._measured, self._timing, self._goal_note = False, None, None, ""
         self._began_ns = self._until_ns = self.latest.stamp_ns if self.latest is not None else None
+        moved = np.max(np.abs(np.asarray(positions) - self.start_position), axis=1) > self.settings.position_tolerance
+        # the plan has left the start by t_p: the arm must be seen moving one step later
+        self._onset_rel = (
+            int(round(float(self.times[int(np.argmax(moved))]) * 1e9)) + self._dt_ns if moved.any() else None
+        )
+        self._reset_done_ns = None
         if self.settings.exact_reset:
             self.phase = Phase.RESETTING
             self._reset_state = None
@@ -288,6 +311,8 @@ class RobotSession:
             q, self.start_position, self.velocity_max, acceleration_max=self.acceleration_max
         )
         self._deadline += float(times[-1])
+        if self.latest is not None:  # it cannot be over before the robot's clock has run its length
+            self._reset_done_ns = self.latest.stamp_ns + int(round(float(times[-1]) * 1e9))
         return [self._send(0, times, pos, vel, acc, reset=True)]
 
     def on_reset_reply(self, ok: bool, message: str, now: float) -> list:
@@ -315,12 +340,15 @@ class RobotSession:
         return float(np.max(np.abs(s.velocities))) <= self.settings.velocity_tolerance
 
     def _check_at_start(self, s: JointSample, now: float) -> list:
+        if self._reset_done_ns is not None and s.stamp_ns < self._reset_done_ns - EXACT_NS:
+            return []  # a state from before the reset trajectory could have ended (the arm was there already)
         if not self._at_reset_state(s):
             return []
         self.phase = Phase.MOVING
         self._progress_wall = now  # the movement's joint states are timed from here
         self._start_ns = s.stamp_ns + int(round(self.settings.start_delay * 1e9))
         self._samples = [s]
+        self._moved, self._settled = False, None
         pos, vel, acc = self._plan
         return [self._send(self._start_ns, self.times, pos, vel, acc, reset=False)]
 
@@ -348,44 +376,94 @@ class RobotSession:
             return []  # a state from before the start, late (a reply can overtake it)
         if sample.stamp_ns == last:
             return []  # a repeated state (an idle simulated arm)
+        previous = self._samples[-1]
         self._samples.append(sample)
         self._progress_wall = now
-        end_ns = self._start_ns + int(round((self.times[-1] + self.times[0]) * 1e9))
-        if sample.stamp_ns < end_ns - 1000:
+        rel = sample.stamp_ns - self._start_ns
+        if not self._moved and self._onset_rel is not None and rel >= 0:
+            if self._moving(sample, previous):
+                self._moved = True
+            elif rel > self._onset_rel + EXACT_NS:
+                return self._fault(
+                    f"the movement started late: the arm was still at rest at the start {rel * 1e-9:.3f} s after "
+                    f"the trajectory's stamp, more than a step (Δt = {self._dt_ns * 1e-9:g} s) after the plan "
+                    f"left it (the trajectory reached the controller after its stamp, which then joined it "
+                    f"mid-way)"
+                )
+        if self.settle and self._settled is None and rel >= self._end_ns_rel - EXACT_NS:
+            if self._at_rest(sample, previous):
+                self._settled = (len(self._samples) - 1, True)
+            elif rel >= self._end_ns_rel + int(round(self.settings.settle_time * 1e9)) - EXACT_NS:
+                self._settled = (len(self._samples) - 1, False)
+        if rel < self._grid_end_rel - EXACT_NS or (self.settle and self._settled is None):
             return []
+        return self._finish(sample, now)
+
+    def _velocity(self, sample: JointSample, previous: JointSample) -> np.ndarray:
+        if sample.velocities is not None:
+            return sample.velocities
+        return (sample.positions - previous.positions) / max(1e-9, (sample.stamp_ns - previous.stamp_ns) * 1e-9)
+
+    def _at_rest(self, sample: JointSample, previous: JointSample) -> bool:
+        """Every task joint's |q̇| within ``velocity_tolerance`` (by differences without velocities)."""
+        return float(np.max(np.abs(self._velocity(sample, previous)))) <= self.settings.velocity_tolerance
+
+    def _moving(self, sample: JointSample, previous: JointSample) -> bool:
+        """Away from the state at the start (beyond ``position_tolerance``) or not at rest."""
+        ref = self._samples[0].positions
+        away = float(np.max(np.abs(sample.positions - ref))) > self.settings.position_tolerance
+        return away or not self._at_rest(sample, previous)
+
+    def _finish(self, sample: JointSample, now: float) -> list:
+        """The movement's joint states are in (and its settle phase): measure it."""
         samples, self._samples = self._samples, []
         try:
             stamps = np.array([x.stamp_ns for x in samples], dtype=np.int64)
             q = np.array([x.positions for x in samples])
             v = None if samples[0].velocities is None else np.array([x.velocities for x in samples])
-            measured = measured_rollout(stamps, q, v, self._start_ns, self.times)
+            k = int(np.searchsorted(stamps, self._start_ns + self._grid_end_rel - EXACT_NS))  # the state at T + Δt
+            measured = measured_rollout(
+                stamps[: k + 1], q[: k + 1], None if v is None else v[: k + 1], self._start_ns, self.times
+            )
+            settle = None
+            if self.settle:
+                index, rest = self._settled if self._settled is not None else (len(samples) - 1, False)
+                settle = measured_settle(stamps, q, v, self._start_ns, self.times, index, rest)
         except MeasurementError as exc:
             return self._fault(f"movement not measured: {exc}")
         timing = self._time(sample.stamp_ns)
         if self.settings.action and not self._goal_succeeded:
-            self._measured, self._timing = measured, timing  # the controller's result decides
-            self._deadline = now + self.settings.reset_timeout
+            self._measured, self._timing = (measured, settle), timing  # the controller's result decides
+            wait = self.settings.reset_timeout
+            if self.settings.goal_time > 0:
+                wait = max(wait, self.settings.goal_time + self.settings.joint_state_timeout)
+            self._deadline = now + wait
             return []
         self.phase = Phase.IDLE
-        return [Measured(measured, timing)]
+        return [Measured(measured, timing, settle, self._goal_note)]
 
-    def on_goal_result(self, goal: int, accepted: bool, succeeded: bool, text: str, now: float) -> list:
+    def on_goal_result(self, goal: int, accepted: bool, succeeded: bool, text: str, now: float, code: str = "") -> list:
         """The end of goal number ``goal``: rejected (``accepted`` False), succeeded, or aborted (``text``:
-        the controller's error)."""
+        the controller's error; ``code`` its name).  A movement's goal aborted with GOAL_TOLERANCE_VIOLATED
+        (the arm not within the goal's tolerances by the end + goal_time_tolerance) is measured all the
+        same: where the arm came to rest is its cost (the terminal terms), not a fault."""
         if goal != self._goal or self.phase in (Phase.IDLE, Phase.RESETTING):
             return []  # an earlier goal's (e.g. a reset preempted by the movement)
         what = "movement" if self.phase is Phase.MOVING else "reset trajectory"
         if not accepted:
             return self._fault(f"the controller rejected the {what}: {text}")
-        if not succeeded:
+        missed = self.phase is Phase.MOVING and code == "GOAL_TOLERANCE_VIOLATED"
+        if not succeeded and not missed:
             return self._fault(f"the controller aborted the {what}: {text}")
         if self.phase is not Phase.MOVING:
             return []  # the reset trajectory's end: the joint states say when the robot is at the start
         self._goal_succeeded = True
+        if missed:
+            self._goal_note = f"the controller aborted the movement's goal: {text}; measured as it is"
         if self._measured is not None:
-            measured, self._measured = self._measured, None
+            (measured, settle), self._measured = self._measured, None
             self.phase = Phase.IDLE
-            return [Measured(measured, self._timing)]
+            return [Measured(measured, self._timing, settle, self._goal_note)]
         return []
 
     def tick(self, now: float) -> list:
@@ -394,10 +472,26 @@ class RobotSession:
             return []
         if self._measured is not None:  # waiting for the controller's result
             if now > self._deadline:
-                return self._fault(
-                    f"movement measured, but the controller gave no result within {self.settings.reset_timeout:g} s"
+                wait = self.settings.reset_timeout
+                if self.settings.goal_time > 0:
+                    wait = max(wait, self.settings.goal_time + self.settings.joint_state_timeout)
+                hint = (
+                    "" if self.settings.goal_time > 0 else " (goal_time_tolerance 0: the controller may wait forever)"
                 )
+                return self._fault(f"movement measured, but the controller gave no result within {wait:g} s{hint}")
             return []
+        if (
+            self.phase is Phase.MOVING
+            and self.settle
+            and self._settled is None
+            and len(self._samples) > 1
+            and self._samples[-1].stamp_ns - self._start_ns >= self._grid_end_rel - EXACT_NS
+            and now - self._progress_wall > self.settings.joint_state_timeout
+            and self.answering(now)
+        ):  # the robot's clock stands still after T (an idle simulated arm): settled where it is
+            last = self._samples[-1]
+            self._settled = (len(self._samples) - 1, self._at_rest(last, self._samples[-2]))
+            return self._finish(last, now)
         seen = self._progress_wall if self.phase is Phase.MOVING else self._latest_wall
         if seen is None or now - seen > self.settings.joint_state_timeout:
             what = "movement cut short" if self.phase is Phase.MOVING else "reset"
@@ -447,6 +541,7 @@ class RobotExecution:
             settings,
             velocity_max=None if limits is None else limits.velocity_max,
             acceleration_max=None if limits is None else limits.acceleration_max,
+            settle=getattr(task, "kind", "discrete") == "discrete",
         )
         self.settings = settings
         self.wanted = wanted
@@ -455,6 +550,7 @@ class RobotExecution:
         self._active: tuple[object, np.ndarray, Rollouts, int] | None = None  # key, θ, planned, attempt
         self.limit_violations = 0
         self.faults = 0
+        self.unsettled = 0  # measured rollouts not at rest by T + settle_time
 
     @property
     def busy(self) -> bool:
@@ -511,20 +607,40 @@ class RobotExecution:
         out: list = []
         for a in actions:
             if isinstance(a, Measured):
-                out += self._measured(a.rollouts, a.time, now)
+                out += self._measured(a, now)
             elif isinstance(a, Fault):
                 out += self._fault(a.reason, a.time, now)
             else:
                 out.append(a)
         return out
 
-    def _measured(self, measured: Rollouts, time: RolloutTime | None, now: float) -> list:
+    def _measured(self, m: Measured, now: float) -> list:
+        """A measured rollout's cost: :func:`.measured_motion.settled_cost` (the terminal terms at the
+        settled state, the motion after T costed)."""
         key, theta, planned, _ = self._active
         self._active = None
-        executed = [Executed(key, time, True)] if time is not None else []
+        out = [Executed(key, m.time, True)] if m.time is not None else []
+        settle = m.settle
+        if m.note:
+            out.append(Log("warning", f"rollout {key}: {m.note}"))
+        if settle is not None and not settle.at_rest:
+            self.unsettled += 1
+            if self.unsettled == 1 or self.unsettled % 20 == 0:
+                out.append(
+                    Log(
+                        "warning",
+                        f"rollout {key}: the arm was not at rest (|q̇| within {self.settings.velocity_tolerance:g}) "
+                        f"{self.settings.settle_time:g} s after the movement's end (max |q̇| "
+                        f"{float(np.max(np.abs(settle.velocities))):.3g}); costed where it was then "
+                        f"({self.unsettled} such so far)",
+                    )
+                )
+        q_e = float(self.task.params.get("q_e", PAPER_WEIGHTS.q_e))
         with np.errstate(over="ignore", invalid="ignore"):
-            cost = self.guard(lambda: self.task.cost(measured, theta), key)
-        return executed + ([] if cost is None else [Costed(key, planned, cost, measured)]) + self._next(now)
+            cost = self.guard(lambda: settled_cost(self.task.cost, m.rollouts, settle, theta, q_e), key)
+        if cost is not None:
+            out.append(Costed(key, planned, cost, m.rollouts, settle))
+        return out + self._next(now)
 
     def _fault(self, reason: str, time: RolloutTime | None, now: float) -> list:
         self.faults += 1
@@ -558,8 +674,8 @@ class RobotExecution:
     def on_reset_reply(self, ok: bool, message: str, now: float) -> list:
         return self._session(self.session.on_reset_reply(ok, message, now), now)
 
-    def on_goal_result(self, goal: int, accepted: bool, succeeded: bool, text: str, now: float) -> list:
-        return self._session(self.session.on_goal_result(goal, accepted, succeeded, text, now), now)
+    def on_goal_result(self, goal: int, accepted: bool, succeeded: bool, text: str, now: float, code: str = "") -> list:
+        return self._session(self.session.on_goal_result(goal, accepted, succeeded, text, now, code), now)
 
     def fail(self, reason: str, now: float) -> list:
         """The current rollout cannot go on (a command could not be given)."""

@@ -59,7 +59,7 @@ from pi2_msgs_py.ros_io import StartupError, message_class, publisher, run_node
 
 from .executor_node import ExecutorNode
 from .executor_params import EXECUTOR_PARAMS, ROBOT_EXECUTOR_PARAMS
-from .measured_motion import JointSelection, MeasurementError
+from .measured_motion import JointSelection, MeasurementError, executed_with_settle
 from .robot_execution import (
     CallReset,
     Costed,
@@ -110,8 +110,10 @@ class RobotExecutorNode(ExecutorNode):
                 "start_delay",
                 "reset_velocity",
                 "max_attempts",
+                "settle_time",
             )
         }
+        settings["goal_time"] = p["goal_time_tolerance"]
         self.startup_timeout = p["startup_timeout"]
         self.command_path, self.action_timeout = p["command_path"], p["action_timeout"]
         self.states_name = self.resolve_topic_name(self.states_topic)
@@ -310,7 +312,10 @@ class RobotExecutorNode(ExecutorNode):
         except Exception as exc:  # the server went away
             status, code, text = 0, ta.ERROR_CODES["INVALID_GOAL"], str(exc)
         ok = status == SUCCEEDED and code == ta.ERROR_CODES["SUCCESSFUL"]
-        self._act(self.execution.on_goal_result(goal, True, ok, ta.result_text(code, text), time.monotonic()))
+        name = ta.ERROR_NAMES.get(code, "")
+        self._act(
+            self.execution.on_goal_result(goal, True, ok, ta.result_text(code, text), time.monotonic(), code=name)
+        )
 
     def _on_reset_reply(self, future) -> None:
         try:
@@ -328,7 +333,7 @@ class RobotExecutorNode(ExecutorNode):
         if not self._wanted(a.key) or not np.all(np.isfinite(a.cost)):
             return
         self.executed += 1
-        m = a.measured
+        times, m = executed_with_settle(a.measured, a.settle, self.task.dmp.times)  # the settle phase too
         self._executed.publish(
             c.encode_trajectory(
                 run=msg.run,
@@ -336,7 +341,7 @@ class RobotExecutorNode(ExecutorNode):
                 rollout=k,
                 stamp_ns=time.time_ns(),
                 joint_names=self.task.joint_names,
-                times=self.task.dmp.times,
+                times=times,
                 positions=m.positions[0],
                 velocities=m.velocities[0],
                 accelerations=m.accelerations[0],
@@ -361,6 +366,9 @@ class RobotExecutorNode(ExecutorNode):
                 self.command_path = "action"
         if self.command_path == "action" and not self._action_client.server_is_ready():
             return  # asked for: wait for it (the startup timeout names it)
+        if self.command_path == "topic" and self._command.get_subscription_count() == 0:
+            return  # a trajectory sent before the controller's subscriber is matched is lost or late
+
         self.execution = RobotExecution(
             self.task,
             RobotSettings(**{**self._settings.__dict__, "action": self.command_path == "action"}),
@@ -413,6 +421,8 @@ class RobotExecutorNode(ExecutorNode):
                     f"no JointState on {self.states_name}"
                     if self._first_state is None
                     else f"no server of {self.action_name} (command_path action)"
+                    if self.command_path != "topic"
+                    else f"no subscriber of {self.traj_name} (command_path topic)"
                 )
                 self.get_logger().error(
                     f"{what} within {self.startup_timeout:g} s: is the robot running? (waited on {', '.join(waited)})"

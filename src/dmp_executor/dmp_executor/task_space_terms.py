@@ -204,6 +204,32 @@ class TaskSpaceTerms:
             cost[:, -1] += w["hand_goal_weight"] * sum_of_squares(hand[:, -1] - self.goal)
         return cost
 
+    def running(self, rollouts: Rollouts) -> np.ndarray:
+        """The terms of every step (the forbidden region, the speed bound), (K, M) for any M steps: the
+        motion after T of a measured movement (:meth:`WeightedTerms.settle_cost`)."""
+        q, w = rollouts.positions, self.weights
+        cost = np.zeros(q.shape[:2])
+        if self.region is None and self.speed is None:
+            return cost
+        if self.speed is not None:
+            frames, velocity = self.kinematics.positions_and_velocities(q, rollouts.velocities)
+        else:
+            frames, velocity = self.kinematics.positions(q), None
+        if self.region is not None:
+            shape, center, size, margin = self.region
+            points = self._points(frames)
+            d = sphere_distance(points, center, size) if shape == "sphere" else box_distance(points, center, size)
+            hinge = clearance_hinge(d, margin)
+            acc = hinge[..., 0]
+            for f in range(1, hinge.shape[-1]):
+                acc = acc + hinge[..., f]
+            cost += w["obstacle_weight"] * acc
+        if self.speed is not None:
+            bound, margin = self.speed
+            over = np.maximum(np.sqrt(sum_of_squares(velocity[..., 0, :])) - (bound - margin), 0.0)
+            cost += w["hand_speed_weight"] * (over * over)
+        return cost
+
     def report(self, positions: np.ndarray, times: np.ndarray) -> dict[str, float]:
         """Of one movement (N, J): the hand's distances to its goal and via-point (m), the region's
         clearance min d (m, < 0: inside) and the hand's peak speed (m/s, by differences)."""

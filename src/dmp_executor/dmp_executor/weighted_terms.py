@@ -152,6 +152,32 @@ class WeightedTerms:
             cost += self.task_space(rollouts)
         return cost
 
+    def settle_cost(self, rollouts: Rollouts) -> np.ndarray:
+        """The motion after T of measured movements (K, M steps): the running terms of S (smoothness,
+        limit hinges, region, the hand's obstacle and speed bound; no control term: θ acts up to T)
+        summed over the M steps in step order, (K,).  The terminal terms are evaluated at the settled
+        state, by :func:`dmp_executor.measured_motion.settled_cost`."""
+        from .measured_motion import step_sum
+
+        q, w = rollouts.positions, self.weights
+        cost = control_and_acceleration_cost(
+            rollouts.accelerations, np.zeros((q.shape[0], 1)), q_e=self.acceleration_weight, r_e=0.0
+        )
+        lim, m = self.limits, self.margins
+        if w["position_limit_weight"] > 0:
+            cost += w["position_limit_weight"] * box_hinge(q, lim.position_min, lim.position_max, m["position"])
+        if w["velocity_limit_weight"] > 0:
+            cost += w["velocity_limit_weight"] * magnitude_hinge(rollouts.velocities, lim.velocity_max, m["velocity"])
+        if w["acceleration_limit_weight"] > 0:
+            cost += w["acceleration_limit_weight"] * magnitude_hinge(
+                rollouts.accelerations, lim.acceleration_max, m["acceleration"]
+            )
+        if self.region is not None:
+            cost += w["region_weight"] * region_hinge(q, *self.region)
+        if self.task_space is not None:
+            cost += self.task_space.running(rollouts)
+        return step_sum(cost)
+
     def constraint_report(self, positions: np.ndarray) -> dict[str, float]:
         """Of one movement (N, J): the active terms' distances (goal, via-point), the region's
         clearance min ‖(q − c)/r‖ − 1 (< 0: inside) and the largest position-limit excursion."""
