@@ -26,7 +26,6 @@ from dmp_executor.robot_execution import (
     Measured,
     RobotSession,
     RobotSettings,
-    Send,
 )
 from dmp_executor.weighted_terms import WeightedTerms
 from sim_robot.simulator import ArmSimulator, TrajectoryCommand
