@@ -61,9 +61,11 @@ def test_learning_on_sim_arms_one_two_and_one_killed(ros_env, tmp_path):
         (planned if topic == "/rollout_trajectories" else executed)[(tr.iteration, tr.rollout)] = tr
     assert len(executed) == 30 * 20 + 1 and executed.keys() == planned.keys()
     task = load_task(ROOT / "config" / "discrete_2d.yaml")
-    last = executed[(30, 0)]
-    np.testing.assert_array_equal(last.times, np.rint(task.dmp.times * 1e9) / 1e9)
-    worst = max(np.abs(executed[k].positions - planned[k].positions).max() for k in executed if k[0] >= 20)
+    last = executed[(30, 0)]  # the movement on the step times, then its settle phase on the same grid
+    n = task.n_steps
+    np.testing.assert_array_equal(last.times[:n], np.rint(task.dmp.times * 1e9) / 1e9)
+    np.testing.assert_allclose(np.diff(last.times), task.dmp.times[0], atol=1e-9)
+    worst = max(np.abs(executed[k].positions[:n] - planned[k].positions).max() for k in executed if k[0] >= 20)
     assert worst < TRACKING_TOLERANCE, worst
     # the measured cost is the task's cost of the executed motion, not of the plan
     kinematic = float(task.evaluate(np.zeros((1, task.n_params)))[1].sum())

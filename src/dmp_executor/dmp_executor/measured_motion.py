@@ -40,6 +40,7 @@ __all__ = [
     "settled_cost",
     "step_sum",
     "executed_with_settle",
+    "settled_report",
 ]
 
 EXACT_NS = 1000  # a sample this close (ns) to a grid time is taken as it is
@@ -219,21 +220,47 @@ def step_sum(per_step: np.ndarray) -> np.ndarray:
 
 
 def executed_with_settle(measured: Rollouts, settle: Settle | None, times: np.ndarray):
-    """(times (N + M,), Rollouts (1, N + M, J)): the measured movement followed by its settle steps, as
-    recorded on executed_trajectories."""
-    if settle is None or settle.rollouts is None:
-        return np.asarray(times, dtype=float), measured
+    """(times (N + M [+ 1],), Rollouts (1, N + M [+ 1], J)): the measured movement, its settle steps and,
+    where it lies between steps, the settled state itself at T + ``settle.seconds`` (its acceleration
+    0): what executed_trajectories records, so that its last point is always the settled state."""
     times = np.asarray(times, dtype=float)
-    extra = times[-1] + times[0] * np.arange(1, settle.steps + 1)
-    r = settle.rollouts
-    joined = Rollouts(
-        *(
-            np.concatenate([a, b], axis=1)
-            for a, b in (
-                (measured.positions, r.positions),
-                (measured.velocities, r.velocities),
-                (measured.accelerations, r.accelerations),
-            )
-        )
-    )
-    return np.concatenate([times, extra]), joined
+    if settle is None:
+        return times, measured
+    parts = [(measured.positions, measured.velocities, measured.accelerations)]
+    extra = [times[-1] + times[0] * np.arange(1, settle.steps + 1)]
+    if settle.rollouts is not None:
+        parts.append((settle.rollouts.positions, settle.rollouts.velocities, settle.rollouts.accelerations))
+    dt_ns = int(round(float(times[0]) * 1e9))
+    if int(round(settle.seconds * 1e9)) > settle.steps * dt_ns + EXACT_NS:  # the settled state between steps
+        j = settle.positions.shape[0]
+        parts.append((settle.positions.reshape(1, 1, j), settle.velocities.reshape(1, 1, j), np.zeros((1, 1, j))))
+        extra.append(np.array([times[-1] + settle.seconds]))
+    if len(parts) == 1:
+        return times, measured
+    joined = Rollouts(*(np.concatenate([p[i] for p in parts], axis=1) for i in range(3)))
+    return np.concatenate([times, *extra]), joined
+
+
+def settled_report(report, positions: np.ndarray, n_steps: int) -> dict[str, float]:
+    """A task's ``constraint_report`` (a callable of (N, J) positions) of an executed movement (N + M, J:
+    the N steps, then the settle phase, its last point the settled state, :func:`executed_with_settle`):
+    of the N steps with the last one the settled state (the hand's goal distance where the arm came to
+    rest), the clearances (``*_clearance``) the least and ``limit_violation`` the largest over the settle
+    phase too (its points in blocks of N, the last block filled up with the settled state)."""
+    q = np.asarray(positions, dtype=float)
+    if len(q) < n_steps:
+        raise ValueError(f"an executed movement of {len(q)} steps, the task has {n_steps}")
+    head = q[:n_steps].copy()
+    head[-1] = q[-1]
+    out = dict(report(head))
+    rest = q[n_steps:]
+    for b in range(0, len(rest), n_steps):
+        block = rest[b : b + n_steps]
+        block = np.concatenate([block, np.repeat(q[-1:], n_steps - len(block), axis=0)])
+        more = report(block)
+        for k, v in more.items():
+            if k.endswith("_clearance") and k in out:
+                out[k] = min(out[k], v)
+            elif k == "limit_violation" and k in out:
+                out[k] = max(out[k], v)
+    return out

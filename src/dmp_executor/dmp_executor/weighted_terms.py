@@ -182,7 +182,13 @@ class WeightedTerms:
         """Of one movement (N, J): the active terms' distances (goal, via-point), the region's
         clearance min ‖(q − c)/r‖ − 1 (< 0: inside) and the largest position-limit excursion."""
         q = np.asarray(positions, dtype=float)[None]
-        out: dict[str, float] = {}
+        out: dict[str, float] = {}  # the task's own terms first (a summary's headline), the limits last
+        if self.task_space is not None:
+            out.update(self.task_space.report(q[0], self.times))
+        if self.goal is not None:
+            out["goal_distance"] = float(np.sqrt(sum_of_squares(q[:, -1] - self.goal))[0])
+        if self.via is not None:
+            out["via_point_distance"] = float(np.sqrt(sum_of_squares(q[:, self.via[0]] - self.via[1]))[0])
         if self.region is not None:
             c, r, _ = self.region
             out["region_clearance"] = float(normalised_distance(q, c, r).min() - 1.0)
@@ -193,10 +199,4 @@ class WeightedTerms:
             if self.limits.position_min is not None:
                 over = max(over, float(np.max(self.limits.position_min - q)))
             out["limit_violation"] = max(over, 0.0)
-        if self.via is not None:
-            out["via_point_distance"] = float(np.sqrt(sum_of_squares(q[:, self.via[0]] - self.via[1]))[0])
-        if self.goal is not None:
-            out["goal_distance"] = float(np.sqrt(sum_of_squares(q[:, -1] - self.goal))[0])
-        if self.task_space is not None:
-            out.update(self.task_space.report(q[0], self.times))
         return out

@@ -32,6 +32,8 @@ __all__ = [
     "reference",
     "REFERENCE_OPTIMUM",
     "REFERENCE_BEST",
+    "sent",
+    "sent_convergence",
 ]
 
 REFERENCE_OPTIMUM = "J*"
@@ -85,3 +87,41 @@ def reference(costs, optimum: float | None, *, measured_on_robot: bool = False) 
         return float(optimum), REFERENCE_OPTIMUM
     c = np.asarray(costs, dtype=float)
     return (float(c.min()), REFERENCE_BEST) if c.size else (None, None)
+
+
+def sent(costs, not_sent=()) -> tuple[np.ndarray, np.ndarray]:
+    """(c_u of the updates u not in ``not_sent``, those u): on a robot, the updates whose noiseless
+    rollout was never executed (beyond the joint limits: its cost is a planned one plus a penalty, not
+    a measurement) are left out of convergence, so that one such update is neither the initial cost
+    nor a step of the curve."""
+    c = np.asarray(costs, dtype=float)
+    keep = np.ones(c.size, dtype=bool)
+    gone = [int(u) for u in not_sent if 0 <= int(u) < c.size]
+    keep[gone] = False
+    return c[keep], np.flatnonzero(keep)
+
+
+def sent_convergence(costs, not_sent=(), optimum: float | None = None, *, measured_on_robot: bool = False) -> dict:
+    """The convergence of the sent updates (:func:`sent`), in updates of the whole curve: converged_at,
+    decrease_95_at, settled_1pct_at, within_5pct_at, within_1pct_at, reference (its name) and
+    reference_cost.  With nothing left out: :func:`convergence`, :func:`first_within` and
+    :func:`reference` of ``costs`` themselves."""
+    c, updates = sent(costs, not_sent)
+
+    def back(i: int | None) -> int | None:
+        return None if i is None else int(updates[i])
+
+    if c.size == 0:
+        conv, ref, name = Convergence(None, None, None), None, None
+    else:
+        conv = convergence(c)
+        ref, name = reference(c, optimum, measured_on_robot=measured_on_robot)
+    return {
+        "converged_at": back(conv.update),
+        "decrease_95_at": back(conv.decrease_95),
+        "settled_1pct_at": back(conv.settled_1pct),
+        "within_5pct_at": None if ref is None else back(first_within(c, ref, 0.05)),
+        "within_1pct_at": None if ref is None else back(first_within(c, ref, 0.01)),
+        "reference": name,
+        "reference_cost": ref,
+    }

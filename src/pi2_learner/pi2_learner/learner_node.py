@@ -113,6 +113,7 @@ class LearnerNode(Node):
         subscription(self, t.ROBOT_TIME, self._on_robot_time)
         subscription(self, t.ITERATION_COSTS, self._on_costs)
         subscription(self, t.RUN_STATUS, self._on_status)  # a coordinator that fails the run
+        subscription(self, t.EXECUTED_TRAJECTORIES, self._on_executed)  # the measured figures of the result
         self.finished = False  # run_node's hook: the node is done
         expected = p["expected_subscribers"]
         self._gate = StartGate(
@@ -251,6 +252,18 @@ class LearnerNode(Node):
             return self.drops.drop(t.ROBOT_TIME.name, "unknown iteration or rollout", str(exc))
         if self._result_written and self.run.robot_time.executions != self._result_rows:
             self._write_result()  # a row that came after the end's costs (within the linger)
+
+    def _on_executed(self, data: bytes) -> None:
+        """A robot executor's measured movement: the final evaluation's gives the result's measured figures."""
+        try:
+            tr = c.decode_trajectory(data)
+        except c.MessageError as exc:
+            return self.drops.drop(t.EXECUTED_TRAJECTORIES.name, "malformed", str(exc))
+        if tr.run != self.run.run_id or tr.iteration != self.run.updates:
+            return
+        self.run.record_executed(tr.iteration, tr.rollout, tr.positions)
+        if self._result_written:
+            self._write_result()  # it came after the end's costs (within the linger)
 
     def _write_result(self, result: RunResult | None = None) -> None:
         """Write the run's result (``result``, if the caller has just made it, else made anew)."""

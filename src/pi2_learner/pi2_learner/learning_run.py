@@ -33,9 +33,10 @@ from typing import Any
 
 import numpy as np
 
+from dmp_executor.measured_motion import settled_report
 from dmp_executor.task import Task
 
-from .convergence import convergence, first_within, reference, rollouts_at
+from .convergence import convergence, rollouts_at, sent_convergence
 from .learner import Learner
 from .robot_time import RobotTimeLedger
 from .variants import make_learner, options_of
@@ -79,6 +80,9 @@ class RunResult:
     robot_time: float | None = None  # s of robot time over all robots (None: not run on a robot)
     robot_time_by_robot: dict[str, float] | None = None  # s per robot (executor id)
     cumulative_robot_time: list[float] | None = None  # s until costs[u] was known, u = 0 … U
+    #: the constraints' figures of the final movement as the robot executed it, settled (None: not measured)
+    measured_constraints: dict[str, float] | None = None
+    not_sent: list[int] | None = None  # on a robot: the updates whose noiseless rollout was never executed
 
     def summary(self) -> dict:
         c = self.costs
@@ -90,6 +94,7 @@ class RunResult:
             "initial_cost": c[0],
             "final_cost": c[-1],
             **self.constraints,
+            **{f"measured_{k}": v for k, v in (self.measured_constraints or {}).items()},
             **self.convergence,
         }
         if self.robot_time is not None:
@@ -191,6 +196,7 @@ class LearningRun:
         self.exploration: list[float] = []
         self.best_rollout_cost: list[float] = []
         self.robot_time = RobotTimeLedger()  # the robot executors' rows (empty: not run on a robot)
+        self.final_executed: np.ndarray | None = None  # the final evaluation as the robot executed it
         self._started: float | None = None
         self._resumed_at = 0  # updates done when this process took the run over (for the estimate)
         self.wall_time = 0.0
@@ -291,11 +297,13 @@ class LearningRun:
             raise RuntimeError(f"the run is not done ({len(self.costs)} of {self.updates + 1} costs)")
         lr = self.learner
         final, _ = self.task.evaluate(lr.mean[None])
-        conv = convergence_fields(self.costs)
-        conv["rollouts_executed"] = self.updates * lr.n_rollouts + 1
         robot = self.robot_time if self.robot_time else None
-        ref, ref_name = reference(self.costs, optimum, measured_on_robot=robot is not None)
-        w5, w1 = first_within(self.costs, ref, 0.05), first_within(self.costs, ref, 0.01)
+        not_sent = robot.not_sent(len(self.costs)) if robot else []
+        sc = sent_convergence(self.costs, not_sent, optimum, measured_on_robot=robot is not None)
+        conv = {k: sc[k] for k in ("converged_at", "decrease_95_at", "settled_1pct_at")}
+        conv["rollouts_executed"] = self.updates * lr.n_rollouts + 1
+        ref, ref_name = sc["reference_cost"], sc["reference"]
+        w5, w1 = sc["within_5pct_at"], sc["within_1pct_at"]
         curve = robot.curve(len(self.costs)) if robot else None
         conv.update(
             within_5pct_at=w5,
@@ -325,7 +333,22 @@ class LearningRun:
             robot_time=robot.total if robot else None,
             robot_time_by_robot=robot.by_robot if robot else None,
             cumulative_robot_time=curve,
+            measured_constraints=self._measured_constraints(),
+            not_sent=not_sent if robot else None,
         )
+
+    def record_executed(self, iteration: int, rollout: int, positions: np.ndarray) -> None:
+        """What the robot did with rollout ``rollout`` of ``iteration`` (executed_trajectories: the N steps,
+        the settle phase, the settled state last); the final evaluation's gives the measured figures."""
+        if int(iteration) == self.updates and int(rollout) == 0:
+            self.final_executed = np.asarray(positions, dtype=float)
+
+    def _measured_constraints(self) -> dict[str, float] | None:
+        """The task's figures (:meth:`Task.constraint_report`) of the final movement as the robot executed
+        it and came to rest (``measured_motion.settled_report``), None where no robot measured it."""
+        if self.final_executed is None:
+            return None
+        return settled_report(self.task.constraint_report, self.final_executed, self.task.n_steps)
 
     # -- checkpoints --------------------------------------------------------------------------
     def state_dict(self) -> dict:

@@ -71,6 +71,11 @@ class RobotTimeLedger:
             before += self._iteration(u)
         return out
 
+    def not_sent(self, n_costs: int) -> list[int]:
+        """The updates u < n_costs whose noiseless rollout (rollout 0 of iteration u) took no robot time:
+        never executed (beyond the joint limits, not sent), so its cost is not a measurement."""
+        return [u for u in range(int(n_costs)) if math.fsum(self._first.get(u, ())) <= 0.0]
+
     def at(self, update: int | None) -> float | None:
         """Robot seconds until c_u is known (see the module docstring); None stays None."""
         return None if update is None else self.curve(int(update) + 1)[-1]
