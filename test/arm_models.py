@@ -117,3 +117,28 @@ def write(directory: Path, name: str, text: str) -> Path:
     path = Path(directory) / name
     path.write_text(text)
     return path
+
+
+def weak_arm_7dof() -> str:
+    """The package's 7-DOF arm (sim_robot/models/arm_7dof.xml) with weak motors (torque = ctrl within
+    a small ctrlrange, the effort interface saturates), no gravity, and a puck on two slide joints
+    (puck_x, puck_y, no actuator) beside it: an arm nobody here tuned, whose joints lag far behind a
+    fast movement and creep to rest long after its end."""
+    import re
+
+    text = (Path(__file__).resolve().parents[1] / "src/sim_robot/sim_robot/models/arm_7dof.xml").read_text()
+    text = text.replace('gravity="0 0 -9.81"', 'gravity="0 0 0"')
+    limits = (1.5, 2.0, 1.0, 1.0, 0.3, 0.3, 0.1)
+    motors = "\n".join(
+        f'    <motor name="motor_{j}" joint="joint_{j}" gear="1" forcelimited="false" ctrllimited="true" '
+        f'ctrlrange="-{f} {f}"/>'
+        for j, f in enumerate(limits, start=1)
+    )
+    text = re.sub(r"<actuator>.*</actuator>", "<actuator>\n" + motors + "\n  </actuator>", text, flags=re.S)
+    puck = """    <body name="puck" pos="0.5 -0.4 0.05">
+      <joint name="puck_x" type="slide" axis="1 0 0" damping="0.5" limited="false"/>
+      <joint name="puck_y" type="slide" axis="0 1 0" damping="0.5" limited="false"/>
+      <geom type="box" size="0.04 0.04 0.04" mass="0.3"/>
+    </body>
+  </worldbody>"""
+    return text.replace("  </worldbody>", puck, 1).replace('model="arm_7dof"', 'model="weak_arm_7dof"')

@@ -220,3 +220,79 @@ def test_settle_resampling_in_closed_form():
     np.testing.assert_allclose(s.rollouts.accelerations[0, -1], (v[125] - v[124]) / 0.01)
     m = measured_rollout(stamps[:102], q[:102], v[:102], 0, TIMES)
     np.testing.assert_array_equal(m.positions[0], q[1:101])
+
+
+# -- goals that complete ------------------------------------------------------------------------------
+ARM7 = tuple(f"joint_{j}" for j in range(1, 8))
+START7 = np.array([-0.6, 0.9, 0.4, 1.6, 0.4, 0.5, 0.4])
+GOAL7 = np.array([0.6, 1.4, -0.4, 1.0, -0.4, 1.0, -0.4])
+
+
+def test_a_weak_arm_comes_to_rest_long_after_t_and_a_finite_goal_time_ends_its_goal(tmp_path):
+    """The cause of "the controller gave no result": not the puck's joints (the controller drives and the
+    goal judges the arm's seven), but an arm whose saturated motors leave it far behind at T and creeping
+    to rest for seconds, under a goal without a time limit (the controller's default).  The executor's
+    default goal_time_tolerance (2 s) ends the goal with GOAL_TOLERANCE_VIOLATED 2 s after T."""
+    from arm_models import weak_arm_7dof
+
+    from dmp_executor.executor_params import ROBOT_EXECUTOR_PARAMS
+    from sim_robot.trajectory_goal import GoalTracker, goal_tolerances
+
+    sim = ArmSimulator(str(write(tmp_path, "weak7.xml", weak_arm_7dof())), joints=ARM7)
+    assert "puck_x" in sim.joint_names and sim.controlled_names == ARM7 and sim.driven_names == ARM7
+    pos, vel, acc = _min_jerk(START7, GOAL7, 1.0, TIMES)
+    goal_time = ROBOT_EXECUTOR_PARAMS["goal_time_tolerance"].default
+    assert goal_time == 2.0
+    outcomes = {}
+    for limit in (0.0, goal_time):
+        sim.reset(np.concatenate([START7, np.zeros(2)]))
+        start, end = sim.command(TrajectoryCommand(ARM7, TIMES, pos, vel, acc))
+        tracker = GoalTracker(ARM7, goal_tolerances(ARM7, [], [], limit), start, end, sim.h, pos[-1])
+        moving_at_t = None
+        while sim.step < end + int(round(3.0 / sim.h)):
+            sim.advance(1)
+            q_r, v_r = sim.reference(sim.step)
+            out = tracker.check(sim.step, (q_r, v_r), (sim.positions[:7], sim.velocities[:7]))
+            if sim.step == end:
+                moving_at_t = float(np.max(np.abs(sim.velocities[:7])))
+            if out is not None:
+                break
+        outcomes[limit] = (out, (sim.step - end) * sim.h, moving_at_t)
+    out, after, moving = outcomes[0.0]
+    assert out is None and moving > 0.5  # 3 s after T still not at rest: without a time limit, no result
+    out, after, _ = outcomes[goal_time]
+    assert out.code == "GOAL_TOLERANCE_VIOLATED" and after == pytest.approx(goal_time, abs=2 * sim.h)
+
+
+def test_goal_tolerance_violated_after_the_movement_is_a_cost_path_violated_a_fault():
+    settings = _settings(action=True, velocity_tolerance=0.01, settle_time=0.2, goal_time=0.2, reset_timeout=10.0)
+    plan = _min_jerk(START, GOAL, 1.0, TIMES)
+
+    def moved(session):
+        session.start(*plan, now=0.0)
+        session.on_joint_state(JointSample(0, START, np.zeros(2)), 0.0)
+        (send,) = session.on_reset_reply(True, "ok", 0.0)
+        for i in range(1, 130):  # creeping: never at rest
+            t = np.array([0.01 * i])
+            q, v, _ = _min_jerk(START, GOAL, 1.0, t)
+            assert session.on_joint_state(JointSample(i * 10_000_000, q[0], v[0] + 0.05), 0.0) == [] or i >= 120
+        return send
+
+    s = RobotSession(START, TIMES, settings)
+    send = moved(s)
+    assert s.busy  # measured up to T + settle_time, waiting for the controller
+    text = "GOAL_TOLERANCE_VIOLATED (-5): Aborted due to goal tolerance violation"
+    (m,) = s.on_goal_result(send.goal, True, False, text, 1.0, code="GOAL_TOLERANCE_VIOLATED")
+    assert isinstance(m, Measured) and not m.settle.at_rest and "measured as it is" in m.note
+    s = RobotSession(START, TIMES, settings)
+    send = moved(s)
+    (f,) = s.on_goal_result(
+        send.goal, True, False, "PATH_TOLERANCE_VIOLATED (-4): x", 1.0, code="PATH_TOLERANCE_VIOLATED"
+    )
+    assert isinstance(f, Fault) and "aborted the movement" in f.reason
+    # no result at all: a fault once the wait, max(reset_timeout, goal_time + joint_state_timeout), is over
+    s = RobotSession(START, TIMES, _settings(action=True, settle_time=0.2, goal_time=30.0, joint_state_timeout=1.0))
+    moved(s)
+    assert s.tick(20.0) == []
+    (f,) = s.tick(31.5)
+    assert isinstance(f, Fault) and "no result within 31 s" in f.reason

@@ -11,7 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from pi2_learner.convergence import convergence, first_within, reference, rollouts_at
+from dmp_executor.measured_motion import settled_report
+from pi2_learner.convergence import rollouts_at, sent_convergence
 
 from .recordings import RecordedRun, _as_run
 
@@ -126,29 +127,40 @@ def summary(runs: Iterable[RecordedRun | str | os.PathLike[str]]) -> list[dict[s
         if ledger is not None:
             row["robot_time"] = ledger.total
         if cst.size:
-            conv = convergence(cst)
+            # on a robot, updates whose noiseless rollout took no robot time were never sent: left out
+            unsent = set(ledger.not_sent(int(r.iterations[-1]) + 1)) if ledger is not None else set()
+            sc = sent_convergence(
+                cst,
+                [i for i, u in enumerate(r.iterations) if int(u) in unsent],
+                opt,
+                measured_on_robot=r.measured_on_robot,
+            )
             # positions in the arrays are iterations when nothing is missing (the usual case)
             at = lambda i, r=r: None if i is None else int(r.iterations[i])
-            ref, ref_name = reference(cst, opt, measured_on_robot=r.measured_on_robot)
             row.update(
                 initial_cost=float(cst[0]),
                 final_cost=float(cst[-1]),
                 final_over_optimum=float(cst[-1] / opt) if opt else None,
-                converged_at=at(conv.update),
-                decrease_95_at=at(conv.decrease_95),
-                settled_1pct_at=at(conv.settled_1pct),
-                reference=ref_name,
-                within_5pct_at=at(first_within(cst, ref, 0.05)),
-                within_1pct_at=at(first_within(cst, ref, 0.01)),
+                converged_at=at(sc["converged_at"]),
+                decrease_95_at=at(sc["decrease_95_at"]),
+                settled_1pct_at=at(sc["settled_1pct_at"]),
+                reference=sc["reference"],
+                within_5pct_at=at(sc["within_5pct_at"]),
+                within_1pct_at=at(sc["within_1pct_at"]),
             )
             if r.n_rollouts and row["within_1pct_at"] is not None:
                 row["rollouts_to_1pct"] = rollouts_at(row["within_1pct_at"], r.n_rollouts)
             if ledger is not None and row["within_1pct_at"] is not None:
                 row["robot_time_to_1pct"] = ledger.at(row["within_1pct_at"])
         try:
-            row.update(r.task.constraint_report(r.learned_trajectory().positions))
+            learned = r.learned_trajectory()
+            row.update(r.task.constraint_report(learned.positions))
         except LookupError:
-            pass
+            learned = None
+        executed = r.executed_trajectory(learned.iteration) if learned is not None and r.measured_on_robot else None
+        if executed is not None:  # what the robot did with it, settled: labelled measured
+            report = settled_report(r.task.constraint_report, executed.positions, r.task.n_steps)
+            row.update({f"measured_{k}": v for k, v in report.items()})
         rows.append(row)
     return rows
 
