@@ -27,7 +27,12 @@ costs keep it like any plug-in:
   (:mod:`dmp_executor.cost_terms`); never a BLAS product over the rollouts.  Executors call it
   on simulated and on measured motion alike.
 - ``constraint_report(positions (N, J)) -> {name: float}`` for result files and plots (optional
-  for a plug-in: without it the report is empty).
+  for a plug-in: without it the report is empty); its task terms first (a summary's headline).
+- ``settle_cost(rollouts) -> (K,)`` (optional): the cost of a measured movement's motion after T
+  (``rollouts`` of M steps on t_N + k·Δt), added to its last step; without it 0.5·q_e·Σ q̈ᵀq̈ over
+  the steps.  A measured movement's terminal terms are those of its last step, which holds the
+  settled state (:func:`dmp_executor.measured_motion.settled_cost`): a cost puts its end-of-movement
+  terms at the last step.
 
 :func:`check_cost` is the dry evaluation every node makes at start (the noiseless rollout θ = 0,
 alone and beside another): wrong shape, NaN/inf or a batch-dependent result is refused there.

@@ -17,6 +17,12 @@ t_0' = 0, t_1 … t_N, t_N + Δt:
   (error O(Δt²·q⁽⁴⁾) where the motion is smooth).
 
 The samples must cover [0, T + Δt]; :func:`measured_rollout` raises MeasurementError otherwise.
+
+The settle phase (a discrete task on a robot, docs/explanation/measured_costs.md): the samples after T
+until the settled state (at rest, or at T + settle_time), resampled the same way on t_N + k·Δt
+(:func:`measured_settle`, :class:`Settle`); :func:`settled_cost` costs a measured movement with it (the
+terminal terms at the settled state, the motion after T), :func:`executed_with_settle` is what
+executed_trajectories records and :func:`settled_report` the task's figures of it.
 """
 
 from __future__ import annotations

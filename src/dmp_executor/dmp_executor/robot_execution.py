@@ -15,29 +15,45 @@ Per rollout: reset → at the start and at rest → move → measured.
   trajectory (:mod:`.reset_trajectory`) from where the robot is and waits for a joint state within
   ``position_tolerance`` of the start and ``velocity_tolerance`` of rest.  A robot that does not get
   there within ``reset_timeout`` is a fault;
+  After a reset trajectory, no state stamped before it can have ended (the robot's latest stamp when
+  it was sent + its duration) is the reset state: an arm at the start already would otherwise start
+  the movement before it even received the reset, and get the movement after its stamp;
 * move: the rollout's trajectory is sent with header.stamp = that joint state's stamp +
   ``start_delay`` (the robot's clock, so the start is known exactly and lies on a simulated arm's
-  step grid), and every joint state is kept until one lies a step past the movement's end;
-* measured: :func:`.measured_motion.measured_rollout` gives the motion on the task's step times.
+  step grid), and every joint state is kept until one lies a step past the movement's end and, for a
+  discrete task, the settle phase is over: from T on, the first joint state with every task joint's
+  |q̇| within ``velocity_tolerance`` (the settled state), or the first at T + ``settle_time`` (not at
+  rest: still measured and costed where the arm was, since executing the same plan again would leave
+  it moving again; the robot clock standing still after T, an idle simulated arm, ends it too);
+* late: an arm still at rest at the start (``position_tolerance``, ``velocity_tolerance``) one step
+  after the plan has left the start by more than ``position_tolerance`` started late (the trajectory
+  reached the controller after its stamp and it joined it mid-way): a fault, never costed;
+* measured: :func:`.measured_motion.measured_rollout` gives the motion on the task's step times,
+  :func:`.measured_motion.measured_settle` the settle phase; the cost is
+  :func:`.measured_motion.settled_cost` (the terminal terms at the settled state, the motion after T
+  costed).
 
 With ``action`` (the controller's FollowJointTrajectory action) every :class:`Send` is a goal, numbered
 by ``goal``; the node reports its end with :meth:`RobotSession.on_goal_result`.  A rejected or aborted
 goal is a fault naming the controller's error; a movement is measured once its joint states are in
-and its goal succeeded (within ``reset_timeout`` of the measurement, else a fault).  Results of earlier
-goals (a reset preempted by the movement) are ignored.
+and its goal succeeded or ended with GOAL_TOLERANCE_VIOLATED (the arm not within the goal's tolerances by
+the end + ``goal_time``: measured as it is, a cost), within max(``reset_timeout``, ``goal_time`` +
+``joint_state_timeout``) of the measurement, else a fault.  Results of earlier goals (a reset preempted
+by the movement) are ignored.
 
 Robot time (:class:`RolloutTime`, on the robot's clock: joint_states stamps, a simulator's simulated
 time): every execution of a rollout is timed from the robot's latest joint state when it began (or the
 first one after, if none was seen yet) to the movement's start (``reset``: the reset service or
 trajectory, the wait at rest, ``start_delay``), and from there to the joint state that completed the
-movement (``movement``: one step past its end).  An execution a fault ends is timed up to the latest
-joint state before the fault.  What comes after a movement (the controller's result, the arm settling,
-waiting for work) belongs to no rollout, unless the next rollout began before it was over: then it lies
-in that one's reset (an exact reset takes the clock as it finds it).
+movement (``movement``: one step past its end, or its settle phase's end if later). An execution a fault
+ends is timed up to the latest joint state before the fault. What comes after a movement (the
+controller's result, the arm settling beyond the settle phase, waiting for work) belongs to no rollout,
+unless the next rollout began before it was over: then it lies in that one's reset (an exact reset takes
+the clock as it finds it).
 
 Faults end the rollout with no measurement (never a half-measured cost): no joint state for
 ``joint_state_timeout`` s of wall time (the message names the topic; while moving, none that
-advances the movement), the start not reached, a movement cut short (stamps going back once it
+advances the movement), the start not reached, a late start, a movement cut short (stamps going back once it
 began: the robot was restarted; or the timeout mid-movement), a goal rejected or aborted.
 """
 

@@ -5,7 +5,9 @@ but a rollout is not costed from the DMP's integration: its planned trajectory (
 velocities, accelerations at the task's N step times) goes to the robot's controller, the robot's
 ``joint_states`` during the movement are resampled onto the step times
 (dmp_executor.measured_motion) and the task's own cost of that *measured* motion is published on
-``rollout_costs``.  One rollout at a time: before each, the robot is brought to the task's start
+``rollout_costs``; for a discrete task the measurement goes on after T until the arm is at rest or
+``settle_time`` has passed, and the cost's terminal terms are those of the settled state
+(docs/explanation/measured_costs.md).  One rollout at a time: before each, the robot is brought to the task's start
 (``reset_service``, a simulator's exact reset, where it exists; else a smooth reset trajectory)
 and must be there at rest.  The protocol and the policy (limits, re-execution, giving up) are
 dmp_executor.robot_execution's; this node decodes, calls it and carries out its actions.
@@ -18,9 +20,10 @@ when its server is found within ``action_timeout`` s of the robot's first joint 
 which).  The reset trajectory takes the same path.
 
 Published: ``rollout_costs``, ``rollout_trajectories`` (planned), ``noiseless_trajectory``,
-``executed_trajectories`` (measured; frame_id is the rollout id), so a recording shows planned
-against executed for every rollout, and ``robot_time`` (every execution's reset and movement
-seconds on the robot's clock, before its cost: the learner sums them into the result's robot time).
+``executed_trajectories`` (measured, with the settle phase, the settled state last; frame_id is the
+rollout id), so a recording shows planned against executed for every rollout, and ``robot_time`` (every
+execution's reset and movement seconds on the robot's clock, before its cost: the learner sums them into
+the result's robot time).
 
 Safety: a rollout whose planned motion leaves the task's joint limits (task.position_min/max,
 velocity_max, acceleration_max, within the robot model's: task.robot_model, or the URDF read from
