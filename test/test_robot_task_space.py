@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 from conftest import run_launcher
 
+from dmp_executor.measured_motion import settled_report
 from dmp_executor.task import load_task
-from pi2_analysis import load_run, plot_hand_path
+from pi2_analysis import load_run, plot_hand_path, summary
 
 pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parent.parent
@@ -36,13 +37,17 @@ def test_reach_around_7d_learns_on_the_simulated_arm(ros_env, tmp_path):
     kinematic = task.evaluate(np.zeros((1, task.n_params)))[1].sum()
     assert 0.8 < costs[0] / kinematic < 1.5, (costs[0], kinematic)  # θ = 0: measured against integrated
     run = load_run(rec)
-    executed = run.executed_trajectory(10)
-    assert executed is not None
-    report = task.constraint_report(executed.positions)
+    executed = run.executed_trajectory(10)  # the movement, its settle phase, the settled state last
+    assert executed is not None and len(executed.times) >= task.n_steps
+    report = settled_report(task.constraint_report, executed.positions, task.n_steps)
     assert report["obstacle_clearance"] > 0.0 and report["hand_via_distance"] < 0.05, report
     assert report["hand_goal_distance"] < 0.02, report
+    # the result and the analysis give the same measured figures, of what the robot did
+    assert json.loads(res.read_text())["runs"][0]["measured_constraints"] == report
+    row = summary([run])[0]
+    assert row["measured_hand_goal_distance"] == report["hand_goal_distance"]
     planned = run.learned_trajectory(10).positions
-    assert np.abs(executed.positions - planned).max() < 0.05  # rad: the arm tracks its plan
+    assert np.abs(executed.positions[: task.n_steps] - planned).max() < 0.05  # rad: the arm tracks its plan
     png = plot_hand_path(run, tmp_path / "hand.png")
     assert png.stat().st_size > 20_000
     # the README's analysis command: the hand's path beside the joint-space plot

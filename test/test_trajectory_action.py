@@ -378,3 +378,37 @@ def test_a_server_that_rejects_every_goal_gives_a_clear_error(ros_env, tmp_path)
     assert found, text[-4000:]
     assert "the controller rejected the movement: goal rejected by /ext/standin/follow_joint_trajectory" in text
     assert standin.goals >= 2  # executed again once (max_attempts 2), then given up
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+@needs_action
+def test_a_weak_arm_through_the_action_gets_an_answer_for_every_goal(ros_env, tmp_path):
+    """The 7-DOF arm with weak motors, no gravity and a puck on slide joints (test/arm_models): its goals
+    end (GOAL_TOLERANCE_VIOLATED, the default goal_time_tolerance) instead of waiting for an arm that creeps
+    to rest, each rollout is measured and costed where the arm was, and the run ends with measured figures."""
+    from arm_models import weak_arm_7dof, write
+
+    model = write(tmp_path, "weak7.xml", weak_arm_7dof())
+    task = tmp_path / "weak7.yaml"
+    task.write_text(
+        "/**:\n  ros__parameters:\n    task:\n      name: weak_7d\n      kind: discrete\n      cost: terms\n"
+        f"      robot_model: {model}\n"
+        "      joint_names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6, joint_7]\n"
+        "      start: [-0.6, 0.9, 0.4, 1.6, 0.4, 0.5, 0.4]\n      goal: [0.6, 1.4, -0.4, 1.0, -0.4, 1.0, -0.4]\n"
+        "      n_kernels: 5\n      n_steps: 100\n"
+        "      cost_params:\n        goal_weight: 1.0e+4\n        acceleration_weight: 1.0e-3\n"
+        "    lambda_init: 1.0\n"
+    )
+    res = tmp_path / "weak7.json"
+    cmd = RUN + ["--task", str(task), "--robot", "sim", "-p", "n_rollouts:=2", "--updates", "1", "--no-record"]
+    cmd += ["--result", str(res), "--robot-param", "command_path:=action", "--robot-param", "settle_time:=1.0"]
+    cmd += ["--robot-param", "goal_time_tolerance:=1.0"]
+    p = subprocess.run(cmd, env=ros_env, capture_output=True, text=True, timeout=300)
+    text = p.stdout + p.stderr
+    assert p.returncode == 0, text[-4000:]
+    assert "gave no result" not in text and "GOAL_TOLERANCE_VIOLATED" in text, text[-4000:]
+    assert "measured as it is" in text and "not at rest" in text
+    run = json.loads(res.read_text())["runs"][0]
+    assert run["measured_constraints"]["goal_distance"] > 0.01  # the weak arm did not get there
+    assert run["not_sent"] == []
