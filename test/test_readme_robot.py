@@ -87,6 +87,8 @@ def test_the_external_robot_command_without_a_reset_service(ros_env, tmp_path):
         arm_out = _stop(arm)
     _completed(out, p.returncode)
     assert "Traceback" not in arm_out
+    # the first rollout too starts on time (the arm is at the start before its reset trajectory)
+    assert "started late" not in out, out[-3000:]
     result = next(tmp_path.glob("*.json"))  # costed on the arm: the run has no other executor
     assert len(json.loads(result.read_text())["runs"][0]["costs"]) == 2
 
