@@ -296,3 +296,31 @@ def test_goal_tolerance_violated_after_the_movement_is_a_cost_path_violated_a_fa
     assert s.tick(20.0) == []
     (f,) = s.tick(31.5)
     assert isinstance(f, Fault) and "no result within 31 s" in f.reason
+
+
+def test_a_late_start_on_synthetic_joint_states():
+    """The arm at rest at the start until 0.3 s, then where the plan is (the controller joined mid-way):
+    a fault at the first state a step after the plan left the start; the same states without the wait
+    are measured."""
+    plan = _min_jerk(START, GOAL, 1.0, TIMES)
+    t = 0.01 * np.arange(1, 102)
+    pos, vel, _ = _min_jerk(START, GOAL, 1.0, t)
+    onset = TIMES[np.argmax(np.max(np.abs(plan[0]), axis=1) > 0.01)]
+    for late in (0.3, 0.0):
+        s = RobotSession(START, TIMES, _settings())
+        s.start(*plan, now=0.0)
+        s.on_joint_state(JointSample(0, START, np.zeros(2)), 0.0)
+        s.on_reset_reply(True, "ok", 0.0)
+        acts = []
+        for i in range(101):
+            waiting = t[i] < late
+            q, v = (START, np.zeros(2)) if waiting else (pos[i], vel[i])
+            acts += s.on_joint_state(JointSample(int(round(t[i] * 1e9)), q, v), 0.0)
+            if acts:
+                break
+        (a,) = acts
+        if late:
+            assert isinstance(a, Fault) and "started late" in a.reason
+            assert t[i] == pytest.approx(onset + 0.02)  # the first state more than a step after t_p
+        else:
+            assert isinstance(a, Measured)
