@@ -17,17 +17,37 @@ t_0' = 0, t_1 … t_N, t_N + Δt:
   (error O(Δt²·q⁽⁴⁾) where the motion is smooth).
 
 The samples must cover [0, T + Δt]; :func:`measured_rollout` raises MeasurementError otherwise.
+
+The settle phase (a discrete task on a robot, docs/explanation/measured_costs.md): the samples after T
+until the settled state (at rest, or at T + settle_time), resampled the same way on t_N + k·Δt
+(:func:`measured_settle`, :class:`Settle`); :func:`settled_cost` costs a measured movement with it (the
+terminal terms at the settled state, the motion after T), :func:`executed_with_settle` is what
+executed_trajectories records and :func:`settled_report` the task's figures of it.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
+from .cost_terms import sum_of_squares
 from .transformation_system import Rollouts
 
-__all__ = ["MeasurementError", "JointSelection", "measured_rollout", "EXACT_NS"]
+__all__ = [
+    "MeasurementError",
+    "JointSelection",
+    "measured_rollout",
+    "EXACT_NS",
+    "Settle",
+    "measured_settle",
+    "settled_rollouts",
+    "settled_cost",
+    "step_sum",
+    "executed_with_settle",
+    "settled_report",
+]
 
 EXACT_NS = 1000  # a sample this close (ns) to a grid time is taken as it is
 
@@ -78,12 +98,22 @@ def measured_rollout(
             f"{(stamps[-1] - start_ns) / 1e9:.4f} s of a movement that needs 0 to "
             f"{(grid_ns[-1] - start_ns) / 1e9:.4f} s"
         )
+    qg, vg = _resample(stamps, q, velocities, start_ns, grid_ns)
+    acc = (vg[2:] - vg[:-2]) / (2 * dt)
+    return Rollouts(qg[None, 1:-1].copy(), vg[None, 1:-1].copy(), acc[None])
+
+
+def _sample_velocities(stamps: np.ndarray, start_ns: int, q: np.ndarray, velocities) -> np.ndarray:
+    rel = (stamps - start_ns) / 1e9
+    if velocities is None or np.size(velocities) == 0:
+        return _velocities_from_positions(rel, q)
+    return np.asarray(velocities, dtype=float)
+
+
+def _resample(stamps: np.ndarray, q: np.ndarray, velocities, start_ns: int, grid_ns: np.ndarray):
+    """(q, q̇) on the grid stamps ``grid_ns`` (G,), which the samples cover: see the module docstring."""
     rel = (stamps - start_ns) / 1e9  # seconds since the start, small numbers
-    v = (
-        _velocities_from_positions(rel, q)
-        if velocities is None or np.size(velocities) == 0
-        else np.asarray(velocities, dtype=float)
-    )
+    v = _sample_velocities(stamps, start_ns, q, velocities)
     g = (grid_ns - start_ns) / 1e9
     j = np.clip(np.searchsorted(stamps, grid_ns, side="right") - 1, 0, len(stamps) - 2)
     h = (rel[j + 1] - rel[j])[:, None]
@@ -99,5 +129,144 @@ def measured_rollout(
     best = near[np.argmin(gap, axis=0), np.arange(len(grid_ns))]
     hit = gap.min(axis=0) <= EXACT_NS
     qg[hit], vg[hit] = q[best[hit]], v[best[hit]]
-    acc = (vg[2:] - vg[:-2]) / (2 * dt)
-    return Rollouts(qg[None, 1:-1].copy(), vg[None, 1:-1].copy(), acc[None])
+    return qg, vg
+
+
+# -- the settle phase --------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class Settle:
+    """The settle phase of a measured movement: from T until the arm was at rest or ``settle_time`` passed.
+
+    ``positions``, ``velocities`` (J,): the settled state (the first joint state from T on with every
+    task joint's |q̇| within the tolerance, or the first at T + settle_time); ``seconds``: its stamp − T;
+    ``at_rest``: whether it was at rest; ``rollouts``: the motion after T on the steps t_N + k·Δt,
+    k = 1 … M (every whole step up to the settled state; (1, M, J), None when M = 0), its accelerations
+    central differences of the resampled velocities (backward at the last step)."""
+
+    positions: np.ndarray
+    velocities: np.ndarray
+    seconds: float
+    at_rest: bool
+    rollouts: Rollouts | None = None
+
+    @property
+    def steps(self) -> int:
+        return 0 if self.rollouts is None else self.rollouts.positions.shape[1]
+
+
+def measured_settle(
+    stamps_ns: np.ndarray,
+    positions: np.ndarray,
+    velocities: np.ndarray | None,
+    start_ns: int,
+    times: np.ndarray,
+    settled: int,
+    at_rest: bool,
+) -> Settle:
+    """The settle phase of samples (M,) / (M, J) (the whole movement's, stamps increasing) whose sample
+    ``settled`` is the settled state (stamp ≥ T); see :class:`Settle`."""
+    stamps = np.asarray(stamps_ns, dtype=np.int64)
+    q = np.asarray(positions, dtype=float)
+    times = np.asarray(times, dtype=float)
+    v = _sample_velocities(stamps, start_ns, q, velocities)
+    dt_ns = int(round(float(times[0]) * 1e9))
+    end_ns = start_ns + int(round(float(times[-1]) * 1e9))
+    seconds = (int(stamps[settled]) - end_ns) * 1e-9
+    m = max(0, (int(stamps[settled]) - end_ns + EXACT_NS) // dt_ns)
+    rollouts = None
+    if m >= 1:
+        grid_ns = end_ns + dt_ns * np.arange(m + 1, dtype=np.int64)  # T, T + Δt, …, T + M·Δt
+        qg, vg = _resample(stamps, q, v, start_ns, grid_ns)
+        dt = dt_ns * 1e-9
+        acc = np.empty_like(vg)
+        acc[1:-1] = (vg[2:] - vg[:-2]) / (2 * dt)
+        acc[-1] = (vg[-1] - vg[-2]) / dt
+        rollouts = Rollouts(qg[None, 1:].copy(), vg[None, 1:].copy(), acc[None, 1:].copy())
+    return Settle(q[settled].copy(), v[settled].copy(), float(seconds), bool(at_rest), rollouts)
+
+
+def settled_rollouts(measured: Rollouts, settle: Settle) -> Rollouts:
+    """The measured rollout with its last step's positions and velocities those of the settled state
+    (its acceleration the measured one at T): what a cost's terminal terms see of a measured movement."""
+    q, v = measured.positions.copy(), measured.velocities.copy()
+    q[:, -1], v[:, -1] = settle.positions, settle.velocities
+    return Rollouts(q, v, measured.accelerations)
+
+
+def settled_cost(cost, measured: Rollouts, settle: Settle | None, theta: np.ndarray, q_e: float) -> np.ndarray:
+    """The (1, N) cost of a measured movement with its settle phase:
+
+        S = cost(settled_rollouts(measured, settle), θ),   S_N += C_after
+
+    the terminal terms at the settled state, and the motion after T, C_after, in the last step: the
+    cost's own ``settle_cost(rollouts) -> (K,)`` where it has one, else 0.5·q_e·Σ_k q̈_kᵀq̈_k over the
+    settle steps (the smoothness term carried on past T; no control term: θ acts up to T only).
+    Without a settle phase (``settle`` None) it is ``cost(measured, θ)``; an arm at rest at T on the
+    step grid gives the same bits as that."""
+    if settle is None:
+        return cost(measured, theta)
+    out = cost(settled_rollouts(measured, settle), theta)
+    if settle.rollouts is not None:
+        own = getattr(cost, "settle_cost", None)
+        after = (
+            own(settle.rollouts)
+            if own is not None
+            else 0.5 * q_e * step_sum(sum_of_squares(settle.rollouts.accelerations))
+        )
+        out[:, -1] += after
+    return out
+
+
+def step_sum(per_step: np.ndarray) -> np.ndarray:
+    """Σ over the steps (K, M) → (K,), in step order (batch-independent)."""
+    acc = per_step[:, 0].copy()
+    for k in range(1, per_step.shape[1]):
+        acc = acc + per_step[:, k]
+    return acc
+
+
+def executed_with_settle(measured: Rollouts, settle: Settle | None, times: np.ndarray):
+    """(times (N + M [+ 1],), Rollouts (1, N + M [+ 1], J)): the measured movement, its settle steps and,
+    where it lies between steps, the settled state itself at T + ``settle.seconds`` (its acceleration
+    0): what executed_trajectories records, so that its last point is always the settled state."""
+    times = np.asarray(times, dtype=float)
+    if settle is None:
+        return times, measured
+    parts = [(measured.positions, measured.velocities, measured.accelerations)]
+    extra = [times[-1] + times[0] * np.arange(1, settle.steps + 1)]
+    if settle.rollouts is not None:
+        parts.append((settle.rollouts.positions, settle.rollouts.velocities, settle.rollouts.accelerations))
+    dt_ns = int(round(float(times[0]) * 1e9))
+    if int(round(settle.seconds * 1e9)) > settle.steps * dt_ns + EXACT_NS:  # the settled state between steps
+        j = settle.positions.shape[0]
+        parts.append((settle.positions.reshape(1, 1, j), settle.velocities.reshape(1, 1, j), np.zeros((1, 1, j))))
+        extra.append(np.array([times[-1] + settle.seconds]))
+    if len(parts) == 1:
+        return times, measured
+    joined = Rollouts(*(np.concatenate([p[i] for p in parts], axis=1) for i in range(3)))
+    return np.concatenate([times, *extra]), joined
+
+
+def settled_report(report, positions: np.ndarray, n_steps: int) -> dict[str, float]:
+    """A task's ``constraint_report`` (a callable of (N, J) positions) of an executed movement (N + M, J:
+    the N steps, then the settle phase, its last point the settled state, :func:`executed_with_settle`):
+    of the N steps with the last one the settled state (the hand's goal distance where the arm came to
+    rest), the clearances (``*_clearance``) the least and ``limit_violation`` the largest over the settle
+    phase too (its points in blocks of N, the last block filled up with the settled state)."""
+    q = np.asarray(positions, dtype=float)
+    if len(q) < n_steps:
+        raise ValueError(f"an executed movement of {len(q)} steps, the task has {n_steps}")
+    head = q[:n_steps].copy()
+    head[-1] = q[-1]
+    out = dict(report(head))
+    rest = q[n_steps:]
+    for b in range(0, len(rest), n_steps):
+        block = rest[b : b + n_steps]
+        block = np.concatenate([block, np.repeat(q[-1:], n_steps - len(block), axis=0)])
+        more = report(block)
+        for k, v in more.items():
+            if k.endswith("_clearance") and k in out:
+                out[k] = min(out[k], v)
+            elif k == "limit_violation" and k in out:
+                out[k] = max(out[k], v)
+    return out
