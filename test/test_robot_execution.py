@@ -5,6 +5,7 @@ re-execution, giving up) (time passed in, no DDS)."""
 import numpy as np
 import pytest
 
+from dmp_executor.joint_limits import LIMIT_PENALTY, JointLimits
 from dmp_executor.measured_motion import JointSelection, MeasurementError, measured_rollout
 from dmp_executor.reset_trajectory import PEAK_SPEED_FACTOR, reset_trajectory
 from dmp_executor.robot_execution import (
@@ -259,17 +260,10 @@ class _Task:
     class dmp:
         start = np.zeros(2)
         times = TIMES
+        dt = 0.01
 
-    class limits:
-        bounded = True
-        velocity_max = None
-        acceleration_max = None
-
-        @staticmethod
-        def violations(q, v, a):
-            return [bool(np.any(np.abs(q) > 5))]
-
-    params = {"penalty": 1e10}
+    limits = JointLimits.from_fields(2, {"position_min": [-5.0, -5.0], "position_max": [5.0, 5.0]})
+    params = {"penalty": 1e10}  # eq. 1/2's weight: not the limit penalty
 
     def evaluate(self, theta):
         from dmp_executor.transformation_system import Rollouts
@@ -286,8 +280,11 @@ def test_the_share_policy_limits_retries_and_giving_up():
     acts = ex.submit([("a", np.array([[9.0]])), ("stale", np.array([[0.0]])), ("b", np.array([[0.0]]))], now=0.0)
     # a leaves the limits: not sent, penalty cost; stale is dropped; b starts (a reset)
     warn, costed, call = acts
-    assert isinstance(warn, Log) and "leaves the task's joint limits" in warn.text
-    assert isinstance(costed, Costed) and costed.measured is None and costed.cost[0, 0] == 1 + 1e10
+    assert isinstance(warn, Log) and "leaves the task's joint limits: not sent: joint 0 q = 9" in warn.text
+    assert "beyond position_max 5 by 4 at t = 0.01 s (beyond for 1 s, 2 joints)" in warn.text
+    # the planned cost 1 plus w·Δt·Σ_j e_j/s_j = 1e8 · 0.01 · 2 · 4/10 at every step
+    assert isinstance(costed, Costed) and costed.measured is None
+    np.testing.assert_allclose(costed.cost, 1 + LIMIT_PENALTY * 0.01 * 0.8, rtol=1e-12)
     assert call == CallReset() and ex.busy and ex.limit_violations == 1
     _reset(ex.session, 10**9, 0.0)
     # b faults mid-movement while the robot answers: executed again
@@ -407,6 +404,19 @@ def test_robot_time_of_a_share_sums_every_execution_faulted_ones_included():
         ("Executed", "c"),
         ("Costed", "c"),
     ]
+
+
+def test_rollouts_beyond_the_limits_are_said_rate_limited_with_the_count_left_out():
+    ex = RobotExecution(_Task(), _settings())
+    lines = []
+    for i, now in enumerate([0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 13.5, 14.0]):
+        acts = ex.submit([(f"r{i}", np.array([[6.0 + i]]))], now=now)
+        lines += [a.text for a in acts if isinstance(a, Log)]
+        assert any(isinstance(a, Costed) and a.measured is None for a in acts)  # every one costed, none sent
+    # three said at once, then one per 10 s with the count of those left out since
+    assert [line.split(" ")[1] for line in lines] == ["r0", "r1", "r2", "r6"]
+    assert "(3 more such line(s) left out in the last 12 s)" in lines[-1] and "(7 not sent so far)" in lines[-1]
+    assert ex.limit_violations == 8
 
 
 def test_a_rollout_beyond_the_limits_takes_no_robot_time():

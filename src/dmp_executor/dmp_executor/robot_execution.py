@@ -49,7 +49,7 @@ from enum import Enum
 
 import numpy as np
 
-from .cost_terms import PAPER_WEIGHTS
+from .joint_limits import LIMIT_PENALTY, LimitLog
 from .measured_motion import MeasurementError, measured_rollout
 from .reset_trajectory import reset_trajectory
 from .transformation_system import Rollouts
@@ -150,8 +150,8 @@ class Fault:
 # -- actions of RobotExecution (besides CallReset and Send) -----------------------------------------
 @dataclass(frozen=True, eq=False)
 class Costed:
-    """A rollout's cost: of its measured motion (``measured``), or its planned cost plus the penalty
-    when the plan leaves the joint limits (``measured`` None: it was not sent)."""
+    """A rollout's cost: of its measured motion (``measured``), or its planned cost plus the graded
+    limit penalty when the plan leaves the joint limits (``measured`` None: it was not sent)."""
 
     key: object
     planned: Rollouts
@@ -420,8 +420,9 @@ class RobotExecution:
 
     ``submit`` queues rollouts (``key``: the caller's name for one, θ its parameters (1, P)); each is
     planned with the task (its DMP's motion and cost); a plan that leaves the task's joint limits is
-    never sent: its cost is the planned cost plus ``task.penalty`` at every step (counted in
-    ``limit_violations``).  A fault re-executes the rollout up to ``max_attempts`` times while the robot
+    never sent: its cost is the planned cost plus the graded limit penalty (:mod:`.joint_limits`;
+    counted in ``limit_violations``, the line naming the joint, limit, amount and time, rate-limited).
+    A fault re-executes the rollout up to ``max_attempts`` times while the robot
     answers; then it and the rest of the share are given up.  ``wanted(key)`` is asked before a queued
     rollout starts (False: its iteration closed without it; it is dropped).
 
@@ -454,6 +455,7 @@ class RobotExecution:
         self._pending: list[tuple[object, np.ndarray]] = []
         self._active: tuple[object, np.ndarray, Rollouts, int] | None = None  # key, θ, planned, attempt
         self.limit_violations = 0
+        self._limit_log = LimitLog()
         self.faults = 0
 
     @property
@@ -484,23 +486,30 @@ class RobotExecution:
                 and limits.bounded
                 and limits.violations(planned.positions, planned.velocities, planned.accelerations)[0]
             ):
-                self.limit_violations += 1
-                out.append(
-                    Log(
-                        "warning",
-                        f"rollout {key} leaves the task's joint limits: not sent, penalty cost "
-                        f"({self.limit_violations} so far)",
-                    )
-                )
-                out.append(
-                    Costed(key, planned, planned_cost + self.task.params.get("penalty", PAPER_WEIGHTS.penalty), None)
-                )
+                out += self._not_sent(key, planned, planned_cost, now)
                 continue
             self._active = (key, theta, planned, 1)
             out += self._session(self.session.start(*self._plan(planned), now), now)
         if self._active is None and not self._pending:
             out.append(ShareDone())
         return out
+
+    def _not_sent(self, key, planned: Rollouts, planned_cost: np.ndarray, now: float) -> list:
+        """A plan beyond the limits: never sent; its cost is the planned cost plus the graded penalty
+        (:meth:`.joint_limits.JointLimits.penalty`, w = task.limit_penalty), the line rate-limited."""
+        self.limit_violations += 1
+        limits = self.task.limits
+        weight = float(self.task.params.get("limit_penalty", LIMIT_PENALTY))
+        penalty = limits.penalty(planned, self.task.dmp.dt, weight)
+        worst = limits.worst(planned, self.task.dmp.times)
+        where = "" if worst is None else f": {worst.describe(getattr(self.task, 'joint_names', None))}"
+        text = self._limit_log.line(
+            f"rollout {key} leaves the task's joint limits: not sent{where}; cost = planned "
+            f"{float(planned_cost.sum()):.4g} + limit penalty {float(penalty.sum()):.4g} "
+            f"({self.limit_violations} not sent so far)",
+            now,
+        )
+        return ([Log("warning", text)] if text else []) + [Costed(key, planned, planned_cost + penalty, None)]
 
     @staticmethod
     def _plan(planned: Rollouts) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

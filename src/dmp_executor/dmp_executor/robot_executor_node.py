@@ -24,8 +24,8 @@ seconds on the robot's clock, before its cost: the learner sums them into the re
 
 Safety: a rollout whose planned motion leaves the task's joint limits (task.position_min/max,
 velocity_max, acceleration_max, within the robot model's: task.robot_model, or the URDF read from
-``robot_description_topic`` before any work is taken) is never sent; its cost is the planned cost plus task.penalty at
-every step, counted (``limit_violations``) and logged.
+``robot_description_topic`` before any work is taken) is never sent; its cost is the planned cost plus the
+graded limit penalty (dmp_executor.joint_limits), counted (``limit_violations``) and logged (rate-limited).
 
 Faults give a log line and no cost: the rollout is re-executed (up to ``max_attempts``), and a
 robot that stops answering gives up its share, so the coordinator hands it to another executor.

@@ -42,7 +42,7 @@ from . import cost_plugins
 from .cost_plugins import Cost, CostContext, CostError
 from .cost_terms import PAPER_WEIGHTS
 from .discrete_dmp import DiscreteDmp
-from .joint_limits import LIMIT_FIELDS, JointLimits
+from .joint_limits import LIMIT_FIELDS, LIMIT_PENALTY, JointLimits
 from .rhythmic_dmp import RhythmicDmp
 from .transformation_system import Rollouts, TransformationSystem
 
@@ -193,6 +193,14 @@ TASK_FIELDS: tuple[TaskField, ...] = (
     _f("position_max", list, "joint position upper limits, J values (default: none)"),
     _f("velocity_max", list, "joint speed limits |q̇|, J values (default: none)"),
     _f("acceleration_max", list, "joint acceleration limits |q̈|, J values (default: none)"),
+    _f(
+        "limit_penalty",
+        float,
+        "w of the cost of a rollout beyond the joint limits (never sent): its planned cost plus "
+        f"w·Δt·Σ_j relative excess at each step (default {LIMIT_PENALTY:g}; docs/explanation/joint_limits.md)",
+        low=0.0,
+        high=1e300,
+    ),
     _f(
         "robot_model",
         str,
