@@ -36,17 +36,19 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 from dmp_executor.optimum import known_optimum
 from dmp_executor.paper_tasks import PAPER_TASKS
 from dmp_executor.paper_tasks import task_file as paper_task_file
-from dmp_executor.task import TaskError, load_task
+from dmp_executor.task import Task, TaskError, load_task, read_params_file
 from pi2_bringup.graph import ROBOT_KINDS, RunConfig, build_nodes, check, sim_arm_for, task_robot
 from pi2_learner.launcher import DISCOVERY_RANGES, EXIT_COMPLETED, Launcher, run_env
 from pi2_learner.learning_run import CheckpointError, read_checkpoint, resume_point
 from pi2_learner.paths import PathError, check_output_path, make_missing_directory
 from pi2_learner.presets import PRESETS, preset_options
 from pi2_learner.summary import summary_table
-from pi2_learner.variants import DEFAULT_VARIANT, VARIANTS, unknown_variant
+from pi2_learner.variants import DEFAULT_VARIANT, VARIANTS, learner_settings, unknown_variant
 from pi2_msgs_py.params import ParamError, parse_assignment
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -305,6 +307,53 @@ def _check_before_start(ap, args, task, task_file: Path):
     return saved, new_dirs, result_file
 
 
+def _robot_limits(args, task, task_file: Path) -> list[str]:
+    """The joint-limit checks of a robot run before it starts: ValueError (exit 2) for an external robot
+    whose joints have no velocity limit from the model or the task; warnings (returned) for a simulated
+    one, and for an initial θ whose noiseless rollout (update 0's) leaves the limits."""
+    warnings: list[str] = []
+    if args.robot == "none":
+        return warnings
+    if args.params_file:  # the task the nodes get: the task file's fields, then those of --params-file
+        params = read_params_file(task_file)
+        for extra in args.params_file:
+            params.update({k: v for k, v in read_params_file(extra).items() if k.startswith("task.")})
+        task = Task.from_params(params, base_dir=Path(task_file).resolve().parent)
+    limits = task.limits
+    from_topic = any(p.partition(":=")[0].endswith("robot_description_topic") for p in args.robot_param)
+    unbounded = [task.joint_names[j] for j in limits.unbounded_speed()] if limits is not None else []
+    if unbounded and not from_topic:
+        what = (
+            f"joint(s) {', '.join(unbounded)} of task {task.name} have no velocity limit (neither the task's "
+            f"task.velocity_max nor its robot model's{'' if task.robot is not None else ': it names none'})"
+        )
+        if args.robot == "external":
+            raise ValueError(
+                f"--robot external: {what}, so nothing bounds the speed of what is sent to the robot; "
+                f"state task.velocity_max (J values, e.g. the datasheet's joint speeds, in rad/s or m/s)"
+            )
+        warnings.append(f"{what}: any speed is sent to the simulated arm; state task.velocity_max for a real one")
+    if args.resume or limits is None or not limits.bounded:
+        return warnings
+    theta = learner_settings(task_file).get("theta_init")
+    for p in args.param:
+        if ":=" in p and parse_assignment(p)[0] == "theta_init":
+            theta = parse_assignment(p)[1]
+    theta = np.zeros(task.n_params) if theta is None else np.asarray(theta, dtype=float).reshape(-1)
+    if theta.size != task.n_params:
+        return warnings  # the learner refuses it, naming the option
+    worst = limits.worst(task.dmp.rollouts(theta[None, :]), task.dmp.times)
+    if worst is not None:
+        warnings.append(
+            f"the initial θ leaves the task's joint limits: {worst.describe(task.joint_names)}; update 0's "
+            f"noiseless rollout and those near it are not sent (their cost: planned + limit penalty, "
+            f"docs/explanation/joint_limits.md); remedy: a longer task.duration (now {task.dmp.duration:g} s: a "
+            f"slower movement), wider limits (task.velocity_max, acceleration_max, position_min/max) or a "
+            f"theta_init within them"
+        )
+    return warnings
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = _parser()
     args = ap.parse_args(argv)
@@ -342,6 +391,7 @@ def main(argv: list[str] | None = None) -> int:
         args.task_robot = task_robot(task)
         if args.robot == "sim":
             args.sim_model, args.initial_positions = sim_arm_for(task, args.sim_model)
+        limit_warnings = _robot_limits(args, task, task_file)
     except (TaskError, ValueError) as exc:
         print(f"error: --task: {exc}" if isinstance(exc, TaskError) else f"error: {exc}", file=sys.stderr)
         return 2
@@ -355,6 +405,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if saved is not None:
         print(f"resuming run {args.run_id}: {resume_point(saved['completed_updates'], saved['config']['updates'])}")
+    for text in limit_warnings:
+        print(f"warning: {text}", flush=True)
     for what, directory in new_dirs:
         make_missing_directory(directory, what)
     with tempfile.TemporaryDirectory(prefix="pi2_run_") as tmp:
@@ -381,7 +433,7 @@ def _run(args, nodes, env, task, result_file: Path, *, keep_result: bool) -> int
         f"ROS_AUTOMATIC_DISCOVERY_RANGE={env['ROS_AUTOMATIC_DISCOVERY_RANGE']}",
         flush=True,
     )
-    launcher = Launcher(nodes, env=env, namespace=args.namespace)
+    launcher = Launcher(nodes, env=env, namespace=args.namespace, remote_executors=args.remote_executors)
     code = launcher.run()
     if launcher.failure:
         print(f"error: {launcher.failure}", file=sys.stderr)

@@ -268,3 +268,20 @@ def test_start_gate_starts_without_late_executors_after_the_timeout_never_withou
     d = gate.check(subscribers=2, coordinators=1, watchers=0, now=50.0)
     assert d.start and d.message.startswith("starting with 2/3 subscriber(s) of 'rollouts' after 2 s (start_timeout)")
     assert gate.started and gate.check(subscribers=0, coordinators=0, watchers=0, now=51.0).start
+
+
+def test_progress_is_said_every_n_updates_and_on_a_robot_run_at_least_every_10_s():
+    from pi2_learner.learning_run import ProgressPace
+
+    pace = ProgressPace(every=50, seconds=10.0, now=0.0)
+    assert pace.after_update(1, 0, robot=True, now=1.0)  # update 0: always
+    assert not pace.after_update(2, 1, robot=True, now=5.0)
+    assert not pace.between_updates(robot=True, now=10.9)
+    assert pace.between_updates(robot=True, now=11.0)  # 10 s since the last line, mid-iteration
+    assert not pace.between_updates(robot=True, now=12.0)
+    assert pace.after_update(3, 2, robot=True, now=21.5)  # between two updates 10 s passed
+    assert pace.after_update(50, 49, robot=True, now=22.0)  # every 50 updates
+    kinematic = ProgressPace(every=50, seconds=10.0, now=0.0)
+    assert not kinematic.after_update(2, 1, robot=False, now=100.0)  # by updates only
+    assert not kinematic.between_updates(robot=False, now=100.0)
+    assert not ProgressPace(every=50, seconds=0.0, now=0.0).between_updates(robot=True, now=1e6)  # 0: off

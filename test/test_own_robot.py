@@ -142,7 +142,8 @@ def test_a_robot_executor_reads_the_urdf_from_robot_description_and_keeps_its_li
         pub.wait(10)
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     assert f"robot description on {ns}/robot_description: joints shoulder, elbow" in p.stdout
-    assert p.stdout.count("leaves the task's joint limits: not sent") == 4 + 1  # every rollout, and the final mean
+    # every rollout and the final mean are not sent; the first 3 lines are said, then one per 10 s
+    assert 3 <= p.stdout.count("leaves the task's joint limits: not sent") <= 4 + 1
 
 
 def test_a_node_started_by_hand_finds_the_model_beside_its_task_file(ros_env, tmp_path):

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from conftest import run_launcher
 
+from dmp_executor.joint_limits import LIMIT_PENALTY
 from dmp_executor.task import load_task
 from pi2_analysis import load_run, summary
 from pi2_learner.launcher import find_executable
@@ -27,6 +28,15 @@ pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parent.parent
 RUN = [sys.executable, str(ROOT / "scripts" / "run_pipeline.py")]
 TRACKING_TOLERANCE = 0.02  # rad: the README's stated tolerance of executed against planned positions
+
+
+def _no_speed_bound(tmp_path):
+    """A params file stating a velocity limit far above any rollout's: --robot external needs one."""
+    path = tmp_path / "speed.yaml"
+    path.write_text("/**:\n  ros__parameters:\n    task:\n      velocity_max: [1000.0, 1000.0]\n")
+    return path
+
+
 QUICK = ["--task", "discrete_2d", "--robot", "sim", "-p", "n_rollouts:=20", "--seed", "2"]
 TOPIC = [
     "--robot-param",
@@ -144,6 +154,8 @@ def test_external_robot_mode_drives_a_running_arm(ros_env, tmp_path):
             + [
                 "--robot",
                 "external",
+                "--params-file",
+                str(_no_speed_bound(tmp_path)),
                 "-p",
                 "n_rollouts:=20",
                 "--seed",
@@ -252,8 +264,9 @@ def test_a_rollout_beyond_the_limits_is_not_sent(ros_env, tmp_path):
     )
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     task = load_task(task_file)
-    planned = float(task.evaluate(np.zeros((1, task.n_params)))[1].sum())
-    assert _costs(res)[0] == pytest.approx(planned + 100 * 1e10)  # the plan's cost + the penalty at every step
+    plan, planned = task.evaluate(np.zeros((1, task.n_params)))
+    penalty = task.limits.penalty(plan, task.dmp.dt, LIMIT_PENALTY)  # w·Δt·Σ_j (q_j − 0.5)⁺ at each step
+    assert penalty.sum() > 0 and _costs(res)[0] == pytest.approx(float((planned + penalty).sum()), rel=1e-12)
     assert p.stdout.count("leaves the task's joint limits: not sent") >= 1
     assert "rollouts handed out: robot_executor 5 " in p.stdout
 

@@ -191,3 +191,61 @@ def test_a_cost_that_raises_on_some_rollouts_gives_them_no_cost_and_the_run_fail
     meta = read_metadata(rec)["pi2_run"]
     assert meta["end"] == "failed" and "stall_timeout" in meta["failure"]
     assert json.loads(meta["config"])["variant"] == "pibb-cma"
+
+
+def _speed_limited_task(tmp_path, velocity_max):
+    """discrete_2d with task.velocity_max (its θ = 0 peaks at 4.60 / 4.60 rad/s)."""
+    task = tmp_path / "limited.yaml"
+    text = (ROOT / "config" / "discrete_2d.yaml").read_text()
+    task.write_text(text.replace("      n_kernels: 10", f"      velocity_max: {velocity_max}\n      n_kernels: 10"))
+    return task
+
+
+@pytest.mark.ros
+def test_a_silent_robot_ends_the_run_at_once_naming_its_topic(ros_env, tmp_path):
+    """The one robot executor exits after startup_timeout (no joint state on its topic): with no
+    executor left and none remote the run fails then, not after executor_timeout; the initial θ beyond
+    the speed limit was said once, before the start, with the remedy."""
+    import time
+
+    rec = tmp_path / "run.mcap"
+    cmd = RUN + ["--task", str(_speed_limited_task(tmp_path, "[1.0, 1.0]")), "--robot", "external"]
+    cmd += ["--joint-states-topic", "nowhere/joint_states", "--controller", "nowhere/jtc", "--updates", "1"]
+    cmd += ["--robot-param", "startup_timeout:=1.5", "--coordinator-param", "executor_timeout:=300.0"]
+    cmd += ["--record", str(rec)]
+    t0 = time.monotonic()
+    p = run_launcher(cmd, ros_env, 120)
+    elapsed = time.monotonic() - t0
+    assert p.returncode == 1, p.stdout[-3000:] + p.stderr
+    assert elapsed < 1.5 + 25, elapsed  # start-up of the nodes, 1.5 s, the stop: not 300 s
+    last = p.stderr.strip().splitlines()[-1]
+    assert (
+        last.startswith("error: no executor left") and "node 'robot_executor' (exit code 1): no JointState" in last
+    ), p.stderr
+    assert "no JointState on /nowhere/joint_states within 1.5 s" in last, p.stderr
+    said = [line for line in p.stdout.splitlines() if "the initial θ leaves the task's joint limits" in line]
+    assert (
+        len(said) == 1
+        and "joint_x |q̇| = 4.598 beyond velocity_max 1 by 3.6 (360 %) at t = 0.08 s" in said[0]
+        and "a longer task.duration" in said[0]
+    ), p.stdout
+    assert read_metadata(rec)["pi2_run"]["end"] in ("interrupted", "failed")  # finalized: a reader finds its summary
+
+
+def test_an_external_robot_without_speed_limits_is_refused_before_start(tmp_path):
+    import subprocess
+
+    p = subprocess.run(RUN + ["--task", "discrete_2d", "--robot", "external"], capture_output=True, text=True)
+    assert p.returncode == 2 and "joint(s) joint_x, joint_y of task discrete_2d have no velocity limit" in p.stderr
+    assert p.stderr.strip().endswith(
+        "state task.velocity_max (J values, e.g. the datasheet's joint speeds, in rad/s or m/s)"
+    )
+    # a params file for every node that states them is enough
+    extra = tmp_path / "speed.yaml"
+    extra.write_text("/**:\n  ros__parameters:\n    task:\n      velocity_max: [5.0, 5.0]\n")
+    p = subprocess.run(
+        RUN + ["--task", "discrete_2d", "--robot", "external", "--params-file", str(extra), "--updates", "0"],
+        capture_output=True,
+        text=True,
+    )
+    assert p.returncode == 2 and "parameter 'updates'" in p.stderr and "velocity limit" not in p.stderr, p.stderr

@@ -368,7 +368,10 @@ def test_a_server_that_rejects_every_goal_gives_a_clear_error(ros_env, tmp_path)
     ros = _Ros(ros_env, "standin")
     try:
         standin = _Rejecting(ros, "/ext/standin/follow_joint_trajectory")
-        cmd = RUN + ["--task", "discrete_2d", "--robot", "external", "-p", "n_rollouts:=3", "--updates", "1"]
+        speed = tmp_path / "speed.yaml"  # --robot external needs a velocity limit
+        speed.write_text("/**:\n  ros__parameters:\n    task:\n      velocity_max: [1000.0, 1000.0]\n")
+        cmd = RUN + ["--task", "discrete_2d", "--robot", "external", "--params-file", str(speed)]
+        cmd += ["-p", "n_rollouts:=3", "--updates", "1"]
         cmd += ["--no-record", "--controller", "ext/standin", "--joint-states-topic", "ext/joint_states"]
         cmd += ["--reset-service", "ext/reset_simulation", "--robot-param", "command_path:=action"]
         found, text = _run_until(cmd, ros_env, r"giving up rollouts")

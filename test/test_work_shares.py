@@ -108,3 +108,17 @@ def test_an_executor_gone_for_two_iterations_no_longer_holds_a_weight():
 def test_bad_smoothing_is_refused():
     with pytest.raises(ValueError, match="smoothing"):
         WorkShares(smoothing=0.0)
+
+
+def test_the_throughput_over_the_run_is_rollouts_done_over_the_time_from_the_first_share_to_the_last_free():
+    """Not the smoothed rate of the last shares: 2 rollouts in 1 s, then 10 in 1 s after a 2 s pause."""
+    ws = WorkShares(smoothing=0.5)
+    assert ws._stats("a").throughput is None
+    ws.assigned("a", 2, now=0.0)
+    ws.ready("a", iteration=0, now=1.0)
+    ws.assigned("a", 10, now=3.0)
+    ws.ready("a", iteration=1, now=4.0)
+    st = ws.executors["a"]
+    assert st.throughput == pytest.approx(12 / 4.0) and st.rate == pytest.approx(0.5 * 2 + 0.5 * 10)
+    ws.ready("a", iteration=2, now=9.0)  # asking again with nothing held does not stretch the span
+    assert st.throughput == pytest.approx(12 / 4.0)

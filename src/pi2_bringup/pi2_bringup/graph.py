@@ -183,7 +183,14 @@ def build_nodes(config: RunConfig) -> list[NodeSpec]:
         ]
         # not essential: the coordinator hands a dead executor's rollouts to another (retry_timeout)
         nodes.append(
-            NodeSpec(name, "dmp_executor", "executor", ex + per_node(i, config.executor_params), essential=False)
+            NodeSpec(
+                name,
+                "dmp_executor",
+                "executor",
+                ex + per_node(i, config.executor_params),
+                essential=False,
+                executor=True,
+            )
         )
     nodes += robot_nodes(config, common)
     expected = config.executors + config.robot_count + config.remote_executors + 1 + config.on_rollouts
@@ -264,7 +271,14 @@ def robot_nodes(config: RunConfig, common: Sequence[str]) -> list[NodeSpec]:
                 ex += ["-p", f"{key}:={value.replace('{i}', str(i))}"]
         # not essential: the coordinator hands a dead robot's rollouts to another (retry_timeout)
         nodes.append(
-            NodeSpec(name, "dmp_executor", "robot_executor", ex + per_node(i, config.robot_params), essential=False)
+            NodeSpec(
+                name,
+                "dmp_executor",
+                "robot_executor",
+                ex + per_node(i, config.robot_params),
+                essential=False,
+                executor=True,
+            )
         )
     return nodes
 

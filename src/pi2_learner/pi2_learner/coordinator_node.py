@@ -149,7 +149,7 @@ class CoordinatorNode(Node):
             self.get_logger().info(
                 "rollouts handed out: "
                 + ", ".join(
-                    f"{e} {n} ({100 * n / given:.0f}%, {shares.executors[e].rate or 0:.3g}/s)"
+                    f"{e} {n} ({100 * n / given:.0f}%, {shares.executors[e].throughput or 0:.3g}/s over the run)"
                     for e, n in sorted(totals.items())
                 )
             )

@@ -7,7 +7,10 @@ for the learner to finish.  Defaults keep DDS on this machine: ``ROS_AUTOMATIC_D
 = LOCALHOST and a ``ROS_DOMAIN_ID`` of its own (both can be overridden).
 
 Exit codes: 0 run completed; 1 a node failed (the launcher says which and why, and stops the
-others); 130 / 143 interrupted by SIGINT / SIGTERM (every node stopped within ``stop_timeout``).
+others), or every executor it started has exited and none elsewhere was asked for
+(``remote_executors`` 0: no executor is left to finish the run; the last one's reason ends the
+line, at once rather than after the coordinator's ``executor_timeout``); 130 / 143 interrupted by
+SIGINT / SIGTERM (every node stopped within ``stop_timeout``).
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from __future__ import annotations
 import os
 import queue
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -80,6 +84,7 @@ class NodeSpec:
     essential: bool = True  # its failure fails the run (a non-essential one fails it only by refusing to start, exit 2)
     stop_last: bool = False  # stopped after the others (a recorder: it must see their last messages)
     sub_namespace: str = ""  # below the run's namespace (a simulated arm: arm0)
+    executor: bool = False  # an executor (kinematic or robot): with none left and none remote, the run fails
 
     def command(self, namespace: str = "") -> list[str]:
         args = [str(find_executable(self.package, self.executable)), "--ros-args", "-r", f"__node:={self.name}"]
@@ -135,8 +140,10 @@ class Launcher:
         stop_timeout: float = 4.0,
         finish_timeout: float = 15.0,
         echo: Callable[[str, str], None] | None = None,
+        remote_executors: int = 0,
     ) -> None:
         self.nodes, self.until, self.namespace = list(nodes), until, namespace
+        self.remote_executors = remote_executors
         self.env = run_env() if env is None else env
         self.stop_timeout, self.finish_timeout = stop_timeout, finish_timeout
         self.echo = echo or (lambda name, line: print(f"[{name}] {line}", flush=True))
@@ -188,7 +195,30 @@ class Launcher:
                     self.failure = self._why(child, rc)
                     return EXIT_FAILED
                 child.reported = True
+                if child.spec.executor and self._no_executor_left():
+                    self.failure = (
+                        "no executor left: every executor this run started has exited and none elsewhere was "
+                        f"asked for (--remote-executors 0); the last, node {child.spec.name!r} (exit code {rc}): "
+                        f"{self._reason(child, rc)}"
+                    )
+                    return EXIT_FAILED
                 self.echo("launcher", f"node {child.spec.name!r} exited with code {rc}; the run goes on without it")
+
+    def _no_executor_left(self) -> bool:
+        """Every executor started here has exited and no remote one was asked for."""
+        executors = [c for c in self.children if c.spec.executor]
+        return self.remote_executors == 0 and bool(executors) and all(c.proc.poll() is not None for c in executors)
+
+    @classmethod
+    def _reason(cls, child: _Child, rc: int) -> str:
+        """A node's reason in one line: its last ``error: …`` or logged ``[ERROR]`` message, else :meth:`_why`."""
+        for line in reversed(child.tail):
+            if line.startswith("error: "):
+                return line[len("error: ") :]
+            m = re.match(r"\[ERROR\] \[[^\]]*\] \[[^\]]*\]: (.+)", line)
+            if m:
+                return m.group(1)
+        return cls._why(child, rc).replace("\n", " ")
 
     @staticmethod
     def _why(child: _Child, rc: int) -> str:

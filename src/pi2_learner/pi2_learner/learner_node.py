@@ -47,7 +47,7 @@ from pi2_msgs_py.ros_io import (
     subscription,
 )
 
-from .learning_run import CheckpointError, LearningRun, RunResult, format_duration, resume_point
+from .learning_run import CheckpointError, LearningRun, ProgressPace, RunResult, format_duration, resume_point
 from .node_params import LEARNER_PARAMS
 from .paths import PathError, check_output_path
 from .start_gate import StartGate
@@ -75,6 +75,8 @@ class LearnerNode(Node):
         given.refuse_unknown(f"{self.get_name()} (pi2_learner/learner)")
         variant, updates, seed = p["variant"], p["updates"], p["seed"]
         self.progress_every, self.result_file, self.checkpoint = p["progress_every"], p["result_file"], p["checkpoint"]
+        self.progress_seconds = p["progress_seconds"]
+        self._pace = ProgressPace(self.progress_every, self.progress_seconds, time.monotonic())
         try:  # an option given on the command line that the variant does not take is an error ...
             check_options(variant, {k: given.values[k] for k in given.assigned if k in LEARNER_OPTIONS})
         except ValueError as exc:
@@ -174,10 +176,17 @@ class LearnerNode(Node):
             self._gate_timer.cancel()
             self._send_status("running")
             self._publish_next()
+            self._pace = ProgressPace(self.progress_every, self.progress_seconds, time.monotonic())
             self._stall_timer = self.create_timer(1.0, self._warn_if_stalled)
 
     def _warn_if_stalled(self) -> None:
         now = time.monotonic()
+        run = self.run
+        if self._pace.between_updates(bool(run.robot_time), now):
+            self.get_logger().info(
+                f"{run.progress_line() if run.costs else 'no update yet'}; iteration {run.iteration} open: "
+                f"{run.robot_time.executions_in(run.iteration)} execution(s) on the robot(s) so far"
+            )
         waited = now - self._iteration_sent
         if waited > STALL_WARNING and now - self._stall_said > STALL_WARNING:
             self._stall_said = now
@@ -234,7 +243,7 @@ class LearnerNode(Node):
             return self._finish()
         if self.checkpoint:
             run.save_checkpoint(self.checkpoint)
-        if run.completed_updates % self.progress_every == 0 or step.iteration == 0:
+        if self._pace.after_update(run.completed_updates, step.iteration, bool(run.robot_time), time.monotonic()):
             self.get_logger().info(run.progress_line())
         self._publish_next()
 

@@ -51,6 +51,7 @@ __all__ = [
     "read_checkpoint",
     "resume_point",
     "format_duration",
+    "ProgressPace",
 ]
 
 CHECKPOINT_FORMAT = "pi2-learning-run/1"
@@ -143,6 +144,32 @@ def resume_point(completed_updates: int, updates: int) -> str:
         if completed_updates < updates
         else f"all {updates} updates done, continuing with the final evaluation"
     )
+
+
+class ProgressPace:
+    """When the learner says its progress: after update 0 and every ``every`` updates, and on a robot run
+    (one whose executions report robot time) also once ``seconds`` of wall time (passed in) have gone
+    by since the last line, between updates too (0: never by time)."""
+
+    def __init__(self, every: int, seconds: float, now: float) -> None:
+        self.every, self.seconds, self.said = int(every), float(seconds), float(now)
+
+    def after_update(self, completed: int, iteration: int, robot: bool, now: float) -> bool:
+        """A line after an update (``completed`` updates so far, the step's ``iteration``)?"""
+        due = completed % self.every == 0 or iteration == 0 or self._late(robot, now)
+        if due:
+            self.said = now
+        return due
+
+    def between_updates(self, robot: bool, now: float) -> bool:
+        """A line while an iteration is open (asked at least once a second)?"""
+        due = self._late(robot, now)
+        if due:
+            self.said = now
+        return due
+
+    def _late(self, robot: bool, now: float) -> bool:
+        return robot and self.seconds > 0 and now - self.said >= self.seconds
 
 
 def _jsonable(value):

@@ -80,6 +80,14 @@ LEARNER_PARAMS = by_name(
         _BIG,
     ),
     ParamSpec("progress_every", "integer", 50, "log progress every this many updates", 1, 10**8),
+    ParamSpec(
+        "progress_seconds",
+        "double",
+        10.0,
+        "on a robot run also log progress when this many s of wall time passed since the last line (0: never)",
+        0.0,
+        _BIG,
+    ),
     ParamSpec("result_file", "string", "", "write the run's result as JSON here at the end (its directory must exist)"),
     ParamSpec(
         "checkpoint", "string", "", "save the run's state here (JSON) after every update (its directory must exist)"

@@ -50,6 +50,10 @@ class RobotTimeLedger:
     def __bool__(self) -> bool:
         return self.executions > 0
 
+    def executions_in(self, iteration: int) -> int:
+        """Executions reported for ``iteration`` so far."""
+        return len(self._all.get(int(iteration), ()))
+
     def _iteration(self, it: int) -> float:
         return math.fsum(self._all.get(it, ()))
 

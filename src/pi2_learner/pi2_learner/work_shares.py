@@ -25,14 +25,25 @@ __all__ = ["ExecutorStats", "WorkShares"]
 @dataclass
 class ExecutorStats:
     """What is known of one executor: its throughput ``rate`` (rollouts/s, None until measured),
-    the rollouts it holds since ``busy_since``, the last iteration it asked for work in, and how
-    many rollouts it was given in all."""
+    the rollouts it holds since ``busy_since``, the last iteration it asked for work in, how
+    many rollouts it was given in all, and how many it finished (``done``) between its first share
+    (``first_given``) and its last report of being free (``last_free``)."""
 
     rate: float | None = None
     busy_since: float | None = None
     pending: int = 0
     last_iteration: int = -1
     total: int = 0
+    done: int = 0
+    first_given: float | None = None
+    last_free: float | None = None
+
+    @property
+    def throughput(self) -> float | None:
+        """Rollouts per second over the run: ``done`` / (``last_free`` − ``first_given``) (None before any)."""
+        if not self.done or self.first_given is None or self.last_free is None or self.last_free <= self.first_given:
+            return None
+        return self.done / (self.last_free - self.first_given)
 
 
 class WorkShares:
@@ -57,6 +68,8 @@ class WorkShares:
         if st.pending and st.busy_since is not None and now > st.busy_since:
             sample = st.pending / (now - st.busy_since)
             st.rate = sample if st.rate is None else (1 - self.smoothing) * st.rate + self.smoothing * sample
+        if st.pending:
+            st.done, st.last_free = st.done + st.pending, now
         st.pending, st.busy_since = 0, None
 
     def share(self, executor: str, *, left: int, iteration: int, n_connected: int = 1) -> int:
@@ -82,6 +95,8 @@ class WorkShares:
         st = self._stats(executor)
         if st.busy_since is None:
             st.busy_since = now
+        if st.first_given is None:
+            st.first_given = now
         st.pending += n
         st.total += n
 
