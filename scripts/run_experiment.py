@@ -12,7 +12,17 @@ limits, and the convergence update by the paper's two criteria and within 5 % / 
 from __future__ import annotations
 
 import os
+import signal
 
+
+def _stopped_while_importing(signum, _frame):  # a Ctrl-C while this script imports: one line
+    os.write(2, f"interrupted before the experiment started (signal {signum})\n".encode())
+    os._exit(128 + signum)
+
+
+if __name__ == "__main__":
+    signal.signal(signal.SIGINT, _stopped_while_importing)
+    signal.signal(signal.SIGTERM, _stopped_while_importing)
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: small matrices, threads only cost
 
 import argparse
@@ -26,7 +36,7 @@ from dmp_executor.paper_tasks import task_file as paper_task_file
 from dmp_executor.task import TaskError, load_task
 from pi2_learner.experiment import learner_for_task, run_experiment, write_results
 from pi2_learner.paths import PathError, check_output_path, make_missing_directory
-from pi2_learner.presets import PRESETS, preset_options
+from pi2_learner.presets import PRESETS, preset_options, presets_help
 from pi2_learner.summary import summary_table
 from pi2_learner.variants import DEFAULT_LAMBDA_INIT, DEFAULT_VARIANT, VARIANTS, task_file_options, unknown_variant
 
@@ -56,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
         "--preset",
         default=None,
         choices=tuple(PRESETS),
-        help="a named set of learner options (robot: few rollouts per update, reuse); --rollouts overrides K",
+        help=f"a named set of learner options ({presets_help()}: pi2_learner/presets.py); --rollouts overrides K",
     )
     ap.add_argument(
         "--lambda-init",
@@ -117,5 +127,19 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+_SIGNAL = [signal.SIGINT]
+
+
+def _interrupted(signum, _frame):
+    _SIGNAL[0] = signum
+    raise KeyboardInterrupt
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    signal.signal(signal.SIGINT, _interrupted)
+    signal.signal(signal.SIGTERM, _interrupted)
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM while it runs: one line, no traceback, no result file
+        print(f"interrupted (signal {_SIGNAL[0]}): no result written", file=sys.stderr)
+        sys.exit(128 + _SIGNAL[0])

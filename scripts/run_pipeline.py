@@ -46,7 +46,7 @@ from pi2_bringup.graph import ROBOT_KINDS, RunConfig, build_nodes, check, sim_ar
 from pi2_learner.launcher import DISCOVERY_RANGES, EXIT_COMPLETED, Launcher, run_env
 from pi2_learner.learning_run import CheckpointError, read_checkpoint, resume_point
 from pi2_learner.paths import PathError, check_output_path, make_missing_directory
-from pi2_learner.presets import PRESETS, preset_options
+from pi2_learner.presets import PRESETS, preset_options, presets_help
 from pi2_learner.summary import summary_table
 from pi2_learner.variants import DEFAULT_VARIANT, VARIANTS, learner_settings, unknown_variant
 from pi2_msgs_py.params import ParamError, parse_assignment
@@ -134,8 +134,7 @@ def _parser() -> argparse.ArgumentParser:
         "--preset",
         default=None,
         choices=tuple(PRESETS),
-        help="a named set of learner parameters (robot: few rollouts per update, reuse; README "
-        "'Learning in few rollouts'); -p overrides them",
+        help=f"a named set of learner parameters ({presets_help()}: pi2_learner/presets.py); -p overrides them",
     )
     ap.add_argument(
         "--extra-subscribers",

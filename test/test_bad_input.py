@@ -111,6 +111,7 @@ def test_the_launcher_refuses_a_bad_parameter_before_any_node_starts(args, words
         (["--variant", "foo"], ["--variant", "foo", "pibb-cma"]),
         (["--executors", "0"], ["--executors", "0"]),
         (["--domain-id", "250"], ["domain_id", "0..232", "250"]),
+        (["--robot", "sim", "--sim-model", "/nonexistent"], ["--sim-model", "the file '/nonexistent' does not exist"]),
     ],
 )
 def test_the_launcher_refuses_bad_arguments_before_starting_anything(args, words, ros_env):
@@ -124,6 +125,23 @@ def test_the_launcher_refuses_bad_arguments_before_starting_anything(args, words
     assert p.returncode == 2
     for w in words:
         assert w in p.stderr, (w, p.stderr)
+
+
+@pytest.mark.parametrize("script", ["run_pipeline.py", "run_experiment.py"])
+def test_a_number_that_yaml_reads_as_text_says_how_to_write_it(script, ros_env, tmp_path):
+    """PyYAML (YAML 1.1) reads ``1e4`` as the string '1e4': the message says to write 1.0e+4."""
+    task = tmp_path / "task.yaml"
+    task.write_text((ROOT / "config" / "discrete_2d.yaml").read_text().replace("lambda_init: 100.0", "lambda_init: 1e4"))
+    args = ["--no-record"] if script == "run_pipeline.py" else ["--quiet", "--out", str(tmp_path / "o.json")]
+    p = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / script), "--task", str(task), "--updates", "1", *args],
+        env=ros_env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert p.returncode == 2, p.stdout + p.stderr
+    assert "lambda_init" in p.stderr and "(YAML reads 1e4 as a string, not a number: write 1.0e+4)" in p.stderr
 
 
 HAND_STARTED = [  # package, executable, a misspelled parameter, the name it should suggest

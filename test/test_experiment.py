@@ -5,6 +5,10 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import signal
+import subprocess
+import sys
+from pathlib import Path
 
 import core_helpers as H
 import numpy as np
@@ -189,3 +193,32 @@ def test_write_results_round_trip(tmp_path):
         assert RunResult(**rec).summary() == run.summary()  # a reader can rebuild the records
     assert doc["runs"][1]["optimum"] is None
     assert all(rec["robot_time"] is None and rec["cumulative_robot_time"] is None for rec in doc["runs"])
+
+
+SCRIPTS = Path(__file__).resolve().parent.parent / "scripts"
+
+
+@pytest.mark.parametrize("script", ["run_experiment.py", "run_pipeline.py"])
+def test_the_help_says_what_the_robot_preset_sets(script):
+    from pi2_learner.presets import PRESETS
+
+    p = subprocess.run([sys.executable, str(SCRIPTS / script), "--help"], capture_output=True, text=True, timeout=60)
+    text = " ".join(p.stdout.split())
+    assert p.returncode == 0 and "reuse" not in text
+    assert "robot: " + ", ".join(f"{k}={v:g}" for k, v in PRESETS["robot"].items()) in text
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_ctrl_c_of_run_experiment_prints_one_line_and_no_traceback(sig, tmp_path):
+    out = tmp_path / "o.json"
+    cmd = [sys.executable, str(SCRIPTS / "run_experiment.py"), "--task", "discrete_2d", "--updates", "100000"]
+    p = subprocess.Popen(cmd + ["--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert "update 1/100000" in p.stdout.readline()  # running: its first progress line
+        p.send_signal(sig)
+        _, err = p.communicate(timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 128 + sig and "Traceback" not in err
+    assert err.strip() == f"interrupted (signal {int(sig)}): no result written" and not out.exists()

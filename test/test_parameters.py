@@ -319,3 +319,13 @@ def test_every_node_declares_what_its_table_says(tmp_path):
                 node.destroy_node()
     finally:
         rclpy.try_shutdown()
+
+
+@pytest.mark.parametrize("x", [1e4, 2.5e-3, 1e10, 123456.789, 0.1, -3e7, 7.0])
+def test_yaml_number_is_read_back_by_yaml_as_that_float(x):
+    import yaml
+
+    from pi2_msgs_py.params import yaml_number
+
+    assert yaml.safe_load(yaml_number(x)) == x and isinstance(yaml.safe_load(yaml_number(x)), float)
+    assert yaml_number(1e4) == "1.0e+4"

@@ -15,7 +15,7 @@ from typing import Any
 
 from .variants import check_options
 
-__all__ = ["PRESETS", "preset_options"]
+__all__ = ["PRESETS", "preset_options", "presets_help"]
 
 PRESETS: dict[str, dict[str, Any]] = {
     "robot": {"n_rollouts": 20, "covariance_learning_rate": 0.3, "h": 30.0},
@@ -31,3 +31,8 @@ def preset_options(name: str, variant: str) -> dict[str, Any]:
         return check_options(variant, PRESETS[name])
     except ValueError as exc:
         raise ValueError(f"--preset {name}: {exc}") from None
+
+
+def presets_help() -> str:
+    """What each preset sets, for the scripts' ``--help``: ``robot: n_rollouts=20, …``."""
+    return "; ".join(f"{name}: {', '.join(f'{k}={v:g}' for k, v in opts.items())}" for name, opts in PRESETS.items())

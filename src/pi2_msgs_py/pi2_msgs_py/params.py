@@ -127,8 +127,30 @@ def _fail(spec: ParamSpec, value: Any, reason: str = "type") -> ParamError:
     """The message of a refused ROS parameter value (every ``reason`` alike); a misspelt choice gets
     the nearest one ("did you mean 'pibb-cma'?")."""
     near = nearest(value.lower(), spec.choices) if spec.choices and isinstance(value, str) else None
-    hint = f" (did you mean {near!r}?)" if near else ""
+    hint = f" (did you mean {near!r}?)" if near else _number_as_text(spec, value)
     return ParamError(f"parameter {spec.name!r} must be {spec.allowed()}; got {value!r}{hint}")
+
+
+def yaml_number(x: float) -> str:
+    """``x`` written so that YAML 1.1 (PyYAML, ROS's params files) reads a float: 1e4 → ``1.0e+4``."""
+    mantissa, exponent = np.format_float_scientific(float(x), unique=True, trim="0").split("e")
+    return f"{mantissa}e{int(exponent):+d}"
+
+
+def _number_as_text(spec: ParamSpec, value: Any) -> str:
+    """For a number the YAML file gave as text (``1e4``: YAML 1.1 wants a dot and a signed exponent):
+    how to write it; else ""."""
+    if spec.type not in ("double", "integer", "double_array"):
+        return ""
+    texts = value if isinstance(value, (list, tuple)) else [value]
+    for text in texts:
+        if isinstance(text, str):
+            try:
+                x = float(text)
+            except ValueError:
+                continue
+            return f" (YAML reads {text} as a string, not a number: write {yaml_number(x)})"
+    return ""
 
 
 class _Refused(Exception):
@@ -250,7 +272,7 @@ def _plain(spec: ParamSpec, value: Any, reason: str) -> ValueError:
     what = spec.allowed()
     if reason != "type" and spec.finite:
         what = what.replace("a number", "a finite number", 1)
-    return ValueError(f"{spec.name} must be {what}, got {value!r}")
+    return ValueError(f"{spec.name} must be {what}, got {value!r}{_number_as_text(spec, value)}")
 
 
 def positive(name: str, value: Any) -> float:

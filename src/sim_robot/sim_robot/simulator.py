@@ -70,7 +70,12 @@ def model_path(model: str) -> Path:
         return _MODEL_DIR / f"{model}.xml"
     path = Path(model)
     if not path.is_file():
-        raise SimulatorError(f"model must be one of {', '.join(MODELS)} or an MJCF or URDF file; got {model!r}")
+        what = "is a directory" if path.is_dir() else "does not exist" if not path.exists() else "is not a file"
+        looks_like_a_path = path.suffix.lower() in (".xml", ".urdf", ".mjcf") or len(path.parts) > 1
+        raise SimulatorError(
+            (f"the file {str(path.resolve())!r} {what}; " if looks_like_a_path else "")
+            + f"model must be one of {', '.join(MODELS)} or an MJCF or URDF file; got {model!r}"
+        )
     return path
 
 
