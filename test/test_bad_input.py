@@ -131,7 +131,8 @@ def test_the_launcher_refuses_bad_arguments_before_starting_anything(args, words
 def test_a_number_that_yaml_reads_as_text_says_how_to_write_it(script, ros_env, tmp_path):
     """PyYAML (YAML 1.1) reads ``1e4`` as the string '1e4': the message says to write 1.0e+4."""
     task = tmp_path / "task.yaml"
-    task.write_text((ROOT / "config" / "discrete_2d.yaml").read_text().replace("lambda_init: 100.0", "lambda_init: 1e4"))
+    text = (ROOT / "config" / "discrete_2d.yaml").read_text()
+    task.write_text(text.replace("lambda_init: 100.0", "lambda_init: 1e4"))
     args = ["--no-record"] if script == "run_pipeline.py" else ["--quiet", "--out", str(tmp_path / "o.json")]
     p = subprocess.run(
         [sys.executable, str(ROOT / "scripts" / script), "--task", str(task), "--updates", "1", *args],
