@@ -134,6 +134,20 @@ def test_csv_joints_by_name_and_a_missing_joint(tmp_path):
         read_csv(path, joints=["x", "w"])
 
 
+@pytest.mark.parametrize("column", ["t", "T", "Time"])
+def test_a_csv_whose_time_column_is_t_is_read_as_before(tmp_path, column):
+    t = np.linspace(0, 1, 20)
+    q = _min_jerk(t, np.zeros(2), [1.0, 2.0])
+    path = _write_csv(tmp_path / "d.csv", t, q, ["x", "y"])
+    path.write_text(path.read_text().replace("time,", f"{column},", 1))
+    demo = read_csv(path)
+    np.testing.assert_array_equal(demo.times, t)
+    np.testing.assert_array_equal(demo.positions, q)
+    path.write_text(path.read_text().replace(f"{column},", "seconds,", 1))
+    with pytest.raises(DemoError, match="named time or t"):
+        read_csv(path)
+
+
 def _write_joint_states(path, samples, topic="/robot/joint_states"):
     """An MCAP of sensor_msgs/msg/JointState: samples = [(stamp s, {name: position})]."""
     from mcap.writer import Writer

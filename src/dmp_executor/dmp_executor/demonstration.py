@@ -1,7 +1,7 @@
 """A demonstration: joint positions over time (and their derivatives when recorded), read from
 what users have, checked, and resampled onto a DMP's sample times.
 
-Sources: a CSV file (a header row; a time column ``time`` in seconds first, then one column per
+Sources: a CSV file (a header row; a time column ``time`` (or ``t``) in seconds first, then one column per
 joint), or a topic of an MCAP / rosbag2 file (a rosbag2 directory: its ``.mcap`` file) holding
 ``sensor_msgs/msg/JointState`` (every message one sample, joints selected by name in any order,
 extra joints ignored; the time is ``header.stamp``, or the log time where the stamp is zero) or
@@ -122,8 +122,12 @@ class Demonstration:
         )
 
 
+#: the names a CSV's time column may have (any case)
+TIME_COLUMNS = ("time", "t")
+
+
 def read_csv(path: str | Path, joints: Sequence[str] | None = None) -> Demonstration:
-    """A CSV: header ``time,<joint>,<joint>…``, one row per sample (lines starting with ``#``:
+    """A CSV: header ``time,<joint>,<joint>…`` (or ``t,…``, any case), one row per sample (lines starting with ``#``:
     comments).  A missing value, a text that is not a number, a row of the wrong length or another
     header is a DemoError naming the line and the column."""
     path = Path(path)
@@ -135,10 +139,10 @@ def read_csv(path: str | Path, joints: Sequence[str] | None = None) -> Demonstra
     if not lines:
         raise DemoError(f"demonstration {str(path)!r} is empty")
     header = [h.strip() for h in lines[0][1]]
-    if header[0] != "time" or len(header) < 2 or not all(header[1:]):
+    if header[0].lower() not in TIME_COLUMNS or len(header) < 2 or not all(header[1:]):
         raise DemoError(
             f"demonstration {str(path)!r} line {lines[0][0]}: the header must be 'time,<joint>,…' "
-            f"(the time column first, in seconds), got {','.join(header)!r}"
+            f"(the time column first, in seconds, named {' or '.join(TIME_COLUMNS)}), got {','.join(header)!r}"
         )
     data = np.empty((len(lines) - 1, len(header)))
     for row, (line, fields) in enumerate(lines[1:]):
