@@ -67,6 +67,24 @@ def test_urdf_limits_fixed_frames_and_meshes(tmp_path):
     assert dropped.model.nmesh == 0 and dropped.joint_names == ("shoulder", "elbow")
 
 
+def test_an_mjcf_with_a_missing_mesh_is_named_and_drop_leaves_out_its_geoms(tmp_path):
+    arm = vertical_arm("servo").replace(
+        "<worldbody>",
+        '<compiler meshdir="meshes"/><asset><mesh name="gone" file="gone.stl"/><mesh name="here" file="here.stl"/>'
+        "</asset><worldbody>"
+        '<geom type="mesh" mesh="gone" mass="0"/><geom type="mesh" mesh="here" mass="0"/>',
+        1,
+    )
+    _stl(tmp_path / "meshes" / "here.stl")
+    path = write(tmp_path, "arm.xml", arm)
+    with pytest.raises(DescriptionError, match=r"gone.stl.*task.robot_meshes: drop"):
+        load_description(path)
+    kept = load_description(path, ["shoulder", "elbow"], meshes="drop")
+    assert kept.model.nmesh == 1 and kept.model.mesh(0).name == "here"  # the missing one only
+    full = load_description(write(tmp_path, "arm_full.xml", vertical_arm("servo")), ["shoulder", "elbow"])
+    assert kept.model.ngeom == full.model.ngeom + 1 and kept.model.nu == full.model.nu
+
+
 @pytest.mark.parametrize(
     "joints,words",
     [

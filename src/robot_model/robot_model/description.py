@@ -15,7 +15,9 @@ named ``<pkg>`` above the URDF (a package's ``urdf/`` beside its ``meshes/``), e
 directory.  Visual elements are left out (looks only).  A collision mesh not found is a
 :class:`DescriptionError` naming the file and where it was looked for; ``meshes="drop"``
 (``task.robot_meshes: drop``) instead leaves out the collision geometry that uses it (kinematics and
-dynamics come from the URDF's ``<inertial>`` and ``<joint>`` elements, which do not need meshes).
+dynamics come from the URDF's ``<inertial>`` and ``<joint>`` elements, which do not need meshes); of an
+MJCF it leaves out the ``<mesh>`` assets whose files are missing and the geoms that use them (a body
+whose mass came from such a geom only is then massless: MuJoCo says so).
 MJCF files resolve their own assets (``meshdir``); a missing one is the same error.
 
 A URDF is compiled with bodies joined by fixed joints kept apart (``fusestatic`` off), so that every
@@ -171,6 +173,8 @@ def load_model(
         if is_urdf:
             text, stated = _prepare_urdf(text, base, source, meshes)
             model = mujoco.MjModel.from_xml_string(text)
+        elif meshes == "drop":
+            model = _mjcf_without_missing_meshes(path, text, base)
         elif path is not None:
             model = mujoco.MjModel.from_xml_path(str(Path(path)))
         else:
@@ -180,8 +184,25 @@ def load_model(
     except DescriptionError:
         raise
     except Exception as exc:  # mujoco's parser and compiler raise ValueError with their message
-        raise DescriptionError(f"robot model {source} could not be loaded: {exc}") from None
+        hint = ""
+        if not is_urdf and "opening file" in str(exc) and meshes == "error":
+            hint = " (a mesh file that is not there: put it there, or set task.robot_meshes: drop to leave out its geoms)"
+        raise DescriptionError(f"robot model {source} could not be loaded: {exc}{hint}") from None
     return model, stated
+
+
+def _mjcf_without_missing_meshes(path: str | Path | None, text: str | None, base: Path | None) -> mujoco.MjModel:
+    """An MJCF compiled without the meshes whose files are not there, nor the geoms that use them
+    (``meshes="drop"``; files are looked for as MuJoCo does: the mesh's file, relative to the
+    compiler's meshdir, relative to the model's directory)."""
+    spec = mujoco.MjSpec.from_file(str(path)) if path is not None else mujoco.MjSpec.from_string(text)
+    root = Path(path).resolve().parent if path is not None else (base or Path.cwd())
+    missing = {m.name for m in spec.meshes if m.file and not (root / (spec.meshdir or "") / m.file).is_file()}
+    for geom in [g for g in spec.geoms if g.meshname in missing]:
+        spec.delete(geom)
+    for mesh in [m for m in spec.meshes if m.name in missing]:
+        spec.delete(mesh)
+    return spec.compile()
 
 
 @dataclass(frozen=True, eq=False)
