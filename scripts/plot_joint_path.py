@@ -2,11 +2,14 @@
 """Plot a 2-joint task's movement in joint space: the initial and the learned path, the task's
 position limits and the forbidden region of its ``terms`` cost; and the joint speeds against the
 speed limits.  θ comes from a result JSON (run_experiment.py --out, run_pipeline.py --result), or
-the run is made in process.
+the run is made in process.  A run measured on a robot also shows what the robot did with the learned
+θ (executed, from the recording: --recording, default the .mcap beside --result) beside the plan.
 
     python scripts/plot_joint_path.py --task config/reach_around_2d.yaml --updates 300 \
         --out docs/own_task/reach_around_2d.png
     python scripts/plot_joint_path.py --task config/reach_around_2d.yaml --result runs/reach.json --out reach.png
+    python scripts/plot_joint_path.py --task config/reach_around_2d.yaml --result runs/robot.json \
+        --recording runs/robot.mcap --out robot.png
 """
 
 from __future__ import annotations
@@ -33,8 +36,19 @@ def main(argv=None) -> int:
     ap.add_argument("--variant", default="pibb-cma")
     ap.add_argument("--updates", type=int, default=300)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument(
+        "--recording",
+        type=Path,
+        help="the run's recording (default: the .mcap beside --result, if there is one): on a robot, the "
+        "executed movement of the learned θ is drawn beside the planned one",
+    )
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args(argv)
+    if args.recording is None and args.result is not None and args.result.with_suffix(".mcap").is_file():
+        args.recording = args.result.with_suffix(".mcap")
+    if args.recording is not None and not args.recording.is_file():
+        print(f"error: --recording: the file {str(args.recording)!r} does not exist", file=sys.stderr)
+        return 2
     try:
         task = load_task(args.task)
         params = {"lambda_init": DEFAULT_LAMBDA_INIT, **learner_settings(args.task)}
@@ -62,6 +76,7 @@ def main(argv=None) -> int:
     from matplotlib.patches import Ellipse, Rectangle
 
     first, learned = task.dmp.rollouts(theta0), task.dmp.rollouts(theta)
+    executed = _executed(args.recording) if args.recording else None
     names, lim, cost = task.joint_names, task.limits, task.cost
     fig, (ax, av) = plt.subplots(1, 2, figsize=(11, 4.8), gridspec_kw={"width_ratios": [1.1, 1]})
     finite = lim.position_min is not None and lim.position_max is not None
@@ -91,7 +106,10 @@ def main(argv=None) -> int:
         linestyle="--",
         label="initial (θ_init)" if params.get("theta_init") else "initial (θ = 0)",
     )
-    ax.plot(*np.vstack([start, learned.positions[0]]).T, color="#1f77b4", linewidth=2, label=f"learned ({label})")
+    planned = "learned, planned" if executed is not None else "learned"
+    ax.plot(*np.vstack([start, learned.positions[0]]).T, color="#1f77b4", linewidth=2, label=f"{planned} ({label})")
+    if executed is not None:
+        ax.plot(*np.vstack([start, executed.positions]).T, color="k", linewidth=1, label="executed on the robot")
     ax.plot(*task.dmp.start, "o", color="k")
     ax.plot(*task.dmp.goal, "s", color="k", markerfacecolor="none", label="start, goal")
     ax.set_xlabel(f"{names[0]}")
@@ -104,6 +122,10 @@ def main(argv=None) -> int:
     for j, color in enumerate(("#1f77b4", "#ff7f0e")):
         av.plot(t, learned.velocities[0, :, j], color=color, label=f"{names[j]} (learned)")
         av.plot(t, first.velocities[0, :, j], color=color, linestyle="--", alpha=0.5, label=f"{names[j]} (initial)")
+        if executed is not None:
+            av.plot(
+                t, executed.velocities[:, j], color=color, linewidth=0.8, linestyle=":", label=f"{names[j]} (executed)"
+            )
     if lim.velocity_max is not None:
         for sign in (1, -1):
             av.axhline(sign * lim.velocity_max.max(), color="0.3", linestyle="--", linewidth=1)
@@ -121,6 +143,14 @@ def main(argv=None) -> int:
     fig.savefig(args.out, dpi=110)
     print(f"wrote {args.out}; {report}")
     return 0
+
+
+def _executed(recording: Path):
+    """The executed (measured) movement of the recorded run's last iteration, or None (not on a robot)."""
+    from pi2_analysis import load_run
+
+    run = load_run(recording)
+    return run.executed_trajectory(int(run.iterations[-1])) if len(run.iterations) else None
 
 
 if __name__ == "__main__":

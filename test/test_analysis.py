@@ -593,6 +593,14 @@ def test_hand_path_plot_shows_planned_executed_goal_via_and_region(tmp_path, mon
     np.testing.assert_allclose(lines["planned (iteration 3)"].get_xdata(), hand[:, 0])
     np.testing.assert_allclose(side.get_lines()[2].get_ydata(), hand[:, 2])  # initial, its start, planned
     assert "executed on the robot (iteration 3)" in lines and "initial (iteration 0)" in lines
+    figures.clear()
+    an.plot_trajectory(run, tmp_path / "t.png")  # per joint against time: executed beside planned
+    for j, ax in enumerate(figures[0].axes[: len(run.task.joint_names)]):
+        joint = {ln.get_label(): ln for ln in ax.get_lines()}
+        np.testing.assert_array_equal(joint["learned, planned (iteration 3)"].get_ydata(), planned.positions[:, j])
+        np.testing.assert_array_equal(
+            joint["executed on the robot (iteration 3)"].get_ydata(), executed.positions[:, j]
+        )
     (via,) = [ln for ln in top.get_lines() if ln.get_label().startswith("via-point")]
     assert (via.get_xdata()[0], via.get_ydata()[0]) == (0.30, 0.10)
     (goal,) = [ln for ln in side.get_lines() if ln.get_label() == "hand goal"]
@@ -683,3 +691,33 @@ def test_script_plots_against_robot_time_and_refuses_a_recording_without_it(on_r
     assert p.returncode == 2
     assert "--x robot_time needs robot time, and discrete.mcap recorded none" in p.stderr
     assert not (tmp_path / "o2").exists()  # refused before anything is written
+
+
+def test_the_joint_path_plot_of_a_robot_run_shows_executed_beside_planned(tmp_path, monkeypatch):
+    """scripts/plot_joint_path.py with a result whose recording (beside it) holds executed trajectories."""
+    import importlib.util
+
+    root = Path(__file__).resolve().parent.parent
+
+    from matplotlib.figure import Figure
+
+    exp = make_recording(tmp_path / "robot.mcap", updates=2, n_rollouts=4, executed=True, run_id="rb")
+    run = an.load_run(exp.path)
+    task = run.task
+    (tmp_path / "robot.json").write_text(
+        json.dumps({"runs": [{"final_theta": [0.0] * task.n_params, "costs": [2, 1], "variant": "x", "updates": 2}]})
+    )
+    spec = importlib.util.spec_from_file_location("plot_joint_path", root / "scripts" / "plot_joint_path.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    figures = []
+    monkeypatch.setattr(Figure, "savefig", lambda fig, *a, **k: figures.append(fig))
+    task_file = tmp_path / "task.yaml"
+    task_file.write_text((root / "config" / "discrete_2d.yaml").read_text())
+    out = tmp_path / "p.png"
+    assert script.main(["--task", str(task_file), "--result", str(tmp_path / "robot.json"), "--out", str(out)]) == 0
+    lines = {ln.get_label(): ln for ln in figures[0].axes[0].get_lines()}
+    executed = run.executed_trajectory(int(run.iterations[-1]))
+    np.testing.assert_array_equal(lines["executed on the robot"].get_xdata()[1:], executed.positions[:, 0])
+    assert "learned, planned (x, 2 updates)" in lines
+    assert script.main(["--task", str(task_file), "--recording", str(tmp_path / "no.mcap"), "--out", str(out)]) == 2

@@ -225,9 +225,11 @@ def plot_trajectory(
 ) -> Path:
     """The learned trajectory of ``iteration`` (default: the last) per joint against time; with the
     via-point (t_v, q_v) for discrete tasks, or the limits q_min/q_max (dashed) and the phase-0/π
-    sample times for rhythmic ones.  ``initial``: also the trajectory of iteration 0 (grey)."""
+    sample times for rhythmic ones.  ``initial``: also the trajectory of iteration 0 (grey).  A run
+    measured on a robot also shows what the robot did with it (executed, black) beside the plan."""
     r = _as_run(run)
     traj = r.learned_trajectory(iteration)
+    executed = r.executed_trajectory(traj.iteration)
     first = None
     if initial and traj.iteration != 0:
         try:
@@ -258,7 +260,16 @@ def plot_trajectory(
                 linewidth=1.0,
                 label="initial (iteration 0)",
             )
-        ax.plot(t, traj.positions[:, j], color=color, linewidth=2.0, label=f"learned (iteration {traj.iteration})")
+        planned = "learned, planned" if executed is not None else "learned"
+        ax.plot(t, traj.positions[:, j], color=color, linewidth=2.0, label=f"{planned} (iteration {traj.iteration})")
+        if executed is not None:
+            ax.plot(
+                executed.times,
+                executed.positions[:, j],
+                color="black",
+                linewidth=1.0,
+                label=f"executed on the robot (iteration {traj.iteration})",
+            )
         if hasattr(task.cost, "via_index"):  # eq. (1)
             cst = task.cost
             ax.plot(
