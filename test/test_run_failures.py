@@ -233,9 +233,18 @@ def test_a_silent_robot_ends_the_run_at_once_naming_its_topic(ros_env, tmp_path)
 
 
 def test_an_external_robot_without_speed_limits_is_refused_before_start(tmp_path):
+    """docs/explanation/joint_limits.md's command, as written: exit 2 before anything starts."""
     import subprocess
 
-    p = subprocess.run(RUN + ["--task", "discrete_2d", "--robot", "external"], capture_output=True, text=True)
+    from doc_commands import command
+
+    p = subprocess.run(
+        ["bash", "-c", f"source scripts/env.sh && exec {command('limits_external_without_velocity_max').strip()}"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert p.returncode == 2 and "joint(s) joint_x, joint_y of task discrete_2d have no velocity limit" in p.stderr
     assert p.stderr.strip().endswith(
         "state task.velocity_max (J values, e.g. the datasheet's joint speeds, in rad/s or m/s)"
