@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -180,9 +181,13 @@ def test_external_robot_mode_drives_a_running_arm(ros_env, tmp_path):
     finally:
         os.killpg(arm.pid, signal.SIGINT)
         arm.wait(timeout=20)
-    p = run_launcher(RUN + QUICK + TOPIC + ["--updates", "2", "--no-record", "--result", str(ref)], ros_env, 120)
+    # the reference, with progress every 0.3 s of wall time (mid-iteration too): costs unchanged
+    more = ["--updates", "2", "--no-record", "--result", str(ref), "-p", "progress_seconds:=0.3"]
+    p = run_launcher(RUN + QUICK + TOPIC + more, ros_env, 120)
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     assert _costs(res) == _costs(ref)
+    assert "iteration 0 open: " in p.stdout and " execution(s) on the robot(s) so far" in p.stdout
+    assert re.search(r"rollouts handed out: robot_executor \d+ \(100%, [0-9.e+]+/s over the run\)", p.stdout)
 
 
 def test_joint_states_in_another_order_with_an_extra_joint(ros_env, tmp_path):

@@ -9,7 +9,9 @@ samples K rollouts around θ_u and updates; iteration U evaluates the final mean
 starts once ``expected_subscribers`` nodes subscribe to ``rollouts`` and a coordinator
 publishes ``iteration_costs`` (after ``start_timeout`` s it starts with the coordinator and the
 watchers alone: executors pull their work, so one that comes late, or never, only makes the run
-slower), then exits 0 after the last update.
+slower), then exits 0 after the last update.  It logs its progress after update 0, every
+``progress_every`` updates and, on a robot run, at least every ``progress_seconds`` of wall time
+(mid-iteration too: the executions the robots reported so far).
 
     ros2 run pi2_learner learner --ros-args -p variant:=pi2-cma
     ros2 run pi2_learner learner --ros-args --params-file config/rhythmic_2d.yaml -p updates:=200
@@ -22,6 +24,7 @@ from pi2_msgs_py.quiet_start import quiet_start
 quiet_start("learner", __name__)  # first: a stop while this node imports prints one line, no traceback
 
 import json
+import math
 import os
 import secrets
 import time
@@ -125,6 +128,7 @@ class LearnerNode(Node):
             now=time.monotonic(),
         )
         self._iteration_sent = self._stall_said = 0.0
+        self._executed_at = -math.inf  # the last robot_time row's arrival
         self._result_written = False
         self._optimum: float | None = None  # J*, known at the end
         self._result_rows = -1  # robot time executions in the result file written
@@ -188,7 +192,8 @@ class LearnerNode(Node):
                 f"{run.robot_time.executions_in(run.iteration)} execution(s) on the robot(s) so far"
             )
         waited = now - self._iteration_sent
-        if waited > STALL_WARNING and now - self._stall_said > STALL_WARNING:
+        executing = now - self._executed_at < STALL_WARNING  # a robot reported an execution: not stalled
+        if waited > STALL_WARNING and now - self._stall_said > STALL_WARNING and not executing:
             self._stall_said = now
             self.get_logger().warning(
                 f"iteration {self.run.iteration}: no costs for {waited:.0f} s; waiting "
@@ -258,6 +263,7 @@ class LearnerNode(Node):
             self.run.record_robot_time(msg.iteration, msg.rollout, msg.seconds, msg.executor)
         except ValueError as exc:
             return self.drops.drop(t.ROBOT_TIME.name, "unknown iteration or rollout", str(exc))
+        self._executed_at = time.monotonic()
         if self._result_written and self.run.robot_time.executions != self._result_rows:
             self._write_result()  # a row that came after the end's costs (within the linger)
 
