@@ -9,7 +9,9 @@ samples K rollouts around θ_u and updates; iteration U evaluates the final mean
 starts once ``expected_subscribers`` nodes subscribe to ``rollouts`` and a coordinator
 publishes ``iteration_costs`` (after ``start_timeout`` s it starts with the coordinator and the
 watchers alone: executors pull their work, so one that comes late, or never, only makes the run
-slower), then exits 0 after the last update.
+slower), then exits 0 after the last update.  It logs its progress after update 0, every
+``progress_every`` updates and, on a robot run, at least every ``progress_seconds`` of wall time
+(mid-iteration too: the executions the robots reported so far).
 
     ros2 run pi2_learner learner --ros-args -p variant:=pi2-cma
     ros2 run pi2_learner learner --ros-args --params-file config/rhythmic_2d.yaml -p updates:=200
@@ -22,6 +24,7 @@ from pi2_msgs_py.quiet_start import quiet_start
 quiet_start("learner", __name__)  # first: a stop while this node imports prints one line, no traceback
 
 import json
+import math
 import os
 import secrets
 import time
@@ -47,7 +50,7 @@ from pi2_msgs_py.ros_io import (
     subscription,
 )
 
-from .learning_run import CheckpointError, LearningRun, RunResult, format_duration, resume_point
+from .learning_run import CheckpointError, LearningRun, ProgressPace, RunResult, format_duration, resume_point
 from .node_params import LEARNER_PARAMS
 from .paths import PathError, check_output_path
 from .start_gate import StartGate
@@ -75,6 +78,8 @@ class LearnerNode(Node):
         given.refuse_unknown(f"{self.get_name()} (pi2_learner/learner)")
         variant, updates, seed = p["variant"], p["updates"], p["seed"]
         self.progress_every, self.result_file, self.checkpoint = p["progress_every"], p["result_file"], p["checkpoint"]
+        self.progress_seconds = p["progress_seconds"]
+        self._pace = ProgressPace(self.progress_every, self.progress_seconds, time.monotonic())
         try:  # an option given on the command line that the variant does not take is an error ...
             check_options(variant, {k: given.values[k] for k in given.assigned if k in LEARNER_OPTIONS})
         except ValueError as exc:
@@ -124,6 +129,7 @@ class LearnerNode(Node):
             now=time.monotonic(),
         )
         self._iteration_sent = self._stall_said = 0.0
+        self._executed_at = -math.inf  # the last robot_time row's arrival
         self._result_written = False
         self._optimum: float | None = None  # J*, known at the end
         self._result_rows = -1  # robot time executions in the result file written
@@ -175,12 +181,20 @@ class LearnerNode(Node):
             self._gate_timer.cancel()
             self._send_status("running")
             self._publish_next()
+            self._pace = ProgressPace(self.progress_every, self.progress_seconds, time.monotonic())
             self._stall_timer = self.create_timer(1.0, self._warn_if_stalled)
 
     def _warn_if_stalled(self) -> None:
         now = time.monotonic()
+        run = self.run
+        if self._pace.between_updates(bool(run.robot_time), now):
+            self.get_logger().info(
+                f"{run.progress_line() if run.costs else 'no update yet'}; iteration {run.iteration} open: "
+                f"{run.robot_time.executions_in(run.iteration)} execution(s) on the robot(s) so far"
+            )
         waited = now - self._iteration_sent
-        if waited > STALL_WARNING and now - self._stall_said > STALL_WARNING:
+        executing = now - self._executed_at < STALL_WARNING  # a robot reported an execution: not stalled
+        if waited > STALL_WARNING and now - self._stall_said > STALL_WARNING and not executing:
             self._stall_said = now
             self.get_logger().warning(
                 f"iteration {self.run.iteration}: no costs for {waited:.0f} s; waiting "
@@ -235,7 +249,7 @@ class LearnerNode(Node):
             return self._finish()
         if self.checkpoint:
             run.save_checkpoint(self.checkpoint)
-        if run.completed_updates % self.progress_every == 0 or step.iteration == 0:
+        if self._pace.after_update(run.completed_updates, step.iteration, bool(run.robot_time), time.monotonic()):
             self.get_logger().info(run.progress_line())
         self._publish_next()
 
@@ -250,6 +264,7 @@ class LearnerNode(Node):
             self.run.record_robot_time(msg.iteration, msg.rollout, msg.seconds, msg.executor)
         except ValueError as exc:
             return self.drops.drop(t.ROBOT_TIME.name, "unknown iteration or rollout", str(exc))
+        self._executed_at = time.monotonic()
         if self._result_written and self.run.robot_time.executions != self._result_rows:
             self._write_result()  # a row that came after the end's costs (within the linger)
 

@@ -50,6 +50,10 @@ class RobotTimeLedger:
     def __bool__(self) -> bool:
         return self.executions > 0
 
+    def executions_in(self, iteration: int) -> int:
+        """Executions reported for ``iteration`` so far."""
+        return len(self._all.get(int(iteration), ()))
+
     def _iteration(self, it: int) -> float:
         return math.fsum(self._all.get(it, ()))
 
@@ -72,9 +76,9 @@ class RobotTimeLedger:
         return out
 
     def not_sent(self, n_costs: int) -> list[int]:
-        """The updates u < n_costs whose noiseless rollout (rollout 0 of iteration u) took no robot time:
-        never executed (beyond the joint limits, not sent), so its cost is not a measurement."""
-        return [u for u in range(int(n_costs)) if math.fsum(self._first.get(u, ())) <= 0.0]
+        """The updates u < n_costs whose noiseless rollout (rollout 0 of iteration u) has no execution
+        (beyond the joint limits, not sent), so its cost is not a measurement; an execution of 0 s is one."""
+        return [u for u in range(int(n_costs)) if u not in self._first]
 
     def at(self, update: int | None) -> float | None:
         """Robot seconds until c_u is known (see the module docstring); None stays None."""
@@ -82,9 +86,13 @@ class RobotTimeLedger:
 
     # -- checkpoints ------------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
-        """JSON-able: per iteration [all, rollout 0] sums, per robot sums, the executions counted."""
+        """JSON-able: per iteration [all, rollout 0] sums (rollout 0's None without an execution), per
+        robot sums, the executions counted."""
         return {
-            "iterations": {str(i): [self._iteration(i), math.fsum(self._first.get(i, ()))] for i in sorted(self._all)},
+            "iterations": {
+                str(i): [self._iteration(i), math.fsum(self._first[i]) if i in self._first else None]
+                for i in sorted(self._all)
+            },
             "robots": self.by_robot,
             "executions": self.executions,
         }
@@ -94,7 +102,8 @@ class RobotTimeLedger:
         ledger = cls()
         for key, (every, first) in state.get("iterations", {}).items():
             ledger._all[int(key)] = [float(every)]
-            ledger._first[int(key)] = [float(first)]
+            if first is not None:  # None: rollout 0 of that iteration has no execution
+                ledger._first[int(key)] = [float(first)]
         ledger._robots = {str(k): [float(v)] for k, v in state.get("robots", {}).items()}
         ledger.executions = int(state.get("executions", 0))
         return ledger
