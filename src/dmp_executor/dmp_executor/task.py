@@ -43,6 +43,7 @@ from .cost_plugins import Cost, CostContext, CostError
 from .cost_terms import PAPER_WEIGHTS
 from .discrete_dmp import DiscreteDmp
 from .joint_limits import LIMIT_FIELDS, JointLimits
+from .pose_goals import solve_pose_fields
 from .rhythmic_dmp import RhythmicDmp
 from .transformation_system import Rollouts, TransformationSystem
 
@@ -206,6 +207,67 @@ TASK_FIELDS: tuple[TaskField, ...] = (
         "a mesh the robot model names but that is missing: error (the default) or drop (leave out the geometry)",
         ros_default="",
     ),
+    # a pose of the hand instead of a joint start or goal (dmp_executor/pose_goals.py: inverse kinematics)
+    _f(
+        "pose_frame",
+        str,
+        "discrete: the frame (a site or body of task.robot_model) whose pose goal_position/start_position give",
+        ("discrete",),
+    ),
+    _f(
+        "goal_position", list, "discrete: the frame's goal position (x, y, z) in m, instead of task.goal", ("discrete",)
+    ),
+    _f("goal_quaternion", list, "discrete: the frame's goal orientation, a quaternion (w, x, y, z)", ("discrete",)),
+    _f(
+        "goal_direction",
+        list,
+        "discrete: the world direction (x, y, z) task.tool_axis points at the goal (instead of a quaternion)",
+        ("discrete",),
+    ),
+    _f(
+        "start_position",
+        list,
+        "discrete: the frame's start position (x, y, z) in m, instead of task.start",
+        ("discrete",),
+    ),
+    _f("start_quaternion", list, "discrete: the frame's start orientation, a quaternion (w, x, y, z)", ("discrete",)),
+    _f("start_direction", list, "discrete: the world direction task.tool_axis points at the start", ("discrete",)),
+    _f("tool_axis", list, "discrete: the tool's axis (x, y, z) in the pose frame (default: its z axis)", ("discrete",)),
+    _f(
+        "ik_seed",
+        list,
+        "discrete: J values the inverse kinematics starts from (default: task.start for the goal, the "
+        "model's reference configuration for a start pose)",
+        ("discrete",),
+    ),
+    _f(
+        "ik_position_tolerance",
+        float,
+        "discrete: the largest position residual (m) of a solved pose (default 1e-4)",
+        ("discrete",),
+        low=1e-12,
+        high=1.0,
+    ),
+    _f(
+        "ik_orientation_tolerance",
+        float,
+        "discrete: the largest orientation residual (rad) of a solved pose (default 1e-3)",
+        ("discrete",),
+        low=1e-12,
+        high=3.2,
+    ),
+    _f(
+        "goal_ik_residual",
+        list,
+        "discrete: the goal pose's residual [m, rad] at task.goal (set when solved)",
+        ("discrete",),
+    ),
+    _f(
+        "start_ik_residual",
+        list,
+        "discrete: the start pose's residual [m, rad] at task.start (set when solved)",
+        ("discrete",),
+    ),
     _f("demo_source", str, "the demonstration θ_init was fitted to (scripts/fit_demo.py; default: none)"),
     _f("demo_rms_error", list, "the fit's RMS error per joint, relative to the joint's amplitude"),
     _f("demo_max_error", list, "the fit's largest error per joint, relative to the joint's amplitude"),
@@ -213,7 +275,7 @@ TASK_FIELDS: tuple[TaskField, ...] = (
 assert {f.name for f in TASK_FIELDS} >= set(LIMIT_FIELDS)
 FIELDS_BY_NAME = {f.name: f for f in TASK_FIELDS}
 _LENGTH_OF = {"discrete": "start", "rhythmic": "baseline"}  # the field that fixes J
-_PER_DOF = ("goal", "via_point", "amplitude", "amplitude_scale")
+_PER_DOF = ("goal", "via_point", "amplitude", "amplitude_scale", "ik_seed")
 
 
 class TaskError(ValueError):
@@ -340,7 +402,8 @@ class Task:
                 f"{kind} task with cost {cost_name!r}; allowed: "
                 f"{', '.join('task.' + a for a in sorted(allowed))}"
             )
-        missing = [n for n, spec in allowed.items() if spec.required and _empty(fields.get(n))]
+        posed = {n for n in ("start", "goal") if not _empty(fields.get(f"{n}_position"))}  # solved by IK
+        missing = [n for n, spec in allowed.items() if spec.required and _empty(fields.get(n)) and n not in posed]
         if missing:
             raise TaskError(
                 f"missing task field(s) {', '.join('task.' + m for m in missing)} for a {kind} task"
@@ -353,7 +416,14 @@ class Task:
             for name, spec in allowed.items():  # types first, so that errors name the field
                 if name in f and spec.type != "string_array":  # the joint names are checked below
                     f[name] = check_value(spec, f[name], convert=True, ranges=False, fail=_task_error)
-            n_dofs = len(f[_LENGTH_OF[kind]])
+            if _LENGTH_OF[kind] in f:
+                n_dofs = len(f[_LENGTH_OF[kind]])
+            elif not f.get("joint_names"):
+                raise TaskError(
+                    "a start pose (task.start_position) needs task.joint_names (the joints it is solved for)"
+                )
+            else:
+                n_dofs = len(f["joint_names"])
             for name in _PER_DOF:
                 if name in f and len(f[name]) != n_dofs:
                     raise TaskError(
@@ -371,6 +441,9 @@ class Task:
                 f["robot_model"], robot = _robot(f, names, base_dir)
             if robot is not None:
                 limits = limits.within(robot.position_min, robot.position_max, robot.velocity_max)
+            if kind == "discrete":
+                solve_pose_fields(f, robot, limits)  # a pose start or goal into joints (IK), or checked
+            if robot is not None:
                 _check_within_model(kind, f, robot)
             common = dict(
                 n_kernels=f["n_kernels"], n_steps=f["n_steps"], duration=f["duration"], substeps=f["substeps"]

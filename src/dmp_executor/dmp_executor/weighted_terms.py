@@ -80,7 +80,9 @@ class WeightedTerms:
         if any(p[q.name] > 0 for q in TASK_SPACE_PARAMS if q.name.endswith("_weight")):
             self.task_space = TaskSpaceTerms(context, p)
         self.times = times
-        self.weights = {k: float(p[k]) for k in p if k.endswith("_weight") and not k.startswith(("hand_", "obstacle_"))}
+        self.weights = {
+            k: float(p[k]) for k in p if k.endswith("_weight") and not k.startswith(("hand_", "obstacle_", "tool_"))
+        }
         self.acceleration_weight, self.control_weight = p["acceleration_weight"], p["control_weight"]
         self.margins = {k: p[f"{k}_margin"] for k in ("position", "velocity", "acceleration")}
         self.limits = lim

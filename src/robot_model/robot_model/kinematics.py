@@ -379,12 +379,15 @@ class ForwardKinematics:
         # each frame: (body id, offset in the body's frame)
         sites, bodies = _names(model, "site", model.nsite), _names(model, "body", model.nbody)
         self._frame_of: list[tuple[int, np.ndarray]] = []
+        self._frame_rot: list[np.ndarray] = []  # the frame's rotation in its body's frame
         for name in self.frames:
             if name in sites:
                 sid = sites.index(name)
                 self._frame_of.append((int(model.site_bodyid[sid]), np.array(model.site_pos[sid], dtype=float)))
+                self._frame_rot.append(_quat_to_mat(model.site_quat[sid]))
             elif name in bodies[1:]:
                 self._frame_of.append((bodies.index(name), np.zeros(3)))
+                self._frame_rot.append(np.eye(3))
             else:
                 raise KinematicsError(
                     f"frame {name!r} is neither a site nor a body of the model; its frames are: "
@@ -433,6 +436,7 @@ class ForwardKinematics:
         tape = _Tape(2 * self.n_joints)
         tape.compile(self._trace(tape, tape.inputs[self.n_joints :]))
         self._motion_tape = tape
+        self._pose_tape: _Tape | None = None  # positions and rotations: recorded when first asked for
         self._work: dict[int, np.ndarray] = {}  # not thread-safe: one object per thread
 
     @property
@@ -475,8 +479,9 @@ class ForwardKinematics:
             raise ValueError(f"q must have shape (..., {self.n_joints}) (the joints {self.joint_names}), got {q.shape}")
         return q
 
-    def _trace(self, tape: _Tape, qdot: list | None):
-        """Record the frames' positions (and, with ``qdot``, velocities) on ``tape``."""
+    def _trace(self, tape: _Tape, qdot: list | None, rotations: bool = False):
+        """Record the frames' positions (and, with ``qdot``, velocities; with ``rotations``, the nine
+        entries of each frame's rotation matrix, row by row) on ``tape``."""
         cols = tape.inputs[: self.n_joints]
         poses = dict(self._fixed)
         records: dict[int, list] = {0: []}
@@ -491,6 +496,12 @@ class ForwardKinematics:
         for b, offset in self._frame_of:
             pose = poses[b]
             out.extend(_add(p, d) for p, d in zip(pose.pos, pose.apply(_const(offset))))
+        if rotations:
+            for (b, _), local in zip(self._frame_of, self._frame_rot):
+                rot = poses[b].rot
+                if not np.array_equal(local, np.eye(3)):
+                    rot = _matmul(rot, _const(local))
+                out.extend(x for row in rot for x in row)
         if qdot is None:
             return out
         for f, (b, _) in enumerate(self._frame_of):
@@ -516,6 +527,18 @@ class ForwardKinematics:
         return self._run(
             self._positions_tape, [q[..., c] for c in range(self.n_joints)], q.shape[:-1], 3 * len(self.frames)
         )
+
+    def poses(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The frames' world positions (..., F, 3) and rotation matrices R (..., F, 3, 3) (columns: the
+        frame's axes in the world, as MuJoCo's ``xmat``/``site_xmat``) for q of shape (..., J)."""
+        q = self._check(q)
+        if self._pose_tape is None:
+            tape = _Tape(self.n_joints)
+            tape.compile(self._trace(tape, None, rotations=True))
+            self._pose_tape = tape
+        f = len(self.frames)
+        both = self._run(self._pose_tape, [q[..., c] for c in range(self.n_joints)], q.shape[:-1], 12 * f)
+        return both[..., :f, :], both[..., f:, :].reshape(q.shape[:-1] + (f, 3, 3))
 
     def positions_and_velocities(self, q: np.ndarray, qdot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The frames' positions and linear velocities ṗ = Σ_j J_j(q) q̇_j, each (..., F, 3), the
