@@ -23,6 +23,7 @@ from pathlib import Path
 
 from dmp_executor.paper_tasks import PAPER_TASKS
 from dmp_executor.paper_tasks import task_file as paper_task_file
+from dmp_executor.pose_goals import pose_log_lines
 from dmp_executor.task import TaskError, load_task
 from pi2_learner.experiment import learner_for_task, run_experiment, write_results
 from pi2_learner.paths import PathError, check_output_path, make_missing_directory
@@ -85,6 +86,8 @@ def main(argv: list[str] | None = None) -> int:
         jobs = []
         for path in _task_files(args.task):
             task = load_task(path)
+            for line in pose_log_lines(task.params):  # a pose solved by inverse kinematics: the joints used
+                print(line)
             for v in variants:
                 options = {**task_file_options(path, v), "n_rollouts": 100}
                 if args.preset:

@@ -39,6 +39,7 @@ from pathlib import Path
 from dmp_executor.optimum import known_optimum
 from dmp_executor.paper_tasks import PAPER_TASKS
 from dmp_executor.paper_tasks import task_file as paper_task_file
+from dmp_executor.pose_goals import pose_log_lines
 from dmp_executor.task import TaskError, load_task
 from pi2_bringup.graph import ROBOT_KINDS, RunConfig, build_nodes, check, sim_arm_for, task_robot
 from pi2_learner.launcher import DISCOVERY_RANGES, EXIT_COMPLETED, Launcher, run_env
@@ -337,6 +338,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         task_file = paper_task_file(args.task, ROOT / "config")
         task = load_task(task_file)
+        for line in pose_log_lines(task.params):  # a pose solved by inverse kinematics: the joints used
+            print(line)
         env = run_env(domain_id=args.domain_id, discovery_range=args.discovery_range)
         args.initial_positions = ""
         args.task_robot = task_robot(task)

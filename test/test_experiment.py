@@ -178,6 +178,7 @@ def test_write_results_round_trip(tmp_path):
         "convergence",
         "robot_time",
         "robot_time_by_robot",
+        "solved_pose",
         "cumulative_robot_time",
     }
     for rec, run in zip(doc["runs"], runs):

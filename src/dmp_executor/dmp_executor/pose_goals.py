@@ -20,7 +20,14 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["POSE_FIELDS", "DEFAULT_TOLERANCES", "solve_pose_fields", "pose_log_lines", "joint_values_text"]
+__all__ = [
+    "POSE_FIELDS",
+    "DEFAULT_TOLERANCES",
+    "solve_pose_fields",
+    "solved_pose",
+    "pose_log_lines",
+    "joint_values_text",
+]
 
 #: the task fields that say a pose (dmp_executor.task.TASK_FIELDS declares them)
 POSE_FIELDS = (
@@ -162,3 +169,14 @@ def pose_log_lines(params: dict[str, Any]) -> list[str]:
             f"{joint_values_text(params[end])} (residual {residual[0]:.3g} m, {residual[1]:.3g} rad)"
         )
     return out
+
+
+def solved_pose(params: dict[str, Any]) -> dict[str, Any] | None:
+    """The solved ends of a task's fields (``Task.params``) for a result file: the frame, per end its
+    joints and residual [m, rad]; None when the task gives no pose."""
+    ends = {
+        end: {"joints": list(params[end]), "residual": list(params[f"{end}_ik_residual"])}
+        for end in ("start", "goal")
+        if params.get(f"{end}_ik_residual") is not None
+    }
+    return {"frame": params.get("pose_frame"), **ends} if ends else None

@@ -408,6 +408,11 @@ class Task:
             raise TaskError(
                 f"missing task field(s) {', '.join('task.' + m for m in missing)} for a {kind} task"
                 + (f" with cost {cost_name!r}" if cost_name != DEFAULT_COSTS[kind] else "")
+                + "".join(
+                    f" (or task.{m} as a pose: task.pose_frame and task.{m}_position)"
+                    for m in missing
+                    if m in ("start", "goal")
+                )
             )
         f = {n: spec.default for n, spec in allowed.items() if spec.default is not None}
         f.update({k: v for k, v in fields.items() if not _empty(v)})

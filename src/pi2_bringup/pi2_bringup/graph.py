@@ -21,6 +21,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from dmp_executor.pose_goals import joint_values_text
 from dmp_executor.task import Task
 from pi2_learner.launcher import NodeSpec
 from pi2_learner.preflight import check_nodes
@@ -37,6 +38,7 @@ __all__ = [
     "robot_nodes",
     "sim_arm_for",
     "task_robot",
+    "solved_joints",
     "check",
     "per_node",
 ]
@@ -74,6 +76,7 @@ class RunConfig:
     sim_joints: str = ""  # robot == "sim": the joints its controller drives (the task's), a "[a, b]" list
     sim_meshes: str = "error"  # robot == "sim": a missing URDF collision mesh (the task's robot_meshes)
     robot_model: str = ""  # the task's robot model, absolute, for the task nodes (wherever they start)
+    solved_joints: Sequence[str] = ()  # task.start/goal:=[...] solved once from the task's pose (task_robot)
     real_time_factor: float = 0.0
     sim_params: Sequence[str] = ()  # NAME:=VALUE or I:NAME:=VALUE
     robot_params: Sequence[str] = ()  # NAME:=VALUE or I:NAME:=VALUE
@@ -123,7 +126,18 @@ def task_robot(task: Task) -> dict[str, str]:
         "robot_model": task.params.get("robot_model", ""),
         "sim_joints": "[" + ", ".join(task.joint_names) + "]",
         "sim_meshes": task.params.get("robot_meshes") or "error",
+        "solved_joints": solved_joints(task),
     }
+
+
+def solved_joints(task: Task) -> tuple[str, ...]:
+    """``task.start:=[...]`` / ``task.goal:=[...]`` for the ends the task gives as a pose: the joints the
+    launcher's inverse kinematics found, passed to every task node so that all use the same ones."""
+    return tuple(
+        f"task.{end}:={joint_values_text(task.params[end])}"
+        for end in ("start", "goal")
+        if task.params.get(f"{end}_ik_residual") is not None
+    )
 
 
 def per_node(i: int, extras: Sequence[str]) -> list[str]:
@@ -150,6 +164,8 @@ def build_nodes(config: RunConfig) -> list[NodeSpec]:
         common += ["--params-file", str(extra)]
     if config.robot_model:  # resolved against the task file: the same model for nodes started anywhere
         common += ["-p", f"task.robot_model:={config.robot_model}"]
+    for joints in config.solved_joints:  # the pose's joints as solved here: no node solves them again
+        common += ["-p", joints]
     nodes = []
     if config.record:
         recorder = [

@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from dmp_executor.pose_goals import solved_pose
 from dmp_executor.task import Task
 
 from .convergence import convergence, first_within, reference, rollouts_at
@@ -79,6 +80,7 @@ class RunResult:
     robot_time: float | None = None  # s of robot time over all robots (None: not run on a robot)
     robot_time_by_robot: dict[str, float] | None = None  # s per robot (executor id)
     cumulative_robot_time: list[float] | None = None  # s until costs[u] was known, u = 0 … U
+    solved_pose: dict | None = None  # a task's start/goal pose: the joints inverse kinematics gave, residuals
 
     def summary(self) -> dict:
         c = self.costs
@@ -325,6 +327,7 @@ class LearningRun:
             robot_time=robot.total if robot else None,
             robot_time_by_robot=robot.by_robot if robot else None,
             cumulative_robot_time=curve,
+            solved_pose=solved_pose(self.task.params),
         )
 
     # -- checkpoints --------------------------------------------------------------------------

@@ -21,6 +21,7 @@ of the clipped q.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -100,7 +101,8 @@ class Pose:
 @dataclass(frozen=True)
 class IkResult:
     """``q`` (J,) the task joints; ``position_error`` (m) and ``orientation_error`` (rad, 0 when the pose
-    asks for none); ``reached``: both within the tolerances; ``at_limits``: the task joints at a bound."""
+    asks for none); ``reached``: both within the tolerances; ``at_limits``: the task joints at a bound;
+    ``restarts``: the restart that reached (0: the seed's descent), or all tried when none did."""
 
     q: np.ndarray
     position_error: float
@@ -238,7 +240,7 @@ def solve_pose(
     task_dofs = set(int(d) for d in model.jnt_dofadr[ids])
     frozen = [d for d in range(model.nv) if d not in task_dofs]
     constraints = [mink.DofFreezingTask(bounded, dof_indices=frozen)] if frozen else []
-    limits = [mink.ConfigurationLimit(bounded)]
+    limits = [mink.ConfigurationLimit(bounded, gain=1.0)]  # a step may end on a bound
     frame_task = mink.FrameTask(pose.frame, kind, position_cost=1.0, orientation_cost=1.0, lm_damping=1e-6)
     data = mujoco.MjData(model)
     goal_rot = None
@@ -311,4 +313,4 @@ def solve_pose(
             return result
         if (result.position_error, result.orientation_error) < (best.position_error, best.orientation_error):
             best = result
-    return best
+    return dataclasses.replace(best, restarts=_RESTARTS)
