@@ -129,7 +129,9 @@ def test_ik_respects_the_tasks_tighter_limits_and_names_the_joints_at_them(ur6):
     p, _ = _mujoco_pose(ur6.model, UR_JOINTS, [0.4, -1.3, 1.76, -2.0, -1.57, 1.5], "tool")
     hi = ur6.position_max.copy()
     hi[2] = 0.5  # elbow
+    ranges = ur6.model.jnt_range.copy()
     res = solve_pose(ur6.model, UR_JOINTS, Pose("tool", p), seed, position_min=ur6.position_min, position_max=hi)
+    assert np.array_equal(ur6.model.jnt_range, ranges)  # the task's limits narrowed a copy of the model
     if res.reached:  # an elbow-up solution may exist: then it keeps the bound
         assert res.q[2] <= 0.5
     else:

@@ -21,29 +21,11 @@ from typing import Any
 import numpy as np
 
 __all__ = [
-    "POSE_FIELDS",
-    "DEFAULT_TOLERANCES",
     "solve_pose_fields",
     "solved_pose",
     "pose_log_lines",
     "joint_values_text",
 ]
-
-#: the task fields that say a pose (dmp_executor.task.TASK_FIELDS declares them)
-POSE_FIELDS = (
-    "pose_frame",
-    "goal_position",
-    "goal_quaternion",
-    "goal_direction",
-    "start_position",
-    "start_quaternion",
-    "start_direction",
-    "tool_axis",
-    "ik_seed",
-    "ik_position_tolerance",
-    "ik_orientation_tolerance",
-)
-DEFAULT_TOLERANCES = (1e-4, 1e-3)  # m, rad
 
 
 def _error(message: str):
@@ -75,9 +57,11 @@ def _pose(f: dict[str, Any], end: str, frame: str):
 def solve_pose_fields(f: dict[str, Any], robot, limits) -> None:
     """Set ``f["start"]``/``f["goal"]`` (and their residuals) from the pose fields of ``f`` (the checked
     task fields), or check the given joints against the pose; nothing when no pose field is given."""
+    from .task import IK_TOLERANCES, POSE_FIELD_NAMES  # the schema (task.py imports this module)
+
     f.pop("goal_ik_residual", None)
     f.pop("start_ik_residual", None)
-    given = [n for n in POSE_FIELDS if f.get(n) is not None]
+    given = [n for n in POSE_FIELD_NAMES if f.get(n) is not None]
     if not given:
         return
     for end in ("start", "goal"):
@@ -102,8 +86,8 @@ def solve_pose_fields(f: dict[str, Any], robot, limits) -> None:
         robot.frame(frame)
     except DescriptionError as exc:
         raise _error(f"task.pose_frame: {exc}") from None
-    tol_p = float(f.get("ik_position_tolerance") or DEFAULT_TOLERANCES[0])
-    tol_r = float(f.get("ik_orientation_tolerance") or DEFAULT_TOLERANCES[1])
+    tol_p = float(f.get("ik_position_tolerance") or IK_TOLERANCES[0])
+    tol_r = float(f.get("ik_orientation_tolerance") or IK_TOLERANCES[1])
     lo = limits.position_min if limits is not None else None
     hi = limits.position_max if limits is not None else None
     names = list(robot.joint_names)

@@ -84,6 +84,74 @@ def _f(name, type_, description, kinds=_BOTH, default=None, ros_default=..., low
     return TaskField(name, type_, default, description, low, high, kinds=kinds, ros_default=ros, **kw)
 
 
+#: the largest residuals (m, rad) of a solved pose unless task.ik_position_tolerance / ik_orientation_tolerance say
+IK_TOLERANCES = (1e-4, 1e-3)
+#: A start or goal as the hand's pose instead of joints (dmp_executor/pose_goals.py: inverse kinematics); the
+#: last two are set when a pose is solved (the residuals of the joints used).
+POSE_TASK_FIELDS: tuple[TaskField, ...] = (
+    _f(
+        "pose_frame",
+        str,
+        "discrete: the frame (a site or body of task.robot_model) whose pose goal_position/start_position give",
+        ("discrete",),
+    ),
+    _f(
+        "goal_position", list, "discrete: the frame's goal position (x, y, z) in m, instead of task.goal", ("discrete",)
+    ),
+    _f("goal_quaternion", list, "discrete: the frame's goal orientation, a quaternion (w, x, y, z)", ("discrete",)),
+    _f(
+        "goal_direction",
+        list,
+        "discrete: the world direction (x, y, z) task.tool_axis points at the goal (instead of a quaternion)",
+        ("discrete",),
+    ),
+    _f(
+        "start_position",
+        list,
+        "discrete: the frame's start position (x, y, z) in m, instead of task.start",
+        ("discrete",),
+    ),
+    _f("start_quaternion", list, "discrete: the frame's start orientation, a quaternion (w, x, y, z)", ("discrete",)),
+    _f("start_direction", list, "discrete: the world direction task.tool_axis points at the start", ("discrete",)),
+    _f("tool_axis", list, "discrete: the tool's axis (x, y, z) in the pose frame (default: its z axis)", ("discrete",)),
+    _f(
+        "ik_seed",
+        list,
+        "discrete: J values the inverse kinematics starts from (default: task.start for the goal, the "
+        "model's reference configuration for a start pose)",
+        ("discrete",),
+    ),
+    _f(
+        "ik_position_tolerance",
+        float,
+        f"discrete: the largest position residual (m) of a solved pose (default {IK_TOLERANCES[0]:g})",
+        ("discrete",),
+        low=1e-12,
+        high=1.0,
+    ),
+    _f(
+        "ik_orientation_tolerance",
+        float,
+        f"discrete: the largest orientation residual (rad) of a solved pose (default {IK_TOLERANCES[1]:g})",
+        ("discrete",),
+        low=1e-12,
+        high=3.2,
+    ),
+    _f(
+        "goal_ik_residual",
+        list,
+        "discrete: the goal pose's residual [m, rad] at task.goal (set when solved)",
+        ("discrete",),
+    ),
+    _f(
+        "start_ik_residual",
+        list,
+        "discrete: the start pose's residual [m, rad] at task.start (set when solved)",
+        ("discrete",),
+    ),
+)
+POSE_FIELD_NAMES = tuple(f.name for f in POSE_TASK_FIELDS if not f.name.endswith("_ik_residual"))
+
 #: The one table of the task's fields: validation (Task.from_params) and the nodes' ROS
 #: parameter declarations (task_params.declare_task) both read it.  task.kind and the cost's own
 #: task.cost_params.* (cost_plugins) are not in it.
@@ -207,67 +275,7 @@ TASK_FIELDS: tuple[TaskField, ...] = (
         "a mesh the robot model names but that is missing: error (the default) or drop (leave out the geometry)",
         ros_default="",
     ),
-    # a pose of the hand instead of a joint start or goal (dmp_executor/pose_goals.py: inverse kinematics)
-    _f(
-        "pose_frame",
-        str,
-        "discrete: the frame (a site or body of task.robot_model) whose pose goal_position/start_position give",
-        ("discrete",),
-    ),
-    _f(
-        "goal_position", list, "discrete: the frame's goal position (x, y, z) in m, instead of task.goal", ("discrete",)
-    ),
-    _f("goal_quaternion", list, "discrete: the frame's goal orientation, a quaternion (w, x, y, z)", ("discrete",)),
-    _f(
-        "goal_direction",
-        list,
-        "discrete: the world direction (x, y, z) task.tool_axis points at the goal (instead of a quaternion)",
-        ("discrete",),
-    ),
-    _f(
-        "start_position",
-        list,
-        "discrete: the frame's start position (x, y, z) in m, instead of task.start",
-        ("discrete",),
-    ),
-    _f("start_quaternion", list, "discrete: the frame's start orientation, a quaternion (w, x, y, z)", ("discrete",)),
-    _f("start_direction", list, "discrete: the world direction task.tool_axis points at the start", ("discrete",)),
-    _f("tool_axis", list, "discrete: the tool's axis (x, y, z) in the pose frame (default: its z axis)", ("discrete",)),
-    _f(
-        "ik_seed",
-        list,
-        "discrete: J values the inverse kinematics starts from (default: task.start for the goal, the "
-        "model's reference configuration for a start pose)",
-        ("discrete",),
-    ),
-    _f(
-        "ik_position_tolerance",
-        float,
-        "discrete: the largest position residual (m) of a solved pose (default 1e-4)",
-        ("discrete",),
-        low=1e-12,
-        high=1.0,
-    ),
-    _f(
-        "ik_orientation_tolerance",
-        float,
-        "discrete: the largest orientation residual (rad) of a solved pose (default 1e-3)",
-        ("discrete",),
-        low=1e-12,
-        high=3.2,
-    ),
-    _f(
-        "goal_ik_residual",
-        list,
-        "discrete: the goal pose's residual [m, rad] at task.goal (set when solved)",
-        ("discrete",),
-    ),
-    _f(
-        "start_ik_residual",
-        list,
-        "discrete: the start pose's residual [m, rad] at task.start (set when solved)",
-        ("discrete",),
-    ),
+    *POSE_TASK_FIELDS,
     _f("demo_source", str, "the demonstration θ_init was fitted to (scripts/fit_demo.py; default: none)"),
     _f("demo_rms_error", list, "the fit's RMS error per joint, relative to the joint's amplitude"),
     _f("demo_max_error", list, "the fit's largest error per joint, relative to the joint's amplitude"),
