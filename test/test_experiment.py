@@ -182,6 +182,7 @@ def test_write_results_round_trip(tmp_path):
         "convergence",
         "robot_time",
         "robot_time_by_robot",
+        "solved_pose",
         "cumulative_robot_time",
         "measured_constraints",
         "not_sent",

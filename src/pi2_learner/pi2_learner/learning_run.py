@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from dmp_executor.measured_motion import settled_report
+from dmp_executor.pose_goals import solved_pose
 from dmp_executor.task import Task
 
 from .convergence import convergence, rollouts_at, sent_convergence
@@ -84,6 +85,7 @@ class RunResult:
     #: the constraints' figures of the final movement as the robot executed it, settled (None: not measured)
     measured_constraints: dict[str, float] | None = None
     not_sent: list[int] | None = None  # on a robot: the updates whose noiseless rollout was never executed
+    solved_pose: dict | None = None  # a task's start/goal pose: the joints inverse kinematics gave, residuals
 
     def summary(self) -> dict:
         c = self.costs
@@ -362,6 +364,7 @@ class LearningRun:
             cumulative_robot_time=curve,
             measured_constraints=self._measured_constraints(),
             not_sent=not_sent if robot else None,
+            solved_pose=solved_pose(self.task.params),
         )
 
     def record_executed(self, iteration: int, rollout: int, positions: np.ndarray) -> None:
