@@ -5,8 +5,20 @@
     f_j = x (g_j − y0_j) Σ_d ψ_d θ_{j,d} / Σ_d ψ_d,   ψ_d = exp(−h_d (x − c_d)²)
 
 The D centres c_d = exp(−α_x t_d / τ) are equally spaced in time, t_d = d·T/(D − 1), with widths
-h_d = 1 / (c_{d+1} − c_d)² (the last one repeats its neighbour's).  Each DOF needs g_j ≠ y0_j:
-the forcing is scaled by g − y0, so a DOF that does not move cannot be shaped.
+h_d = 1 / (c_{d+1} − c_d)² (the last one repeats its neighbour's).
+
+Forcing scaling (``forcing_scaling``, :data:`FORCING_SCALINGS`):
+
+* ``ijspeert2013`` (the default, the paper's): f_j as above, scaled by g_j − y0_j (Ijspeert,
+  Nakanishi, Hoffmann, Pastor, Schaal 2013, eq. 2.3).  Each DOF needs g_j ≠ y0_j: a DOF that does
+  not move cannot be shaped.
+* ``pastor2009``: Pastor, Hoffmann, Asfour, Schaal 2009, eqs. 1-2 (also Hoffmann, Pastor, Park,
+  Schaal 2009, eq. 4), with K = α_y β and D = α_y:
+  τ v̇ = K (g − y) − D v − K (g − y0) x + K f(x),  f_j(x) = x Σ_d ψ_d θ_{j,d} / Σ_d ψ_d  (unscaled).
+  In this module's form: s_j = α_y β for every DOF and the θ-free term o(x) = −α_y β x per unit of
+  g − y0.  θ is then in units of position (a joint with g_j = y0_j moves by θ and returns), and
+  θ_j = (g_j − y0_j)(1 + θ^paper_j / (α_y β)) gives the paper's movement of θ^paper exactly
+  (x = Σ_d x ψ_d/Σψ, so the θ-free term is a constant θ).
 
 Width convention.  Neither the paper nor Ijspeert et al. 2013 fixes h_d, and the codes in use
 differ (1/Δc² here; 1/(0.55 Δc)² and widths set from an overlap height in other DMP codes).
@@ -25,7 +37,14 @@ import numpy as np
 
 from .transformation_system import TransformationSystem
 
-__all__ = ["DiscreteDmp"]
+__all__ = ["DiscreteDmp", "FORCING_SCALINGS", "DEFAULT_FORCING_SCALING"]
+
+#: the forcing scalings a discrete DMP takes, each with the publication it is (see the module docstring)
+FORCING_SCALINGS = {
+    "ijspeert2013": "f scaled by g − y0 (Ijspeert et al. 2013, the paper's)",
+    "pastor2009": "K f unscaled, minus K (g − y0) x (Pastor et al. 2009; Hoffmann et al. 2009)",
+}
+DEFAULT_FORCING_SCALING = "ijspeert2013"
 
 
 class DiscreteDmp(TransformationSystem):
@@ -44,7 +63,11 @@ class DiscreteDmp(TransformationSystem):
         alpha_y: float = 25.0,
         beta: float = 25.0 / 4.0,
         substeps: int = 10,
+        forcing_scaling: str = DEFAULT_FORCING_SCALING,
     ) -> None:
+        if forcing_scaling not in FORCING_SCALINGS:
+            raise ValueError(f"forcing_scaling must be one of {', '.join(FORCING_SCALINGS)}; got {forcing_scaling!r}")
+        self.forcing_scaling = forcing_scaling
         n_dofs = np.asarray(start, dtype=float).size
         super().__init__(
             n_dofs=n_dofs,
@@ -62,9 +85,10 @@ class DiscreteDmp(TransformationSystem):
             raise ValueError(f"alpha_x must be a finite number > 0, got {alpha_x!r}")
         self.alpha_x = float(alpha_x)
         same = np.flatnonzero(self.goal == self.start)
-        if same.size:
+        if same.size and forcing_scaling == "ijspeert2013":
             raise ValueError(
-                f"goal must differ from start in every DOF (the forcing is scaled by goal - start); "
+                f"goal must differ from start in every DOF (the forcing is scaled by goal - start; "
+                f"forcing_scaling pastor2009 is not); "
                 f"DOF(s) {same.tolist()} have goal == start == {self.goal[same].tolist()}"
             )
         td = np.linspace(0.0, self.duration, self.n_kernels)
@@ -84,6 +108,14 @@ class DiscreteDmp(TransformationSystem):
         psi = np.exp(-self.widths * (x - self.centers) ** 2)
         return x * psi / psi.sum(axis=-1, keepdims=True)
 
-    @property
-    def scale(self) -> np.ndarray:
-        return self.goal - self.start
+    def scale_for(self, goal: np.ndarray) -> np.ndarray:
+        """g − y0 (ijspeert2013), or K = α_y β in every DOF (pastor2009)."""
+        if self.forcing_scaling == "ijspeert2013":
+            return goal - self.start
+        return np.full(np.shape(goal), self.alpha_y * self.beta)
+
+    def goal_forcing(self, t: np.ndarray) -> np.ndarray | None:
+        """pastor2009: o(t) = −α_y β x(t), the term −K (g − y0) x per unit of g − y0; else None."""
+        if self.forcing_scaling == "ijspeert2013":
+            return None
+        return -(self.alpha_y * self.beta) * self.phase(t)

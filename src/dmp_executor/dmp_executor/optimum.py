@@ -37,9 +37,10 @@ class NoExactOptimum(ValueError):
 
 
 def has_exact_optimum(task: Task) -> bool:
-    """True for the paper's costs (eq. 1 on a discrete, eq. 2 on a rhythmic task)."""
-    return (task.kind == "discrete" and type(task.cost) is ViaPointCost) or (
-        task.kind == "rhythmic" and type(task.cost) is AmplitudeCost
+    """True for the paper's costs (eq. 1 on a discrete, eq. 2 on a rhythmic task) with a fixed goal."""
+    return task.goal_learning is None and (
+        (task.kind == "discrete" and type(task.cost) is ViaPointCost)
+        or (task.kind == "rhythmic" and type(task.cost) is AmplitudeCost)
     )
 
 

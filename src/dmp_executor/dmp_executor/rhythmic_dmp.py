@@ -77,6 +77,6 @@ class RhythmicDmp(TransformationSystem):
         psi = np.exp(self.width * (np.cos(phi - self.centers) - 1.0))
         return psi / psi.sum(axis=-1, keepdims=True)
 
-    @property
-    def scale(self) -> np.ndarray:
+    def scale_for(self, goal: np.ndarray) -> np.ndarray:
+        """r: the amplitude scaling, whatever the baseline."""
         return self.amplitude_scale

@@ -41,7 +41,7 @@ from pi2_msgs_py.params import ParamError, ParamSpec, check_value, flatten, para
 from . import cost_plugins
 from .cost_plugins import Cost, CostContext, CostError
 from .cost_terms import PAPER_WEIGHTS
-from .discrete_dmp import DiscreteDmp
+from .discrete_dmp import DEFAULT_FORCING_SCALING, FORCING_SCALINGS, DiscreteDmp
 from .joint_limits import LIMIT_FIELDS, JointLimits
 from .rhythmic_dmp import RhythmicDmp
 from .transformation_system import Rollouts, TransformationSystem
@@ -49,6 +49,7 @@ from .transformation_system import Rollouts, TransformationSystem
 __all__ = [
     "Task",
     "TaskError",
+    "GoalLearning",
     "TaskField",
     "TASK_FIELDS",
     "load_task",
@@ -112,12 +113,45 @@ TASK_FIELDS: tuple[TaskField, ...] = (
     _f(
         "goal",
         list,
-        "discrete: goal g, J values (must differ from start)",
+        "discrete: goal g, J values (must differ from start, unless task.forcing_scaling is pastor2009)",
         ("discrete",),
         ros_default=[1.0, 0.5, 0.8],
         required=True,
     ),
     _f("tau", float, "discrete: time constant τ of the DMP (s; default 1)", ("discrete",), low=1e-6, high=1e6),
+    _f(
+        "forcing_scaling",
+        str,
+        "discrete: how the forcing term is scaled: "
+        + "; ".join(f"{k} = {v}" for k, v in FORCING_SCALINGS.items())
+        + f" (default {DEFAULT_FORCING_SCALING})",
+        ("discrete",),
+        ros_default="",
+        choices=tuple(FORCING_SCALINGS),
+    ),
+    _f(
+        "learn_goal",
+        bool,
+        "discrete: learn the DMP goal g beside θ (Stulp, Theodorou, Schaal 2012; default false): the θ "
+        "samples carry J goal columns after θ (P = J·D + J), task.goal is the initial goal",
+        ("discrete",),
+    ),
+    _f(
+        "goal_exploration",
+        list,
+        "discrete, with task.learn_goal: the goal's exploration, one standard deviation per DOF (in the "
+        "joint's units; 0: that DOF's goal stays)",
+        ("discrete",),
+    ),
+    _f(
+        "goal_exploration_decay",
+        float,
+        "discrete, with task.learn_goal: γ_g, the goal's exploration variance is multiplied by it after every "
+        "update (as PI^BB's Σ ← γΣ; default 1: fixed)",
+        ("discrete",),
+        low=0.0,
+        high=1.0,
+    ),
     _f(
         "via_point",
         list,
@@ -213,11 +247,20 @@ TASK_FIELDS: tuple[TaskField, ...] = (
 assert {f.name for f in TASK_FIELDS} >= set(LIMIT_FIELDS)
 FIELDS_BY_NAME = {f.name: f for f in TASK_FIELDS}
 _LENGTH_OF = {"discrete": "start", "rhythmic": "baseline"}  # the field that fixes J
-_PER_DOF = ("goal", "via_point", "amplitude", "amplitude_scale")
+_PER_DOF = ("goal", "via_point", "amplitude", "amplitude_scale", "goal_exploration")
 
 
 class TaskError(ValueError):
     """A task definition that cannot be used; the message names the field."""
+
+
+@dataclass(frozen=True, eq=False)
+class GoalLearning:
+    """A task's goal learning (``task.learn_goal``): the goal's exploration σ_g (J,) and the decay
+    γ_g of its variance per update (1: fixed).  The samples are [θ (J·D), g (J)] per rollout."""
+
+    exploration: np.ndarray
+    decay: float = 1.0
 
 
 def read_params_file(path: str | Path) -> dict[str, Any]:
@@ -287,6 +330,12 @@ class Task:
 
     @property
     def n_params(self) -> int:
+        """The width of a sample (the rollouts' P): J·D, and J more with goal learning."""
+        return self.dmp.n_params + (self.dmp.n_dofs if self.goal_learning is not None else 0)
+
+    @property
+    def n_theta(self) -> int:
+        """The DMP's weights θ: J·D (what the learner learns; the goal columns are not among them)."""
         return self.dmp.n_params
 
     @property
@@ -294,11 +343,35 @@ class Task:
         return self.dmp.n_steps
 
     robot: Any = None  # the robot description (robot_model.description.RobotDescription) or None
+    goal_learning: GoalLearning | None = None  # task.learn_goal: the goal is learned beside θ
+
+    def split(self, samples) -> tuple[np.ndarray, np.ndarray | None]:
+        """θ (K, J·D) or (K, N, J·D) and the goals (K, J) of samples; without goal learning the
+        samples themselves and None.  Per-step samples must hold one goal over all steps."""
+        if self.goal_learning is None:
+            return samples, None
+        arr = np.asarray(samples, dtype=float)
+        if arr.ndim == 1:
+            arr = arr[None]
+        p = self.n_theta
+        if arr.shape[-1] != self.n_params or arr.ndim not in (2, 3):
+            raise ValueError(
+                f"samples must have shape (K, P) or (K, N, P) with P = J·D + J = {self.n_params} "
+                f"(θ, then the goal), got shape {arr.shape}"
+            )
+        if arr.ndim == 2:
+            return arr[:, :p], arr[:, p:]
+        goal = arr[:, 0, p:]
+        if not np.array_equal(arr[:, :, p:], np.broadcast_to(goal[:, None], arr[:, :, p:].shape)):
+            raise ValueError("per-step samples must carry the same goal at every step")
+        return arr[..., :p], goal
 
     def evaluate(self, theta) -> tuple[Rollouts, np.ndarray]:
-        """Integrate K rollouts (θ of shape (K, P) or (K, N, P)) and give their (K, N) costs."""
-        r = self.dmp.rollouts(theta)
-        return r, self.cost(r, theta)
+        """Integrate K rollouts (samples of shape (K, P) or (K, N, P)) and give their (K, N) costs;
+        with goal learning each sample's last J columns are its goal (:meth:`split`)."""
+        th, goal = self.split(theta)
+        r = self.dmp.rollouts(th) if goal is None else self.dmp.rollouts(th, goal)
+        return r, self.cost(r, th)
 
     def constraint_report(self, positions: np.ndarray) -> dict[str, float]:
         """How well one movement (N, J) meets the task: the cost's own ``constraint_report`` (the
@@ -378,11 +451,19 @@ class Task:
             if kind == "discrete":
                 if "tau" in f:
                     common["tau"] = f["tau"]
+                if "forcing_scaling" in f and f["forcing_scaling"] not in FORCING_SCALINGS:
+                    raise TaskError(
+                        f"task.forcing_scaling must be one of {', '.join(FORCING_SCALINGS)}; "
+                        f"got {f['forcing_scaling']!r}"
+                    )
+                common["forcing_scaling"] = f.get("forcing_scaling", DEFAULT_FORCING_SCALING)
                 dmp = DiscreteDmp(start=f["start"], goal=f["goal"], **common)
+                goal_learning = _goal_learning(f, n_dofs)
             else:
                 if "period" in f:  # φ = ω t / τ = 2π t / period
                     common["tau"] = 3.0 * f["period"]  # τ = ω·period/2π with the paper's ω = 6π
                 dmp = RhythmicDmp(goal=f["baseline"], amplitude_scale=f.get("amplitude_scale"), **common)
+                goal_learning = None
         except TaskError:
             raise
         except (ValueError, TypeError) as exc:
@@ -411,7 +492,31 @@ class Task:
             limits=limits,
             cost_name=cost_name,
             robot=robot,
+            goal_learning=goal_learning,
         )
+
+
+def _goal_learning(f: dict[str, Any], n_dofs: int) -> GoalLearning | None:
+    """task.learn_goal's settings, or None; TaskError naming the field that is missing or wrong."""
+    if not f.get("learn_goal"):
+        stray = [n for n in ("goal_exploration", "goal_exploration_decay") if n in f]
+        if stray:
+            raise TaskError(f"{', '.join('task.' + n for n in stray)} need(s) task.learn_goal: true")
+        return None
+    if "goal_exploration" not in f:
+        raise TaskError(
+            f"task.learn_goal needs task.goal_exploration: {n_dofs} standard deviations (one per DOF, >= 0)"
+        )
+    sigma = np.asarray(f["goal_exploration"], dtype=float)
+    if not np.all(np.isfinite(sigma)) or np.any(sigma < 0) or not np.any(sigma > 0):
+        raise TaskError(
+            "task.goal_exploration must be finite standard deviations >= 0, at least one > 0; "
+            f"got {f['goal_exploration']}"
+        )
+    decay = float(f.get("goal_exploration_decay", 1.0))
+    if not 0.0 < decay <= 1.0:
+        raise TaskError(f"task.goal_exploration_decay must be a number in (0, 1]; got {decay!r}")
+    return GoalLearning(exploration=sigma, decay=decay)
 
 
 def _robot(f: dict[str, Any], names: tuple[str, ...], base_dir: str | Path | None):
@@ -460,7 +565,7 @@ def _empty(value: Any) -> bool:
 
 
 def _task_error(spec: ParamSpec, value: Any, reason: str) -> TaskError:
-    return TaskError(f"task.{spec.name} must be {spec.kind}, got {value!r}")
+    return TaskError(f"task.{spec.name} must be {spec.allowed() if spec.choices else spec.kind}, got {value!r}")
 
 
 def load_task(path: str | Path) -> Task:

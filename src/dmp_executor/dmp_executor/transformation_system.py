@@ -3,7 +3,9 @@
 Notation (Ijspeert et al. 2013; André, Santos, Costa, eqs. and text):
 
     τ ż = α_y (β (g − y) − z) + f(t)        τ ẏ = z
-    f_j(t) = s_j · Σ_d b_d(t) θ_{j,d}        (b: normalised kernels of the phase, s_j: a scale)
+    f_j(t) = s_j · Σ_d b_d(t) θ_{j,d} + (g_j − y0_j) · o(t)
+             (b: normalised kernels of the phase, s_j: a scale, o: a θ-free term per unit of g − y0,
+             zero unless the forcing scaling adds one; see ``discrete_dmp``)
 
 J DOFs, D kernels per DOF, θ ∈ R^{J·D} ordered DOF-major (θ[j·D + d]).  The movement lasts T
 seconds and is sampled at N points t_i = (i + 1)·T/N, i = 0 … N−1: the state after each of the N
@@ -19,7 +21,9 @@ movements (the tests compare with closed forms; 1 substep gives 3.5e-5).  The pa
 Fast path.  The system is linear and the forcing is linear in θ, so every output is affine in θ:
 y = y_free + s ⊙ (Φ θ) for θ constant in time, y = y_free + s ⊙ Σ_i H_i θ_i for θ per step.
 Φ and H are computed once, by integrating unit inputs with the same RK4 scheme, so the fast path
-equals the step-by-step integration to rounding.  Each rollout's product with Φ or H is a
+equals the step-by-step integration to rounding.  With a goal per rollout g_k (goal learning) the
+θ = 0 movement is affine in g_k too, y_free = y0 + (g_k − y0) ⊙ u with u the response to a unit
+step of the goal (integrated once), and the scale s is that of g_k.  Each rollout's product with Φ or H is a
 matrix product of its own (see ``_rowwise_matmul``), so a rollout's numbers do not depend on how
 many rollouts share the call: the same seed gives the same costs, however the rollouts are split
 between executors.
@@ -102,10 +106,19 @@ class TransformationSystem:
         """The canonical variable at times t (x for discrete, φ for rhythmic)."""
         raise NotImplementedError
 
+    def scale_for(self, goal: np.ndarray) -> np.ndarray:
+        """s_j for the goal ``goal`` (..., J): the per-DOF factor of the forcing term."""
+        raise NotImplementedError
+
     @property
     def scale(self) -> np.ndarray:
-        """s_j, the per-DOF factor of the forcing term, shape (J,)."""
-        raise NotImplementedError
+        """s_j, the per-DOF factor of the forcing term at the DMP's goal, shape (J,)."""
+        return self.scale_for(self.goal)
+
+    def goal_forcing(self, t: np.ndarray) -> np.ndarray | None:
+        """o(t): the θ-free forcing per unit of g − y0 at times t (shape of t), or None when there is
+        none (the default: the forcing vanishes at θ = 0)."""
+        return None
 
     # -- derived -----------------------------------------------------------------------------
     @property
@@ -173,23 +186,40 @@ class TransformationSystem:
         """ẏ(0), shape (J,); at rest unless a subclass says otherwise."""
         return np.zeros(self.n_dofs)
 
-    def integrate(self, theta) -> Rollouts:
+    def check_goals(self, goal, k: int) -> np.ndarray:
+        """A goal per rollout as (K, J) finite values; ValueError naming the shape otherwise."""
+        arr = np.asarray(goal, dtype=float)
+        if arr.ndim == 1:
+            arr = arr[None]
+        if arr.shape != (k, self.n_dofs) or not np.all(np.isfinite(arr)):
+            raise ValueError(
+                f"goal must be {k} rows of {self.n_dofs} finite values (one per DOF), got shape {arr.shape}"
+            )
+        return arr
+
+    def integrate(self, theta, goal=None) -> Rollouts:
         """Step-by-step RK4 integration of K rollouts (the reference for the fast path).
 
         theta: (P,), (K, P) constant over the movement, or (K, N, P) one θ per time step.
+        goal: None (the DMP's goal) or (K, J), one goal per rollout.
         """
         th, per_step = self.check_theta(theta)
-        b = self.kernels(self._stage_times())  # (N, M, 3, D)
-        s = self.scale
+        K = th.shape[0]
+        stages = self._stage_times()
+        b = self.kernels(stages)  # (N, M, 3, D)
+        g = self.goal if goal is None else self.check_goals(goal, K)
+        s = self.scale_for(g)  # (J,) or (K, J)
+        o = self.goal_forcing(stages)  # (N, M, 3) or None
+        amp = g - self.start
 
         def forcing(i, m, stage):
             w = th[:, i] if per_step else th  # (K, J, D)
-            return s * np.einsum("kjd,d->kj", w, b[i, m, stage])
+            f = s * np.einsum("kjd,d->kj", w, b[i, m, stage])
+            return f if o is None else f + amp * o[i, m, stage]
 
-        K = th.shape[0]
         y = np.broadcast_to(self.start, (K, self.n_dofs)).copy()
         z = np.broadcast_to(self.tau * self.initial_velocity(), (K, self.n_dofs)).copy()
-        y, z, zd = self._rk4(forcing, y, z, self.goal)
+        y, z, zd = self._rk4(forcing, y, z, g)
         return Rollouts(y, z / self.tau, zd / self.tau)
 
     # -- affine fast path --------------------------------------------------------------------
@@ -199,6 +229,20 @@ class TransformationSystem:
         every rollout is y_free + s ⊙ Φθ, see the module docstring)."""
         r = self.integrate(np.zeros(self.n_params))
         return np.stack([r.positions[0], r.velocities[0], r.accelerations[0]])
+
+    @cached_property
+    def goal_response(self) -> np.ndarray:
+        """u: (3, N), position, velocity, acceleration of the θ = 0 movement from 0 at rest to the goal 1
+        (with the θ-free forcing o(t) of one unit of g − y0); y_free = y0 + (g − y0) u for any goal."""
+        o = self.goal_forcing(self._stage_times())
+
+        def forcing(i, m, stage):
+            return np.zeros((1, 1)) if o is None else np.full((1, 1), o[i, m, stage])
+
+        if np.any(self.initial_velocity() != 0):
+            raise ValueError("a goal per rollout needs a movement that starts at rest")
+        y, z, zd = self._rk4(forcing, np.zeros((1, 1)), np.zeros((1, 1)), 1.0)
+        return np.stack([y[0, :, 0], z[0, :, 0] / self.tau, zd[0, :, 0] / self.tau])
 
     def _unit_responses(self, per_step: bool) -> np.ndarray:
         """Responses of a unit-scale, zero-goal, at-rest system to unit kernel weights.
@@ -254,22 +298,33 @@ class TransformationSystem:
         """The θ = 0 movement as (J, 3, N), the layout of the fast path."""
         return np.ascontiguousarray(self.free_motion.transpose(2, 0, 1))
 
-    def rollouts(self, theta) -> Rollouts:
+    def rollouts(self, theta, goal=None) -> Rollouts:
         """Fast affine evaluation of K rollouts, equal to :meth:`integrate` to rounding.
 
-        theta: (P,), (K, P) or (K, N, P).  Returns arrays of shape (K, N, J).
+        theta: (P,), (K, P) or (K, N, P); goal: None (the DMP's goal) or (K, J), one goal per
+        rollout.  Returns arrays of shape (K, N, J).
         """
         th, per_step = self.check_theta(theta)
         K, J = th.shape[0], self.n_dofs
+        if goal is None:
+            s = self.scale[None, :]
+        else:
+            g = self.check_goals(goal, K)
+            s = self.scale_for(g) * np.ones((K, J))
         # the scale s_j goes on θ (a small array), the free movement is added in place.
         if per_step:
-            rows = (th * self.scale[None, None, :, None]).transpose(0, 2, 1, 3).reshape(K * J, -1)
+            rows = (th * s[:, None, :, None]).transpose(0, 2, 1, 3).reshape(K * J, -1)
             lin = _rowwise_matmul(rows, self._step_response_matrix)  # (K·J, 3·N)
         else:
-            rows = (th * self.scale[None, :, None]).reshape(K * J, -1)
+            rows = (th * s[:, :, None]).reshape(K * J, -1)
             lin = _rowwise_matmul(rows, self._response_matrix)
         total = lin.reshape(K, J, 3, self.n_steps)
-        total += self._free_kj
+        if goal is None:
+            total += self._free_kj
+        else:  # y0 + (g_k − y0) u, elementwise per rollout
+            amp = (g - self.start)[:, :, None, None]
+            total += amp * self.goal_response[None, None]
+            total[:, :, 0, :] += self.start[None, :, None]
         out = total.transpose(2, 0, 3, 1)  # (3, K, N, J)
         return Rollouts(out[0], out[1], out[2])
 

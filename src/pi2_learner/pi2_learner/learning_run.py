@@ -16,6 +16,11 @@ cost S_{0,1} (``costs``, U + 1 entries), the exploration λ = trace(Σ)/P before
             samples = run.next_samples()
     result = run.result()
 
+With goal learning (``task.learn_goal``) a :class:`~pi2_learner.goal_learning.GoalLearner` learns
+the DMP goal beside the variant's θ: each sample is [θ_k, g_k] (P = J·D + J; per-step samples repeat
+g_k at every step), the variant sees θ alone, and the result holds the learned goal
+(``final_goal``).
+
 A checkpoint (:meth:`save_checkpoint`) is one JSON file holding the run's configuration, its
 records and the learner's ``state_dict``; :meth:`resume` continues after its last completed update
 with the same random stream, so the same costs as an undisturbed run.
@@ -36,6 +41,7 @@ import numpy as np
 from dmp_executor.task import Task
 
 from .convergence import convergence, first_within, reference, rollouts_at
+from .goal_learning import GoalLearner
 from .learner import Learner
 from .robot_time import RobotTimeLedger
 from .variants import make_learner, options_of
@@ -48,6 +54,7 @@ __all__ = [
     "CHECKPOINT_FORMAT",
     "convergence_fields",
     "learner_for_task",
+    "goal_learner_for_task",
     "read_checkpoint",
     "resume_point",
     "format_duration",
@@ -79,6 +86,7 @@ class RunResult:
     robot_time: float | None = None  # s of robot time over all robots (None: not run on a robot)
     robot_time_by_robot: dict[str, float] | None = None  # s per robot (executor id)
     cumulative_robot_time: list[float] | None = None  # s until costs[u] was known, u = 0 … U
+    final_goal: list[float] | None = None  # the learned DMP goal (task.learn_goal), else None
 
     def summary(self) -> dict:
         c = self.costs
@@ -123,7 +131,28 @@ def convergence_fields(costs) -> dict:
 def learner_for_task(task: Task, variant: str, **options) -> Learner:
     """A learner of ``variant`` sized for ``task`` (P = J·D, N, and pi2's basis); ``options`` as
     :data:`~pi2_learner.variants.LEARNER_OPTIONS` (``lambda_init`` required), checked against the variant."""
-    return make_learner(variant, n_params=task.n_params, n_steps=task.n_steps, basis=task.dmp.basis(), **options)
+    return make_learner(variant, n_params=task.n_theta, n_steps=task.n_steps, basis=task.dmp.basis(), **options)
+
+
+def goal_learner_for_task(task: Task, learner: Learner, seed: int | None) -> GoalLearner | None:
+    """The goal learner of a task that learns its goal (task.learn_goal), beside ``learner``; None for
+    one that does not; ValueError for a learner with reuse (kept rollouts were costed with goals of
+    their own)."""
+    if task.goal_learning is None:
+        return None
+    if learner.reuse:
+        raise ValueError(
+            f"reuse = {learner.reuse}: a task that learns its goal (task.learn_goal) takes no reuse "
+            "(kept rollouts were costed with goals of their own); use reuse 0"
+        )
+    return GoalLearner(
+        goal=task.dmp.goal,
+        exploration=task.goal_learning.exploration,
+        decay=task.goal_learning.decay,
+        n_rollouts=learner.n_rollouts,
+        h=learner.h,
+        seed=seed,
+    )
 
 
 def format_duration(seconds: float) -> str:
@@ -171,6 +200,7 @@ class LearningRun:
             raise ValueError(f"updates must be an integer >= 1, got {updates!r}")
         self.task, self.variant, self.updates, self.run_id = task, variant, int(updates), run_id
         self.learner = learner_for_task(task, variant, **options)
+        self.goal_learner = goal_learner_for_task(task, self.learner, options.get("seed"))
         self._clock = clock
         # the options as the learner resolved them (its defaults filled in), the seed and θ_init as given
         effective = {
@@ -215,9 +245,18 @@ class LearningRun:
         self.iteration = len(self.costs)
         if self.iteration < self.updates:
             self.samples = self.learner.ask()
+            if self.goal_learner is not None:
+                self.samples = _with_goals(self.samples, self.goal_learner.ask())
         else:
             self.samples = self.learner.mean[None].copy()
+            if self.goal_learner is not None:
+                self.samples = _with_goals(self.samples, self.goal_learner.mean[None])
         return self.samples
+
+    @property
+    def goal(self) -> np.ndarray | None:
+        """The learned goal's mean (J,) (task.learn_goal), else None."""
+        return None if self.goal_learner is None else self.goal_learner.mean.copy()
 
     def tell(self, costs: np.ndarray) -> Step:
         """Close the open iteration with its per-step costs C (K, N): record it and update the
@@ -238,7 +277,10 @@ class LearningRun:
         final = self.iteration == self.updates
         reused = (None, None)
         if not final:
-            self.learner.tell(self.samples, costs)
+            theta, goals = self.task.split(self.samples)
+            self.learner.tell(theta, costs)
+            if self.goal_learner is not None:
+                self.goal_learner.tell(goals, costs)
             self.best_rollout_cost.append(float(totals.min()))
             if self.learner.reuse and len(self.learner.reused_origins):
                 reused = (self.learner.reused_origins.copy(), self.learner.reused_totals.copy())
@@ -276,9 +318,10 @@ class LearningRun:
         left = self.time_left()
         eta = "" if left is None else f", ~{format_duration(left)} left"
         robot = f", {format_duration(self.robot_time.total)} of robot time" if self.robot_time else ""
+        goal = "" if self.goal_learner is None else f", goal [{', '.join(f'{g:.4g}' for g in self.goal_learner.mean)}]"
         return (
             f"update {u}/{self.updates}: cost {self.costs[-1]:.6g}, exploration {self.exploration[-1]:.4g}, "
-            f"best rollout {self.best_rollout_cost[-1]:.6g}, {u * self.learner.n_rollouts:,} rollouts{robot}{eta}"
+            f"best rollout {self.best_rollout_cost[-1]:.6g}{goal}, {u * self.learner.n_rollouts:,} rollouts{robot}{eta}"
         )
 
     def result(self, *, optimum: float | None = None) -> RunResult:
@@ -290,7 +333,8 @@ class LearningRun:
         if not self.done:
             raise RuntimeError(f"the run is not done ({len(self.costs)} of {self.updates + 1} costs)")
         lr = self.learner
-        final, _ = self.task.evaluate(lr.mean[None])
+        mean = lr.mean[None] if self.goal_learner is None else _with_goals(lr.mean[None], self.goal_learner.mean[None])
+        final, _ = self.task.evaluate(mean)
         conv = convergence_fields(self.costs)
         conv["rollouts_executed"] = self.updates * lr.n_rollouts + 1
         robot = self.robot_time if self.robot_time else None
@@ -325,6 +369,7 @@ class LearningRun:
             robot_time=robot.total if robot else None,
             robot_time_by_robot=robot.by_robot if robot else None,
             cumulative_robot_time=curve,
+            final_goal=None if self.goal_learner is None else self.goal_learner.mean.tolist(),
         )
 
     # -- checkpoints --------------------------------------------------------------------------
@@ -340,6 +385,8 @@ class LearningRun:
             "best_rollout_cost": list(self.best_rollout_cost),
             "learner": self.learner.state_dict(),
         }
+        if self.goal_learner is not None:
+            state["goal"] = self.goal_learner.state_dict()
         if self.robot_time:  # a run on robots: the robot time so far (an interrupted iteration's is lost)
             state["robot_time"] = self.robot_time.state_dict()
         return state
@@ -359,6 +406,8 @@ class LearningRun:
             raise CheckpointError("the checkpoint's records are inconsistent")
         try:
             self.learner.load_state_dict(state["learner"])
+            if self.goal_learner is not None:
+                self.goal_learner.load_state_dict(state["goal"])
         except (KeyError, TypeError, ValueError) as exc:
             raise CheckpointError(f"the checkpoint's learner state cannot be loaded: {exc}") from None
         self.costs, self.best_rollout_cost = costs, best
@@ -381,6 +430,13 @@ class LearningRun:
     def resume(self, path: str | Path) -> None:
         """Continue after the last completed update saved in ``path`` (see :meth:`load_state_dict`)."""
         self.load_state_dict(read_checkpoint(path))
+
+
+def _with_goals(theta: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    """[θ_k, g_k] per rollout: (K, P) + (K, J) → (K, P + J); per-step θ (K, N, P): g_k at every step."""
+    if theta.ndim == 3:
+        goals = np.broadcast_to(goals[:, None, :], theta.shape[:2] + goals.shape[1:])
+    return np.concatenate([theta, goals], axis=-1)
 
 
 def read_checkpoint(path: str | Path) -> dict:

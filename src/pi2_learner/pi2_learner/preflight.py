@@ -20,7 +20,7 @@ from pi2_msgs_py.params import CommandLine, ParamError, ParamSpec, check_value, 
 from pi2_recording.recorder_params import RECORDER_PARAMS
 from sim_robot.sim_params import SIM_ARM_PARAMS, simulator_options
 
-from .learning_run import learner_for_task
+from .learning_run import goal_learner_for_task, learner_for_task
 from .node_params import COORDINATOR_PARAMS, LEARNER_PARAMS
 from .variants import LEARNER_OPTIONS, check_options, variant_options
 
@@ -114,7 +114,7 @@ def _check_learner(values: dict[str, Any], task: Task | None, user_params: set[s
     if task is None:  # the node's default task: nothing more to check here
         return
     try:
-        learner_for_task(task, variant, **options)
+        goal_learner_for_task(task, learner_for_task(task, variant, **options), None)
     except ValueError as exc:
         raise ParamError(str(exc)) from None
 
