@@ -130,6 +130,12 @@ def main(argv: list[str] | None = None) -> int:
         print("\nRollouts handed to each executor:")
         for n in shares:
             print(f"- {n}")
+    goals = [(r, r.learned_goal) for r in runs if r.task.goal_learning is not None]
+    if goals:  # task.learn_goal: the goal the run learned, beside the task's initial one
+        print("\nLearned goal (task.learn_goal):")
+        for r, g in goals:
+            have = "none recorded" if g is None else "[" + ", ".join(f"{v:.6g}" for v in g) + "]"
+            print(f"- {r.file}: {have}, from task.goal {r.task.dmp.goal.tolist()}")
 
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)

@@ -195,6 +195,37 @@ class RecordedRun:
         span = f"{have[0]}..{have[-1]} ({len(have)} iterations)" if have else "none"
         raise LookupError(f"{self.path}: no trajectory of iteration {it}; recorded: {span}")
 
+    @functools.cached_property
+    def learned_goals(self) -> dict[int, np.ndarray] | None:
+        """The goal of the mean per iteration, {iteration: g (J,)}, for a task that learns its goal
+        (``task.learn_goal``): the last J columns of rollout 0 of the recorded ``rollouts`` (the θ
+        samples the learner published, [θ, g] per rollout); read from the file once; None for a task
+        with a fixed goal."""
+        if self.task.goal_learning is None:
+            return None
+        base = self.topics.get("progress") or self.topics.get("run_status")
+        out: dict[int, np.ndarray] = {}
+        if base is None:
+            return out
+        p, n = self.task.n_params, self.task.n_theta
+        for path in self.parts or [self.path]:
+            for _topic, _type, _t, data in iter_raw(path, topics=[_namespace(base) + "/rollouts"]):
+                try:
+                    msg = c.decode_rollouts(data, n_params=p, n_steps=self.task.n_steps)
+                except c.MessageError:
+                    continue
+                if not self.run_id or msg.run == self.run_id:
+                    row = msg.samples[0] if msg.samples.ndim == 2 else msg.samples[0, 0]
+                    out[msg.iteration] = row[n:].copy()
+        return dict(sorted(out.items()))
+
+    @property
+    def learned_goal(self) -> np.ndarray | None:
+        """The goal of the last recorded iteration (the final evaluation's in a complete run), or None
+        (a fixed goal, or no ``rollouts`` message recorded)."""
+        goals = self.learned_goals
+        return goals[max(goals)] if goals else None
+
     def executed_trajectory(self, iteration: int) -> c.Trajectory | None:
         """What the robot did with the mean of ``iteration`` (rollout 0, measured and resampled onto
         the step times: ``executed_trajectories``), read from the file on each call; None when the
