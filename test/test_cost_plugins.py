@@ -102,7 +102,7 @@ def test_one_table_has_every_field_and_the_paper_defaults():
     )
     assert by["via_point"].required and by["via_point"].kinds == ("discrete",) and by["via_point"].cost_field
     for f in TASK_FIELDS:
-        assert f.description and f.type in ("string", "integer", "double", "double_array", "string_array")
+        assert f.description and f.type in ("bool", "string", "integer", "double", "double_array", "string_array")
 
 
 # -- a plug-in by import path ------------------------------------------------------------------

@@ -179,6 +179,7 @@ def test_write_results_round_trip(tmp_path):
         "robot_time",
         "robot_time_by_robot",
         "cumulative_robot_time",
+        "final_goal",
     }
     for rec, run in zip(doc["runs"], runs):
         assert set(rec) == fields
