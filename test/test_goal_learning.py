@@ -91,7 +91,8 @@ def test_the_goal_moves_the_movements_end_and_the_cost_sees_theta_alone():
     r, c = task.evaluate(np.hstack([theta, goals]))
     ref = task.dmp.integrate(theta, goals)
     np.testing.assert_allclose(r.positions, ref.positions, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(c, task.cost(r, theta), rtol=0, atol=0)
+    np.testing.assert_array_equal(c, task.cost(r, theta))
+    np.testing.assert_array_equal(task.cost_of(r, np.hstack([theta, goals])), c)  # a robot's measured movement
 
 
 def test_a_wrongly_placed_goal_is_learned_towards_the_costs_goal():

@@ -523,7 +523,7 @@ class RobotExecution:
         self._active = None
         executed = [Executed(key, time, True)] if time is not None else []
         with np.errstate(over="ignore", invalid="ignore"):
-            cost = self.guard(lambda: self.task.cost(measured, theta), key)
+            cost = self.guard(lambda: self.task.cost_of(measured, theta), key)
         return executed + ([] if cost is None else [Costed(key, planned, cost, measured)]) + self._next(now)
 
     def _fault(self, reason: str, time: RolloutTime | None, now: float) -> list:

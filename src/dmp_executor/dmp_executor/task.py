@@ -373,6 +373,10 @@ class Task:
         r = self.dmp.rollouts(th) if goal is None else self.dmp.rollouts(th, goal)
         return r, self.cost(r, th)
 
+    def cost_of(self, rollouts: Rollouts, samples) -> np.ndarray:
+        """The (K, N) costs of movements (a robot's, measured) executed from ``samples``: the cost sees θ alone."""
+        return self.cost(rollouts, self.split(samples)[0])
+
     def constraint_report(self, positions: np.ndarray) -> dict[str, float]:
         """How well one movement (N, J) meets the task: the cost's own ``constraint_report`` (the
         paper's costs: the via-point distance, the amplitude limits), {} if it has none."""
