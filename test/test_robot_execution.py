@@ -277,6 +277,9 @@ class _Task:
         q = np.full((1, 100, 2), float(theta[0, 0]))
         return Rollouts(q, np.zeros_like(q), np.zeros_like(q)), np.ones((1, 100))
 
+    def cost_of(self, measured, samples):  # Task.cost_of: no goal columns here
+        return self.cost(measured, samples)
+
     def cost(self, measured, theta):
         return np.full((1, 100), measured.positions.mean())
 
