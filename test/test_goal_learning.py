@@ -8,6 +8,8 @@ learned goal equal to the result's."""
 from __future__ import annotations
 
 import json
+import os
+import subprocess
 import sys
 from pathlib import Path
 
@@ -179,3 +181,25 @@ def test_through_ros_the_costs_theta_and_goal_equal_the_in_process_run_and_the_r
     run = load_run(rec)
     assert sorted(run.learned_goals) == list(range(5))
     assert run.learned_goal.tolist() == ref.final_goal
+
+
+def test_the_documented_example_holds_the_elbow_and_learns_the_shoulders_goal(tmp_path):
+    """docs/explanation/forcing_and_goal_learning.md's command, run as written in a directory that
+    has the checkout's scripts/ and config/ (its runs/ is the test's own)."""
+    from doc_commands import command
+
+    for name in ("scripts", "config"):
+        (tmp_path / name).symlink_to(ROOT / name)
+    (tmp_path / "runs").mkdir()
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
+    p = subprocess.run(
+        ["bash", "-ec", command("hold-and-learn-goal")], cwd=tmp_path, env=env, capture_output=True, text=True
+    )
+    assert p.returncode == 0, p.stdout + p.stderr
+    res = json.loads((tmp_path / "runs" / "hold_and_learn_goal.json").read_text())["runs"][0]
+    task = load_task(ROOT / "config" / "hold_and_learn_goal_2d.yaml")
+    assert task.dmp.forcing_scaling == "pastor2009" and task.dmp.goal.tolist() == [0.8, 0.0]
+    q = task.evaluate(np.array(res["final_theta"] + res["final_goal"])[None])[0].positions[0]
+    assert abs(res["final_goal"][0] - 1.0) < 0.02 and res["final_goal"][1] == 0.0  # σ_g = 0: the elbow's stays
+    assert abs(q[-1, 0] - 1.0) < 0.01  # the shoulder ends where the cost wants it
+    assert abs(q[19, 1] - 0.3) < 0.01 and abs(q[-1, 1]) < 0.005  # the elbow lifts at t = 0.4 s and returns
