@@ -30,6 +30,7 @@ import yaml  # noqa: E402
 
 from dmp_executor.demo_fit import METHODS, fit_discrete, fit_rhythmic, fit_to_task, fitted_task_fields  # noqa: E402
 from dmp_executor.demonstration import DemoError, read_demonstration  # noqa: E402
+from dmp_executor.discrete_dmp import DEFAULT_FORCING_SCALING, FORCING_SCALINGS  # noqa: E402
 from dmp_executor.task import Task, TaskError, read_params_file  # noqa: E402
 from pi2_learner.variants import DEFAULT_LAMBDA_INIT, learner_settings  # noqa: E402
 
@@ -98,6 +99,13 @@ def main(argv=None) -> int:
         help="forcing: least squares on the forcing term (default); trajectory: on the positions",
     )
     ap.add_argument("--regularisation", type=float, default=0.0, help="ridge λ on ‖θ_j‖² (default 0)")
+    ap.add_argument(
+        "--forcing-scaling",
+        choices=tuple(FORCING_SCALINGS),
+        default=DEFAULT_FORCING_SCALING,
+        help="discrete without --like: how the forcing is scaled (task.forcing_scaling; pastor2009 fits "
+        "joints that end where they start; default %(default)s)",
+    )
     ap.add_argument("--like", help="keep this task (a task file or a recording): fit θ only")
     ap.add_argument(
         "--cost-param",
@@ -134,7 +142,9 @@ def main(argv=None) -> int:
                 method=args.method,
             )
             if args.kind == "discrete":
-                fit = fit_discrete(demo, start=args.start, goal=args.goal, **common)
+                fit = fit_discrete(
+                    demo, start=args.start, goal=args.goal, forcing_scaling=args.forcing_scaling, **common
+                )
             else:
                 fit = fit_rhythmic(demo, period=args.period, baseline=args.baseline, **common)
         fields = fitted_task_fields(fit, base, name=args.name or (None if base else Path(args.out).stem))

@@ -124,3 +124,22 @@ def test_a_joint_whose_goal_is_its_start_learns_a_via_point_and_ends_at_its_star
     assert res.costs[-1] < 1e-2 * res.costs[0]
     assert abs(q[19, 1] - 0.3) < 5e-3  # t_19 = 0.4 s: shaped to the via-point
     assert abs(q[-1, 1]) < 5e-3  # and back where it began
+
+
+def test_a_demonstration_whose_joint_returns_to_its_start_is_fitted_with_pastor2009():
+    from dmp_executor.demo_fit import fit_discrete, fitted_task_fields
+    from dmp_executor.demonstration import DemoError, Demonstration
+
+    dmp = _pastor(n_kernels=10)
+    theta = RNG.normal(0.0, 0.5, dmp.n_params)
+    r = dmp.rollouts(theta)
+    demo = Demonstration(dmp.times, r.positions[0], ("a", "b", "c"), "dmp", r.velocities[0], r.accelerations[0])
+    for method in ("forcing", "trajectory"):
+        fit = fit_discrete(demo, start=START, goal=GOAL, time_origin=0.0, forcing_scaling="pastor2009", method=method)
+        assert np.max(np.abs(fit.theta - theta)) <= 1e-6 * np.max(np.abs(theta)), method
+    fields = fitted_task_fields(fit)
+    assert fields["forcing_scaling"] == "pastor2009"
+    task = Task.from_params({**fields, "kind": "discrete"})
+    np.testing.assert_allclose(task.dmp.rollouts(fit.theta).positions[0], r.positions[0], rtol=0, atol=1e-6)
+    with pytest.raises(DemoError, match=r"joint\(s\) b end where they start.*\(forcing_scaling pastor2009 can\)"):
+        fit_discrete(demo, start=START, goal=GOAL, time_origin=0.0)

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from .demonstration import DemoError, Demonstration, resample_demonstration
-from .discrete_dmp import DiscreteDmp
+from .discrete_dmp import DEFAULT_FORCING_SCALING, DiscreteDmp
 from .rhythmic_dmp import RhythmicDmp
 from .transformation_system import TransformationSystem
 
@@ -102,6 +102,9 @@ def fit_theta(
     if method == "forcing":
         tau, B = dmp.tau, dmp.kernels(dmp.times)  # (N, D)
         f = tau * tau * a - dmp.alpha_y * (dmp.beta * (dmp.goal - y) - tau * v)  # (N, J)
+        o = dmp.goal_forcing(dmp.times)  # the θ-free part of the forcing (pastor2009), if any
+        if o is not None:
+            f = f - (dmp.goal - dmp.start) * o[:, None]
         rows = [(dmp.scale[j] * B, f[:, j]) for j in range(dmp.n_dofs)]
     else:
         free, Phi = dmp.free_motion[0], dmp.response[0]  # (N, J), (N, D)
@@ -183,8 +186,10 @@ def fit_discrete(
     regularisation: float = 0.0,
     window: int = 7,
     method: str = "forcing",
+    forcing_scaling: str = DEFAULT_FORCING_SCALING,
 ) -> DemoFit:
-    """A discrete DMP fitted to ``demo``.  Times count from ``time_origin`` (default: the
+    """A discrete DMP fitted to ``demo`` (``forcing_scaling``: see ``discrete_dmp``; pastor2009 takes
+    joints that end where they start).  Times count from ``time_origin`` (default: the
     demonstration's, 0 for a JointTrajectory's time_from_start, else its first sample).  ``start``
     is needed when the demonstration has no sample at the origin; ``duration`` (default: to the
     last sample) and ``tau`` (default: the duration) fix the DMP's time axis."""
@@ -208,15 +213,26 @@ def fit_discrete(
     if T <= 0:
         raise DemoError(f"demonstration ({demo.source}): no duration (last sample at {rel.times[-1]:g} s)")
     same = [demo.joint_names[j] for j in np.flatnonzero(goal == start)]
-    if same:
+    if same and forcing_scaling == DEFAULT_FORCING_SCALING:
         raise DemoError(
             f"demonstration ({demo.source}): joint(s) {', '.join(same)} end where they start; a "
-            f"discrete DMP scales its forcing by goal − start and cannot shape them"
+            f"discrete DMP scales its forcing by goal − start and cannot shape them "
+            f"(forcing_scaling pastor2009 can)"
         )
     tau = T if tau is None else float(tau)
-    dmp = DiscreteDmp(
-        start=start, goal=goal, n_kernels=n_kernels, n_steps=n_steps, duration=T, tau=tau, substeps=substeps
-    )
+    try:
+        dmp = DiscreteDmp(
+            start=start,
+            goal=goal,
+            n_kernels=n_kernels,
+            n_steps=n_steps,
+            duration=T,
+            tau=tau,
+            substeps=substeps,
+            forcing_scaling=forcing_scaling,
+        )
+    except ValueError as exc:
+        raise DemoError(str(exc)) from None
     fields = {
         "kind": "discrete",
         "joint_names": list(demo.joint_names),
@@ -227,6 +243,8 @@ def fit_discrete(
         "n_kernels": int(n_kernels),
         "n_steps": int(n_steps),
     }
+    if forcing_scaling != DEFAULT_FORCING_SCALING:
+        fields["forcing_scaling"] = forcing_scaling
     if not at_zero:  # the start is not a sample: interpolate from it too
         rel = _with_start(rel, start)
     return _finish("discrete", dmp, rel, fields, regularisation, _amplitude(rel), window, method)
