@@ -186,6 +186,7 @@ def test_write_results_round_trip(tmp_path):
         "cumulative_robot_time",
         "measured_constraints",
         "not_sent",
+        "final_goal",
     }
     for rec, run in zip(doc["runs"], runs):
         assert set(rec) == fields

@@ -663,7 +663,9 @@ class RobotExecution:
                 )
         q_e = float(self.task.params.get("q_e", PAPER_WEIGHTS.q_e))
         with np.errstate(over="ignore", invalid="ignore"):
-            cost = self.guard(lambda: settled_cost(self.task.cost, m.rollouts, settle, theta, q_e), key)
+            cost = self.guard(
+                lambda: settled_cost(self.task.cost, m.rollouts, settle, self.task.split(theta)[0], q_e), key
+            )
         if cost is not None:
             out.append(Costed(key, planned, cost, m.rollouts, settle))
         return out + self._next(now)
