@@ -1,6 +1,6 @@
-"""docs/architecture.md stays true: every module of src/ is named in its package's row, every topic in
-the data-flow picture, the "where to add" guide covers what it promises, and every path and every
-dotted name it gives in backticks exists."""
+"""docs/architecture.md stays true: every module of src/ is named in its package's entry (its row of
+the package table and its sub-section), every topic in the data-flow picture, the "where to add" guide
+covers what it promises, and every path and every dotted name it gives in backticks exists."""
 
 from __future__ import annotations
 
@@ -19,12 +19,17 @@ OURS = tuple(PACKAGES)
 
 
 def rows() -> dict[str, str]:
-    """The package table: package name -> its row."""
+    """Each package's entry: package name -> its row of the package table and its sub-section
+    (``### `name```, a list of its modules) under "Packages and where each concern lives"."""
     out = {}
     for line in DOC.splitlines():
-        m = re.match(r"\| `(\w+)` \|", line)
+        m = re.match(r"\| \[?`(\w+)`", line)
         if m:
             out[m.group(1)] = line
+    packages = section("Packages and where each concern lives")
+    for m in re.finditer(r"^### `(\w+)`\n(.*?)(?=^### |\Z)", packages, re.S | re.M):
+        if m.group(1) in out:
+            out[m.group(1)] += "\n" + m.group(2)
     return out
 
 
@@ -41,7 +46,7 @@ def backticked() -> list[str]:
 @pytest.mark.parametrize("package", PACKAGES)
 def test_every_module_is_named_in_its_packages_row(package):
     row = rows().get(package)
-    assert row, f"package {package} has no row in the table"
+    assert row and "\n" in row, f"package {package} has no row in the table or no sub-section"
     code = ROOT / "src" / package / package
     missing = [
         str(p.relative_to(code))
