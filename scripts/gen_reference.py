@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Write the reference pages under docs/reference/ from the code's own tables.
 
-    python scripts/gen_reference.py           # (re)write docs/reference/*.md
-    python scripts/gen_reference.py --check   # exit 1 naming every page that is not what the code gives
+    python3 scripts/gen_reference.py           # (re)write docs/reference/*.md (runs in .venv)
+    python3 scripts/gen_reference.py --check   # exit 1 naming every page that is not what the code gives
 
 The sources, one per page: every node's parameter table (``pi2_learner.preflight.NODE_TABLES``), the
 learner options (``pi2_learner.variants.LEARNER_OPTIONS``), the task fields
@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import inspect
+import os
 import re
 import sys
 from collections.abc import Callable, Iterable, Mapping
@@ -110,7 +111,8 @@ def parameters_page() -> str:
         "their description and range (`ros2 param describe` shows them). `run_pipeline.py` checks every "
         "node's `-p` values and params files against the same tables before it starts anything; a node "
         "started by hand refuses the same way (exit 2, naming the parameter, the value and what is allowed). "
-        "An integer is taken for a double (`-p lambda_init:=100`).\n",
+        "An integer is taken for a double (`-p lambda_init:=100`). A node that refuses its parameters exits 2; "
+        "one whose construction fails otherwise exits 1 with `error: could not create the node: …`.\n",
         "The nodes that build the task (learner, coordinator, executor, robot executor) also take the "
         "`task.*` parameters: [task file fields](task_file.md). The learner's options are checked per "
         "variant: [learner options](learner_options.md).\n",
@@ -234,6 +236,12 @@ def topics_page() -> str:
         "`Float64MultiArray`, in `header.frame_id` of a `JointTrajectory`. The QoS profiles "
         "(`pi2_msgs_py/qos.py`):\n",
         "\n".join(f"- {qos_words(n)}" for n in qos.PROFILES) + "\n",
+        "Iteration u = 0 … U−1 samples K rollouts around θ_u and updates; iteration U evaluates the final mean "
+        "alone (K = 1), so a run has U + 1 costs. Messages are pre-serialized CDR (a numpy codec, "
+        "`pi2_msgs_py/cdr.py`). Decoding validates ids, sizes and finiteness: a malformed message is dropped, "
+        "counted and logged (rate-limited), never a crash. The coordinator's rules (duplicates, stale "
+        "iterations, early messages, retries, the in-order learned trajectories) are pure bookkeeping in "
+        "`pi2_learner/coordination.py`.\n",
         "## The project's topics\n",
         table(("topic", "type", "QoS", "published by"), summary),
         *section(topics.ALL_TOPICS),
@@ -293,7 +301,7 @@ def recording_page() -> str:
 def index_page(pages: Mapping[str, tuple[str, Callable[[], str]]]) -> str:
     out = [
         "# Reference\n",
-        "Generated from the code by `python scripts/gen_reference.py` (after `source scripts/env.sh`); "
+        "Generated from the code by `python3 scripts/gen_reference.py`; "
         "`test/test_reference_docs.py` fails when a page is not what the code gives.\n",
     ]
     out += [f"- [{title}]({name})" for name, (title, _) in pages.items()]
@@ -333,7 +341,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.check:
         bad = stale()
         for name in bad:
-            print(f"stale: docs/reference/{name} (run: python scripts/gen_reference.py)", file=sys.stderr)
+            print(f"stale: docs/reference/{name} (run: python3 scripts/gen_reference.py)", file=sys.stderr)
         return 1 if bad else 0
     OUT.mkdir(parents=True, exist_ok=True)
     texts = generate()
@@ -347,4 +355,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
+    venv = ROOT / ".venv"
+    if (venv / "bin" / "python").exists() and Path(sys.prefix).resolve() != venv.resolve():
+        # run from any shell: the workspace's packages are in its .venv (scripts/bootstrap.sh)
+        os.execv(str(venv / "bin" / "python"), [str(venv / "bin" / "python"), __file__, *sys.argv[1:]])
     sys.exit(main())

@@ -20,7 +20,7 @@ def _gen():
 
 def test_the_committed_reference_pages_are_the_generated_ones():
     gen = _gen()
-    assert gen.stale() == [], "stale reference pages: run `python scripts/gen_reference.py` and commit docs/reference/"
+    assert gen.stale() == [], "stale reference pages: run `python3 scripts/gen_reference.py` and commit docs/reference/"
 
 
 def test_check_names_a_stale_a_missing_and_an_extra_page(tmp_path, monkeypatch, capsys):
