@@ -9,12 +9,18 @@ A command that a test runs stands in a fenced block directly after a marker line
 
 `command(NAME)` returns the block's text from whichever page holds it (README.md or a page under docs/), so
 rewording or moving the prose never loses it; `markers()` lists every marker with its page, so a test can
-check that each documented command is run by some test.
+check that each documented command is run by some test (test_docs.py).  `workspace(tmp)` is a directory
+that looks like the repository's root to a command written for it, and `run(NAME, cwd, env)` runs a block
+there as written, so that what it writes (runs/, a task file in config/) stays in the temporary directory.
 """
 
 from __future__ import annotations
 
+import os
 import re
+import shutil
+import signal
+import subprocess
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -44,3 +50,43 @@ def command(name: str) -> str:
     if name not in found:
         raise KeyError(f"no block marked '<!-- command: {name} -->' in README.md or docs/ (markers: {sorted(found)})")
     return found[name][1]
+
+
+#: entries of the repository root a documented command may write into: copied, not linked
+_COPIED = ("config",)
+_LEFT_OUT = (".git", "runs", "log")
+
+
+def workspace(tmp: Path) -> Path:
+    """``tmp`` made to look like the repository's root: ``config/`` copied (a command may write a task
+    file there), every other entry a symlink to the repository's, no ``runs/``.  Returns ``tmp``."""
+    tmp.mkdir(parents=True, exist_ok=True)
+    for entry in ROOT.iterdir():
+        if entry.name in _LEFT_OUT:
+            continue
+        if entry.name in _COPIED:
+            shutil.copytree(entry, tmp / entry.name)
+        else:
+            (tmp / entry.name).symlink_to(entry)
+    return tmp
+
+
+def run(name: str, cwd: Path, env: dict, timeout: float = 300.0) -> subprocess.CompletedProcess:
+    """The block marked NAME run as written by bash (``set -euo pipefail``) in ``cwd``.  Past ``timeout``
+    its process group gets SIGINT (a launcher in it then stops the nodes it started), then SIGKILL after
+    15 s; the TimeoutExpired carries the output."""
+    args = ["bash", "-c", "set -euo pipefail\n" + command(name)]
+    p = subprocess.Popen(
+        args, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
+    try:
+        out, err = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGINT)
+        try:
+            out, err = p.communicate(timeout=15)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+            out, err = p.communicate()
+        raise subprocess.TimeoutExpired(args, timeout, output=out, stderr=err) from None
+    return subprocess.CompletedProcess(args, p.returncode, out, err)

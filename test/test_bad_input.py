@@ -181,3 +181,14 @@ def test_a_name_in_a_nodes_own_params_file_section_must_be_its_own(ros_env, tmp_
     assert f"error: {refused.value}" in p.stderr.splitlines(), p.stderr
     assert str(own) in str(refused.value) and "'retry_timeout'" in str(refused.value)
     check_node_args("pi2_learner", "coordinator", "coordinator", args)  # the coordinator takes it
+
+
+def test_the_documented_bad_variant_command_says_what_the_page_says(ros_env):
+    """docs/howto/run_beside_other_nodes.md: block bad-variant as written exits 2 with the line of block
+    bad-variant-says."""
+    from doc_commands import command, run
+
+    p = run("bad-variant", ROOT, ros_env, timeout=60)
+    assert p.returncode == 2, p.stdout + p.stderr
+    assert command("bad-variant-says").strip() in p.stderr.splitlines(), p.stderr
+    assert "Traceback" not in p.stderr

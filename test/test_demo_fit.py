@@ -1,6 +1,7 @@
 """A DMP fitted to a demonstration (demo_fit.py, demonstration.py, scripts/fit_demo.py): fitted
-back to a known θ, a minimum-jerk movement within the README's error, a recording's learned
-trajectory fitted back to the same cost, irregular times, MCAP/rosbag2 input, bad demonstrations."""
+back to a known θ, a minimum-jerk movement within the error docs/results/own_tasks.md states, a
+recording's learned trajectory fitted back to the same cost, irregular times, MCAP/rosbag2 input, bad
+demonstrations, and the tutorial's fit command as written."""
 
 from __future__ import annotations
 
@@ -20,8 +21,21 @@ from pi2_learner.variants import learner_settings
 
 ROOT = Path(__file__).resolve().parent.parent
 FIT_DEMO = ROOT / "scripts" / "fit_demo.py"
-# The README's figures for a minimum-jerk reach with D = 10 (section "Your own movement")
-MIN_JERK_D10_RMS, MIN_JERK_D10_MAX = 0.0035, 0.011
+
+
+def _stated_d10_errors() -> tuple[float, float]:
+    """The RMS and maximum error / amplitude for D = 10 of the table in docs/results/own_tasks.md."""
+    text = (ROOT / "docs" / "results" / "own_tasks.md").read_text(encoding="utf-8")
+    table = text.split("\n| D |", 1)[1].split("\n\n", 1)[0]
+    columns = [c.strip() for c in table.splitlines()[0].strip(" |").split("|")]
+    rows = {r.split("|")[1].strip(): [c.strip() for c in r.strip(" |").split("|")[1:]] for r in table.splitlines()[2:]}
+    at = columns.index("10") - 1
+    rms, worst = (float(rows[k][at].rstrip(" %")) / 100 for k in ("RMS error / amplitude", "max error / amplitude"))
+    return rms, worst
+
+
+# The stated figures for a minimum-jerk reach with D = 10, held within 5 % (its table, not the prose)
+MIN_JERK_D10_RMS, MIN_JERK_D10_MAX = (1.05 * e for e in _stated_d10_errors())
 
 
 def _dmp_demo(dmp, theta, *, derivatives=True, names=None):
@@ -62,7 +76,7 @@ def _min_jerk(times, start, goal):
     return start + np.outer(10 * s**3 - 15 * s**4 + 6 * s**5, np.asarray(goal) - start)
 
 
-def test_minimum_jerk_demonstration_is_reproduced_within_the_readme_error_for_d10():
+def test_minimum_jerk_demonstration_is_reproduced_within_the_stated_error_for_d10():
     rng = np.random.default_rng(2)  # irregular sample times, positions only: derivatives are derived
     t = np.sort(np.concatenate([[0.0, 1.2], rng.uniform(0, 1.2, 250)]))
     demo = Demonstration(t, _min_jerk(t, np.array([0.0, 0.2]), [1.0, -0.4]), ("a", "b"), "min-jerk")
@@ -279,3 +293,24 @@ def test_a_rhythmic_demonstration_becomes_a_task_with_its_period(tmp_path):
     fitted = task.dmp.rollouts(np.asarray(learner_settings(out)["theta_init"])).positions[0]
     # positions only, resampled: the movement comes back to a small fraction of its amplitude
     assert np.max(np.abs(fitted - r.positions[0])) < 0.01 * np.ptp(q, axis=0).min()
+
+
+def test_the_tutorials_fit_command_as_written_remakes_the_committed_demo_task(tmp_path):
+    """docs/tutorials/your_own_movement.md, block demo-fit, in a temporary copy of the workspace: the
+    task file it writes is the committed config/reach_around_2d_demo.yaml (θ to 1e-6 of the largest
+    weight: the last bits depend on the CPU's BLAS), within the errors the page states (1.3 % maximum,
+    0.5 % RMS), and its initial cost is the stated 5.6e6."""
+    import os
+
+    from doc_commands import run, workspace
+
+    cwd = workspace(tmp_path / "ws")
+    (cwd / "config" / "reach_around_2d_demo.yaml").unlink()
+    p = run("demo-fit", cwd, {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}, timeout=120)
+    assert p.returncode == 0, p.stdout + p.stderr
+    written, committed = cwd / "config" / "reach_around_2d_demo.yaml", ROOT / "config" / "reach_around_2d_demo.yaml"
+    theta, want = (np.asarray(learner_settings(f)["theta_init"]) for f in (written, committed))
+    np.testing.assert_allclose(theta, want, rtol=0, atol=1e-6 * np.abs(want).max())
+    task = load_task(written)
+    assert max(task.params["demo_max_error"]) < 0.013 and max(task.params["demo_rms_error"]) < 0.005
+    assert float(task.evaluate(theta[None])[1].sum()) == pytest.approx(5.6e6, rel=0.01)

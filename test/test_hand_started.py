@@ -1,6 +1,7 @@
 """Nodes started by hand (ros2 run, no launcher): when the learner finishes, the recorder of that
 run finalizes its file by itself, without waiting for Ctrl-C; the coordinator and the executor
-stay, serving only that run, until they are stopped (README, "Starting the nodes by hand")."""
+stay, serving only that run, until they are stopped.  The four commands of docs/howto/run_beside_other_nodes.md
+(block nodes-by-hand), each as written, in a temporary copy of the workspace."""
 
 from __future__ import annotations
 
@@ -10,30 +11,34 @@ import time
 from pathlib import Path
 
 import pytest
+from doc_commands import command, workspace
 
-from pi2_learner.launcher import find_executable
 from pi2_recording.reader import iter_raw, read_metadata
 
 pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parent.parent
-TASK = str(ROOT / "config" / "discrete_2d.yaml")
 
 
-def _start(package, exe, *params, env):
-    cmd = [str(find_executable(package, exe)), "--ros-args", "--params-file", TASK]
-    for p in params:
-        cmd += ["-p", p]
-    return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+def _commands() -> dict[str, str]:
+    """The block's commands by executable name (recorder, coordinator, executor, learner)."""
+    lines = [line for line in command("nodes-by-hand").splitlines() if line.strip()]
+    return {line.split()[0].rsplit("/", 1)[1]: line for line in lines}
+
+
+def _start(line: str, cwd: Path, env: dict) -> subprocess.Popen:
+    return subprocess.Popen(
+        ["bash", "-c", f"exec {line}"], cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
 
 
 def test_the_recorder_finalizes_its_file_when_a_hand_started_learner_finishes(ros_env, tmp_path):
-    rec = tmp_path / "by_hand.mcap"
-    nodes = {
-        "recorder": _start("pi2_recording", "recorder", f"path:={rec}", env=ros_env),
-        "coordinator": _start("pi2_learner", "coordinator", env=ros_env),
-        "executor": _start("dmp_executor", "executor", env=ros_env),
-    }
-    learner = _start("pi2_learner", "learner", "updates:=3", "expected_subscribers:=3", "watchers:=1", env=ros_env)
+    commands = _commands()
+    assert list(commands) == ["recorder", "coordinator", "executor", "learner"]
+    assert "updates:=3" in commands["learner"] and "path:=runs/by_hand.mcap" in commands["recorder"]
+    cwd = workspace(tmp_path / "ws")
+    rec = cwd / "runs" / "by_hand.mcap"
+    nodes = {name: _start(commands[name], cwd, ros_env) for name in ("recorder", "coordinator", "executor")}
+    learner = _start(commands["learner"], cwd, ros_env)
     try:
         out, _ = learner.communicate(timeout=90)
         assert learner.returncode == 0, out

@@ -1,6 +1,7 @@
-"""The README's complete cost plug-in example ("A cost of your own, complete"), run as written: the
-class and the task file into ~/pi2_costs (HOME: a temporary directory), then its commands, in
-process, through ROS 2 and the analysis; the two runs give the same costs."""
+"""The complete cost plug-in example of docs/tutorials/your_own_movement.md, run as written: the class
+and the task file (blocks cost-example-class, cost-example-task) into ~/pi2_costs (HOME: a temporary
+directory), then its commands (cost-example-commands), in process, through ROS 2 and the analysis; the
+two runs give the same costs."""
 
 from __future__ import annotations
 
@@ -11,27 +12,18 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from doc_commands import command
 
 pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def _section() -> str:
-    text = (ROOT / "README.md").read_text()
-    return text.split("**A cost of your own, complete**", 1)[1].split("**The cost `terms`**", 1)[0]
-
-
-def _block(section: str, after: str, lang: str) -> str:
-    return section.split(after, 1)[1].split(f"```{lang}\n", 1)[1].split("```", 1)[0]
-
-
-def test_the_readme_cost_example_runs_as_written(ros_env, tmp_path):
-    section = _section()
+def test_the_cost_example_runs_as_written(ros_env, tmp_path):
     home = tmp_path / "home"
     (home / "pi2_costs").mkdir(parents=True)
-    (home / "pi2_costs" / "my_costs.py").write_text(_block(section, "`~/pi2_costs/my_costs.py`:", "python"))
-    (home / "pi2_costs" / "my_task.yaml").write_text(_block(section, "`~/pi2_costs/my_task.yaml`:", "yaml"))
-    commands = _block(section, "there too):", "bash")
+    (home / "pi2_costs" / "my_costs.py").write_text(command("cost-example-class"))
+    (home / "pi2_costs" / "my_task.yaml").write_text(command("cost-example-task"))
+    commands = command("cost-example-commands")
     env = {k: v for k, v in ros_env.items() if k not in ("PYTHONPATH", "PI2_ROOT")}
     env["HOME"] = str(home)
     p = subprocess.run(

@@ -1,7 +1,7 @@
-"""Every command of the README's robot section ("Learning on a robot", "Starting it") run exactly as
-written, from the repository root after ``source scripts/env.sh``; the external robot is the
-package's simulated arm started on its own (``sim_arm -p controller:=arm_controller`` in the root
-namespace: the names the README's command gives)."""
+"""Every command of the robot tutorial's blocks robot-sim-arms, robot-external and robot-by-hand
+(docs/tutorials/your_own_robot.md) run exactly as written, from the repository root after
+``source scripts/env.sh``; the external robot is the package's simulated arm started on its own
+(``sim_arm -p controller:=arm_controller`` in the root namespace: the names the command gives)."""
 
 from __future__ import annotations
 
@@ -14,20 +14,21 @@ import time
 from pathlib import Path
 
 import pytest
+from doc_commands import command
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def _commands() -> list[str]:
-    """The commands of the bash block under '### Starting it' (continuation lines joined)."""
-    text = (ROOT / "README.md").read_text()
-    block = text.split("### Starting it", 1)[1].split("```bash\n", 1)[1].split("```", 1)[0]
+def _commands(block: str) -> list[str]:
+    """The commands of a marked block (continuation lines joined, comments left out)."""
     joined = re.sub(r"\\\n\s*", "", block)
     return [line for line in joined.splitlines() if line.strip() and not line.lstrip().startswith("#")]
 
 
-COMMANDS = _commands()
+SIM_ARMS = _commands(command("robot-sim-arms"))
+EXTERNAL = _commands(command("robot-external"))
+BY_HAND = _commands(command("robot-by-hand"))
 
 
 def _shell(command: str, env: dict, **kw) -> subprocess.Popen:
@@ -59,15 +60,15 @@ def _completed(out: str, code: int) -> None:
     assert re.search(r"^recording: .*\.mcap$", out, re.M), out[-1500:]  # the default name, under $PI2_RUNS_DIR
 
 
-def test_the_readme_robot_block_is_what_this_test_runs():
-    assert len(COMMANDS) == 6, COMMANDS
-    assert "--robot external" in COMMANDS[2] and "--reset-service" not in COMMANDS[2]
+def test_the_robot_blocks_are_what_this_test_runs():
+    assert (len(SIM_ARMS), len(EXTERNAL), len(BY_HAND)) == (2, 1, 3), (SIM_ARMS, EXTERNAL, BY_HAND)
+    assert "--robot external" in EXTERNAL[0] and "--reset-service" not in EXTERNAL[0]
 
 
 @pytest.mark.parametrize("index", [0, 1])
 def test_the_simulated_arm_commands(index, ros_env, tmp_path):
     env = {**ros_env, "PI2_RUNS_DIR": str(tmp_path)}
-    p = _shell(COMMANDS[index], env)
+    p = _shell(SIM_ARMS[index], env)
     out = p.communicate(timeout=300)[0]
     _completed(out, p.returncode)
 
@@ -81,7 +82,7 @@ def test_the_external_robot_command_without_a_reset_service(ros_env, tmp_path):
     )
     try:
         time.sleep(1.0)
-        p = _shell(COMMANDS[2], env)
+        p = _shell(EXTERNAL[0], env)
         out = p.communicate(timeout=300)[0]
     finally:
         arm_out = _stop(arm)
@@ -93,9 +94,9 @@ def test_the_external_robot_command_without_a_reset_service(ros_env, tmp_path):
 
 def test_the_nodes_by_hand_then_a_run_that_waits_for_them(ros_env, tmp_path):
     env = {**ros_env, "PI2_RUNS_DIR": str(tmp_path)}
-    by_hand = [_shell(COMMANDS[3], env), _shell(COMMANDS[4], env)]
+    by_hand = [_shell(BY_HAND[0], env), _shell(BY_HAND[1], env)]
     try:
-        p = _shell(COMMANDS[5], env)
+        p = _shell(BY_HAND[2], env)
         out = p.communicate(timeout=300)[0]
         assert all(n.poll() is None for n in by_hand)  # they stay (serving that run) until stopped
     finally:

@@ -292,9 +292,9 @@ def test_the_robot_preset_is_refused_for_a_variant_that_cannot_take_it(tmp_path,
 
 
 @pytest.mark.ros
-def test_the_readme_robot_preset_command_learns_on_the_simulated_arm(ros_env, tmp_path):
-    """README "Learning in few rollouts", as written (runs/ in a temporary directory): the preset on one
-    simulated arm, its robot time measured, recorded, in the result file, the summary and the analysis.
+def test_the_documented_robot_preset_command_learns_on_the_simulated_arm(ros_env, tmp_path):
+    """docs/howto/learn_in_few_rollouts.md's commands as written (runs/ in a temporary directory): the
+    preset on one simulated arm, its robot time measured, recorded, in the result file, the summary and the analysis.
 
     Closed form: the simulated arm publishes joint states every 10 ms on a grid its exact reset keeps,
     so every measured movement takes T + T/N = 1.01 s of its clock exactly; an exact reset takes the
@@ -310,18 +310,15 @@ def test_the_readme_robot_preset_command_learns_on_the_simulated_arm(ros_env, tm
     import sys
 
     from conftest import run_launcher
+    from doc_commands import command
 
     from pi2_learner.presets import PRESETS
     from pi2_msgs_py.contract import decode_robot_time
     from pi2_recording.reader import iter_raw
 
-    commands = [
-        "python scripts/run_pipeline.py --task discrete_2d --robot sim --preset robot --updates 15 "
-        "--record runs/robot_preset.mcap --overwrite",
-        "python scripts/analyse_runs.py runs/robot_preset.mcap --x robot_time --out runs/robot_preset",
-    ]
-    readme = (ROOT / "README.md").read_text()
-    assert all(cmd in readme for cmd in commands)
+    # docs/howto/learn_in_few_rollouts.md, block robot-preset: its two commands, as written
+    commands = [line for line in command("robot-preset").splitlines() if line.strip() and not line.startswith("#")]
+    assert len(commands) == 2 and "--preset robot --updates 15" in commands[0], commands
 
     def argv(cmd: str) -> list[str]:  # the scripts are the repository's, runs/ is this test's
         return [

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import run_launcher
+from doc_commands import command
 
 from dmp_executor.task import load_task
 from pi2_analysis import load_run, summary
@@ -26,7 +27,8 @@ from pi2_recording.reader import iter_raw
 pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parent.parent
 RUN = [sys.executable, str(ROOT / "scripts" / "run_pipeline.py")]
-TRACKING_TOLERANCE = 0.02  # rad: the README's stated tolerance of executed against planned positions
+# rad: the stated tolerance of executed against planned positions (docs/results/robot.md)
+TRACKING_TOLERANCE = float(command("robot-tracking-tolerance").split()[0])
 QUICK = ["--task", "discrete_2d", "--robot", "sim", "-p", "n_rollouts:=20", "--seed", "2"]
 TOPIC = [
     "--robot-param",

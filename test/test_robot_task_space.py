@@ -1,18 +1,17 @@
 """The 7-DOF example (config/reach_around_7d.yaml) learned on the simulated arm through ROS 2
-(run_pipeline.py --robot sim): the Cartesian cost falls by a large factor in a short run, the
-measured cost of θ = 0 is the in-process (kinematic) one within the tracking error, the executed
-hand path is recorded, clears the obstacle and is drawn beside the planned one."""
+(run_pipeline.py --robot sim, the commands of docs/tutorials/your_own_robot.md as written): the
+Cartesian cost falls by a large factor in a short run, the measured cost of θ = 0 is the in-process
+(kinematic) one within the tracking error, the executed hand path is recorded, clears the obstacle and
+is drawn beside the planned one."""
 
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import run_launcher
+from doc_commands import run, workspace
 
 from dmp_executor.task import load_task
 from pi2_analysis import load_run, plot_hand_path
@@ -24,29 +23,25 @@ TASK = ROOT / "config" / "reach_around_7d.yaml"
 
 @pytest.mark.slow
 def test_reach_around_7d_learns_on_the_simulated_arm(ros_env, tmp_path):
-    rec, res = tmp_path / "arm7.mcap", tmp_path / "arm7.json"
-    cmd = [sys.executable, str(ROOT / "scripts" / "run_pipeline.py"), "--task", str(TASK), "--robot", "sim"]
-    cmd += ["-p", "n_rollouts:=20", "--seed", "1", "--updates", "10", "--record", str(rec), "--result", str(res)]
-    cmd += ["--robot-param", "command_path:=topic"]  # not about the action (test_trajectory_action.py): 3x faster
-    p = run_launcher(cmd, ros_env, 400)
+    """The robot tutorial's block arm7-on-the-arm as written, in a temporary copy of the workspace."""
+    cwd = workspace(tmp_path / "ws")
+    p = run("arm7-on-the-arm", cwd, ros_env, timeout=400)
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    rec, res = cwd / "runs" / "arm7.mcap", cwd / "runs" / "arm7.json"  # the result beside the recording
     costs = json.loads(res.read_text())["runs"][0]["costs"]
     assert costs[-1] < costs[0] / 5, costs  # measured on the arm
     task = load_task(TASK)
     kinematic = task.evaluate(np.zeros((1, task.n_params)))[1].sum()
     assert 0.8 < costs[0] / kinematic < 1.5, (costs[0], kinematic)  # θ = 0: measured against integrated
-    run = load_run(rec)
-    executed = run.executed_trajectory(10)
+    run_ = load_run(rec)
+    executed = run_.executed_trajectory(10)
     assert executed is not None
     report = task.constraint_report(executed.positions)
     assert report["obstacle_clearance"] > 0.0 and report["hand_via_distance"] < 0.05, report
     assert report["hand_goal_distance"] < 0.02, report
-    planned = run.learned_trajectory(10).positions
+    planned = run_.learned_trajectory(10).positions
     assert np.abs(executed.positions - planned).max() < 0.05  # rad: the arm tracks its plan
-    png = plot_hand_path(run, tmp_path / "hand.png")
+    png = plot_hand_path(run_, tmp_path / "hand.png")
     assert png.stat().st_size > 20_000
-    # the README's analysis command: the hand's path beside the joint-space plot
-    analyse = [sys.executable, str(ROOT / "scripts" / "analyse_runs.py"), str(rec), "--out", str(tmp_path / "arm7")]
-    p = subprocess.run(analyse, capture_output=True, text=True, timeout=120)
-    assert p.returncode == 0, p.stderr[-2000:]
-    assert {"arm7_trajectory.png", "arm7_hand_path.png"} <= {f.name for f in (tmp_path / "arm7").iterdir()}
+    # the block's analysis command: the hand's path beside the joint-space plot
+    assert {"arm7_trajectory.png", "arm7_hand_path.png"} <= {f.name for f in (cwd / "runs" / "arm7").iterdir()}

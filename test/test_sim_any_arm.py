@@ -1,6 +1,6 @@
 """The simulator on arm models of the tests' own (test/arm_models.py), not the package's planar arms: an
 arm standing up in gravity with no actuators, with motors, with position servos, with a gripper finger
-and objects beside it, and as a URDF.  Each tracks a smooth movement within the README's tolerance, and
+and objects beside it, and as a URDF.  Each tracks a smooth movement within the tolerance the robot tutorial states, and
 the same movement from the reset gives the same motion bit for bit (objects included)."""
 
 from __future__ import annotations
@@ -8,14 +8,25 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from arm_models import vertical_arm, vertical_urdf, write
+from doc_commands import command
 
 from sim_robot.sim_params import SIM_ARM_PARAMS, simulator_options
 from sim_robot.simulator import ArmSimulator, SimulatorError, TrajectoryCommand
 
 TASK = ("shoulder", "elbow")
 START, GOAL = np.array([0.0, 0.0]), np.array([0.9, -1.2])
-# the README's tracking tolerances (max |q - q_r| over a 1 s min-jerk movement of 0.9 and 1.2 rad)
-TOLERANCE = {"effort": 2e-3, "servo": 0.05, "ideal": 1e-12}
+
+
+def _stated_tolerances() -> dict[str, float]:
+    """The tracking tolerances docs/tutorials/your_own_robot.md states (block sim-tracking-tolerances:
+    max |q - q_r| over a 1 s min-jerk movement of 0.9 and 1.2 rad), by interface."""
+    keys = {"effort": "effort", "position servos": "servo", "ideal position": "ideal"}
+    lines = (line.split(":") for line in command("sim-tracking-tolerances").splitlines() if line.strip())
+    return {keys[name.strip()]: float(value.split()[0]) for name, value in lines}
+
+
+TOLERANCE = _stated_tolerances()
+assert set(TOLERANCE) == {"effort", "servo", "ideal"}
 
 
 def _min_jerk(q0, q1, T=1.0, n=100):

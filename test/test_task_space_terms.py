@@ -214,12 +214,14 @@ def test_refused_without_a_robot_model(arm):
 
 # -- the example task (the 7-DOF arm) ----------------------------------------------------------
 def test_reach_around_7d_learns_in_process(tmp_path):
-    """config/reach_around_7d.yaml, the README's command: θ = 0 takes the hand through the sphere
-    and 0.13 m from its via-point; 100 PI^BB-CMA updates bring the hand out of the sphere, within
-    1 cm of the via-point and at its goal, the cost falling by more than 20x."""
+    """config/reach_around_7d.yaml, the robot tutorial's command (block arm7-in-process) as written, in a
+    temporary copy of the workspace: θ = 0 takes the hand through the sphere and 0.13 m from its
+    via-point; 100 PI^BB-CMA updates bring the hand out of the sphere, within 1 cm of the via-point and
+    at its goal, the cost falling by more than 20x."""
     import json
-    import subprocess
-    import sys
+    import os
+
+    from doc_commands import run, workspace
 
     from dmp_executor.task import load_task
 
@@ -228,15 +230,12 @@ def test_reach_around_7d_learns_in_process(tmp_path):
     assert task.robot is not None and task.cost.task_space is not None
     before = task.constraint_report(task.dmp.rollouts(np.zeros(task.n_params)).positions[0])
     assert before["obstacle_clearance"] < -0.03 and before["hand_via_distance"] > 0.1
-    out = tmp_path / "arm7.json"  # the README writes runs/arm7.json
-    cmd = [sys.executable, str(root / "scripts" / "run_experiment.py"), "--task", "config/reach_around_7d.yaml"]
-    p = subprocess.run(
-        cmd + ["--variant", "pibb-cma", "--updates", "100", "--out", str(out)], cwd=root, capture_output=True, text=True
-    )
+    cwd = workspace(tmp_path / "ws")
+    p = run("arm7-in-process", cwd, {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}, timeout=600)
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
-    run = json.loads(out.read_text())["runs"][0]
-    assert run["costs"][-1] < run["costs"][0] / 20
-    after = task.constraint_report(task.dmp.rollouts(np.array(run["final_theta"])).positions[0])
+    learned = json.loads((cwd / "runs" / "arm7_in_process.json").read_text())["runs"][0]
+    assert learned["costs"][-1] < learned["costs"][0] / 20
+    after = task.constraint_report(task.dmp.rollouts(np.array(learned["final_theta"])).positions[0])
     assert after["obstacle_clearance"] > 0.02 and after["hand_via_distance"] < 0.01
     assert after["hand_goal_distance"] < 0.005 and after["limit_violation"] == 0.0
 

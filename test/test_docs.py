@@ -1,0 +1,85 @@
+"""The documentation's pages (README.md, docs/**/*.md) hold together: every marked command is run (or
+its stated output checked) by some test, every relative link and image resolves to a file (and a
+heading, for a link to a Markdown page's section), the quick start's test command is what .ci/run
+calls, and the paper tutorial's first command runs as written with the outcome it states."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import doc_commands
+import pytest
+from doc_commands import command, markers, pages, run, workspace
+
+ROOT = doc_commands.ROOT
+TESTS = Path(__file__).resolve().parent
+_LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)\)")
+_FENCE = re.compile(r"^```.*?^```", re.M | re.S)
+
+
+def _used_markers() -> set[str]:
+    """The names tests pass to ``command("NAME")`` or ``run("NAME", …)`` (literally, in test/*.py)."""
+    used = set()
+    for path in TESTS.glob("*.py"):
+        used |= set(re.findall(r"""\b(?:command|run)\(\s*["']([A-Za-z0-9_.-]+)["']""", path.read_text()))
+    return used
+
+
+def test_every_marked_command_is_used_by_a_test_and_every_used_marker_exists():
+    found, used = set(markers()), _used_markers() - {"one", "two", "three"}  # test_doc_commands' own pages
+    assert found - used == set(), f"marked blocks that no test runs: {sorted(found - used)}"
+    assert used - found == set(), f"markers tests use that no page has: {sorted(used - found)}"
+
+
+def _anchor(heading: str) -> str:
+    """GitHub's anchor of a heading: lower case, punctuation but - and _ dropped, spaces to -."""
+    text = re.sub(r"[^\w\- ]", "", heading.strip().lower().replace("`", ""))
+    return text.replace(" ", "-")
+
+
+def _anchors(page: Path) -> set[str]:
+    text = _FENCE.sub("", page.read_text(encoding="utf-8"))
+    return {_anchor(m.group(1)) for m in re.finditer(r"^#{1,6} (.+)$", text, re.M)}
+
+
+@pytest.mark.parametrize("page", pages(), ids=lambda p: str(p.relative_to(ROOT)))
+def test_every_relative_link_resolves(page):
+    text = _FENCE.sub("", page.read_text(encoding="utf-8"))
+    broken = []
+    for target in _LINK.findall(text):
+        if re.match(r"[a-z]+:", target):  # http:, https:, mailto:
+            continue
+        path, _, anchor = target.partition("#")
+        dest = (page.parent / path).resolve() if path else page
+        if not dest.exists():
+            broken.append(target)
+        elif anchor and dest.suffix == ".md" and anchor not in _anchors(dest):
+            broken.append(f"{target} (no such heading)")
+    assert not broken, f"{page.relative_to(ROOT)}: broken links {broken}"
+
+
+def test_the_quick_start_runs_the_test_command_ci_runs():
+    lines = [line.split("#")[0].strip() for line in command("quickstart").splitlines()]
+    assert lines == ["bash scripts/quickstart.sh", "bash scripts/test.sh"]
+    ci = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()]
+    assert lines[1] in ci  # .ci/run calls exactly the README's test command
+    quickstart = (ROOT / "scripts" / "quickstart.sh").read_text()
+    assert "bash scripts/bootstrap.sh" in quickstart and "--record runs/quickstart.mcap --overwrite" in quickstart
+    assert "analyse_runs.py runs/quickstart.mcap --out runs/quickstart" in quickstart
+
+
+def test_the_papers_first_run_as_written(tmp_path):
+    """docs/tutorials/reproduce_the_paper.md: 100 PI^BB-CMA updates on discrete 2-D end within 0.1 % of
+    J*, first within 1 % at update 70 (a seeded run: the same on this machine every time)."""
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    cwd = workspace(tmp_path / "ws")
+    p = run("paper-first-run", cwd, env, timeout=120)
+    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+    result = json.loads((cwd / "runs" / "first.json").read_text())["runs"][0]
+    conv = result["convergence"]
+    assert result["costs"][-1] / conv["reference_cost"] < 1.001 and conv["reference"] == "J*"
+    assert conv["within_1pct_at"] == 70
