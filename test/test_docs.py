@@ -20,7 +20,7 @@ _FENCE = re.compile(r"^```.*?^```", re.M | re.S)
 
 
 def _used_markers() -> set[str]:
-    """The names tests pass to ``command("NAME")`` or ``run("NAME", …)`` (literally, in test/*.py)."""
+    """The marker names that tests pass, as string literals, to ``command`` or ``run`` (test/*.py)."""
     used = set()
     for path in TESTS.glob("*.py"):
         used |= set(re.findall(r"""\b(?:command|run)\(\s*["']([A-Za-z0-9_.-]+)["']""", path.read_text()))
