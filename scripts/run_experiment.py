@@ -4,7 +4,7 @@
     python scripts/run_experiment.py --task config/discrete_3d.yaml --variant pibb-cma
     python scripts/run_experiment.py --task all --variant all --seeds 1 2 3 --out runs/all.json
 
-Writes JSON ({"runs": [...]}, fields in README "Result files") and prints a progress line per
+Writes JSON ({"runs": [...]}, fields in docs/howto/analyse_a_run.md, "Result files") and prints a progress line per
 100 updates and a summary table: initial and final cost, J*, via-point distance or amplitude
 limits, and the convergence update by the paper's two criteria and within 5 % / 1 % of J*.
 """

@@ -132,8 +132,8 @@ def _parser() -> argparse.ArgumentParser:
         "--preset",
         default=None,
         choices=tuple(PRESETS),
-        help="a named set of learner parameters (robot: few rollouts per update, reuse; README "
-        "'Learning in few rollouts'); -p overrides them",
+        help="a named set of learner parameters (robot: few rollouts per update; "
+        "docs/howto/learn_in_few_rollouts.md); -p overrides them",
     )
     ap.add_argument(
         "--extra-subscribers",

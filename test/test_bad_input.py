@@ -143,7 +143,7 @@ def test_a_node_started_by_hand_refuses_an_unknown_parameter_with_the_launchers_
     from pi2_learner.preflight import NODE_TABLES, check_node_args
     from pi2_msgs_py.params import ParamError
 
-    # the learner as the README shows it; the others with a task file, whose /** section holds the
+    # the learner as the docs show it; the others with a task file, whose /** section holds the
     # learner's lambda_init too (another node's name there is fine)
     args = ["--params-file", D3, "-p", param] if exe not in ("learner", "sim_arm") else ["-p", param]
     p = subprocess.run(

@@ -207,11 +207,11 @@ def test_one_rhythmic_forcing_term_and_its_trajectory_follow_the_definition(tau)
 
 
 # ---------------------------------------------------------------------------------------------
-# The README's figure at the exact optimum, computed
+# The figure docs/results/paper.md states at the exact optimum, computed
 # ---------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("name", H.RHYTHMIC_TASKS)
 def test_at_the_exact_optimum_the_rhythmic_extrema_are_missed_by_a_tenth_of_the_amplitude(name):
-    """README: "the rhythmic extrema [are missed] by 10 % of the amplitude (20 % of the
+    """docs/results/paper.md: "the rhythmic extrema [are missed] by 10 % of the amplitude (20 % of the
     half-amplitude)".  Every term of eq. (2) is homogeneous of degree 2 in (q − g, θ), so θ* scales
     with the amplitude A and the miss is the same fraction of A in every DOF.  Phase-0 (q_max =
     g + A/2) and phase-π (q_min = g − A/2) samples are computed here from φ = 6π t."""

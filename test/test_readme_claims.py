@@ -1,6 +1,7 @@
-"""The README's reliability claims that no other test covered, run for real over DDS (localhost, a
-domain id per test): an idle executor repeats its ready message every second; an executor that
-joins a running run pulls its share; the recorder finalizes its file on its own SIGTERM."""
+"""The documented reliability claims (docs/howto/run_beside_other_nodes.md, resume_after_a_crash.md)
+that no other test covered, run for real over DDS (localhost, a domain id per test): an idle executor
+repeats its ready message every second; an executor that joins a running run pulls its share; the
+recorder finalizes its file on its own SIGTERM."""
 
 from __future__ import annotations
 
@@ -26,7 +27,7 @@ from pi2_recording.reader import iter_raw, read_metadata
 pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parent.parent
 RUN = [sys.executable, str(ROOT / "scripts" / "run_pipeline.py")]
-READY_REPEAT = 1.0  # s: executor_node.py's period, as the README states it ("every second")
+READY_REPEAT = 1.0  # s: executor_node.py's period, as docs/howto/resume_after_a_crash.md states it ("every second")
 
 
 def _stop(proc: subprocess.Popen, timeout: float = 10.0) -> int:
