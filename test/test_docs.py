@@ -83,3 +83,20 @@ def test_the_papers_first_run_as_written(tmp_path):
     conv = result["convergence"]
     assert result["costs"][-1] / conv["reference_cost"] < 1.001 and conv["reference"] == "J*"
     assert conv["within_1pct_at"] == 70
+
+
+def test_the_reach_around_a_disc_as_written(tmp_path):
+    """docs/tutorials/your_own_movement.md, block reach-2d: 300 PI^BB-CMA updates take the cost from the
+    stated 9.75e8 to 1.72e7, clear of the disc and inside the limits; the path is drawn."""
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    cwd = workspace(tmp_path / "ws")
+    p = run("reach-2d", cwd, env, timeout=120)
+    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+    result = json.loads((cwd / "runs" / "reach_2d.json").read_text())["runs"][0]
+    assert result["costs"][0] == pytest.approx(9.75e8, rel=5e-3) and result["costs"][-1] == pytest.approx(
+        1.72e7, rel=5e-3
+    )
+    assert result["constraints"]["region_clearance"] > 0 and result["constraints"]["limit_violation"] == 0
+    assert (cwd / "runs" / "reach_2d.png").stat().st_size > 20_000
