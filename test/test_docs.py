@@ -85,6 +85,7 @@ def test_the_papers_first_run_as_written(tmp_path):
     assert conv["within_1pct_at"] == 70
 
 
+@pytest.mark.slow
 def test_the_reach_around_a_disc_as_written(tmp_path):
     """docs/tutorials/your_own_movement.md, block reach-2d: 300 PI^BB-CMA updates take the cost from the
     stated 9.75e8 to 1.72e7, clear of the disc and inside the limits; the path is drawn."""
