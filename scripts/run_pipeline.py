@@ -135,7 +135,8 @@ def _parser() -> argparse.ArgumentParser:
         "--preset",
         default=None,
         choices=tuple(PRESETS),
-        help=f"a named set of learner parameters ({presets_help()}: pi2_learner/presets.py); -p overrides them",
+        help=f"a named set of learner parameters ({presets_help()}: docs/howto/learn_in_few_rollouts.md); "
+        "-p overrides them",
     )
     ap.add_argument(
         "--extra-subscribers",

@@ -162,7 +162,7 @@ def test_a_node_started_by_hand_refuses_an_unknown_parameter_with_the_launchers_
     from pi2_learner.preflight import NODE_TABLES, check_node_args
     from pi2_msgs_py.params import ParamError
 
-    # the learner as the README shows it; the others with a task file, whose /** section holds the
+    # the learner as the docs show it; the others with a task file, whose /** section holds the
     # learner's lambda_init too (another node's name there is fine)
     args = ["--params-file", D3, "-p", param] if exe not in ("learner", "sim_arm") else ["-p", param]
     p = subprocess.run(
@@ -200,3 +200,14 @@ def test_a_name_in_a_nodes_own_params_file_section_must_be_its_own(ros_env, tmp_
     assert f"error: {refused.value}" in p.stderr.splitlines(), p.stderr
     assert str(own) in str(refused.value) and "'retry_timeout'" in str(refused.value)
     check_node_args("pi2_learner", "coordinator", "coordinator", args)  # the coordinator takes it
+
+
+def test_the_documented_bad_variant_command_says_what_the_page_says(ros_env):
+    """docs/howto/run_beside_other_nodes.md: block bad-variant as written exits 2 with the line of block
+    bad-variant-says."""
+    from doc_commands import command, run
+
+    p = run("bad-variant", ROOT, ros_env, timeout=60)
+    assert p.returncode == 2, p.stdout + p.stderr
+    assert command("bad-variant-says").strip() in p.stderr.splitlines(), p.stderr
+    assert "Traceback" not in p.stderr

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import run_launcher
+from doc_commands import command
 
 from dmp_executor.joint_limits import LIMIT_PENALTY
 from dmp_executor.task import load_task
@@ -28,7 +29,8 @@ from pi2_recording.reader import iter_raw
 pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parent.parent
 RUN = [sys.executable, str(ROOT / "scripts" / "run_pipeline.py")]
-TRACKING_TOLERANCE = 0.02  # rad: the README's stated tolerance of executed against planned positions
+# rad: the stated tolerance of executed against planned positions (docs/results/robot.md)
+TRACKING_TOLERANCE = float(command("robot-tracking-tolerance").split()[0])
 
 
 def _no_speed_bound(tmp_path):
