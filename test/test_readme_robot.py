@@ -63,6 +63,7 @@ def _completed(out: str, code: int) -> None:
 def test_the_robot_blocks_are_what_this_test_runs():
     assert (len(SIM_ARMS), len(EXTERNAL), len(BY_HAND)) == (2, 1, 3), (SIM_ARMS, EXTERNAL, BY_HAND)
     assert "--robot external" in EXTERNAL[0] and "--reset-service" not in EXTERNAL[0]
+    assert "--params-file config/robot_limits_2d.yaml" in EXTERNAL[0]  # the velocity limits it requires
 
 
 @pytest.mark.parametrize("index", [0, 1])
@@ -73,12 +74,6 @@ def test_the_simulated_arm_commands(index, ros_env, tmp_path):
     _completed(out, p.returncode)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the README's --robot external command names a task without velocity limits, which is now refused "
-    "before start ('state task.velocity_max', docs/explanation/joint_limits.md); it needs a task.velocity_max "
-    "(e.g. --params-file with one) in the README/docs",
-)
 def test_the_external_robot_command_without_a_reset_service(ros_env, tmp_path):
     env = {**ros_env, "PI2_RUNS_DIR": str(tmp_path)}
     arm = _shell(
