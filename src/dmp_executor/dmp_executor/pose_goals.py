@@ -20,7 +20,12 @@ from typing import Any
 
 import numpy as np
 
+from .task_schema import TaskError, TaskField, task_field
+
 __all__ = [
+    "IK_TOLERANCES",
+    "POSE_TASK_FIELDS",
+    "POSE_FIELD_NAMES",
     "solve_pose_fields",
     "solved_pose",
     "pose_log_lines",
@@ -28,9 +33,84 @@ __all__ = [
 ]
 
 
-def _error(message: str):
-    from .task import TaskError  # task.py imports this module
+#: the largest residuals (m, rad) of a solved pose unless task.ik_position_tolerance / ik_orientation_tolerance say
+IK_TOLERANCES = (1e-4, 1e-3)
+#: A start or goal as the hand's pose instead of joints (dmp_executor/pose_goals.py: inverse kinematics); the
+#: last two are set when a pose is solved (the residuals of the joints used).
+POSE_TASK_FIELDS: tuple[TaskField, ...] = (
+    task_field(
+        "pose_frame",
+        str,
+        "discrete: the frame (a site or body of task.robot_model) whose pose goal_position/start_position give",
+        ("discrete",),
+    ),
+    task_field(
+        "goal_position", list, "discrete: the frame's goal position (x, y, z) in m, instead of task.goal", ("discrete",)
+    ),
+    task_field(
+        "goal_quaternion", list, "discrete: the frame's goal orientation, a quaternion (w, x, y, z)", ("discrete",)
+    ),
+    task_field(
+        "goal_direction",
+        list,
+        "discrete: the world direction (x, y, z) task.tool_axis points at the goal (instead of a quaternion)",
+        ("discrete",),
+    ),
+    task_field(
+        "start_position",
+        list,
+        "discrete: the frame's start position (x, y, z) in m, instead of task.start",
+        ("discrete",),
+    ),
+    task_field(
+        "start_quaternion", list, "discrete: the frame's start orientation, a quaternion (w, x, y, z)", ("discrete",)
+    ),
+    task_field(
+        "start_direction", list, "discrete: the world direction task.tool_axis points at the start", ("discrete",)
+    ),
+    task_field(
+        "tool_axis", list, "discrete: the tool's axis (x, y, z) in the pose frame (default: its z axis)", ("discrete",)
+    ),
+    task_field(
+        "ik_seed",
+        list,
+        "discrete: J values the inverse kinematics starts from (default: task.start for the goal, the "
+        "model's reference configuration for a start pose)",
+        ("discrete",),
+    ),
+    task_field(
+        "ik_position_tolerance",
+        float,
+        f"discrete: the largest position residual (m) of a solved pose (default {IK_TOLERANCES[0]:g})",
+        ("discrete",),
+        low=1e-12,
+        high=1.0,
+    ),
+    task_field(
+        "ik_orientation_tolerance",
+        float,
+        f"discrete: the largest orientation residual (rad) of a solved pose (default {IK_TOLERANCES[1]:g})",
+        ("discrete",),
+        low=1e-12,
+        high=3.2,
+    ),
+    task_field(
+        "goal_ik_residual",
+        list,
+        "discrete: the goal pose's residual [m, rad] at task.goal (set when solved)",
+        ("discrete",),
+    ),
+    task_field(
+        "start_ik_residual",
+        list,
+        "discrete: the start pose's residual [m, rad] at task.start (set when solved)",
+        ("discrete",),
+    ),
+)
+POSE_FIELD_NAMES = tuple(f.name for f in POSE_TASK_FIELDS if not f.name.endswith("_ik_residual"))
 
+
+def _error(message: str) -> TaskError:
     return TaskError(message)
 
 
@@ -57,8 +137,6 @@ def _pose(f: dict[str, Any], end: str, frame: str):
 def solve_pose_fields(f: dict[str, Any], robot, limits) -> None:
     """Set ``f["start"]``/``f["goal"]`` (and their residuals) from the pose fields of ``f`` (the checked
     task fields), or check the given joints against the pose; nothing when no pose field is given."""
-    from .task import IK_TOLERANCES, POSE_FIELD_NAMES  # the schema (task.py imports this module)
-
     f.pop("goal_ik_residual", None)
     f.pop("start_ik_residual", None)
     given = [n for n in POSE_FIELD_NAMES if f.get(n) is not None]

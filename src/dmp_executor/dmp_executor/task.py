@@ -43,8 +43,9 @@ from .cost_plugins import Cost, CostContext, CostError
 from .cost_terms import PAPER_WEIGHTS
 from .discrete_dmp import DEFAULT_FORCING_SCALING, FORCING_SCALINGS, DiscreteDmp
 from .joint_limits import LIMIT_FIELDS, LIMIT_PENALTY, JointLimits
-from .pose_goals import solve_pose_fields
+from .pose_goals import POSE_TASK_FIELDS, solve_pose_fields
 from .rhythmic_dmp import RhythmicDmp
+from .task_schema import TASK_KINDS, TaskError, TaskField, task_field
 from .transformation_system import Rollouts, TransformationSystem
 
 __all__ = [
@@ -60,98 +61,11 @@ __all__ = [
     "DEFAULT_COSTS",
 ]
 
-TASK_KINDS = ("discrete", "rhythmic")
 #: the cost of a task that names none: the paper's eq. (1) or eq. (2)
 DEFAULT_COSTS = {"discrete": "via_point", "rhythmic": "amplitude"}
 _BOTH = TASK_KINDS
+_f = task_field
 
-
-@dataclass(frozen=True)
-class TaskField(ParamSpec):
-    """One task field ``task.<name>``: a parameter (type, default when not given (None: unset),
-    description and the range of its ROS parameter) and what the task does with it: the kinds
-    that take it, the value a node declares when no params file sets it (``ros_default``: the
-    discrete 3-D task), ``required`` (a task or its cost cannot do without it) and ``cost_field``
-    (read by a cost, allowed only when the task's cost lists it in its ``TASK_FIELDS``)."""
-
-    kinds: tuple[str, ...] = _BOTH
-    ros_default: Any = None
-    required: bool = False
-    cost_field: bool = False
-
-
-def _f(name, type_, description, kinds=_BOTH, default=None, ros_default=..., low=None, high=None, **kw) -> TaskField:
-    ros = default if ros_default is ... else ros_default
-    return TaskField(name, type_, default, description, low, high, kinds=kinds, ros_default=ros, **kw)
-
-
-#: the largest residuals (m, rad) of a solved pose unless task.ik_position_tolerance / ik_orientation_tolerance say
-IK_TOLERANCES = (1e-4, 1e-3)
-#: A start or goal as the hand's pose instead of joints (dmp_executor/pose_goals.py: inverse kinematics); the
-#: last two are set when a pose is solved (the residuals of the joints used).
-POSE_TASK_FIELDS: tuple[TaskField, ...] = (
-    _f(
-        "pose_frame",
-        str,
-        "discrete: the frame (a site or body of task.robot_model) whose pose goal_position/start_position give",
-        ("discrete",),
-    ),
-    _f(
-        "goal_position", list, "discrete: the frame's goal position (x, y, z) in m, instead of task.goal", ("discrete",)
-    ),
-    _f("goal_quaternion", list, "discrete: the frame's goal orientation, a quaternion (w, x, y, z)", ("discrete",)),
-    _f(
-        "goal_direction",
-        list,
-        "discrete: the world direction (x, y, z) task.tool_axis points at the goal (instead of a quaternion)",
-        ("discrete",),
-    ),
-    _f(
-        "start_position",
-        list,
-        "discrete: the frame's start position (x, y, z) in m, instead of task.start",
-        ("discrete",),
-    ),
-    _f("start_quaternion", list, "discrete: the frame's start orientation, a quaternion (w, x, y, z)", ("discrete",)),
-    _f("start_direction", list, "discrete: the world direction task.tool_axis points at the start", ("discrete",)),
-    _f("tool_axis", list, "discrete: the tool's axis (x, y, z) in the pose frame (default: its z axis)", ("discrete",)),
-    _f(
-        "ik_seed",
-        list,
-        "discrete: J values the inverse kinematics starts from (default: task.start for the goal, the "
-        "model's reference configuration for a start pose)",
-        ("discrete",),
-    ),
-    _f(
-        "ik_position_tolerance",
-        float,
-        f"discrete: the largest position residual (m) of a solved pose (default {IK_TOLERANCES[0]:g})",
-        ("discrete",),
-        low=1e-12,
-        high=1.0,
-    ),
-    _f(
-        "ik_orientation_tolerance",
-        float,
-        f"discrete: the largest orientation residual (rad) of a solved pose (default {IK_TOLERANCES[1]:g})",
-        ("discrete",),
-        low=1e-12,
-        high=3.2,
-    ),
-    _f(
-        "goal_ik_residual",
-        list,
-        "discrete: the goal pose's residual [m, rad] at task.goal (set when solved)",
-        ("discrete",),
-    ),
-    _f(
-        "start_ik_residual",
-        list,
-        "discrete: the start pose's residual [m, rad] at task.start (set when solved)",
-        ("discrete",),
-    ),
-)
-POSE_FIELD_NAMES = tuple(f.name for f in POSE_TASK_FIELDS if not f.name.endswith("_ik_residual"))
 
 #: The one table of the task's fields: validation (Task.from_params) and the nodes' ROS
 #: parameter declarations (task_params.declare_task) both read it.  task.kind and the cost's own
@@ -326,10 +240,6 @@ assert {f.name for f in TASK_FIELDS} >= set(LIMIT_FIELDS)
 FIELDS_BY_NAME = {f.name: f for f in TASK_FIELDS}
 _LENGTH_OF = {"discrete": "start", "rhythmic": "baseline"}  # the field that fixes J
 _PER_DOF = ("goal", "via_point", "amplitude", "amplitude_scale", "ik_seed", "goal_exploration")
-
-
-class TaskError(ValueError):
-    """A task definition that cannot be used; the message names the field."""
 
 
 @dataclass(frozen=True, eq=False)
