@@ -256,6 +256,24 @@ def test_with_the_action_a_rejected_or_aborted_goal_is_a_fault_naming_the_error(
     assert fault.reason == "the controller aborted the movement: " + text and not s.busy
 
 
+def test_a_rejected_movement_that_ends_moving_names_the_controllers_end_velocity_parameter():
+    """A Jazzy joint_trajectory_controller rejects a last point with |q̇| > float32's epsilon unless
+    allow_nonzero_velocity_at_trajectory_end: the fault says so when the plan ends moving, not otherwise."""
+    eps = float(np.finfo(np.float32).eps)
+    for end_velocity, hinted in ((0.0, False), (eps, False), (np.nextafter(eps, 1.0), True), (0.5, True)):
+        s = RobotSession(np.zeros(2), TIMES, _settings(action=True, exact_reset=False))
+        s.on_joint_state(JointSample(0, np.zeros(2), np.zeros(2)), 0.0)
+        vel = np.zeros((100, 2))
+        vel[-1, 1] = end_velocity
+        plan = np.zeros((100, 2)), vel, np.zeros((100, 2))
+        (reset,) = s.start(*plan, now=0.0)
+        (move,) = _feed(s, 1_200_000_000, 1, 1.1)  # at the start: the movement goes
+        assert reset.reset and not move.reset
+        (fault,) = s.on_goal_result(move.goal, False, False, "goal rejected by /arm/jtc/follow_joint_trajectory", 0.1)
+        assert fault.reason.startswith("the controller rejected the movement: goal rejected by")
+        assert ("allow_nonzero_velocity_at_trajectory_end" in fault.reason) is hinted, (end_velocity, fault.reason)
+
+
 class _Task:
     """A stand-in task: evaluate gives the plan θ·1 at every step (cost 1 per step); cost of a
     measured motion its mean position; joint limits |q| <= 5."""

@@ -71,6 +71,9 @@ from .measured_motion import EXACT_NS, MeasurementError, Settle, measured_rollou
 from .reset_trajectory import reset_trajectory
 from .transformation_system import Rollouts
 
+#: |q̇| above which a joint_trajectory_controller counts a last point as moving (float32's epsilon)
+NONZERO_END_VELOCITY = float(np.finfo(np.float32).eps)
+
 __all__ = [
     "Phase",
     "RobotSettings",
@@ -459,6 +462,21 @@ class RobotSession:
         self.phase = Phase.IDLE
         return [Measured(measured, timing, settle, self._goal_note)]
 
+    def _rejection_hint(self) -> str:
+        """Why a joint_trajectory_controller may have rejected the movement: since Jazzy it refuses a
+        trajectory whose last point has |q̇| > float32's epsilon unless its parameter
+        ``allow_nonzero_velocity_at_trajectory_end`` is true (ros2_controllers #834)."""
+        if self.phase is not Phase.MOVING or self._plan is None:
+            return ""
+        end = np.abs(np.asarray(self._plan[1])[-1])
+        if not np.any(end > NONZERO_END_VELOCITY):
+            return ""
+        return (
+            f" (the movement ends moving, max |q̇| {float(end.max()):.3g} at its last point: a Jazzy "
+            "joint_trajectory_controller rejects such a trajectory unless its parameter "
+            "allow_nonzero_velocity_at_trajectory_end is true)"
+        )
+
     def on_goal_result(self, goal: int, accepted: bool, succeeded: bool, text: str, now: float, code: str = "") -> list:
         """The end of goal number ``goal``: rejected (``accepted`` False), succeeded, or aborted (``text``:
         the controller's error; ``code`` its name).  A movement's goal aborted with GOAL_TOLERANCE_VIOLATED
@@ -468,7 +486,7 @@ class RobotSession:
             return []  # an earlier goal's (e.g. a reset preempted by the movement)
         what = "movement" if self.phase is Phase.MOVING else "reset trajectory"
         if not accepted:
-            return self._fault(f"the controller rejected the {what}: {text}")
+            return self._fault(f"the controller rejected the {what}: {text}{self._rejection_hint()}")
         missed = self.phase is Phase.MOVING and code == "GOAL_TOLERANCE_VIOLATED"
         if not succeeded and not missed:
             return self._fault(f"the controller aborted the {what}: {text}")
