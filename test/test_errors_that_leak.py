@@ -73,7 +73,7 @@ def test_run_pipeline_refuses_a_cost_whose_constructor_raises_anything(broken_co
         ("time,a,b\n0.0,1.0,2.0\n0.1,,2.0\n", r"line 3 \(sample 1\), column 2 \('a'\): a missing value"),
         ("time,a,b\n0.0,1.0,2.0\n0.1,1.5,abc\n", r"line 3 \(sample 1\), column 3 \('b'\): 'abc' is not a number"),
         ("# a comment\ntime,a\n0.0,1.0\n0.1\n", r"line 4: 1 values, the header has 2"),
-        ("t,a\n0.0,1.0\n0.1,1.1\n", r"line 1: the header must be 'time,<joint>,…'.*got 't,a'"),
+        ("s,a\n0.0,1.0\n0.1,1.1\n", r"line 1: the header must be 'time,<joint>,…'.*time or t\), got 's,a'"),
         ("a,time\n0.0,1.0\n0.1,1.1\n", r"line 1: the header must be 'time,<joint>,…'"),
     ],
 )

@@ -508,7 +508,8 @@ def test_a_flood_of_bad_messages_on_every_topic_changes_nothing(ros_env, tmp_pat
     dropped = result["dropped"]
     print(f"the learner dropped {dropped}")
     kinds = ("malformed", "unknown run")
-    assert set(dropped) == {f"{topic}:{kind}" for topic in ("iteration_costs", "robot_time") for kind in kinds}, dropped
+    read = ("iteration_costs", "robot_time", "executed_trajectories")
+    assert set(dropped) == {f"{topic}:{kind}" for topic in read for kind in kinds}, dropped
     assert min(dropped.values()) >= 10, dropped
     _assert_rate_limited_drop_logs(log, dropped)
     # the flooder's other run is counted, and said once per node, not per message

@@ -185,8 +185,10 @@ def test_external_robot_mode_drives_a_running_arm(ros_env, tmp_path):
     finally:
         os.killpg(arm.pid, signal.SIGINT)
         arm.wait(timeout=20)
-    # the reference, with progress every 0.3 s of wall time (mid-iteration too): costs unchanged
+    # the reference, with progress every 0.3 s of wall time (mid-iteration too: the simulated arm paced at
+    # 10x real time keeps each iteration open for seconds, across the learner's 1 s checks): costs unchanged
     more = ["--updates", "2", "--no-record", "--result", str(ref), "-p", "progress_seconds:=0.3"]
+    more += ["--real-time-factor", "10"]
     p = run_launcher(RUN + QUICK + TOPIC + more, ros_env, 120)
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     assert _costs(res) == _costs(ref)

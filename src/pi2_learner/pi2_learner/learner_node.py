@@ -274,8 +274,10 @@ class LearnerNode(Node):
             tr = c.decode_trajectory(data)
         except c.MessageError as exc:
             return self.drops.drop(t.EXECUTED_TRAJECTORIES.name, "malformed", str(exc))
-        if tr.run != self.run.run_id or tr.iteration != self.run.updates:
-            return
+        if tr.run != self.run.run_id:
+            return self.drops.drop(t.EXECUTED_TRAJECTORIES.name, OTHER_RUN, tr.run)
+        if tr.iteration != self.run.updates:
+            return  # a movement before the final evaluation: the recorder keeps it, the result does not need it
         self.run.record_executed(tr.iteration, tr.rollout, tr.positions)
         if self._result_written:
             self._write_result()  # it came after the end's costs (within the linger)
