@@ -90,3 +90,62 @@ def run(name: str, cwd: Path, env: dict, timeout: float = 300.0) -> subprocess.C
             out, err = p.communicate()
         raise subprocess.TimeoutExpired(args, timeout, output=out, stderr=err) from None
     return subprocess.CompletedProcess(args, p.returncode, out, err)
+
+
+def run_until(script: str, cwd: Path, env: dict, ready, timeout: float = 300.0) -> subprocess.CompletedProcess:
+    """``script`` (a marked block's text, or lines of it) run as :func:`run` runs a block, and stopped
+    as Ctrl-C in a terminal stops it: once ``ready`` holds, its process group gets SIGINT, and it has
+    60 s to end by itself.  ``ready`` is a regular expression searched in what it printed so far
+    (stdout and stderr), or a callable of (stdout, stderr) -> bool.  A command that ends before
+    ``ready`` holds is not signalled.  The CompletedProcess has ``interrupted`` (True when it got
+    SIGINT); past ``timeout`` without ``ready`` it is stopped the same way and TimeoutExpired raised."""
+    import threading
+    import time
+
+    if isinstance(ready, str):
+        pattern = re.compile(ready, re.M)
+
+        def ready(out, err, pattern=pattern):  # noqa: ANN001
+            return bool(pattern.search(out) or pattern.search(err))
+
+    args = ["bash", "-c", "set -euo pipefail\n" + script]
+    p = subprocess.Popen(
+        args, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
+    chunks: dict[str, list[str]] = {"out": [], "err": []}
+
+    def pump(stream, into):  # noqa: ANN001
+        for line in iter(stream.readline, ""):
+            into.append(line)
+        stream.close()
+
+    pumps = [
+        threading.Thread(target=pump, args=(p.stdout, chunks["out"]), daemon=True),
+        threading.Thread(target=pump, args=(p.stderr, chunks["err"]), daemon=True),
+    ]
+    for t in pumps:
+        t.start()
+    deadline, interrupted, timed_out = time.monotonic() + timeout, False, False
+    while p.poll() is None:
+        if ready("".join(chunks["out"]), "".join(chunks["err"])):
+            interrupted = True
+            break
+        if time.monotonic() > deadline:
+            interrupted = timed_out = True
+            break
+        time.sleep(0.2)
+    if interrupted:
+        os.killpg(p.pid, signal.SIGINT)
+        try:
+            p.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+    for t in pumps:
+        t.join(timeout=10)
+    out, err = "".join(chunks["out"]), "".join(chunks["err"])
+    if timed_out:
+        raise subprocess.TimeoutExpired(args, timeout, output=out, stderr=err)
+    done = subprocess.CompletedProcess(args, p.returncode, out, err)
+    done.interrupted = interrupted
+    return done

@@ -328,3 +328,38 @@ def test_the_tutorials_fit_command_as_written_remakes_the_committed_demo_task(tm
     task = load_task(written)
     assert max(task.params["demo_max_error"]) < 0.013 and max(task.params["demo_rms_error"]) < 0.005
     assert float(task.evaluate(theta[None])[1].sum()) == pytest.approx(5.6e6, rel=0.01)
+
+
+def test_the_tutorials_fit_of_a_robots_joint_states_as_written(tmp_path):
+    """docs/tutorials/your_own_movement.md, block fit-own-recording, as written in a temporary copy of
+    the workspace: ``robot.mcap`` is a user's recording of their arm, a minimum-jerk reach of
+    ``shoulder`` and ``elbow`` on ``/joint_states`` at irregular times, with a ``gripper`` joint the
+    command leaves out and the joints in another order in every other message.  The command writes
+    config/mine.yaml, a new discrete task (cost ``terms``) of the two joints whose θ imitates the reach
+    within the fit error it prints (that of a minimum-jerk movement at D = 10)."""
+    import os
+
+    from doc_commands import command, run, workspace
+
+    cwd = workspace(tmp_path / "ws")
+    rng = np.random.default_rng(7)
+    t = 1.7e9 + np.sort(np.concatenate([[0.0, 1.5], rng.uniform(0, 1.5, 200)]))  # wall-clock stamps
+    q = _min_jerk(t - t[0], np.array([0.2, -0.4]), [1.1, 0.6])
+    samples = []
+    for k, (s, row) in enumerate(zip(t, q)):
+        joints = {"shoulder": row[0], "elbow": row[1], "gripper": 0.02}
+        samples.append((float(s), dict(reversed(list(joints.items()))) if k % 2 else joints))
+    _write_joint_states(cwd / "robot.mcap", samples, topic="/joint_states")
+    assert "robot.mcap" in command("fit-own-recording")
+    p = run("fit-own-recording", cwd, {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}, timeout=120)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert "RMS" in p.stdout and "wrote" in p.stdout, p.stdout
+    out = cwd / "config" / "mine.yaml"
+    task = load_task(out)
+    assert task.kind == "discrete" and task.cost_name == "terms" and task.dmp.n_dofs == 2
+    assert task.dmp.duration == pytest.approx(t[-1] - t[0])
+    assert np.all(np.asarray(task.params["demo_max_error"]) < MIN_JERK_D10_MAX)
+    assert task.params["demo_source"].endswith("robot.mcap:/joint_states")
+    theta = np.asarray(learner_settings(out)["theta_init"])
+    positions = task.dmp.rollouts(theta).positions[0]  # (N, 2): the fitted movement ends at the reach's goal
+    np.testing.assert_allclose(positions[-1], q[-1], atol=0.02 * np.ptp(q, axis=0).min())

@@ -33,6 +33,28 @@ def test_every_marked_command_is_used_by_a_test_and_every_used_marker_exists():
     assert used - found == set(), f"markers tests use that no page has: {sorted(used - found)}"
 
 
+_SHELL = ("bash", "sh", "shell", "console")
+
+
+def test_every_shell_block_is_marked_so_a_test_runs_it():
+    """Every fenced bash/sh/shell/console block of README.md and docs/ stands directly after a
+    ``<!-- command: NAME -->`` line, so (with the test above) no command can be added to a page unrun.
+    A record of what was run, not an instruction (docs/reproduction/report.md), is a ``text`` block."""
+    unmarked = []
+    for page in pages():
+        lines, fence = page.read_text(encoding="utf-8").splitlines(), None
+        for n, line in enumerate(lines):
+            if not line.startswith("```"):
+                continue
+            if fence is None:
+                fence = line[3:].strip()
+                if fence in _SHELL and not (n and re.fullmatch(r"<!-- command: [A-Za-z0-9_.-]+ -->", lines[n - 1])):
+                    unmarked.append(f"{page.relative_to(ROOT)}:{n + 1}")
+            else:
+                fence = None
+    assert unmarked == [], f"shell blocks without a '<!-- command: NAME -->' line before them: {unmarked}"
+
+
 def _anchor(heading: str) -> str:
     """GitHub's anchor of a heading: lower case, punctuation but - and _ dropped, spaces to -."""
     text = re.sub(r"[^\w\- ]", "", heading.strip().lower().replace("`", ""))

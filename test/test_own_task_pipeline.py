@@ -2,7 +2,9 @@
 demo-learn and demo-read, as written, in a temporary copy of the workspace): the fitted task
 (config/reach_around_2d_demo.yaml, a plug-in cost) learns in the pipeline with the in-process runner's
 costs bit for bit, to the cost the page states; the recording holds the demonstration's source and
-fit error, and is analysed (no J*: the cost alone) and drawn without errors."""
+fit error, and is analysed (no J*: the cost alone) and drawn without errors; block fit-learned-trajectory
+fits the recording's learned trajectory back into config/next.yaml, the next run's start at the cost the
+run ended at."""
 
 from __future__ import annotations
 
@@ -10,7 +12,7 @@ import json
 
 import numpy as np
 import pytest
-from doc_commands import run, workspace
+from doc_commands import command, run, workspace
 
 from dmp_executor.task import load_task
 from pi2_analysis import load_run, summary
@@ -47,3 +49,13 @@ def test_a_run_from_a_fitted_demonstration_learns_through_ros_as_in_process(ros_
     out = runs / "demo"
     assert (out / "summary.csv").is_file() and (out / "path.png").stat().st_size > 0
     assert list(out.glob("*cost*.png")) and list(out.glob("*trajectory*.png")), sorted(f.name for f in out.iterdir())
+
+    p = run("fit-learned-trajectory", cwd, ros_env, timeout=120)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    assert "runs/demo.mcap" in command("fit-learned-trajectory") and "RMS" in p.stdout, p.stdout
+    nxt = cwd / "config" / "next.yaml"
+    task = load_task(nxt)
+    assert task.params["demo_source"].endswith("demo.mcap:/learned_trajectory[300]")  # the last of U + 1
+    assert max(task.params["demo_max_error"]) < 1e-6  # a DMP's own movement, fitted back
+    theta = np.asarray(learner_settings(nxt)["theta_init"])
+    assert float(task.evaluate(theta[None])[1].sum()) == pytest.approx(ros["costs"][-1], rel=1e-6)

@@ -97,7 +97,9 @@ def bench_agreement(results: dict, bench: dict[int, dict]) -> list[str]:
 
 
 def _how(args, jobs, rows, timing, tasks, history) -> list[str]:
-    L = ["## How it was produced\n", "```bash\n" + timing["command"] + "\n```\n"]
+    # a record of the command that was run, not an instruction (the tutorial gives those, and a test
+    # runs them): a text block, so the check that every shell block of the docs is run leaves it out
+    L = ["## How it was produced\n", "```text\n" + timing["command"] + "\n```\n"]
     n_done = sum(j.status == "done" for j in jobs)
     n_reused = sum(j.status == "reused" for j in jobs)
     run_total = sum(
