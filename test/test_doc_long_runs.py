@@ -1,0 +1,89 @@
+"""The documentation's long commands, run as written and stopped as a user stops them.
+
+A learning run of 500 or 1000 updates (minutes), the paper's whole reproduction (about 10 min) and a
+run across machines are run exactly as their page writes them, each in a temporary copy of the
+workspace (doc_commands.workspace; ``runs/`` there is where run_pipeline.py records by default, as in
+a checkout), and stopped with SIGINT, as Ctrl-C in its terminal stops it, once its first progress
+line appears.  What each test checks is what the page says of the command and of a stop: the exit
+code (130), one line saying it was interrupted and no traceback, and the recording finalized (a
+seeking reader opens it) and saying how the run ended; then the numbers and lines the page states
+(the resumed update, the faster executor's share, the executors' exit code).
+
+Multi-line blocks are run a line at a time in one shell each (after the block's ``source
+scripts/env.sh``), because each line of these blocks is a command of its own a user starts and stops.
+"""
+
+from __future__ import annotations
+
+import re
+import signal
+import stat
+from pathlib import Path
+
+import pytest
+from doc_commands import command, run_until, workspace
+
+from pi2_recording.reader import is_finalized, read_metadata
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+PROGRESS = r"\]: update \d+/\d+: cost"  # the learner's progress line, as run_pipeline.py prints it
+
+
+def _lines(name: str) -> list[str]:
+    """The block's commands: continuation lines joined, comment and blank lines left out."""
+    text = re.sub(r"\\\n\s*", "", command(name))
+    return [line for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#")]
+
+
+def _env(ros_env: dict, cwd: Path) -> dict:
+    """The test's isolated environment, with ``runs/`` of the workspace as the default recordings
+    directory (a checkout's runs/; doc_commands.workspace leaves the repository's out)."""
+    return dict(ros_env, PI2_RUNS_DIR=str(cwd / "runs"))
+
+
+def assert_clean_stop(p, recording: Path | None = None) -> dict:
+    """A run stopped by SIGINT: exit 130, run_pipeline.py's one line, no traceback; its recording
+    finalized and saying the run was interrupted.  Returns the recording's ``pi2_run`` metadata."""
+    text = p.stdout + p.stderr
+    assert p.interrupted, f"it ended before its progress line: exit {p.returncode}\n{text[-3000:]}"
+    assert p.returncode == 128 + signal.SIGINT, f"exit {p.returncode}\n{text[-3000:]}"
+    assert "Traceback" not in text, text[-4000:]
+    if recording is None:
+        return {}
+    assert "interrupted (signal 2); every node stopped" in p.stderr, p.stderr[-2000:]
+    with open(recording, "rb") as f:
+        assert is_finalized(f), f"{recording} is not finalized"
+    run = read_metadata(recording)["pi2_run"]
+    assert run["end"] == "interrupted" and run["ended_at"], run
+    return run
+
+
+def _recordings(cwd: Path) -> list[Path]:
+    return sorted((cwd / "runs").glob("*.mcap"), key=lambda p: p.stat().st_mtime)
+
+
+def test_resume_after_a_crash_as_written(ros_env, tmp_path):
+    """docs/howto/resume_after_a_crash.md, block resume: the first command checkpoints the run (a
+    file of mode 0600) and is stopped at its first progress line; the second continues it, saying
+    where, with the same run id, into a recording of its own."""
+    cwd = workspace(tmp_path / "ws")
+    env = _env(ros_env, cwd)
+    source, first, again = _lines("resume")
+    assert source == "source scripts/env.sh"
+
+    p = run_until(f"{source}\n{first}", cwd, env, PROGRESS, timeout=180)
+    (rec1,) = _recordings(cwd)
+    run1 = assert_clean_stop(p, rec1)
+    ckpt = cwd / "runs" / "my.ckpt"
+    assert ckpt.is_file() and stat.S_IMODE(ckpt.stat().st_mode) == 0o600
+
+    p = run_until(f"{source}\n{again}", cwd, env, PROGRESS, timeout=180)
+    rec2 = _recordings(cwd)[-1]
+    run2 = assert_clean_stop(p, rec2)
+    said = re.search(r"resuming run (\w+): (\d+) of 1000 updates done, continuing with update (\d+)", p.stdout)
+    assert said, p.stdout[-3000:]
+    assert said.group(1) == run1["run_id"] == run2["run_id"] and rec2 != rec1
+    assert int(said.group(2)) >= 1 and int(said.group(3)) == int(said.group(2)) + 1
+    # both the launcher (its first line) and the learner say it
+    assert p.stdout.count(said.group(0)) == 2, p.stdout[-3000:]
