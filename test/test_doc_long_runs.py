@@ -87,3 +87,35 @@ def test_resume_after_a_crash_as_written(ros_env, tmp_path):
     assert int(said.group(2)) >= 1 and int(said.group(3)) == int(said.group(2)) + 1
     # both the launcher (its first line) and the learner say it
     assert p.stdout.count(said.group(0)) == 2, p.stdout[-3000:]
+
+
+def test_the_readmes_one_screen_as_written(ros_env, tmp_path):
+    """README.md, block one-screen, a line at a time: the run through ROS 2 (500 updates, 2
+    executors) and the in-process run of every task and variant (60 runs of 1000 updates) are stopped
+    at their first progress line, each cleanly (the in-process one writes no result file); the
+    analysis then reads the interrupted recording and writes the summary table, the per-update CSV
+    and the cost, exploration and trajectory plots."""
+    cwd = workspace(tmp_path / "ws")
+    env = _env(ros_env, cwd)
+    source, pipeline, experiment, analyse = _lines("one-screen")
+    assert source.split("#")[0].strip() == "source scripts/env.sh"
+
+    p = run_until(f"{source}\n{pipeline}", cwd, env, PROGRESS, timeout=180)
+    assert "2 executor(s) here" in p.stdout, p.stdout[-2000:]
+    (rec,) = _recordings(cwd)
+    run = assert_clean_stop(p, rec)
+    assert rec.name.startswith("rhythmic_2d_pi2-cma_s1_") and run["run_id"] in rec.name  # <task>_<variant>_s<seed>
+
+    p = run_until(f"{source}\n{experiment}", cwd, env, r"^discrete_2d pi2 seed=1 update 1/1000: cost", timeout=120)
+    assert_clean_stop(p)
+    assert "interrupted (signal 2): no result written" in p.stderr and not (cwd / "runs" / "all.json").exists()
+
+    p = run_until(f"{source}\n{analyse}", cwd, env, lambda out, err: False, timeout=120)
+    assert p.returncode == 0 and "Traceback" not in p.stdout + p.stderr, p.stdout[-2000:] + p.stderr[-2000:]
+    out = cwd / "runs" / "analysis"
+    made = sorted(f.name for f in out.iterdir())
+    assert {"summary.md", "summary.csv"} <= set(made), made
+    assert any(n.endswith(".csv") and n != "summary.csv" for n in made), made  # the per-update CSV
+    for kind in ("cost", "exploration", "trajectory"):
+        assert any(kind in n and n.endswith(".png") for n in made), (kind, made)
+    assert "rhythmic_2d" in (out / "summary.md").read_text()
