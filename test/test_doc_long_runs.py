@@ -23,6 +23,7 @@ from pathlib import Path
 import pytest
 from doc_commands import command, run_until, workspace
 
+from pi2_analysis import load_run
 from pi2_recording.reader import is_finalized, read_metadata
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -119,3 +120,26 @@ def test_the_readmes_one_screen_as_written(ros_env, tmp_path):
     for kind in ("cost", "exploration", "trajectory"):
         assert any(kind in n and n.endswith(".png") for n in made), (kind, made)
     assert "rhythmic_2d" in (out / "summary.md").read_text()
+
+
+def test_two_executors_of_different_speeds_as_written(ros_env, tmp_path):
+    """docs/howto/run_across_machines.md, block executors-latency: 1000 updates with executors of 10
+    and 50 ms per rollout, stopped at the first progress line, which says the time left (the page:
+    about 16 min; here within a factor of 2.5, the machine being shared); the recording holds both
+    executors' latencies, and the faster executor was handed most of the rollouts (more than twice
+    the slower one's)."""
+    cwd = workspace(tmp_path / "ws")
+    (cmd,) = _lines("executors-latency")
+    assert "about 16 min" in command("executors-latency")
+    p = run_until(cmd, cwd, _env(ros_env, cwd), PROGRESS, timeout=180)
+    (rec,) = _recordings(cwd)
+    assert_clean_stop(p, rec)
+    left = re.search(r"update 1/1000: cost .*, ~(\d+) min \d+ s left", p.stdout)
+    assert left and 16 / 2.5 <= int(left.group(1)) <= 16 * 2.5, p.stdout[-2000:]
+    meta = read_metadata(rec)
+    latency = {meta[f"parameters:/executor_{i}"]["latency"] for i in (0, 1)}
+    assert latency == {"0.01", "0.05"} and meta["parameters:/executor_0"]["latency"] == "0.01"
+    shares = load_run(rec).rollouts_per_executor()
+    fast = sum(n for e, n in shares.items() if e.startswith("executor_0"))
+    slow = sum(n for e, n in shares.items() if e.startswith("executor_1"))
+    assert fast > 2 * slow > 0, shares
