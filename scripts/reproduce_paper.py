@@ -49,8 +49,18 @@ from pi2_reproduction import compare, figures, measure, report, runner
 from pi2_reproduction import sweep as sw
 from pi2_reproduction.common import ALL_VARIANTS, PAPER_TASKS, code, git_state, loadavg, now, rel, task_file  # noqa: E402
 
-DEFAULT_OUT = ROOT / "runs" / "reproduction" / "report"
-DEFAULT_RUNS = ROOT / "runs" / "reproduction"
+# runs/ of the checkout, or $PI2_RUNS_DIR (as run_pipeline.py's recordings; tests: a temp dir)
+DEFAULT_RUNS = Path(os.environ.get("PI2_RUNS_DIR") or ROOT / "runs") / "reproduction"
+DEFAULT_OUT = DEFAULT_RUNS / "report"
+
+
+def _environment_domain() -> int | None:
+    """ROS_DOMAIN_ID of the environment (scripts/env.sh sets one of its own) when it is a valid id."""
+    try:
+        domain = int(os.environ.get("ROS_DOMAIN_ID", ""))
+    except ValueError:
+        return None
+    return domain if 0 <= domain <= 232 else None
 
 
 def parser() -> argparse.ArgumentParser:
@@ -83,7 +93,11 @@ def parser() -> argparse.ArgumentParser:
         help=f"runs at once (each uses 4 processes; the machine has {os.cpu_count()} cores)",
     )
     ap.add_argument(
-        "--domain-base", type=int, default=100, help="ROS_DOMAIN_ID of job slot 0; slot i uses base + i (default 100)"
+        "--domain-base",
+        type=int,
+        default=None,
+        help="ROS_DOMAIN_ID of job slot 0; slot i uses base + i (default: $ROS_DOMAIN_ID, which scripts/env.sh "
+        "sets, lowered so that every slot's id is at most 232; else 100)",
     )
     ap.add_argument(
         "--skip-existing",
@@ -161,6 +175,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
             ap.error(f"--variants: {v!r} is not one of {', '.join(ALL_VARIANTS)}")
     if args.updates < 1 or args.jobs < 1:
         ap.error("--updates and --jobs must be >= 1")
+    if args.domain_base is None:
+        args.domain_base = max(0, min(_environment_domain() or 100, 233 - args.jobs))
     if not (0 <= args.domain_base and args.domain_base + args.jobs - 1 <= 232):
         ap.error("--domain-base .. --domain-base + jobs − 1 must lie in 0..232")
     args.sweep_updates = args.updates if args.sweep_updates is None else args.sweep_updates

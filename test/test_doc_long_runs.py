@@ -18,6 +18,7 @@ from __future__ import annotations
 import re
 import signal
 import stat
+import time
 from pathlib import Path
 
 import pytest
@@ -143,3 +144,42 @@ def test_two_executors_of_different_speeds_as_written(ros_env, tmp_path):
     fast = sum(n for e, n in shares.items() if e.startswith("executor_0"))
     slow = sum(n for e, n in shares.items() if e.startswith("executor_1"))
     assert fast > 2 * slow > 0, shares
+
+
+def _first_run_progressed(runs: Path):
+    """True once a run's log (run_pipeline.py's output), written from now on, has a progress line."""
+    since = time.time()
+
+    def ready(_out: str, _err: str) -> bool:
+        logs = [log for log in runs.glob("*.log") if log.stat().st_mtime > since]
+        return any(re.search(PROGRESS, log.read_text(errors="replace")) for log in logs)
+
+    return ready
+
+
+def test_the_papers_reproduction_as_written(ros_env, tmp_path):
+    """docs/tutorials/reproduce_the_paper.md, block paper-reproduce, a line at a time (each about 10
+    min, the second more): stopped with SIGINT once its first run's progress line appears, it stops
+    that run (SIGTERM to its launcher, which stops its nodes), says so, writes no report and exits
+    130; the run's recording in runs/reproduction/ is finalized and says it was interrupted, and its
+    log has no traceback.  Its ROS domain is the environment's (scripts/env.sh), not a fixed one."""
+    cwd = workspace(tmp_path / "ws")
+    env = _env(ros_env, cwd)
+    runs = cwd / "runs" / "reproduction"
+    lines = _lines("paper-reproduce")
+    assert [line.split("#")[0].split() for line in lines] == [
+        ["python", "scripts/reproduce_paper.py"],
+        ["python", "scripts/reproduce_paper.py", "--lambda-sweep"],
+    ]
+    for line in lines:
+        p = run_until(f"source scripts/env.sh\n{line}", cwd, env, _first_run_progressed(runs), timeout=180)
+        assert_clean_stop(p)
+        assert f"recordings in {runs}; report in {runs / 'report'}" in p.stdout, p.stdout[-2000:]
+        assert f"[1/20] discrete_2d pi2: started (domain {env['ROS_DOMAIN_ID']})" in p.stdout, p.stdout[-2000:]
+        assert "reproduce_paper: interrupted; no report written" in p.stderr, p.stderr[-2000:]
+        assert not (runs / "report" / "report.md").exists()
+        log = (runs / "discrete_2d_pi2.log").read_text()
+        assert "Traceback" not in log and "every node stopped" in log, log[-3000:]
+        with open(runs / "discrete_2d_pi2.mcap", "rb") as f:
+            assert is_finalized(f)
+        assert read_metadata(runs / "discrete_2d_pi2.mcap")["pi2_run"]["end"] == "interrupted"

@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import importlib.util
 import json
+import os
 from pathlib import Path
 
 import pytest
@@ -146,10 +147,23 @@ def test_default_output_is_not_docs():
     args = mod.parse_args([])
     docs = (ROOT / "docs").resolve()
     assert docs not in args.out.parents and args.out != docs
-    assert (ROOT / "runs").resolve() in args.out.parents
+    runs = Path(os.environ.get("PI2_RUNS_DIR") or ROOT / "runs")  # a checkout's runs/ (tests: a temp dir)
+    assert runs.resolve() in args.out.parents and args.runs_dir == (runs / "reproduction").resolve()
     assert "docs/reproduction" in " ".join(mod.parser().format_help().split())  # --help says how to overwrite it
     assert mod.parse_args(["--out", str(ROOT / "docs" / "reproduction")]).out == docs / "reproduction"
     assert not args.lambda_sweep
+
+
+def test_the_runs_domain_is_the_environments(monkeypatch):
+    """--domain-base defaults to the ROS_DOMAIN_ID scripts/env.sh sets (lowered so that every job slot's
+    id stays within 232), else 100; an explicit one is kept."""
+    mod = _script()
+    monkeypatch.setenv("ROS_DOMAIN_ID", "57")
+    assert mod.parse_args([]).domain_base == 57 and mod.parse_args(["--domain-base", "9"]).domain_base == 9
+    monkeypatch.setenv("ROS_DOMAIN_ID", "232")
+    assert mod.parse_args(["--jobs", "3"]).domain_base == 230
+    monkeypatch.delenv("ROS_DOMAIN_ID")
+    assert mod.parse_args([]).domain_base == 100
 
 
 @pytest.mark.parametrize(
