@@ -123,3 +123,59 @@ def test_the_reach_around_a_disc_as_written(tmp_path):
     )
     assert result["constraints"]["region_clearance"] > 0 and result["constraints"]["limit_violation"] == 0
     assert (cwd / "runs" / "reach_2d.png").stat().st_size > 20_000
+
+
+def test_the_papers_set_up_as_written():
+    """docs/tutorials/reproduce_the_paper.md, block paper-setup, in the checkout itself (scripts/
+    bootstrap.sh sets up the .venv of the checkout it is in: in a copy it would re-point the editable
+    installs at the copy): set up once already, it finds everything in place and says ready; then
+    scripts/env.sh gives the venv's python, localhost-only discovery and a domain id of its own."""
+    import os
+    import subprocess
+
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "ROS_DOMAIN_ID")}
+    env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
+    shown = 'echo "python=$(command -v python) domain=$ROS_DOMAIN_ID range=$ROS_AUTOMATIC_DISCOVERY_RANGE"'
+    p = subprocess.run(
+        ["bash", "-c", "set -euo pipefail\n" + command("paper-setup") + shown],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+    assert f"bootstrap: ready: {ROOT / '.venv'}" in p.stdout, p.stdout
+    said = re.search(r"^python=(\S+) domain=(\d+) range=(\S+)$", p.stdout, re.M)
+    assert said and said.group(1) == str(ROOT / ".venv" / "bin" / "python"), p.stdout
+    assert 1 <= int(said.group(2)) <= 232 and said.group(3) == "LOCALHOST"
+
+
+def test_the_analysis_how_to_as_written(tmp_path):
+    """docs/howto/analyse_a_run.md, block analyse-runs, as written in a temporary copy of the workspace
+    whose runs/ holds two recordings (test/tools/make_recording.py): a run off a robot, and
+    runs/robot.mcap, a run on a robot (robot time, executed trajectories).  Each command writes, in its
+    --out, the summary table (summary.md, summary.csv), a per-update CSV per run and the cost,
+    exploration and trajectory plots; against robot time only the robot's run is analysed."""
+    import os
+    import sys
+
+    sys.path.insert(0, str(TESTS / "tools"))
+    from make_recording import make_recording
+
+    cwd = workspace(tmp_path / "ws")
+    (cwd / "runs").mkdir()
+    make_recording(cwd / "runs" / "sim.mcap", task="discrete_2d", updates=12, n_rollouts=8, run_id="rsim")
+    make_recording(
+        cwd / "runs" / "robot.mcap", updates=12, n_rollouts=8, run_id="rrobot", robot_time=(0.5, 1.0), executed=True
+    )
+    p = run("analyse-runs", cwd, {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}, timeout=300)
+    assert p.returncode == 0 and "Traceback" not in p.stderr, p.stdout[-3000:] + p.stderr[-3000:]
+    for out, n_runs in (("analysis", 2), ("by_rollouts", 2), ("by_time", 1)):
+        made = sorted(f.name for f in (cwd / "runs" / out).iterdir())
+        assert {"summary.md", "summary.csv"} <= set(made), (out, made)
+        assert len([n for n in made if n.endswith(".csv")]) == 1 + n_runs, (out, made)  # a per-update CSV per run
+        for kind in ("cost", "exploration", "trajectory"):
+            assert any(kind in n and n.endswith(".png") for n in made), (out, kind, made)
+        rows = (cwd / "runs" / out / "summary.csv").read_text().splitlines()
+        assert len(rows) == 1 + n_runs, (out, rows)
