@@ -92,13 +92,16 @@ def run(name: str, cwd: Path, env: dict, timeout: float = 300.0) -> subprocess.C
     return subprocess.CompletedProcess(args, p.returncode, out, err)
 
 
-def run_until(script: str, cwd: Path, env: dict, ready, timeout: float = 300.0) -> subprocess.CompletedProcess:
+def run_until(
+    script: str, cwd: Path, env: dict, ready, timeout: float = 300.0, prefix: tuple[str, ...] | list[str] = ()
+) -> subprocess.CompletedProcess:
     """``script`` (a marked block's text, or lines of it) run as :func:`run` runs a block, and stopped
     as Ctrl-C in a terminal stops it: once ``ready`` holds, its process group gets SIGINT, and it has
     60 s to end by itself.  ``ready`` is a regular expression searched in what it printed so far
     (stdout and stderr), or a callable of (stdout, stderr) -> bool.  A command that ends before
     ``ready`` holds is not signalled.  The CompletedProcess has ``interrupted`` (True when it got
-    SIGINT); past ``timeout`` without ``ready`` it is stopped the same way and TimeoutExpired raised."""
+    SIGINT); past ``timeout`` without ``ready`` it is stopped the same way and TimeoutExpired raised.
+    ``prefix``: a command that runs the shell, e.g. ``ip netns exec NAME`` (it must exec it)."""
     import threading
     import time
 
@@ -108,7 +111,7 @@ def run_until(script: str, cwd: Path, env: dict, ready, timeout: float = 300.0) 
         def ready(out, err, pattern=pattern):  # noqa: ANN001
             return bool(pattern.search(out) or pattern.search(err))
 
-    args = ["bash", "-c", "set -euo pipefail\n" + script]
+    args = [*prefix, "bash", "-c", "set -euo pipefail\n" + script]
     p = subprocess.Popen(
         args, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
     )

@@ -15,10 +15,13 @@ scripts/env.sh``), because each line of these blocks is a command of its own a u
 
 from __future__ import annotations
 
+import os
 import re
 import signal
 import stat
+import subprocess
 import time
+import uuid
 from pathlib import Path
 
 import pytest
@@ -183,3 +186,81 @@ def test_the_papers_reproduction_as_written(ros_env, tmp_path):
         with open(runs / "discrete_2d_pi2.mcap", "rb") as f:
             assert is_finalized(f)
         assert read_metadata(runs / "discrete_2d_pi2.mcap")["pi2_run"]["end"] == "interrupted"
+
+
+@pytest.fixture
+def star():
+    """The learning host and two robot hosts as network namespaces joined through a bridge, sealed
+    (test_multihost.py's; skipped, saying why, where namespaces cannot be made)."""
+    from test_multihost import _netns_helper
+
+    netns = _netns_helper()
+    try:
+        topology = netns.make_star(f"pi2dc{os.getpid()}_{uuid.uuid4().hex[:6]}", leaves=("a", "b"))
+    except netns.NetnsUnavailable as exc:
+        pytest.skip(str(exc))
+    try:
+        yield topology
+    finally:
+        left = topology.delete()
+        assert not left, f"namespaces left behind: {left}"
+
+
+def test_a_run_across_machines_as_written(star, ros_env, tmp_path):
+    """docs/howto/run_across_machines.md, block across-machines: the learning host's command in one
+    network namespace, the robot host's in each of two others (the second host's names robot2 for
+    robot1), every host with the page's settings (ROS_DOMAIN_ID=42, SUBNET discovery; UDP only, so
+    that no Fast DDS shared memory joins them past the namespaces, which reach nothing else).  The
+    learning host waits for both executors, learns, and is stopped at its first progress line:
+    cleanly, into runs/myrun.mcap, finalized, in which both robots were handed rollouts; the
+    executors then stop on Ctrl-C with exit 130."""
+    cwd = workspace(tmp_path / "ws")
+    env = dict(_env(ros_env, cwd), ROS_DOMAIN_ID="42", ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET")
+    env["FASTDDS_BUILTIN_TRANSPORTS"] = "UDPv4"
+    env.pop("ROS_STATIC_PEERS", None)
+    learning, robot = _lines("across-machines")
+    robots = {"a": robot, "b": robot.replace("robot1", "robot2")}
+    assert robots["a"] != robots["b"] and "runs/myrun.mcap" in learning
+    assert star.check_sealed() == []
+    executors, logs = {}, {}
+    try:
+        for leaf, cmd in robots.items():
+            logs[leaf] = tmp_path / f"robot_{leaf}.log"
+            with open(logs[leaf], "w") as log:  # a file: a full pipe would block it
+                executors[leaf] = subprocess.Popen(
+                    star.exec(leaf, ["bash", "-c", f"set -euo pipefail\nsource scripts/env.sh\n{cmd}"]),
+                    cwd=cwd,
+                    env=env,
+                    stdout=log,
+                    stderr=subprocess.STDOUT,
+                    start_new_session=True,
+                )
+        p = run_until(
+            f"source scripts/env.sh\n{learning}", cwd, env, PROGRESS, timeout=180, prefix=star.exec("hub", [])
+        )
+        robot_logs = "".join(f"\n[{leaf}] {log.read_text()[-1500:]}" for leaf, log in logs.items())
+        assert p.interrupted, p.stdout[-3000:] + p.stderr[-2000:] + robot_logs
+        assert_clean_stop(p, cwd / "runs" / "myrun.mcap")
+        assert "0 executor(s) here, 2 elsewhere" in p.stdout and "ROS_DOMAIN_ID=42" in p.stdout, p.stdout[-3000:]
+        assert "ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET" in p.stdout
+        shares = load_run(cwd / "runs" / "myrun.mcap").rollouts_per_executor()
+        for name in ("robot1", "robot2"):
+            assert sum(n for e, n in shares.items() if e.startswith(name)) > 0, shares
+        for leaf, e in executors.items():
+            assert e.poll() is None, f"robot host {leaf} exited: {logs[leaf].read_text()[-2000:]}"
+    finally:
+        for e in executors.values():
+            if e.poll() is None:
+                os.killpg(e.pid, signal.SIGINT)
+        codes = {}
+        for leaf, e in executors.items():
+            try:
+                codes[leaf] = e.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                os.killpg(e.pid, signal.SIGKILL)
+                codes[leaf] = e.wait()
+    assert star.check_sealed() == []
+    for leaf, log in logs.items():
+        text = log.read_text()
+        assert codes[leaf] == 128 + signal.SIGINT and "Traceback" not in text, (leaf, codes[leaf], text[-2000:])
+        assert f"executor robot{'1' if leaf == 'a' else '2'}" in text and "ready" in text, text[-2000:]
