@@ -35,9 +35,9 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 PROGRESS = r"\]: update \d+/\d+: cost"  # the learner's progress line, as run_pipeline.py prints it
 
 
-def _lines(name: str) -> list[str]:
-    """The block's commands: continuation lines joined, comment and blank lines left out."""
-    text = re.sub(r"\\\n\s*", "", command(name))
+def _lines(block: str) -> list[str]:
+    """A block's commands: continuation lines joined, comment and blank lines left out."""
+    text = re.sub(r"\\\n\s*", "", block)
     return [line for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#")]
 
 
@@ -74,7 +74,7 @@ def test_resume_after_a_crash_as_written(ros_env, tmp_path):
     where, with the same run id, into a recording of its own."""
     cwd = workspace(tmp_path / "ws")
     env = _env(ros_env, cwd)
-    source, first, again = _lines("resume")
+    source, first, again = _lines(command("resume"))
     assert source == "source scripts/env.sh"
 
     p = run_until(f"{source}\n{first}", cwd, env, PROGRESS, timeout=180)
@@ -102,7 +102,7 @@ def test_the_readmes_one_screen_as_written(ros_env, tmp_path):
     and the cost, exploration and trajectory plots."""
     cwd = workspace(tmp_path / "ws")
     env = _env(ros_env, cwd)
-    source, pipeline, experiment, analyse = _lines("one-screen")
+    source, pipeline, experiment, analyse = _lines(command("one-screen"))
     assert source.split("#")[0].strip() == "source scripts/env.sh"
 
     p = run_until(f"{source}\n{pipeline}", cwd, env, PROGRESS, timeout=180)
@@ -133,7 +133,7 @@ def test_two_executors_of_different_speeds_as_written(ros_env, tmp_path):
     executors' latencies, and the faster executor was handed most of the rollouts (more than twice
     the slower one's)."""
     cwd = workspace(tmp_path / "ws")
-    (cmd,) = _lines("executors-latency")
+    (cmd,) = _lines(command("executors-latency"))
     assert "about 16 min" in command("executors-latency")
     p = run_until(cmd, cwd, _env(ros_env, cwd), PROGRESS, timeout=180)
     (rec,) = _recordings(cwd)
@@ -169,7 +169,7 @@ def test_the_papers_reproduction_as_written(ros_env, tmp_path):
     cwd = workspace(tmp_path / "ws")
     env = _env(ros_env, cwd)
     runs = cwd / "runs" / "reproduction"
-    lines = _lines("paper-reproduce")
+    lines = _lines(command("paper-reproduce"))
     assert [line.split("#")[0].split() for line in lines] == [
         ["python", "scripts/reproduce_paper.py"],
         ["python", "scripts/reproduce_paper.py", "--lambda-sweep"],
@@ -218,7 +218,7 @@ def test_a_run_across_machines_as_written(star, ros_env, tmp_path):
     env = dict(_env(ros_env, cwd), ROS_DOMAIN_ID="42", ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET")
     env["FASTDDS_BUILTIN_TRANSPORTS"] = "UDPv4"
     env.pop("ROS_STATIC_PEERS", None)
-    learning, robot = _lines("across-machines")
+    learning, robot = _lines(command("across-machines"))
     robots = {"a": robot, "b": robot.replace("robot1", "robot2")}
     assert robots["a"] != robots["b"] and "runs/myrun.mcap" in learning
     assert star.check_sealed() == []
