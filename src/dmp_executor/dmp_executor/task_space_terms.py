@@ -160,6 +160,18 @@ def rotation_angle_to(rot: np.ndarray, goal: np.ndarray) -> np.ndarray:
     return np.arctan2(0.5 * np.sqrt(sx * sx + sy * sy + sz * sz), 0.5 * (m[0][0] + m[1][1] + m[2][2] - 1.0))
 
 
+def _via_index(times: np.ndarray, t_via: float) -> int:
+    """The step nearest hand_via_time; CostError for a time outside the sample times (by more than Δt/2)."""
+    dt = times[1] - times[0]
+    i = int(np.argmin(np.abs(times - t_via)))
+    if abs(times[i] - t_via) > 0.5 * dt + 1e-12:
+        raise CostError(
+            f"cost 'terms': task.cost_params.hand_via_time must lie within the sample times "
+            f"[{times[0]:g}, {times[-1]:g}] s, got {t_via!r}"
+        )
+    return i
+
+
 def _point(p: dict, name: str) -> np.ndarray:
     value = p.get(name)
     weight = {"hand_goal": "hand_goal_weight", "hand_via_point": "hand_via_weight"}.get(name, "obstacle_weight")
@@ -263,22 +275,9 @@ class TaskSpaceTerms:
         self.goal = _point(p, "hand_goal") if self.weights["hand_goal_weight"] > 0 else None
         self.via = None
         if self.weights["hand_via_weight"] > 0:
-            dt = times[1] - times[0]
-            i = int(np.argmin(np.abs(times - p["hand_via_time"])))
-            if abs(times[i] - p["hand_via_time"]) > 0.5 * dt + 1e-12:
-                raise CostError(
-                    f"cost 'terms': task.cost_params.hand_via_time must lie within the sample times "
-                    f"[{times[0]:g}, {times[-1]:g}] s, got {p['hand_via_time']!r}"
-                )
-            self.via = (i, _point(p, "hand_via_point"))
+            self.via = (_via_index(times, p["hand_via_time"]), _point(p, "hand_via_point"))
         if self.weights["hand_via_orientation_weight"] > 0:
-            dt = times[1] - times[0]
-            i = int(np.argmin(np.abs(times - p["hand_via_time"])))
-            if abs(times[i] - p["hand_via_time"]) > 0.5 * dt + 1e-12:
-                raise CostError(
-                    f"cost 'terms': task.cost_params.hand_via_time must lie within the sample times "
-                    f"[{times[0]:g}, {times[-1]:g}] s, got {p['hand_via_time']!r}"
-                )
+            i = _via_index(times, p["hand_via_time"])
             self.via_orientation = (i, self._orientation(p, "hand_via_orientation_weight", "hand_via"))
         self.needs_rotations = any(x is not None for x in (self.orientation_goal, self.via_orientation, self.cone))
         self.speed = None

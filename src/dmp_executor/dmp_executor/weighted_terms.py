@@ -134,17 +134,7 @@ class WeightedTerms:
         cost = control_and_acceleration_cost(
             rollouts.accelerations, theta, q_e=self.acceleration_weight, r_e=self.control_weight
         )
-        lim, m = self.limits, self.margins
-        if w["position_limit_weight"] > 0:
-            cost += w["position_limit_weight"] * box_hinge(q, lim.position_min, lim.position_max, m["position"])
-        if w["velocity_limit_weight"] > 0:
-            cost += w["velocity_limit_weight"] * magnitude_hinge(rollouts.velocities, lim.velocity_max, m["velocity"])
-        if w["acceleration_limit_weight"] > 0:
-            cost += w["acceleration_limit_weight"] * magnitude_hinge(
-                rollouts.accelerations, lim.acceleration_max, m["acceleration"]
-            )
-        if self.region is not None:
-            cost += w["region_weight"] * region_hinge(q, *self.region)
+        self._add_hinges(rollouts, cost)
         if self.via is not None:
             i, point = self.via
             cost[:, i] += w["via_weight"] * sum_of_squares(q[:, i, :] - point)
@@ -154,18 +144,9 @@ class WeightedTerms:
             cost += self.task_space(rollouts)
         return cost
 
-    def settle_cost(self, rollouts: Rollouts) -> np.ndarray:
-        """The motion after T of measured movements (K, M steps): the running terms of S (smoothness,
-        limit hinges, region, the hand's obstacle and speed bound; no control term: θ acts up to T)
-        summed over the M steps in step order, (K,).  The terminal terms are evaluated at the settled
-        state, by :func:`dmp_executor.measured_motion.settled_cost`."""
-        from .measured_motion import step_sum
-
-        q, w = rollouts.positions, self.weights
-        cost = control_and_acceleration_cost(
-            rollouts.accelerations, np.zeros((q.shape[0], 1)), q_e=self.acceleration_weight, r_e=0.0
-        )
-        lim, m = self.limits, self.margins
+    def _add_hinges(self, rollouts: Rollouts, cost: np.ndarray) -> None:
+        """cost (K, N) += the joint-limit hinges and the region's, per step."""
+        q, w, lim, m = rollouts.positions, self.weights, self.limits, self.margins
         if w["position_limit_weight"] > 0:
             cost += w["position_limit_weight"] * box_hinge(q, lim.position_min, lim.position_max, m["position"])
         if w["velocity_limit_weight"] > 0:
@@ -176,6 +157,19 @@ class WeightedTerms:
             )
         if self.region is not None:
             cost += w["region_weight"] * region_hinge(q, *self.region)
+
+    def settle_cost(self, rollouts: Rollouts) -> np.ndarray:
+        """The motion after T of measured movements (K, M steps): the running terms of S (smoothness,
+        limit hinges, region, the hand's obstacle and speed bound; no control term: θ acts up to T)
+        summed over the M steps in step order, (K,).  The terminal terms are evaluated at the settled
+        state, by :func:`dmp_executor.measured_motion.settled_cost`."""
+        from .measured_motion import step_sum
+
+        q = rollouts.positions
+        cost = control_and_acceleration_cost(
+            rollouts.accelerations, np.zeros((q.shape[0], 1)), q_e=self.acceleration_weight, r_e=0.0
+        )
+        self._add_hinges(rollouts, cost)
         if self.task_space is not None:
             cost += self.task_space.running(rollouts)
         return step_sum(cost)
