@@ -7,8 +7,8 @@
 The sources, one per page: every node's parameter table (``pi2_learner.preflight.NODE_TABLES``), the
 learner options (``pi2_learner.variants.LEARNER_OPTIONS``), the task fields
 (``dmp_executor.task.TASK_FIELDS``) and the built-in costs' parameters (``cost_plugins.BUILTIN``), the
-topics (``pi2_msgs_py.topics``, layouts from ``pi2_msgs_py.contract``'s encoders) and the recording
-format (``pi2_recording.format``).  Run it after changing any of them; ``test/test_reference_docs.py``
+topics (``pi2_msgs_py.topics``, layouts from the docstrings of their encoders, ``Topic.codec.encode``) and
+the recording format (``pi2_recording.format``).  Run it after changing any of them; ``test/test_reference_docs.py``
 fails while a page is stale.
 """
 
@@ -196,10 +196,7 @@ def task_file_page() -> str:
 
 
 def _layout(topic: Any) -> str:
-    from pi2_msgs_py import contract
-
-    fn: Callable | None = getattr(contract, topic.encoder, None)
-    return first_paragraph(fn.__doc__) if fn else ""
+    return first_paragraph(topic.codec.encode.__doc__)
 
 
 def topics_page() -> str:
@@ -256,7 +253,11 @@ def topics_page() -> str:
 
 
 def recording_page() -> str:
+    from pi2_learner.variants import VARIANTS
+    from pi2_msgs_py.run_status import PER_STEP_COSTS
     from pi2_recording import format as fmt
+
+    black_box = [name for name, v in VARIANTS.items() if not v.per_step_costs]
 
     def names(ts: Iterable[Any]) -> str:
         return ", ".join(f"`{tp.name}`" for tp in ts)
@@ -289,7 +290,8 @@ def recording_page() -> str:
             ],
         ),
         f"Published by robot executors only, recorded whenever they are there: {names(fmt.ROBOT_EXECUTOR_TOPICS)}.\n",
-        f"For the black-box variants ({', '.join(f'`{v}`' for v in fmt.BLACK_BOX_VARIANTS)}) the channel "
+        f"For the black-box variants ({', '.join(f'`{v}`' for v in black_box)}, whose `run_status` says "
+        f'`"{PER_STEP_COSTS}": false`) the channel '
         f"`{fmt.ITERATION_TOTAL_COSTS}` holds each iteration's K totals (`iteration_costs`' layout with one "
         "column) instead of `iteration_costs`, unless `record_intermediate`. Each channel's layout is its "
         "topic's ([topics](topics.md)).\n",

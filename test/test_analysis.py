@@ -21,8 +21,9 @@ import pytest
 import pi2_analysis as an
 from pi2_learner.convergence import convergence, first_within
 from pi2_learner.experiment import run_experiment
-from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
+from pi2_msgs_py.report_msgs import encode_progress
+from pi2_msgs_py.trajectories import encode_trajectory
 from pi2_recording import BagWriter, recover
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "tools"))
@@ -403,7 +404,7 @@ def test_recording_without_configuration(tmp_path):
         bag.add_topic("/progress", t.FLOAT64_MULTIARRAY)
         bag.write(
             "/progress",
-            c.encode_progress(run="r", iteration=0, cost=1.0, exploration=1.0, best_cost=1.0),
+            encode_progress(run="r", iteration=0, cost=1.0, exploration=1.0, best_cost=1.0),
             log_time_ns=1,
         )
     with pytest.raises(an.RecordingError, match="configuration is missing"):
@@ -427,7 +428,7 @@ def test_repeated_and_foreign_messages(tmp_path):
             n += 1
             bag.write(
                 "progress",
-                c.encode_progress(run=run, iteration=u, cost=cost, exploration=1.0, best_cost=cost),
+                encode_progress(run=run, iteration=u, cost=cost, exploration=1.0, best_cost=cost),
                 log_time_ns=n,
             )
         r, cst = tk.evaluate(np.zeros((1, tk.n_params)))
@@ -435,7 +436,7 @@ def test_repeated_and_foreign_messages(tmp_path):
             n += 1
             bag.write(
                 "learned_trajectory",
-                c.encode_trajectory(
+                encode_trajectory(
                     run="mine",
                     iteration=2,
                     rollout=0,

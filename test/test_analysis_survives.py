@@ -12,7 +12,8 @@ import pytest
 
 import pi2_analysis as an
 from pi2_learner.convergence import convergence
-from pi2_msgs_py import contract as c
+from pi2_msgs_py.report_msgs import decode_progress
+from pi2_msgs_py.trajectories import decode_trajectory
 from pi2_recording import BagWriter, iter_raw, read_metadata
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "tools"))
@@ -37,7 +38,7 @@ def whole(rec_dir):
 def _tail(src: Path, dst: Path, first: int) -> Path:
     """The recording a resumed run writes into its second file: the same run from iteration ``first``
     on (its metadata, every message of the iterations from ``first``)."""
-    keep_iteration = {"progress": c.decode_progress, "learned_trajectory": c.decode_trajectory}
+    keep_iteration = {"progress": decode_progress, "learned_trajectory": decode_trajectory}
     with BagWriter(dst) as bag:
         for topic, type_name, stamp, data in iter_raw(src):
             short = topic.rsplit("/", 1)[-1]

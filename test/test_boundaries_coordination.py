@@ -26,21 +26,29 @@ from pi2_learner.coordination import (
     RetryNotice,
     SendIterationCosts,
 )
-from pi2_msgs_py import contract as c
+from pi2_msgs_py.iteration_msgs import (
+    CostChunk,
+    IterationSamples,
+    decode_costs,
+    decode_rollouts,
+    encode_costs,
+    encode_rollouts,
+)
+from pi2_msgs_py.work_msgs import ExecutorReady, decode_executor_ready, encode_executor_ready
 
 RUN, N = "edge", 4
 
 
-def rollouts(iteration: int, k: int) -> c.IterationSamples:
-    return c.decode_rollouts(c.encode_rollouts(run=RUN, iteration=iteration, samples=np.zeros((k, 2))))
+def rollouts(iteration: int, k: int) -> IterationSamples:
+    return decode_rollouts(encode_rollouts(run=RUN, iteration=iteration, samples=np.zeros((k, 2))))
 
 
-def chunk(iteration: int, first: int, rows: np.ndarray) -> c.CostChunk:
-    return c.decode_costs(c.encode_costs(run=RUN, iteration=iteration, first=first, costs=np.atleast_2d(rows)))
+def chunk(iteration: int, first: int, rows: np.ndarray) -> CostChunk:
+    return decode_costs(encode_costs(run=RUN, iteration=iteration, first=first, costs=np.atleast_2d(rows)))
 
 
-def ready(iteration: int, executor: str = "e") -> c.ExecutorReady:
-    return c.decode_executor_ready(c.encode_executor_ready(run=RUN, iteration=iteration, executor=executor, batch=0))
+def ready(iteration: int, executor: str = "e") -> ExecutorReady:
+    return decode_executor_ready(encode_executor_ready(run=RUN, iteration=iteration, executor=executor, batch=0))
 
 
 def sent(actions) -> list[SendIterationCosts]:

@@ -1,5 +1,5 @@
 """The robot-time ledger at its boundary, 0 s, and one step either side, from the definitions
-(README "Robot time"; pi2_learner/robot_time.py; the ``robot_time`` message in pi2_msgs_py/contract.py):
+(README "Robot time"; pi2_learner/robot_time.py; the ``robot_time`` message in pi2_msgs_py/report_msgs.py):
 
 * an execution takes reset + movement ≥ 0 s on the robot's clock; one a fault ended before any joint
   state takes 0 s (``RolloutTime(0.0, 0.0)``, measured False) and is a valid row: the message carries
@@ -20,14 +20,15 @@ from dmp_executor.robot_execution import RolloutTime
 from pi2_learner.learning_run import LearningRun
 from pi2_learner.robot_time import RobotTimeLedger
 from pi2_msgs_py import cdr
-from pi2_msgs_py import contract as c
+from pi2_msgs_py.ids import MessageError, format_id
+from pi2_msgs_py.report_msgs import decode_robot_time, encode_robot_time
 
 BELOW = float(np.nextafter(0.0, -1.0))  # one step below 0 s
 ABOVE = float(np.nextafter(0.0, 1.0))  # one step above: 5e-324 s
 
 
 def _row(reset: float, movement: float, measured: bool = False) -> bytes:
-    return c.encode_robot_time(
+    return encode_robot_time(
         run="r1", iteration=0, rollout=0, executor="arm0", reset=reset, movement=movement, measured=measured
     )
 
@@ -37,27 +38,27 @@ def test_a_zero_second_execution_is_a_valid_robot_time_message():
     """A fault before any joint state: RolloutTime(0, 0), not measured; the executor sends it as it is."""
     t = RolloutTime(0.0, 0.0)
     assert t.seconds == 0.0
-    m = c.decode_robot_time(_row(t.reset, t.movement, measured=False))
+    m = decode_robot_time(_row(t.reset, t.movement, measured=False))
     assert (m.reset, m.movement, m.seconds, m.measured) == (0.0, 0.0, 0.0, False)
     for reset, movement in ((0.0, 1.01), (0.25, 0.0), (ABOVE, ABOVE)):  # each part on its own at 0, or one step above
-        m = c.decode_robot_time(_row(reset, movement, measured=True))
+        m = decode_robot_time(_row(reset, movement, measured=True))
         assert (m.reset, m.movement) == (reset, movement)
 
 
 @pytest.mark.parametrize("part", ["reset", "movement"])
 def test_one_step_below_zero_seconds_is_refused_by_the_encoder_and_the_decoder(part):
     values = {"reset": 0.0, "movement": 0.0, part: BELOW}
-    with pytest.raises(c.MessageError, match=">= 0"):
+    with pytest.raises(MessageError, match=">= 0"):
         _row(values["reset"], values["movement"])
     # the same data as another node might send it: the layout of a good row, a negative value in it
-    good = c.decode_robot_time(_row(0.0, 0.0))
-    ident = c.format_id(good.run, good.iteration, good.rollout)
+    good = decode_robot_time(_row(0.0, 0.0))
+    ident = format_id(good.run, good.iteration, good.rollout)
     data = np.array([values["reset"], values["movement"], 0.0])
     bad = cdr.encode_float64_multiarray([(ident, 1, 3), ("arm0", 3, 3)], data)
-    with pytest.raises(c.MessageError, match=">= 0"):
-        c.decode_robot_time(bad)
+    with pytest.raises(MessageError, match=">= 0"):
+        decode_robot_time(bad)
     zero = cdr.encode_float64_multiarray([(ident, 1, 3), ("arm0", 3, 3)], np.array([0.0, 0.0, 0.0]))
-    assert c.decode_robot_time(zero).seconds == 0.0  # the same bytes with 0 s: taken
+    assert decode_robot_time(zero).seconds == 0.0  # the same bytes with 0 s: taken
 
 
 # -- the ledger ----------------------------------------------------------------------------------------
@@ -198,7 +199,7 @@ def test_an_execution_cut_at_the_movements_start_has_a_movement_of_zero_seconds_
     (fault,) = s.tick(5.0)  # no joint state for joint_state_timeout
     assert isinstance(fault, Fault) and "no JointState on js" in fault.reason
     assert fault.time == RolloutTime(reset_ns * 1e-9, movement_ns * 1e-9)
-    m = c.decode_robot_time(_row(fault.time.reset, fault.time.movement))  # a valid row
+    m = decode_robot_time(_row(fault.time.reset, fault.time.movement))  # a valid row
     assert m.seconds == fault.time.seconds
 
 

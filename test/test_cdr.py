@@ -370,7 +370,7 @@ def test_fuzz_truncations_and_flips():
 
 def test_no_rclpy_import():
     code = (
-        "import sys; import pi2_msgs_py, pi2_msgs_py.cdr, pi2_msgs_py.contract, "
+        "import sys; import pi2_msgs_py, pi2_msgs_py.cdr, pi2_msgs_py.layouts, "
         "pi2_msgs_py.topics; assert 'rclpy' not in sys.modules, 'rclpy imported'"
     )
     src = Path(__file__).resolve().parent.parent / "src" / "pi2_msgs_py"

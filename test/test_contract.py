@@ -1,4 +1,5 @@
-"""pi2_msgs_py.contract: round trips for every topic, validation errors, the id grammar."""
+"""pi2_msgs_py's codecs (ids, layouts, each topic's messages): round trips for every topic, validation
+errors, the id grammar."""
 
 import json
 import re
@@ -6,8 +7,35 @@ import re
 import numpy as np
 import pytest
 
-from pi2_msgs_py import cdr, contract, topics
-from pi2_msgs_py.contract import MessageError
+from pi2_msgs_py import cdr, topics
+from pi2_msgs_py.ids import MessageError, format_id, parse_id
+from pi2_msgs_py.iteration_msgs import (
+    decode_costs,
+    decode_iteration_costs,
+    decode_rollouts,
+    encode_costs,
+    encode_iteration_costs,
+    encode_rollouts,
+)
+from pi2_msgs_py.report_msgs import (
+    LearnedCost,
+    Progress,
+    decode_learned_cost,
+    decode_progress,
+    encode_learned_cost,
+    encode_progress,
+)
+from pi2_msgs_py.robot_msgs import JointStateReader, decode_clock, decode_joint_state, encode_clock, encode_joint_state
+from pi2_msgs_py.run_status import STATES, decode_status, encode_status
+from pi2_msgs_py.trajectories import decode_trajectory, encode_trajectory
+from pi2_msgs_py.work_msgs import (
+    ExecutorReady,
+    RolloutRequest,
+    decode_executor_ready,
+    decode_rollout_request,
+    encode_executor_ready,
+    encode_rollout_request,
+)
 
 RUN = "run-7_A"
 
@@ -28,9 +56,9 @@ def _raises(match, fn, *args, **kwargs):
     "run,it,ro", [("a", 0, 0), ("A-z_09", 12, 3), ("x" * 64, 2**31 - 1, 5), (RUN, np.int64(4), np.uint8(2))]
 )
 def test_id_roundtrip(run, it, ro):
-    text = contract.format_id(run, it, ro)
+    text = format_id(run, it, ro)
     assert text == f"{run}/{int(it)}/{int(ro)}"
-    assert contract.parse_id(text) == (run, int(it), int(ro))
+    assert parse_id(text) == (run, int(it), int(ro))
 
 
 @pytest.mark.parametrize(
@@ -58,7 +86,7 @@ def test_id_roundtrip(run, it, ro):
     ],
 )
 def test_parse_id_rejects(text):
-    _raises("id", contract.parse_id, text)
+    _raises("id", parse_id, text)
 
 
 @pytest.mark.parametrize(
@@ -75,7 +103,7 @@ def test_parse_id_rejects(text):
     ],
 )
 def test_format_id_rejects(args, match):
-    _raises(match, contract.format_id, *args)
+    _raises(match, format_id, *args)
 
 
 # ------------------------------------------------------------------------------------- rollouts
@@ -83,25 +111,25 @@ def test_format_id_rejects(args, match):
 
 def test_rollouts_constant_roundtrip():
     s = np.random.default_rng(0).normal(size=(10, 4))
-    b = contract.encode_rollouts(run=RUN, iteration=3, samples=s)
+    b = encode_rollouts(run=RUN, iteration=3, samples=s)
     dims, off, data = cdr.decode_float64_multiarray(b)
     assert dims == [(f"{RUN}/3/0", 10, 40), ("step", 1, 4), ("theta", 4, 4)] and off == 0
-    r = contract.decode_rollouts(b, n_params=4, n_steps=50)
+    r = decode_rollouts(b, n_params=4, n_steps=50)
     assert (r.run, r.iteration, r.n_rollouts, r.n_params, r.per_step) == (RUN, 3, 10, 4, False)
     np.testing.assert_array_equal(r.samples, s)
 
 
 def test_rollouts_per_step_roundtrip():
     s = np.random.default_rng(1).normal(size=(5, 7, 3))
-    b = contract.encode_rollouts(run=RUN, iteration=0, samples=s)
+    b = encode_rollouts(run=RUN, iteration=0, samples=s)
     assert cdr.decode_float64_multiarray(b)[0] == [(f"{RUN}/0/0", 5, 105), ("step", 7, 21), ("theta", 3, 3)]
-    r = contract.decode_rollouts(b, n_steps=7)
+    r = decode_rollouts(b, n_steps=7)
     assert r.per_step and r.samples.shape == (5, 7, 3)
     np.testing.assert_array_equal(r.samples, s)
-    _raises(r"step size is 7, expected 1 or 8", contract.decode_rollouts, b, n_steps=8)
+    _raises(r"step size is 7, expected 1 or 8", decode_rollouts, b, n_steps=8)
     # (K, 1, P) is the same message as (K, P)
-    one = contract.encode_rollouts(run=RUN, iteration=0, samples=s[:, :1, :])
-    assert contract.decode_rollouts(one).samples.shape == (5, 3)
+    one = encode_rollouts(run=RUN, iteration=0, samples=s[:, :1, :])
+    assert decode_rollouts(one).samples.shape == (5, 3)
 
 
 def test_rollouts_encode_rejects():
@@ -114,13 +142,13 @@ def test_rollouts_encode_rejects():
         (np.array([[1.0, np.inf]]), "non-finite"),
         ([["a"]], "float64"),
     ]:
-        _raises(match, contract.encode_rollouts, run=RUN, iteration=0, samples=samples)
-    _raises("run", contract.encode_rollouts, run="bad run", iteration=0, samples=np.zeros((1, 1)))
+        _raises(match, encode_rollouts, run=RUN, iteration=0, samples=samples)
+    _raises("run", encode_rollouts, run="bad run", iteration=0, samples=np.zeros((1, 1)))
 
 
 def test_rollouts_decode_rejects():
     good_dims = [(f"{RUN}/1/0", 2, 6), ("step", 1, 3), ("theta", 3, 3)]
-    contract.decode_rollouts(_ma(good_dims, np.zeros(6)))
+    decode_rollouts(_ma(good_dims, np.zeros(6)))
     bad = [
         (_ma(good_dims, np.zeros(5)), "5 data values, layout says 6"),
         (_ma(good_dims, np.zeros(7)), "7 data values, layout says 6"),
@@ -141,10 +169,10 @@ def test_rollouts_decode_rejects():
         (b"garbage!" * 3, "malformed CDR"),
     ]
     for buf, match in bad:
-        _raises(match, contract.decode_rollouts, buf)
+        _raises(match, decode_rollouts, buf)
     _raises(
         "number of parameters .theta size. is 3, expected 4",
-        contract.decode_rollouts,
+        decode_rollouts,
         _ma(good_dims, np.zeros(6)),
         n_params=4,
     )
@@ -155,43 +183,43 @@ def test_rollouts_decode_rejects():
 
 def test_costs_roundtrip():
     c = np.random.default_rng(2).random((3, 20))
-    b = contract.encode_costs(run=RUN, iteration=5, first=6, costs=c)
+    b = encode_costs(run=RUN, iteration=5, first=6, costs=c)
     assert cdr.decode_float64_multiarray(b)[0] == [(f"{RUN}/5/6", 3, 60), ("step", 20, 20)]
-    chunk = contract.decode_costs(b, n_steps=20)
+    chunk = decode_costs(b, n_steps=20)
     assert (chunk.run, chunk.iteration, chunk.first, chunk.rollouts) == (RUN, 5, 6, range(6, 9))
     np.testing.assert_array_equal(chunk.costs, c)
-    _raises("number of steps is 20, expected 21", contract.decode_costs, b, n_steps=21)
-    _raises("non-finite", contract.encode_costs, run=RUN, iteration=0, first=0, costs=np.array([[1.0, np.nan]]))
-    _raises("2-D", contract.encode_costs, run=RUN, iteration=0, first=0, costs=np.zeros(3))
-    _raises("rollout", contract.encode_costs, run=RUN, iteration=0, first=-1, costs=np.zeros((1, 1)))
-    _raises(r"dim\[1\].label is 'theta'", contract.decode_costs, _ma([(f"{RUN}/0/0", 1, 1), ("theta", 1, 1)], [0.0]))
+    _raises("number of steps is 20, expected 21", decode_costs, b, n_steps=21)
+    _raises("non-finite", encode_costs, run=RUN, iteration=0, first=0, costs=np.array([[1.0, np.nan]]))
+    _raises("2-D", encode_costs, run=RUN, iteration=0, first=0, costs=np.zeros(3))
+    _raises("rollout", encode_costs, run=RUN, iteration=0, first=-1, costs=np.zeros((1, 1)))
+    _raises(r"dim\[1\].label is 'theta'", decode_costs, _ma([(f"{RUN}/0/0", 1, 1), ("theta", 1, 1)], [0.0]))
     _raises(
         "expected 2 layout dims",
-        contract.decode_costs,
-        contract.encode_rollouts(run=RUN, iteration=0, samples=np.zeros((1, 1))),
+        decode_costs,
+        encode_rollouts(run=RUN, iteration=0, samples=np.zeros((1, 1))),
     )
 
 
 def test_iteration_costs_roundtrip():
     c = np.random.default_rng(3).random((10, 4))
-    b = contract.encode_iteration_costs(run=RUN, iteration=9, costs=c)
-    ic = contract.decode_iteration_costs(b, n_rollouts=10, n_steps=4)
+    b = encode_iteration_costs(run=RUN, iteration=9, costs=c)
+    ic = decode_iteration_costs(b, n_rollouts=10, n_steps=4)
     assert (ic.run, ic.iteration) == (RUN, 9)
     np.testing.assert_array_equal(ic.costs, c)
-    _raises("number of rollouts is 10, expected 11", contract.decode_iteration_costs, b, n_rollouts=11)
-    chunk = contract.encode_costs(run=RUN, iteration=9, first=2, costs=c)
-    _raises("id rollout is 2, expected 0", contract.decode_iteration_costs, chunk)
+    _raises("number of rollouts is 10, expected 11", decode_iteration_costs, b, n_rollouts=11)
+    chunk = encode_costs(run=RUN, iteration=9, first=2, costs=c)
+    _raises("id rollout is 2, expected 0", decode_iteration_costs, chunk)
 
 
 # -------------------------------------------------------------------------------------- requests
 
 
 def test_rollout_request_roundtrip():
-    b = contract.encode_rollout_request(run=RUN, iteration=2, executor="robot_1-ab", rollouts=[7, 0, np.int32(3)])
+    b = encode_rollout_request(run=RUN, iteration=2, executor="robot_1-ab", rollouts=[7, 0, np.int32(3)])
     assert cdr.decode_float64_multiarray(b)[0] == [(f"{RUN}/2/0", 3, 3), ("robot_1-ab", 1, 1)]
-    req = contract.decode_rollout_request(b, n_rollouts=8)
-    assert req == contract.RolloutRequest(run=RUN, iteration=2, executor="robot_1-ab", rollouts=(7, 0, 3))
-    _raises("rollout index 7 is not below 7", contract.decode_rollout_request, b, n_rollouts=7)
+    req = decode_rollout_request(b, n_rollouts=8)
+    assert req == RolloutRequest(run=RUN, iteration=2, executor="robot_1-ab", rollouts=(7, 0, 3))
+    _raises("rollout index 7 is not below 7", decode_rollout_request, b, n_rollouts=7)
 
 
 def test_rollout_request_rejects():
@@ -204,9 +232,9 @@ def test_rollout_request_rejects():
         ([True], "bool"),
         ("12", "sequence"),
     ]:
-        _raises(match, contract.encode_rollout_request, run=RUN, iteration=0, executor="e", rollouts=rollouts)
+        _raises(match, encode_rollout_request, run=RUN, iteration=0, executor="e", rollouts=rollouts)
     for who in ["", "a b", "x" * 65, None]:
-        _raises("executor", contract.encode_rollout_request, run=RUN, iteration=0, executor=who, rollouts=[1])
+        _raises("executor", encode_rollout_request, run=RUN, iteration=0, executor=who, rollouts=[1])
     ident = f"{RUN}/0/0"
     for data, match in [
         ([1.5], "1.5 is not an integer"),
@@ -215,28 +243,28 @@ def test_rollout_request_rejects():
         ([1.0, 1.0], "duplicate"),
         ([np.inf], "non-finite"),
     ]:
-        _raises(match, contract.decode_rollout_request, _ma([(ident, len(data), len(data)), ("e", 1, 1)], data))
-    _raises("executor", contract.decode_rollout_request, _ma([(ident, 1, 1), ("no/slash", 1, 1)], [1.0]))
-    _raises("expected 2 layout dims", contract.decode_rollout_request, _ma([(ident, 1, 1)], [1.0]))
+        _raises(match, decode_rollout_request, _ma([(ident, len(data), len(data)), ("e", 1, 1)], data))
+    _raises("executor", decode_rollout_request, _ma([(ident, 1, 1), ("no/slash", 1, 1)], [1.0]))
+    _raises("expected 2 layout dims", decode_rollout_request, _ma([(ident, 1, 1)], [1.0]))
 
 
 def test_executor_ready_roundtrip_and_rejects():
-    b = contract.encode_executor_ready(run=RUN, iteration=4, executor="ex-0", batch=np.int64(5))
+    b = encode_executor_ready(run=RUN, iteration=4, executor="ex-0", batch=np.int64(5))
     assert cdr.decode_float64_multiarray(b)[0] == [(f"{RUN}/4/0", 1, 1), ("ex-0", 1, 1)]
-    assert contract.decode_executor_ready(b) == contract.ExecutorReady(run=RUN, iteration=4, executor="ex-0", batch=5)
-    assert contract.decode_executor_ready(contract.encode_executor_ready(run=RUN, iteration=0, executor="e")).batch == 0
+    assert decode_executor_ready(b) == ExecutorReady(run=RUN, iteration=4, executor="ex-0", batch=5)
+    assert decode_executor_ready(encode_executor_ready(run=RUN, iteration=0, executor="e")).batch == 0
     for batch, match in [(-1, "outside"), (1.5, "integer"), (True, "bool")]:
-        _raises(match, contract.encode_executor_ready, run=RUN, iteration=0, executor="e", batch=batch)
-    _raises("executor", contract.encode_executor_ready, run=RUN, iteration=0, executor="a/b")
+        _raises(match, encode_executor_ready, run=RUN, iteration=0, executor="e", batch=batch)
+    _raises("executor", encode_executor_ready, run=RUN, iteration=0, executor="a/b")
     ident = f"{RUN}/0/0"
     for data, match in [([0.5], "batch 0.5"), ([-2.0], "batch -2.0"), ([2.0**31], "batch")]:
-        _raises(match, contract.decode_executor_ready, _ma([(ident, 1, 1), ("e", 1, 1)], data))
+        _raises(match, decode_executor_ready, _ma([(ident, 1, 1), ("e", 1, 1)], data))
     _raises(
         "dim\\[0\\] size is 2, expected 1",
-        contract.decode_executor_ready,
+        decode_executor_ready,
         _ma([(ident, 2, 2), ("e", 1, 1)], [1.0, 2.0]),
     )
-    _raises("expected 0", contract.decode_executor_ready, _ma([(f"{RUN}/0/3", 1, 1), ("e", 1, 1)], [1.0]))
+    _raises("expected 0", decode_executor_ready, _ma([(f"{RUN}/0/3", 1, 1), ("e", 1, 1)], [1.0]))
 
 
 # ---------------------------------------------------------------------------------- trajectories
@@ -259,7 +287,7 @@ def _traj(n=100, j=3, seed=4):
 
 def test_trajectory_roundtrip():
     kw = _traj()
-    tr = contract.decode_trajectory(contract.encode_trajectory(**kw), n_joints=3)
+    tr = decode_trajectory(encode_trajectory(**kw), n_joints=3)
     assert (tr.run, tr.iteration, tr.rollout, tr.stamp_ns) == (RUN, 11, 4, kw["stamp_ns"])
     assert tr.joint_names == ("j0", "j1", "j2")
     np.testing.assert_array_equal(tr.times, kw["times"])  # k / 100 survives ns rounding exactly
@@ -269,10 +297,10 @@ def test_trajectory_roundtrip():
 
 def test_trajectory_without_derivatives():
     kw = {**_traj(n=5, j=1), "velocities": None, "accelerations": None}
-    tr = contract.decode_trajectory(contract.encode_trajectory(**kw))
+    tr = decode_trajectory(encode_trajectory(**kw))
     assert tr.velocities.shape == (5, 0) and tr.accelerations.shape == (5, 0)
     del kw["velocities"], kw["accelerations"]  # they default to None
-    assert contract.encode_trajectory(**kw) == contract.encode_trajectory(**kw, velocities=None, accelerations=None)
+    assert encode_trajectory(**kw) == encode_trajectory(**kw, velocities=None, accelerations=None)
 
 
 def test_trajectory_readable_by_rclpy():
@@ -280,7 +308,7 @@ def test_trajectory_readable_by_rclpy():
     from trajectory_msgs.msg import JointTrajectory
 
     kw = _traj()
-    msg = deserialize_message(contract.encode_trajectory(**kw), JointTrajectory)
+    msg = deserialize_message(encode_trajectory(**kw), JointTrajectory)
     assert isinstance(msg, JointTrajectory)
     assert msg.header.frame_id == f"{RUN}/11/4"
     assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (1_700_000_000, 1)
@@ -319,7 +347,7 @@ def test_trajectory_readable_by_rclpy():
     ],
 )
 def test_trajectory_encode_rejects(change, match):
-    _raises(match, contract.encode_trajectory, **{**_traj(), **change})
+    _raises(match, encode_trajectory, **{**_traj(), **change})
 
 
 def test_trajectory_decode_rejects():
@@ -333,7 +361,7 @@ def test_trajectory_decode_rejects():
         )
         return cdr.encode_joint_trajectory(**{**base, **kw})
 
-    contract.decode_trajectory(raw())
+    decode_trajectory(raw())
     for buf, match in [
         (raw(frame_id="map"), "header.frame_id: id 'map'"),
         (raw(stamp_ns=-5), "header.stamp is negative"),
@@ -345,37 +373,37 @@ def test_trajectory_decode_rejects():
         (raw(times=np.array([-0.1, 0.2, 0.3])), "negative"),
         (raw(times=np.zeros(0), positions=np.zeros((0, 2))), "no points"),
         (raw()[:-3], "malformed CDR"),
-        (contract.encode_learned_cost(run=RUN, iteration=0, cost=1.0), "malformed CDR"),
+        (encode_learned_cost(run=RUN, iteration=0, cost=1.0), "malformed CDR"),
     ]:
-        _raises(match, contract.decode_trajectory, buf)
-    _raises("number of joints is 2, expected 3", contract.decode_trajectory, raw(), n_joints=3)
+        _raises(match, decode_trajectory, buf)
+    _raises("number of joints is 2, expected 3", decode_trajectory, raw(), n_joints=3)
 
 
 # ------------------------------------------------------------------------- learned cost, progress
 
 
 def test_learned_cost_roundtrip():
-    b = contract.encode_learned_cost(run=RUN, iteration=8, cost=np.float64(12.5))
+    b = encode_learned_cost(run=RUN, iteration=8, cost=np.float64(12.5))
     assert cdr.decode_float64_multiarray(b)[0] == [(f"{RUN}/8/0", 1, 1), ("value", 1, 1)]
-    assert contract.decode_learned_cost(b) == contract.LearnedCost(RUN, 8, 12.5)
-    _raises("not finite", contract.encode_learned_cost, run=RUN, iteration=0, cost=np.nan)
-    _raises("real number", contract.encode_learned_cost, run=RUN, iteration=0, cost="x")
+    assert decode_learned_cost(b) == LearnedCost(RUN, 8, 12.5)
+    _raises("not finite", encode_learned_cost, run=RUN, iteration=0, cost=np.nan)
+    _raises("real number", encode_learned_cost, run=RUN, iteration=0, cost="x")
     _raises(
         r"layout sizes are \[1, 3\], expected \[1, 1\]",
-        contract.decode_learned_cost,
-        contract.encode_progress(run=RUN, iteration=0, cost=1, exploration=1, best_cost=1),
+        decode_learned_cost,
+        encode_progress(run=RUN, iteration=0, cost=1, exploration=1, best_cost=1),
     )
-    _raises("non-finite", contract.decode_learned_cost, _ma([(f"{RUN}/0/0", 1, 1), ("value", 1, 1)], [np.inf]))
+    _raises("non-finite", decode_learned_cost, _ma([(f"{RUN}/0/0", 1, 1), ("value", 1, 1)], [np.inf]))
 
 
 def test_progress_roundtrip():
-    b = contract.encode_progress(run=RUN, iteration=3, cost=5.0, exploration=0.25, best_cost=4.0)
+    b = encode_progress(run=RUN, iteration=3, cost=5.0, exploration=0.25, best_cost=4.0)
     dims, _, data = cdr.decode_float64_multiarray(b)
     assert dims == [(f"{RUN}/3/0", 1, 3), ("value", 3, 3)] and data.tolist() == [5.0, 0.25, 4.0]
-    assert contract.decode_progress(b) == contract.Progress(RUN, 3, 5.0, 0.25, 4.0)
+    assert decode_progress(b) == Progress(RUN, 3, 5.0, 0.25, 4.0)
     _raises(
         "exploration = -1.0 is negative",
-        contract.encode_progress,
+        encode_progress,
         run=RUN,
         iteration=0,
         cost=1,
@@ -384,7 +412,7 @@ def test_progress_roundtrip():
     )
     _raises(
         "best_cost = inf is not finite",
-        contract.encode_progress,
+        encode_progress,
         run=RUN,
         iteration=0,
         cost=1,
@@ -393,12 +421,12 @@ def test_progress_roundtrip():
     )
     _raises(
         "exploration = -2.0 is negative",
-        contract.decode_progress,
+        decode_progress,
         _ma([(f"{RUN}/0/0", 1, 3), ("value", 3, 3)], [1, -2, 3]),
     )
     _raises(
         r"dim\[1\].label is 'values'",
-        contract.decode_progress,
+        decode_progress,
         _ma([(f"{RUN}/0/0", 1, 3), ("values", 3, 3)], [1, 2, 3]),
     )
 
@@ -408,12 +436,12 @@ def test_progress_roundtrip():
 
 def test_status_roundtrip():
     st = {"run": RUN, "state": "running", "iteration": 4, "variant": "PI2-CMA", "extra": [1, 2.5]}
-    b = contract.encode_status(st)
+    b = encode_status(st)
     assert json.loads(cdr.decode_string(b)) == st
-    assert contract.decode_status(b) == st
-    for state in contract.STATES:
-        b = contract.encode_status({"run": "r", "state": state})
-        assert contract.decode_status(b)["state"] == state
+    assert decode_status(b) == st
+    for state in STATES:
+        b = encode_status({"run": "r", "state": state})
+        assert decode_status(b)["state"] == state
 
 
 @pytest.mark.parametrize(
@@ -429,7 +457,7 @@ def test_status_roundtrip():
     ],
 )
 def test_status_encode_rejects(status, match):
-    _raises(match, contract.encode_status, status)
+    _raises(match, encode_status, status)
 
 
 @pytest.mark.parametrize(
@@ -444,8 +472,8 @@ def test_status_encode_rejects(status, match):
     ],
 )
 def test_status_decode_rejects(text, match):
-    _raises(match, contract.decode_status, cdr.encode_string(text))
-    _raises("malformed CDR", contract.decode_status, b"\x00\x01\x00\x00\xff\xff\xff\xff")
+    _raises(match, decode_status, cdr.encode_string(text))
+    _raises("malformed CDR", decode_status, b"\x00\x01\x00\x00\xff\xff\xff\xff")
 
 
 # ------------------------------------------------------------------------------- topics, robustness
@@ -458,13 +486,13 @@ def test_topics_table():
         assert re.fullmatch(r"[a-z][a-z_]*", t.name), "relative, no leading slash"
         assert t.type_name in (topics.FLOAT64_MULTIARRAY, topics.JOINT_TRAJECTORY, topics.STRING)
         assert t.qos in ("LATCHED", "WORK")
-        assert callable(getattr(contract, t.encoder)) and callable(getattr(contract, t.decoder))
+        assert callable(t.codec.encode) and callable(t.codec.decode)
     latched = {t.name for t in topics.ALL_TOPICS if t.latched}
     assert latched == {"rollouts", "learned_trajectory", "learned_cost", "run_status"}
     assert topics.TOPICS_BY_NAME["rollout_trajectories"] is topics.ROLLOUT_TRAJECTORIES
     for t in topics.ROBOT_INTERFACE_TOPICS:  # the robot's standard interfaces: coded here too, never recorded
         assert t not in topics.ALL_TOPICS and t.qos == "WORK"
-        assert callable(getattr(contract, t.encoder)) and callable(getattr(contract, t.decoder))
+        assert callable(t.codec.encode) and callable(t.codec.decode)
 
 
 def test_joint_state_and_clock_round_trip_and_checks():
@@ -472,31 +500,27 @@ def test_joint_state_and_clock_round_trip_and_checks():
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
 
-    data = contract.encode_joint_state(
+    data = encode_joint_state(
         stamp_ns=12_345_000_001, names=["b", "a", "extra"], positions=[1.0, 2.0, 3.5], velocities=[0.1, 0.2, 0.3]
     )
     msg = deserialize_message(data, JointState)  # rclpy reads our bytes
     assert list(msg.name) == ["b", "a", "extra"] and list(msg.velocity) == [0.1, 0.2, 0.3]
     assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (12, 345000001) and len(msg.effort) == 0
     msg.effort = [4.0, 5.0, 6.0]
-    back = contract.decode_joint_state(serialize_message(msg))  # and we read rclpy's (with its junk tail)
+    back = decode_joint_state(serialize_message(msg))  # and we read rclpy's (with its junk tail)
     assert back.stamp_ns == 12_345_000_001 and back.names == ("b", "a", "extra")
     np.testing.assert_array_equal(back.efforts, [4.0, 5.0, 6.0])
     _raises(
         "2 position values for 3 joints",
-        contract.decode_joint_state,
+        decode_joint_state,
         serialize_message(JointState(name=["a", "b", "c"], position=[1.0, 2.0])),
     )
-    _raises(
-        "non-finite", contract.decode_joint_state, serialize_message(JointState(name=["a"], position=[float("nan")]))
-    )
-    _raises(
-        "duplicate", contract.decode_joint_state, serialize_message(JointState(name=["a", "a"], position=[1.0, 2.0]))
-    )
-    _raises("malformed CDR", contract.decode_joint_state, b"\x00\x01\x00\x00\xff")
-    clock = deserialize_message(contract.encode_clock(7_000_000_123), Clock)
+    _raises("non-finite", decode_joint_state, serialize_message(JointState(name=["a"], position=[float("nan")])))
+    _raises("duplicate", decode_joint_state, serialize_message(JointState(name=["a", "a"], position=[1.0, 2.0])))
+    _raises("malformed CDR", decode_joint_state, b"\x00\x01\x00\x00\xff")
+    clock = deserialize_message(encode_clock(7_000_000_123), Clock)
     assert (clock.clock.sec, clock.clock.nanosec) == (7, 123)
-    assert contract.decode_clock(serialize_message(clock)) == 7_000_000_123
+    assert decode_clock(serialize_message(clock)) == 7_000_000_123
 
 
 def test_qos_profiles_and_dict():
@@ -556,17 +580,16 @@ def test_qos_profiles_and_dict():
 def test_all_decoders_only_raise_message_error():
     """Truncations and byte flips of valid messages: a decode or MessageError, nothing else."""
     rng = np.random.default_rng(7)
-    enc = contract
     msgs = [
-        (enc.decode_rollouts, enc.encode_rollouts(run=RUN, iteration=1, samples=rng.normal(size=(4, 2, 3)))),
-        (enc.decode_costs, enc.encode_costs(run=RUN, iteration=1, first=2, costs=rng.random((2, 5)))),
-        (enc.decode_iteration_costs, enc.encode_iteration_costs(run=RUN, iteration=1, costs=rng.random((3, 4)))),
-        (enc.decode_rollout_request, enc.encode_rollout_request(run=RUN, iteration=1, executor="ex", rollouts=[3, 1])),
-        (enc.decode_executor_ready, enc.encode_executor_ready(run=RUN, iteration=1, executor="ex", batch=2)),
-        (enc.decode_trajectory, enc.encode_trajectory(**_traj(n=10, j=2))),
-        (enc.decode_learned_cost, enc.encode_learned_cost(run=RUN, iteration=1, cost=2.0)),
-        (enc.decode_progress, enc.encode_progress(run=RUN, iteration=1, cost=1, exploration=2, best_cost=0)),
-        (enc.decode_status, enc.encode_status({"run": RUN, "state": "done"})),
+        (decode_rollouts, encode_rollouts(run=RUN, iteration=1, samples=rng.normal(size=(4, 2, 3)))),
+        (decode_costs, encode_costs(run=RUN, iteration=1, first=2, costs=rng.random((2, 5)))),
+        (decode_iteration_costs, encode_iteration_costs(run=RUN, iteration=1, costs=rng.random((3, 4)))),
+        (decode_rollout_request, encode_rollout_request(run=RUN, iteration=1, executor="ex", rollouts=[3, 1])),
+        (decode_executor_ready, encode_executor_ready(run=RUN, iteration=1, executor="ex", batch=2)),
+        (decode_trajectory, encode_trajectory(**_traj(n=10, j=2))),
+        (decode_learned_cost, encode_learned_cost(run=RUN, iteration=1, cost=2.0)),
+        (decode_progress, encode_progress(run=RUN, iteration=1, cost=1, exploration=2, best_cost=0)),
+        (decode_status, encode_status({"run": RUN, "state": "done"})),
     ]
     for decode, msg in msgs:
         decode(msg)
@@ -587,7 +610,7 @@ def test_all_decoders_only_raise_message_error():
 
 def test_trajectory_times_within_half_ns():
     times = np.cumsum(np.random.default_rng(5).random(50)) * 0.013
-    tr = contract.decode_trajectory(contract.encode_trajectory(**{**_traj(n=50), "times": times}))
+    tr = decode_trajectory(encode_trajectory(**{**_traj(n=50), "times": times}))
     np.testing.assert_allclose(tr.times, times, rtol=0, atol=0.5e-9 + 1e-15)
 
 
@@ -595,7 +618,7 @@ def test_joint_state_fast_paths_equal_the_general_ones():
     rng = np.random.default_rng(0)
     names = ["joint_x", "joint_y", "extra"]
     enc = cdr.JointStateEncoder(names)
-    read = contract.JointStateReader()
+    read = JointStateReader()
     for i in range(4):
         q, v, e = rng.normal(size=(3, 3))
         data = enc.encode(123_456_789_012 + i, q, v, e)

@@ -16,27 +16,34 @@ from pi2_learner.coordination import (
     RetryNotice,
     SendIterationCosts,
 )
-from pi2_msgs_py import contract as c
+from pi2_msgs_py.iteration_msgs import (
+    CostChunk,
+    IterationSamples,
+    decode_costs,
+    decode_rollouts,
+    encode_costs,
+    encode_rollouts,
+)
+from pi2_msgs_py.trajectories import Trajectory, decode_trajectory, encode_trajectory
+from pi2_msgs_py.work_msgs import ExecutorReady, decode_executor_ready, encode_executor_ready
 
 RUN, N = "r1", 5
 
 
-def rollouts(iteration: int, k: int = 4, run: str = RUN) -> c.IterationSamples:
-    return c.decode_rollouts(c.encode_rollouts(run=run, iteration=iteration, samples=np.zeros((k, 3))))
+def rollouts(iteration: int, k: int = 4, run: str = RUN) -> IterationSamples:
+    return decode_rollouts(encode_rollouts(run=run, iteration=iteration, samples=np.zeros((k, 3))))
 
 
-def costs(iteration: int, first: int, rows: np.ndarray, run: str = RUN) -> c.CostChunk:
-    return c.decode_costs(c.encode_costs(run=run, iteration=iteration, first=first, costs=rows))
+def costs(iteration: int, first: int, rows: np.ndarray, run: str = RUN) -> CostChunk:
+    return decode_costs(encode_costs(run=run, iteration=iteration, first=first, costs=rows))
 
 
-def ready(iteration: int, executor: str = "e1", batch: int = 0, run: str = RUN) -> c.ExecutorReady:
-    return c.decode_executor_ready(
-        c.encode_executor_ready(run=run, iteration=iteration, executor=executor, batch=batch)
-    )
+def ready(iteration: int, executor: str = "e1", batch: int = 0, run: str = RUN) -> ExecutorReady:
+    return decode_executor_ready(encode_executor_ready(run=run, iteration=iteration, executor=executor, batch=batch))
 
 
-def trajectory(iteration: int, rollout: int = 0, run: str = RUN) -> tuple[c.Trajectory, bytes]:
-    data = c.encode_trajectory(
+def trajectory(iteration: int, rollout: int = 0, run: str = RUN) -> tuple[Trajectory, bytes]:
+    data = encode_trajectory(
         run=run,
         iteration=iteration,
         rollout=rollout,
@@ -47,7 +54,7 @@ def trajectory(iteration: int, rollout: int = 0, run: str = RUN) -> tuple[c.Traj
         velocities=np.zeros((2, 1)),
         accelerations=np.zeros((2, 1)),
     )
-    return c.decode_trajectory(data), data
+    return decode_trajectory(data), data
 
 
 def of(kind, actions):
@@ -85,7 +92,7 @@ def test_costs_out_of_range_or_of_another_length_are_dropped():
     p.on_rollouts(rollouts(0, k=4), now=0.0)
     assert of(Drop, p.on_costs(costs(0, 3, matrix(2)), now=0.1))[0].reason == "rollout out of range"
     p.on_costs(costs(0, 0, matrix(1)), now=0.1)
-    bad = c.decode_costs(c.encode_costs(run=RUN, iteration=0, first=1, costs=np.zeros((1, N + 1))))
+    bad = decode_costs(encode_costs(run=RUN, iteration=0, first=1, costs=np.zeros((1, N + 1))))
     assert of(Drop, p.on_costs(bad, now=0.2))[0].reason == "wrong number of steps"
     assert p.open.have.tolist() == [True, False, False, False]
 

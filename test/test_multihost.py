@@ -44,7 +44,8 @@ from dmp_executor.task import load_task
 from pi2_analysis import load_run
 from pi2_learner.experiment import run_experiment
 from pi2_learner.launcher import find_executable
-from pi2_msgs_py import contract as c
+from pi2_msgs_py.iteration_msgs import decode_iteration_costs
+from pi2_msgs_py.work_msgs import decode_rollout_request
 from pi2_recording.reader import iter_raw
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -270,7 +271,7 @@ def test_a_run_across_network_namespaces_gives_the_single_host_costs(star, ros_e
     k, n, p_ = mh["n_rollouts"], task.n_steps, task.n_params
     given: dict[str, set[tuple[int, int]]] = {}
     for _, _, _, d in iter_raw(record, topics=["rollout_requests"]):
-        req = c.decode_rollout_request(d)
+        req = decode_rollout_request(d)
         assert req.run == run_id
         given.setdefault(req.executor, set()).update((req.iteration, r) for r in req.rollouts)
     assert given, "no rollout_requests in the recording"
@@ -342,9 +343,7 @@ def test_a_run_across_network_namespaces_gives_the_single_host_costs(star, ros_e
     assert rec.complete and rec.end == "completed" and rec.notes == [], rec.notes
     assert rec.run_id == run_id and rec.costs.tolist() == mh["costs"]
     # pibb-cma: the recording holds each closed iteration's K totals (pi2_recording.format)
-    closed = [
-        c.decode_iteration_costs(d, n_steps=1) for _, _, _, d in iter_raw(record, topics=["iteration_total_costs"])
-    ]
+    closed = [decode_iteration_costs(d, n_steps=1) for _, _, _, d in iter_raw(record, topics=["iteration_total_costs"])]
     assert [x.iteration for x in closed] == list(range(UPDATES + 1))
     assert all(x.run == run_id for x in closed)
     assert [x.costs.shape[0] for x in closed] == [k] * UPDATES + [1]

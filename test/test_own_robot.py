@@ -98,7 +98,7 @@ def test_learning_on_arms_of_the_tasks_own_model_one_and_two_arms(ros_env, tmp_p
 PUBLISHER = """
 import sys, time, rclpy
 from pi2_msgs_py import topics as t
-from pi2_msgs_py.contract import encode_robot_description
+from pi2_msgs_py.robot_msgs import encode_robot_description
 from pi2_msgs_py.ros_io import message_class
 from pi2_msgs_py.qos import qos_for
 rclpy.init()

@@ -23,7 +23,7 @@ from dmp_executor.task import load_task
 from pi2_analysis import load_run
 from pi2_learner.experiment import run_experiment
 from pi2_learner.launcher import find_executable
-from pi2_msgs_py.contract import decode_rollout_request
+from pi2_msgs_py.work_msgs import decode_rollout_request
 from pi2_recording.reader import iter_raw
 
 pytestmark = pytest.mark.ros

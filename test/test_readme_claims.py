@@ -20,8 +20,10 @@ import pytest
 from dmp_executor.task import load_task
 from pi2_learner.experiment import run_experiment
 from pi2_learner.launcher import find_executable
-from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
+from pi2_msgs_py.iteration_msgs import encode_rollouts
+from pi2_msgs_py.report_msgs import decode_progress
+from pi2_msgs_py.work_msgs import decode_executor_ready, decode_rollout_request
 from pi2_recording.reader import iter_raw, read_metadata
 
 pytestmark = pytest.mark.ros
@@ -54,11 +56,11 @@ def test_an_idle_executor_repeats_its_ready_message_every_second(ros_env):
     rclpy.init(context=ctx, domain_id=int(ros_env["ROS_DOMAIN_ID"]))
     node = Node("fake_learner_and_coordinator", context=ctx)
     ready, costs = [], []
-    subscription(node, t.EXECUTOR_READY, lambda b: ready.append((time.monotonic(), c.decode_executor_ready(b))))
+    subscription(node, t.EXECUTOR_READY, lambda b: ready.append((time.monotonic(), decode_executor_ready(b))))
     subscription(node, t.ROLLOUT_COSTS, lambda b: costs.append(b))
     rollouts = publisher(node, t.ROLLOUTS)
     publisher(node, t.ROLLOUT_REQUESTS)  # the executor waits for a coordinator's publisher
-    rollouts.publish(c.encode_rollouts(run="idle", iteration=3, samples=np.zeros((5, 30))))  # discrete_3d: P = 30
+    rollouts.publish(encode_rollouts(run="idle", iteration=3, samples=np.zeros((5, 30))))  # discrete_3d: P = 30
     ex = subprocess.Popen(
         [str(find_executable("dmp_executor", "executor")), "--ros-args", "-p", "executor_id:=idler"],
         env=ros_env,
@@ -179,7 +181,7 @@ def test_an_executor_joins_a_running_run_and_pulls_its_share(ros_env, tmp_path):
     handed: dict[int, list[int]] = {}
     by: dict[str, set[int]] = {}
     for _topic, _type, _t, data in iter_raw(bag, topics=["/rollout_requests"]):
-        req = c.decode_rollout_request(data)
+        req = decode_rollout_request(data)
         handed.setdefault(req.iteration, []).extend(req.rollouts)
         by.setdefault(req.executor.rsplit("-", 1)[0], set()).add(req.iteration)  # executor-<suffix>
     assert sorted(handed) == list(range(updates + 1))
@@ -248,5 +250,5 @@ def test_the_recorder_finalizes_its_file_on_its_own_sigterm(ros_env, tmp_path):
     assert summary is not None and summary.statistics.message_count > 200
     run_md = read_metadata(path)["pi2_run"]
     assert run_md["end"] == "interrupted" and "ended_at" in run_md
-    progress = [c.decode_progress(d) for _, _, _, d in iter_raw(path, topics=[f"/{ns}/progress"])]
+    progress = [decode_progress(d) for _, _, _, d in iter_raw(path, topics=[f"/{ns}/progress"])]
     assert len(progress) >= 50 and [p.iteration for p in progress] == list(range(len(progress)))

@@ -16,7 +16,8 @@ import pytest
 import yaml
 
 from dmp_executor.task import Task
-from pi2_msgs_py import contract as c
+from pi2_msgs_py.report_msgs import decode_progress
+from pi2_msgs_py.trajectories import decode_trajectory
 from pi2_recording import iter_raw, message_definition, read_metadata
 
 pytestmark = pytest.mark.ros
@@ -150,7 +151,7 @@ def test_decoded_values_equal_what_was_published(recorded):
 def test_every_learned_trajectory_replays_from_the_file(recorded):
     path, result = recorded
     task = Task.from_params(json.loads(read_metadata(path)["pi2_run"]["config"])["task"])
-    learned = [c.decode_trajectory(d) for _, _, _, d in iter_raw(path, topics=["/learned_trajectory"])]
+    learned = [decode_trajectory(d) for _, _, _, d in iter_raw(path, topics=["/learned_trajectory"])]
     assert [t.iteration for t in learned] == list(range(21))
     final, _ = task.evaluate(np.asarray(result["final_theta"])[None])
     np.testing.assert_array_equal(learned[-1].positions, final.positions[0])
@@ -179,7 +180,7 @@ def test_a_stopped_run_leaves_a_finalized_file_that_says_interrupted(sig, ros_en
     assert summary is not None and summary.statistics.message_count > 400
     run_md = read_metadata(path)["pi2_run"]
     assert run_md["end"] == "interrupted" and "ended_at" in run_md
-    progress = [c.decode_progress(d) for _, _, _, d in iter_raw(path, topics=["/progress"])]
+    progress = [decode_progress(d) for _, _, _, d in iter_raw(path, topics=["/progress"])]
     assert [p.iteration for p in progress] == list(range(len(progress))) and len(progress) >= 100
 
 
@@ -208,7 +209,7 @@ def test_sigkill_of_the_recorder_leaves_recoverable_chunks(ros_env, tmp_path):
     rec = subprocess.run(RECOVER + [str(path), "-o", str(out)], capture_output=True, text=True, timeout=60)
     assert rec.returncode == 0, rec.stdout + rec.stderr
     assert "truncated" in rec.stdout.lower() or "recovered" in rec.stdout.lower()
-    progress = [c.decode_progress(d) for _, _, _, d in iter_raw(out, topics=["/progress"])]
+    progress = [decode_progress(d) for _, _, _, d in iter_raw(out, topics=["/progress"])]
     # every finished chunk is back: with 1 MiB chunks of ~100 KB iterations, all but the last few
     assert len(progress) >= 100 and [p.iteration for p in progress] == list(range(len(progress)))
 

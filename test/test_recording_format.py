@@ -16,8 +16,10 @@ import yaml
 import pi2_analysis as an
 from pi2_learner.experiment import learner_for_task
 from pi2_learner.variants import VARIANTS
-from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
+from pi2_msgs_py.ids import MessageError
+from pi2_msgs_py.iteration_msgs import decode_iteration_costs, encode_iteration_costs
+from pi2_msgs_py.run_status import PER_STEP_COSTS
 from pi2_recording import format as fmt
 from pi2_recording import iter_raw, read_metadata
 from pi2_recording.qos_yaml import normalize_qos, qos_profiles_yaml
@@ -64,14 +66,20 @@ def test_liveliness_manual_by_node_is_refused():
 def test_total_costs_are_the_learners_own_sums():
     rng = np.random.default_rng(3)
     costs = rng.random((100, 100)) * 10.0 ** rng.integers(-3, 8, size=(100, 100))
-    data = c.encode_iteration_costs(run="r", iteration=7, costs=costs)
-    totals = c.decode_iteration_costs(fmt.encode_total_costs(data), n_steps=1)
+    data = encode_iteration_costs(run="r", iteration=7, costs=costs)
+    totals = decode_iteration_costs(fmt.encode_total_costs(data), n_steps=1)
     assert (totals.run, totals.iteration, totals.costs.shape) == ("r", 7, (100, 1))
-    received = c.decode_iteration_costs(data).costs  # what the learner node gets
+    received = decode_iteration_costs(data).costs  # what the learner node gets
     assert np.array_equal(totals.costs[:, 0], received.sum(axis=1))  # bit for bit
     assert np.array_equal(totals.costs.sum(axis=1), received.sum(axis=1))  # a replay sums one column: the same
-    with pytest.raises(c.MessageError):
+    with pytest.raises(MessageError):
         fmt.encode_total_costs(b"\x00\x01\x00\x00garbage")
+
+
+def test_a_run_status_without_the_fact_keeps_the_per_step_costs():
+    assert fmt.uses_step_costs({"run": "r", "state": "running"})
+    assert fmt.uses_step_costs({"run": "r", "state": "running", PER_STEP_COSTS: True})
+    assert not fmt.uses_step_costs({"run": "r", "state": "running", PER_STEP_COSTS: False})
 
 
 @pytest.mark.parametrize("variant", list(VARIANTS))
@@ -90,8 +98,9 @@ def test_the_black_box_variants_need_only_the_totals(variant):
     learner.tell(samples, costs)
     twin.tell(samples, replay)
     same = np.array_equal(learner.mean, twin.mean) and np.array_equal(learner.covariance, twin.covariance)
-    assert same == (not fmt.uses_step_costs(variant)), variant
-    assert fmt.uses_step_costs(variant) == VARIANTS[variant].per_step_costs  # the recorder's copy of the fact
+    assert same == (not VARIANTS[variant].per_step_costs), variant
+    status = {"run": "r", "state": "running", PER_STEP_COSTS: VARIANTS[variant].per_step_costs}
+    assert fmt.uses_step_costs(status) == VARIANTS[variant].per_step_costs  # what the learner says, the recorder reads
     if same:
         assert np.array_equal(learner.ask(), twin.ask())
 
@@ -136,8 +145,8 @@ def test_the_recorder_keeps_what_the_variant_needs(variant, options, per_step, t
     )
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     res = json.loads(result.read_text())["runs"][0]
-    full = [c.decode_iteration_costs(d) for _, _, _, d in iter_raw(path, topics=["iteration_costs"])]
-    sums = [c.decode_iteration_costs(d, n_steps=1) for _, _, _, d in iter_raw(path, topics=["iteration_total_costs"])]
+    full = [decode_iteration_costs(d) for _, _, _, d in iter_raw(path, topics=["iteration_costs"])]
+    sums = [decode_iteration_costs(d, n_steps=1) for _, _, _, d in iter_raw(path, topics=["iteration_total_costs"])]
     assert bool(full) == per_step and bool(sums) == totals
     for closed in (full, sums):
         if closed:

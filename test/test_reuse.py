@@ -19,7 +19,8 @@ from pi2_learner.experiment import run_experiment
 from pi2_learner.learner import floor_eigenvalues
 from pi2_learner.learning_run import LearningRun
 from pi2_learner.variants import check_options, make_learner
-from pi2_msgs_py.contract import MessageError, decode_reused_rollouts, encode_reused_rollouts
+from pi2_msgs_py.ids import MessageError
+from pi2_msgs_py.report_msgs import decode_reused_rollouts, encode_reused_rollouts
 
 ROOT = Path(__file__).resolve().parent.parent
 PI2_FAMILY = ("pi2", "pi2-cma", "pibb", "pibb-cma")
@@ -197,7 +198,7 @@ def test_a_run_with_reuse_through_ros_equals_the_in_process_run_and_records_what
     from conftest import run_launcher
 
     from pi2_learner.presets import PRESETS
-    from pi2_msgs_py.contract import decode_reused_rollouts
+    from pi2_msgs_py.report_msgs import decode_reused_rollouts
     from pi2_recording.reader import iter_raw
 
     preset = {**PRESETS["robot"], "reuse": 5}
@@ -313,7 +314,7 @@ def test_the_documented_robot_preset_command_learns_on_the_simulated_arm(ros_env
     from doc_commands import command
 
     from pi2_learner.presets import PRESETS
-    from pi2_msgs_py.contract import decode_robot_time
+    from pi2_msgs_py.report_msgs import decode_robot_time
     from pi2_recording.reader import iter_raw
 
     # docs/howto/learn_in_few_rollouts.md, block robot-preset: its two commands, as written

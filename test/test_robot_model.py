@@ -209,7 +209,8 @@ def test_a_cost_gets_the_robot_and_a_missing_frame_is_refused(tmp_path):
 
 def test_the_urdf_of_a_robot_description_topic_gives_the_same_limits(tmp_path):
     from pi2_msgs_py.cdr import encode_string
-    from pi2_msgs_py.contract import MessageError, decode_robot_description, encode_robot_description
+    from pi2_msgs_py.ids import MessageError
+    from pi2_msgs_py.robot_msgs import decode_robot_description, encode_robot_description
 
     text = vertical_urdf("package://somewhere_else/meshes/upper.stl")  # a robot's meshes are not here: left out
     assert decode_robot_description(encode_robot_description(text)) == text

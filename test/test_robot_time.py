@@ -13,24 +13,27 @@ import pytest
 from pi2_learner.convergence import REFERENCE_BEST, REFERENCE_OPTIMUM, reference
 from pi2_learner.learning_run import LearningRun
 from pi2_learner.robot_time import RobotTimeLedger
-from pi2_msgs_py import contract as c
+from pi2_msgs_py.ids import MessageError
+from pi2_msgs_py.report_msgs import decode_robot_time, encode_robot_time
+from pi2_msgs_py.run_status import run_of
+from pi2_msgs_py.work_msgs import encode_executor_ready
 
 
 def test_the_robot_time_message_round_trips_and_refuses_bad_values():
-    data = c.encode_robot_time(run="r1", iteration=4, rollout=7, executor="arm1", reset=0.25, movement=1.01, measured=1)
-    m = c.decode_robot_time(data)
+    data = encode_robot_time(run="r1", iteration=4, rollout=7, executor="arm1", reset=0.25, movement=1.01, measured=1)
+    m = decode_robot_time(data)
     assert (m.run, m.iteration, m.rollout, m.executor) == ("r1", 4, 7, "arm1")
     assert (m.reset, m.movement, m.measured, m.seconds) == (0.25, 1.01, True, 0.25 + 1.01)
-    assert c.run_of("std_msgs/msg/Float64MultiArray", data) == "r1"
-    with pytest.raises(c.MessageError, match=">= 0"):
-        c.encode_robot_time(run="r1", iteration=0, rollout=0, executor="a", reset=-1.0, movement=0.0, measured=True)
-    with pytest.raises(c.MessageError, match="non-finite"):
-        c.encode_robot_time(run="r1", iteration=0, rollout=0, executor="a", reset=np.nan, movement=0.0, measured=1)
-    with pytest.raises(c.MessageError, match="executor"):
-        c.encode_robot_time(run="r1", iteration=0, rollout=0, executor="a b", reset=0.0, movement=0.0, measured=1)
-    bad = c.encode_executor_ready(run="r1", iteration=0, executor="a")  # another layout
-    with pytest.raises(c.MessageError):
-        c.decode_robot_time(bad)
+    assert run_of("std_msgs/msg/Float64MultiArray", data) == "r1"
+    with pytest.raises(MessageError, match=">= 0"):
+        encode_robot_time(run="r1", iteration=0, rollout=0, executor="a", reset=-1.0, movement=0.0, measured=True)
+    with pytest.raises(MessageError, match="non-finite"):
+        encode_robot_time(run="r1", iteration=0, rollout=0, executor="a", reset=np.nan, movement=0.0, measured=1)
+    with pytest.raises(MessageError, match="executor"):
+        encode_robot_time(run="r1", iteration=0, rollout=0, executor="a b", reset=0.0, movement=0.0, measured=1)
+    bad = encode_executor_ready(run="r1", iteration=0, executor="a")  # another layout
+    with pytest.raises(MessageError):
+        decode_robot_time(bad)
 
 
 def _rows(iterations: int, k: int):

@@ -1,6 +1,6 @@
 """Runs that share one ROS domain (and namespace): each recording keeps only its own run's messages
 (the others counted, once per run in the log), and the nodes say once, not per message, that
-another run shares the domain.  The pure pieces: contract.run_of and recorder's RunFilter."""
+another run shares the domain.  The pure pieces: run_status.run_of and recorder's RunFilter."""
 
 from __future__ import annotations
 
@@ -13,8 +13,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
+from pi2_msgs_py.iteration_msgs import encode_costs, encode_iteration_costs, encode_rollouts
+from pi2_msgs_py.report_msgs import encode_learned_cost, encode_progress, encode_reused_rollouts, encode_robot_time
+from pi2_msgs_py.run_status import encode_status, run_of
+from pi2_msgs_py.trajectories import encode_trajectory
+from pi2_msgs_py.work_msgs import encode_executor_ready, encode_rollout_request
 from pi2_recording.reader import iter_raw, read_metadata
 from pi2_recording.run_filter import RunFilter
 
@@ -32,18 +36,18 @@ def _every_message(run: str) -> dict[str, bytes]:
         accelerations=np.zeros((2, 1)),
     )
     return {
-        "rollouts": c.encode_rollouts(run=run, iteration=3, samples=np.zeros((4, 2))),
-        "rollout_costs": c.encode_costs(run=run, iteration=3, first=1, costs=np.ones((2, 5))),
-        "iteration_costs": c.encode_iteration_costs(run=run, iteration=3, costs=np.ones((4, 5))),
-        "rollout_requests": c.encode_rollout_request(run=run, iteration=3, executor="e", rollouts=[1, 2]),
-        "executor_ready": c.encode_executor_ready(run=run, iteration=3, executor="e"),
-        "learned_cost": c.encode_learned_cost(run=run, iteration=3, cost=1.0),
-        "progress": c.encode_progress(run=run, iteration=3, cost=1.0, exploration=1.0, best_cost=1.0),
-        "reused_rollouts": c.encode_reused_rollouts(run=run, iteration=3, origins=[[1, 4]], costs=[2.0]),
-        "run_status": c.encode_status({"run": run, "state": "running"}),
-        "learned_trajectory": c.encode_trajectory(run=run, iteration=3, rollout=0, **traj),
-        "executed_trajectories": c.encode_trajectory(run=run, iteration=3, rollout=2, **traj),
-        "robot_time": c.encode_robot_time(
+        "rollouts": encode_rollouts(run=run, iteration=3, samples=np.zeros((4, 2))),
+        "rollout_costs": encode_costs(run=run, iteration=3, first=1, costs=np.ones((2, 5))),
+        "iteration_costs": encode_iteration_costs(run=run, iteration=3, costs=np.ones((4, 5))),
+        "rollout_requests": encode_rollout_request(run=run, iteration=3, executor="e", rollouts=[1, 2]),
+        "executor_ready": encode_executor_ready(run=run, iteration=3, executor="e"),
+        "learned_cost": encode_learned_cost(run=run, iteration=3, cost=1.0),
+        "progress": encode_progress(run=run, iteration=3, cost=1.0, exploration=1.0, best_cost=1.0),
+        "reused_rollouts": encode_reused_rollouts(run=run, iteration=3, origins=[[1, 4]], costs=[2.0]),
+        "run_status": encode_status({"run": run, "state": "running"}),
+        "learned_trajectory": encode_trajectory(run=run, iteration=3, rollout=0, **traj),
+        "executed_trajectories": encode_trajectory(run=run, iteration=3, rollout=2, **traj),
+        "robot_time": encode_robot_time(
             run=run, iteration=3, rollout=2, executor="arm0", reset=0.5, movement=1.01, measured=True
         ),
     }
@@ -54,9 +58,9 @@ def test_run_of_reads_the_run_of_every_message_of_the_contract():
     covered = {tp.name for tp in t.ALL_TOPICS} - {"rollout_trajectories", "noiseless_trajectory"}  # trajectories too
     assert covered <= set(msgs)
     for name, data in msgs.items():
-        assert c.run_of(t.TOPICS_BY_NAME[name].type_name, data) == "other-run_7", name
-    assert c.run_of(t.ROLLOUTS.type_name, b"\x00\x01\x00\x00garbage") is None
-    assert c.run_of(t.RUN_STATUS.type_name, c.encode_status({"run": "x", "state": "done"})[:-3]) is None
+        assert run_of(t.TOPICS_BY_NAME[name].type_name, data) == "other-run_7", name
+    assert run_of(t.ROLLOUTS.type_name, b"\x00\x01\x00\x00garbage") is None
+    assert run_of(t.RUN_STATUS.type_name, encode_status({"run": "x", "state": "done"})[:-3]) is None
 
 
 def test_the_run_filter_keeps_one_run_and_names_each_other_run_once():
@@ -97,7 +101,7 @@ def test_two_runs_on_one_domain_record_only_their_own_messages_and_say_so_once(r
         path = tmp_path / f"r{i}.mcap"
         runs = {}
         for _topic, type_name, _, data in iter_raw(path):
-            run = c.run_of(type_name, data)
+            run = run_of(type_name, data)
             runs[run] = runs.get(run, 0) + 1
         assert set(runs) == {f"run{i}"}, runs  # nothing of the other run
         other = json.loads(read_metadata(path)["pi2_run"]["other_runs"])

@@ -20,9 +20,14 @@ import rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
+from pi2_msgs_py.ids import MessageError
+from pi2_msgs_py.iteration_msgs import decode_costs, decode_rollouts, encode_costs, encode_rollouts
+from pi2_msgs_py.report_msgs import encode_learned_cost, encode_robot_time
 from pi2_msgs_py.ros_io import publisher, subscription
+from pi2_msgs_py.run_status import encode_status
+from pi2_msgs_py.trajectories import encode_trajectory
+from pi2_msgs_py.work_msgs import encode_executor_ready, encode_rollout_request
 
 stop = False
 
@@ -40,12 +45,12 @@ def main() -> int:
     rng = np.random.default_rng(0)
     heard: dict[str, list[bytes]] = {tp.name: [] for tp in t.ALL_TOPICS}
     pubs = {tp.name: publisher(node, tp) for tp in t.ALL_TOPICS}
-    decoders = {tp.name: getattr(c, tp.decoder) for tp in t.ALL_TOPICS}
+    decoders = {tp.name: tp.codec.decode for tp in t.ALL_TOPICS}
 
     def hear(name: str, data: bytes) -> None:  # keep real messages only (not our own bad ones)
         try:
             msg = decoders[name](bytes(data))
-        except (c.MessageError, ValueError):
+        except (MessageError, ValueError):
             return
         if getattr(msg, "run", "") == "intruder" or (isinstance(msg, dict) and msg.get("run") == "intruder"):
             return
@@ -68,43 +73,43 @@ def main() -> int:
         run = "intruder"
         if name in (t.ROLLOUTS.name,):
             msgs += [
-                c.encode_rollouts(run=run, iteration=0, samples=rng.normal(size=(100, 30))),
-                _with_bad_values(c.encode_rollouts(run="x", iteration=0, samples=np.ones((100, 30)))),
+                encode_rollouts(run=run, iteration=0, samples=rng.normal(size=(100, 30))),
+                _with_bad_values(encode_rollouts(run="x", iteration=0, samples=np.ones((100, 30)))),
             ]
             if old:
-                r = c.decode_rollouts(old[-1])
+                r = decode_rollouts(old[-1])
                 msgs.append(
-                    c.encode_rollouts(
+                    encode_rollouts(
                         run=r.run, iteration=r.iteration + 0, samples=np.ones((r.n_rollouts, r.n_params + 3))
                     )
                 )  # wrong size
         elif name in (t.ROLLOUT_COSTS.name, t.ITERATION_COSTS.name):
-            msgs.append(c.encode_costs(run=run, iteration=1, first=0, costs=np.ones((3, 100))))
+            msgs.append(encode_costs(run=run, iteration=1, first=0, costs=np.ones((3, 100))))
             if old:
-                m = c.decode_costs(old[-1])
-                msgs.append(c.encode_costs(run=m.run, iteration=m.iteration, first=m.first, costs=np.ones((1, 7))))
+                m = decode_costs(old[-1])
+                msgs.append(encode_costs(run=m.run, iteration=m.iteration, first=m.first, costs=np.ones((1, 7))))
                 msgs.append(
                     _with_bad_values(
-                        c.encode_costs(run=m.run, iteration=m.iteration, first=m.first, costs=np.ones((1, 100)))
+                        encode_costs(run=m.run, iteration=m.iteration, first=m.first, costs=np.ones((1, 100)))
                     )
                 )
         elif name in (t.ROLLOUT_REQUESTS.name,):
-            msgs.append(c.encode_rollout_request(run=run, iteration=3, executor="flood", rollouts=[1, 2, 3]))
+            msgs.append(encode_rollout_request(run=run, iteration=3, executor="flood", rollouts=[1, 2, 3]))
         elif name == t.EXECUTOR_READY.name:
-            msgs.append(c.encode_executor_ready(run=run, iteration=3, executor="flood", batch=100))
+            msgs.append(encode_executor_ready(run=run, iteration=3, executor="flood", batch=100))
         elif name == t.RUN_STATUS.name:
-            msgs.append(c.encode_status({"run": run, "state": "done"}))
+            msgs.append(encode_status({"run": run, "state": "done"}))
         elif name == t.ROBOT_TIME.name:
             msgs.append(
-                c.encode_robot_time(
+                encode_robot_time(
                     run=run, iteration=1, rollout=0, executor="flood", reset=0.5, movement=1.0, measured=True
                 )
             )
         elif name in (t.LEARNED_COST.name, t.PROGRESS.name):
-            msgs.append(c.encode_learned_cost(run=run, iteration=5, cost=1.0))
+            msgs.append(encode_learned_cost(run=run, iteration=5, cost=1.0))
         else:  # trajectories
             msgs.append(
-                c.encode_trajectory(
+                encode_trajectory(
                     run=run,
                     iteration=0,
                     rollout=0,

@@ -34,9 +34,12 @@ import numpy as np
 
 from dmp_executor.task import Task
 from pi2_learner.experiment import learner_for_task
-from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
+from pi2_msgs_py.iteration_msgs import encode_costs, encode_iteration_costs, encode_rollouts
 from pi2_msgs_py.qos import qos_for
+from pi2_msgs_py.report_msgs import encode_learned_cost, encode_progress, encode_robot_time
+from pi2_msgs_py.run_status import encode_status
+from pi2_msgs_py.trajectories import encode_trajectory
 from pi2_recording import BagWriter
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # test/: the suite's shared helpers
@@ -160,7 +163,7 @@ def make_recording(
         }
         if exp.costs:
             s["cost"] = exp.costs[-1]
-        write("run_status", c.encode_status(s))
+        write("run_status", encode_status(s))
 
     try:
         for tp in names:
@@ -185,7 +188,7 @@ def make_recording(
             samples = learner.mean[None].copy() if final_eval else learner.ask()
             rollouts, costs = tk.evaluate(samples)
             totals = costs.sum(axis=1)
-            write("rollouts", c.encode_rollouts(run=run_id, iteration=u, samples=samples))
+            write("rollouts", encode_rollouts(run=run_id, iteration=u, samples=samples))
             k = samples.shape[0]
             bounds = np.linspace(0, k, min(executors, k) + 1).astype(int)
             stamp = T0_NS + u * 1_000_000
@@ -195,7 +198,7 @@ def make_recording(
                         write("rollout_trajectories", _traj(tk, run_id, u, r, stamp, rollouts, r))
                 if robot_time is not None:
                     for r in range(a, b):
-                        row = c.encode_robot_time(
+                        row = encode_robot_time(
                             run=run_id,
                             iteration=u,
                             rollout=r,
@@ -205,7 +208,7 @@ def make_recording(
                             measured=True,
                         )
                         write("robot_time", row)
-                write("rollout_costs", c.encode_costs(run=run_id, iteration=u, first=int(a), costs=costs[a:b]))
+                write("rollout_costs", encode_costs(run=run_id, iteration=u, first=int(a), costs=costs[a:b]))
                 if a == 0:
                     write("noiseless_trajectory", _traj(tk, run_id, u, 0, stamp, rollouts, 0))
                     if executed:
@@ -216,16 +219,16 @@ def make_recording(
                             )
                         )
                         write("executed_trajectories", _traj(tk, run_id, u, 0, stamp, late, 0))
-            write("iteration_costs", c.encode_iteration_costs(run=run_id, iteration=u, costs=costs))
+            write("iteration_costs", encode_iteration_costs(run=run_id, iteration=u, costs=costs))
             expl = learner.exploration
             write(
                 "progress",
-                c.encode_progress(
+                encode_progress(
                     run=run_id, iteration=u, cost=float(totals[0]), exploration=expl, best_cost=float(totals.min())
                 ),
             )
             write("learned_trajectory", _traj(tk, run_id, u, 0, stamp, rollouts, 0))
-            write("learned_cost", c.encode_learned_cost(run=run_id, iteration=u, cost=float(totals[0])))
+            write("learned_cost", encode_learned_cost(run=run_id, iteration=u, cost=float(totals[0])))
             exp.iterations.append(u)
             exp.costs.append(float(totals[0]))
             exp.exploration.append(float(expl))
@@ -249,7 +252,7 @@ def make_recording(
 
 
 def _traj(tk: Task, run: str, u: int, r: int, stamp: int, rollouts, row: int) -> bytes:
-    return c.encode_trajectory(
+    return encode_trajectory(
         run=run,
         iteration=u,
         rollout=r,
@@ -269,7 +272,7 @@ def make_foreign(path: str | Path) -> Path:
         bag.add_topic("/chatter", t.STRING)
         bag.add_topic("/camera/points", t.FLOAT64_MULTIARRAY)
         for i in range(5):
-            bag.write("/chatter", c.encode_status({"run": "x", "state": "running"}), log_time_ns=T0_NS + i)
+            bag.write("/chatter", encode_status({"run": "x", "state": "running"}), log_time_ns=T0_NS + i)
         bag.add_metadata("something_else", {"key": "value"})
     return path
 

@@ -19,10 +19,11 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
-from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
+from pi2_msgs_py.iteration_msgs import decode_costs, decode_iteration_costs
 from pi2_msgs_py.qos import qos_for
 from pi2_msgs_py.ros_io import subscription
+from pi2_msgs_py.run_status import decode_status
 
 
 def count(out_path: str, timeout: float) -> int:
@@ -31,15 +32,15 @@ def count(out_path: str, timeout: float) -> int:
     seen = {"iteration_rows": defaultdict(list), "cost_rows": defaultdict(list), "done": False, "status": []}
 
     def on_iteration(b):
-        m = c.decode_iteration_costs(b)
+        m = decode_iteration_costs(b)
         seen["iteration_rows"][m.iteration].append(int(m.costs.shape[0]))
 
     def on_costs(b):
-        m = c.decode_costs(b)
+        m = decode_costs(b)
         seen["cost_rows"][m.iteration].extend(range(m.first, m.first + m.costs.shape[0]))
 
     def on_status(b):
-        s = c.decode_status(b)
+        s = decode_status(b)
         seen["status"].append(s["state"])
         seen["done"] = seen["done"] or s["state"] == "done"
 

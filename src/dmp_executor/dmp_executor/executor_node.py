@@ -26,10 +26,13 @@ import time
 import numpy as np
 from rclpy.node import Node
 
-from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
+from pi2_msgs_py.ids import MessageError, format_id
+from pi2_msgs_py.iteration_msgs import IterationSamples, decode_rollouts, encode_costs
 from pi2_msgs_py.params import CommandLine
 from pi2_msgs_py.ros_io import DropCounter, StartupError, declare_table, publisher, run_node, subscription
+from pi2_msgs_py.trajectories import encode_trajectory
+from pi2_msgs_py.work_msgs import decode_rollout_request, encode_executor_ready
 
 from .executor_params import EXECUTOR_PARAMS
 from .task_params import declare_task
@@ -59,8 +62,8 @@ class ExecutorNode(Node):
         if not self.executor_id:
             self.executor_id = f"{self.get_name()}-{secrets.token_hex(3)}"
         try:
-            c.format_id(self.executor_id, 0, 0)
-        except c.MessageError:
+            format_id(self.executor_id, 0, 0)
+        except MessageError:
             raise StartupError(
                 f"parameter 'executor_id' must be 1-64 characters of [A-Za-z0-9_-], got {self.executor_id!r}"
             ) from None
@@ -70,7 +73,7 @@ class ExecutorNode(Node):
         self._noiseless = publisher(self, t.NOISELESS_TRAJECTORY)
         self._ready = publisher(self, t.EXECUTOR_READY)
         self.cost_failures = 0  # calls of the cost that raised
-        self._current: c.IterationSamples | None = None
+        self._current: IterationSamples | None = None
         self._sent: set[int] = set()  # rollouts of the current iteration whose trajectories went out
         self._queue: list[int] = []  # rollouts of the current iteration given to this executor, not yet done
         self._ready_at: float | None = None  # when this executor last said it is free (None: not yet)
@@ -84,7 +87,7 @@ class ExecutorNode(Node):
 
     def _on_rollouts(self, data: bytes) -> None:
         msg = self.drops.decode(
-            t.ROLLOUTS, c.decode_rollouts, data, n_params=self.task.n_params, n_steps=self.task.n_steps
+            t.ROLLOUTS, decode_rollouts, data, n_params=self.task.n_params, n_steps=self.task.n_steps
         )
         if msg is None:
             return
@@ -104,7 +107,7 @@ class ExecutorNode(Node):
         self._tick()
 
     def _on_request(self, data: bytes) -> None:
-        req = self.drops.decode(t.ROLLOUT_REQUESTS, c.decode_rollout_request, data)
+        req = self.drops.decode(t.ROLLOUT_REQUESTS, decode_rollout_request, data)
         if req is None:
             return
         if req.executor != self.executor_id:
@@ -151,13 +154,13 @@ class ExecutorNode(Node):
         elif self._ready_at is None or time.monotonic() - self._ready_at > READY_REPEAT:
             self._say_ready(cur)
 
-    def _say_ready(self, cur: c.IterationSamples) -> None:
+    def _say_ready(self, cur: IterationSamples) -> None:
         self._ready_at = time.monotonic()
         self._ready.publish(
-            c.encode_executor_ready(run=cur.run, iteration=cur.iteration, executor=self.executor_id, batch=self.batch)
+            encode_executor_ready(run=cur.run, iteration=cur.iteration, executor=self.executor_id, batch=self.batch)
         )
 
-    def _execute(self, msg: c.IterationSamples, indices: list[int]) -> None:
+    def _execute(self, msg: IterationSamples, indices: list[int]) -> None:
         if self.latency > 0:  # a slow robot: report every rollout when it is done, so that the
             for k in indices:  # coordinator sees progress and does not ask again too early
                 time.sleep(self.latency)
@@ -165,7 +168,7 @@ class ExecutorNode(Node):
         else:
             self._compute(msg, indices)
 
-    def _compute(self, msg: c.IterationSamples, indices: list[int]) -> None:
+    def _compute(self, msg: IterationSamples, indices: list[int]) -> None:
         """Costs of ``indices``, and their trajectories unless this executor sent them already (a
         retry of its own rollouts only needs the costs again; another's share needs everything)."""
         samples = msg.samples[indices]
@@ -178,7 +181,7 @@ class ExecutorNode(Node):
             return self.drops.drop(t.ROLLOUTS.name, "non-finite costs", f"{msg.run}/{msg.iteration}")
         self._publish_results(msg, indices, rollouts, costs)
 
-    def _costing(self, compute, msg: c.IterationSamples, indices: list[int]):
+    def _costing(self, compute, msg: IterationSamples, indices: list[int]):
         """``compute()``, or None after one log line naming the cost when it raises: those rollouts
         get no cost (the coordinator hands them out again after retry_timeout, and fails the run
         when no cost came for stall_timeout); the executor goes on with its next share."""
@@ -194,7 +197,7 @@ class ExecutorNode(Node):
             )
             return None
 
-    def _publish_results(self, msg: c.IterationSamples, indices: list[int], rollouts, costs: np.ndarray) -> None:
+    def _publish_results(self, msg: IterationSamples, indices: list[int], rollouts, costs: np.ndarray) -> None:
         """The planned trajectories of ``indices`` (rows of ``rollouts``), then their costs."""
         # trajectories first: a closed iteration's costs make the learner move on at once
         stamp = time.time_ns()
@@ -203,7 +206,7 @@ class ExecutorNode(Node):
                 continue
             self._sent.add(k)
             if self.trajectories == "all" or k == 0:
-                data = c.encode_trajectory(
+                data = encode_trajectory(
                     run=msg.run,
                     iteration=msg.iteration,
                     rollout=k,
@@ -223,7 +226,7 @@ class ExecutorNode(Node):
         breaks = np.flatnonzero(np.diff(idx) != 1) + 1
         for part in np.split(np.arange(idx.size), breaks):
             self._costs.publish(
-                c.encode_costs(run=msg.run, iteration=msg.iteration, first=int(idx[part[0]]), costs=costs[part])
+                encode_costs(run=msg.run, iteration=msg.iteration, first=int(idx[part[0]]), costs=costs[part])
             )
 
 

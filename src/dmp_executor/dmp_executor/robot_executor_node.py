@@ -53,12 +53,16 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
 from pi2_msgs_py import cdr
-from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
 from pi2_msgs_py import trajectory_action as ta
+from pi2_msgs_py.ids import MessageError
+from pi2_msgs_py.iteration_msgs import IterationSamples
 from pi2_msgs_py.params import CommandLine
 from pi2_msgs_py.qos import qos_for
+from pi2_msgs_py.report_msgs import encode_robot_time
+from pi2_msgs_py.robot_msgs import JointStateReader, decode_robot_description
 from pi2_msgs_py.ros_io import StartupError, message_class, publisher, run_node
+from pi2_msgs_py.trajectories import encode_trajectory
 
 from .executor_node import ExecutorNode
 from .executor_params import EXECUTOR_PARAMS, ROBOT_EXECUTOR_PARAMS
@@ -86,7 +90,7 @@ class RolloutKey:
 
     __slots__ = ("msg", "k")
 
-    def __init__(self, msg: c.IterationSamples, k: int) -> None:
+    def __init__(self, msg: IterationSamples, k: int) -> None:
         self.msg, self.k = msg, k
 
     def __str__(self) -> str:
@@ -161,7 +165,7 @@ class RobotExecutorNode(ExecutorNode):
                 raw=True,
             )
         self.joints = JointSelection(names)
-        self._read_state = c.JointStateReader()
+        self._read_state = JointStateReader()
         self._executed = publisher(self, t.EXECUTED_TRAJECTORIES)
         self._robot_time = publisher(self, t.ROBOT_TIME)
         self._command = self.create_publisher(
@@ -201,8 +205,8 @@ class RobotExecutorNode(ExecutorNode):
         if self._described:
             return
         try:
-            text = c.decode_robot_description(data)
-        except c.MessageError as exc:
+            text = decode_robot_description(data)
+        except MessageError as exc:
             return self.drops.drop(self.description_name, "malformed", str(exc))
         try:
             self.task = Task.from_params(self.task.to_params(), robot_text=text)
@@ -231,7 +235,7 @@ class RobotExecutorNode(ExecutorNode):
         cur = self._current
         return cur is not None and (cur.run, cur.iteration) == (key.msg.run, key.msg.iteration)
 
-    def _execute(self, msg: c.IterationSamples, indices: list[int]) -> None:
+    def _execute(self, msg: IterationSamples, indices: list[int]) -> None:
         self._in_execute = True  # _tick says ready itself if the share is done at once (all beyond limits)
         try:
             rollouts = [(RolloutKey(msg, k), msg.samples[k : k + 1]) for k in indices]
@@ -253,7 +257,7 @@ class RobotExecutorNode(ExecutorNode):
             elif isinstance(a, Executed):
                 msg = a.key.msg
                 self._robot_time.publish(
-                    c.encode_robot_time(
+                    encode_robot_time(
                         run=msg.run,
                         iteration=msg.iteration,
                         rollout=a.key.k,
@@ -338,7 +342,7 @@ class RobotExecutorNode(ExecutorNode):
         self.executed += 1
         times, m = executed_with_settle(a.measured, a.settle, self.task.dmp.times)  # the settle phase too
         self._executed.publish(
-            c.encode_trajectory(
+            encode_trajectory(
                 run=msg.run,
                 iteration=msg.iteration,
                 rollout=k,
@@ -391,7 +395,7 @@ class RobotExecutorNode(ExecutorNode):
         try:
             js = self._read_state(data)
             cols = self.joints.columns(js.names)
-        except (c.MessageError, MeasurementError) as exc:
+        except (MessageError, MeasurementError) as exc:
             return self.drops.drop(self.states_name, "malformed", str(exc))
         now = time.monotonic()
         sample = JointSample(js.stamp_ns, js.positions[cols], js.velocities[cols] if js.velocities.size else None)

@@ -5,7 +5,7 @@
     print(to_markdown(summary(runs)))
     plot_costs(runs, "costs.png")
 
-What is read (see ``pi2_recording.format`` and ``pi2_msgs_py.topics``/``contract``):
+What is read (see ``pi2_recording.format`` and ``pi2_msgs_py.topics`` and its codecs):
 
 * topics, matched by their last path component (``/ns/progress`` is the progress topic):
   ``progress`` (per iteration u = 0 … U: noiseless cost, exploration λ, best rollout cost; U is the

@@ -17,8 +17,13 @@ import numpy as np
 from dmp_executor.optimum import known_optimum
 from dmp_executor.task import Task, TaskError
 from pi2_learner.robot_time import RobotTimeLedger
-from pi2_msgs_py import contract as c
+from pi2_msgs_py.ids import MessageError
+from pi2_msgs_py.iteration_msgs import decode_rollouts
+from pi2_msgs_py.report_msgs import Progress, decode_progress, decode_robot_time
+from pi2_msgs_py.run_status import decode_status
 from pi2_msgs_py.topics import ROBOT_TIME
+from pi2_msgs_py.trajectories import Trajectory, decode_trajectory
+from pi2_msgs_py.work_msgs import decode_rollout_request
 from pi2_recording import format as fmt
 from pi2_recording.reader import MCAP_MAGIC, channel_topics, iter_raw, read_metadata
 
@@ -65,7 +70,7 @@ class RecordedRun:
     notes: list[str] = field(default_factory=list)  # what is missing or odd, for the reader
     parts: list[Path] = field(default_factory=list)  # the files of a resumed run (merge_resumed); else []
     _raw_trajectories: dict[str, list[bytes]] = field(default_factory=dict, repr=False)
-    _trajectories: dict[str, dict[int, c.Trajectory]] = field(default_factory=dict, repr=False)
+    _trajectories: dict[str, dict[int, Trajectory]] = field(default_factory=dict, repr=False)
 
     @property
     def name(self) -> str:
@@ -128,8 +133,8 @@ class RecordedRun:
         for path in self.parts or [self.path]:
             for _topic, _type, _t, data in iter_raw(path, topics=[_namespace(base) + "/rollout_requests"]):
                 try:
-                    req = c.decode_rollout_request(data)
-                except c.MessageError:
+                    req = decode_rollout_request(data)
+                except MessageError:
                     continue
                 if not self.run_id or req.run == self.run_id:
                     counts[req.executor] += len(req.rollouts)
@@ -147,8 +152,8 @@ class RecordedRun:
         for path in self.parts or [self.path]:
             for _topic, _type, _t, data in iter_raw(path, topics=[_namespace(base) + "/" + ROBOT_TIME.name]):
                 try:
-                    m = c.decode_robot_time(data)
-                except c.MessageError:
+                    m = decode_robot_time(data)
+                except MessageError:
                     bad += 1
                     continue
                 if not self.run_id or m.run == self.run_id:
@@ -157,14 +162,14 @@ class RecordedRun:
             self.notes.append(f"{bad} malformed robot_time message(s) skipped")
         return ledger if ledger else None
 
-    def _decoded(self, topic: str) -> dict[int, c.Trajectory]:
+    def _decoded(self, topic: str) -> dict[int, Trajectory]:
         if topic not in self._trajectories:
-            out: dict[int, c.Trajectory] = {}
+            out: dict[int, Trajectory] = {}
             bad = 0
             for data in self._raw_trajectories.get(topic, ()):
                 try:
-                    tr = c.decode_trajectory(data, n_joints=len(self.task.joint_names))
-                except c.MessageError:
+                    tr = decode_trajectory(data, n_joints=len(self.task.joint_names))
+                except MessageError:
                     bad += 1
                     continue
                 if tr.rollout == 0 and (not self.run_id or tr.run == self.run_id):
@@ -174,7 +179,7 @@ class RecordedRun:
             self._trajectories[topic] = out
         return self._trajectories[topic]
 
-    def learned_trajectory(self, iteration: int | None = None) -> c.Trajectory:
+    def learned_trajectory(self, iteration: int | None = None) -> Trajectory:
         """The mean's trajectory of ``iteration`` (default: the last recorded one), from
         ``learned_trajectory``, else ``noiseless_trajectory``.  LookupError if there is none."""
         learned = self._decoded("learned_trajectory")
@@ -211,8 +216,8 @@ class RecordedRun:
         for path in self.parts or [self.path]:
             for _topic, _type, _t, data in iter_raw(path, topics=[_namespace(base) + "/rollouts"]):
                 try:
-                    msg = c.decode_rollouts(data, n_params=p, n_steps=self.task.n_steps)
-                except c.MessageError:
+                    msg = decode_rollouts(data, n_params=p, n_steps=self.task.n_steps)
+                except MessageError:
                     continue
                 if not self.run_id or msg.run == self.run_id:
                     row = msg.samples[0] if msg.samples.ndim == 2 else msg.samples[0, 0]
@@ -226,7 +231,7 @@ class RecordedRun:
         goals = self.learned_goals
         return goals[max(goals)] if goals else None
 
-    def executed_trajectory(self, iteration: int) -> c.Trajectory | None:
+    def executed_trajectory(self, iteration: int) -> Trajectory | None:
         """What the robot did with the mean of ``iteration`` (rollout 0, measured and resampled onto
         the step times: ``executed_trajectories``), read from the file on each call; None when the
         run was not measured on a robot or the file does not hold it."""
@@ -237,8 +242,8 @@ class RecordedRun:
         for path in self.parts or [self.path]:
             for _topic, _type, _t, data in iter_raw(path, topics=[_namespace(base) + "/executed_trajectories"]):
                 try:
-                    tr = c.decode_trajectory(data, n_joints=len(self.task.joint_names))
-                except c.MessageError:
+                    tr = decode_trajectory(data, n_joints=len(self.task.joint_names))
+                except MessageError:
                     continue
                 if tr.rollout == 0 and tr.iteration == int(iteration) and (not self.run_id or tr.run == self.run_id):
                     found = tr  # a re-executed rollout: the last one counts
@@ -418,8 +423,8 @@ def _statuses(messages: Iterable[bytes], notes: list[str]) -> list[dict]:
     bad = 0
     for data in messages:
         try:
-            statuses.append(c.decode_status(data))
-        except c.MessageError:
+            statuses.append(decode_status(data))
+        except MessageError:
             bad += 1
     if bad:
         notes.append(f"{bad} malformed run_status message(s) skipped")
@@ -459,16 +464,16 @@ def _planned_updates(config: Mapping[str, Any]) -> int | None:
     return int(planned) if isinstance(planned, (int, float)) and not isinstance(planned, bool) else None
 
 
-def _progress(messages: Iterable[bytes], run_id: str, notes: list[str]) -> tuple[dict[int, c.Progress], str]:
+def _progress(messages: Iterable[bytes], run_id: str, notes: list[str]) -> tuple[dict[int, Progress], str]:
     """The run's progress messages by iteration (a repeated one: the last counts), and the run id
     (with no id anywhere else: the run with the most messages)."""
-    progress: dict[int, c.Progress] = {}
+    progress: dict[int, Progress] = {}
     runs_seen: Counter[str] = Counter()
     bad = 0
     for data in messages:
         try:
-            m = c.decode_progress(data)
-        except c.MessageError:
+            m = decode_progress(data)
+        except MessageError:
             bad += 1
             continue
         runs_seen[m.run] += 1
@@ -485,7 +490,7 @@ def _progress(messages: Iterable[bytes], run_id: str, notes: list[str]) -> tuple
     return progress, run_id
 
 
-def _curves(progress: Mapping[int, c.Progress], planned: int | None, notes: list[str]):
+def _curves(progress: Mapping[int, Progress], planned: int | None, notes: list[str]):
     """(iterations, costs, exploration, best rollout costs), aligned, iterations beyond U dropped."""
     its = np.array(sorted(progress), dtype=int)
     if planned is not None and its.size and its[-1] > planned:

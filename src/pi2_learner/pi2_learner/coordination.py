@@ -33,8 +33,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
+from pi2_msgs_py.iteration_msgs import CostChunk, IterationSamples
+from pi2_msgs_py.trajectories import Trajectory
+from pi2_msgs_py.work_msgs import ExecutorReady
 
 from .work_shares import WorkShares
 
@@ -252,7 +254,7 @@ class CoordinatorProtocol:
         self.learned = LearnedSequencer(wait=learned_wait)
 
     # -- inputs -----------------------------------------------------------------------------------
-    def on_rollouts(self, msg: c.IterationSamples, *, now: float) -> list[Action]:
+    def on_rollouts(self, msg: IterationSamples, *, now: float) -> list[Action]:
         """Iteration ``msg.iteration`` is open (the learner's θ samples)."""
         if not self._known_run(t.ROLLOUTS.name, msg.run):
             return [Drop(t.ROLLOUTS.name, "unknown run", msg.run)]
@@ -283,7 +285,7 @@ class CoordinatorProtocol:
                 actions += self.on_ready(early, now=now)
         return actions
 
-    def on_ready(self, ready: c.ExecutorReady, *, now: float) -> list[Action]:
+    def on_ready(self, ready: ExecutorReady, *, now: float) -> list[Action]:
         """An executor is free in ``ready.iteration``."""
         if not self._known_run(t.EXECUTOR_READY.name, ready.run):
             return [Drop(t.EXECUTOR_READY.name, "unknown run", ready.run)]
@@ -296,7 +298,7 @@ class CoordinatorProtocol:
         it.idle[ready.executor] = ready.batch
         return self._assign(it, now)
 
-    def on_costs(self, chunk: c.CostChunk, *, now: float) -> list[Action]:
+    def on_costs(self, chunk: CostChunk, *, now: float) -> list[Action]:
         """Per-step costs of rollouts ``chunk.first`` … of an iteration."""
         topic = t.ROLLOUT_COSTS.name
         if not self._known_run(topic, chunk.run):
@@ -328,7 +330,7 @@ class CoordinatorProtocol:
         self.learned.offer(it)
         return actions + self.learned.due(now)
 
-    def on_trajectory(self, traj: c.Trajectory, data: bytes, *, now: float) -> list[Action]:
+    def on_trajectory(self, traj: Trajectory, data: bytes, *, now: float) -> list[Action]:
         """The noiseless rollout's trajectory of an iteration (``data``: its CDR bytes)."""
         topic = t.NOISELESS_TRAJECTORY.name
         if traj.rollout != 0:

@@ -32,10 +32,14 @@ import time
 from rclpy.node import Node
 
 from dmp_executor.task_params import declare_task
-from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
+from pi2_msgs_py.iteration_msgs import decode_costs, decode_rollouts, encode_iteration_costs
 from pi2_msgs_py.params import CommandLine
+from pi2_msgs_py.report_msgs import encode_learned_cost
 from pi2_msgs_py.ros_io import DropCounter, LatchedPublisher, declare_table, flush, publisher, run_node, subscription
+from pi2_msgs_py.run_status import encode_status
+from pi2_msgs_py.trajectories import decode_trajectory
+from pi2_msgs_py.work_msgs import decode_executor_ready, encode_rollout_request
 
 from .coordination import (
     Action,
@@ -83,22 +87,22 @@ class CoordinatorNode(Node):
 
     # -- inputs: decode, hand to the protocol ---------------------------------------------------------
     def _on_rollouts(self, data: bytes) -> None:
-        msg = self.drops.decode(t.ROLLOUTS, c.decode_rollouts, data)
+        msg = self.drops.decode(t.ROLLOUTS, decode_rollouts, data)
         if msg is not None:
             self._do(self.protocol.on_rollouts(msg, now=time.monotonic()))
 
     def _on_ready(self, data: bytes) -> None:
-        ready = self.drops.decode(t.EXECUTOR_READY, c.decode_executor_ready, data)
+        ready = self.drops.decode(t.EXECUTOR_READY, decode_executor_ready, data)
         if ready is not None:
             self._do(self.protocol.on_ready(ready, now=time.monotonic()))
 
     def _on_costs(self, data: bytes) -> None:
-        chunk = self.drops.decode(t.ROLLOUT_COSTS, c.decode_costs, data, n_steps=self.n_steps)
+        chunk = self.drops.decode(t.ROLLOUT_COSTS, decode_costs, data, n_steps=self.n_steps)
         if chunk is not None:
             self._do(self.protocol.on_costs(chunk, now=time.monotonic()))
 
     def _on_trajectory(self, data: bytes) -> None:
-        traj = self.drops.decode(t.NOISELESS_TRAJECTORY, c.decode_trajectory, data)
+        traj = self.drops.decode(t.NOISELESS_TRAJECTORY, decode_trajectory, data)
         if traj is not None:
             self._do(self.protocol.on_trajectory(traj, data, now=time.monotonic()))
 
@@ -112,17 +116,17 @@ class CoordinatorNode(Node):
                 self.drops.drop(a.topic, a.reason, a.detail)
             elif isinstance(a, RequestRollouts):
                 self._requests.publish(
-                    c.encode_rollout_request(run=a.run, iteration=a.iteration, executor=a.executor, rollouts=a.rollouts)
+                    encode_rollout_request(run=a.run, iteration=a.iteration, executor=a.executor, rollouts=a.rollouts)
                 )
             elif isinstance(a, SendIterationCosts):
-                self._closed_pub.publish(c.encode_iteration_costs(run=a.run, iteration=a.iteration, costs=a.costs))
+                self._closed_pub.publish(encode_iteration_costs(run=a.run, iteration=a.iteration, costs=a.costs))
             elif isinstance(a, PublishLearned):
                 self._learned.publish(a.trajectory)
-                self._learned_cost.publish(c.encode_learned_cost(run=a.run, iteration=a.iteration, cost=a.cost))
+                self._learned_cost.publish(encode_learned_cost(run=a.run, iteration=a.iteration, cost=a.cost))
             elif isinstance(a, FailRun):
                 self.get_logger().error(f"run {a.run} fails: {a.reason}")
                 self._status.publish(
-                    c.encode_status(
+                    encode_status(
                         {
                             "run": a.run,
                             "state": "failed",

@@ -35,9 +35,11 @@ from rclpy.node import Node
 
 from dmp_executor.optimum import known_optimum
 from dmp_executor.task_params import declare_task
-from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
+from pi2_msgs_py.ids import MessageError
+from pi2_msgs_py.iteration_msgs import decode_iteration_costs, encode_rollouts
 from pi2_msgs_py.params import CommandLine
+from pi2_msgs_py.report_msgs import decode_robot_time, encode_progress, encode_reused_rollouts
 from pi2_msgs_py.ros_io import (
     OTHER_RUN,
     DropCounter,
@@ -49,6 +51,8 @@ from pi2_msgs_py.ros_io import (
     run_node,
     subscription,
 )
+from pi2_msgs_py.run_status import PER_STEP_COSTS, decode_status, encode_status
+from pi2_msgs_py.trajectories import decode_trajectory
 
 from .learning_run import CheckpointError, LearningRun, ProgressPace, RunResult, format_duration, resume_point
 from .node_params import LEARNER_PARAMS
@@ -205,7 +209,7 @@ class LearnerNode(Node):
     # -- the loop: messages in, the run's calls, messages out --------------------------------------
     def _publish_next(self) -> None:
         samples = self.run.next_samples()
-        self._rollouts.publish(c.encode_rollouts(run=self.run.run_id, iteration=self.run.iteration, samples=samples))
+        self._rollouts.publish(encode_rollouts(run=self.run.run_id, iteration=self.run.iteration, samples=samples))
         self._iteration_sent = time.monotonic()
 
     def _on_costs(self, data: bytes) -> None:
@@ -213,8 +217,8 @@ class LearnerNode(Node):
         if self.failure is not None:
             return
         try:
-            msg = c.decode_iteration_costs(data, n_steps=run.task.n_steps)
-        except c.MessageError as exc:
+            msg = decode_iteration_costs(data, n_steps=run.task.n_steps)
+        except MessageError as exc:
             return self.drops.drop(t.ITERATION_COSTS.name, "malformed", str(exc))
         if msg.run != run.run_id:
             return self.drops.drop(t.ITERATION_COSTS.name, OTHER_RUN, msg.run)
@@ -231,7 +235,7 @@ class LearnerNode(Node):
         except ValueError as exc:  # non-finite costs: never part of an update
             return self.drops.drop(t.ITERATION_COSTS.name, "invalid costs", str(exc))
         self._progress.publish(
-            c.encode_progress(
+            encode_progress(
                 run=run.run_id,
                 iteration=step.iteration,
                 cost=step.cost,
@@ -241,7 +245,7 @@ class LearnerNode(Node):
         )
         if step.reused_origins is not None:
             self._reused.publish(
-                c.encode_reused_rollouts(
+                encode_reused_rollouts(
                     run=run.run_id, iteration=step.iteration, origins=step.reused_origins, costs=step.reused_costs
                 )
             )
@@ -255,8 +259,8 @@ class LearnerNode(Node):
 
     def _on_robot_time(self, data: bytes) -> None:
         try:
-            msg = c.decode_robot_time(data)
-        except c.MessageError as exc:
+            msg = decode_robot_time(data)
+        except MessageError as exc:
             return self.drops.drop(t.ROBOT_TIME.name, "malformed", str(exc))
         if msg.run != self.run.run_id:
             return self.drops.drop(t.ROBOT_TIME.name, OTHER_RUN, msg.run)
@@ -271,8 +275,8 @@ class LearnerNode(Node):
     def _on_executed(self, data: bytes) -> None:
         """A robot executor's measured movement: the final evaluation's gives the result's measured figures."""
         try:
-            tr = c.decode_trajectory(data)
-        except c.MessageError as exc:
+            tr = decode_trajectory(data)
+        except MessageError as exc:
             return self.drops.drop(t.EXECUTED_TRAJECTORIES.name, "malformed", str(exc))
         if tr.run != self.run.run_id or tr.iteration != self.run.updates:
             return
@@ -304,8 +308,8 @@ class LearnerNode(Node):
 
     def _on_status(self, data: bytes) -> None:
         try:
-            status = c.decode_status(data)
-        except c.MessageError:
+            status = decode_status(data)
+        except MessageError:
             return
         if (
             status["run"] == self.run.run_id
@@ -362,6 +366,7 @@ class LearnerNode(Node):
             "state": state,
             "by": "learner",
             "variant": run.variant,
+            PER_STEP_COSTS: run.learner.per_step_costs,
             "task": run.task.name,
             "iteration": max(run.iteration, 0),
             "updates": run.updates,
@@ -371,7 +376,7 @@ class LearnerNode(Node):
             status["cost"] = run.costs[-1]
         if reason:
             status["reason"] = reason
-        self._status.publish(c.encode_status(status))
+        self._status.publish(encode_status(status))
 
 
 def main(args=None) -> int:

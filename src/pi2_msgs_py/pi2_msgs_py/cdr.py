@@ -196,7 +196,7 @@ def encode_float64_multiarray(dims: Sequence[tuple[str, int, int]], data: np.nda
 
     Layout: ``uint32 n_dims``, then per dim ``string label, uint32 size, uint32 stride``; ``uint32
     data_offset``; ``uint32 n_data``, (align 8) ``n_data`` float64. ``data`` of any shape is
-    flattened in C order. No consistency between dims and data is imposed here (see ``contract``).
+    flattened in C order. No consistency between dims and data is imposed here (see :mod:`.layouts`).
     """
     try:
         arr = np.asarray(data, dtype=_F64).ravel()

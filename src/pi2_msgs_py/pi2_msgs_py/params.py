@@ -40,7 +40,7 @@ __all__ = [
     "RUN_ID_TEXT",
 ]
 
-RUN_ID_PATTERN = r"[A-Za-z0-9_-]{0,64}"  # run and executor ids (contract.py's, or empty for the default)
+RUN_ID_PATTERN = r"[A-Za-z0-9_-]{0,64}"  # run and executor ids (pi2_msgs_py.ids', or empty for the default)
 RUN_ID_TEXT = "1-64 characters of [A-Za-z0-9_-] (or empty: the default)"
 TYPES = ("bool", "integer", "double", "string", "double_array", "string_array")
 

@@ -2,9 +2,9 @@
 topics, parameter declaration with descriptors, counters for dropped messages, and the
 standard ``main`` that turns start-up errors into a clear message and an exit code.
 
-Every topic is published as pre-serialized CDR bytes and subscribed ``raw=True``: the contract
-(:mod:`pi2_msgs_py.contract`) encodes and decodes with numpy, which is about 50 times cheaper
-than building rclpy message objects (measured: 20–40 µs against 1–2 ms per message).
+Every topic is published as pre-serialized CDR bytes and subscribed ``raw=True``: its codec
+(``Topic.codec`` of :mod:`pi2_msgs_py.topics`) encodes and decodes with numpy, without rclpy
+message objects.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile
 from rclpy.signals import SignalHandlerOptions
 
-from .contract import MessageError
+from .ids import MessageError
 from .params import CommandLine, GivenParameters, ParamError, ParamSpec, check_value
 from .qos import qos_for
 from .topics import Topic

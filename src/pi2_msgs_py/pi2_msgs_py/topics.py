@@ -2,7 +2,9 @@
 
 Names are relative (no leading slash) so that node namespaces and remapping apply. Every topic uses
 a standard interface only, so ``ros2 topic echo``, rosbag2 and Foxglove can read all of them; the
-payload layouts are fixed in :mod:`pi2_msgs_py.contract`. ``qos`` names a profile of
+payload is its :class:`Codec` (the encoder and decoder of its module: ``pi2_msgs_py.iteration_msgs``,
+``work_msgs``, ``trajectories``, ``report_msgs``, ``run_status`` or ``robot_msgs``; the layouts in
+``pi2_msgs_py.layouts``, the ids in ``pi2_msgs_py.ids``). ``qos`` names a profile of
 :mod:`pi2_msgs_py.qos` (``"LATCHED"``: reliable, transient local, keep last 1; ``"WORK"``:
 reliable, volatile, keep all). Publishers send pre-serialized CDR bytes; subscribers use
 ``raw=True``.
@@ -10,10 +12,14 @@ reliable, volatile, keep all). Publishers send pre-serialized CDR bytes; subscri
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
+
+from . import iteration_msgs, report_msgs, robot_msgs, run_status, trajectories, work_msgs
 
 __all__ = [
+    "Codec",
     "Topic",
     "ROLLOUTS",
     "ROLLOUT_COSTS",
@@ -55,10 +61,20 @@ QosName = Literal["LATCHED", "WORK"]
 
 
 @dataclass(frozen=True)
+class Codec:
+    """A topic's payload: ``encode(**fields) -> bytes`` validates the fields and serializes them
+    (CDR); ``decode(bytes, **checks)`` validates the bytes and gives the typed value.  Both raise
+    :class:`~pi2_msgs_py.ids.MessageError`."""
+
+    encode: Callable[..., bytes]
+    decode: Callable[..., Any]
+
+
+@dataclass(frozen=True)
 class Topic:
     """One topic: relative ``name``, ``type_name`` ('pkg/msg/Type'), QoS profile name, the role
-    that publishes it and the roles that subscribe (``"any"`` = tools, dashboards), and the names of
-    its :mod:`pi2_msgs_py.contract` encoder and decoder."""
+    that publishes it and the roles that subscribe (``"any"`` = tools, dashboards), and its
+    :class:`Codec`."""
 
     name: str
     type_name: str
@@ -66,8 +82,7 @@ class Topic:
     description: str
     publisher: str
     subscribers: tuple[str, ...]
-    encoder: str
-    decoder: str
+    codec: Codec
 
     @property
     def latched(self) -> bool:
@@ -87,8 +102,7 @@ ROLLOUTS = Topic(
     "All K parameter samples of one iteration (constant (K, P) or per-step (K, N, P)).",
     "learner",
     ("executor", "coordinator", "recorder"),
-    "encode_rollouts",
-    "decode_rollouts",
+    Codec(iteration_msgs.encode_rollouts, iteration_msgs.decode_rollouts),
 )
 ROLLOUT_COSTS = Topic(
     "rollout_costs",
@@ -97,8 +111,7 @@ ROLLOUT_COSTS = Topic(
     "Per-step costs (n, N) of a contiguous chunk of rollouts first..first+n-1.",
     "executor",
     ("coordinator", "recorder"),
-    "encode_costs",
-    "decode_costs",
+    Codec(iteration_msgs.encode_costs, iteration_msgs.decode_costs),
 )
 ROLLOUT_TRAJECTORIES = Topic(
     "rollout_trajectories",
@@ -107,8 +120,7 @@ ROLLOUT_TRAJECTORIES = Topic(
     "Every rollout's trajectory (executor parameter publish_trajectories); frame_id is the rollout id.",
     "executor",
     ("recorder", "any"),
-    "encode_trajectory",
-    "decode_trajectory",
+    Codec(trajectories.encode_trajectory, trajectories.decode_trajectory),
 )
 NOISELESS_TRAJECTORY = Topic(
     "noiseless_trajectory",
@@ -117,8 +129,7 @@ NOISELESS_TRAJECTORY = Topic(
     "The noiseless rollout's (rollout 0's) trajectory of every iteration; frame_id is its id.",
     "executor",
     ("coordinator", "recorder"),
-    "encode_trajectory",
-    "decode_trajectory",
+    Codec(trajectories.encode_trajectory, trajectories.decode_trajectory),
 )
 ROLLOUT_REQUESTS = Topic(
     "rollout_requests",
@@ -127,8 +138,7 @@ ROLLOUT_REQUESTS = Topic(
     "Rollouts of an iteration that one executor (dim[1].label) is to compute: its next share, or a retry.",
     "coordinator",
     ("executor", "recorder"),
-    "encode_rollout_request",
-    "decode_rollout_request",
+    Codec(work_msgs.encode_rollout_request, work_msgs.decode_rollout_request),
 )
 EXECUTOR_READY = Topic(
     "executor_ready",
@@ -137,8 +147,7 @@ EXECUTOR_READY = Topic(
     "An executor (dim[1].label) is free for work in an iteration: [rollouts wanted, 0 = any number].",
     "executor",
     ("coordinator", "recorder"),
-    "encode_executor_ready",
-    "decode_executor_ready",
+    Codec(work_msgs.encode_executor_ready, work_msgs.decode_executor_ready),
 )
 ITERATION_COSTS = Topic(
     "iteration_costs",
@@ -147,8 +156,7 @@ ITERATION_COSTS = Topic(
     "The closed iteration's K x N per-step cost matrix.",
     "coordinator",
     ("learner", "recorder"),
-    "encode_iteration_costs",
-    "decode_iteration_costs",
+    Codec(iteration_msgs.encode_iteration_costs, iteration_msgs.decode_iteration_costs),
 )
 LEARNED_TRAJECTORY = Topic(
     "learned_trajectory",
@@ -157,8 +165,7 @@ LEARNED_TRAJECTORY = Topic(
     "Trajectory of the current mean (the noiseless rollout).",
     "coordinator",
     ("recorder", "any"),
-    "encode_trajectory",
-    "decode_trajectory",
+    Codec(trajectories.encode_trajectory, trajectories.decode_trajectory),
 )
 LEARNED_COST = Topic(
     "learned_cost",
@@ -167,8 +174,7 @@ LEARNED_COST = Topic(
     "Total cost of the learned trajectory.",
     "coordinator",
     ("recorder", "any"),
-    "encode_learned_cost",
-    "decode_learned_cost",
+    Codec(report_msgs.encode_learned_cost, report_msgs.decode_learned_cost),
 )
 PROGRESS = Topic(
     "progress",
@@ -177,8 +183,7 @@ PROGRESS = Topic(
     "Per update: [noiseless cost, exploration magnitude, best rollout cost].",
     "learner",
     ("recorder", "any"),
-    "encode_progress",
-    "decode_progress",
+    Codec(report_msgs.encode_progress, report_msgs.decode_progress),
 )
 REUSED_ROLLOUTS = Topic(
     "reused_rollouts",
@@ -187,8 +192,7 @@ REUSED_ROLLOUTS = Topic(
     "Per update with reuse: the earlier rollouts it reused, rows [origin iteration, origin rollout, total cost].",
     "learner",
     ("recorder", "any"),
-    "encode_reused_rollouts",
-    "decode_reused_rollouts",
+    Codec(report_msgs.encode_reused_rollouts, report_msgs.decode_reused_rollouts),
 )
 RUN_STATUS = Topic(
     "run_status",
@@ -197,8 +201,7 @@ RUN_STATUS = Topic(
     'JSON object with the run state: {"run": ..., "state": waiting|running|done|failed|interrupted, ...}.',
     "learner",
     ("recorder", "any"),
-    "encode_status",
-    "decode_status",
+    Codec(run_status.encode_status, run_status.decode_status),
 )
 
 EXECUTED_TRAJECTORIES = Topic(
@@ -209,8 +212,7 @@ EXECUTED_TRAJECTORIES = Topic(
     "frame_id is the rollout id (planned: rollout_trajectories).",
     "robot_executor",
     ("recorder", "any"),
-    "encode_trajectory",
-    "decode_trajectory",
+    Codec(trajectories.encode_trajectory, trajectories.decode_trajectory),
 )
 ROBOT_TIME = Topic(
     "robot_time",
@@ -223,8 +225,7 @@ ROBOT_TIME = Topic(
     "rollout's cost; a rollout not sent (beyond the limits) has none.",
     "robot_executor",
     ("learner", "recorder", "any"),
-    "encode_robot_time",
-    "decode_robot_time",
+    Codec(report_msgs.encode_robot_time, report_msgs.decode_robot_time),
 )
 
 ALL_TOPICS: tuple[Topic, ...] = (
@@ -257,8 +258,7 @@ JOINT_STATES = Topic(
     "The robot's joints (any order, any extra joints): position, velocity, effort, stamped by the robot's clock.",
     "robot",
     ("robot_executor", "any"),
-    "encode_joint_state",
-    "decode_joint_state",
+    Codec(robot_msgs.encode_joint_state, robot_msgs.decode_joint_state),
 )
 CONTROLLER_TRAJECTORY = Topic(
     "joint_trajectory",
@@ -267,8 +267,7 @@ CONTROLLER_TRAJECTORY = Topic(
     "The trajectory a joint_trajectory_controller is to execute (header.stamp 0: now; else its start).",
     "robot_executor",
     ("robot",),
-    "encode_trajectory",
-    "decode_trajectory",
+    Codec(trajectories.encode_trajectory, trajectories.decode_trajectory),
 )
 CLOCK = Topic(
     "/clock",
@@ -277,8 +276,7 @@ CLOCK = Topic(
     "A simulated robot's time (nodes follow it with use_sim_time:=true).",
     "robot",
     ("any",),
-    "encode_clock",
-    "decode_clock",
+    Codec(robot_msgs.encode_clock, robot_msgs.decode_clock),
 )
 ROBOT_INTERFACE_TOPICS: tuple[Topic, ...] = (JOINT_STATES, CONTROLLER_TRAJECTORY, CLOCK)
 # A real robot's description, as robot_state_publisher offers it (transient local, reliable, keep last 1):
@@ -290,8 +288,7 @@ ROBOT_DESCRIPTION = Topic(
     "The robot's URDF text (robot_state_publisher's); its joint limits bound what a robot executor sends.",
     "robot",
     ("robot_executor", "any"),
-    "encode_robot_description",
-    "decode_robot_description",
+    Codec(robot_msgs.encode_robot_description, robot_msgs.decode_robot_description),
 )
 DEFAULT_CONTROLLER = "joint_trajectory_controller"  # ros2_control's usual name of the controller
 RESET_SIMULATION = "reset_simulation"  # the std_srvs/Trigger service of a simulated robot (sim_arm's)

@@ -11,8 +11,9 @@
 * Metadata records ``parameters:<node>`` (:data:`PARAMETERS_PREFIX`): every node's parameters,
   JSON-encoded values.
 * Topics: every topic of the contract with its own QoS (:func:`offered_qos`), except those of
-  :func:`recorded_topics`'s options.  For the black-box variants (:func:`uses_step_costs` false:
-  pibb, pibb-cma, cma-es) the K × N ``iteration_costs`` are recorded as their K row totals on
+  :func:`recorded_topics`'s options.  For a run whose ``run_status`` says ``"per_step_costs": false``
+  (:func:`uses_step_costs`: the black-box variants pibb, pibb-cma and cma-es, whose learners state it)
+  the K × N ``iteration_costs`` are recorded as their K row totals on
   :data:`ITERATION_TOTAL_COSTS` instead (the learner's update uses exactly ``costs.sum(axis=1)``,
   so the totals are all an analysis or an exact replay of such a run needs).
 * The analysis reads the short names :data:`ANALYSED_TOPICS`.
@@ -20,12 +21,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
-from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
+from pi2_msgs_py.iteration_msgs import decode_iteration_costs, encode_iteration_costs
+from pi2_msgs_py.run_status import PER_STEP_COSTS
 
 __all__ = [
     "RUN_METADATA",
@@ -38,7 +41,6 @@ __all__ = [
     "recorded_topics",
     "offered_qos",
     "ITERATION_TOTAL_COSTS",
-    "BLACK_BOX_VARIANTS",
     "uses_step_costs",
     "encode_total_costs",
     "ANALYSED_TOPICS",
@@ -61,13 +63,7 @@ starts) only when the recorder is told that robots take part."""
 ITERATION_TOTAL_COSTS = "iteration_total_costs"
 """Recorded (not published) instead of ``iteration_costs`` for the black-box variants: a
 Float64MultiArray in ``iteration_costs``' layout with one column, the K totals
-(:func:`encode_total_costs`; :func:`pi2_msgs_py.contract.decode_iteration_costs` reads it)."""
-
-BLACK_BOX_VARIANTS = ("pibb", "pibb-cma", "cma-es")
-"""The variants whose update uses only each rollout's total cost; pi2 and pi2-cma use the per-step
-costs (each step's cost-to-go).  The recorder's copy of ``pi2_learner.variants.VARIANTS[v].per_step_costs``
-(this package cannot import the learners, which depend on it); test_recording_format.py holds the two
-equal and both true to the learners' updates."""
+(:func:`encode_total_costs`; :func:`pi2_msgs_py.iteration_msgs.decode_iteration_costs` reads it)."""
 
 ANALYSED_TOPICS = ("progress", "run_status", "learned_trajectory", "noiseless_trajectory")
 PROJECT_TOPICS = frozenset({tp.name for tp in t.ALL_TOPICS} | {ITERATION_TOTAL_COSTS})
@@ -95,15 +91,16 @@ def offered_qos(topic: t.Topic) -> dict[str, Any]:
     return qos_profile_to_dict(qos_for(topic))
 
 
-def uses_step_costs(variant: str | None) -> bool:
-    """Whether a run of ``variant`` needs its per-step costs recorded (unknown: True, to be safe)."""
-    return variant not in BLACK_BOX_VARIANTS
+def uses_step_costs(status: Mapping[str, Any]) -> bool:
+    """Whether the run of ``status`` (a decoded ``run_status``) needs its per-step costs recorded, as its
+    :data:`~pi2_msgs_py.run_status.PER_STEP_COSTS` says (absent or not false: True, to be safe)."""
+    return status.get(PER_STEP_COSTS) is not False
 
 
 def encode_total_costs(data: bytes) -> bytes:
     """An ``iteration_costs`` message (CDR) -> its :data:`ITERATION_TOTAL_COSTS` record: the same id,
     the K totals ``costs.sum(axis=1)`` (as the learner sums them) as a K × 1 matrix.  Raises
-    :class:`~pi2_msgs_py.contract.MessageError` on a malformed message."""
-    msg = c.decode_iteration_costs(data)
+    :class:`~pi2_msgs_py.ids.MessageError` on a malformed message."""
+    msg = decode_iteration_costs(data)
     totals = msg.costs.sum(axis=1)
-    return c.encode_iteration_costs(run=msg.run, iteration=msg.iteration, costs=np.ascontiguousarray(totals[:, None]))
+    return encode_iteration_costs(run=msg.run, iteration=msg.iteration, costs=np.ascontiguousarray(totals[:, None]))

@@ -38,10 +38,11 @@ from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 
-from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
+from pi2_msgs_py.ids import MessageError
 from pi2_msgs_py.params import CommandLine
 from pi2_msgs_py.ros_io import StartupError, declare_table, run_node, subscription
+from pi2_msgs_py.run_status import decode_status, run_of
 
 from . import format as fmt
 from .recorder_params import RECORDER_PARAMS
@@ -69,8 +70,8 @@ def _now_iso() -> str:
 
 def _state(data: bytes) -> str | None:
     try:
-        return c.decode_status(data)["state"]
-    except c.MessageError:
+        return decode_status(data)["state"]
+    except MessageError:
         return None
 
 
@@ -105,6 +106,7 @@ class RecorderNode(Node):
         self.path = path
         self.started_at = _now_iso()
         self.config: dict | None = None
+        self.step_costs = True  # the run's per-step costs are needed (its run_status says so, or it is unknown)
         self.run_id, self.wait_for_executed = p["run_id"], p["wait_for_executed"]
         self.stop_when_done = p["stop_when_done"]
         self.state = "waiting"
@@ -176,7 +178,7 @@ class RecorderNode(Node):
                     self._write(*item)
                 return
             tp = types[item[0]]
-            run = c.run_of(tp.type_name, item[1])
+            run = run_of(tp.type_name, item[1])
             starts = tp is t.ROLLOUTS or (tp is t.RUN_STATUS and _state(item[1]) in ("waiting", "running"))
             for kept in self.runs.offer(run, item, adopt=starts):
                 self._write(*kept)
@@ -195,14 +197,12 @@ class RecorderNode(Node):
     def _totals_only(self) -> bool:
         """Record a closed iteration's K totals instead of its K × N costs (see :mod:`.format`)."""
         config = self.config
-        return (
-            not self.record_intermediate and isinstance(config, dict) and not fmt.uses_step_costs(config.get("variant"))
-        )
+        return not self.record_intermediate and isinstance(config, dict) and not self.step_costs
 
     def _totals(self, data: bytes) -> tuple[str, bytes]:
         try:
             totals = fmt.encode_total_costs(data)
-        except c.MessageError:
+        except MessageError:
             return self._costs_name, data  # recorded as it came
         if self._totals_name is None:
             name = self.resolve_topic_name(fmt.ITERATION_TOTAL_COSTS)
@@ -212,8 +212,8 @@ class RecorderNode(Node):
 
     def _on_status(self, data: bytes) -> None:
         try:
-            status = c.decode_status(data)
-        except c.MessageError:
+            status = decode_status(data)
+        except MessageError:
             return  # recorded as it came; not ours to interpret
         if self.run_id and status["run"] != self.run_id:
             return
@@ -222,6 +222,7 @@ class RecorderNode(Node):
         first = self.config is None and isinstance(status.get("config"), dict)
         if isinstance(status.get("config"), dict):
             self.config = status["config"]
+            self.step_costs = fmt.uses_step_costs(status)
         self.run_id = status["run"]
         if self.state != "failed":  # a failure is final (the learner's later "failed" repeats it)
             self.state = status["state"]
