@@ -42,6 +42,7 @@ import numpy as np
 from robot_model.description import DescriptionError, joint_effort_limit, load_model
 
 from .interpolation import sample_trajectory
+from .joint_map import JointMap, JointMapError, actuator_kind, default_interface, map_joints
 from .sim_params import COMMAND_INTERFACES, MODELS, SIM_ARM_PARAMS
 
 __all__ = [
@@ -77,32 +78,6 @@ def model_path(model: str) -> Path:
             + f"model must be one of {', '.join(MODELS)} or an MJCF or URDF file; got {model!r}"
         )
     return path
-
-
-def actuator_kind(model: mujoco.MjModel, a: int) -> str:
-    """What actuator ``a`` is to the controller: motor, servo (a position servo), pd_loop (force =
-    ctrl − K_p q − K_d q̇, the package's arms) or unsupported."""
-    if (
-        model.actuator_trntype[a] != mujoco.mjtTrn.mjTRN_JOINT
-        or model.actuator_gaintype[a] != mujoco.mjtGain.mjGAIN_FIXED
-    ):
-        return "unsupported"
-    gain, bias = model.actuator_gainprm[a], model.actuator_biasprm[a]
-    if model.actuator_biastype[a] == mujoco.mjtBias.mjBIAS_NONE:
-        return "motor"
-    if model.actuator_biastype[a] == mujoco.mjtBias.mjBIAS_AFFINE and bias[0] == 0 and bias[1] < 0:
-        if gain[0] == -bias[1]:
-            return "servo"
-        if gain[0] == 1:
-            return "pd_loop"
-    return "unsupported"
-
-
-def default_interface(model: mujoco.MjModel, actuators_of_driven: Sequence[Sequence[int]], kinds=None) -> str:
-    """position when every driven joint has one position servo, else effort."""
-    kinds = kinds or {a: actuator_kind(model, a) for a in range(model.nu)}
-    servo = all(len(on) == 1 and kinds[on[0]] == "servo" for on in actuators_of_driven)
-    return "position" if actuators_of_driven and servo else "effort"
 
 
 @dataclass(frozen=True, eq=False)
@@ -158,80 +133,47 @@ class ArmSimulator:
         m = self.model
         self.data = mujoco.MjData(m)
         self.path = path
-        scalar = [
-            j
-            for j in range(m.njnt)
-            if int(m.jnt_type[j]) in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
-        ]
-        #: every hinge and slide joint of the model (joint_states); free and ball joints are simulated, not published
-        self.joint_names = tuple(m.joint(j).name for j in scalar)
-        self._qadr = m.jnt_qposadr[scalar].astype(int)
-        self._dadr = m.jnt_dofadr[scalar].astype(int)
-        self._index = {n: k for k, n in enumerate(self.joint_names)}
         self.h = float(m.opt.timestep)
         self.h_ns = int(round(self.h * 1e9))
         if abs(self.h_ns - self.h * 1e9) > 1e-3:
             raise SimulatorError(f"model timestep {self.h} s is not a whole number of ns")
-        where = f"model {str(path)!r}"
-        acts: dict[int, list[int]] = {}  # scalar joint index -> actuators on it
-        for a in range(m.nu):
-            if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT and m.actuator_trnid[a, 0] in scalar:
-                acts.setdefault(scalar.index(int(m.actuator_trnid[a, 0])), []).append(a)
-        if joints is None or len(joints) == 0:
-            driven = [k for k in range(len(scalar)) if k in acts] if acts else list(range(len(scalar)))
-        else:
-            unknown = [n for n in joints if n not in self._index]
-            if unknown:
-                raise SimulatorError(
-                    f"{where} has no joint(s) {unknown} to drive; its hinge and slide joints: "
-                    f"{', '.join(self.joint_names)}"
-                )
-            if len(set(joints)) != len(joints):
-                raise SimulatorError(f"joints {list(joints)}: each joint once")
-            driven = [self._index[n] for n in joints]
-        kinds = {a: actuator_kind(m, a) for a in range(m.nu)}
-        self.command_interface = command_interface or default_interface(m, [acts.get(k, []) for k in driven], kinds)
-        if self.command_interface not in COMMAND_INTERFACES:
-            raise SimulatorError(
-                f"command_interface must be one of {', '.join(COMMAND_INTERFACES)} (or empty: the default); "
-                f"got {command_interface!r}"
-            )
-        modes: list[tuple[int, str, int]] = []  # (scalar joint index, mode, actuator or -1)
-        for k in driven:
-            on = acts.get(k, [])
-            name = self.joint_names[k]
-            if len(on) > 1:
-                raise SimulatorError(
-                    f"{where}: joint {name!r} has {len(on)} actuators; the controller needs at most one"
-                )
-            a = on[0] if on else -1
-            kind = kinds[a] if on else "none"
-            if self.command_interface == "effort":
-                mode = {"motor": "motor", "pd_loop": "pd_loop", "none": "applied"}.get(kind)
-                if mode is None:
-                    raise SimulatorError(
-                        f"{where}: joint {name!r} has a {kind} actuator ({m.actuator(a).name!r}); command_interface "
-                        f"effort needs a motor, a PD effort loop or no actuator (use command_interface: position "
-                        f"for position servos)"
-                    )
-            else:
-                mode = "servo" if kind == "servo" else "ideal"
-            modes.append((k, mode, a))
-        for k, on in sorted(acts.items()):  # joints the task does not drive: held where the model has actuators
-            if k not in driven and len(on) == 1 and kinds[on[0]] in ("motor", "pd_loop", "servo"):
-                modes.append((k, {"motor": "motor", "pd_loop": "pd_loop", "servo": "servo"}[kinds[on[0]]], on[0]))
-        self.controlled_names = tuple(self.joint_names[k] for k, _, _ in modes)
-        self.driven_names = tuple(self.joint_names[k] for k in driven)
+        try:
+            jm = map_joints(m, joints, command_interface, f"model {str(path)!r}")
+        except JointMapError as exc:
+            raise SimulatorError(str(exc)) from None
+        #: every hinge and slide joint of the model (joint_states); free and ball joints are simulated, not published
+        self.joint_names = jm.joint_names
+        self._qadr, self._dadr = jm.qadr, jm.dadr
+        self._index = {n: k for k, n in enumerate(self.joint_names)}
+        self.command_interface = jm.command_interface
+        self.controlled_names = jm.controlled_names
+        self.driven_names = jm.driven_names
         self._cidx = {n: c for c, n in enumerate(self.controlled_names)}
-        ctrl_joint = np.array([k for k, _, _ in modes], dtype=int)
+        ctrl_joint = jm.controlled
         self._cq, self._cv = self._qadr[ctrl_joint], self._dadr[ctrl_joint]
+        self._set_up_actuation(jm, ctrl_joint)
+        self.gains_frequency = float(gains_frequency)
+        self.settle_steps = int(round(settle_time / self.h))
+        self.max_settle_steps = int(round(max_settle / self.h))
+        self.rest_velocity = float(rest_velocity)
+        self.step = 0
+        self.initial_positions = self._positions(
+            initial_positions if initial_positions is not None else m.qpos0[self._qadr], "initial_positions"
+        )
+        self.effort_kp = self.effort_kd = np.zeros(len(self._eff_cols))
+        self.reset()
+        # PD gains of the effort law, fixed at the initial pose: k_p = M_jj ω², k_d = 2 M_jj ω (critical damping)
+        M = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, self.data, M)
+        omega = 2.0 * math.pi * self.gains_frequency
+        inertia = np.diag(M)[self._cv[self._eff_cols]]
+        self.effort_kp, self.effort_kd = inertia * omega**2, 2.0 * inertia * omega
+        self.reset()
 
-        def cols(*wanted):
-            return np.array([c for c, (_, md, _) in enumerate(modes) if md in wanted], dtype=int)
-
-        def actuators(*wanted):
-            return np.array([a for _, md, a in modes if md in wanted], dtype=int)
-
+    def _set_up_actuation(self, jm: JointMap, ctrl_joint: np.ndarray) -> None:
+        """Each mode's columns (of the controlled joints) and actuators, the PD loops' gains and
+        feed-forward model, the effort limits, and the model of the inverse dynamics."""
+        m, cols, actuators = self.model, jm.cols, jm.actuators
         # the package's arms: each actuator a PD loop (force = ctrl - kp q - kd q̇); the law of the module docstring
         pd_order = np.argsort(actuators("pd_loop"), kind="stable")
         self._pd_cols, self._pd_acts = cols("pd_loop")[pd_order], actuators("pd_loop")[pd_order]
@@ -251,7 +193,7 @@ class ArmSimulator:
         self._applied_dofs = self._cv[self._applied_cols]
         self._servo_cols, self._servo_acts = cols("servo"), actuators("servo")
         self._ideal_cols = cols("ideal")
-        self.effort_max = np.array([joint_effort_limit(m, int(scalar[k])) for k in range(len(scalar))])
+        self.effort_max = np.array([joint_effort_limit(m, j) for j in jm.scalar])
         self.torque_max = self.effort_max  # per joint (the PD loops' forcerange on the package's arms)
         self._tau_max = self.effort_max[ctrl_joint[self._eff_cols]]
         self._tau_min = -self._tau_max
@@ -266,28 +208,12 @@ class ArmSimulator:
         # inverse dynamics without constraints: the feed-forward does not push against limits or contacts
         self._pd_only = (
             np.array_equal(self._pd_acts, np.arange(m.nu))
-            and len(self._pd_acts) == len(modes)
+            and len(self._pd_acts) == len(jm.modes)
             and not len(self._eff_cols)
         )
         self._inverse_model = copy.deepcopy(m)
         self._inverse_model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
         self._inverse = mujoco.MjData(self._inverse_model)
-        self.gains_frequency = float(gains_frequency)
-        self.settle_steps = int(round(settle_time / self.h))
-        self.max_settle_steps = int(round(max_settle / self.h))
-        self.rest_velocity = float(rest_velocity)
-        self.step = 0
-        self.initial_positions = self._positions(
-            initial_positions if initial_positions is not None else m.qpos0[self._qadr], "initial_positions"
-        )
-        self.effort_kp = self.effort_kd = np.zeros(len(self._eff_cols))
-        self.reset()
-        # PD gains of the effort law, fixed at the initial pose: k_p = M_jj ω², k_d = 2 M_jj ω (critical damping)
-        mujoco.mj_fullM(m, self.data, M)
-        omega = 2.0 * math.pi * self.gains_frequency
-        inertia = np.diag(M)[self._cv[self._eff_cols]]
-        self.effort_kp, self.effort_kd = inertia * omega**2, 2.0 * inertia * omega
-        self.reset()
 
     # -- state ---------------------------------------------------------------------------------
     def _positions(self, values, what: str) -> np.ndarray:
