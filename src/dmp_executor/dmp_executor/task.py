@@ -387,39 +387,13 @@ class Task:
         collision meshes it names that are not found are left out (limits and kinematics need none).
         The cost is imported, built from its parameters and dry-evaluated on the noiseless
         rollout (:func:`cost_plugins.check_cost`); TaskError names what is wrong."""
-        fields = {k[5:]: v for k, v in params.items() if k.startswith("task.")}
-        if not fields:
-            fields = dict(params)
-        given_cost_params = dict(fields.pop("cost_params", None) or {})
-        for key in [k for k in fields if k.startswith("cost_params.")]:
-            given_cost_params[key[len("cost_params.") :]] = fields.pop(key)
+        fields, given_cost_params = _task_fields(params)
         kind = fields.get("kind")
         if kind not in TASK_KINDS:
             raise TaskError(f"task.kind must be one of {', '.join(TASK_KINDS)}; got {kind!r}")
         cost_name, cost_cls = resolve_task_cost(kind, fields.get("cost"))
         allowed = allowed_fields(kind, cost_cls)
-        unknown = sorted(set(fields) - set(allowed) - {"kind"})
-        if unknown:
-            raise TaskError(
-                f"unknown task field(s) {', '.join('task.' + u for u in unknown)} for a "
-                f"{kind} task with cost {cost_name!r}; allowed: "
-                f"{', '.join('task.' + a for a in sorted(allowed))}"
-            )
-        posed = {n for n in ("start", "goal") if not _empty(fields.get(f"{n}_position"))}  # solved by IK
-        missing = [n for n, spec in allowed.items() if spec.required and _empty(fields.get(n)) and n not in posed]
-        if missing:
-            raise TaskError(
-                f"missing task field(s) {', '.join('task.' + m for m in missing)} for a {kind} task"
-                + (f" with cost {cost_name!r}" if cost_name != DEFAULT_COSTS[kind] else "")
-                + "".join(
-                    f" (or task.{m} as a pose: task.pose_frame and task.{m}_position)"
-                    for m in missing
-                    if m in ("start", "goal")
-                )
-            )
-        f = {n: spec.default for n, spec in allowed.items() if spec.default is not None}
-        f.update({k: v for k, v in fields.items() if not _empty(v)})
-        f["cost"] = cost_name
+        f = _given_fields(kind, cost_name, allowed, fields)
         try:
             for name, spec in allowed.items():  # types first, so that errors name the field
                 if name in f and spec.type != "string_array":  # the joint names are checked below
@@ -453,25 +427,7 @@ class Task:
                 solve_pose_fields(f, robot, limits)  # a pose start or goal into joints (IK), or checked
             if robot is not None:
                 _check_within_model(kind, f, robot)
-            common = dict(
-                n_kernels=f["n_kernels"], n_steps=f["n_steps"], duration=f["duration"], substeps=f["substeps"]
-            )
-            if kind == "discrete":
-                if "tau" in f:
-                    common["tau"] = f["tau"]
-                if "forcing_scaling" in f and f["forcing_scaling"] not in FORCING_SCALINGS:
-                    raise TaskError(
-                        f"task.forcing_scaling must be one of {', '.join(FORCING_SCALINGS)}; "
-                        f"got {f['forcing_scaling']!r}"
-                    )
-                common["forcing_scaling"] = f.get("forcing_scaling", DEFAULT_FORCING_SCALING)
-                dmp = DiscreteDmp(start=f["start"], goal=f["goal"], **common)
-                goal_learning = _goal_learning(f, n_dofs)
-            else:
-                if "period" in f:  # φ = ω t / τ = 2π t / period
-                    common["tau"] = 3.0 * f["period"]  # τ = ω·period/2π with the paper's ω = 6π
-                dmp = RhythmicDmp(goal=f["baseline"], amplitude_scale=f.get("amplitude_scale"), **common)
-                goal_learning = None
+            dmp, goal_learning = _dmp_of(kind, f, n_dofs)
         except TaskError:
             raise
         except (ValueError, TypeError) as exc:
@@ -502,6 +458,62 @@ class Task:
             robot=robot,
             goal_learning=goal_learning,
         )
+
+
+def _task_fields(params: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The task's fields without the ``task.`` prefix (or ``params`` itself when none has it), and
+    the cost's parameters given among them (``cost_params``, ``cost_params.<name>``)."""
+    fields = {k[5:]: v for k, v in params.items() if k.startswith("task.")}
+    if not fields:
+        fields = dict(params)
+    given_cost_params = dict(fields.pop("cost_params", None) or {})
+    for key in [k for k in fields if k.startswith("cost_params.")]:
+        given_cost_params[key[len("cost_params.") :]] = fields.pop(key)
+    return fields, given_cost_params
+
+
+def _given_fields(kind: str, cost_name: str, allowed: Mapping[str, Any], fields: Mapping[str, Any]) -> dict[str, Any]:
+    """The fields of a ``kind`` task with their defaults, after refusing unknown and missing ones."""
+    unknown = sorted(set(fields) - set(allowed) - {"kind"})
+    if unknown:
+        raise TaskError(
+            f"unknown task field(s) {', '.join('task.' + u for u in unknown)} for a "
+            f"{kind} task with cost {cost_name!r}; allowed: "
+            f"{', '.join('task.' + a for a in sorted(allowed))}"
+        )
+    posed = {n for n in ("start", "goal") if not _empty(fields.get(f"{n}_position"))}  # solved by IK
+    missing = [n for n, spec in allowed.items() if spec.required and _empty(fields.get(n)) and n not in posed]
+    if missing:
+        raise TaskError(
+            f"missing task field(s) {', '.join('task.' + m for m in missing)} for a {kind} task"
+            + (f" with cost {cost_name!r}" if cost_name != DEFAULT_COSTS[kind] else "")
+            + "".join(
+                f" (or task.{m} as a pose: task.pose_frame and task.{m}_position)"
+                for m in missing
+                if m in ("start", "goal")
+            )
+        )
+    f = {n: spec.default for n, spec in allowed.items() if spec.default is not None}
+    f.update({k: v for k, v in fields.items() if not _empty(v)})
+    f["cost"] = cost_name
+    return f
+
+
+def _dmp_of(kind: str, f: Mapping[str, Any], n_dofs: int) -> tuple[DiscreteDmp | RhythmicDmp, GoalLearning | None]:
+    """The task's DMP, and its goal learning (discrete tasks with task.learn_goal)."""
+    common = dict(n_kernels=f["n_kernels"], n_steps=f["n_steps"], duration=f["duration"], substeps=f["substeps"])
+    if kind == "discrete":
+        if "tau" in f:
+            common["tau"] = f["tau"]
+        if "forcing_scaling" in f and f["forcing_scaling"] not in FORCING_SCALINGS:
+            raise TaskError(
+                f"task.forcing_scaling must be one of {', '.join(FORCING_SCALINGS)}; got {f['forcing_scaling']!r}"
+            )
+        common["forcing_scaling"] = f.get("forcing_scaling", DEFAULT_FORCING_SCALING)
+        return DiscreteDmp(start=f["start"], goal=f["goal"], **common), _goal_learning(f, n_dofs)
+    if "period" in f:  # φ = ω t / τ = 2π t / period
+        common["tau"] = 3.0 * f["period"]  # τ = ω·period/2π with the paper's ω = 6π
+    return RhythmicDmp(goal=f["baseline"], amplitude_scale=f.get("amplitude_scale"), **common), None
 
 
 def _goal_learning(f: dict[str, Any], n_dofs: int) -> GoalLearning | None:
