@@ -201,7 +201,7 @@ def fmt(v, spec=".2f", none="-"):
     return none if v is None else format(v, spec)
 
 
-def main(argv=None) -> int:
+def _arguments(argv) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--task", default="discrete_3d")
     ap.add_argument("--updates", type=int, default=1000)
@@ -222,30 +222,30 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=RESULTS)
     args = ap.parse_args(argv)
 
-    task_file = ROOT / "config" / f"{args.task}.yaml"
-    task = load_task(task_file)
-    params = task_file_options(task_file, "pibb-cma")
+    return args
+
+
+def _configs(extra_executors: int) -> list[dict]:
+    """The pipeline configurations measured, each against the in-process runner."""
     configs = [
         {"key": "no_record", "label": "pipeline, --no-record", "record": False, "executors": 1},
         {"key": "record", "label": "pipeline, recording (default topics)", "record": True, "executors": 1},
     ]
-    if args.extra_executors > 1:
+    if extra_executors > 1:
         configs.append(
             {
-                "key": f"no_record_x{args.extra_executors}",
-                "label": f"pipeline, --no-record, --executors {args.extra_executors} (info)",
+                "key": f"no_record_x{extra_executors}",
+                "label": f"pipeline, --no-record, --executors {extra_executors} (info)",
                 "record": False,
-                "executors": args.extra_executors,
+                "executors": extra_executors,
             }
         )
-    load0 = os.getloadavg()
-    print(
-        f"pipeline bench: {VARIANT} on {task.name}, U={args.updates}, K=100, seed {SEED}, learner params "
-        f"{params}; {args.repeats} repeat(s); {os.cpu_count()} CPU(s); load average "
-        f"{' '.join(f'{x:.2f}' for x in load0)}",
-        flush=True,
-    )
+    return configs
 
+
+def _measure(args, task, params, configs) -> tuple[dict[str, list[dict]], float]:
+    """Every configuration and the in-process runner, ``args.repeats`` times, interleaved: the rows of
+    each, and the bench's wall time."""
     rows: dict[str, list[dict]] = {c["key"]: [] for c in configs}
     rows["in_process"] = []
     domains = iter(args.domain_ids * (1 + (args.repeats * len(configs)) // len(args.domain_ids)))
@@ -276,6 +276,11 @@ def main(argv=None) -> int:
                 )
     bench_s = time.perf_counter() - t_bench
 
+    return rows, bench_s
+
+
+def _summarise(rows, configs) -> dict:
+    """Bit for bit against the first in-process run, and each configuration's medians."""
     # bit for bit: every pipeline run against the first in-process run (the in-process runs agree too)
     ref = rows["in_process"][0]
     in_process_repeatable = all(compare(r, ref)["all_equal"] for r in rows["in_process"][1:])
@@ -320,6 +325,21 @@ def main(argv=None) -> int:
             )
         summary[cfg["key"]] = s
 
+    return dict(
+        summary=summary,
+        checks=checks,
+        all_equal=all_equal,
+        in_process_repeatable=in_process_repeatable,
+        ref=ref,
+        ip_wall=ip_wall,
+        ip_call=ip_call,
+    )
+
+
+def _markdown(
+    args, task, load0, configs, bench_s, *, summary, checks, all_equal, in_process_repeatable, ref, ip_wall, ip_call
+) -> str:
+    """The page bench/results/pipeline.md."""
     # -- the tables ---------------------------------------------------------------------------------------
     head = (
         f"pibb-cma on {task.name}, U = {args.updates}, K = 100, seed {SEED}, every rollout's trajectory "
@@ -384,6 +404,13 @@ def main(argv=None) -> int:
                     lines.append(f"- {key} run {i}: {json.dumps(ch)}")
     md = "\n".join(lines) + "\n"
 
+    return md
+
+
+def _write(
+    args, task, params, load0, bench_s, md, rows, *, summary, checks, all_equal, in_process_repeatable, **_
+) -> None:
+    """pipeline.md and pipeline.json in ``args.out``."""
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "pipeline.md").write_text(md)
     for rs in rows.values():  # keep the JSON small: the curves are compared above, not stored
@@ -424,6 +451,26 @@ def main(argv=None) -> int:
     )
     print("\n" + md)
     print(f"wrote {args.out / 'pipeline.md'} and {args.out / 'pipeline.json'}")
+
+
+def main(argv=None) -> int:
+    args = _arguments(argv)
+    task_file = ROOT / "config" / f"{args.task}.yaml"
+    task = load_task(task_file)
+    params = task_file_options(task_file, "pibb-cma")
+    configs = _configs(args.extra_executors)
+    load0 = os.getloadavg()
+    print(
+        f"pipeline bench: {VARIANT} on {task.name}, U={args.updates}, K=100, seed {SEED}, learner params "
+        f"{params}; {args.repeats} repeat(s); {os.cpu_count()} CPU(s); load average "
+        f"{' '.join(f'{x:.2f}' for x in load0)}",
+        flush=True,
+    )
+
+    rows, bench_s = _measure(args, task, params, configs)
+    result = _summarise(rows, configs)
+    md = _markdown(args, task, load0, configs, bench_s, **result)
+    _write(args, task, params, load0, bench_s, md, rows, **result)
     return 0
 
 

@@ -275,6 +275,93 @@ def main() -> None:
     report(rows, configs, args, load_before, wall)
 
 
+def _factor_rows(ordered, key_of, summary, tasks, budget) -> list[str]:
+    """The rows of \"What each factor changes\": each PI² variant's best configuration of the grid with one
+    factor changed."""
+    lines: list[str] = []
+    stage1 = [k for k in ordered if k[5] == 10.0 and k[4] in (1.0, 0.3)]  # h = 10, c ∈ {1, 0.3}
+    for v in PI2_VARIANTS:
+        first = next((k for k in stage1 if k[0] == v), None)
+        if first is None:
+            continue
+        b = key_of[first]
+        for factor, values in (
+            ("K", KS),
+            ("R", sorted({0, b["K"] // 2, b["K"]})),
+            ("lambda_init", (DEFAULT_LAMBDA_INIT * 0.3, DEFAULT_LAMBDA_INIT, DEFAULT_LAMBDA_INIT * 3.0)),
+            ("c", (1.0, 0.3, 0.1) if v in CMA_VARIANTS else ()),
+            ("h", (3.0, 10.0, 30.0)),
+        ):
+            for x in values:
+                alt = {**b, factor: x}
+                if factor == "K":
+                    alt["R"] = b["R"] * x // b["K"]  # the same R/K
+                key = _key(alt)
+                if key not in summary:
+                    continue
+                e = summary[key]
+                total = sum(e[t]["median"] or budget for t in tasks)
+                missed = "+" if any(e[t]["median"] is None for t in tasks) else ""
+                fin = sum(e[t]["final"] for t in tasks)
+                mark = " (base)" if key == first else ""
+                name = "R/K kept" if factor == "K" else factor
+                lines.append(f"| {_label(b)} | {name} | {x:g}{mark} | {total:,}{missed} | {fin:.4f} |")
+    return lines
+
+
+def _beyond_budget(args, pi2_best, key_of, summary, base, tasks) -> tuple[list[str], list[dict]]:
+    """The best PI² configuration run again with ``args.long_budget`` rollouts on the tasks where some seed
+    misses 1 % of J*: its section of rollouts.md, and its runs."""
+    lines: list[str] = []
+    long_rows: list[dict] = []
+    if args.long_budget and pi2_best is not None:
+        missed = [t for t in tasks if summary[pi2_best][t]["worst"] is None]
+        jobs = [(key_of[pi2_best], t, s, args.long_budget, 120) for t in missed for s in args.seeds]
+        with mp.Pool(args.workers) as pool:
+            long_rows = list(pool.imap(_run, jobs, chunksize=1))
+        if long_rows:
+            lines += [
+                "",
+                f"## Beyond the budget: {_label(key_of[pi2_best])} with {args.long_budget:,} rollouts",
+                "",
+                "The best PI² configuration on the tasks where some seed misses 1 % of J* within "
+                f"{args.budget:,} rollouts, run again with {args.long_budget:,}:",
+                "",
+                "| task | rollouts to 1 % (median / worst) | seeds there | median final c/J* "
+                "| pycma default (median) |",
+                "|---|---:|---:|---:|---:|",
+            ]
+            long_summary = summarise(long_rows, missed)[_key(key_of[pi2_best])]
+            for t in missed:
+                e = long_summary[t]
+                lines.append(
+                    f"| {t} | {_fmt(e['median'])} / {_fmt(e['worst'])} | {e['reached']} | {e['final']:.4f} "
+                    f"| {_fmt(base[t]['median'])} |"
+                )
+    return lines, long_rows
+
+
+def _save(args, lines, head, rows, long_rows, configs, key_of, best) -> None:
+    """rollouts.md, rollouts.json and rollouts.png in bench/results."""
+    (RESULTS / f"{args.out}.md").write_text("\n".join(lines) + "\n")
+    (RESULTS / f"{args.out}.json").write_text(
+        json.dumps(
+            {
+                "header": head,
+                "budget": args.budget,
+                "runs": rows,
+                "long_budget": args.long_budget,
+                "long_runs": long_rows,
+            },
+            separators=(",", ":"),
+        )
+    )
+    extra = [configs[0], cfg_of("pibb-cma", 100), robot_preset()]
+    chosen = [key_of[k] for k in best.values()] + [c for c in extra if _key(c) in key_of]
+    chosen = list({_key(c): c for c in chosen}.values())
+    _figure(rows, chosen, args, RESULTS / f"{args.out}.png", head)
+
+
 def report(rows: list[dict], configs: list[dict], args, load_before, wall: float) -> None:
     """rollouts.md (every configuration, ranked; the best of each learner; the best of each variant
     at each K; what R, λ_init, c and h change), rollouts.json (every run) and rollouts.png."""
@@ -357,78 +444,13 @@ def report(rows: list[dict], configs: list[dict], args, load_before, wall: float
         "| variant (base) | factor | value | Σ median rollouts | Σ final c/J* |",
         "|---|---|---|---:|---:|",
     ]
-    stage1 = [k for k in ordered if k[5] == 10.0 and k[4] in (1.0, 0.3)]  # h = 10, c ∈ {1, 0.3}
-    for v in PI2_VARIANTS:
-        first = next((k for k in stage1 if k[0] == v), None)
-        if first is None:
-            continue
-        b = key_of[first]
-        for factor, values in (
-            ("K", KS),
-            ("R", sorted({0, b["K"] // 2, b["K"]})),
-            ("lambda_init", (DEFAULT_LAMBDA_INIT * 0.3, DEFAULT_LAMBDA_INIT, DEFAULT_LAMBDA_INIT * 3.0)),
-            ("c", (1.0, 0.3, 0.1) if v in CMA_VARIANTS else ()),
-            ("h", (3.0, 10.0, 30.0)),
-        ):
-            for x in values:
-                alt = {**b, factor: x}
-                if factor == "K":
-                    alt["R"] = b["R"] * x // b["K"]  # the same R/K
-                key = _key(alt)
-                if key not in summary:
-                    continue
-                e = summary[key]
-                total = sum(e[t]["median"] or args.budget for t in tasks)
-                missed = "+" if any(e[t]["median"] is None for t in tasks) else ""
-                fin = sum(e[t]["final"] for t in tasks)
-                mark = " (base)" if key == first else ""
-                name = "R/K kept" if factor == "K" else factor
-                lines.append(f"| {_label(b)} | {name} | {x:g}{mark} | {total:,}{missed} | {fin:.4f} |")
+    lines += _factor_rows(ordered, key_of, summary, tasks, args.budget)
     pi2_best = next((k for k in ordered if k[0] != "cma-es"), None)
-    long_rows: list[dict] = []
-    if args.long_budget and pi2_best is not None:
-        missed = [t for t in tasks if summary[pi2_best][t]["worst"] is None]
-        jobs = [(key_of[pi2_best], t, s, args.long_budget, 120) for t in missed for s in args.seeds]
-        with mp.Pool(args.workers) as pool:
-            long_rows = list(pool.imap(_run, jobs, chunksize=1))
-        if long_rows:
-            lines += [
-                "",
-                f"## Beyond the budget: {_label(key_of[pi2_best])} with {args.long_budget:,} rollouts",
-                "",
-                "The best PI² configuration on the tasks where some seed misses 1 % of J* within "
-                f"{args.budget:,} rollouts, run again with {args.long_budget:,}:",
-                "",
-                "| task | rollouts to 1 % (median / worst) | seeds there | median final c/J* "
-                "| pycma default (median) |",
-                "|---|---:|---:|---:|---:|",
-            ]
-            long_summary = summarise(long_rows, missed)[_key(key_of[pi2_best])]
-            for t in missed:
-                e = long_summary[t]
-                lines.append(
-                    f"| {t} | {_fmt(e['median'])} / {_fmt(e['worst'])} | {e['reached']} | {e['final']:.4f} "
-                    f"| {_fmt(base[t]['median'])} |"
-                )
+    long_lines, long_rows = _beyond_budget(args, pi2_best, key_of, summary, base, tasks)
+    lines += long_lines
     lines += ["", "## Every configuration, ranked", "", *table_head]
     lines += [f"| {_label(key_of[k])} | " + " | ".join(cells(k)) + f" | {wins(k)} |" for k in ordered]
-    (RESULTS / f"{args.out}.md").write_text("\n".join(lines) + "\n")
-    (RESULTS / f"{args.out}.json").write_text(
-        json.dumps(
-            {
-                "header": head,
-                "budget": args.budget,
-                "runs": rows,
-                "long_budget": args.long_budget,
-                "long_runs": long_rows,
-            },
-            separators=(",", ":"),
-        )
-    )
-    extra = [configs[0], cfg_of("pibb-cma", 100), robot_preset()]
-    chosen = [key_of[k] for k in best.values()] + [c for c in extra if _key(c) in key_of]
-    chosen = list({_key(c): c for c in chosen}.values())
-    _figure(rows, chosen, args, RESULTS / f"{args.out}.png", head)
+    _save(args, lines, head, rows, long_rows, configs, key_of, best)
     print("\n".join(lines[: lines.index("## What each factor changes")]))
 
 
