@@ -7,7 +7,7 @@ import re
 import numpy as np
 import pytest
 
-from pi2_msgs_py import cdr, topics
+from pi2_msgs_py import cdr, cdr_robot, topics
 from pi2_msgs_py.ids import MessageError, format_id, parse_id
 from pi2_msgs_py.iteration_msgs import (
     decode_costs,
@@ -617,12 +617,12 @@ def test_trajectory_times_within_half_ns():
 def test_joint_state_fast_paths_equal_the_general_ones():
     rng = np.random.default_rng(0)
     names = ["joint_x", "joint_y", "extra"]
-    enc = cdr.JointStateEncoder(names)
+    enc = cdr_robot.JointStateEncoder(names)
     read = JointStateReader()
     for i in range(4):
         q, v, e = rng.normal(size=(3, 3))
         data = enc.encode(123_456_789_012 + i, q, v, e)
-        assert data == cdr.encode_joint_state(
+        assert data == cdr_robot.encode_joint_state(
             stamp_ns=123_456_789_012 + i, names=names, positions=q, velocities=v, efforts=e
         )
         d = read(data)
@@ -630,8 +630,8 @@ def test_joint_state_fast_paths_equal_the_general_ones():
         np.testing.assert_array_equal(d.positions, q)
         np.testing.assert_array_equal(d.efforts, e)
     # same length, other layout (velocities and efforts swap emptiness): not the cached one
-    a = read(cdr.encode_joint_state(stamp_ns=5, names=["a", "bb"], positions=[1.0, 2.0], efforts=[3.0, 4.0]))
-    b = read(cdr.encode_joint_state(stamp_ns=6, names=["a", "bb"], positions=[1.0, 2.0], velocities=[5.0, 6.0]))
+    a = read(cdr_robot.encode_joint_state(stamp_ns=5, names=["a", "bb"], positions=[1.0, 2.0], efforts=[3.0, 4.0]))
+    b = read(cdr_robot.encode_joint_state(stamp_ns=6, names=["a", "bb"], positions=[1.0, 2.0], velocities=[5.0, 6.0]))
     assert a.velocities.size == 0 and list(a.efforts) == [3.0, 4.0]
     assert b.efforts.size == 0 and list(b.velocities) == [5.0, 6.0]
     bad = bytearray(enc.encode(1, np.zeros(3), np.zeros(3), np.zeros(3)))

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from . import cdr
+from . import cdr, cdr_robot
 from .ids import MessageError
 from .layouts import (
     check_finite,
@@ -30,7 +30,7 @@ __all__ = [
 ]
 
 
-JointState = cdr.JointStateData
+JointState = cdr_robot.JointStateData
 
 
 def encode_joint_state(
@@ -52,7 +52,7 @@ def encode_joint_state(
         if a.size not in ((len(names),) if what == "positions" else (0, len(names))):
             raise MessageError(f"{t}: {what} has {a.size} values for {len(names)} joints")
         check_finite(a, f"{t}: {what}")
-    return cdr.encode_joint_state(
+    return cdr_robot.encode_joint_state(
         stamp_ns=stamp, names=names, positions=arrays[0], velocities=arrays[1], efforts=arrays[2]
     )
 
@@ -61,7 +61,7 @@ class JointStateReader:
     """:func:`decode_joint_state` for one robot's stream: the names are checked once per layout."""
 
     def __init__(self) -> None:
-        self._decoder = cdr.JointStateDecoder()
+        self._decoder = cdr_robot.JointStateDecoder()
         self._checked: tuple[str, ...] | None = None
 
     def __call__(self, buf: bytes) -> JointState:
@@ -74,7 +74,7 @@ class JointStateReader:
 def decode_joint_state(buf: bytes) -> JointState:
     """Inverse of :func:`encode_joint_state`, for any robot's message: unique non-empty names,
     positions for each, velocities and efforts for each or empty, all finite."""
-    return _check_joint_state(decoding("joint_states", cdr.decode_joint_state, buf))
+    return _check_joint_state(decoding("joint_states", cdr_robot.decode_joint_state, buf))
 
 
 def _check_joint_state(d: JointState, names_checked: bool = False) -> JointState:
@@ -91,12 +91,12 @@ def _check_joint_state(d: JointState, names_checked: bool = False) -> JointState
 
 def encode_clock(stamp_ns: int) -> bytes:
     """rosgraph_msgs/Clock."""
-    return cdr.encode_clock(check_stamp("clock", stamp_ns))
+    return cdr_robot.encode_clock(check_stamp("clock", stamp_ns))
 
 
 def decode_clock(buf: bytes) -> int:
     """Inverse of :func:`encode_clock`: the time in ns."""
-    return decoding("clock", cdr.decode_clock, buf)
+    return decoding("clock", cdr_robot.decode_clock, buf)
 
 
 def encode_robot_description(urdf: str) -> bytes:

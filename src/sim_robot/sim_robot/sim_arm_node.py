@@ -39,7 +39,7 @@ import numpy as np
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
-from pi2_msgs_py import cdr
+from pi2_msgs_py import cdr, cdr_robot
 from pi2_msgs_py import topics as t
 from pi2_msgs_py import trajectory_action as ta
 from pi2_msgs_py.params import CommandLine
@@ -80,7 +80,7 @@ class SimArmNode(Node):
                 f"({', '.join(self.sim.joint_names)}) once, plus any extra names; got {names}"
             )
         self.state_names = names
-        self._encoder = cdr.JointStateEncoder(names)
+        self._encoder = cdr_robot.JointStateEncoder(names)
         self._cols = np.array([names.index(n) for n in self.sim.joint_names])
         self.drops = DropCounter(self)
         self._states = publisher(self, t.JOINT_STATES)
@@ -142,7 +142,7 @@ class SimArmNode(Node):
         stamp = self.sim.time_ns
         self._states.publish(self._encoder.encode(stamp, q, v, e))
         if self._clock_pub.get_subscription_count():  # nobody uses sim time: spare the messages
-            self._clock_pub.publish(cdr.encode_clock(stamp))
+            self._clock_pub.publish(cdr_robot.encode_clock(stamp))
         self._last_publish = time.monotonic()
 
     def _advance_publishing(self, n_periods: int) -> None:
