@@ -10,21 +10,16 @@ from dmp_executor.measured_motion import JointSelection, MeasurementError, measu
 from dmp_executor.reset_trajectory import PEAK_SPEED_FACTOR, reset_trajectory
 from dmp_executor.robot_execution import (
     CallReset,
-    Costed,
-    Executed,
     Fault,
-    GaveUp,
     JointSample,
-    Log,
     Measured,
     Phase,
-    RobotExecution,
     RobotSession,
     RobotSettings,
     RolloutTime,
     Send,
-    ShareDone,
 )
+from dmp_executor.robot_share import Costed, Executed, GaveUp, Log, RobotExecution, ShareDone
 
 TIMES = 0.01 * np.arange(1, 101)
 

@@ -67,19 +67,8 @@ from pi2_msgs_py.trajectories import encode_trajectory
 from .executor_node import ExecutorNode
 from .executor_params import EXECUTOR_PARAMS, ROBOT_EXECUTOR_PARAMS
 from .measured_motion import JointSelection, MeasurementError, executed_with_settle
-from .robot_execution import (
-    CallReset,
-    Costed,
-    Executed,
-    GaveUp,
-    JointSample,
-    Log,
-    RobotExecution,
-    RobotSettings,
-    Send,
-    ShareDone,
-    Skipped,
-)
+from .robot_execution import CallReset, JointSample, RobotSettings, Send
+from .robot_share import Costed, Executed, GaveUp, Log, RobotExecution, ShareDone, Skipped
 from .task import Task, TaskError
 
 SUCCEEDED = 4  # action_msgs/GoalStatus.STATUS_SUCCEEDED
