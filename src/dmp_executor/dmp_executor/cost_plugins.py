@@ -5,7 +5,7 @@ A task file names its cost with ``task.cost``: a registered name (an entry point
 the composable terms of :mod:`dmp_executor.weighted_terms`) or an importable path
 ``package.module:Class``.  Its parameters are ``task.cost_params.<name>`` (ROS parameters, so
 ``--params-file`` and ``-p`` set them).  Without ``task.cost`` a discrete task has eq. (1) and a
-rhythmic one eq. (2), as before.
+rhythmic one eq. (2).
 
 The contract of a cost (a class), written as the ``typing.Protocol`` :class:`Cost`; the built-in
 costs keep it like any plug-in:
@@ -165,7 +165,7 @@ def resolve_cost(spec: str) -> type:
             f"or 'package.module:Class'; got {spec!r}"
         )
     spec = spec.strip()
-    # a built-in name needs no scan of every installed distribution's entry points (~0.1 s)
+    # a built-in name needs no scan of every installed distribution's entry points
     registry = BUILTIN if spec in BUILTIN or ":" in spec else registered_costs()
     path = registry.get(spec, spec)
     if ":" not in path:

@@ -333,8 +333,8 @@ def _rowwise_matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a @ b with every row of the result independent of the other rows (bit for bit).
 
     One matrix product sums each row in an order that depends on the row's place in BLAS's
-    micro-kernel tiles (measured: with an inner dimension of 100 or more, a row's bits change
-    with its position), and numpy hands one-row products to gemv.  Here every row is a product
+    micro-kernel tiles (with an inner dimension of 100 or more a row's bits change with its
+    position), and numpy hands one-row products to gemv.  Here every row is a product
     of its own, all of the same shape (a batch of (1 × n) @ (n × m)), so a rollout's numbers do
     not depend on how many rollouts share the call.  (Asserted for every batch size by the tests.)
     """

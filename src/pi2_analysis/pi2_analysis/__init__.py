@@ -15,8 +15,7 @@ What is read (see ``pi2_recording.format`` and ``pi2_msgs_py.topics`` and its co
   ``executed_trajectories``, and nothing else:
   through the file's index (``iter_raw(path, topics=...)``), only chunks holding these topics are
   decompressed and only their messages decoded (trajectories lazily, when asked for).  The
-  recorder's chunks mix all topics, so the cost of a read is mostly decompressing the file: about
-  0.3 s for a 1000-update run of 110 MB, 3-4 s for pi2's per-step θ samples (2.4 GB).
+  recorder's chunks mix all topics, so the cost of a read is mostly decompressing the file.
 * metadata ``pi2_run`` (run_id, config, started_at, ended_at, end, versions, recorded_topics; the
   last record counts) and ``parameters:<node>`` (JSON-encoded parameter values).
 

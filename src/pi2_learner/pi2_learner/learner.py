@@ -45,13 +45,10 @@ __all__ = [
     "blend_covariance",
 ]
 
-# The CMA variants' covariance bound: Σ's eigenvalues ≥ max(DEFAULT_FLOOR·λ_init, DEFAULT_RELATIVE_FLOOR·λ_max).
-# Chosen by bench/bench_covariance_bound.py (4 tasks, seeds 1-3, 1000 updates; bench/results/covariance_bound.md):
-# with r = 0.01 (also Stulp & Sigaud's default) PI^BB-CMA gets within 1 % of J* in 70 / 90 / 138 / 226 updates
-# (1.2-2.6x CMA-ES) and ends within 4e-7 of J* on every task and seed with a = 1e-9·λ_init (3e-6 with 1e-6,
-# 1e-3 with the old absolute-only 1e-3·λ_init); r = 0.001 is 2-3x slower, r = 0.1 diverges on the rhythmic
-# tasks.  The absolute floor is only a guard (Σ positive definite) once the relative bound is on.  The old
-# behaviour: eigenvalue_floor = 1e-3·λ_init (0.01 on the rhythmic tasks), eigenvalue_floor_relative = 0.
+# The CMA variants' covariance bound: Σ's eigenvalues ≥ max(a, r·λ_max), a = DEFAULT_FLOOR·λ_init the absolute
+# floor, r = DEFAULT_RELATIVE_FLOOR the relative one (Stulp & Sigaud's default r); the absolute floor is only a
+# guard (Σ positive definite) once the relative bound is on.  How a and r compare on the paper's tasks:
+# bench/results/covariance_bound.md (bench/bench_covariance_bound.py).
 DEFAULT_FLOOR = 1e-9  # absolute eigenvalue floor, as a fraction of λ_init
 DEFAULT_RELATIVE_FLOOR = 0.01  # eigenvalue bound relative to the largest eigenvalue
 

@@ -15,11 +15,7 @@ function d at step i, read as the coefficient of θ_{j,d} in the forcing, |g_{i,
 x_i ψ_{d,i} / Σ_e ψ_{e,i} (discrete; without x_i for rhythmic), not the raw Gaussian ψ_{d,i}:
 the two differ by a factor common to all kernels of a step (x_i / Σ_e ψ_{e,i}), which the raw
 reading ignores although the step's update δθ_i is only as large as the forcing it can move.
-``bench/bench_pi2_time_weights.py`` measured both readings (seed 1, 1000 updates): on the rhythmic
-tasks they are the same to 4 digits (no gating, Σ_e ψ_{e,i} nearly constant); on the discrete tasks
-the raw ψ ends PI² lower (1.075 against 1.130 J*) but later within 5 % of J* (458–521 against
-312–380 updates), and PI²-CMA, whose covariance uses the same weights, higher (1.20–1.31 against
-1.03–1.09 J*); the code keeps |g|.  With R a
+The code keeps |g| (the two readings compared: bench/results/pi2_time_weights.md).  With R a
 multiple of the identity, M_i is the orthogonal projection onto g_i.  Steps whose costs-to-go
 are all equal contribute δθ_i = 0.
 """

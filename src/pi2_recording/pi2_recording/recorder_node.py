@@ -2,8 +2,8 @@
 
 Subscribes raw (the wire CDR bytes) to every topic of the contract with its QoS — latched topics
 as TRANSIENT_LOCAL, so their last message is recorded even if it was sent before — and hands the
-bytes to a writer thread (closing a zstd chunk takes up to 150 ms; callbacks must not wait for
-it).  ``rollout_trajectories`` (every rollout's trajectory) only with ``record_trajectories:=true``;
+bytes to a writer thread (callbacks must not wait for a zstd chunk to be closed).
+``rollout_trajectories`` (every rollout's trajectory) only with ``record_trajectories:=true``;
 ``rollout_costs`` and ``noiseless_trajectory`` repeat ``iteration_costs`` and ``learned_trajectory``
 and, with ``executor_ready`` (the executors' requests for work; ``rollout_requests`` records who
 got what), are left out unless ``record_intermediate:=true``.

@@ -19,7 +19,7 @@ The relative bound ``eigenvalue_floor_relative`` (eigenvalues ≥ r · the large
 task file's value, or the learner's default, at every λ_init.  The floors actually used are read back
 from the learner code (``resolve_floor``, ``resolve_relative_floor``) and saved with every run.
 
-Time: vanilla PI² (per-step exploration) takes ~10× as long per run as the others (SLOW_VARIANT).  On a
+Time: vanilla PI² (per-step exploration) takes by far the longest per run (SLOW_VARIANT).  On a
 busy machine it can run the first seeds only (``SweepConfig.slow_seeds``, ``--sweep-pi2-seeds 1``): its
 other seeds are then left out, never shortened, and the checks that compare with it are made on the
 seeds it ran.  The runs go slowest first; the progress line gives an upper estimate of the time left.
@@ -95,11 +95,9 @@ SWEEP_JSON = "lambda_sweep.json"
 SWEEP_FIGURE = "lambda_sweep.png"
 SCHEMA = "pi2-lambda-sweep/1"
 #: the slow variant, and how many of the sweep's seeds it runs by default (None: all).  Vanilla PI²
-#: explores per time step: its K rollouts are K × N different θ, and evaluating them is most of its time.
-#: Measured CPU time of one 1000-update run (Intel Xeon, numpy's OpenBLAS, one thread): pi2 21-22 s (2-D
-#: tasks) and 25-28 s (3-D), pi2-cma 3.2-3.7 s, cma-es 2.4-2.9 s, pibb 0.6-0.7 s, pibb-cma 0.7-1.0 s: the
-#: 300 runs ~1900 CPU-s (~16 min on 2 idle cores, pi2 three quarters of it), ~950 CPU-s with pi2 on one
-#: seed.  Its other seeds are then left out, not shortened: every run that is made is the full algorithm.
+#: explores per time step: its K rollouts are K × N different θ, and evaluating them is most of its time
+#: (each variant's time per run: bench/results/quality.md).  Its other seeds are then left out, not
+#: shortened: every run that is made is the full algorithm.
 SLOW_VARIANT = "pi2"
 DEFAULT_SLOW_SEEDS: int | None = None
 #: rough relative cost of one run per variant (above); only the order of the jobs depends on it (slowest
