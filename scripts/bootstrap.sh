@@ -47,11 +47,12 @@ else
 fi
 
 # 3. the packages, editable (tests and nodes run the current source), without dependencies.
-#    Redone only when their packaging files or (sub)package directories change, or their install is gone
-#    (the editable finder knows only the packages that had an __init__.py when it was installed).
+#    Redone only when their packaging files (src/pip_route.py too) or (sub)package directories change, or
+#    their install is gone (the editable finder knows only the packages that had an __init__.py when it was
+#    installed).
 pkgs=(pi2_msgs_py dmp_executor pi2_recording pi2_learner sim_robot robot_model pi2_bringup pi2_analysis pi2_reproduction)
 stamp=$venv/.pi2-packages.sha256
-want=$( { for p in "${pkgs[@]}"; do cat "src/$p/setup.py" "src/$p/setup.cfg" "src/$p/package.xml"; done
+want=$( { cat src/pip_route.py; for p in "${pkgs[@]}"; do cat "src/$p/setup.py" "src/$p/setup.cfg" "src/$p/package.xml"; done
           find src -name __init__.py -not -path '*/build/*' | LC_ALL=C sort; echo "$root $want"; } | sha256sum | cut -d' ' -f1)
 installed=yes
 for f in share/ament_index/resource_index/packages/{pi2_msgs_py,dmp_executor,pi2_recording,pi2_learner,sim_robot,robot_model,pi2_bringup,pi2_analysis,pi2_reproduction} \

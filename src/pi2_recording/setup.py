@@ -1,5 +1,5 @@
 import os
-import sys
+import runpy
 
 from setuptools import find_packages, setup
 
@@ -8,35 +8,16 @@ executables = {
     "recorder": "pi2_recording.recorder_node",
 }
 
-data_files = [
-    ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
-    ("share/" + package_name, ["package.xml"]),
+# the data files, and the pip route's additions, of every package of the workspace: ../pip_route.py
+_data_files = runpy.run_path(os.path.join(os.path.dirname(os.path.realpath(__file__)), "..", "pip_route.py"))[
+    "data_files"
 ]
-if "editable_wheel" in sys.argv:
-    # pip install -e: setuptools' editable_wheel installs data_files only if the distribution has
-    # has_data() (it has has_data_files()); without this the ament index and lib/ files are missing.
-    from setuptools.dist import Distribution
-
-    Distribution.has_data = Distribution.has_data_files
-if {"bdist_wheel", "editable_wheel"} & set(sys.argv):
-    # pip route (colcon puts console scripts in lib/<pkg> through setup.cfg; pip ignores that and uses
-    # bin/): also install <prefix>/lib/<pkg>/<exe> sh wrappers so that `ros2 run` finds the nodes.
-    os.makedirs("build/lib_wrappers", exist_ok=True)
-    for exe, module in executables.items():
-        with open("build/lib_wrappers/" + exe, "w") as f:
-            f.write(
-                '#!/bin/sh\nprefix=$(cd "$(dirname "$0")/../.." && pwd)\n'
-                f'[ -x "$prefix/bin/python3" ] && exec "$prefix/bin/python3" -m {module} "$@"\n'
-                f'exec python3 -m {module} "$@"\n'
-            )
-        os.chmod("build/lib_wrappers/" + exe, 0o755)
-    data_files.append(("lib/" + package_name, ["build/lib_wrappers/" + e for e in executables]))
 
 setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test", "test.*"]),
-    data_files=data_files,
+    data_files=_data_files(package_name, executables),
     install_requires=["setuptools"],
     zip_safe=True,
     maintainer="PI2 maintainers",

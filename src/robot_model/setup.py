@@ -1,25 +1,20 @@
-import sys
+import os
+import runpy
 
 from setuptools import find_packages, setup
 
 package_name = "robot_model"
 
-data_files = [
-    ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
-    ("share/" + package_name, ["package.xml"]),
+# the data files, and the pip route's additions, of every package of the workspace: ../pip_route.py
+_data_files = runpy.run_path(os.path.join(os.path.dirname(os.path.realpath(__file__)), "..", "pip_route.py"))[
+    "data_files"
 ]
-if "editable_wheel" in sys.argv:
-    # pip install -e: setuptools' editable_wheel installs data_files only if the distribution has
-    # has_data() (it has has_data_files()); without this the ament index files are missing.
-    from setuptools.dist import Distribution
-
-    Distribution.has_data = Distribution.has_data_files
 
 setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test", "test.*"]),
-    data_files=data_files,
+    data_files=_data_files(package_name),
     install_requires=["setuptools"],
     zip_safe=True,
     maintainer="PI2 maintainers",
