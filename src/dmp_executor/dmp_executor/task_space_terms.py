@@ -171,6 +171,61 @@ def _point(p: dict, name: str) -> np.ndarray:
     return arr
 
 
+def _region(p: dict) -> tuple:
+    """The forbidden region (shape, center, size, margin): a sphere's radius or a box's half sizes."""
+    shape = p["obstacle_shape"]
+    if shape not in REGION_SHAPES:
+        raise CostError(
+            f"cost 'terms': task.cost_params.obstacle_shape must be one of {', '.join(REGION_SHAPES)}, got {shape!r}"
+        )
+    center = _point(p, "obstacle_center")
+    if shape == "sphere":
+        if p["obstacle_radius"] <= 0:
+            raise CostError("cost 'terms': a sphere needs task.cost_params.obstacle_radius > 0 (m)")
+        size = float(p["obstacle_radius"])
+    else:
+        size = _point(p, "obstacle_half_size")
+        if np.any(size <= 0):
+            raise CostError(f"cost 'terms': task.cost_params.obstacle_half_size must be > 0, got {size.tolist()}")
+    return (shape, center, size, float(p["obstacle_margin"]))
+
+
+def _with_pose_defaults(p: dict, fields: dict, hand: str) -> dict:
+    """The cost parameters with the task's pose goal as the default of the hand's goal position and
+    orientation when the task's pose is the hand's (an orientation of the cost's own wins), and the
+    task's tool axis as the hand's."""
+    if bool(fields.get("pose_frame")) and fields.get("pose_frame") == hand:
+        for key, field in (
+            ("hand_goal", "goal_position"),
+            ("hand_goal_quaternion", "goal_quaternion"),
+            ("hand_goal_direction", "goal_direction"),
+            ("hand_tool_axis", "tool_axis"),
+        ):
+            if p.get(key) is None and fields.get(field) is not None:
+                if (
+                    key != "hand_goal"
+                    and key != "hand_tool_axis"
+                    and (p.get("hand_goal_quaternion") is not None or p.get("hand_goal_direction") is not None)
+                ):
+                    continue  # an orientation of the cost's own wins
+                p = {**p, key: list(fields[field])}
+    if p.get("hand_tool_axis") is None and fields.get("tool_axis") is not None:
+        p = {**p, "hand_tool_axis": list(fields["tool_axis"])}
+    return p
+
+
+def _via_step(times: np.ndarray, via_time: float) -> int:
+    """The step of ``times`` at the via time (within half a step of it)."""
+    dt = times[1] - times[0]
+    i = int(np.argmin(np.abs(times - via_time)))
+    if abs(times[i] - via_time) > 0.5 * dt + 1e-12:
+        raise CostError(
+            f"cost 'terms': task.cost_params.hand_via_time must lie within the sample times "
+            f"[{times[0]:g}, {times[-1]:g}] s, got {via_time!r}"
+        )
+    return i
+
+
 class TaskSpaceTerms:
     """The task-space terms above, built once from the cost context (its ``robot``: the task's robot
     description, ``robot.model`` a MuJoCo model, ``robot.joint_names`` the task's joints)."""
@@ -189,26 +244,8 @@ class TaskSpaceTerms:
         if not hand:
             raise CostError("cost 'terms': the task-space terms need task.cost_params.hand_frame (a site or body)")
         others: list[str] = []
-        self.region = None
-        if self.weights["obstacle_weight"] > 0:
-            shape = p["obstacle_shape"]
-            if shape not in REGION_SHAPES:
-                raise CostError(
-                    f"cost 'terms': task.cost_params.obstacle_shape must be one of {', '.join(REGION_SHAPES)}, "
-                    f"got {shape!r}"
-                )
-            center = _point(p, "obstacle_center")
-            if shape == "sphere":
-                if p["obstacle_radius"] <= 0:
-                    raise CostError("cost 'terms': a sphere needs task.cost_params.obstacle_radius > 0 (m)")
-                size = float(p["obstacle_radius"])
-            else:
-                size = _point(p, "obstacle_half_size")
-                if np.any(size <= 0):
-                    raise CostError(
-                        f"cost 'terms': task.cost_params.obstacle_half_size must be > 0, got {size.tolist()}"
-                    )
-            self.region = (shape, center, size, float(p["obstacle_margin"]))
+        self.region = _region(p) if self.weights["obstacle_weight"] > 0 else None
+        if self.region is not None:
             others = [n.strip() for n in p["obstacle_frames"].split(",") if n.strip()]
         self.n_link_points = int(p["obstacle_link_points"]) if self.region is not None else 0
         self.frames = (hand, *others)
@@ -226,24 +263,7 @@ class TaskSpaceTerms:
             )
         times = context.times
         fields = getattr(context, "fields", {}) or {}
-        own = bool(fields.get("pose_frame")) and fields.get("pose_frame") == hand  # the task's pose is the hand's
-        if own:  # the task's pose goal: the default of the hand's goal position and orientation
-            for key, field in (
-                ("hand_goal", "goal_position"),
-                ("hand_goal_quaternion", "goal_quaternion"),
-                ("hand_goal_direction", "goal_direction"),
-                ("hand_tool_axis", "tool_axis"),
-            ):
-                if p.get(key) is None and fields.get(field) is not None:
-                    if (
-                        key != "hand_goal"
-                        and key != "hand_tool_axis"
-                        and (p.get("hand_goal_quaternion") is not None or p.get("hand_goal_direction") is not None)
-                    ):
-                        continue  # an orientation of the cost's own wins
-                    p = {**p, key: list(fields[field])}
-        if p.get("hand_tool_axis") is None and fields.get("tool_axis") is not None:
-            p = {**p, "hand_tool_axis": list(fields["tool_axis"])}
+        p = _with_pose_defaults(p, fields, hand)
         self.tool_axis = (
             _unit(p, "hand_tool_axis", 3, "a direction in the hand's frame")
             if p.get("hand_tool_axis") is not None
@@ -263,22 +283,10 @@ class TaskSpaceTerms:
         self.goal = _point(p, "hand_goal") if self.weights["hand_goal_weight"] > 0 else None
         self.via = None
         if self.weights["hand_via_weight"] > 0:
-            dt = times[1] - times[0]
-            i = int(np.argmin(np.abs(times - p["hand_via_time"])))
-            if abs(times[i] - p["hand_via_time"]) > 0.5 * dt + 1e-12:
-                raise CostError(
-                    f"cost 'terms': task.cost_params.hand_via_time must lie within the sample times "
-                    f"[{times[0]:g}, {times[-1]:g}] s, got {p['hand_via_time']!r}"
-                )
+            i = _via_step(times, p["hand_via_time"])
             self.via = (i, _point(p, "hand_via_point"))
         if self.weights["hand_via_orientation_weight"] > 0:
-            dt = times[1] - times[0]
-            i = int(np.argmin(np.abs(times - p["hand_via_time"])))
-            if abs(times[i] - p["hand_via_time"]) > 0.5 * dt + 1e-12:
-                raise CostError(
-                    f"cost 'terms': task.cost_params.hand_via_time must lie within the sample times "
-                    f"[{times[0]:g}, {times[-1]:g}] s, got {p['hand_via_time']!r}"
-                )
+            i = _via_step(times, p["hand_via_time"])
             self.via_orientation = (i, self._orientation(p, "hand_via_orientation_weight", "hand_via"))
         self.needs_rotations = any(x is not None for x in (self.orientation_goal, self.via_orientation, self.cone))
         self.speed = None

@@ -191,6 +191,52 @@ def _minimal_rotation(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.eye(3) + s * k + (1.0 - c) * k @ k
 
 
+def _rotation(quaternion) -> np.ndarray:
+    """The rotation matrix (3, 3) of a unit quaternion (w, x, y, z)."""
+    rot = np.empty(9)
+    mujoco.mju_quat2Mat(rot, quaternion)
+    return rot.reshape(3, 3)
+
+
+def _task_joints(
+    model: mujoco.MjModel,
+    joint_names: Sequence[str],
+    position_min: Sequence[float] | None,
+    position_max: Sequence[float] | None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The task joints' ids and their limits (J,): the model's ranges within ``position_min`` and
+    ``position_max`` (±inf: unlimited); IkError for a joint the model lacks or empty limits."""
+    joint_ids = []
+    for name in joint_names:
+        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+        if jid < 0 or int(model.jnt_type[jid]) not in _UNLIMITED:
+            raise IkError(f"the model has no hinge or slide joint {name!r}")
+        joint_ids.append(jid)
+    ids = np.array(joint_ids, dtype=int)
+    lo = np.array(model.jnt_range[ids, 0], dtype=float)
+    hi = np.array(model.jnt_range[ids, 1], dtype=float)
+    limited = model.jnt_limited[ids].astype(bool)
+    lo[~limited], hi[~limited] = -np.inf, np.inf
+    if position_min is not None:
+        lo = np.maximum(lo, np.asarray(position_min, dtype=float))
+    if position_max is not None:
+        hi = np.minimum(hi, np.asarray(position_max, dtype=float))
+    if np.any(lo > hi):
+        raise IkError("the joint limits are empty (position_min > position_max)")
+    return ids, lo, hi
+
+
+def _bounded(model: mujoco.MjModel, ids: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> mujoco.MjModel:
+    """The limits mink enforces: a copy of the model with the task's ranges on the task joints."""
+    bounded = copy.copy(model)
+    for k, jid in enumerate(ids):
+        if np.isfinite(lo[k]) or np.isfinite(hi[k]):
+            bounded.jnt_limited[jid] = 1
+            bounded.jnt_range[jid] = [lo[k] if np.isfinite(lo[k]) else -mujoco.mjMAXVAL,
+                                      hi[k] if np.isfinite(hi[k]) else mujoco.mjMAXVAL]  # fmt: skip
+    return bounded
+
+
 def solve_pose(
     model: mujoco.MjModel,
     joint_names: Sequence[str],
@@ -210,31 +256,9 @@ def solve_pose(
     import mink  # the IK library: only where a pose is solved
 
     kind, fid = _frame_type(model, pose.frame)
-    joint_ids = []
-    for name in joint_names:
-        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
-        if jid < 0 or int(model.jnt_type[jid]) not in _UNLIMITED:
-            raise IkError(f"the model has no hinge or slide joint {name!r}")
-        joint_ids.append(jid)
-    ids = np.array(joint_ids, dtype=int)
+    ids, lo, hi = _task_joints(model, joint_names, position_min, position_max)
     n = len(ids)
-    lo = np.array(model.jnt_range[ids, 0], dtype=float)
-    hi = np.array(model.jnt_range[ids, 1], dtype=float)
-    limited = model.jnt_limited[ids].astype(bool)
-    lo[~limited], hi[~limited] = -np.inf, np.inf
-    if position_min is not None:
-        lo = np.maximum(lo, np.asarray(position_min, dtype=float))
-    if position_max is not None:
-        hi = np.minimum(hi, np.asarray(position_max, dtype=float))
-    if np.any(lo > hi):
-        raise IkError("the joint limits are empty (position_min > position_max)")
-    # the limits mink enforces: a copy of the model with the task's ranges on the task joints
-    bounded = copy.copy(model)
-    for k, jid in enumerate(ids):
-        if np.isfinite(lo[k]) or np.isfinite(hi[k]):
-            bounded.jnt_limited[jid] = 1
-            bounded.jnt_range[jid] = [lo[k] if np.isfinite(lo[k]) else -mujoco.mjMAXVAL,
-                                      hi[k] if np.isfinite(hi[k]) else mujoco.mjMAXVAL]  # fmt: skip
+    bounded = _bounded(model, ids, lo, hi)
     qadr = model.jnt_qposadr[ids]
     full = np.array(model.qpos0 if qpos is None else qpos, dtype=float)
     task_dofs = set(int(d) for d in model.jnt_dofadr[ids])
@@ -243,11 +267,7 @@ def solve_pose(
     limits = [mink.ConfigurationLimit(bounded, gain=1.0)]  # a step may end on a bound
     frame_task = mink.FrameTask(pose.frame, kind, position_cost=1.0, orientation_cost=1.0, lm_damping=1e-6)
     data = mujoco.MjData(model)
-    goal_rot = None
-    if pose.quaternion is not None:
-        goal_rot = np.empty(9)
-        mujoco.mju_quat2Mat(goal_rot, pose.quaternion)
-        goal_rot = goal_rot.reshape(3, 3)
+    goal_rot = _rotation(pose.quaternion) if pose.quaternion is not None else None
 
     def evaluate(q: np.ndarray) -> tuple[float, float]:
         data.qpos[:] = full
