@@ -216,6 +216,59 @@ def plot_exploration(
     return _save(fig, path)
 
 
+def _cost_marks(ax, task, t: np.ndarray, positions: np.ndarray, j: int) -> None:
+    """Joint ``j``'s marks of the paper's costs: eq. (1)'s via-point and goal, or eq. (2)'s limits
+    q_min/q_max (dashed) and the phase-0/π sample times."""
+    if hasattr(task.cost, "via_index"):  # eq. (1)
+        cst = task.cost
+        ax.plot(
+            [cst.via_time],
+            [cst.via_point[j]],
+            marker="X",
+            markersize=10,
+            color="black",
+            linestyle="none",
+            label=f"via-point (t_v = {cst.via_time:g} s, q_v = {cst.via_point[j]:g})",
+        )
+        ax.plot(
+            [t[-1]],
+            [task.dmp.goal[j]],
+            marker="s",
+            markersize=6,
+            markerfacecolor="none",
+            color="0.3",
+            linestyle="none",
+            label=f"goal g = {task.dmp.goal[j]:g}",
+            clip_on=False,
+            zorder=5,
+        )
+    elif hasattr(task.cost, "max_steps"):  # eq. (2)
+        cst = task.cost
+        ax.axhline(cst.q_max[j], color="#d62728", linestyle="--", linewidth=1.0, label="q_max = g + A/2")
+        ax.axhline(cst.q_min[j], color="#1f77b4", linestyle="--", linewidth=1.0, label="q_min = g − A/2")
+        ax.axhline(cst.baseline[j], color="0.7", linestyle=":", linewidth=0.8, label="baseline g")
+        for i in cst.max_steps:
+            ax.axvline(t[i], color="#d62728", alpha=0.15, linewidth=1.0)
+        for i in cst.min_steps:
+            ax.axvline(t[i], color="#1f77b4", alpha=0.15, linewidth=1.0)
+        ax.plot(
+            t[cst.max_steps],
+            positions[cst.max_steps, j],
+            marker="^",
+            color="#d62728",
+            linestyle="none",
+            label="phase 0 samples",
+        )
+        ax.plot(
+            t[cst.min_steps],
+            positions[cst.min_steps, j],
+            marker="v",
+            color="#1f77b4",
+            linestyle="none",
+            label="phase π samples",
+        )
+
+
 def plot_trajectory(
     run: RecordedRun | str | os.PathLike[str],
     path: str | os.PathLike[str],
@@ -270,54 +323,7 @@ def plot_trajectory(
                 linewidth=1.0,
                 label=f"executed on the robot (iteration {traj.iteration})",
             )
-        if hasattr(task.cost, "via_index"):  # eq. (1)
-            cst = task.cost
-            ax.plot(
-                [cst.via_time],
-                [cst.via_point[j]],
-                marker="X",
-                markersize=10,
-                color="black",
-                linestyle="none",
-                label=f"via-point (t_v = {cst.via_time:g} s, q_v = {cst.via_point[j]:g})",
-            )
-            ax.plot(
-                [t[-1]],
-                [task.dmp.goal[j]],
-                marker="s",
-                markersize=6,
-                markerfacecolor="none",
-                color="0.3",
-                linestyle="none",
-                label=f"goal g = {task.dmp.goal[j]:g}",
-                clip_on=False,
-                zorder=5,
-            )
-        elif hasattr(task.cost, "max_steps"):  # eq. (2)
-            cst = task.cost
-            ax.axhline(cst.q_max[j], color="#d62728", linestyle="--", linewidth=1.0, label="q_max = g + A/2")
-            ax.axhline(cst.q_min[j], color="#1f77b4", linestyle="--", linewidth=1.0, label="q_min = g − A/2")
-            ax.axhline(cst.baseline[j], color="0.7", linestyle=":", linewidth=0.8, label="baseline g")
-            for i in cst.max_steps:
-                ax.axvline(t[i], color="#d62728", alpha=0.15, linewidth=1.0)
-            for i in cst.min_steps:
-                ax.axvline(t[i], color="#1f77b4", alpha=0.15, linewidth=1.0)
-            ax.plot(
-                t[cst.max_steps],
-                traj.positions[cst.max_steps, j],
-                marker="^",
-                color="#d62728",
-                linestyle="none",
-                label="phase 0 samples",
-            )
-            ax.plot(
-                t[cst.min_steps],
-                traj.positions[cst.min_steps, j],
-                marker="v",
-                color="#1f77b4",
-                linestyle="none",
-                label="phase π samples",
-            )
+        _cost_marks(ax, task, t, traj.positions, j)
         ax.set_ylabel(f"{names[j]} position q (m or rad)")
         ax.grid(True, alpha=0.3)
         ax.set_xlim(0.0, float(t[-1]))
