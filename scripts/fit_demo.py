@@ -72,7 +72,7 @@ def nested(fields: dict) -> dict:
     return out
 
 
-def main(argv=None) -> int:
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("demo", help="a CSV (time,<joint>,…) or an MCAP file / rosbag2 directory (with --topic)")
     ap.add_argument("--topic", help="the topic of sensor_msgs/JointState or trajectory_msgs/JointTrajectory")
@@ -117,7 +117,11 @@ def main(argv=None) -> int:
     ap.add_argument("--name", help="task name (default: the output file's stem)")
     ap.add_argument("--lambda-init", type=float, default=None, help="λ_init written beside the task (default 100)")
     ap.add_argument("--out", required=True, help="the task file to write")
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
     try:
         demo = read_demonstration(args.demo, topic=args.topic, joints=args.joints, message=args.message)
         origin = args.time_origin  # None: the demonstration's (0 for a JointTrajectory, else its first sample)

@@ -29,7 +29,7 @@ from dmp_executor.task import TaskError, load_task  # noqa: E402
 from pi2_learner.variants import DEFAULT_LAMBDA_INIT, learner_settings  # noqa: E402
 
 
-def main(argv=None) -> int:
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--task", required=True, help="a task file with two joints")
     ap.add_argument("--result", type=Path, help="a result JSON (its first run's final_theta)")
@@ -43,7 +43,37 @@ def main(argv=None) -> int:
         "executed movement of the learned θ is drawn beside the planned one",
     )
     ap.add_argument("--out", type=Path, required=True)
-    args = ap.parse_args(argv)
+    return ap
+
+
+def _limits_and_region(ax, lim, cost) -> None:
+    """The position limits (dashed) and the cost's forbidden region with its margin, in joint space."""
+    from matplotlib.patches import Ellipse, Rectangle
+
+    finite = lim.position_min is not None and lim.position_max is not None
+    if finite and np.all(np.isfinite(lim.position_min[:2])) and np.all(np.isfinite(lim.position_max[:2])):
+        lo, hi = lim.position_min, lim.position_max
+        ax.add_patch(Rectangle(lo, *(hi - lo), fill=False, linestyle="--", color="0.3", label="position limits"))
+    region = getattr(cost, "region", None)
+    if region is not None:
+        c, r, m = region
+        ax.add_patch(Ellipse(c, 2 * r[0], 2 * r[1], color="#d62728", alpha=0.3, label="forbidden region"))
+        if m > 0:
+            ax.add_patch(
+                Ellipse(
+                    c,
+                    2 * r[0] * (1 + m),
+                    2 * r[1] * (1 + m),
+                    fill=False,
+                    color="#d62728",
+                    linestyle=":",
+                    label="its margin",
+                )
+            )
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
     if args.recording is None and args.result is not None and args.result.with_suffix(".mcap").is_file():
         args.recording = args.result.with_suffix(".mcap")
     if args.recording is not None and not args.recording.is_file():
@@ -73,32 +103,12 @@ def main(argv=None) -> int:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.patches import Ellipse, Rectangle
 
     first, learned = task.dmp.rollouts(theta0), task.dmp.rollouts(theta)
     executed = _executed(args.recording) if args.recording else None
     names, lim, cost = task.joint_names, task.limits, task.cost
     fig, (ax, av) = plt.subplots(1, 2, figsize=(11, 4.8), gridspec_kw={"width_ratios": [1.1, 1]})
-    finite = lim.position_min is not None and lim.position_max is not None
-    if finite and np.all(np.isfinite(lim.position_min[:2])) and np.all(np.isfinite(lim.position_max[:2])):
-        lo, hi = lim.position_min, lim.position_max
-        ax.add_patch(Rectangle(lo, *(hi - lo), fill=False, linestyle="--", color="0.3", label="position limits"))
-    region = getattr(cost, "region", None)
-    if region is not None:
-        c, r, m = region
-        ax.add_patch(Ellipse(c, 2 * r[0], 2 * r[1], color="#d62728", alpha=0.3, label="forbidden region"))
-        if m > 0:
-            ax.add_patch(
-                Ellipse(
-                    c,
-                    2 * r[0] * (1 + m),
-                    2 * r[1] * (1 + m),
-                    fill=False,
-                    color="#d62728",
-                    linestyle=":",
-                    label="its margin",
-                )
-            )
+    _limits_and_region(ax, lim, cost)
     start = task.dmp.start
     ax.plot(
         *np.vstack([start, first.positions[0]]).T,
