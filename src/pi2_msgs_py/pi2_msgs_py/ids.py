@@ -32,6 +32,7 @@ class MessageError(ValueError):
 
 
 def check_index(value: object, what: str) -> int:
+    """An iteration, rollout or batch: an integer (not a bool) in [0, 2**31)."""
     if isinstance(value, (bool, np.bool_)):
         raise MessageError(f"{what} must be an integer, got bool")
     try:
@@ -44,6 +45,7 @@ def check_index(value: object, what: str) -> int:
 
 
 def check_run(run: object, what: str = "run") -> str:
+    """A run or executor name: 1-64 characters of [A-Za-z0-9_-]."""
     if not isinstance(run, str) or not _RUN_RE.match(run):
         raise MessageError(f"{what} {run!r} is not 1-64 characters of [A-Za-z0-9_-]")
     return run

@@ -64,6 +64,7 @@ _T = TypeVar("_T")
 
 
 def decoding(topic: str, fn: Callable[..., _T], buf: object) -> _T:
+    """``fn(buf)``, its CdrError a MessageError naming ``topic``."""
     try:
         return fn(buf)
     except cdr.CdrError as exc:
@@ -71,6 +72,7 @@ def decoding(topic: str, fn: Callable[..., _T], buf: object) -> _T:
 
 
 def float_array(value: object, what: str, ndims: Sequence[int]) -> np.ndarray:
+    """``value`` as a non-empty, finite float64 array of one of ``ndims`` dimensions."""
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -85,6 +87,7 @@ def float_array(value: object, what: str, ndims: Sequence[int]) -> np.ndarray:
 
 
 def check_finite(arr: np.ndarray, what: str) -> None:
+    """MessageError naming the first non-finite value of ``arr`` and its index."""
     if not np.isfinite(arr).all():
         bad = np.argwhere(~np.isfinite(arr))[0]
         raise MessageError(f"{what}: non-finite value {arr[tuple(bad)]} at index {tuple(int(i) for i in bad)}")
@@ -122,17 +125,20 @@ def read_multiarray(topic: str, buf: object, labels: Sequence[str | None]):
 
 
 def whole_iteration(topic: str, ident: tuple[str, int, int]) -> tuple[str, int]:
+    """(run, iteration) of the id of a message about a whole iteration (rollout 0)."""
     if ident[2] != 0:
         raise MessageError(f"{topic}: id rollout is {ident[2]}, expected 0 (whole-iteration message)")
     return ident[0], ident[1]
 
 
 def expect(topic: str, what: str, got: int, want: int | None) -> None:
+    """MessageError unless ``got == want`` (None: anything)."""
     if want is not None and got != want:
         raise MessageError(f"{topic}: {what} is {got}, expected {want}")
 
 
 def real_number(value: object, what: str) -> float:
+    """``value`` as a finite float."""
     try:
         x = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
@@ -143,6 +149,7 @@ def real_number(value: object, what: str) -> float:
 
 
 def check_stamp(t: str, stamp_ns: object) -> int:
+    """A header stamp in ns: an integer (not a bool) in [0, 2**31 s)."""
     if isinstance(stamp_ns, (bool, np.bool_)):
         raise MessageError(f"{t}: stamp_ns must be an integer, got bool")
     try:
@@ -155,6 +162,7 @@ def check_stamp(t: str, stamp_ns: object) -> int:
 
 
 def float_array_nd(value: object, what: str, ndim: int) -> np.ndarray:
+    """``value`` as a float64 array of ``ndim`` dimensions (empty or not finite: checked by the caller)."""
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -165,6 +173,7 @@ def float_array_nd(value: object, what: str, ndim: int) -> np.ndarray:
 
 
 def check_names(t: str, joint_names: object) -> tuple[str, ...]:
+    """Joint names: a non-empty sequence of unique non-empty str without NUL."""
     if isinstance(joint_names, (str, bytes)):
         raise MessageError(f"{t}: joint_names must be a sequence of str, not a single string")
     try:
