@@ -1,6 +1,6 @@
-"""The contract's bounds at, just inside and just outside their values (contract.py: run ids of
-1-64 characters of [A-Za-z0-9_-], iterations, rollouts and batches in [0, 2**31), a request's
-rollout indices below K)."""
+"""The contract's bounds at, just inside and just outside their values (pi2_msgs_py's ids.py and
+work_msgs.py: run ids of 1-64 characters of [A-Za-z0-9_-], iterations, rollouts and batches in
+[0, 2**31), a request's rollout indices below K)."""
 
 from __future__ import annotations
 
