@@ -10,7 +10,7 @@ import pytest
 from arm_models import vertical_arm, vertical_urdf, write
 from doc_commands import command
 
-from sim_robot.sim_params import SIM_ARM_PARAMS, simulator_options
+from sim_robot.sim_params import SIM_ARM_PARAMS, SimArmParams, simulator_options
 from sim_robot.simulator import ArmSimulator, SimulatorError, TrajectoryCommand
 
 TASK = ("shoulder", "elbow")
@@ -157,7 +157,7 @@ def test_refusals_name_what_is_wrong(tmp_path, model, kwargs, words):
 
 def test_the_parameter_table_gives_the_simulator_its_options(tmp_path):
     path = str(write(tmp_path, "servo.xml", vertical_arm("servo")))
-    opts = simulator_options({"model": path, "joints": ["elbow"], "command_interface": "auto"})
+    opts = simulator_options(SimArmParams.from_given({"model": path, "joints": ["elbow"], "command_interface": "auto"}))
     assert opts["command_interface"] == "" and opts["joints"] == ["elbow"]
     sim = ArmSimulator(**opts)
     assert sim.driven_names == ("elbow",) and sim.command_interface == "position"

@@ -29,9 +29,9 @@ from rclpy.node import Node
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
 from pi2_msgs_py.params import CommandLine
-from pi2_msgs_py.ros_io import DropCounter, StartupError, declare_table, publisher, run_node, subscription
+from pi2_msgs_py.ros_io import DropCounter, StartupError, publisher, run_node, subscription
 
-from .executor_params import EXECUTOR_PARAMS
+from .executor_params import ExecutorParams
 from .task_params import declare_task
 
 READY_REPEAT = 1.0  # s between ready messages of an idle executor
@@ -42,20 +42,19 @@ class ExecutorNode(Node):
     ``_execute`` and ``_busy``: a share may then take its time, and the executor says it is free
     only when ``_busy()`` is false (after calling ``_share_done``)."""
 
-    PARAMS = EXECUTOR_PARAMS  # a robot executor's table has no 'latency' (a robot has latency of its own)
-    EXTRA_PARAMS: dict = {}  # a subclass's own parameters, declared here too (their values: self.extra_params)
+    PARAMS = ExecutorParams  # the node's parameters, one struct (a robot executor's has no 'latency')
     EXECUTABLE = "dmp_executor/executor"
 
     def __init__(self, command_line: CommandLine | None = None, node_name: str = "executor") -> None:
         super().__init__(node_name)
         given = (command_line or CommandLine()).given(self.get_name())
         self.task = declare_task(self, given)
-        p = declare_table(self, self.PARAMS, given)
-        self.extra_params = declare_table(self, self.EXTRA_PARAMS, given)
+        self.params = p = self.PARAMS.declare(self, given)
         given.refuse_unknown(f"{self.get_name()} ({self.EXECUTABLE})")
-        self.trajectories, self.latency = p["publish_trajectories"], p.get("latency", 0.0)
-        self.expected = p["expected_subscribers"]
-        self.batch, self.executor_id, self.run_id = p["batch"], p["executor_id"], p["run_id"]
+        self.trajectories = p.publish_trajectories
+        self.latency = p.latency if isinstance(p, ExecutorParams) else 0.0  # a robot has latency of its own
+        self.expected = p.expected_subscribers
+        self.batch, self.executor_id, self.run_id = p.batch, p.executor_id, p.run_id
         if not self.executor_id:
             self.executor_id = f"{self.get_name()}-{secrets.token_hex(3)}"
         try:

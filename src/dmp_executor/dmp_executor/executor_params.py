@@ -5,11 +5,21 @@ parameters are the task's (``task_params``)."""
 from __future__ import annotations
 
 from pi2_msgs_py import topics as t
+from pi2_msgs_py.param_struct import param_struct
 from pi2_msgs_py.params import RUN_ID_PATTERN, RUN_ID_TEXT, ParamSpec
 
 from .robot_execution import RobotSettings
 
-__all__ = ["EXECUTOR_PARAMS", "ROBOT_EXECUTOR_PARAMS", "TRAJECTORY_POLICIES", "RELIABILITIES", "COMMAND_PATHS"]
+__all__ = [
+    "EXECUTOR_PARAMS",
+    "ROBOT_EXECUTOR_PARAMS",
+    "ExecutorParams",
+    "RobotExecutorParams",
+    "robot_settings",
+    "TRAJECTORY_POLICIES",
+    "RELIABILITIES",
+    "COMMAND_PATHS",
+]
 
 TRAJECTORY_POLICIES = ("all", "none")
 
@@ -214,3 +224,26 @@ ROBOT_EXECUTOR_PARAMS = {
     },
 }
 """The robot executor's: the executor's without ``latency`` (a robot has its own), and the robot's."""
+
+#: the executor's parameters as one typed value; the robot executor's
+ExecutorParams = param_struct("ExecutorParams", EXECUTOR_PARAMS, node="executor (dmp_executor/executor)")
+RobotExecutorParams = param_struct(
+    "RobotExecutorParams", ROBOT_EXECUTOR_PARAMS, node="robot_executor (dmp_executor/robot_executor)"
+)
+#: RobotSettings' fields that are not a parameter of the same name: the parameter they are made of
+_SETTING_FROM = {"goal_time": "goal_time_tolerance"}
+
+
+def robot_settings(params, **known) -> RobotSettings:
+    """The robot session's settings of the robot executor's parameters (``params``, a
+    :data:`RobotExecutorParams`): every field of ``RobotSettings`` that is a parameter (or made of one,
+    ``goal_time`` of ``goal_time_tolerance``) from it, the others from ``known`` (what the node found:
+    the resolved joint_states topic, whether it resets exactly)."""
+    from dataclasses import fields
+
+    values = {}
+    for f in fields(RobotSettings):
+        source = _SETTING_FROM.get(f.name, f.name)
+        if f.name not in known and source in params.SPECS:
+            values[f.name] = getattr(params, source)
+    return RobotSettings(**values, **known)

@@ -61,7 +61,7 @@ from pi2_msgs_py.qos import qos_for
 from pi2_msgs_py.ros_io import StartupError, message_class, publisher, run_node
 
 from .executor_node import ExecutorNode
-from .executor_params import EXECUTOR_PARAMS, ROBOT_EXECUTOR_PARAMS
+from .executor_params import RobotExecutorParams, robot_settings
 from .measured_motion import JointSelection, MeasurementError, executed_with_settle
 from .robot_execution import (
     CallReset,
@@ -94,49 +94,30 @@ class RolloutKey:
 
 
 class RobotExecutorNode(ExecutorNode):
-    PARAMS = {n: spec for n, spec in EXECUTOR_PARAMS.items() if n in ROBOT_EXECUTOR_PARAMS}
-    EXTRA_PARAMS = {n: spec for n, spec in ROBOT_EXECUTOR_PARAMS.items() if n not in EXECUTOR_PARAMS}
+    PARAMS = RobotExecutorParams
     EXECUTABLE = "dmp_executor/robot_executor"
 
     def __init__(self, command_line: CommandLine | None = None) -> None:
         super().__init__(command_line, "robot_executor")
-        p = self.extra_params
-        self.controller, self.states_topic = p["controller"], p["joint_states_topic"]
-        reliability, self.reset_name = p["joint_states_reliability"], p["reset_service"]
-        settings = {
-            k: p[k]
-            for k in (
-                "position_tolerance",
-                "velocity_tolerance",
-                "joint_state_timeout",
-                "reset_timeout",
-                "start_delay",
-                "reset_velocity",
-                "max_attempts",
-                "settle_time",
-            )
-        }
-        settings["goal_time"] = p["goal_time_tolerance"]
-        self.startup_timeout = p["startup_timeout"]
-        self.command_path, self.action_timeout = p["command_path"], p["action_timeout"]
+        p = self.params
+        self.controller, self.states_topic = p.controller, p.joint_states_topic
+        reliability, self.reset_name = p.joint_states_reliability, p.reset_service
+        self.startup_timeout = p.startup_timeout
+        self.command_path, self.action_timeout = p.command_path, p.action_timeout
         self.states_name = self.resolve_topic_name(self.states_topic)
         self.traj_name = self.resolve_topic_name(t.CONTROLLER_TRAJECTORY.under(self.controller))
         self.action_name = self.resolve_topic_name(ta.action_name(self.controller))
         names = self.task.joint_names
         self._tolerances = {
-            "path_tolerance": [ta.JointToleranceSpec(n, p["path_tolerance"]) for n in names]
-            if p["path_tolerance"]
-            else [],
-            "goal_tolerance": [ta.JointToleranceSpec(n, p["goal_tolerance"]) for n in names]
-            if p["goal_tolerance"]
-            else [],
-            "goal_time_tolerance": p["goal_time_tolerance"],
+            "path_tolerance": [ta.JointToleranceSpec(n, p.path_tolerance) for n in names] if p.path_tolerance else [],
+            "goal_tolerance": [ta.JointToleranceSpec(n, p.goal_tolerance) for n in names] if p.goal_tolerance else [],
+            "goal_time_tolerance": p.goal_time_tolerance,
         }
-        self._settings = RobotSettings(
+        self._settings = robot_settings(
+            p,
             joint_states_topic=self.states_name,
             exact_reset=bool(self.reset_name),
-            exact_rest=p["reset_service_rest"] == "exact",
-            **settings,
+            exact_rest=p.reset_service_rest == "exact",
         )
         self.execution: RobotExecution | None = None  # made once the command path is known
         self._action_client = None
@@ -150,7 +131,7 @@ class RobotExecutorNode(ExecutorNode):
                 from rclpy.action import ActionClient
 
                 self._action_client = ActionClient(self, action, self.action_name)
-        self.description_name = p["robot_description_topic"] and self.resolve_topic_name(p["robot_description_topic"])
+        self.description_name = p.robot_description_topic and self.resolve_topic_name(p.robot_description_topic)
         self._described = not self.description_name  # no work before the robot's description, if it is read
         if self.description_name:
             self.create_subscription(

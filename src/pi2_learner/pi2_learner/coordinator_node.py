@@ -35,7 +35,7 @@ from dmp_executor.task_params import declare_task
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
 from pi2_msgs_py.params import CommandLine
-from pi2_msgs_py.ros_io import DropCounter, LatchedPublisher, declare_table, flush, publisher, run_node, subscription
+from pi2_msgs_py.ros_io import DropCounter, LatchedPublisher, flush, publisher, run_node, subscription
 
 from .coordination import (
     Action,
@@ -47,15 +47,15 @@ from .coordination import (
     RetryNotice,
     SendIterationCosts,
 )
-from .node_params import COORDINATOR_PARAMS
+from .node_params import CoordinatorParams
 
 
 class CoordinatorNode(Node):
     def __init__(self, command_line: CommandLine | None = None) -> None:
         super().__init__("coordinator")
         given = (command_line or CommandLine()).given(self.get_name())
-        p = declare_table(self, COORDINATOR_PARAMS, given)
-        self.retry_timeout, run_id = p["retry_timeout"], p["run_id"]
+        p = CoordinatorParams.declare(self, given)
+        self.retry_timeout, run_id = p.retry_timeout, p.run_id
         self.n_steps = declare_task(self, given).n_steps  # costs of any other length are malformed
         given.refuse_unknown(f"{self.get_name()} (pi2_learner/coordinator)")
         self.drops = DropCounter(self)
@@ -68,8 +68,8 @@ class CoordinatorNode(Node):
         self.protocol = CoordinatorProtocol(
             run_id=run_id,
             n_connected=self._ready_sub.get_publisher_count,
-            executor_timeout=p["executor_timeout"],
-            stall_timeout=p["stall_timeout"],
+            executor_timeout=p.executor_timeout,
+            stall_timeout=p.stall_timeout,
         )
         subscription(self, t.ROLLOUTS, self._on_rollouts)
         subscription(self, t.ROLLOUT_COSTS, self._on_costs)

@@ -9,11 +9,12 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+from pi2_msgs_py.param_struct import param_struct
 from pi2_msgs_py.params import RUN_ID_PATTERN, RUN_ID_TEXT, ParamSpec
 
 from .variants import DEFAULT_VARIANT, LEARNER_OPTIONS, VARIANTS
 
-__all__ = ["LEARNER_PARAMS", "COORDINATOR_PARAMS", "by_name"]
+__all__ = ["LEARNER_PARAMS", "COORDINATOR_PARAMS", "LearnerParams", "CoordinatorParams", "by_name"]
 
 _BIG = 10**6
 
@@ -130,3 +131,8 @@ COORDINATOR_PARAMS = by_name(
     ),
     ParamSpec("run_id", "string", "", "serve only this run (default: the first run heard of)"),
 )
+
+#: the learner's parameters as one typed value (``LearnerParams.declare(node, given)``, ``from_given``)
+LearnerParams = param_struct("LearnerParams", LEARNER_PARAMS, node="learner (pi2_learner/learner)")
+#: the coordinator's
+CoordinatorParams = param_struct("CoordinatorParams", COORDINATOR_PARAMS, node="coordinator (pi2_learner/coordinator)")

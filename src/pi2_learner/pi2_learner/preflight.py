@@ -18,7 +18,7 @@ from dmp_executor.executor_params import EXECUTOR_PARAMS, ROBOT_EXECUTOR_PARAMS
 from dmp_executor.task import Task, TaskError, robot_model_base
 from pi2_msgs_py.params import CommandLine, ParamError, ParamSpec, check_value, unknown_message
 from pi2_recording.recorder_params import RECORDER_PARAMS
-from sim_robot.sim_params import SIM_ARM_PARAMS, simulator_options
+from sim_robot.sim_params import SIM_ARM_PARAMS, SimArmParams, simulator_options
 
 from .learning_run import goal_learner_for_task, learner_for_task
 from .node_params import COORDINATOR_PARAMS, LEARNER_PARAMS
@@ -93,7 +93,7 @@ def _check_sim_arm(values: dict[str, Any], where: str) -> None:
     from sim_robot.simulator import ArmSimulator, SimulatorError  # mujoco: only when an arm is started
 
     try:
-        ArmSimulator(**simulator_options(values))
+        ArmSimulator(**simulator_options(SimArmParams.from_given(values)))
     except SimulatorError as exc:
         raise ParamError(
             f"{where}: parameter 'model'/'joints'/'command_interface'/'initial_positions': {exc}"

@@ -41,10 +41,10 @@ from rclpy.parameter_client import AsyncParameterClient
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
 from pi2_msgs_py.params import CommandLine
-from pi2_msgs_py.ros_io import StartupError, declare_table, run_node, subscription
+from pi2_msgs_py.ros_io import StartupError, run_node, subscription
 
 from . import format as fmt
-from .recorder_params import RECORDER_PARAMS
+from .recorder_params import RecorderParams
 from .run_filter import RunFilter
 from .writer import BagWriter
 
@@ -88,14 +88,14 @@ class RecorderNode(Node):
     def __init__(self, command_line: CommandLine | None = None) -> None:
         super().__init__("recorder")
         given = (command_line or CommandLine()).given(self.get_name())
-        p = declare_table(self, RECORDER_PARAMS, given)
+        p = RecorderParams.declare(self, given)
         given.refuse_unknown(f"{self.get_name()} (pi2_recording/recorder)")
-        path = Path(p["path"] or f"runs/run_{_dt.datetime.now().strftime('%Y%m%d_%H%M%S')}_{os.getpid()}.mcap")
-        self.record_trajectories, self.record_intermediate = p["record_trajectories"], p["record_intermediate"]
-        compression, chunk = p["compression"], p["chunk_size"]
+        path = Path(p.path or f"runs/run_{_dt.datetime.now().strftime('%Y%m%d_%H%M%S')}_{os.getpid()}.mcap")
+        self.record_trajectories, self.record_intermediate = p.record_trajectories, p.record_intermediate
+        compression, chunk = p.compression, p.chunk_size
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            self.bag = BagWriter(path, compression=compression, chunk_size=chunk, exclusive=not p["overwrite"])
+            self.bag = BagWriter(path, compression=compression, chunk_size=chunk, exclusive=not p.overwrite)
         except FileExistsError:
             raise StartupError(
                 f"parameter 'path': {str(path)!r} exists already; another name, or overwrite:=true to replace it"
@@ -105,8 +105,8 @@ class RecorderNode(Node):
         self.path = path
         self.started_at = _now_iso()
         self.config: dict | None = None
-        self.run_id, self.wait_for_executed = p["run_id"], p["wait_for_executed"]
-        self.stop_when_done = p["stop_when_done"]
+        self.run_id, self.wait_for_executed = p.run_id, p.wait_for_executed
+        self.stop_when_done = p.stop_when_done
         self.state = "waiting"
         self.failure = ""  # why the run failed (its run_status' "reason")
         self.runs = RunFilter(self.run_id)  # only this run's messages are recorded

@@ -4,9 +4,10 @@ starts anything."""
 
 from __future__ import annotations
 
+from pi2_msgs_py.param_struct import param_struct
 from pi2_msgs_py.params import ParamSpec
 
-__all__ = ["RECORDER_PARAMS"]
+__all__ = ["RECORDER_PARAMS", "RecorderParams"]
 
 RECORDER_PARAMS = {
     s.name: s
@@ -51,3 +52,6 @@ RECORDER_PARAMS = {
         ),
     )
 }
+
+#: the recorder's parameters as one typed value
+RecorderParams = param_struct("RecorderParams", RECORDER_PARAMS, node="recorder (pi2_recording/recorder)")

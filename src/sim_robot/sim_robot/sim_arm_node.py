@@ -44,9 +44,9 @@ from pi2_msgs_py import topics as t
 from pi2_msgs_py import trajectory_action as ta
 from pi2_msgs_py.params import CommandLine
 from pi2_msgs_py.qos import qos_for
-from pi2_msgs_py.ros_io import DropCounter, StartupError, declare_table, message_class, publisher, run_node
+from pi2_msgs_py.ros_io import DropCounter, StartupError, message_class, publisher, run_node
 
-from .sim_params import SIM_ARM_PARAMS, simulator_options
+from .sim_params import SimArmParams, simulator_options
 from .simulator import ArmSimulator, SimulatorError, TrajectoryCommand
 from .trajectory_goal import PREEMPTED, GoalRejected, GoalTracker, Outcome, check_goal, goal_tolerances
 
@@ -58,12 +58,10 @@ class SimArmNode(Node):
     def __init__(self, command_line: CommandLine | None = None) -> None:
         super().__init__("sim_arm")
         given = (command_line or CommandLine()).given(self.get_name())
-        p = declare_table(self, SIM_ARM_PARAMS, given)
+        p = SimArmParams.declare(self, given)
         given.refuse_unknown(f"{self.get_name()} (sim_robot/sim_arm)")
-        model, self.controller, rate, self.rtf, order = (
-            p[k] for k in ("model", "controller", "rate", "real_time_factor", "joint_state_order")
-        )
-        given.refuse_unknown(f"{self.get_name()} (sim_robot/sim_arm)")
+        model, self.controller, rate, self.rtf = p.model, p.controller, p.rate, p.real_time_factor
+        order = p.joint_state_order
         try:
             self.sim = ArmSimulator(**simulator_options(p))
         except SimulatorError as exc:
@@ -95,12 +93,12 @@ class SimArmNode(Node):
         )
         self.create_service(Trigger, t.RESET_SIMULATION, self._on_reset)
         self._tolerance_defaults = {
-            "default_path": p["path_tolerance"],
-            "default_goal": p["goal_tolerance"],
-            "stopped_velocity": p["stopped_velocity_tolerance"],
-            "default_goal_time": p["goal_time"],
+            "default_path": p.path_tolerance,
+            "default_goal": p.goal_tolerance,
+            "stopped_velocity": p.stopped_velocity_tolerance,
+            "default_goal_time": p.goal_time,
         }
-        self._feedback_every = max(1, int(round(1.0 / (p["action_monitor_rate"] * self.sim.h))))
+        self._feedback_every = max(1, int(round(1.0 / (p.action_monitor_rate * self.sim.h))))
         self._goal = None  # (handle, tracker, reference columns, state columns, next feedback step)
         self._finished: list[tuple] = []  # (handle, outcome): executed (result set) by the next _run
         self.goals = 0

@@ -4,9 +4,10 @@
 
 from __future__ import annotations
 
+from pi2_msgs_py.param_struct import param_struct
 from pi2_msgs_py.params import ParamSpec
 
-__all__ = ["SIM_ARM_PARAMS", "MODELS", "COMMAND_INTERFACES", "INTERFACE_CHOICES", "simulator_options"]
+__all__ = ["SIM_ARM_PARAMS", "SimArmParams", "MODELS", "COMMAND_INTERFACES", "INTERFACE_CHOICES", "simulator_options"]
 
 MODELS = ("arm_2dof", "arm_3dof")  # the package's own arms (models/<name>.xml)
 COMMAND_INTERFACES = ("effort", "position")
@@ -102,9 +103,13 @@ SIM_ARM_PARAMS = {
 }
 
 
-def simulator_options(values: dict) -> dict:
-    """The ArmSimulator keyword arguments of checked sim_arm parameter values (defaults filled in)."""
-    full = {n: values.get(n, s.default) for n, s in SIM_ARM_PARAMS.items()}
+#: the simulated arm's parameters as one typed value
+SimArmParams = param_struct("SimArmParams", SIM_ARM_PARAMS, node="sim_arm (sim_robot/sim_arm)")
+
+
+def simulator_options(params) -> dict:
+    """The ArmSimulator keyword arguments of the sim_arm's parameters (a :data:`SimArmParams`)."""
+    full = params.as_dict()
     initial = full["initial_positions"]
     return {
         "model": full["model"],
