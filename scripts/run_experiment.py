@@ -36,10 +36,11 @@ from dmp_executor.paper_tasks import task_file as paper_task_file
 from dmp_executor.pose_goals import pose_log_lines
 from dmp_executor.task import TaskError, load_task
 from pi2_learner.experiment import learner_for_task, run_experiment, write_results
+from pi2_learner.options import resolve_options
 from pi2_learner.paths import PathError, check_output_path, make_missing_directory
-from pi2_learner.presets import PRESETS, preset_options, presets_help
+from pi2_learner.presets import PRESETS, presets_help
 from pi2_learner.summary import summary_table
-from pi2_learner.variants import DEFAULT_LAMBDA_INIT, DEFAULT_VARIANT, VARIANTS, task_file_options, unknown_variant
+from pi2_learner.variants import DEFAULT_LAMBDA_INIT, DEFAULT_VARIANT, VARIANTS, unknown_variant
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -62,7 +63,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--seeds", nargs="+", type=int, default=[1])
     ap.add_argument("--updates", type=int, default=1000)
-    ap.add_argument("--rollouts", type=int, default=None, help="K (one of them noiseless; default 100)")
+    ap.add_argument(
+        "--rollouts",
+        type=int,
+        default=None,
+        help="K (one of them noiseless; default: the task file's n_rollouts, else 100)",
+    )
     ap.add_argument(
         "--preset",
         default=None,
@@ -99,13 +105,13 @@ def main(argv: list[str] | None = None) -> int:
             for line in pose_log_lines(task.params):  # a pose solved by inverse kinematics: the joints used
                 print(line)
             for v in variants:
-                options = {**task_file_options(path, v), "n_rollouts": 100}
-                if args.preset:
-                    options.update(preset_options(args.preset, v))
-                if args.rollouts is not None:
-                    options["n_rollouts"] = args.rollouts
-                if args.lambda_init:
-                    options["lambda_init"] = args.lambda_init
+                given = {"n_rollouts": args.rollouts, "lambda_init": args.lambda_init}
+                options = resolve_options(
+                    v,
+                    task_file=path,
+                    preset=args.preset,
+                    command_line={k: x for k, x in given.items() if x is not None},
+                )
                 learner_for_task(task, v, seed=0, **options)  # the options, checked
                 jobs += [(task, v, seed, options) for seed in args.seeds]
         results = [

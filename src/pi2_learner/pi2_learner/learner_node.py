@@ -43,7 +43,6 @@ from pi2_msgs_py.ros_io import (
     DropCounter,
     LatchedPublisher,
     StartupError,
-    declare_table,
     flush,
     publisher,
     run_node,
@@ -51,10 +50,9 @@ from pi2_msgs_py.ros_io import (
 )
 
 from .learning_run import CheckpointError, LearningRun, ProgressPace, RunResult, format_duration, resume_point
-from .node_params import LEARNER_PARAMS
+from .node_params import LearnerParams, learner_options
 from .paths import PathError, check_output_path
 from .start_gate import StartGate
-from .variants import LEARNER_OPTIONS, check_options, variant_options
 
 STALL_WARNING = 10.0  # s without the open iteration's costs before the learner says so (then every 10 s)
 LINGER = 0.5  # s the learner keeps spinning after the end, so that its last messages are delivered
@@ -73,39 +71,33 @@ class LearnerNode(Node):
     def __init__(self, command_line: CommandLine | None = None) -> None:
         super().__init__("learner")
         given = (command_line or CommandLine()).given(self.get_name())
-        p = declare_table(self, LEARNER_PARAMS, given)
+        p = LearnerParams.declare(self, given)
         task = declare_task(self, given)
         given.refuse_unknown(f"{self.get_name()} (pi2_learner/learner)")
-        variant, updates, seed = p["variant"], p["updates"], p["seed"]
-        self.progress_every, self.result_file, self.checkpoint = p["progress_every"], p["result_file"], p["checkpoint"]
-        self.progress_seconds = p["progress_seconds"]
+        variant, updates, seed = p.variant, p.updates, p.seed
+        self.progress_every, self.result_file, self.checkpoint = p.progress_every, p.result_file, p.checkpoint
+        self.progress_seconds = p.progress_seconds
         self._pace = ProgressPace(self.progress_every, self.progress_seconds, time.monotonic())
-        try:  # an option given on the command line that the variant does not take is an error ...
-            check_options(variant, {k: given.values[k] for k in given.assigned if k in LEARNER_OPTIONS})
+        try:  # an option given on the command line that the variant does not take is an error, a task
+            options = learner_options(p, given.assigned)  # file's setting for other variants is not
         except ValueError as exc:
-            raise StartupError(str(exc).replace("option ", "parameter ", 1)) from None
-        # ... a task file's setting for other variants (a CMA eigenvalue floor) is not
-        options = variant_options(variant, {k: p[k] for k in LEARNER_OPTIONS})
-        if options.get("theta_init") is not None:
-            options["theta_init"] = list(options["theta_init"])
-        if options.get("eigenvalue_floor") == 0.0:
-            options["eigenvalue_floor"] = None  # 0: the default, DEFAULT_FLOOR·λ_init
-        run_id = p["run_id"] or secrets.token_hex(4)
-        for name in ("result_file", "checkpoint"):
-            exists_ok = p["overwrite"] or p["resume"]  # a resumed run continues its own files
+            raise StartupError(str(exc)) from None
+        run_id = p.run_id or secrets.token_hex(4)
+        exists_ok = p.overwrite or p.resume  # a resumed run continues its own files
+        for name, path in (("result_file", p.result_file), ("checkpoint", p.checkpoint)):
             try:
-                check_output_path(p[name], f"parameter {name!r}", exists_ok=exists_ok)
+                check_output_path(path, f"parameter {name!r}", exists_ok=exists_ok)
             except PathError as exc:
                 raise StartupError(f"{exc}{'' if exists_ok else ' (overwrite:=true replaces it)'}") from None
         try:
             self.run = LearningRun(task, variant, updates=updates, options=options, run_id=run_id)
         except ValueError as exc:
             raise StartupError(str(exc)) from None
-        if p["resume"]:
+        if p.resume:
             self._resume()
         self._reserved = False  # this node created result_file (empty until the end)
         if self.result_file:
-            self._reserve_result(p["overwrite"] or p["resume"])
+            self._reserve_result(p.overwrite or p.resume)
         self.failure: str | None = None  # run_node's hook: the run failed (exit 1, "error: …")
         self.exit_code = 0
         self.drops = DropCounter(self)
@@ -120,12 +112,12 @@ class LearnerNode(Node):
         subscription(self, t.RUN_STATUS, self._on_status)  # a coordinator that fails the run
         subscription(self, t.EXECUTED_TRAJECTORIES, self._on_executed)  # the measured figures of the result
         self.finished = False  # run_node's hook: the node is done
-        expected = p["expected_subscribers"]
+        expected = p.expected_subscribers
         self._gate = StartGate(
             expected=expected,
-            watchers=p["watchers"],
-            start_timeout=p["start_timeout"],
-            watcher_timeout=p["watcher_timeout"],
+            watchers=p.watchers,
+            start_timeout=p.start_timeout,
+            watcher_timeout=p.watcher_timeout,
             now=time.monotonic(),
         )
         self._iteration_sent = self._stall_said = 0.0

@@ -14,7 +14,7 @@ from pi2_msgs_py.params import RUN_ID_PATTERN, RUN_ID_TEXT, ParamSpec
 
 from .variants import DEFAULT_VARIANT, LEARNER_OPTIONS, VARIANTS
 
-__all__ = ["LEARNER_PARAMS", "COORDINATOR_PARAMS", "LearnerParams", "CoordinatorParams", "by_name"]
+__all__ = ["LEARNER_PARAMS", "COORDINATOR_PARAMS", "LearnerParams", "CoordinatorParams", "by_name", "learner_options"]
 
 _BIG = 10**6
 
@@ -136,3 +136,22 @@ COORDINATOR_PARAMS = by_name(
 LearnerParams = param_struct("LearnerParams", LEARNER_PARAMS, node="learner (pi2_learner/learner)")
 #: the coordinator's
 CoordinatorParams = param_struct("CoordinatorParams", COORDINATOR_PARAMS, node="coordinator (pi2_learner/coordinator)")
+
+
+def learner_options(params, assigned) -> dict:
+    """The learner options of the learner node's parameters (a :data:`LearnerParams`): every option's
+    value as the task file, the names given with ``-p`` (``assigned``) as the command line
+    (:func:`pi2_learner.options.resolve_options`: one the variant does not take is refused, ValueError
+    'parameter …'); an ``eigenvalue_floor`` of 0 is the learner's default floor (None)."""
+    from .options import resolve_options
+
+    values = {name: getattr(params, name) for name in LEARNER_OPTIONS}
+    try:
+        options = resolve_options(
+            params.variant, task_file=values, command_line={k: values[k] for k in assigned if k in LEARNER_OPTIONS}
+        )
+    except ValueError as exc:
+        raise ValueError(str(exc).replace("option ", "parameter ", 1)) from None
+    if options.get("eigenvalue_floor") == 0.0:
+        options["eigenvalue_floor"] = None  # 0: the default, DEFAULT_FLOOR·λ_init
+    return options

@@ -21,8 +21,7 @@ from pi2_recording.recorder_params import RECORDER_PARAMS
 from sim_robot.sim_params import SIM_ARM_PARAMS, SimArmParams, simulator_options
 
 from .learning_run import goal_learner_for_task, learner_for_task
-from .node_params import COORDINATOR_PARAMS, LEARNER_PARAMS
-from .variants import LEARNER_OPTIONS, check_options, variant_options
+from .node_params import COORDINATOR_PARAMS, LEARNER_PARAMS, LearnerParams, learner_options
 
 __all__ = ["NODE_TABLES", "TASK_NODES", "check_node_args", "check_nodes"]
 
@@ -102,19 +101,15 @@ def _check_sim_arm(values: dict[str, Any], where: str) -> None:
 
 def _check_learner(values: dict[str, Any], task: Task | None, user_params: set[str]) -> None:
     """The learner as the node would build it: the variant's options, θ_init's size, K for cma-es."""
-    full = {name: values.get(name, spec.default) for name, spec in LEARNER_PARAMS.items()}
-    variant = full["variant"]
+    params = LearnerParams.from_given(values)
     try:
-        check_options(variant, {k: full[k] for k in user_params if k in LEARNER_OPTIONS})
+        options = learner_options(params, user_params)
     except ValueError as exc:
-        raise ParamError(str(exc).replace("option ", "parameter ", 1)) from None
-    options = variant_options(variant, {k: full[k] for k in LEARNER_OPTIONS})
-    if options.get("eigenvalue_floor") == 0.0:
-        options["eigenvalue_floor"] = None
+        raise ParamError(str(exc)) from None
     if task is None:  # the node's default task: nothing more to check here
         return
     try:
-        goal_learner_for_task(task, learner_for_task(task, variant, **options), None)
+        goal_learner_for_task(task, learner_for_task(task, params.variant, **options), None)
     except ValueError as exc:
         raise ParamError(str(exc)) from None
 

@@ -51,8 +51,8 @@ from pi2_learner.convergence import convergence, first_within
 from pi2_learner.experiment import run_experiment
 from pi2_learner.learner import resolve_floor, resolve_relative_floor
 from pi2_learner.machine import blas
-from pi2_learner.variants import DEFAULT_LAMBDA_INIT as FALLBACK_LAMBDA_INIT  # λ_init where a task file sets none
-from pi2_learner.variants import LEARNER_OPTIONS, learner_settings, options_of
+from pi2_learner.options import resolve_options
+from pi2_learner.variants import LEARNER_OPTIONS, options_of
 
 from .claims import CHECKS, Case, evaluate, plain, verdict
 from .common import (
@@ -160,24 +160,16 @@ def learner_options(task: str, variant: str, lambda_init: float, floor_scaling: 
     """The learner options of ``variant`` on ``task`` at ``lambda_init`` (the task file's, with its
     absolute eigenvalue floor scaled as ``floor_scaling`` says), and K."""
 
-    takes = options_of(variant)
-    params = dict(learner_settings(task_file(task)))
-    file_lambda = float(params.pop("lambda_init", FALLBACK_LAMBDA_INIT))
-    k = int(params.pop("n_rollouts", LEARNER_OPTIONS["n_rollouts"].default))
-    floor = params.pop("eigenvalue_floor", None)
-    relative = params.pop("eigenvalue_floor_relative", None)
-    decay = params.pop("decay", None)
-    opts = dict(params)  # h (every variant takes it)
-    if "decay" in takes and decay is not None:
-        opts["decay"] = decay
-    if "eigenvalue_floor" in takes:
+    opts = resolve_options(variant, task_file=task_file(task))  # the task file's, for this variant
+    file_lambda = float(opts.pop("lambda_init"))
+    k = int(opts.pop("n_rollouts", LEARNER_OPTIONS["n_rollouts"].default))
+    if "eigenvalue_floor" in options_of(variant):
+        floor = opts.pop("eigenvalue_floor", None)
         if floor_scaling == "proportional":
             if floor is not None:
                 opts["eigenvalue_floor"] = float(floor) * lambda_init / file_lambda
         else:
             opts["eigenvalue_floor"] = resolve_floor(floor, file_lambda)
-        if relative is not None:
-            opts["eigenvalue_floor_relative"] = relative
     return opts, k
 
 
