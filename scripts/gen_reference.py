@@ -4,7 +4,7 @@
     python3 scripts/gen_reference.py           # (re)write docs/reference/*.md (runs in .venv)
     python3 scripts/gen_reference.py --check   # exit 1 naming every page that is not what the code gives
 
-The sources, one per page: every node's parameter table (``pi2_learner.preflight.NODE_TABLES``), the
+The sources, one per page: every node's parameter table (``pi2_bringup.preflight.NODE_TABLES``), the
 learner options (``pi2_learner.variants.LEARNER_OPTIONS``), the task fields
 (``dmp_executor.task.TASK_FIELDS``) and the built-in costs' parameters (``cost_plugins.BUILTIN``), the
 topics (``pi2_msgs_py.topics``, layouts from ``pi2_msgs_py.contract``'s encoders) and the recording
@@ -95,7 +95,7 @@ SPEC_HEADER = ("name", "type", "default", "allowed", "description")
 
 # -- the pages ---------------------------------------------------------------------------------------
 def parameters_page() -> str:
-    from pi2_learner.preflight import NODE_TABLES
+    from pi2_bringup.preflight import NODE_TABLES
 
     mods = {
         ("pi2_learner", "learner"): "pi2_learner/node_params.py (LEARNER_PARAMS; the options: variants.py)",

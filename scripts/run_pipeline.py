@@ -43,11 +43,12 @@ from dmp_executor.paper_tasks import PAPER_TASKS
 from dmp_executor.paper_tasks import task_file as paper_task_file
 from dmp_executor.pose_goals import pose_log_lines
 from dmp_executor.task import Task, TaskError, load_task, read_params_file
-from pi2_bringup.graph import ROBOT_KINDS, RunConfig, build_nodes, check, sim_arm_for, task_robot
-from pi2_learner.launcher import DISCOVERY_RANGES, EXIT_COMPLETED, Launcher, run_env
+from pi2_bringup.graph import ROBOT_KINDS, RunConfig, sim_arm_for, task_robot
+from pi2_bringup.launcher import DISCOVERY_RANGES, EXIT_COMPLETED, Launcher, run_env
+from pi2_bringup.plan import RunPlan, plan_run
 from pi2_learner.learning_run import CheckpointError, read_checkpoint, resume_point
 from pi2_learner.paths import PathError, check_output_path, make_missing_directory
-from pi2_learner.presets import PRESETS, preset_options, presets_help
+from pi2_learner.presets import PRESETS, presets_help
 from pi2_learner.summary import summary_table
 from pi2_learner.variants import DEFAULT_VARIANT, VARIANTS, learner_settings, unknown_variant
 from pi2_msgs_py.params import ParamError, parse_assignment
@@ -56,10 +57,11 @@ ROOT = Path(__file__).resolve().parent.parent
 RUNS_DIR = Path(os.environ.get("PI2_RUNS_DIR") or ROOT / "runs")  # default place of recordings (tests: a temp dir)
 
 
-def run_config(args: argparse.Namespace, task_file: Path, result_file: Path) -> RunConfig:
-    """The run the checked options describe (pi2_bringup.graph makes the nodes of it)."""
+def run_config(args: argparse.Namespace, task_file: Path, result_file: Path, **derived) -> RunConfig:
+    """The run the options describe (``derived``: what main found from them and the task: the robot's
+    fields, the arm, the counts); pi2_bringup.plan plans its nodes."""
     return RunConfig(
-        **args.task_robot,
+        **derived,
         task_file=task_file,
         run_id=args.run_id,
         result_file=result_file,
@@ -67,21 +69,18 @@ def run_config(args: argparse.Namespace, task_file: Path, result_file: Path) -> 
         updates=args.updates,
         seed=args.seed,
         lambda_init=args.lambda_init,
-        executors=args.executors,
         remote_executors=args.remote_executors,
         robot=args.robot,
-        robots=args.robots,
         publish_trajectories=args.publish_trajectories,
         params_files=tuple(args.params_file),
         learner_params=tuple(args.param),
+        preset=args.preset,
         extra_subscribers=args.extra_subscribers,
         record=args.record,
         record_trajectories=args.record_trajectories,
         record_intermediate=args.record_intermediate,
         executor_params=tuple(args.executor_param),
         coordinator_params=tuple(args.coordinator_param),
-        sim_model=args.sim_model or "",
-        initial_positions=args.initial_positions,
         real_time_factor=args.real_time_factor,
         sim_params=tuple(args.sim_param),
         robot_params=tuple(args.robot_param),
@@ -270,10 +269,10 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
-def _check_before_start(ap, args, task, task_file: Path):
-    """The checkpoint to resume from, the output paths and every node's parameters, before anything
-    starts; returns (the saved checkpoint or None, the missing directories to make, the result file
-    or None for a temporary one)."""
+def _check_before_start(ap, args, task, task_file: Path, derived: dict):
+    """The checkpoint to resume from, the output paths and every node's parameters (the run's plan,
+    checked once), before anything starts; returns (the saved checkpoint or None, the missing
+    directories to make, the result file or None for a temporary one)."""
     saved = None
     if args.resume:
         if not args.checkpoint:
@@ -304,7 +303,7 @@ def _check_before_start(ap, args, task, task_file: Path):
     result_file = args.result or (args.record.with_suffix(".json") if args.record else None)
     if result_file is not None and not args.result:
         check_path(result_file, "the result beside the recording", own_on_resume=True)
-    check(run_config(args, task_file, result_file or Path("result.json")))
+    plan_run(run_config(args, task_file, result_file or Path("result.json"), **derived)).check()
     return saved, new_dirs, result_file
 
 
@@ -360,27 +359,17 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.variant not in VARIANTS:
         ap.error(unknown_variant(args.variant, "--variant"))
-    if args.preset:
-        try:
-            preset = preset_options(args.preset, args.variant)
-        except ValueError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
-        given = {parse_assignment(p)[0] for p in args.param if ":=" in p}
-        args.param = [f"{k}:={v!r}" for k, v in preset.items() if k not in given] + args.param
+    robots = args.robots if args.robot != "none" else 0
     if args.robot != "none":
         if args.robots < 1:
             ap.error(f"--robots must be >= 1; got {args.robots}")
         if args.real_time_factor < 0:
             ap.error(f"--real-time-factor must be >= 0 (0: as fast as it can); got {args.real_time_factor}")
-    else:
-        args.robots = 0
-    if args.executors is None:
-        args.executors = 0 if args.robot != "none" else 1
-    if args.executors < 0 or args.remote_executors < 0 or args.executors + args.remote_executors + args.robots < 1:
+    executors = args.executors if args.executors is not None else 0 if args.robot != "none" else 1
+    if executors < 0 or args.remote_executors < 0 or executors + args.remote_executors + robots < 1:
         ap.error(
             f"--executors plus --remote-executors must be >= 1 (neither negative); "
-            f"got {args.executors} and {args.remote_executors}"
+            f"got {executors} and {args.remote_executors}"
         )
     if args.run_id is not None and not re.fullmatch(r"[A-Za-z][A-Za-z0-9_-]{0,63}", args.run_id):
         ap.error(f"--run-id must be 1-64 characters of [A-Za-z0-9_-] starting with a letter; got {args.run_id!r}")
@@ -390,19 +379,17 @@ def main(argv: list[str] | None = None) -> int:
         for line in pose_log_lines(task.params):  # a pose solved by inverse kinematics: the joints used
             print(line)
         env = run_env(domain_id=args.domain_id, discovery_range=args.discovery_range)
-        args.initial_positions = ""
-        args.task_robot = task_robot(task)
+        derived = {**task_robot(task), "executors": executors, "robots": robots}
         if args.robot == "sim":
-            args.sim_model, args.initial_positions = sim_arm_for(task, args.sim_model)
+            derived["sim_model"], derived["initial_positions"] = sim_arm_for(task, args.sim_model)
         limit_warnings = _robot_limits(args, task, task_file)
     except (TaskError, ValueError) as exc:
         print(f"error: --task: {exc}" if isinstance(exc, TaskError) else f"error: {exc}", file=sys.stderr)
         return 2
-    args.run_id = args.run_id or "r" + secrets.token_hex(
-        4
-    )  # every node serves only this run (a letter first: -p would read digits as an integer)
+    # every node serves only this run (a letter first: -p would read digits as an integer)
+    args.run_id = args.run_id or "r" + secrets.token_hex(4)
     try:  # everything is checked before any file is made or any process started
-        saved, new_dirs, result_file = _check_before_start(ap, args, task, task_file)
+        saved, new_dirs, result_file = _check_before_start(ap, args, task, task_file, derived)
     except (CheckpointError, PathError, ParamError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -415,28 +402,29 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="pi2_run_") as tmp:
         if result_file is None:
             result_file = Path(tmp) / "result.json"
-        nodes = build_nodes(run_config(args, task_file, result_file))
+        plan = plan_run(run_config(args, task_file, result_file, **derived))
         try:
             return _run(
-                args, nodes, env, task, result_file, keep_result=args.result is not None or args.record is not None
+                args, plan, env, task, result_file, keep_result=args.result is not None or args.record is not None
             )
         except KeyboardInterrupt:  # after the run, while the summary is made
             print("interrupted", file=sys.stderr)
             return 128 + signal.SIGINT
 
 
-def _run(args, nodes, env, task, result_file: Path, *, keep_result: bool) -> int:
+def _run(args, plan: RunPlan, env, task, result_file: Path, *, keep_result: bool) -> int:
+    executors, robots = len(plan.of("executor")), len(plan.of("robot_executor"))
     for sig in (signal.SIGINT, signal.SIGTERM):  # from here on the launcher stops the nodes it starts
         signal.signal(sig, signal.default_int_handler if sig == signal.SIGINT else signal.SIG_DFL)
     print(
         f"run: {args.variant} on {task.name}, {args.updates} updates, seed {args.seed}, "
-        f"{args.executors} executor(s) here, {args.remote_executors} elsewhere"
-        f"{f', {args.robots} robot(s) ({args.robot})' if args.robots else ''}; run_id {args.run_id}; "
+        f"{executors} executor(s) here, {plan.remote_executors} elsewhere"
+        f"{f', {robots} robot(s) ({args.robot})' if robots else ''}; run_id {args.run_id}; "
         f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, "
         f"ROS_AUTOMATIC_DISCOVERY_RANGE={env['ROS_AUTOMATIC_DISCOVERY_RANGE']}",
         flush=True,
     )
-    launcher = Launcher(nodes, env=env, namespace=args.namespace, remote_executors=args.remote_executors)
+    launcher = Launcher(plan.node_specs(), env=env, namespace=args.namespace, remote_executors=plan.remote_executors)
     code = launcher.run()
     if launcher.failure:
         print(f"error: {launcher.failure}", file=sys.stderr)

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 from conftest import run_launcher
 
-from pi2_learner.launcher import find_executable
+from pi2_bringup.launcher import find_executable
 
 pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parent.parent
@@ -159,7 +159,7 @@ HAND_STARTED = [  # package, executable, a misspelled parameter, the name it sho
 def test_a_node_started_by_hand_refuses_an_unknown_parameter_with_the_launchers_words(pkg, exe, param, near, ros_env):
     """``lib/<pkg>/<exe> --ros-args -p lamda_init:=10`` (as ``ros2 run`` starts it): exit 2 and the
     launcher's message, word for word (rclpy alone would ignore the name)."""
-    from pi2_learner.preflight import NODE_TABLES, check_node_args
+    from pi2_bringup.preflight import NODE_TABLES, check_node_args
     from pi2_msgs_py.params import ParamError
 
     # the learner as the docs show it; the others with a task file, whose /** section holds the
@@ -181,7 +181,7 @@ def test_a_node_started_by_hand_refuses_an_unknown_parameter_with_the_launchers_
 def test_a_name_in_a_nodes_own_params_file_section_must_be_its_own(ros_env, tmp_path):
     """A ``learner:`` section is the learner's alone: a name it does not take is refused by the node
     and by the launcher alike; a ``/**`` section may hold other nodes' names (lambda_init for all)."""
-    from pi2_learner.preflight import check_node_args
+    from pi2_bringup.preflight import check_node_args
     from pi2_msgs_py.params import ParamError
 
     own = tmp_path / "own.yaml"

@@ -5,7 +5,8 @@ from pathlib import Path
 import pytest
 
 from dmp_executor.task import load_task
-from pi2_bringup.graph import RunConfig, build_nodes, check, per_node, sim_arm_for
+from pi2_bringup.graph import RunConfig, per_node, sim_arm_for
+from pi2_bringup.plan import plan_run
 from pi2_msgs_py.params import ParamError, parse_assignment
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -20,6 +21,14 @@ def params(spec) -> dict:
             name, parsed = parse_assignment(value)
             out[name] = parsed
     return out
+
+
+def build_nodes(config):
+    return plan_run(config).node_specs()
+
+
+def check(config):
+    return plan_run(config).check()
 
 
 def by_name(nodes) -> dict:
@@ -67,7 +76,7 @@ def test_subscriber_arithmetic(tmp_path, intermediate, extra):
 
 
 def test_per_node_options_reach_only_their_node():
-    assert per_node(1, ["latency:=0.1", "1:seed:=3", "0:seed:=4"]) == ["-p", "latency:=0.1", "-p", "seed:=3"]
+    assert per_node(1, ["latency:=0.1", "1:seed:=3", "0:seed:=4"]) == ["latency:=0.1", "seed:=3"]
     nodes = by_name(
         build_nodes(RunConfig(task_file=TASK, run_id="r1", executors=2, executor_params=["0:latency:=0.01"]))
     )
@@ -78,7 +87,7 @@ def test_sim_robots_get_an_arm_each_in_its_namespace():
     task = load_task(TASK)
     model, start = sim_arm_for(task)
     assert model == "arm_2dof"  # by the task's number of joints
-    assert [float(x) for x in start.strip("[]").split(",")] == [float(x) for x in task.dmp.start]
+    assert list(start) == [float(x) for x in task.dmp.start]
     config = RunConfig(
         task_file=TASK,
         run_id="r1",

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from pi2_learner.launcher import find_executable
+from pi2_bringup.launcher import find_executable
 
 pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parent.parent

@@ -42,8 +42,8 @@ from conftest import run_launcher
 
 from dmp_executor.task import load_task
 from pi2_analysis import load_run
+from pi2_bringup.launcher import find_executable
 from pi2_learner.experiment import run_experiment
-from pi2_learner.launcher import find_executable
 from pi2_msgs_py import contract as c
 from pi2_recording.reader import iter_raw
 

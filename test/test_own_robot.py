@@ -147,7 +147,7 @@ def test_a_robot_executor_reads_the_urdf_from_robot_description_and_keeps_its_li
 
 
 def test_a_node_started_by_hand_finds_the_model_beside_its_task_file(ros_env, tmp_path):
-    from pi2_learner.launcher import find_executable
+    from pi2_bringup.launcher import find_executable
 
     task = _task(tmp_path)
     node = subprocess.Popen(

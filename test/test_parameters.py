@@ -15,9 +15,9 @@ import pytest
 from conftest import run_launcher
 
 from dmp_executor.executor_params import EXECUTOR_PARAMS
-from pi2_learner.launcher import find_executable
+from pi2_bringup.launcher import find_executable
+from pi2_bringup.preflight import check_node_args
 from pi2_learner.node_params import COORDINATOR_PARAMS, LEARNER_PARAMS
-from pi2_learner.preflight import check_node_args
 from pi2_msgs_py.params import (
     CommandLine,
     ParamError,
@@ -168,7 +168,7 @@ def test_task_fields_are_checked_by_building_the_task():
 def test_the_learner_options_are_checked_against_the_variant():
     with pytest.raises(ParamError, match=r"parameter 'decay' is an option of pibb only, not of variant 'pibb-cma'"):
         _learner("-p", "decay:=0.5", user=["decay"])
-    assert _learner("-p", "variant:=pibb", "-p", "decay:=0.5", user=["variant", "decay"])["decay"] == 0.5
+    assert _learner("-p", "variant:=pibb", "-p", "decay:=0.5", user=["variant", "decay"]).decay == 0.5
     # the rhythmic task file's eigenvalue floor is a setting for the CMA variants: PI^BB runs with it
     check_node_args(
         "pi2_learner", "learner", "learner", ["--params-file", R2, "-p", "variant:=pibb"], user_params=["variant"]

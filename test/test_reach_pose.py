@@ -180,8 +180,8 @@ def test_a_start_pose_is_solved_too():
 
 def test_every_node_gets_the_joints_solved_once(tmp_path):
     """The launcher passes the solved task.goal to every task node; their checked tasks have it bit for bit."""
-    from pi2_bringup.graph import RunConfig, build_nodes, sim_arm_for, task_robot
-    from pi2_learner.preflight import check_nodes
+    from pi2_bringup.graph import RunConfig, sim_arm_for, task_robot
+    from pi2_bringup.plan import plan_run
 
     task = load_task(TASK)
     model, initial = sim_arm_for(task)
@@ -195,8 +195,7 @@ def test_every_node_gets_the_joints_solved_once(tmp_path):
         initial_positions=initial,
         **task_robot(task),
     )
-    nodes = build_nodes(config)
-    check_nodes(nodes)
+    nodes = plan_run(config).check().node_specs()
     want = f"task.goal:={task.params['goal']!r}".replace(" ", "")
     task_nodes = [n for n in nodes if n.executable in ("learner", "coordinator", "executor", "robot_executor")]
     assert len(task_nodes) == 4

@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 
 from dmp_executor.task import load_task
+from pi2_bringup.launcher import find_executable
 from pi2_learner.experiment import run_experiment
-from pi2_learner.launcher import find_executable
 from pi2_msgs_py import contract as c
 from pi2_msgs_py import topics as t
 from pi2_recording.reader import iter_raw, read_metadata

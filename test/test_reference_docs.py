@@ -42,7 +42,7 @@ def test_check_names_a_stale_a_missing_and_an_extra_page(tmp_path, monkeypatch, 
 def test_every_node_parameter_option_task_field_and_topic_is_on_its_page():
     """The pages list the tables' entries (not only agree with the script): a name per row."""
     from dmp_executor.task import TASK_FIELDS
-    from pi2_learner.preflight import NODE_TABLES
+    from pi2_bringup.preflight import NODE_TABLES
     from pi2_learner.variants import LEARNER_OPTIONS
     from pi2_msgs_py.topics import ALL_TOPICS
 

@@ -22,7 +22,7 @@ from doc_commands import command
 from dmp_executor.joint_limits import LIMIT_PENALTY
 from dmp_executor.task import load_task
 from pi2_analysis import load_run, summary
-from pi2_learner.launcher import find_executable
+from pi2_bringup.launcher import find_executable
 from pi2_msgs_py.contract import decode_trajectory
 from pi2_recording.reader import iter_raw
 

@@ -225,7 +225,7 @@ def test_the_urdf_of_a_robot_description_topic_gives_the_same_limits(tmp_path):
 
 
 def test_a_node_resolves_a_relative_robot_model_against_its_params_file(tmp_path, monkeypatch):
-    from pi2_learner.preflight import check_node_args
+    from pi2_bringup.preflight import check_node_args
     from pi2_msgs_py.params import ParamError
 
     (tmp_path / "models").mkdir()

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 from conftest import run_launcher
 
-from pi2_learner.launcher import find_executable
+from pi2_bringup.launcher import find_executable
 from pi2_recording.reader import read_metadata
 from pi2_recording.writer import BagWriter
 

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pi2_learner.launcher import find_executable
+from pi2_bringup.launcher import find_executable
 from pi2_msgs_py import trajectory_action as ta
 from sim_robot.simulator import ArmSimulator, TrajectoryCommand
 from sim_robot.trajectory_goal import GoalRejected, GoalTracker, JointToleranceSpec, check_goal, goal_tolerances

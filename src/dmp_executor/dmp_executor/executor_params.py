@@ -1,5 +1,5 @@
 """The executor node's parameters as data (no rclpy): declared by the node
-(``ros_io.declare_table``) and checked by the launcher before anything starts.  The ``task.*``
+(its struct, ``param_struct``: ``declare``) and checked by the launcher before anything starts.  The ``task.*``
 parameters are the task's (``task_params``)."""
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """The parameters of the learner and coordinator nodes, as data (no rclpy): each node declares its
-table with ``ros_io.declare_table``, and the launcher checks every node's parameters against the same
+table as its struct (``param_struct``: ``declare``), and the launcher checks every node's parameters against the same
 tables before it starts anything (the recorder's is ``pi2_recording.recorder_params``, the
 executor's ``dmp_executor.executor_params``).
 The ``task.*`` parameters are the task's (``dmp_executor.task_params``), checked by building the task.

@@ -1,5 +1,5 @@
 """Node parameters as data (no rclpy): one table per node that both its ROS declarations
-(:func:`pi2_msgs_py.ros_io.declare_table`) and the launcher's check before anything starts use,
+(:mod:`pi2_msgs_py.param_struct`: a node's struct) and the launcher's check before anything starts use,
 so that a bad value gets the same message from both.
 
 A :class:`ParamSpec` is a name, a type, a default, a description and what is allowed (an

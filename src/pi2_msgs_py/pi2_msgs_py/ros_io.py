@@ -16,7 +16,7 @@ import signal
 import sys
 import time
 from collections import Counter
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
 import rclpy
@@ -42,7 +42,6 @@ __all__ = [
     "subscription",
     "declare",
     "declare_spec",
-    "declare_table",
     "DropCounter",
     "OTHER_RUN",
     "run_node",
@@ -181,11 +180,6 @@ def declare_spec(node: Node, spec: ParamSpec, given: GivenParameters | None = No
     except ParameterException as exc:
         raise StartupError(f"parameter {spec.name!r}: {exc}") from None
     return p.value
-
-
-def declare_table(node: Node, table: Mapping[str, ParamSpec], given: GivenParameters | None = None) -> dict[str, Any]:
-    """Declare every parameter of ``table`` (name → ParamSpec) with the values ``given``; their values by name."""
-    return {name: declare_spec(node, spec, given) for name, spec in table.items()}
 
 
 def declare(
@@ -332,8 +326,9 @@ def run_node(make_node: Callable[[CommandLine], Node], args: Sequence[str] | Non
     process is told to stop.
 
     The command line (``args``, default ``sys.argv``) is read once, by :class:`CommandLine`, and
-    handed to ``make_node``: the node declares its parameters with the values it gives
-    (:func:`declare_table`) and refuses a name it does not declare (``GivenParameters.refuse_unknown``).
+    handed to ``make_node``: the node declares its parameters with the values it gives (its struct's
+    ``declare``, :mod:`pi2_msgs_py.param_struct`) and refuses a name it does not declare
+    (``GivenParameters.refuse_unknown``).
 
     Returns the exit code: the node's ``exit_code`` (default 0) when it finished; 2 when it refused
     its parameters (:class:`StartupError` or ParamError, or rclpy refusing ``--ros-args``/``--params-file``:

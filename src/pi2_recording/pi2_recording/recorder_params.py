@@ -1,5 +1,5 @@
 """The recorder node's parameters, as data (no rclpy): the node declares them with
-``ros_io.declare_table``; the launcher checks a run's recorder parameters against them before it
+its struct (``param_struct``: ``declare``); the launcher checks a run's recorder parameters against them before it
 starts anything."""
 
 from __future__ import annotations

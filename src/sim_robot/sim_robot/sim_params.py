@@ -1,6 +1,6 @@
 """The sim_arm node's parameters as data (no rclpy, no mujoco): declared by the node
-(``ros_io.declare_table``) and checked by the launcher before anything starts
-(``pi2_learner.preflight``, which also builds the simulator from them: the model loads, the joints exist)."""
+(its struct, ``param_struct``: ``declare``) and checked by the launcher before anything starts
+(``pi2_bringup.preflight``, which also builds the simulator from them: the model loads, the joints exist)."""
 
 from __future__ import annotations
 

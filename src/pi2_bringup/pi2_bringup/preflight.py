@@ -1,8 +1,9 @@
-"""The launcher's check of every node's parameters before it starts any process (no rclpy).
+"""The check of every node's parameters before any process of a run starts (no rclpy), for
+:meth:`pi2_bringup.plan.RunPlan.check`.
 
 Each node's ``--ros-args`` (``--params-file`` files and ``-p NAME:=VALUE``) are read as ROS 2 would
 give them to that node and checked against the node's table, the one its declarations use
-(:mod:`pi2_learner.node_params`, :mod:`dmp_executor.executor_params`), so the messages are the
+(:data:`NODE_STRUCTS`: :mod:`pi2_learner.node_params`, :mod:`dmp_executor.executor_params` …), so the messages are the
 nodes' own.  The ``task.*`` parameters are checked by building the task (``Task.from_params``), the
 learner's options by building the learner.  A ``-p`` name the node does not know is refused with
 the nearest known one; a params-file name that no node knows likewise (a params file is shared by
@@ -14,25 +15,28 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
-from dmp_executor.executor_params import EXECUTOR_PARAMS, ROBOT_EXECUTOR_PARAMS
+from dmp_executor.executor_params import ExecutorParams, RobotExecutorParams
 from dmp_executor.task import Task, TaskError, robot_model_base
-from pi2_msgs_py.params import CommandLine, ParamError, ParamSpec, check_value, unknown_message
-from pi2_recording.recorder_params import RECORDER_PARAMS
-from sim_robot.sim_params import SIM_ARM_PARAMS, SimArmParams, simulator_options
+from pi2_learner.learning_run import goal_learner_for_task, learner_for_task
+from pi2_learner.node_params import CoordinatorParams, LearnerParams, learner_options
+from pi2_msgs_py.param_struct import ParamStruct
+from pi2_msgs_py.params import CommandLine, ParamError, ParamSpec, unknown_message
+from pi2_recording.recorder_params import RecorderParams
+from sim_robot.sim_params import SimArmParams, simulator_options
+from sim_robot.simulator import ArmSimulator, SimulatorError
 
-from .learning_run import goal_learner_for_task, learner_for_task
-from .node_params import COORDINATOR_PARAMS, LEARNER_PARAMS, LearnerParams, learner_options
+__all__ = ["NODE_STRUCTS", "NODE_TABLES", "TASK_NODES", "check_node_args", "check_nodes"]
 
-__all__ = ["NODE_TABLES", "TASK_NODES", "check_node_args", "check_nodes"]
-
-NODE_TABLES: dict[tuple[str, str], Mapping[str, ParamSpec]] = {
-    ("pi2_learner", "learner"): LEARNER_PARAMS,
-    ("pi2_learner", "coordinator"): COORDINATOR_PARAMS,
-    ("pi2_recording", "recorder"): RECORDER_PARAMS,
-    ("dmp_executor", "executor"): EXECUTOR_PARAMS,
-    ("dmp_executor", "robot_executor"): ROBOT_EXECUTOR_PARAMS,
-    ("sim_robot", "sim_arm"): SIM_ARM_PARAMS,
+#: every node's parameters, by (package, executable): its struct, and the struct's table
+NODE_STRUCTS: dict[tuple[str, str], type[ParamStruct]] = {
+    ("pi2_learner", "learner"): LearnerParams,
+    ("pi2_learner", "coordinator"): CoordinatorParams,
+    ("pi2_recording", "recorder"): RecorderParams,
+    ("dmp_executor", "executor"): ExecutorParams,
+    ("dmp_executor", "robot_executor"): RobotExecutorParams,
+    ("sim_robot", "sim_arm"): SimArmParams,
 }
+NODE_TABLES: dict[tuple[str, str], Mapping[str, ParamSpec]] = {k: s.SPECS for k, s in NODE_STRUCTS.items()}
 TASK_NODES = {
     ("pi2_learner", "learner"),
     ("pi2_learner", "coordinator"),
@@ -44,14 +48,15 @@ _ALL_NAMES = {name for table in NODE_TABLES.values() for name in table}
 
 def check_node_args(
     package: str, executable: str, node: str, ros_args: Sequence[str], *, user_params: Iterable[str] = ()
-) -> dict[str, Any]:
+) -> ParamStruct | None:
     """Check the parameters node ``node`` (an ``executable`` of ``package``) will get from
-    ``ros_args``; ParamError with the node's message.  ``user_params`` are the names given by the
-    user with ``-p`` (a learner option the variant does not take is refused among them).  Returns
-    the checked values by name."""
-    table = NODE_TABLES.get((package, executable))
-    if table is None:
-        return {}
+    ``ros_args``; ParamError with the node's message.  ``user_params`` are the names given with ``-p``
+    (a learner option the variant does not take is refused among them).  Returns the node's struct
+    (None for a node of no known table)."""
+    struct = NODE_STRUCTS.get((package, executable))
+    if struct is None:
+        return None
+    table = struct.SPECS
     command_line = CommandLine.parse(ros_args, ros_args_only=True)
     files = command_line.params_files
     given = command_line.given(node)
@@ -73,7 +78,7 @@ def check_node_args(
             raise ParamError(f"params file {', '.join(files)}: {unknown_message(name, 'nodes', _ALL_NAMES)}")
     if not takes_task:
         task = {}
-    checked = {name: check_value(table[name], v) for name, v in values.items()}
+    params = struct.from_given(values)
     built = None
     if (package, executable) in TASK_NODES and task:
         try:
@@ -81,27 +86,24 @@ def check_node_args(
         except TaskError as exc:
             raise ParamError(str(exc)) from None
     if (package, executable) == ("pi2_learner", "learner"):
-        _check_learner(checked, built, set(user_params))
+        _check_learner(params, built, set(user_params))
     if (package, executable) == ("sim_robot", "sim_arm"):
-        _check_sim_arm(checked, where)
-    return checked
+        _check_sim_arm(params, where)
+    return params
 
 
-def _check_sim_arm(values: dict[str, Any], where: str) -> None:
+def _check_sim_arm(params: SimArmParams, where: str) -> None:
     """The simulator as the node would build it: the model loads, its joints and actuators suit the controller."""
-    from sim_robot.simulator import ArmSimulator, SimulatorError  # mujoco: only when an arm is started
-
     try:
-        ArmSimulator(**simulator_options(SimArmParams.from_given(values)))
+        ArmSimulator(**simulator_options(params))
     except SimulatorError as exc:
         raise ParamError(
             f"{where}: parameter 'model'/'joints'/'command_interface'/'initial_positions': {exc}"
         ) from None
 
 
-def _check_learner(values: dict[str, Any], task: Task | None, user_params: set[str]) -> None:
+def _check_learner(params: LearnerParams, task: Task | None, user_params: set[str]) -> None:
     """The learner as the node would build it: the variant's options, θ_init's size, K for cma-es."""
-    params = LearnerParams.from_given(values)
     try:
         options = learner_options(params, user_params)
     except ValueError as exc:
@@ -115,7 +117,7 @@ def _check_learner(values: dict[str, Any], task: Task | None, user_params: set[s
 
 
 def check_nodes(specs: Sequence[Any], user_params: Mapping[str, Iterable[str]] | None = None) -> None:
-    """Check every :class:`~pi2_learner.launcher.NodeSpec` (``user_params``: node name → the names the
+    """Check every :class:`~pi2_bringup.launcher.NodeSpec` (``user_params``: node name → the names the
     user gave it with ``-p``); ParamError naming the node's parameter, the value and what is allowed."""
     for spec in specs:
         check_node_args(
