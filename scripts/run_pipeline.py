@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dmp_executor.executor_params import ExecutorParams, RobotExecutorParams
 from dmp_executor.optimum import known_optimum
 from dmp_executor.paper_tasks import PAPER_TASKS
 from dmp_executor.paper_tasks import task_file as paper_task_file
@@ -45,8 +46,9 @@ from dmp_executor.pose_goals import pose_log_lines
 from dmp_executor.task import Task, TaskError, load_task, read_params_file
 from pi2_bringup.graph import ROBOT_KINDS, RunConfig, sim_arm_for, task_robot
 from pi2_bringup.launcher import DISCOVERY_RANGES, EXIT_COMPLETED, Launcher, run_env
-from pi2_bringup.plan import RunPlan, plan_run
+from pi2_bringup.plan import plan_run
 from pi2_learner.learning_run import CheckpointError, read_checkpoint, resume_point
+from pi2_learner.node_params import LearnerParams
 from pi2_learner.paths import PathError, check_output_path, make_missing_directory
 from pi2_learner.presets import PRESETS, presets_help
 from pi2_learner.summary import summary_table
@@ -63,7 +65,6 @@ def run_config(args: argparse.Namespace, task_file: Path, result_file: Path, **d
     return RunConfig(
         **derived,
         task_file=task_file,
-        run_id=args.run_id,
         result_file=result_file,
         variant=args.variant,
         updates=args.updates,
@@ -76,7 +77,6 @@ def run_config(args: argparse.Namespace, task_file: Path, result_file: Path, **d
         learner_params=tuple(args.param),
         preset=args.preset,
         extra_subscribers=args.extra_subscribers,
-        record=args.record,
         record_trajectories=args.record_trajectories,
         record_intermediate=args.record_intermediate,
         executor_params=tuple(args.executor_param),
@@ -94,13 +94,24 @@ def run_config(args: argparse.Namespace, task_file: Path, result_file: Path, **d
     )
 
 
+def _spec_help(struct, name: str) -> str:
+    """An option's help: the description of the node parameter it sets (its spec) and its default."""
+    spec = struct.SPECS[name]
+    return f"{spec.description} (default {spec.default})"
+
+
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--task", default="discrete_3d", help=f"a task file or one of {', '.join(PAPER_TASKS)}")
     ap.add_argument("--variant", default=DEFAULT_VARIANT, help=f"one of {', '.join(VARIANTS)}")
-    ap.add_argument("--updates", type=int, default=1000)
-    ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--lambda-init", type=float, default=None, help="default: the task file's lambda_init")
+    ap.add_argument("--updates", type=int, default=1000, help=_spec_help(LearnerParams, "updates"))
+    ap.add_argument("--seed", type=int, default=1, help=_spec_help(LearnerParams, "seed"))
+    ap.add_argument(
+        "--lambda-init",
+        type=float,
+        default=None,
+        help=f"{LearnerParams.SPECS['lambda_init'].description} (default: the task file's lambda_init)",
+    )
     ap.add_argument(
         "--executors",
         type=int,
@@ -123,8 +134,8 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--publish-trajectories",
         default="all",
-        choices=("all", "none"),
-        help="executors publish every rollout's trajectory on rollout_trajectories (default) or not",
+        choices=ExecutorParams.SPECS["publish_trajectories"].choices,
+        help="executors " + _spec_help(ExecutorParams, "publish_trajectories"),
     )
     ap.add_argument("--params-file", action="append", default=[], type=Path, help="more params files for every node")
     ap.add_argument(
@@ -219,10 +230,12 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--controller",
         default=RunConfig.controller,
-        help="--robot external: the joint_trajectory_controller ({i}: the robot's index)",
+        help="--robot external: " + _spec_help(RobotExecutorParams, "controller") + " ({i}: the robot's index)",
     )
     ap.add_argument(
-        "--joint-states-topic", default=RunConfig.joint_states_topic, help="--robot external: the JointState topic"
+        "--joint-states-topic",
+        default=RunConfig.joint_states_topic,
+        help="--robot external: " + _spec_help(RobotExecutorParams, "joint_states_topic"),
     )
     ap.add_argument(
         "--reset-service",
@@ -265,7 +278,7 @@ def _parser() -> argparse.ArgumentParser:
         help="write the run's result JSON here (default: beside the recording; with --no-record, "
         "nowhere: a temporary file removed at the end)",
     )
-    ap.add_argument("--progress-every", type=int, default=50)
+    ap.add_argument("--progress-every", type=int, default=50, help=_spec_help(LearnerParams, "progress_every"))
     return ap
 
 
@@ -278,7 +291,7 @@ def _check_before_start(ap, args, task, task_file: Path, derived: dict):
         if not args.checkpoint:
             ap.error("--resume needs --checkpoint FILE")
         saved = read_checkpoint(args.checkpoint)
-        args.run_id = saved["run_id"]
+        derived["run_id"] = saved["run_id"]
     new_dirs = []  # at most one missing level each (runs/ of a fresh checkout), made once all is checked
 
     def check_path(path, what, *, own_on_resume=False):  # an existing file is refused unless --overwrite
@@ -290,17 +303,17 @@ def _check_before_start(ap, args, task, task_file: Path, derived: dict):
 
     if args.checkpoint and not args.resume:
         new_dirs.append(("--checkpoint", check_path(args.checkpoint, "--checkpoint")))
-    if args.no_record:
-        args.record = None
-    elif args.record is None:  # unique per run: two runs started in one second differ by their run id
+    record = None if args.no_record else args.record
+    if record is None and not args.no_record:  # unique per run: two runs started in one second differ by run id
         stamp = time.strftime("%Y%m%d_%H%M%S")
-        args.record = RUNS_DIR / f"{task.name}_{args.variant}_s{args.seed}_{stamp}_{args.run_id}.mcap"
-        new_dirs.append(("the recording", check_path(args.record, "the default recording (runs/ or $PI2_RUNS_DIR)")))
-    else:
-        new_dirs.append(("--record", check_path(args.record, "--record")))
+        record = RUNS_DIR / f"{task.name}_{args.variant}_s{args.seed}_{stamp}_{derived['run_id']}.mcap"
+        new_dirs.append(("the recording", check_path(record, "the default recording (runs/ or $PI2_RUNS_DIR)")))
+    elif record is not None:
+        new_dirs.append(("--record", check_path(record, "--record")))
+    derived["record"] = record
     new_dirs.append(("--result", check_path(args.result, "--result", own_on_resume=True)))
     # the result beside the recording, else a temporary directory removed at the end
-    result_file = args.result or (args.record.with_suffix(".json") if args.record else None)
+    result_file = args.result or (record.with_suffix(".json") if record else None)
     if result_file is not None and not args.result:
         check_path(result_file, "the result beside the recording", own_on_resume=True)
     plan_run(run_config(args, task_file, result_file or Path("result.json"), **derived)).check()
@@ -387,14 +400,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: --task: {exc}" if isinstance(exc, TaskError) else f"error: {exc}", file=sys.stderr)
         return 2
     # every node serves only this run (a letter first: -p would read digits as an integer)
-    args.run_id = args.run_id or "r" + secrets.token_hex(4)
+    derived["run_id"] = args.run_id or "r" + secrets.token_hex(4)
     try:  # everything is checked before any file is made or any process started
         saved, new_dirs, result_file = _check_before_start(ap, args, task, task_file, derived)
     except (CheckpointError, PathError, ParamError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     if saved is not None:
-        print(f"resuming run {args.run_id}: {resume_point(saved['completed_updates'], saved['config']['updates'])}")
+        print(
+            f"resuming run {derived['run_id']}: {resume_point(saved['completed_updates'], saved['config']['updates'])}"
+        )
     for text in limit_warnings:
         print(f"warning: {text}", flush=True)
     for what, directory in new_dirs:
@@ -402,24 +417,23 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="pi2_run_") as tmp:
         if result_file is None:
             result_file = Path(tmp) / "result.json"
-        plan = plan_run(run_config(args, task_file, result_file, **derived))
+        config = run_config(args, task_file, result_file, **derived)
         try:
-            return _run(
-                args, plan, env, task, result_file, keep_result=args.result is not None or args.record is not None
-            )
+            return _run(args, config, env, task, keep_result=args.result is not None or config.record is not None)
         except KeyboardInterrupt:  # after the run, while the summary is made
             print("interrupted", file=sys.stderr)
             return 128 + signal.SIGINT
 
 
-def _run(args, plan: RunPlan, env, task, result_file: Path, *, keep_result: bool) -> int:
-    executors, robots = len(plan.of("executor")), len(plan.of("robot_executor"))
+def _run(args, config: RunConfig, env, task, *, keep_result: bool) -> int:
+    plan = plan_run(config)  # as checked, with the run's result file
+    executors, robots, result_file = len(plan.of("executor")), len(plan.of("robot_executor")), config.result_file
     for sig in (signal.SIGINT, signal.SIGTERM):  # from here on the launcher stops the nodes it starts
         signal.signal(sig, signal.default_int_handler if sig == signal.SIGINT else signal.SIG_DFL)
     print(
         f"run: {args.variant} on {task.name}, {args.updates} updates, seed {args.seed}, "
         f"{executors} executor(s) here, {plan.remote_executors} elsewhere"
-        f"{f', {robots} robot(s) ({args.robot})' if robots else ''}; run_id {args.run_id}; "
+        f"{f', {robots} robot(s) ({args.robot})' if robots else ''}; run_id {config.run_id}; "
         f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, "
         f"ROS_AUTOMATIC_DISCOVERY_RANGE={env['ROS_AUTOMATIC_DISCOVERY_RANGE']}",
         flush=True,
@@ -436,8 +450,8 @@ def _run(args, plan: RunPlan, env, task, result_file: Path, *, keep_result: bool
     print("\n" + summary_table(runs, {task.name: known_optimum(task)}))
     if keep_result:
         print(f"\nresult: {result_file}")
-    if args.record:
-        print(f"recording: {args.record}")
+    if config.record:
+        print(f"recording: {config.record}")
     return code
 
 
