@@ -67,9 +67,7 @@ def run_config(args: argparse.Namespace, task_file: Path, result_file: Path, **d
         task_file=task_file,
         result_file=result_file,
         variant=args.variant,
-        updates=args.updates,
-        seed=args.seed,
-        lambda_init=args.lambda_init,
+        learner=_given(args, LEARNER_OPTIONS_HERE),
         remote_executors=args.remote_executors,
         robot=args.robot,
         publish_trajectories=args.publish_trajectories,
@@ -84,34 +82,46 @@ def run_config(args: argparse.Namespace, task_file: Path, result_file: Path, **d
         real_time_factor=args.real_time_factor,
         sim_params=tuple(args.sim_param),
         robot_params=tuple(args.robot_param),
-        controller=args.controller,
-        joint_states_topic=args.joint_states_topic,
-        reset_service=args.reset_service,
+        robot_executor=_given(args, ROBOT_OPTIONS_HERE),
         checkpoint=args.checkpoint,
         resume=args.resume,
-        progress_every=args.progress_every,
         overwrite=args.overwrite,
     )
 
 
-def _spec_help(struct, name: str) -> str:
-    """An option's help: the description of the node parameter it sets (its spec) and its default."""
+#: options that set a node parameter of the same name (--lambda-init: lambda_init): their type, help and
+#: default come from the parameter's spec, but for those whose default is the task file's (not given: none)
+LEARNER_OPTIONS_HERE = ("updates", "seed", "lambda_init", "progress_every")
+ROBOT_OPTIONS_HERE = ("controller", "joint_states_topic", "reset_service")  # --robot external
+TASK_FILE_DEFAULTS = ("lambda_init",)
+_ARG_TYPES = {"integer": int, "double": float, "string": str}
+
+
+def _node_option(ap, struct, name: str, what: str = "") -> None:
+    """``--name-with-dashes`` setting ``struct``'s parameter ``name``."""
     spec = struct.SPECS[name]
-    return f"{spec.description} (default {spec.default})"
+    default = None if name in TASK_FILE_DEFAULTS else spec.default
+    text = "default: the task file's" if default is None else f"default {default}" if default != "" else "default: none"
+    ap.add_argument(
+        "--" + name.replace("_", "-"),
+        dest=name,
+        type=_ARG_TYPES[spec.type],
+        default=default,
+        help=f"{what}{spec.description} ({text})",
+    )
+
+
+def _given(args: argparse.Namespace, options: tuple[str, ...]) -> dict:
+    """The values of ``options`` the command line gives (None: not given)."""
+    return {name: getattr(args, name) for name in options if getattr(args, name) is not None}
 
 
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--task", default="discrete_3d", help=f"a task file or one of {', '.join(PAPER_TASKS)}")
     ap.add_argument("--variant", default=DEFAULT_VARIANT, help=f"one of {', '.join(VARIANTS)}")
-    ap.add_argument("--updates", type=int, default=1000, help=_spec_help(LearnerParams, "updates"))
-    ap.add_argument("--seed", type=int, default=1, help=_spec_help(LearnerParams, "seed"))
-    ap.add_argument(
-        "--lambda-init",
-        type=float,
-        default=None,
-        help=f"{LearnerParams.SPECS['lambda_init'].description} (default: the task file's lambda_init)",
-    )
+    for name in LEARNER_OPTIONS_HERE:
+        _node_option(ap, LearnerParams, name)
     ap.add_argument(
         "--executors",
         type=int,
@@ -135,7 +145,7 @@ def _parser() -> argparse.ArgumentParser:
         "--publish-trajectories",
         default="all",
         choices=ExecutorParams.SPECS["publish_trajectories"].choices,
-        help="executors " + _spec_help(ExecutorParams, "publish_trajectories"),
+        help="executors " + ExecutorParams.SPECS["publish_trajectories"].description + " (default all)",
     )
     ap.add_argument("--params-file", action="append", default=[], type=Path, help="more params files for every node")
     ap.add_argument(
@@ -227,22 +237,8 @@ def _parser() -> argparse.ArgumentParser:
         metavar="NAME:=VALUE",
         help="a robot_executor parameter, e.g. position_tolerance:=0.005; I:NAME:=VALUE for robot I",
     )
-    ap.add_argument(
-        "--controller",
-        default=RunConfig.controller,
-        help="--robot external: " + _spec_help(RobotExecutorParams, "controller") + " ({i}: the robot's index)",
-    )
-    ap.add_argument(
-        "--joint-states-topic",
-        default=RunConfig.joint_states_topic,
-        help="--robot external: " + _spec_help(RobotExecutorParams, "joint_states_topic"),
-    )
-    ap.add_argument(
-        "--reset-service",
-        default="",
-        help="--robot external: a std_srvs/Trigger exact reset, if the robot has one (default: none, a "
-        "reset trajectory)",
-    )
+    for name in ROBOT_OPTIONS_HERE:
+        _node_option(ap, RobotExecutorParams, name, "--robot external ({i}: the robot's index): ")
     ap.add_argument(
         "--coordinator-param",
         action="append",
@@ -278,7 +274,6 @@ def _parser() -> argparse.ArgumentParser:
         help="write the run's result JSON here (default: beside the recording; with --no-record, "
         "nowhere: a temporary file removed at the end)",
     )
-    ap.add_argument("--progress-every", type=int, default=50, help=_spec_help(LearnerParams, "progress_every"))
     return ap
 
 

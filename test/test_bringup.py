@@ -112,7 +112,14 @@ def test_sim_robots_get_an_arm_each_in_its_namespace():
 
 
 def test_external_robots_take_the_index_into_their_topic_names():
-    config = RunConfig(task_file=TASK, run_id="r1", executors=0, robot="external", robots=2, controller="arm{i}/jtc")
+    config = RunConfig(
+        task_file=TASK,
+        run_id="r1",
+        executors=0,
+        robot="external",
+        robots=2,
+        robot_executor={"controller": "arm{i}/jtc"},
+    )
     nodes = by_name(build_nodes(config))
     assert "sim_arm_0" not in nodes
     assert params(nodes["robot_executor_1"])["controller"] == "arm1/jtc"

@@ -8,15 +8,14 @@ run are planned from it by :func:`pi2_bringup.plan.plan_run`.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from dmp_executor.pose_goals import joint_values_text
 from dmp_executor.task import Task
 from pi2_learner.variants import DEFAULT_VARIANT
-from pi2_msgs_py import topics as t
 from sim_robot.simulator import ArmSimulator, SimulatorError
 
 __all__ = [
@@ -41,9 +40,9 @@ class RunConfig:
     run_id: str
     result_file: Path = Path("result.json")
     variant: str = DEFAULT_VARIANT
-    updates: int = 1000
-    seed: int = 1
-    lambda_init: float | None = None  # None: the task file's
+    # the learner's parameters the command line sets, by name (updates, seed, lambda_init …: LearnerParams);
+    # the others are the node's defaults or its params files' (lambda_init: the task file's)
+    learner: Mapping[str, Any] = field(default_factory=dict)
     executors: int = 1  # kinematic executors started here
     remote_executors: int = 0  # executors started elsewhere that the learner waits for
     robot: str = "none"  # one of ROBOT_KINDS
@@ -67,12 +66,11 @@ class RunConfig:
     real_time_factor: float = 0.0
     sim_params: Sequence[str] = ()  # NAME:=VALUE or I:NAME:=VALUE
     robot_params: Sequence[str] = ()  # NAME:=VALUE or I:NAME:=VALUE
-    controller: str = t.DEFAULT_CONTROLLER  # robot == "external" ({i}: the robot's index)
-    joint_states_topic: str = t.JOINT_STATES.name
-    reset_service: str = ""
+    # robot == "external": the robot executors' parameters the command line sets, by name (controller,
+    # joint_states_topic, reset_service: RobotExecutorParams; {i}: the robot's index); a simulated arm's own
+    robot_executor: Mapping[str, Any] = field(default_factory=dict)
     checkpoint: Path | None = None
     resume: bool = False
-    progress_every: int = 50
     overwrite: bool = False  # replace the recording, the result and a new checkpoint if they exist
 
     @property

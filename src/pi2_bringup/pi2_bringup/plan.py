@@ -188,8 +188,7 @@ def _learner_params(config: RunConfig, nodes: Sequence[PlannedNode]) -> LearnerP
     watchers = _watchers(nodes, config)
     values = {
         "variant": config.variant,
-        "updates": config.updates,
-        "seed": config.seed,
+        **config.learner,
         "run_id": config.run_id,
         "expected_subscribers": sum(n.executor for n in nodes)
         + config.remote_executors
@@ -197,11 +196,8 @@ def _learner_params(config: RunConfig, nodes: Sequence[PlannedNode]) -> LearnerP
         + watchers,
         "watchers": watchers,
         "result_file": str(config.result_file),
-        "progress_every": config.progress_every,
         "overwrite": config.overwrite,
     }
-    if config.lambda_init is not None:
-        values["lambda_init"] = float(config.lambda_init)
     if config.checkpoint:
         values.update(checkpoint=str(config.checkpoint), resume=config.resume)
     given = dict(parse_assignment(p) for p in config.learner_params)
@@ -247,21 +243,17 @@ def _robot_nodes(config: RunConfig, executor: dict, task_node: dict) -> list[Pla
                     sub_namespace=ns,
                 )
             )
-            topics = {
+            topics = {  # the arm's, in its namespace
                 "controller": f"{ns}/{t.DEFAULT_CONTROLLER}",
                 "joint_states_topic": t.JOINT_STATES.under(ns),
                 "reset_service": f"{ns}/{t.RESET_SIMULATION}",
             }
         else:
-            topics = {
-                "controller": config.controller,
-                "joint_states_topic": config.joint_states_topic,
-                "reset_service": config.reset_service,
-            }
+            topics = dict(config.robot_executor)
         robot = {**executor, "executor_id": name}
         if config.robot == "sim" and config.real_time_factor > 0:  # the arm's clock runs on: start a little
             robot["start_delay"] = 0.1  # ahead so that the trajectory arrives before its stamp
-        robot.update({k: v.replace("{i}", str(i)) for k, v in topics.items() if v})  # empty: the node's default
+        robot.update({k: v.replace("{i}", str(i)) if isinstance(v, str) else v for k, v in topics.items() if v != ""})
         # not essential: the coordinator hands a dead robot's rollouts to another (retry_timeout)
         nodes.append(
             PlannedNode(
