@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from .presets import preset_options
-from .variants import DEFAULT_LAMBDA_INIT, check_options, learner_settings, variant_options
+from .variants import check_options, task_file_options
 
 __all__ = ["resolve_options"]
 
@@ -36,8 +36,7 @@ def resolve_options(
     variant does not take (the preset's: ``--preset NAME: option …``) or an unknown preset."""
     out: dict[str, Any] = {}
     if task_file is not None:
-        settings = dict(task_file) if isinstance(task_file, Mapping) else learner_settings(task_file)
-        out.update(variant_options(variant, {"lambda_init": DEFAULT_LAMBDA_INIT, **settings}))
+        out.update(task_file_options(task_file, variant))
     if preset:
         out.update(preset_options(preset, variant))
     if command_line:

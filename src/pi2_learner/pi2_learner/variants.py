@@ -236,6 +236,8 @@ def learner_settings(path) -> dict[str, Any]:
 
 
 def task_file_options(path, variant: str) -> dict[str, Any]:
-    """The learner options a task file (``config/*.yaml``) sets beside its task, for ``variant``:
-    λ_init (default :data:`DEFAULT_LAMBDA_INIT`) and the file's other settings that the variant takes."""
-    return variant_options(variant, {"lambda_init": DEFAULT_LAMBDA_INIT, **learner_settings(path)})
+    """The learner options a task file (``config/*.yaml``; or its learner settings, a mapping) sets
+    beside its task, for ``variant``: λ_init (default :data:`DEFAULT_LAMBDA_INIT`) and the file's other
+    settings that the variant takes (the first step of :func:`pi2_learner.options.resolve_options`)."""
+    settings = dict(path) if isinstance(path, Mapping) else learner_settings(path)
+    return variant_options(variant, {"lambda_init": DEFAULT_LAMBDA_INIT, **settings})
