@@ -52,7 +52,7 @@ from pi2_learner.node_params import LearnerParams
 from pi2_learner.paths import PathError, check_output_path, make_missing_directory
 from pi2_learner.presets import PRESETS, presets_help
 from pi2_learner.summary import summary_table
-from pi2_learner.variants import DEFAULT_VARIANT, VARIANTS, learner_settings, unknown_variant
+from pi2_learner.variants import DEFAULT_VARIANT, TASK_FILE_OPTIONS, VARIANTS, learner_settings, unknown_variant
 from pi2_msgs_py.params import ParamError, parse_assignment
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -90,17 +90,17 @@ def run_config(args: argparse.Namespace, task_file: Path, result_file: Path, **d
 
 
 #: options that set a node parameter of the same name (--lambda-init: lambda_init): their type, help and
-#: default come from the parameter's spec, but for those whose default is the task file's (not given: none)
+#: default come from the parameter's spec, but for a learner option a task file may set (TASK_FILE_OPTIONS):
+#: not given, the task file's
 LEARNER_OPTIONS_HERE = ("updates", "seed", "lambda_init", "progress_every")
 ROBOT_OPTIONS_HERE = ("controller", "joint_states_topic", "reset_service")  # --robot external
-TASK_FILE_DEFAULTS = ("lambda_init",)
 _ARG_TYPES = {"integer": int, "double": float, "string": str}
 
 
 def _node_option(ap, struct, name: str, what: str = "") -> None:
     """``--name-with-dashes`` setting ``struct``'s parameter ``name``."""
     spec = struct.SPECS[name]
-    default = None if name in TASK_FILE_DEFAULTS else spec.default
+    default = None if name in TASK_FILE_OPTIONS else spec.default
     text = "default: the task file's" if default is None else f"default {default}" if default != "" else "default: none"
     ap.add_argument(
         "--" + name.replace("_", "-"),
