@@ -38,70 +38,90 @@ from pathlib import Path
 
 import numpy as np
 
+from dmp_executor.executor_params import ExecutorParams, RobotExecutorParams
 from dmp_executor.optimum import known_optimum
 from dmp_executor.paper_tasks import PAPER_TASKS
 from dmp_executor.paper_tasks import task_file as paper_task_file
 from dmp_executor.pose_goals import pose_log_lines
 from dmp_executor.task import Task, TaskError, load_task, read_params_file
-from pi2_bringup.graph import ROBOT_KINDS, RunConfig, build_nodes, check, sim_arm_for, task_robot
-from pi2_learner.launcher import DISCOVERY_RANGES, EXIT_COMPLETED, Launcher, run_env
+from pi2_bringup.graph import ROBOT_KINDS, RunConfig, sim_arm_for, task_robot
+from pi2_bringup.launcher import DISCOVERY_RANGES, EXIT_COMPLETED, Launcher, run_env
+from pi2_bringup.plan import plan_run
 from pi2_learner.learning_run import CheckpointError, read_checkpoint, resume_point
+from pi2_learner.node_params import LearnerParams
 from pi2_learner.paths import PathError, check_output_path, make_missing_directory
-from pi2_learner.presets import PRESETS, preset_options, presets_help
+from pi2_learner.presets import PRESETS, presets_help
 from pi2_learner.summary import summary_table
-from pi2_learner.variants import DEFAULT_VARIANT, VARIANTS, learner_settings, unknown_variant
+from pi2_learner.variants import DEFAULT_VARIANT, TASK_FILE_OPTIONS, VARIANTS, learner_settings, unknown_variant
 from pi2_msgs_py.params import ParamError, parse_assignment
 
 ROOT = Path(__file__).resolve().parent.parent
 RUNS_DIR = Path(os.environ.get("PI2_RUNS_DIR") or ROOT / "runs")  # default place of recordings (tests: a temp dir)
 
 
-def run_config(args: argparse.Namespace, task_file: Path, result_file: Path) -> RunConfig:
-    """The run the checked options describe (pi2_bringup.graph makes the nodes of it)."""
+def run_config(args: argparse.Namespace, task_file: Path, result_file: Path, **derived) -> RunConfig:
+    """The run the options describe (``derived``: what main found from them and the task: the robot's
+    fields, the arm, the counts); pi2_bringup.plan plans its nodes."""
     return RunConfig(
-        **args.task_robot,
+        **derived,
         task_file=task_file,
-        run_id=args.run_id,
         result_file=result_file,
         variant=args.variant,
-        updates=args.updates,
-        seed=args.seed,
-        lambda_init=args.lambda_init,
-        executors=args.executors,
+        learner=_given(args, LEARNER_OPTIONS_HERE),
         remote_executors=args.remote_executors,
         robot=args.robot,
-        robots=args.robots,
         publish_trajectories=args.publish_trajectories,
         params_files=tuple(args.params_file),
         learner_params=tuple(args.param),
+        preset=args.preset,
         extra_subscribers=args.extra_subscribers,
-        record=args.record,
         record_trajectories=args.record_trajectories,
         record_intermediate=args.record_intermediate,
         executor_params=tuple(args.executor_param),
         coordinator_params=tuple(args.coordinator_param),
-        sim_model=args.sim_model or "",
-        initial_positions=args.initial_positions,
         real_time_factor=args.real_time_factor,
         sim_params=tuple(args.sim_param),
         robot_params=tuple(args.robot_param),
-        controller=args.controller,
-        joint_states_topic=args.joint_states_topic,
-        reset_service=args.reset_service,
+        robot_executor=_given(args, ROBOT_OPTIONS_HERE),
         checkpoint=args.checkpoint,
         resume=args.resume,
-        progress_every=args.progress_every,
         overwrite=args.overwrite,
     )
+
+
+#: options that set a node parameter of the same name (--lambda-init: lambda_init): their type, help and
+#: default come from the parameter's spec, but for a learner option a task file may set (TASK_FILE_OPTIONS):
+#: not given, the task file's
+LEARNER_OPTIONS_HERE = ("updates", "seed", "lambda_init", "progress_every")
+ROBOT_OPTIONS_HERE = ("controller", "joint_states_topic", "reset_service")  # --robot external
+_ARG_TYPES = {"integer": int, "double": float, "string": str}
+
+
+def _node_option(ap, struct, name: str, what: str = "") -> None:
+    """``--name-with-dashes`` setting ``struct``'s parameter ``name``."""
+    spec = struct.SPECS[name]
+    default = None if name in TASK_FILE_OPTIONS else spec.default
+    text = "default: the task file's" if default is None else f"default {default}" if default != "" else "default: none"
+    ap.add_argument(
+        "--" + name.replace("_", "-"),
+        dest=name,
+        type=_ARG_TYPES[spec.type],
+        default=default,
+        help=f"{what}{spec.description} ({text})",
+    )
+
+
+def _given(args: argparse.Namespace, options: tuple[str, ...]) -> dict:
+    """The values of ``options`` the command line gives (None: not given)."""
+    return {name: getattr(args, name) for name in options if getattr(args, name) is not None}
 
 
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--task", default="discrete_3d", help=f"a task file or one of {', '.join(PAPER_TASKS)}")
     ap.add_argument("--variant", default=DEFAULT_VARIANT, help=f"one of {', '.join(VARIANTS)}")
-    ap.add_argument("--updates", type=int, default=1000)
-    ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--lambda-init", type=float, default=None, help="default: the task file's lambda_init")
+    for name in LEARNER_OPTIONS_HERE:
+        _node_option(ap, LearnerParams, name)
     ap.add_argument(
         "--executors",
         type=int,
@@ -124,8 +144,8 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--publish-trajectories",
         default="all",
-        choices=("all", "none"),
-        help="executors publish every rollout's trajectory on rollout_trajectories (default) or not",
+        choices=ExecutorParams.SPECS["publish_trajectories"].choices,
+        help="executors " + ExecutorParams.SPECS["publish_trajectories"].description + " (default all)",
     )
     ap.add_argument("--params-file", action="append", default=[], type=Path, help="more params files for every node")
     ap.add_argument(
@@ -217,20 +237,8 @@ def _parser() -> argparse.ArgumentParser:
         metavar="NAME:=VALUE",
         help="a robot_executor parameter, e.g. position_tolerance:=0.005; I:NAME:=VALUE for robot I",
     )
-    ap.add_argument(
-        "--controller",
-        default=RunConfig.controller,
-        help="--robot external: the joint_trajectory_controller ({i}: the robot's index)",
-    )
-    ap.add_argument(
-        "--joint-states-topic", default=RunConfig.joint_states_topic, help="--robot external: the JointState topic"
-    )
-    ap.add_argument(
-        "--reset-service",
-        default="",
-        help="--robot external: a std_srvs/Trigger exact reset, if the robot has one (default: none, a "
-        "reset trajectory)",
-    )
+    for name in ROBOT_OPTIONS_HERE:
+        _node_option(ap, RobotExecutorParams, name, "--robot external ({i}: the robot's index): ")
     ap.add_argument(
         "--coordinator-param",
         action="append",
@@ -266,20 +274,19 @@ def _parser() -> argparse.ArgumentParser:
         help="write the run's result JSON here (default: beside the recording; with --no-record, "
         "nowhere: a temporary file removed at the end)",
     )
-    ap.add_argument("--progress-every", type=int, default=50)
     return ap
 
 
-def _check_before_start(ap, args, task, task_file: Path):
-    """The checkpoint to resume from, the output paths and every node's parameters, before anything
-    starts; returns (the saved checkpoint or None, the missing directories to make, the result file
-    or None for a temporary one)."""
+def _check_before_start(ap, args, task, task_file: Path, derived: dict):
+    """The checkpoint to resume from, the output paths and every node's parameters (the run's plan,
+    checked once), before anything starts; returns (the saved checkpoint or None, the missing
+    directories to make, the result file or None for a temporary one)."""
     saved = None
     if args.resume:
         if not args.checkpoint:
             ap.error("--resume needs --checkpoint FILE")
         saved = read_checkpoint(args.checkpoint)
-        args.run_id = saved["run_id"]
+        derived["run_id"] = saved["run_id"]
     new_dirs = []  # at most one missing level each (runs/ of a fresh checkout), made once all is checked
 
     def check_path(path, what, *, own_on_resume=False):  # an existing file is refused unless --overwrite
@@ -291,20 +298,20 @@ def _check_before_start(ap, args, task, task_file: Path):
 
     if args.checkpoint and not args.resume:
         new_dirs.append(("--checkpoint", check_path(args.checkpoint, "--checkpoint")))
-    if args.no_record:
-        args.record = None
-    elif args.record is None:  # unique per run: two runs started in one second differ by their run id
+    record = None if args.no_record else args.record
+    if record is None and not args.no_record:  # unique per run: two runs started in one second differ by run id
         stamp = time.strftime("%Y%m%d_%H%M%S")
-        args.record = RUNS_DIR / f"{task.name}_{args.variant}_s{args.seed}_{stamp}_{args.run_id}.mcap"
-        new_dirs.append(("the recording", check_path(args.record, "the default recording (runs/ or $PI2_RUNS_DIR)")))
-    else:
-        new_dirs.append(("--record", check_path(args.record, "--record")))
+        record = RUNS_DIR / f"{task.name}_{args.variant}_s{args.seed}_{stamp}_{derived['run_id']}.mcap"
+        new_dirs.append(("the recording", check_path(record, "the default recording (runs/ or $PI2_RUNS_DIR)")))
+    elif record is not None:
+        new_dirs.append(("--record", check_path(record, "--record")))
+    derived["record"] = record
     new_dirs.append(("--result", check_path(args.result, "--result", own_on_resume=True)))
     # the result beside the recording, else a temporary directory removed at the end
-    result_file = args.result or (args.record.with_suffix(".json") if args.record else None)
+    result_file = args.result or (record.with_suffix(".json") if record else None)
     if result_file is not None and not args.result:
         check_path(result_file, "the result beside the recording", own_on_resume=True)
-    check(run_config(args, task_file, result_file or Path("result.json")))
+    plan_run(run_config(args, task_file, result_file or Path("result.json"), **derived)).check()
     return saved, new_dirs, result_file
 
 
@@ -360,27 +367,17 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.variant not in VARIANTS:
         ap.error(unknown_variant(args.variant, "--variant"))
-    if args.preset:
-        try:
-            preset = preset_options(args.preset, args.variant)
-        except ValueError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
-        given = {parse_assignment(p)[0] for p in args.param if ":=" in p}
-        args.param = [f"{k}:={v!r}" for k, v in preset.items() if k not in given] + args.param
+    robots = args.robots if args.robot != "none" else 0
     if args.robot != "none":
         if args.robots < 1:
             ap.error(f"--robots must be >= 1; got {args.robots}")
         if args.real_time_factor < 0:
             ap.error(f"--real-time-factor must be >= 0 (0: as fast as it can); got {args.real_time_factor}")
-    else:
-        args.robots = 0
-    if args.executors is None:
-        args.executors = 0 if args.robot != "none" else 1
-    if args.executors < 0 or args.remote_executors < 0 or args.executors + args.remote_executors + args.robots < 1:
+    executors = args.executors if args.executors is not None else 0 if args.robot != "none" else 1
+    if executors < 0 or args.remote_executors < 0 or executors + args.remote_executors + robots < 1:
         ap.error(
             f"--executors plus --remote-executors must be >= 1 (neither negative); "
-            f"got {args.executors} and {args.remote_executors}"
+            f"got {executors} and {args.remote_executors}"
         )
     if args.run_id is not None and not re.fullmatch(r"[A-Za-z][A-Za-z0-9_-]{0,63}", args.run_id):
         ap.error(f"--run-id must be 1-64 characters of [A-Za-z0-9_-] starting with a letter; got {args.run_id!r}")
@@ -390,24 +387,24 @@ def main(argv: list[str] | None = None) -> int:
         for line in pose_log_lines(task.params):  # a pose solved by inverse kinematics: the joints used
             print(line)
         env = run_env(domain_id=args.domain_id, discovery_range=args.discovery_range)
-        args.initial_positions = ""
-        args.task_robot = task_robot(task)
+        derived = {**task_robot(task), "executors": executors, "robots": robots}
         if args.robot == "sim":
-            args.sim_model, args.initial_positions = sim_arm_for(task, args.sim_model)
+            derived["sim_model"], derived["initial_positions"] = sim_arm_for(task, args.sim_model)
         limit_warnings = _robot_limits(args, task, task_file)
     except (TaskError, ValueError) as exc:
         print(f"error: --task: {exc}" if isinstance(exc, TaskError) else f"error: {exc}", file=sys.stderr)
         return 2
-    args.run_id = args.run_id or "r" + secrets.token_hex(
-        4
-    )  # every node serves only this run (a letter first: -p would read digits as an integer)
+    # every node serves only this run (a letter first: -p would read digits as an integer)
+    derived["run_id"] = args.run_id or "r" + secrets.token_hex(4)
     try:  # everything is checked before any file is made or any process started
-        saved, new_dirs, result_file = _check_before_start(ap, args, task, task_file)
+        saved, new_dirs, result_file = _check_before_start(ap, args, task, task_file, derived)
     except (CheckpointError, PathError, ParamError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     if saved is not None:
-        print(f"resuming run {args.run_id}: {resume_point(saved['completed_updates'], saved['config']['updates'])}")
+        print(
+            f"resuming run {derived['run_id']}: {resume_point(saved['completed_updates'], saved['config']['updates'])}"
+        )
     for text in limit_warnings:
         print(f"warning: {text}", flush=True)
     for what, directory in new_dirs:
@@ -415,28 +412,28 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="pi2_run_") as tmp:
         if result_file is None:
             result_file = Path(tmp) / "result.json"
-        nodes = build_nodes(run_config(args, task_file, result_file))
+        config = run_config(args, task_file, result_file, **derived)
         try:
-            return _run(
-                args, nodes, env, task, result_file, keep_result=args.result is not None or args.record is not None
-            )
+            return _run(args, config, env, task, keep_result=args.result is not None or config.record is not None)
         except KeyboardInterrupt:  # after the run, while the summary is made
             print("interrupted", file=sys.stderr)
             return 128 + signal.SIGINT
 
 
-def _run(args, nodes, env, task, result_file: Path, *, keep_result: bool) -> int:
+def _run(args, config: RunConfig, env, task, *, keep_result: bool) -> int:
+    plan = plan_run(config)  # as checked, with the run's result file
+    executors, robots, result_file = len(plan.of("executor")), len(plan.of("robot_executor")), config.result_file
     for sig in (signal.SIGINT, signal.SIGTERM):  # from here on the launcher stops the nodes it starts
         signal.signal(sig, signal.default_int_handler if sig == signal.SIGINT else signal.SIG_DFL)
     print(
         f"run: {args.variant} on {task.name}, {args.updates} updates, seed {args.seed}, "
-        f"{args.executors} executor(s) here, {args.remote_executors} elsewhere"
-        f"{f', {args.robots} robot(s) ({args.robot})' if args.robots else ''}; run_id {args.run_id}; "
+        f"{executors} executor(s) here, {plan.remote_executors} elsewhere"
+        f"{f', {robots} robot(s) ({args.robot})' if robots else ''}; run_id {config.run_id}; "
         f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, "
         f"ROS_AUTOMATIC_DISCOVERY_RANGE={env['ROS_AUTOMATIC_DISCOVERY_RANGE']}",
         flush=True,
     )
-    launcher = Launcher(nodes, env=env, namespace=args.namespace, remote_executors=args.remote_executors)
+    launcher = Launcher(plan.node_specs(), env=env, namespace=args.namespace, remote_executors=plan.remote_executors)
     code = launcher.run()
     if launcher.failure:
         print(f"error: {launcher.failure}", file=sys.stderr)
@@ -448,8 +445,8 @@ def _run(args, nodes, env, task, result_file: Path, *, keep_result: bool) -> int
     print("\n" + summary_table(runs, {task.name: known_optimum(task)}))
     if keep_result:
         print(f"\nresult: {result_file}")
-    if args.record:
-        print(f"recording: {args.record}")
+    if config.record:
+        print(f"recording: {config.record}")
     return code
 
 

@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 
 from dmp_executor.task import load_task
+from pi2_bringup.launcher import find_executable
 from pi2_learner.experiment import run_experiment
-from pi2_learner.launcher import find_executable
 from pi2_msgs_py import topics as t
 from pi2_msgs_py.iteration_msgs import encode_rollouts
 from pi2_msgs_py.report_msgs import decode_progress

@@ -1,12 +1,13 @@
 """The recorder node's parameters, as data (no rclpy): the node declares them with
-``ros_io.declare_table``; the launcher checks a run's recorder parameters against them before it
+its struct (``param_struct``: ``declare``); the launcher checks a run's recorder parameters against them before it
 starts anything."""
 
 from __future__ import annotations
 
+from pi2_msgs_py.param_struct import param_struct
 from pi2_msgs_py.params import ParamSpec
 
-__all__ = ["RECORDER_PARAMS"]
+__all__ = ["RECORDER_PARAMS", "RecorderParams"]
 
 RECORDER_PARAMS = {
     s.name: s
@@ -51,3 +52,6 @@ RECORDER_PARAMS = {
         ),
     )
 }
+
+#: the recorder's parameters as one typed value
+RecorderParams = param_struct("RecorderParams", RECORDER_PARAMS, node="recorder (pi2_recording/recorder)")
