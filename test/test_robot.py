@@ -185,15 +185,19 @@ def test_external_robot_mode_drives_a_running_arm(ros_env, tmp_path):
     finally:
         os.killpg(arm.pid, signal.SIGINT)
         arm.wait(timeout=20)
-    # the reference, with progress every 0.3 s of wall time (mid-iteration too: the simulated arm paced at
-    # 10x real time keeps each iteration open for seconds, across the learner's 1 s checks): costs unchanged
+    # the reference, with progress every 0.3 s of wall time: costs unchanged
     more = ["--updates", "2", "--no-record", "--result", str(ref), "-p", "progress_seconds:=0.3"]
-    more += ["--real-time-factor", "10"]
     p = run_launcher(RUN + QUICK + TOPIC + more, ros_env, 120)
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     assert _costs(res) == _costs(ref)
-    assert "iteration 0 open: " in p.stdout and " execution(s) on the robot(s) so far" in p.stdout
     assert re.search(r"rollouts handed out: robot_executor \d+ \(100%, [0-9.e+]+/s over the run\)", p.stdout)
+    # progress mid-iteration: the simulated arm paced at 10x real time keeps an iteration open for
+    # seconds, across the learner's 1 s checks (its costs are not compared: with the arm's clock running
+    # on while the executor waits, a loaded machine changed them, seen once in a full run)
+    paced = ["--updates", "1", "--no-record", "--result", str(tmp_path / "paced.json"), "-p", "progress_seconds:=0.3"]
+    p = run_launcher(RUN + QUICK + TOPIC + paced + ["--real-time-factor", "10"], ros_env, 120)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    assert "iteration 0 open: " in p.stdout and " execution(s) on the robot(s) so far" in p.stdout
 
 
 def test_joint_states_in_another_order_with_an_extra_joint(ros_env, tmp_path):
