@@ -29,7 +29,7 @@ from pi2_recording.reader import iter_raw, read_metadata
 pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parent.parent
 RUN = [sys.executable, str(ROOT / "scripts" / "run_pipeline.py")]
-READY_REPEAT = 1.0  # s: executor_node.py's period, as docs/howto/resume_after_a_crash.md states it ("every second")
+READY_REPEAT = 1.0  # s: executor_protocol.py's period, as docs/howto/resume_after_a_crash.md states it ("every second")
 
 
 def _stop(proc: subprocess.Popen, timeout: float = 10.0) -> int:
