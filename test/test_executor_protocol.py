@@ -273,3 +273,32 @@ def test_robot_backend_waits_for_the_first_joint_state_then_takes_work():
     assert str(RolloutKey(rollouts(3), 2)) == f"{RUN}/3/2"
     (bad,) = b.on_state(b"\x00", 1.1)
     assert (bad.topic, bad.reason) == ("/js", "malformed")
+
+
+def logic_lines(path) -> int:
+    """Lines of ``path`` that are not blank, a comment or a docstring."""
+    import ast
+    import io
+    import tokenize
+
+    src = path.read_text(encoding="utf-8")
+    docs = set()
+    for n in ast.walk(ast.parse(src)):
+        if isinstance(n, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and n.body:
+            b = n.body[0]
+            if isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant) and isinstance(b.value.value, str):
+                docs.update(range(b.lineno, b.end_lineno + 1))
+    skip = {tokenize.COMMENT, tokenize.NL, tokenize.NEWLINE, tokenize.INDENT, tokenize.DEDENT, tokenize.ENDMARKER}
+    lines = set()
+    for tok in tokenize.generate_tokens(io.StringIO(src).readline):
+        if tok.type not in skip:
+            lines.update(n for n in range(tok.start[0], tok.end[0] + 1) if n not in docs)
+    return len(lines)
+
+
+def test_the_executor_nodes_only_wire():
+    from pathlib import Path
+
+    code = Path(__file__).resolve().parent.parent / "src" / "dmp_executor" / "dmp_executor"
+    for name in ("executor_node.py", "robot_executor_node.py"):
+        assert logic_lines(code / name) <= 130, name

@@ -2,8 +2,9 @@
 
 Two layers: :class:`RobotSession` runs one rollout on the robot; ``RobotExecution`` (:mod:`.robot_share`)
 runs a share of rollouts through it (the limit check and its penalty, the re-execution of a faulted
-rollout, giving the rest up).  The node (robot_executor_node.py) decodes messages, calls these and
-carries out the actions they return, as coordinator_node.py does with coordination.py.
+rollout, giving the rest up).  The robot back end (:mod:`.robot_backend`) decodes the robot's messages and
+calls these; the node (robot_executor_node.py) carries out the actions they return, as
+coordinator_node.py does with coordination.py.
 
 Per rollout: reset → at the start and at rest → move → measured.
 
