@@ -3,8 +3,10 @@
 Modules: :mod:`.schema` (message definitions, type hashes, topic names as rosbag2 stores them),
 :mod:`.qos_yaml` (the QoS serializer: ``offered_qos_profiles``), :mod:`.writer` (:class:`BagWriter`),
 :mod:`.reader` (metadata and raw messages, also of unfinished files), :mod:`.recovery` (a file whose
-writer died), :mod:`.format` (what a recording of a run holds: metadata keys, topics, QoS) and
-:mod:`.recorder_node` (the ``recorder`` executable).  No module but the recorder imports rclpy.
+writer died), :mod:`.format` (what a recording of a run holds: metadata keys, topics, QoS),
+:mod:`.session` (one recording's bookkeeping), :mod:`.parameter_services` (every node's parameters,
+read through the parameter services) and :mod:`.recorder_node` (the ``recorder`` executable).  No
+module but the recorder and its parameter services imports rclpy.
 """
 
 from __future__ import annotations
