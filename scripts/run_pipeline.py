@@ -118,6 +118,13 @@ def _given(args: argparse.Namespace, options: tuple[str, ...]) -> dict:
 
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    for add in (_learning_options, _recording_options, _node_options, _run_options):
+        add(ap)
+    return ap
+
+
+def _learning_options(ap: argparse.ArgumentParser) -> None:
+    """The task, the variant, the learner's options and who takes part."""
     ap.add_argument("--task", default="discrete_3d", help=f"a task file or one of {', '.join(PAPER_TASKS)}")
     ap.add_argument("--variant", default=DEFAULT_VARIANT, help=f"one of {', '.join(VARIANTS)}")
     for name in LEARNER_OPTIONS_HERE:
@@ -168,6 +175,10 @@ def _parser() -> argparse.ArgumentParser:
         "learned_trajectory and learned_cost, and fails if they are not there after the learner's "
         "watcher_timeout (60 s)",
     )
+
+
+def _recording_options(ap: argparse.ArgumentParser) -> None:
+    """The recording and what it holds."""
     ap.add_argument(
         "--record",
         type=Path,
@@ -195,6 +206,10 @@ def _parser() -> argparse.ArgumentParser:
         help="also record rollout_costs and noiseless_trajectory (repeats of iteration_costs and "
         "learned_trajectory) and executor_ready (the executors' requests for work)",
     )
+
+
+def _node_options(ap: argparse.ArgumentParser) -> None:
+    """The executors', robots', simulated arms' and coordinator's parameters."""
     ap.add_argument(
         "--executor-param",
         action="append",
@@ -246,6 +261,10 @@ def _parser() -> argparse.ArgumentParser:
         metavar="NAME:=VALUE",
         help="a coordinator parameter, e.g. retry_timeout:=0.5 (repeatable)",
     )
+
+
+def _run_options(ap: argparse.ArgumentParser) -> None:
+    """Checkpoint and resume, DDS, the namespace, the result file."""
     ap.add_argument(
         "--checkpoint",
         type=Path,
@@ -274,7 +293,6 @@ def _parser() -> argparse.ArgumentParser:
         help="write the run's result JSON here (default: beside the recording; with --no-record, "
         "nowhere: a temporary file removed at the end)",
     )
-    return ap
 
 
 def _check_before_start(ap, args, task, task_file: Path, derived: dict):
