@@ -73,7 +73,7 @@ TASK_PARAMS: dict[str, dict] = {
 TASK_NAMES = tuple(TASK_PARAMS)
 DISCRETE_TASKS = tuple(n for n in TASK_NAMES if n.startswith("discrete"))
 RHYTHMIC_TASKS = tuple(n for n in TASK_NAMES if n.startswith("rhythmic"))
-VARIANT_NAMES = ("pi2", "pi2-cma", "pibb", "pibb-cma", "cma-es")
+VARIANT_NAMES = ("pi2", "pi2-cma", "pibb", "pibb-cma", "cma-es", "lq-cma-es")
 
 
 def task_params(name: str) -> dict:

@@ -29,7 +29,7 @@ from test_packaging import EXECUTABLES, PACKAGES, assert_ament_layout
 
 pytestmark = [pytest.mark.slow, pytest.mark.ros]
 
-ALLOWED_VARIANTS = ("pi2", "pi2-cma", "pibb", "pibb-cma", "cma-es")
+ALLOWED_VARIANTS = ("pi2", "pi2-cma", "pibb", "pibb-cma", "cma-es", "lq-cma-es")
 # colcon sources the packages in topological order (ties by name) and each prepends itself: the last
 # one comes first
 SOURCE_ORDER = (

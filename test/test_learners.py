@@ -1,4 +1,4 @@
-"""The five learners (pi2, pi2-cma, pibb, pibb-cma, cma-es) behind the ask/tell contract:
+"""The learners (pi2, pi2-cma, pibb, pibb-cma, cma-es, lq-cma-es) behind the ask/tell contract:
 sampling, the update rules against independent re-implementations of the published equations
 (Theodorou et al. 2010; Stulp & Sigaud 2012; André, Santos, Costa), exploration schedules,
 reproducibility, learning on the four tasks, argument validation, and convergence.py."""
@@ -20,7 +20,7 @@ from pi2_learner.learner import DEFAULT_FLOOR, DEFAULT_RELATIVE_FLOOR, cost_to_g
 ALL = H.VARIANT_NAMES
 
 
-def test_the_five_variants_are_registered():
+def test_the_variants_are_registered():
     assert set(VARIANTS) == set(ALL)
 
 
@@ -79,7 +79,7 @@ def test_ask_shape_and_noiseless_sample_zero(variant):
 def test_initial_exploration_is_lambda_init_times_identity(variant):
     learner = _make(variant, lam=7.0)
     # pycma tilts its initial C by exp(1e-4·i/P) "to prevent equal eigenvalues" (cma/sampler.py)
-    rtol = 1e-4 if variant == "cma-es" else 1e-14
+    rtol = 1e-4 if variant in ("cma-es", "lq-cma-es") else 1e-14
     np.testing.assert_allclose(learner.covariance, 7.0 * np.eye(learner.n_params), rtol=rtol, atol=0)
     assert learner.exploration == pytest.approx(7.0, rel=rtol)
 
@@ -126,7 +126,7 @@ def test_all_equal_costs_leave_the_mean_unchanged(variant):
     mean = learner.mean.copy()
     cov = learner.covariance.copy()
     s = learner.ask()
-    if variant == "cma-es":  # pycma's ask() may refresh its decomposition of C: compare from there
+    if variant in ("cma-es", "lq-cma-es"):  # pycma's ask() may refresh its decomposition of C: compare from there
         cov = learner.covariance.copy()
         generation = learner.es.countiter
     learner.tell(s, np.full((8, learner.n_steps), 5.0))
@@ -137,7 +137,7 @@ def test_all_equal_costs_leave_the_mean_unchanged(variant):
         np.testing.assert_allclose(learner.covariance, learner.decay * cov, rtol=1e-15, atol=0)
     else:  # the others adapt Σ from the costs: with no information, Σ stays
         np.testing.assert_array_equal(learner.covariance, cov)
-    if variant == "cma-es":
+    if variant in ("cma-es", "lq-cma-es"):
         assert learner.es.countiter == generation  # the adapter skipped pycma's tell
 
 
@@ -554,7 +554,7 @@ def test_state_dict_continues_exactly(variant):
 # The factor by which the noiseless cost must fall within the short budget.  Vanilla PI² (constant
 # exploration, noise per time step, projected) is by far the slowest: measured ≈ 2×; the others
 # ≥ 3× (PI²-CMA, PI^BB-CMA) and ≥ 10× (PI^BB, CMA-ES) over seeds 0–4.
-MIN_FACTOR = {"pi2": 1.3, "pi2-cma": 2.0, "pibb": 5.0, "pibb-cma": 2.0, "cma-es": 5.0}
+MIN_FACTOR = {"pi2": 1.3, "pi2-cma": 2.0, "pibb": 5.0, "pibb-cma": 2.0, "cma-es": 5.0, "lq-cma-es": 2.0}
 
 
 @pytest.mark.parametrize("variant", ALL)
@@ -601,7 +601,7 @@ def test_the_smallest_allowed_batch_works_or_is_rejected_clearly(variant, K):
     else:
         learner = _make(variant, K=K)
     start = learner.mean.copy()
-    for _ in range(3):
+    for _ in range(3 if variant != "lq-cma-es" else 3 * learner.es.popsize):  # lq: a generation in batches
         s = learner.ask()
         learner.tell(s, _quadratic_costs(s, learner.n_steps))
     assert np.all(np.isfinite(learner.mean)) and np.all(np.isfinite(learner.covariance))

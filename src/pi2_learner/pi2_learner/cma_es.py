@@ -19,7 +19,7 @@ import numpy as np
 
 from .learner import Learner
 
-__all__ = ["CmaEs"]
+__all__ = ["CmaEs", "pycma_options"]
 
 
 class _Randn:
@@ -30,6 +30,29 @@ class _Randn:
 
     def __call__(self, *shape: int) -> np.ndarray:
         return self.rng.standard_normal(shape)
+
+
+def pycma_options(rng: np.random.Generator, popsize: int | None) -> dict:
+    """pycma's options for a learner: its seed and samples from ``rng`` (one draw here, then its
+    ``randn``), quiet, never stopping on its own (the run decides); ``popsize`` None: pycma's default."""
+    opts = {
+        "seed": int(rng.integers(1, 2**31 - 1)),
+        "randn": _Randn(rng),
+        "verbose": -9,
+        "verb_log": 0,
+        "verb_disp": 0,
+        "tolfun": 0,
+        "tolx": 0,
+        "tolfunhist": 0,
+        "tolflatfitness": 10**9,
+        "tolstagnation": 10**9,
+        "tolconditioncov": False,
+        "maxiter": np.inf,
+        "CMA_mirrors": 0,
+    }
+    if popsize is not None:
+        opts["popsize"] = popsize
+    return opts
 
 
 class CmaEs(Learner):
@@ -45,24 +68,9 @@ class CmaEs(Learner):
             )
         import cma
 
-        rng = self.rng
-        opts = {
-            "popsize": self.n_rollouts - 1,
-            "seed": int(rng.integers(1, 2**31 - 1)),
-            "randn": _Randn(rng),
-            "verbose": -9,
-            "verb_log": 0,
-            "verb_disp": 0,
-            "tolfun": 0,
-            "tolx": 0,
-            "tolfunhist": 0,
-            "tolflatfitness": 10**9,
-            "tolstagnation": 10**9,
-            "tolconditioncov": False,
-            "maxiter": np.inf,
-            "CMA_mirrors": 0,
-        }
-        self.es = cma.CMAEvolutionStrategy(self.mean.copy(), np.sqrt(self.lambda_init), opts)
+        self.es = cma.CMAEvolutionStrategy(
+            self.mean.copy(), np.sqrt(self.lambda_init), pycma_options(self.rng, self.n_rollouts - 1)
+        )
         self._generation: list[np.ndarray] | None = None
 
     @property

@@ -4,8 +4,9 @@ parameters, whose defaults are the only ones) and their construction with checke
 
 Every variant takes the common options (K, λ_init, h, seed, θ_init); ``decay`` is PI^BB's, the
 eigenvalue floors and ``covariance_learning_rate`` are the CMA variants' (PI²-CMA, PI^BB-CMA),
-``reuse`` (R rollouts of earlier updates, see ``learner``) the PI² family's: not cma-es's, whose
-pycma update (evolution paths, step size) assumes the samples it is told are its own generation's.
+``reuse`` (R rollouts of earlier updates, see ``learner``) the PI² family's: not cma-es's or
+lq-cma-es's, whose pycma update (evolution paths, step size) assumes the samples it is told are its
+own generation's.
 An option given to a variant that does not take it is an error naming the options the variant
 does take (:func:`check_options`).
 """
@@ -24,6 +25,7 @@ from pi2_msgs_py.params import ParamSpec
 
 from .cma_es import CmaEs
 from .learner import DEFAULT_FLOOR, Learner
+from .lq_cma_es import LqCmaEs
 from .pi2 import Pi2
 from .pi2_cma import Pi2Cma
 from .pibb import PiBb
@@ -87,6 +89,7 @@ VARIANTS: dict[str, Variant] = {
         Variant("pibb", PiBb, "PI^BB", r"PI$^{BB}$"),
         Variant("pibb-cma", PiBbCma, "PI^BB-CMA", r"PI$^{BB}$-CMA"),
         Variant("cma-es", CmaEs, "CMA-ES", "CMA-ES", in_paper=False),
+        Variant("lq-cma-es", LqCmaEs, "lq-CMA-ES", "lq-CMA-ES", in_paper=False),
     )
 }
 assert all(v.learner.variant == name for name, v in VARIANTS.items())

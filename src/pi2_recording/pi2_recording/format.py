@@ -63,7 +63,7 @@ ITERATION_TOTAL_COSTS = "iteration_total_costs"
 Float64MultiArray in ``iteration_costs``' layout with one column, the K totals
 (:func:`encode_total_costs`; :func:`pi2_msgs_py.contract.decode_iteration_costs` reads it)."""
 
-BLACK_BOX_VARIANTS = ("pibb", "pibb-cma", "cma-es")
+BLACK_BOX_VARIANTS = ("pibb", "pibb-cma", "cma-es", "lq-cma-es")
 """The variants whose update uses only each rollout's total cost; pi2 and pi2-cma use the per-step
 costs (each step's cost-to-go).  The recorder's copy of ``pi2_learner.variants.VARIANTS[v].per_step_costs``
 (this package cannot import the learners, which depend on it); test_recording_format.py holds the two

@@ -1,0 +1,170 @@
+"""lq-cma-es (pycma's surrogate-assisted CMA-ES behind the ask/tell contract): the points it has
+executed and its strategy equal pycma's own loop (``SurrogatePopulation`` + ``es.tell`` + the
+injection of the model's optimum, as ``cma.fmin_lq_surr2``) bit for bit, whatever K; a resume
+mid-generation continues exactly; its rows may come back in any order; options refused with a
+message; through ROS the same costs as in process, recorded and read back by the analysis."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import cma
+import numpy as np
+import pytest
+from cma import fitness_models
+from conftest import run_launcher
+
+from dmp_executor.task import load_task
+from pi2_analysis import load_run
+from pi2_learner.cma_es import pycma_options
+from pi2_learner.experiment import run_experiment
+from pi2_learner.variants import check_options, make_learner
+
+ROOT = Path(__file__).resolve().parent.parent
+P, N, LAM, SEED = 6, 4, 2.0, 5
+_H = (lambda a: a @ a.T + np.eye(P))(np.random.default_rng(0).standard_normal((P, P)))
+
+
+def _costs(samples: np.ndarray) -> np.ndarray:
+    """Per-step costs (K, N) of a rotated quadratic, its total spread evenly over the steps."""
+    d = samples - 1.0
+    return np.repeat((np.einsum("kp,pq,kq->k", d, _H, d) + 1.0)[:, None] / N, N, axis=1)
+
+
+def _total(x) -> float:
+    return float(_costs(np.asarray(x, dtype=float)[None]).sum(axis=1)[0])
+
+
+def _pycma_loop(generations: int):
+    """pycma's own lq-CMA-ES loop (fmin_lq_surr2 without restarts) from the learner's seed: the points
+    it evaluates, in order, and its strategy."""
+    rng = np.random.default_rng(SEED)
+    es = cma.CMAEvolutionStrategy(np.zeros(P), np.sqrt(LAM), pycma_options(rng, None))
+    seen: list[np.ndarray] = []
+
+    def fitness(x):
+        seen.append(np.array(x, dtype=float))
+        return _total(x)
+
+    surrogate = fitness_models.SurrogatePopulation(fitness)
+    for _ in range(generations):
+        X = es.ask()
+        es.tell(X, surrogate(X))
+        es.inject([surrogate.model.xopt])
+    es.ask()  # the next generation, as the learner has asked it (pycma may refresh C's decomposition)
+    return seen, es, surrogate.model
+
+
+def _learner(K: int):
+    return make_learner("lq-cma-es", n_params=P, n_steps=N, n_rollouts=K, lambda_init=LAM, seed=SEED)
+
+
+@pytest.mark.parametrize("K", [2, 4, 10, 30])
+def test_the_update_is_pycmas_own_loop(K):
+    """After G generations: the same mean, step size, C and model data as pycma's loop; with K = 2
+    (one point per iteration) the executed points are pycma's evaluations in its order."""
+    G = 25
+    seen, es, model = _pycma_loop(G)
+    learner = _learner(K)
+    executed = []
+    while learner.es.countiter < G:
+        s = learner.ask()
+        np.testing.assert_array_equal(s[0], learner.es.mean)  # row 0: the mean, the noiseless rollout
+        executed += list(s[1 : 1 + len(learner._rows)])
+        learner.tell(s, _costs(s))
+    assert learner.surrogate.evaluations == len(seen)  # pycma asked for the same number of costs
+    np.testing.assert_array_equal(learner.es.mean, es.mean)
+    np.testing.assert_array_equal(learner.mean, es.mean)
+    assert learner.es.sigma == es.sigma
+    np.testing.assert_array_equal(learner.es.C, es.C)
+    np.testing.assert_array_equal(learner.surrogate.model.X, model.X)  # the surrogate's data
+    np.testing.assert_array_equal(learner.surrogate.model.F, model.F)
+    if K == 2:
+        assert len(executed) == len(seen)
+        for a, b in zip(executed, seen):
+            np.testing.assert_array_equal(a, b)
+    else:  # evaluated ahead: every point pycma asked for was executed, some more were
+        have = {x.tobytes() for x in executed}
+        assert all(x.tobytes() in have for x in seen)
+        assert len(executed) >= len(seen)
+
+
+def test_a_resume_mid_generation_continues_exactly():
+    a = _learner(3)
+    for _ in range(7):  # 7 batches: inside a generation
+        s = a.ask()
+        a.tell(s, _costs(s))
+    assert a._gen["evals"].evaluations > 0  # mid-generation indeed
+    b = _learner(3)
+    b.load_state_dict(json.loads(json.dumps(a.state_dict())))
+    for _ in range(20):
+        sa, sb = a.ask(), b.ask()
+        np.testing.assert_array_equal(sa, sb)
+        a.tell(sa, _costs(sa))
+        b.tell(sb, _costs(sb))
+    np.testing.assert_array_equal(a.mean, b.mean)
+    np.testing.assert_array_equal(a.covariance, b.covariance)
+    assert b.rng is b.es.opts["randn"].rng
+
+
+def test_rows_in_any_order_and_foreign_rows():
+    a, b = _learner(4), _learner(4)
+    for _ in range(12):
+        sa, sb = a.ask(), b.ask()
+        perm = np.array([2, 0, 3, 1])
+        a.tell(sa, _costs(sa))
+        b.tell(sb[perm], _costs(sb)[perm])
+    np.testing.assert_array_equal(a.mean, b.mean)
+    s = a.ask()
+    s[1, 0] += 1e-9
+    with pytest.raises(ValueError, match="lq-cma-es was told a sample it did not ask for"):
+        a.tell(s, _costs(s))
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"reuse": 2}, r"option 'reuse' is an option of pi2, pi2-cma, pibb, pibb-cma only, not of variant 'lq-cma-es'"),
+        ({"covariance_learning_rate": 0.3}, r"option 'covariance_learning_rate' .* not of variant 'lq-cma-es'"),
+        ({"decay": 0.9}, r"option 'decay' .* not of variant 'lq-cma-es'"),
+    ],
+)
+def test_options_it_does_not_take_are_refused(options, message):
+    with pytest.raises(ValueError, match=message):
+        check_options("lq-cma-es", options)
+
+
+@pytest.mark.parametrize("K, ok", [(1, False), (2, True)])
+def test_k_at_least_two(K, ok):
+    if ok:
+        _learner(K)
+    else:
+        with pytest.raises(ValueError, match=r"n_rollouts \(K\).*>= 2"):
+            _learner(K)
+
+
+@pytest.mark.ros
+def test_pipeline_costs_equal_the_in_process_runner_and_the_recording(ros_env, tmp_path):
+    res, bag = tmp_path / "result.json", tmp_path / "run.mcap"
+    cmd = [sys.executable, str(ROOT / "scripts" / "run_pipeline.py"), "--task", "discrete_2d"]
+    cmd += ["--variant", "lq-cma-es", "-p", "n_rollouts:=3", "--updates", "12", "--seed", "3"]
+    cmd += ["--result", str(res), "--record", str(bag)]
+    p = run_launcher(cmd, ros_env, 120)
+    assert p.returncode == 0, p.stdout + p.stderr
+    ros = json.loads(res.read_text())["runs"][0]
+    ref = run_experiment(
+        load_task(ROOT / "config" / "discrete_2d.yaml"),
+        "lq-cma-es",
+        seed=3,
+        updates=12,
+        n_rollouts=3,
+        lambda_init=100.0,
+        with_optimum=False,
+    )
+    assert ros["costs"] == ref.costs and ros["exploration"] == ref.exploration  # bit for bit
+    assert ros["final_theta"] == ref.final_theta
+    run = load_run(bag)
+    assert run.variant == "lq-cma-es"
+    assert run.costs.tolist() == ref.costs
