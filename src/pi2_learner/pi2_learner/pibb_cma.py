@@ -11,6 +11,19 @@ matrix adaptation in place of the decay.
 With ``covariance_learning_rate`` c < 1 (1 by default: the equations above), the bounded matrix is
 (1 − c)·Σ + c·Σ_new: with few rollouts per update (K ≈ 10 for P = 20-30) Σ_new alone has rank < P
 and its estimate is noisy; bench/bench_rollouts.py measures the gain.
+
+With ``quadratic_model`` (off by default: the equations above, bit for bit) the rollouts told are
+kept (θ_k, J_k; the most recent MODEL_ROWS·n, n = 1 + P + P(P+1)/2 the coefficients of a full
+quadratic in θ), and once there are MODEL_FIT_MIN·n of them each update ends with a model step: the
+quadratic fitted by least squares to the best half of them (:mod:`.quadratic_model`, in the
+coordinates z of the updated Σ), the mean moved to its minimum within a trust region of radius
+r·max(MODEL_RADIUS·√P, the farthest fitted rollout's ‖z‖), r ∈ (0, 1].  The next iteration's
+noiseless rollout judges the step: no worse than every rollout of the iteration before, r doubles
+(up to 1); worse, r halves and the step is taken back.  The global surrogate of lq-CMA-ES (Hansen
+2019; MORE, Abdolmaleki et al. 2015, fits the same quadratic to a PI^BB-like search distribution)
+with a trust region as in Powell's NEWUOA, on PI^BB-CMA's sampling.  For the paper's tasks the
+trajectory is affine in θ and the costs quadratic (discrete) or piecewise quadratic (rhythmic) in
+it, so the model is exact or nearly so.
 """
 
 from __future__ import annotations
@@ -27,8 +40,13 @@ from .learner import (
     resolve_learning_rate,
     resolve_relative_floor,
 )
+from .quadratic_model import fit_quadratic, model_step, n_coefficients
 
-__all__ = ["PiBbCma"]
+__all__ = ["PiBbCma", "MODEL_RADIUS", "MODEL_ROWS", "MODEL_FIT_MIN"]
+
+MODEL_RADIUS = 2.0  # the model step's smallest full trust region: ‖z*‖ ≤ MODEL_RADIUS·√P (z in Σ's standard deviations)
+MODEL_ROWS = 3.0  # the most recent MODEL_ROWS·(1 + P + P(P+1)/2) rollouts are kept for the model
+MODEL_FIT_MIN = 1.2  # it is fitted to the best half of them, at least MODEL_FIT_MIN·(1 + P + P(P+1)/2)
 
 
 class PiBbCma(Learner):
@@ -40,17 +58,92 @@ class PiBbCma(Learner):
         eigenvalue_floor: float | None = None,
         eigenvalue_floor_relative: float | None = DEFAULT_RELATIVE_FLOOR,
         covariance_learning_rate: float = 1.0,
+        quadratic_model: bool = False,
         **kwargs,
     ) -> None:
         super().__init__(**kwargs)
+        if not isinstance(quadratic_model, (bool, np.bool_)):
+            raise ValueError(f"quadratic_model must be true or false, got {quadratic_model!r}")
+        self.quadratic_model = bool(quadratic_model)
+        self._model_theta = np.zeros((0, self.n_params))  # the rollouts the model is fitted to
+        self._model_cost = np.zeros(0)
+        self._radius = 1.0  # the trust region, a fraction of MODEL_RADIUS·√P
+        self._model_stepped = False  # the last update ended with a model step
+        self._last_best = np.inf
+        self._reject = False  # the last model step made the mean worse: take it back
+        self._step_from = self.mean.copy()  # where the last model step started
         self.eigenvalue_floor = resolve_floor(eigenvalue_floor, self.lambda_init)
         self.eigenvalue_floor_relative = resolve_relative_floor(eigenvalue_floor_relative)
         self.covariance_learning_rate = resolve_learning_rate(covariance_learning_rate)
 
     def _update(self, eps: np.ndarray, costs: np.ndarray) -> None:
+        if self.quadratic_model:  # the K new rollouts (kept ones, with reuse, are in already)
+            self._keep_for_model(self.mean + eps[: self.n_rollouts], costs[: self.n_rollouts].sum(axis=1))
         p, informative = probabilities(costs.sum(axis=1), self.h)
         if not informative:
             return
         self.mean = self.mean + p @ eps
         new = blend_covariance(self.covariance, (eps * p[:, None]).T @ eps, self.covariance_learning_rate)
         self.covariance = floor_eigenvalues(new, self.eigenvalue_floor, self.eigenvalue_floor_relative)
+        if self.quadratic_model:
+            self._model_step()
+
+    def _keep_for_model(self, theta: np.ndarray, totals: np.ndarray) -> None:
+        """Keep the rollouts; judge the last model step by the new mean's cost (row 0): better than
+        every rollout of the iteration before, the trust region doubles (up to its start
+        ), else it halves and the step is taken back (the mean returns to where the
+        step started, after this update)."""
+        self._reject = False
+        if self._model_stepped:
+            ok = totals[0] <= self._last_best
+            self._radius = min(2.0 * self._radius, 1.0) if ok else 0.5 * self._radius
+            self._reject = not ok
+        self._last_best = float(totals.min())
+        cap = int(MODEL_ROWS * n_coefficients(self.n_params))
+        self._model_theta = np.concatenate([self._model_theta, theta])[-cap:]
+        self._model_cost = np.concatenate([self._model_cost, totals])[-cap:]
+
+    def _model_step(self) -> None:
+        """The mean to the minimum of the quadratic fitted to the best kept rollouts, within the trust
+        region (no step without a model)."""
+        if self._reject:
+            self.mean = self._step_from.copy()
+        self._model_stepped = False
+        n = n_coefficients(self.n_params)
+        m = len(self._model_cost)
+        if m < int(np.ceil(MODEL_FIT_MIN * n)):
+            return
+        best = np.argsort(self._model_cost, kind="stable")[: max(int(np.ceil(MODEL_FIT_MIN * n)), m // 2)]
+        L = np.linalg.cholesky(self.covariance)
+        Z = np.linalg.solve(L, (self._model_theta[best] - self.mean).T).T
+        fit = fit_quadratic(Z, self._model_cost[best])
+        if fit is None:
+            return
+        span = float(np.sqrt((Z**2).sum(axis=1).max()))  # the model's data reach this far
+        z = model_step(fit, self._radius * max(MODEL_RADIUS * np.sqrt(self.n_params), span))
+        self._step_from = self.mean.copy()
+        self.mean = self.mean + L @ z
+        self._model_stepped = True
+
+    def state_dict(self) -> dict:
+        state = super().state_dict()
+        if self.quadratic_model:
+            state["model_rows"] = {
+                "theta": self._model_theta.tolist(),
+                "cost": self._model_cost.tolist(),
+                "radius": self._radius,
+                "stepped": self._model_stepped,
+                "last_best": self._last_best,
+                "step_from": self._step_from.tolist(),
+            }
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        super().load_state_dict(state)
+        if self.quadratic_model:
+            rows = state["model_rows"]
+            self._model_cost = np.asarray(rows["cost"], dtype=float).reshape(-1)
+            self._model_theta = np.asarray(rows["theta"], dtype=float).reshape(len(self._model_cost), self.n_params)
+            self._radius, self._model_stepped = float(rows["radius"]), bool(rows["stepped"])
+            self._last_best = float(rows["last_best"])
+            self._step_from = np.asarray(rows["step_from"], dtype=float)

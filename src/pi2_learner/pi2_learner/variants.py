@@ -151,6 +151,12 @@ LEARNER_OPTIONS: dict[str, ParamSpec] = {
             low_open=True,
         ),
         _option(
+            "quadratic_model",
+            "bool",
+            "after each update, move the mean to the minimum of a quadratic fitted to the rollouts evaluated "
+            "so far (within a trust region; off: the paper's update)",
+        ),
+        _option(
             "reuse",
             "integer",
             "R best rollouts of earlier updates reused in each update beside its K new ones, never "
