@@ -18,7 +18,7 @@ from .variants import check_options
 __all__ = ["PRESETS", "preset_options"]
 
 PRESETS: dict[str, dict[str, Any]] = {
-    "robot": {"n_rollouts": 20, "covariance_learning_rate": 0.3, "h": 30.0, "quadratic_model": True},
+    "robot": {"n_rollouts": 20, "covariance_learning_rate": 0.3, "h": 30.0},
 }
 
 
