@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
 """Few rollouts, side by side: plain pycma (``cma-es``), pycma's surrogate-assisted lq-CMA-ES
-(``lq-cma-es``), today's ``--preset robot`` and PI^BB-CMA with the quadratic model step, with and
-without noise on the measured costs.
+(``lq-cma-es``), ``--preset robot`` and the preset with PI^BB-CMA's quadratic model step
+(``quadratic_model``), with and without noise on the measured costs.
 
     nice -n 10 .venv/bin/python bench/bench_lq.py                                  # everything
     nice -n 10 .venv/bin/python bench/bench_lq.py --tasks discrete_2d --seeds 1 2 --noise 0
+    nice -n 10 .venv/bin/python bench/bench_lq.py --contenders quadratic --merge   # rerun one contender
 
 For every contender, paper task, seed and noise level, in process: each iteration's K rows are
 evaluated by the task (noise-free), then every row's per-step costs are multiplied by one factor
@@ -13,7 +14,8 @@ robot's measured cost), and told to the learner.  Measured against the noise-fre
 rollouts executed until the noise-free cost of the mean (row 0) is first within 1 % of J* (u·K + 1,
 as ``convergence.rollouts_at``; '-' if not within ``--cap`` rollouts), median and worst over the
 seeds, and the noise-free cost of the mean c/J* after ``--budget`` rollouts (median).  A run stops
-once it has both.  Writes bench/results/<out>.{md,json} and <out>.png (noise-free cost of the mean
+once it has both.  ``--merge``: the runs of bench/results/<out>.json not rerun now are kept.
+Writes bench/results/<out>.{md,json} and <out>.png (noise-free cost of the mean
 against rollouts, median over seeds, per task and noise level).  It measures; it asserts nothing.
 """
 
@@ -40,7 +42,6 @@ from pi2_learner.presets import PRESETS  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "bench" / "results"
-OLD_ROBOT_PRESET = {"n_rollouts": 20, "covariance_learning_rate": 0.3, "h": 30.0}  # before issue 28
 
 
 def contenders() -> dict[str, tuple[str, dict]]:
@@ -48,8 +49,8 @@ def contenders() -> dict[str, tuple[str, dict]]:
     return {
         "cma-es (pycma default λ)": ("cma-es", {}),
         "lq-cma-es K=3": ("lq-cma-es", {"n_rollouts": 3}),
-        "preset robot before (PI^BB-CMA K=20, c=0.3, h=30)": ("pibb-cma", dict(OLD_ROBOT_PRESET)),
-        "PI^BB-CMA + quadratic model (preset robot now)": ("pibb-cma", dict(PRESETS["robot"])),
+        "preset robot (PI^BB-CMA K=20, c=0.3, h=30)": ("pibb-cma", dict(PRESETS["robot"])),
+        "preset robot + quadratic_model": ("pibb-cma", {**PRESETS["robot"], "quadratic_model": True}),
     }
 
 
@@ -63,7 +64,8 @@ def _run(job) -> dict:
     name, variant, options, task_name, seed, noise, budget, cap = job
     task, opt = task_and_optimum(task_name)
     k = _k(variant, options, task.n_params)
-    run = LearningRun(task, variant, updates=cap // k + 1, options={**options, "n_rollouts": k, "lambda_init": 100.0, "seed": seed})
+    options = {**options, "n_rollouts": k, "lambda_init": 100.0, "seed": seed}
+    run = LearningRun(task, variant, updates=cap // k + 1, options=options)
     noise_rng = np.random.default_rng([seed, int(round(noise * 1e6)), 28])
     curve, hit, t0 = [], None, time.perf_counter()
     while True:
@@ -80,9 +82,19 @@ def _run(job) -> dict:
         run.tell(costs * factors[:, None])
     at_budget = curve[min(len(curve) - 1, max(0, (budget - 1) // k))]
     return {
-        "name": name, "variant": variant, "options": options, "K": k, "task": task_name, "seed": seed,
-        "noise": noise, "rollouts_to_1pct": hit, "final_over_optimum": at_budget, "curve": curve,
+        "name": name,
+        "variant": variant,
+        "options": options,
+        "K": k,
+        "task": task_name,
+        "seed": seed,
+        "noise": noise,
+        "rollouts_to_1pct": hit,
+        "final_over_optimum": at_budget,
+        "curve": curve,
         "time": time.perf_counter() - t0,
+        "cap": cap,
+        "budget": budget,
     }
 
 
@@ -95,7 +107,8 @@ def summarise(rows: list[dict]) -> dict:
         hits = [r["rollouts_to_1pct"] for r in rs]
         got = sorted(h for h in hits if h is not None)
         out[key] = {
-            "median": statistics.median_low(got) if len(got) * 2 > len(hits) else None,
+            # a seed not within the cap counts as beyond every other (the median of all seeds)
+            "median": statistics.median_low([np.inf if h is None else h for h in hits]),
             "worst": max(got) if len(got) == len(hits) else None,
             "reached": f"{len(got)}/{len(hits)}",
             "final": statistics.median(r["final_over_optimum"] for r in rs),
@@ -103,27 +116,37 @@ def summarise(rows: list[dict]) -> dict:
     return out
 
 
+def _names(rows) -> list[str]:
+    """The contenders of ``rows`` in the order of :func:`contenders`."""
+    order = list(contenders())
+    return sorted(dict.fromkeys(r["name"] for r in rows), key=lambda n: order.index(n) if n in order else len(order))
+
+
 def _fmt(n) -> str:
-    return "-" if n is None else f"{n:,}"
+    return "-" if n is None or n == np.inf else f"{n:,}"
 
 
 def report(rows, args, head) -> list[str]:
     s = summarise(rows)
-    names = list(dict.fromkeys(r["name"] for r in rows))
+    names = _names(rows)
     lines = [
         "# Rollouts to 1 % of J*, side by side, with and without noise on the costs",
         "",
         head,
         "",
         f"Cells: rollouts executed until the noise-free cost of the mean is within 1 % of J* (u·K + 1), median "
-        f"over seeds / worst seed ('-': some seed (for the median: most seeds) not within {args.cap:,} rollouts), "
+        "over seeds / worst seed (seeds within 1 % / seeds; '-': the worst seed, or for the median most "
+        "seeds, not within the section's cap of rollouts), "
         f"and the median noise-free c/J* of the mean after {args.budget:,} rollouts. Noise: every rollout's "
         "measured cost multiplied by (1 + s·ξ), ξ ~ N(0, 1); the learners see only the measured costs.",
         "",
     ]
     for noise in args.noise:
+        caps = sorted({r.get("cap", args.cap) for r in rows if r["noise"] == noise})
         lines += [
             f"## noise s = {noise:g}",
+            "",
+            f"Rollouts at most {' / '.join(f'{c:,}' for c in caps)} per run.",
             "",
             "| contender | " + " | ".join(args.tasks) + " |",
             "|---|" + "---|" * len(args.tasks),
@@ -132,7 +155,9 @@ def report(rows, args, head) -> list[str]:
             cells = []
             for t in args.tasks:
                 e = s.get((n, t, noise))
-                cells.append("" if e is None else f"{_fmt(e['median'])} / {_fmt(e['worst'])}, {e['final']:.4f}")
+                cells.append(
+                    "" if e is None else f"{_fmt(e['median'])} / {_fmt(e['worst'])} ({e['reached']}), {e['final']:.4f}"
+                )
             lines.append(f"| {n} | " + " | ".join(cells) + " |")
         lines.append("")
     return lines
@@ -144,11 +169,12 @@ def figure(rows, args, path, head) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    names = list(dict.fromkeys(r["name"] for r in rows))
+    names = _names(rows)
     fig, axes = plt.subplots(
         len(args.noise), len(args.tasks), figsize=(4.0 * len(args.tasks), 3.2 * len(args.noise)), squeeze=False
     )
-    x = np.arange(1, args.cap + 1, max(1, args.cap // 300))
+    cap = max(r.get("cap", args.cap) for r in rows)
+    x = np.arange(1, cap + 1, max(1, cap // 300))
     for i, noise in enumerate(args.noise):
         for j, t in enumerate(args.tasks):
             ax = axes[i][j]
@@ -185,7 +211,8 @@ def main() -> None:
     ap.add_argument("--contenders", nargs="+", default=None, help="names (default: all)")
     ap.add_argument("--budget", type=int, default=1000, help="rollouts after which the final cost is read")
     ap.add_argument("--cap", type=int, default=6000, help="rollouts at most per run")
-    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--merge", action="store_true", help="keep the runs of <out>.json that are not rerun")
     ap.add_argument("--out", default="lq_cma_es")
     args = ap.parse_args()
     print(machine_line(), flush=True)
@@ -213,13 +240,22 @@ def main() -> None:
                 flush=True,
             )
     head = (
-        f"{machine_line()}; OPENBLAS_NUM_THREADS=1, {args.workers} worker processes under nice; load average before "
+        f"{machine_line()}; OPENBLAS_NUM_THREADS=1, {args.workers} worker process(es) under nice; load average before "
         f"{[round(x, 2) for x in load_before]}, after {[round(x, 2) for x in os.getloadavg()]}; seeds {args.seeds}; "
-        f"{len(rows)} runs, wall time {time.perf_counter() - t0:.0f} s."
+        f"rollouts at most {args.cap:,} per run; {len(rows)} runs, wall time {time.perf_counter() - t0:.0f} s."
     )
+    path = RESULTS / f"{args.out}.json"
+    if args.merge and path.exists():
+        old = json.loads(path.read_text())
+        rerun = {(r["name"], r["task"], r["seed"], r["noise"]) for r in rows}
+        kept = [r for r in old["runs"] if (r["name"], r["task"], r["seed"], r["noise"]) not in rerun]
+        rows = kept + rows
+        head = f"{old['header']} Merged: {head}"
+        for key in ("tasks", "noise", "seeds"):
+            setattr(args, key, list(dict.fromkeys(old["args"][key] + getattr(args, key))))
     lines = report(rows, args, head)
     (RESULTS / f"{args.out}.md").write_text("\n".join(lines) + "\n")
-    (RESULTS / f"{args.out}.json").write_text(json.dumps({"header": head, "args": vars(args), "runs": rows}, separators=(",", ":")))
+    path.write_text(json.dumps({"header": head, "args": vars(args), "runs": rows}, separators=(",", ":")))
     figure(rows, args, RESULTS / f"{args.out}.png", head)
     print("\n".join(lines))
 

@@ -1,7 +1,7 @@
 """PI^BB-CMA's quadratic model step (``quadratic_model``): the fit and the trust-region step against
 closed forms, the learner's update against an independent computation, off = the paper's update bit
-for bit, a resume, the option refused by the variants that do not take it, and through ROS the same
-costs as in process."""
+for bit, a step that makes the mean worse taken back, a resume, the option refused by the variants
+that do not take it, and through ROS the same costs as in process."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from conftest import run_launcher
 from dmp_executor.task import load_task
 from pi2_learner.experiment import run_experiment
 from pi2_learner.learner import blend_covariance, floor_eigenvalues, probabilities
-from pi2_learner.pibb_cma import MODEL_FIT_MIN
+from pi2_learner.pibb_cma import MODEL_FIT_MIN, MODEL_ROWS
 from pi2_learner.quadratic_model import fit_quadratic, model_step, n_coefficients
 from pi2_learner.variants import check_options, make_learner
 
@@ -106,6 +106,37 @@ def test_the_update_against_an_independent_computation():
             np.testing.assert_allclose(learner.mean, _X0, rtol=1e-8, atol=1e-8)
             return
     raise AssertionError("the model never stepped to the minimum")
+
+
+def test_a_step_that_makes_the_mean_worse_is_taken_back():
+    """The mean's rollout after a model step costs more than every rollout of the iteration before:
+    mean and Σ return to where the step started (the update that rollout's iteration would make is
+    not made), the trust region halves, the next iteration is PI^BB-CMA's own from there (no model
+    step), and the rejected iteration is not the reference the next step is judged by."""
+    learner = _learner(True)
+    while not learner._model_stepped:
+        s = learner.ask()
+        learner.tell(s, _costs(s))
+    start_mean, start_cov, reference = learner._step_from.copy(), learner._cov_from.copy(), learner._last_best
+    rows_before = len(learner._model_cost)
+    s = learner.ask()
+    np.testing.assert_array_equal(s[0], learner.mean)  # row 0: the stepped mean
+    worse = _costs(s)
+    worse[0] = (reference + 1.0) / N  # the stepped mean: worse than every rollout before
+    worse[1:] *= 100.0  # the rollouts around it: no lower reference
+    learner.tell(s, worse)
+    np.testing.assert_array_equal(learner.mean, start_mean)
+    np.testing.assert_array_equal(learner.covariance, start_cov)
+    assert learner._radius == 0.5 and not learner._model_stepped
+    assert learner._last_best == reference
+    assert len(learner._model_cost) == min(rows_before + len(s), int(MODEL_ROWS * n_coefficients(P)))  # the data kept
+    s = learner.ask()
+    np.testing.assert_array_equal(s[0], start_mean)
+    eps, c = s - start_mean, _costs(s)
+    p, _ = probabilities(c.sum(axis=1), learner.h)
+    learner.tell(s, c)
+    assert learner._model_stepped  # a new step, from PI^BB-CMA's update of this iteration
+    np.testing.assert_array_equal(learner._step_from, start_mean + p @ eps)
 
 
 def test_off_is_the_paper_update_bit_for_bit():

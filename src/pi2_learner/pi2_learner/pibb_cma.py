@@ -18,12 +18,16 @@ quadratic in θ), and once there are MODEL_FIT_MIN·n of them each update ends w
 quadratic fitted by least squares to the best half of them (:mod:`.quadratic_model`, in the
 coordinates z of the updated Σ), the mean moved to its minimum within a trust region of radius
 r·max(MODEL_RADIUS·√P, the farthest fitted rollout's ‖z‖), r ∈ (0, 1].  The next iteration's
-noiseless rollout judges the step: no worse than every rollout of the iteration before, r doubles
-(up to 1); worse, r halves and the step is taken back.  The global surrogate of lq-CMA-ES (Hansen
+noiseless rollout judges the step: no worse than every rollout of the last iteration not rejected,
+r doubles (up to 1); worse, r halves and the step is taken back with the update it led to (mean and
+Σ as before the step; that iteration's rollouts only join the model's data), and the next iteration
+is PI^BB-CMA's own from there.  The global surrogate of lq-CMA-ES (Hansen
 2019; MORE, Abdolmaleki et al. 2015, fits the same quadratic to a PI^BB-like search distribution)
 with a trust region as in Powell's NEWUOA, on PI^BB-CMA's sampling.  For the paper's tasks the
-trajectory is affine in θ and the costs quadratic (discrete) or piecewise quadratic (rhythmic) in
-it, so the model is exact or nearly so.
+trajectory is affine in θ and the costs quadratic (discrete) in it, so the model is exact there;
+the rhythmic tasks' limits are squared hinges weighted 10^10, active near the optimum, which a
+single quadratic fits poorly (many steps are rejected).  The judgement by one rollout assumes a
+noise-free cost: bench/results/lq_cma_es.md measures what noise on the costs does.
 """
 
 from __future__ import annotations
@@ -72,6 +76,7 @@ class PiBbCma(Learner):
         self._last_best = np.inf
         self._reject = False  # the last model step made the mean worse: take it back
         self._step_from = self.mean.copy()  # where the last model step started
+        self._cov_from = self.covariance.copy()  # and Σ then
         self.eigenvalue_floor = resolve_floor(eigenvalue_floor, self.lambda_init)
         self.eigenvalue_floor_relative = resolve_relative_floor(eigenvalue_floor_relative)
         self.covariance_learning_rate = resolve_learning_rate(covariance_learning_rate)
@@ -79,6 +84,10 @@ class PiBbCma(Learner):
     def _update(self, eps: np.ndarray, costs: np.ndarray) -> None:
         if self.quadratic_model:  # the K new rollouts (kept ones, with reuse, are in already)
             self._keep_for_model(self.mean + eps[: self.n_rollouts], costs[: self.n_rollouts].sum(axis=1))
+            if self._reject:  # the step made the mean worse: back to mean and Σ before it
+                self.mean, self.covariance = self._step_from.copy(), self._cov_from.copy()
+                self._model_stepped = False  # the next iteration: PI^BB-CMA's own, from there
+                return
         p, informative = probabilities(costs.sum(axis=1), self.h)
         if not informative:
             return
@@ -89,16 +98,18 @@ class PiBbCma(Learner):
             self._model_step()
 
     def _keep_for_model(self, theta: np.ndarray, totals: np.ndarray) -> None:
-        """Keep the rollouts; judge the last model step by the new mean's cost (row 0): better than
-        every rollout of the iteration before, the trust region doubles (up to its start
-        ), else it halves and the step is taken back (the mean returns to where the
-        step started, after this update)."""
+        """Keep the rollouts; judge the last model step by the new mean's cost (row 0): no worse than
+        every rollout of the last iteration not rejected, the trust region doubles (up to its
+        start); worse, it halves and the step is taken back (mean and Σ return to where the step
+        started; this iteration's rollouts, sampled around the rejected mean, update nothing but
+        the model's data and do not become the reference)."""
         self._reject = False
         if self._model_stepped:
             ok = totals[0] <= self._last_best
             self._radius = min(2.0 * self._radius, 1.0) if ok else 0.5 * self._radius
             self._reject = not ok
-        self._last_best = float(totals.min())
+        if not self._reject:
+            self._last_best = float(totals.min())
         cap = int(MODEL_ROWS * n_coefficients(self.n_params))
         self._model_theta = np.concatenate([self._model_theta, theta])[-cap:]
         self._model_cost = np.concatenate([self._model_cost, totals])[-cap:]
@@ -106,8 +117,6 @@ class PiBbCma(Learner):
     def _model_step(self) -> None:
         """The mean to the minimum of the quadratic fitted to the best kept rollouts, within the trust
         region (no step without a model)."""
-        if self._reject:
-            self.mean = self._step_from.copy()
         self._model_stepped = False
         n = n_coefficients(self.n_params)
         m = len(self._model_cost)
@@ -121,7 +130,7 @@ class PiBbCma(Learner):
             return
         span = float(np.sqrt((Z**2).sum(axis=1).max()))  # the model's data reach this far
         z = model_step(fit, self._radius * max(MODEL_RADIUS * np.sqrt(self.n_params), span))
-        self._step_from = self.mean.copy()
+        self._step_from, self._cov_from = self.mean.copy(), self.covariance.copy()
         self.mean = self.mean + L @ z
         self._model_stepped = True
 
@@ -135,6 +144,7 @@ class PiBbCma(Learner):
                 "stepped": self._model_stepped,
                 "last_best": self._last_best,
                 "step_from": self._step_from.tolist(),
+                "cov_from": self._cov_from.tolist(),
             }
         return state
 
@@ -147,3 +157,4 @@ class PiBbCma(Learner):
             self._radius, self._model_stepped = float(rows["radius"]), bool(rows["stepped"])
             self._last_best = float(rows["last_best"])
             self._step_from = np.asarray(rows["step_from"], dtype=float)
+            self._cov_from = np.asarray(rows["cov_from"], dtype=float).reshape(self.n_params, self.n_params)
