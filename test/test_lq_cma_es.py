@@ -1,8 +1,9 @@
 """lq-cma-es (pycma's surrogate-assisted CMA-ES behind the ask/tell contract): the points it has
 executed and its strategy equal pycma's own loop (``SurrogatePopulation`` + ``es.tell`` + the
 injection of the model's optimum, as ``cma.fmin_lq_surr2``) bit for bit, whatever K; a resume
-mid-generation continues exactly; its rows may come back in any order; options refused with a
-message; through ROS the same costs as in process, recorded and read back by the analysis."""
+mid-generation continues exactly; its points are ``cma.fmin_lq_surr2``'s own; every executed
+rollout counted (the mean's included); its rows may come back in any order; options and option
+values refused with a message; through ROS the same costs as in process, recorded and read back by the analysis."""
 
 from __future__ import annotations
 
@@ -91,6 +92,59 @@ def test_the_update_is_pycmas_own_loop(K):
         assert len(executed) >= len(seen)
 
 
+def test_the_executed_points_are_fmin_lq_surr2s_own():
+    """pycma's ``cma.fmin_lq_surr2`` itself (no restarts, stopped by maxiter after G generations), from
+    the learner's seed and options: with K = 2 the learner executes, besides the mean, exactly the
+    points fmin_lq_surr2 evaluates, in its order, and ends with its mean, step size and C."""
+    G = 20
+    rng = np.random.default_rng(SEED)
+    seen: list[np.ndarray] = []
+
+    def fitness(x):
+        seen.append(np.array(x, dtype=float))
+        return _total(x)
+
+    _, es = cma.fmin_lq_surr2(fitness, np.zeros(P), np.sqrt(LAM), {**pycma_options(rng, None), "maxiter": G})
+    assert es.countiter == G
+    es.ask()  # the next generation, as the learner has asked it
+    learner = _learner(2)
+    executed = []
+    while learner.es.countiter < G:
+        s = learner.ask()
+        executed += list(s[1 : 1 + len(learner._rows)])
+        learner.tell(s, _costs(s))
+    assert len(executed) == len(seen) == learner.surrogate.evaluations == es.countevals
+    for a, b in zip(executed, seen):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(learner.es.mean, es.mean)
+    assert learner.es.sigma == es.sigma
+    np.testing.assert_array_equal(learner.es.C, es.C)
+
+
+@pytest.mark.parametrize("K", [2, 3, 7])
+def test_every_executed_rollout_is_counted_the_means_included(K):
+    """A learning run of lq-cma-es on a paper task: the rows the task executes (every iteration's K,
+    the mean's row 0 among them, and the final evaluation) are the result's rollouts_executed, u·K + 1,
+    as for every variant; they are pycma's evaluations plus at least one mean per iteration (rows
+    evaluated ahead that pycma never asked for, or the mean repeated, are counted too)."""
+    from pi2_learner.learning_run import LearningRun
+
+    task = load_task(ROOT / "config" / "discrete_2d.yaml")
+    U = 40
+    run = LearningRun(task, "lq-cma-es", updates=U, options={"seed": 2, "n_rollouts": K, "lambda_init": 100.0})
+    executed = 0
+    while not run.done:
+        samples = run.next_samples()
+        executed += len(samples)
+        _, c = task.evaluate(samples)
+        run.tell(c)
+    assert len(samples) == 1  # the last: the final evaluation, the mean alone
+    conv = run.result().convergence
+    assert executed == conv["rollouts_executed"] == U * K + 1
+    assert executed >= run.learner.evaluations_used + U + 1
+    assert run.learner.evaluations_used > 0
+
+
 def test_a_resume_mid_generation_continues_exactly():
     a = _learner(3)
     for _ in range(7):  # 7 batches: inside a generation
@@ -129,11 +183,39 @@ def test_rows_in_any_order_and_foreign_rows():
         ({"reuse": 2}, r"option 'reuse' is an option of pi2, pi2-cma, pibb, pibb-cma only, not of variant 'lq-cma-es'"),
         ({"covariance_learning_rate": 0.3}, r"option 'covariance_learning_rate' .* not of variant 'lq-cma-es'"),
         ({"decay": 0.9}, r"option 'decay' .* not of variant 'lq-cma-es'"),
+        (
+            {"quadratic_model": True},
+            r"option 'quadratic_model' is an option of pibb-cma only, not of variant 'lq-cma-es'",
+        ),
+        ({"eigenvalue_floor": 1.0}, r"option 'eigenvalue_floor' .* not of variant 'lq-cma-es'"),
     ],
 )
 def test_options_it_does_not_take_are_refused(options, message):
     with pytest.raises(ValueError, match=message):
         check_options("lq-cma-es", options)
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"n_rollouts": 2.5}, r"n_rollouts \(K\) must be an integer >= 2, got 2.5"),
+        ({"n_rollouts": True}, r"n_rollouts \(K\) must be an integer >= 2, got True"),
+        ({"lambda_init": 0.0}, r"lambda_init must be a finite number > 0, got 0.0"),
+        ({"lambda_init": float("nan")}, r"lambda_init must be a finite number > 0"),
+        ({"h": -1.0}, r"h must be a finite number > 0, got -1.0"),
+        ({"theta_init": [1.0, 2.0]}, r"theta_init must have P = J·D = 6 finite values, got 2"),
+    ],
+)
+def test_option_values_are_refused_with_a_message(options, message):
+    kw = {"n_params": P, "n_steps": N, "n_rollouts": 3, "lambda_init": LAM, "seed": SEED, **options}
+    with pytest.raises(ValueError, match=message):
+        make_learner("lq-cma-es", **kw)
+
+
+def test_a_state_of_another_variant_is_refused():
+    other = make_learner("cma-es", n_params=P, n_steps=N, n_rollouts=5, lambda_init=LAM, seed=SEED)
+    with pytest.raises(ValueError, match="state is of variant 'cma-es', this learner is 'lq-cma-es'"):
+        _learner(3).load_state_dict(other.state_dict())
 
 
 @pytest.mark.parametrize("K, ok", [(1, False), (2, True)])
