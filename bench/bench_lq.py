@@ -51,6 +51,8 @@ def contenders() -> dict[str, tuple[str, dict]]:
         "lq-cma-es K=3": ("lq-cma-es", {"n_rollouts": 3}),
         "preset robot (PI^BB-CMA K=20, c=0.3, h=30)": ("pibb-cma", dict(PRESETS["robot"])),
         "preset robot + quadratic_model": ("pibb-cma", {**PRESETS["robot"], "quadratic_model": True}),
+        # a probe, not a contender for the preset: the preset's eliteness h = 30 against noise
+        "probe: preset with h=3": ("pibb-cma", {**PRESETS["robot"], "h": 3.0}),
     }
 
 
@@ -112,6 +114,8 @@ def summarise(rows: list[dict]) -> dict:
             "worst": max(got) if len(got) == len(hits) else None,
             "reached": f"{len(got)}/{len(hits)}",
             "final": statistics.median(r["final_over_optimum"] for r in rs),
+            "closest": statistics.median(min(r["curve"]) for r in rs),
+            "closest_worst": max(min(r["curve"]) for r in rs),
         }
     return out
 
@@ -158,6 +162,20 @@ def report(rows, args, head) -> list[str]:
                 cells.append(
                     "" if e is None else f"{_fmt(e['median'])} / {_fmt(e['worst'])} ({e['reached']}), {e['final']:.4f}"
                 )
+            lines.append(f"| {n} | " + " | ".join(cells) + " |")
+        lines += [
+            "",
+            "The closest the noise-free cost of the mean came to J* within the run (c/J*, median / worst seed; a run "
+            "stops once it is within 1 % and past the budget):",
+            "",
+            "| contender | " + " | ".join(args.tasks) + " |",
+            "|---|" + "---|" * len(args.tasks),
+        ]
+        for n in names:
+            cells = []
+            for t in args.tasks:
+                e = s.get((n, t, noise))
+                cells.append("" if e is None else f"{e['closest']:.4f} / {e['closest_worst']:.4f}")
             lines.append(f"| {n} | " + " | ".join(cells) + " |")
         lines.append("")
     return lines
@@ -214,7 +232,17 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--merge", action="store_true", help="keep the runs of <out>.json that are not rerun")
     ap.add_argument("--out", default="lq_cma_es")
+    ap.add_argument("--report-only", action="store_true", help="rewrite <out>.md and .png from <out>.json")
     args = ap.parse_args()
+    if args.report_only:
+        saved = json.loads((RESULTS / f"{args.out}.json").read_text())
+        for key in ("tasks", "noise", "seeds", "budget", "cap"):
+            setattr(args, key, saved["args"][key])
+        lines = report(saved["runs"], args, saved["header"])
+        (RESULTS / f"{args.out}.md").write_text("\n".join(lines) + "\n")
+        figure(saved["runs"], args, RESULTS / f"{args.out}.png", saved["header"])
+        print("\n".join(lines))
+        return
     print(machine_line(), flush=True)
     chosen = contenders()
     if args.contenders:
