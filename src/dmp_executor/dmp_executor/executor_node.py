@@ -51,16 +51,7 @@ class ExecutorNode(Node):
         self.drops = self.io.drops
         self.guard = CostGuard(self.task.cost_name, self.io.cost_error)
         self.backend = KinematicBackend(self.task, self.guard, p.latency)
-        self.protocol = self.io.serve(
-            ExecutorProtocol(
-                self.executor_id,
-                self.backend,
-                batch=p.batch,
-                run_id=p.run_id,
-                trajectories=p.publish_trajectories,
-                connected=self.io.connected,
-            )
-        )
+        self.protocol = self.io.serve(ExecutorProtocol.of_params(self.executor_id, self.backend, p, self.io.connected))
         self.get_logger().info(
             f"executor {self.executor_id} ready: task {self.task.name} ({self.task.kind}, "
             f"J={self.task.dmp.n_dofs}, D={self.task.dmp.n_kernels}, N={self.task.n_steps})"

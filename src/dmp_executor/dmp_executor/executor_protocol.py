@@ -32,6 +32,7 @@ from typing import Protocol
 import numpy as np
 
 from pi2_msgs_py import topics as t
+from pi2_msgs_py.drop import Drop
 from pi2_msgs_py.iteration_msgs import IterationSamples
 from pi2_msgs_py.work_msgs import RolloutRequest
 
@@ -51,15 +52,6 @@ __all__ = [
 
 READY_REPEAT = 1.0
 """Seconds between ready messages of an idle executor."""
-
-
-@dataclass(frozen=True)
-class Drop:
-    """Count and log a dropped message (or rollout)."""
-
-    topic: str
-    reason: str
-    detail: str = ""
 
 
 @dataclass(frozen=True)
@@ -142,6 +134,18 @@ class ExecutorProtocol:
     for the node (the back end's own passed through, in order) as an iterator that does its work as
     it is consumed: the node carries out each action as it comes, so that a back end that takes its
     time per rollout has each one published when it is done.  Consume it at once, and fully."""
+
+    @classmethod
+    def of_params(cls, executor_id: str, backend: Backend, params, connected: Callable[[], bool]) -> ExecutorProtocol:
+        """The protocol of an executor node's struct (``batch``, ``run_id``, ``publish_trajectories``)."""
+        return cls(
+            executor_id,
+            backend,
+            batch=params.batch,
+            run_id=params.run_id,
+            trajectories=params.publish_trajectories,
+            connected=connected,
+        )
 
     def __init__(
         self,

@@ -105,16 +105,7 @@ class RobotExecutorNode(Node):
             guard=CostGuard(task.cost_name, self.io.cost_error),
             reset_ready=self.robot.reset_ready,
         )
-        self.protocol = self.io.serve(
-            ExecutorProtocol(
-                self.executor_id,
-                self.backend,
-                batch=p.batch,
-                run_id=p.run_id,
-                trajectories=p.publish_trajectories,
-                connected=self.io.connected,
-            )
-        )
+        self.protocol = self.io.serve(ExecutorProtocol.of_params(self.executor_id, self.backend, p, self.io.connected))
         self.robot.serve(self.backend, feed=lambda actions: self.io.do(self.protocol.absorb(actions)))
         self.get_logger().info(f"robot executor {self.executor_id}: {self.robot.describe()}")
 

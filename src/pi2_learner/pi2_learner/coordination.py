@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pi2_msgs_py import topics as t
+from pi2_msgs_py.drop import Drop
 from pi2_msgs_py.iteration_msgs import CostChunk, IterationSamples
 from pi2_msgs_py.trajectories import Trajectory
 from pi2_msgs_py.work_msgs import ExecutorReady
@@ -58,15 +59,6 @@ __all__ = [
 LEARNED_WAIT = 5.0
 """Seconds a complete learned trajectory waits for an older, late one."""
 RECENT = 64  # iterations kept for late trajectories and repeated rollouts
-
-
-@dataclass(frozen=True)
-class Drop:
-    """Count and log a dropped message."""
-
-    topic: str
-    reason: str
-    detail: str = ""
 
 
 @dataclass(frozen=True)
