@@ -47,7 +47,17 @@ from dmp_executor.task import load_task
 from pi2_analysis import to_csv
 from pi2_reproduction import compare, figures, measure, report, runner
 from pi2_reproduction import sweep as sw
-from pi2_reproduction.common import ALL_VARIANTS, PAPER_TASKS, code, git_state, loadavg, now, rel, task_file  # noqa: E402
+from pi2_reproduction.common import (
+    ALL_VARIANTS,
+    PAPER_TASKS,
+    REPORT_VARIANTS,
+    code,
+    git_state,
+    loadavg,
+    now,
+    rel,
+    task_file,
+)  # noqa: E402
 
 # runs/ of the checkout, or $PI2_RUNS_DIR (as run_pipeline.py's recordings; tests: a temp dir)
 DEFAULT_RUNS = Path(os.environ.get("PI2_RUNS_DIR") or ROOT / "runs") / "reproduction"
@@ -72,7 +82,12 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--updates", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--tasks", nargs="+", default=list(PAPER_TASKS), help=f"paper tasks ({', '.join(PAPER_TASKS)})")
-    ap.add_argument("--variants", nargs="+", default=list(ALL_VARIANTS), help=f"of {', '.join(ALL_VARIANTS)}")
+    ap.add_argument(
+        "--variants",
+        nargs="+",
+        default=list(REPORT_VARIANTS),
+        help=f"of {', '.join(ALL_VARIANTS)} (default: the paper's four and the CMA-ES baseline)",
+    )
     ap.add_argument(
         "--out",
         type=Path,

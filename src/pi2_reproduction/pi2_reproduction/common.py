@@ -27,6 +27,8 @@ ROOT = _repository_root()
 PAPER_TASKS = ("discrete_2d", "discrete_3d", "rhythmic_2d", "rhythmic_3d")
 ALL_VARIANTS = tuple(VARIANTS)
 PI2_FAMILY = tuple(n for n, v in VARIANTS.items() if v.in_paper)  # the paper's four; cma-es is our baseline
+#: the variants of the paper's experiment as reproduced by default: the paper's four and the CMA-ES baseline
+REPORT_VARIANTS = (*PI2_FAMILY, "cma-es")
 CMA_VARIANTS = takers_of("eigenvalue_floor")  # the variants with an eigenvalue floor
 NAMES = {n: v.label for n, v in VARIANTS.items()}
 
