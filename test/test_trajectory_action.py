@@ -275,7 +275,8 @@ def test_the_simulated_arm_serves_goals_as_a_joint_trajectory_controller(ros_env
         assert "path tolerance violation" in res.result.error_string
         # preemption: a new goal aborts the running one
         slow = np.array([[0.0, 0.0], [0.0, 0.0]])
-        first = ros.wait(client.send_goal_async(_goal(ARM, np.array([3.0, 6.0]), slow)))
+        # (600 s of simulated time: as fast as it can, the arm cannot finish it before the next goal arrives)
+        first = ros.wait(client.send_goal_async(_goal(ARM, np.array([300.0, 600.0]), slow)))
         second = ros.wait(client.send_goal_async(_goal(ARM, np.array([0.5, 1.0]), pos)))
         r1, r2 = ros.wait(first.get_result_async()), ros.wait(second.get_result_async())
         assert r1.status == 6 and r1.result.error_code == action.Result.INVALID_GOAL
