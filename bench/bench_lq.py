@@ -126,6 +126,16 @@ def _names(rows) -> list[str]:
     return sorted(dict.fromkeys(r["name"] for r in rows), key=lambda n: order.index(n) if n in order else len(order))
 
 
+def _table(names, tasks, entry, text) -> list[str]:
+    """A Markdown table: a row per contender, a column per task; ``text(entry(name, task))``, empty where
+    the entry is None."""
+    rows = ["| contender | " + " | ".join(tasks) + " |", "|---|" + "---|" * len(tasks)]
+    for n in names:
+        cells = ["" if (e := entry(n, t)) is None else text(e) for t in tasks]
+        rows.append(f"| {n} | " + " | ".join(cells) + " |")
+    return rows
+
+
 def _fmt(n) -> str:
     return "-" if n is None or n == np.inf else f"{n:,}"
 
@@ -152,31 +162,25 @@ def report(rows, args, head) -> list[str]:
             "",
             f"Rollouts at most {' / '.join(f'{c:,}' for c in caps)} per run.",
             "",
-            "| contender | " + " | ".join(args.tasks) + " |",
-            "|---|" + "---|" * len(args.tasks),
         ]
-        for n in names:
-            cells = []
-            for t in args.tasks:
-                e = s.get((n, t, noise))
-                cells.append(
-                    "" if e is None else f"{_fmt(e['median'])} / {_fmt(e['worst'])} ({e['reached']}), {e['final']:.4f}"
-                )
-            lines.append(f"| {n} | " + " | ".join(cells) + " |")
+        lines += _table(
+            names,
+            args.tasks,
+            lambda n, t, noise=noise: s.get((n, t, noise)),
+            lambda e: f"{_fmt(e['median'])} / {_fmt(e['worst'])} ({e['reached']}), {e['final']:.4f}",
+        )
         lines += [
             "",
             "The closest the noise-free cost of the mean came to J* within the run (c/J*, median / worst seed; a run "
             "stops once it is within 1 % and past the budget):",
             "",
-            "| contender | " + " | ".join(args.tasks) + " |",
-            "|---|" + "---|" * len(args.tasks),
         ]
-        for n in names:
-            cells = []
-            for t in args.tasks:
-                e = s.get((n, t, noise))
-                cells.append("" if e is None else f"{e['closest']:.4f} / {e['closest_worst']:.4f}")
-            lines.append(f"| {n} | " + " | ".join(cells) + " |")
+        lines += _table(
+            names,
+            args.tasks,
+            lambda n, t, noise=noise: s.get((n, t, noise)),
+            lambda e: f"{e['closest']:.4f} / {e['closest_worst']:.4f}",
+        )
         lines.append("")
     return lines
 
