@@ -127,16 +127,23 @@ def test_learning_on_sim_arms_one_two_and_one_killed(ros_env, tmp_path):
     lines = []
     for line in run.stdout:
         lines.append(line)
-        if "update 3/" in line:
-            victim = [x for x in _alive(ns) if "__node:=sim_arm_1" in x]
-            assert victim, _alive(ns)
-            os.kill(int(victim[0].split()[0]), signal.SIGKILL)
+        if "update 2/" in line:
+            # the learner is held while the arm dies, so updates are left for its executor to find it gone
+            alive = _alive(ns)
+            learner = [x for x in alive if "__node:=learner" in x]
+            victim = [x for x in alive if "__node:=sim_arm_1" in x]
+            assert learner and victim, alive
+            os.kill(int(learner[0].split()[0]), signal.SIGSTOP)
+            try:
+                os.kill(int(victim[0].split()[0]), signal.SIGKILL)
+            finally:
+                os.kill(int(learner[0].split()[0]), signal.SIGCONT)
             break
     out, _ = run.communicate(timeout=240)
     text = "".join(lines) + out
     assert run.returncode == 0, text[-4000:]
     assert "'sim_arm_1' exited with code -9" in text
-    assert "no JointState on /" + ns + "/arm1/joint_states" in text
+    assert "no JointState on /" + ns + "/arm1/joint_states" in text, text[-4000:]
     assert _costs(res3) == one[:11]
 
 
