@@ -194,10 +194,11 @@ def test_an_option_the_variant_does_not_take_is_refused_naming_those_it_takes():
 def test_every_variant_takes_the_common_options_and_only_its_own():
     common = {"n_rollouts", "lambda_init", "h", "seed", "theta_init"}
     cma = {"eigenvalue_floor", "eigenvalue_floor_relative", "covariance_learning_rate"}
-    assert set(LEARNER_OPTIONS) == common | {"decay", "reuse", "quadratic_model"} | cma
+    models = {"quadratic_model", "trajectory_model"}
+    assert set(LEARNER_OPTIONS) == common | {"decay", "reuse"} | models | cma
     assert set(options_of("pibb")) == common | {"decay", "reuse"}
     assert set(options_of("pi2-cma")) == common | cma | {"reuse"}
-    assert set(options_of("pibb-cma")) == common | cma | {"reuse", "quadratic_model"}
+    assert set(options_of("pibb-cma")) == common | cma | {"reuse"} | models
     assert set(options_of("pi2")) == common | {"reuse"}
     assert set(options_of("cma-es")) == common  # pycma's update: its own generation's samples only
     assert set(options_of("lq-cma-es")) == common

@@ -155,7 +155,7 @@ class Learner:
     needs_basis = False  # built with the DMP's forcing basis g (N, J, D)
     per_step_costs = False  # the update uses the per-step costs C (K, N), not only the totals J_k = Σ_i C_{k,i}
     #: attributes set in __init__ that are not options (the options are the keyword parameters of __init__)
-    _NOT_OPTIONS = ("n_params", "n_steps", "basis", "kwargs")
+    _NOT_OPTIONS = ("n_params", "n_steps", "basis", "state_map", "kwargs")
 
     def __init__(
         self,

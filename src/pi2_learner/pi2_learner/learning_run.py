@@ -46,6 +46,7 @@ from .convergence import convergence, rollouts_at, sent_convergence
 from .goal_learning import GoalLearner
 from .learner import Learner
 from .robot_time import RobotTimeLedger
+from .trajectory_model import StateMap
 from .variants import make_learner, options_of
 
 __all__ = [
@@ -139,7 +140,22 @@ def convergence_fields(costs) -> dict:
 def learner_for_task(task: Task, variant: str, **options) -> Learner:
     """A learner of ``variant`` sized for ``task`` (P = J·D, N, and pi2's basis); ``options`` as
     :data:`~pi2_learner.variants.LEARNER_OPTIONS` (``lambda_init`` required), checked against the variant."""
-    return make_learner(variant, n_params=task.n_theta, n_steps=task.n_steps, basis=task.dmp.basis(), **options)
+    state_map = None
+    if options.get("trajectory_model") and "trajectory_model" in options_of(variant):
+        if task.goal_learning is not None:
+            raise ValueError(
+                "trajectory_model maps θ to the DMP's states at a fixed goal, and task.learn_goal learns the "
+                "goal: set one of them"
+            )
+        state_map = StateMap.of_rollouts(task.dmp.rollouts, task.n_theta)
+    return make_learner(
+        variant,
+        n_params=task.n_theta,
+        n_steps=task.n_steps,
+        basis=task.dmp.basis(),
+        state_map=state_map,
+        **options,
+    )
 
 
 def goal_learner_for_task(task: Task, learner: Learner, seed: int | None) -> GoalLearner | None:

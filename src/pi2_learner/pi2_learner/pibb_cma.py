@@ -28,6 +28,14 @@ trajectory is affine in θ and the costs quadratic (discrete) in it, so the mode
 the rhythmic tasks' limits are squared hinges weighted 10^10, active near the optimum, which a
 single quadratic fits poorly (many steps are rejected).  The judgement by one rollout assumes a
 noise-free cost: bench/results/lq_cma_es.md measures what noise on the costs does.
+
+With ``trajectory_model`` (off by default) the model step is the same, with the model of
+:mod:`.trajectory_model` in place of the full quadratic in θ: one quadratic per time step in the
+DMP's state at that step, fitted to the per-step costs of the most recent TRAJECTORY_ROWS·n rollouts
+(all of them; n = 1 + F + F(F+1)/2 + 1 one step's coefficients, F = 3J), summed through the DMP's
+linearity in θ (``state_map``, which :func:`~.learning_run.learner_for_task` makes from the task's
+DMP).  A step is judged against the median of the last iteration's costs (not their minimum),
+which a measured cost's noise does not bias.  The two models exclude each other.
 """
 
 from __future__ import annotations
@@ -45,12 +53,14 @@ from .learner import (
     resolve_relative_floor,
 )
 from .quadratic_model import fit_quadratic, model_step, n_coefficients
+from .trajectory_model import StateMap, fit_trajectory_model, n_step_coefficients
 
-__all__ = ["PiBbCma", "MODEL_RADIUS", "MODEL_ROWS", "MODEL_FIT_MIN"]
+__all__ = ["PiBbCma", "MODEL_RADIUS", "MODEL_ROWS", "MODEL_FIT_MIN", "TRAJECTORY_ROWS"]
 
 MODEL_RADIUS = 2.0  # the model step's smallest full trust region: ‖z*‖ ≤ MODEL_RADIUS·√P (z in Σ's standard deviations)
 MODEL_ROWS = 3.0  # the most recent MODEL_ROWS·(1 + P + P(P+1)/2) rollouts are kept for the model
 MODEL_FIT_MIN = 1.2  # it is fitted to the best half of them, at least MODEL_FIT_MIN·(1 + P + P(P+1)/2)
+TRAJECTORY_ROWS = 10.0  # trajectory_model: the most recent TRAJECTORY_ROWS·(one step's coefficients) rollouts
 
 
 class PiBbCma(Learner):
@@ -63,14 +73,29 @@ class PiBbCma(Learner):
         eigenvalue_floor_relative: float | None = DEFAULT_RELATIVE_FLOOR,
         covariance_learning_rate: float = 1.0,
         quadratic_model: bool = False,
+        trajectory_model: bool = False,
+        state_map: StateMap | None = None,
         **kwargs,
     ) -> None:
         super().__init__(**kwargs)
-        if not isinstance(quadratic_model, (bool, np.bool_)):
-            raise ValueError(f"quadratic_model must be true or false, got {quadratic_model!r}")
+        for name, value in (("quadratic_model", quadratic_model), ("trajectory_model", trajectory_model)):
+            if not isinstance(value, (bool, np.bool_)):
+                raise ValueError(f"{name} must be true or false, got {value!r}")
+        if quadratic_model and trajectory_model:
+            raise ValueError("quadratic_model and trajectory_model exclude each other: set one of them")
+        if trajectory_model and (state_map is None or state_map.gain.shape[2] != self.n_params):
+            raise ValueError(
+                f"trajectory_model needs state_map, the DMP's states affine in θ (P = {self.n_params}): "
+                "learner_for_task makes it from the task"
+            )
         self.quadratic_model = bool(quadratic_model)
+        self.trajectory_model = bool(trajectory_model)
+        self.state_map = state_map if self.trajectory_model else None
+        self.per_step_costs = self.trajectory_model  # the model is fitted to C (K, N), not the totals alone
+        self._modelled = self.quadratic_model or self.trajectory_model
         self._model_theta = np.zeros((0, self.n_params))  # the rollouts the model is fitted to
         self._model_cost = np.zeros(0)
+        self._model_steps = np.zeros((0, self.n_steps))  # their per-step costs (trajectory_model)
         self._radius = 1.0  # the trust region, a fraction of MODEL_RADIUS·√P
         self._model_stepped = False  # the last update ended with a model step
         self._last_best = np.inf
@@ -82,8 +107,8 @@ class PiBbCma(Learner):
         self.covariance_learning_rate = resolve_learning_rate(covariance_learning_rate)
 
     def _update(self, eps: np.ndarray, costs: np.ndarray) -> None:
-        if self.quadratic_model:  # the K new rollouts (kept ones, with reuse, are in already)
-            self._keep_for_model(self.mean + eps[: self.n_rollouts], costs[: self.n_rollouts].sum(axis=1))
+        if self._modelled:  # the K new rollouts (kept ones, with reuse, are in already)
+            self._keep_for_model(self.mean + eps[: self.n_rollouts], costs[: self.n_rollouts])
             if self._reject:  # the step made the mean worse: back to mean and Σ before it
                 self.mean, self.covariance = self._step_from.copy(), self._cov_from.copy()
                 self._model_stepped = False  # the next iteration: PI^BB-CMA's own, from there
@@ -94,38 +119,50 @@ class PiBbCma(Learner):
         self.mean = self.mean + p @ eps
         new = blend_covariance(self.covariance, (eps * p[:, None]).T @ eps, self.covariance_learning_rate)
         self.covariance = floor_eigenvalues(new, self.eigenvalue_floor, self.eigenvalue_floor_relative)
-        if self.quadratic_model:
+        if self._modelled:
             self._model_step()
 
-    def _keep_for_model(self, theta: np.ndarray, totals: np.ndarray) -> None:
+    def _keep_for_model(self, theta: np.ndarray, step_costs: np.ndarray) -> None:
         """Keep the rollouts; judge the last model step by the new mean's cost (row 0): no worse than
-        every rollout of the last iteration not rejected, the trust region doubles (up to its
-        start); worse, it halves and the step is taken back (mean and Σ return to where the step
-        started; this iteration's rollouts, sampled around the rejected mean, update nothing but
-        the model's data and do not become the reference)."""
+        every rollout of the last iteration not rejected (trajectory_model: than their median), the
+        trust region doubles (up to its start); worse, it halves and the step is taken back (mean
+        and Σ return to where the step started; this iteration's rollouts, sampled around the
+        rejected mean, update nothing but the model's data and do not become the reference)."""
+        totals = step_costs.sum(axis=1)
         self._reject = False
         if self._model_stepped:
             ok = totals[0] <= self._last_best
             self._radius = min(2.0 * self._radius, 1.0) if ok else 0.5 * self._radius
             self._reject = not ok
         if not self._reject:
-            self._last_best = float(totals.min())
-        cap = int(MODEL_ROWS * n_coefficients(self.n_params))
+            self._last_best = float(np.median(totals) if self.trajectory_model else totals.min())
+        if self.trajectory_model:
+            cap = int(TRAJECTORY_ROWS * n_step_coefficients(self.state_map.n_features))
+            self._model_steps = np.concatenate([self._model_steps, step_costs])[-cap:]
+        else:
+            cap = int(MODEL_ROWS * n_coefficients(self.n_params))
         self._model_theta = np.concatenate([self._model_theta, theta])[-cap:]
         self._model_cost = np.concatenate([self._model_cost, totals])[-cap:]
 
-    def _model_step(self) -> None:
-        """The mean to the minimum of the quadratic fitted to the best kept rollouts, within the trust
-        region (no step without a model)."""
-        self._model_stepped = False
+    def _fit(self, L: np.ndarray):
+        """The model in z = L⁻¹(θ − m) and the kept rollouts' z it was fitted to (None: no model yet)."""
+        if self.trajectory_model:
+            fit = fit_trajectory_model(self._model_theta, self._model_steps, self.mean, L, self.state_map)
+            return fit, np.linalg.solve(L, (self._model_theta - self.mean).T).T
         n = n_coefficients(self.n_params)
         m = len(self._model_cost)
         if m < int(np.ceil(MODEL_FIT_MIN * n)):
-            return
+            return None, None
         best = np.argsort(self._model_cost, kind="stable")[: max(int(np.ceil(MODEL_FIT_MIN * n)), m // 2)]
-        L = np.linalg.cholesky(self.covariance)
         Z = np.linalg.solve(L, (self._model_theta[best] - self.mean).T).T
-        fit = fit_quadratic(Z, self._model_cost[best])
+        return fit_quadratic(Z, self._model_cost[best]), Z
+
+    def _model_step(self) -> None:
+        """The mean to the minimum of the model fitted to the kept rollouts, within the trust region
+        (no step without a model)."""
+        self._model_stepped = False
+        L = np.linalg.cholesky(self.covariance)
+        fit, Z = self._fit(L)
         if fit is None:
             return
         span = float(np.sqrt((Z**2).sum(axis=1).max()))  # the model's data reach this far
@@ -136,10 +173,11 @@ class PiBbCma(Learner):
 
     def state_dict(self) -> dict:
         state = super().state_dict()
-        if self.quadratic_model:
+        if self._modelled:
             state["model_rows"] = {
                 "theta": self._model_theta.tolist(),
                 "cost": self._model_cost.tolist(),
+                "step_costs": self._model_steps.tolist(),
                 "radius": self._radius,
                 "stepped": self._model_stepped,
                 "last_best": self._last_best,
@@ -150,9 +188,11 @@ class PiBbCma(Learner):
 
     def load_state_dict(self, state: dict) -> None:
         super().load_state_dict(state)
-        if self.quadratic_model:
+        if self._modelled:
             rows = state["model_rows"]
             self._model_cost = np.asarray(rows["cost"], dtype=float).reshape(-1)
+            steps = rows.get("step_costs", [])
+            self._model_steps = np.asarray(steps, dtype=float).reshape(len(steps), self.n_steps)
             self._model_theta = np.asarray(rows["theta"], dtype=float).reshape(len(self._model_cost), self.n_params)
             self._radius, self._model_stepped = float(rows["radius"]), bool(rows["stepped"])
             self._last_best = float(rows["last_best"])

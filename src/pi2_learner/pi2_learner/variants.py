@@ -157,6 +157,13 @@ LEARNER_OPTIONS: dict[str, ParamSpec] = {
             "so far (within a trust region; off: the paper's update)",
         ),
         _option(
+            "trajectory_model",
+            "bool",
+            "after each update, move the mean to the minimum of a model of the per-time-step costs (a "
+            "quadratic per step in the DMP's state there, summed through its linearity in θ; within a trust "
+            "region; off: the paper's update)",
+        ),
+        _option(
             "reuse",
             "integer",
             "R best rollouts of earlier updates reused in each update beside its K new ones, never "
@@ -222,10 +229,11 @@ def variant_options(variant: str, settings: Mapping[str, Any]) -> dict[str, Any]
     return {k: v for k, v in settings.items() if k in takes}
 
 
-def make_learner(variant: str, *, n_params: int, n_steps: int = 100, basis=None, **options) -> Learner:
+def make_learner(variant: str, *, n_params: int, n_steps: int = 100, basis=None, state_map=None, **options) -> Learner:
     """A learner of ``variant`` (one of ``VARIANTS``) with ``options`` (see ``LEARNER_OPTIONS``;
     ``lambda_init`` is required).  ``basis`` (N, J, D) is needed by the variants whose learner
-    ``needs_basis`` (pi2, pi2-cma)."""
+    ``needs_basis`` (pi2, pi2-cma); ``state_map`` (a :class:`~.trajectory_model.StateMap`) by
+    ``trajectory_model``."""
     options = check_options(variant, {k: v for k, v in options.items() if v is not None})
     if "lambda_init" not in options:
         raise ValueError("lambda_init (the initial exploration, Σ_init = λ_init·I) is required")
@@ -233,6 +241,8 @@ def make_learner(variant: str, *, n_params: int, n_steps: int = 100, basis=None,
         if basis is None:
             raise ValueError(f"variant {variant!r} needs basis (N, J, D), the DMP's forcing basis")
         options["basis"] = basis
+    if options.get("trajectory_model"):
+        options["state_map"] = state_map
     seed: int | np.random.Generator | None = options.pop("seed", None)
     return VARIANTS[variant].learner(n_params=n_params, n_steps=n_steps, seed=seed, **options)
 

@@ -1,0 +1,104 @@
+"""A model of the cost built from its per-time-step costs and the DMP's linearity in θ: one quadratic
+per time step in the movement's state at that step, summed and mapped back to θ.  Pure numpy.
+
+The DMP's state at step t, s_t = (q_t, q̇_t, q̈_t) ∈ R^F (F = 3J), is affine in θ:
+
+    s_t(θ) = h_t + G_t θ                        (:class:`StateMap`, from P + 1 rollouts of the DMP)
+
+Each step's cost r_t is fitted by least squares, over the rollouts kept (θ_k, r_{k,t}), as a
+quadratic in u = s_t(θ) − s_t(m) = G_t (θ − m) plus a term in ‖θ‖² (the control cost ½R_e θᵀθ of
+the paper's costs is one):
+
+    r_t ≈ c_t + b_tᵀu + ½ uᵀA_t u + w_t (‖θ‖² − ‖m‖²)          1 + F + F(F+1)/2 + 1 coefficients
+
+so that in z = L⁻¹(θ − m) (Σ = L Lᵀ) the total J = Σ_t r_t is the quadratic
+
+    J(z) ≈ Σ c_t + (Σ_t (G_t L)ᵀb_t + 2W Lᵀm)ᵀ z + ½ zᵀ (Σ_t (G_t L)ᵀA_t (G_t L) + 2W LᵀL) z,   W = Σ w_t
+
+which :func:`~.quadratic_model.model_step` minimises in a trust region.  A full quadratic in θ has
+1 + P + P(P+1)/2 coefficients (231 for P = 20); one step's has 29 (J = 2) or 56 (J = 3), so the
+model is there after two or three updates.  Where a step's cost is quadratic in its state (the
+paper's discrete tasks) the model is exact; a squared hinge (the rhythmic limits) is fitted
+locally, by the rollouts around the mean.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .quadratic_model import QuadraticFit
+
+__all__ = ["StateMap", "n_step_coefficients", "fit_trajectory_model"]
+
+
+def n_step_coefficients(n_features: int) -> int:
+    """1 + F + F(F+1)/2 + 1: one step's quadratic in its F state values, and the ‖θ‖² term."""
+    return 2 + n_features + n_features * (n_features + 1) // 2
+
+
+@dataclass(frozen=True)
+class StateMap:
+    """s_t(θ) = offset[t] + gain[t] @ θ: the DMP's positions, velocities and accelerations at its N
+    steps (offset (N, F), gain (N, F, P), F = 3J)."""
+
+    offset: np.ndarray
+    gain: np.ndarray
+
+    @classmethod
+    def of_rollouts(cls, rollouts: Callable[[np.ndarray], object], n_params: int) -> StateMap:
+        """The map of a DMP whose ``rollouts(θ (K, P))`` gives positions, velocities and accelerations
+        (K, N, J) affine in θ: from θ = 0 and the P unit vectors."""
+        r = rollouts(np.vstack([np.zeros(n_params), np.eye(n_params)]))
+        s = np.concatenate([r.positions, r.velocities, r.accelerations], axis=2)  # (P + 1, N, F)
+        return cls(offset=s[0], gain=np.transpose(s[1:] - s[0], (1, 2, 0)))
+
+    @property
+    def n_features(self) -> int:
+        return self.gain.shape[1]
+
+    @property
+    def n_steps(self) -> int:
+        return self.gain.shape[0]
+
+
+def _step_features(u: np.ndarray, sq: np.ndarray) -> np.ndarray:
+    """[1, u, u_i u_j (i ≤ j), ‖θ‖² − ‖m‖²] per row."""
+    iu = np.triu_indices(u.shape[1])
+    return np.hstack([np.ones((len(u), 1)), u, u[:, iu[0]] * u[:, iu[1]], sq[:, None]])
+
+
+def fit_trajectory_model(
+    theta: np.ndarray, step_costs: np.ndarray, mean: np.ndarray, chol: np.ndarray, state_map: StateMap
+) -> QuadraticFit | None:
+    """The model of J (the module docstring) in z = L⁻¹(θ − m), L = ``chol``, fitted to the rollouts
+    θ (M, P) and their per-step costs (M, N); None with fewer rows than one step's coefficients."""
+    F = state_map.n_features
+    if len(theta) < n_step_coefficients(F):
+        return None
+    d = theta - mean
+    u_all = np.einsum("tfp,mp->mtf", state_map.gain, d)  # (M, N, F)
+    sq = (theta**2).sum(axis=1) - float(mean @ mean)
+    iu = np.triu_indices(F)
+    P = len(mean)
+    c, b, A, w, resid = 0.0, np.zeros(P), np.zeros((P, P)), 0.0, np.zeros(len(theta))
+    for t in range(state_map.n_steps):
+        feats = _step_features(u_all[:, t], sq)
+        scale = np.abs(feats).max(axis=0)
+        scale[scale == 0] = 1.0
+        coef, *_ = np.linalg.lstsq(feats / scale, step_costs[:, t], rcond=None)
+        coef = coef / scale
+        resid += feats @ coef - step_costs[:, t]
+        upper = np.zeros((F, F))
+        upper[iu] = coef[1 + F : -1]
+        gl = state_map.gain[t] @ chol  # (F, P): u = gl z
+        c += float(coef[0])
+        b += gl.T @ coef[1 : 1 + F]
+        A += gl.T @ (upper + upper.T) @ gl
+        w += float(coef[-1])
+    b += 2.0 * w * (chol.T @ mean)  # w(‖m + Lz‖² − ‖m‖²) = w(2mᵀLz + zᵀLᵀLz)
+    A += 2.0 * w * (chol.T @ chol)
+    totals = step_costs.sum(axis=1)
+    return QuadraticFit(c, b, 0.5 * (A + A.T), float(np.sqrt(np.mean(resid**2))), float(np.std(totals)))
