@@ -224,6 +224,11 @@ class Learner:
         """Exploration magnitude λ = trace(Σ)/P (λ_init at the start)."""
         return float(np.trace(self.covariance)) / self.n_params
 
+    @property
+    def final_mean(self) -> np.ndarray:
+        """The θ a run ends with (its final evaluation): the mean."""
+        return self.mean
+
     def ask(self) -> np.ndarray:
         """K parameter samples; sample 0 is the mean (the noiseless rollout)."""
         noise = self._sample_noise()

@@ -288,7 +288,7 @@ class LearningRun:
 
     def next_samples(self) -> np.ndarray:
         """Open the next iteration and return its samples: K around the mean, or the mean alone (1, P)
-        for the final evaluation."""
+        (its final mean, :attr:`~.learner.Learner.final_mean`) for the final evaluation."""
         if self.done:
             raise RuntimeError("the run is done: no iteration to open")
         if self._started is None:
@@ -299,7 +299,7 @@ class LearningRun:
             if self.goal_learner is not None:
                 self.samples = _with_goals(self.samples, self.goal_learner.ask())
         else:
-            self.samples = self.learner.mean[None].copy()
+            self.samples = self.learner.final_mean[None].copy()
             if self.goal_learner is not None:
                 self.samples = _with_goals(self.samples, self.goal_learner.mean[None])
         return self.samples
@@ -414,7 +414,7 @@ class LearningRun:
             costs=list(self.costs),
             exploration=list(self.exploration),
             best_rollout_cost=list(self.best_rollout_cost),
-            final_theta=lr.mean.tolist(),
+            final_theta=lr.final_mean.tolist(),
             constraints=self.task.constraint_report(final.positions[0]),
             optimum=optimum,
             wall_time=self.wall_time,

@@ -32,10 +32,12 @@ noise-free cost: bench/results/lq_cma_es.md measures what noise on the costs doe
 With ``trajectory_model`` (off by default) the model step is the same, with the model of
 :mod:`.trajectory_model` in place of the full quadratic in θ: one quadratic per time step in the
 DMP's state at that step, fitted to the per-step costs of the most recent TRAJECTORY_ROWS·n rollouts
-(all of them; n = 1 + F + F(F+1)/2 + 1 one step's coefficients, F = 3J), summed through the DMP's
+(all of them; n = 2 + 3J + 3·J(J+1)/2 one step's coefficients), summed through the DMP's
 linearity in θ (``state_map``, which :func:`~.learning_run.learner_for_task` makes from the task's
 DMP).  A step is judged against the median of the last iteration's costs (not their minimum),
-which a measured cost's noise does not bias.  The two models exclude each other.
+which a measured cost's noise does not bias.  The two models exclude each other.  A model step no
+rollout has judged yet (after the last update) is not the run's end: :attr:`final_mean` is the mean
+it started from.
 """
 
 from __future__ import annotations
@@ -105,6 +107,11 @@ class PiBbCma(Learner):
         self.eigenvalue_floor = resolve_floor(eigenvalue_floor, self.lambda_init)
         self.eigenvalue_floor_relative = resolve_relative_floor(eigenvalue_floor_relative)
         self.covariance_learning_rate = resolve_learning_rate(covariance_learning_rate)
+
+    @property
+    def final_mean(self) -> np.ndarray:
+        """The mean, or, after a model step no rollout has judged yet, the mean it started from."""
+        return self._step_from if self._model_stepped else self.mean
 
     def _update(self, eps: np.ndarray, costs: np.ndarray) -> None:
         if self._modelled:  # the K new rollouts (kept ones, with reuse, are in already)

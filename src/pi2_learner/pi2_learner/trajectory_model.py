@@ -6,20 +6,22 @@ The DMP's state at step t, s_t = (q_t, q̇_t, q̈_t) ∈ R^F (F = 3J), is affine
     s_t(θ) = h_t + G_t θ                        (:class:`StateMap`, from P + 1 rollouts of the DMP)
 
 Each step's cost r_t is fitted by least squares, over the rollouts kept (θ_k, r_{k,t}), as a
-quadratic in u = s_t(θ) − s_t(m) = G_t (θ − m) plus a term in ‖θ‖² (the control cost ½R_e θᵀθ of
-the paper's costs is one):
+quadratic in u = s_t(θ) − s_t(m) = G_t (θ − m) whose second-order terms stay within the blocks of
+positions, velocities and accelerations (no product of a position and an acceleration), plus a term
+in ‖θ‖² (the control cost ½R_e θᵀθ of the paper's costs is one):
 
-    r_t ≈ c_t + b_tᵀu + ½ uᵀA_t u + w_t (‖θ‖² − ‖m‖²)          1 + F + F(F+1)/2 + 1 coefficients
+    r_t ≈ c_t + b_tᵀu + ½ uᵀA_t u + w_t (‖θ‖² − ‖m‖²)      A_t block-diagonal: 2 + 3J + 3·J(J+1)/2 coefficients
 
 so that in z = L⁻¹(θ − m) (Σ = L Lᵀ) the total J = Σ_t r_t is the quadratic
 
     J(z) ≈ Σ c_t + (Σ_t (G_t L)ᵀb_t + 2W Lᵀm)ᵀ z + ½ zᵀ (Σ_t (G_t L)ᵀA_t (G_t L) + 2W LᵀL) z,   W = Σ w_t
 
 which :func:`~.quadratic_model.model_step` minimises in a trust region.  A full quadratic in θ has
-1 + P + P(P+1)/2 coefficients (231 for P = 20); one step's has 29 (J = 2) or 56 (J = 3), so the
-model is there after two or three updates.  Where a step's cost is quadratic in its state (the
-paper's discrete tasks) the model is exact; a squared hinge (the rhythmic limits) is fitted
-locally, by the rollouts around the mean.
+1 + P + P(P+1)/2 coefficients (231 for P = 20); one step's has 17 (J = 2), 29 (J = 3) or 107
+(J = 7), so the model is there after one or two updates.  Where a step's cost is a sum of
+quadratics in its positions, velocities and accelerations (the paper's discrete tasks) the model is
+exact; a squared hinge (the rhythmic limits), or a cost of the hand's pose, is fitted locally, by
+the rollouts around the mean.
 """
 
 from __future__ import annotations
@@ -34,9 +36,16 @@ from .quadratic_model import QuadraticFit
 __all__ = ["StateMap", "n_step_coefficients", "fit_trajectory_model"]
 
 
+def _pairs(n_features: int) -> tuple[np.ndarray, np.ndarray]:
+    """The (i ≤ j) products of one step's quadratic: within the blocks q, q̇, q̈ of J values each."""
+    i, j = np.triu_indices(n_features)
+    same = (i // (n_features // 3)) == (j // (n_features // 3))
+    return i[same], j[same]
+
+
 def n_step_coefficients(n_features: int) -> int:
-    """1 + F + F(F+1)/2 + 1: one step's quadratic in its F state values, and the ‖θ‖² term."""
-    return 2 + n_features + n_features * (n_features + 1) // 2
+    """2 + F + 3·J(J+1)/2 (F = 3J): one step's quadratic in its state values, and the ‖θ‖² term."""
+    return 2 + n_features + len(_pairs(n_features)[0])
 
 
 @dataclass(frozen=True)
@@ -64,10 +73,9 @@ class StateMap:
         return self.gain.shape[0]
 
 
-def _step_features(u: np.ndarray, sq: np.ndarray) -> np.ndarray:
-    """[1, u, u_i u_j (i ≤ j), ‖θ‖² − ‖m‖²] per row."""
-    iu = np.triu_indices(u.shape[1])
-    return np.hstack([np.ones((len(u), 1)), u, u[:, iu[0]] * u[:, iu[1]], sq[:, None]])
+def _step_features(u: np.ndarray, sq: np.ndarray, pairs: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """[1, u, u_i u_j ((i, j) in ``pairs``), ‖θ‖² − ‖m‖²] per row."""
+    return np.hstack([np.ones((len(u), 1)), u, u[:, pairs[0]] * u[:, pairs[1]], sq[:, None]])
 
 
 def fit_trajectory_model(
@@ -81,11 +89,11 @@ def fit_trajectory_model(
     d = theta - mean
     u_all = np.einsum("tfp,mp->mtf", state_map.gain, d)  # (M, N, F)
     sq = (theta**2).sum(axis=1) - float(mean @ mean)
-    iu = np.triu_indices(F)
+    iu = _pairs(F)
     P = len(mean)
     c, b, A, w, resid = 0.0, np.zeros(P), np.zeros((P, P)), 0.0, np.zeros(len(theta))
     for t in range(state_map.n_steps):
-        feats = _step_features(u_all[:, t], sq)
+        feats = _step_features(u_all[:, t], sq, iu)
         scale = np.abs(feats).max(axis=0)
         scale[scale == 0] = 1.0
         coef, *_ = np.linalg.lstsq(feats / scale, step_costs[:, t], rcond=None)
