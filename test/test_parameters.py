@@ -101,6 +101,9 @@ def test_one_checker_reads_ros_values_strictly_and_python_values_by_conversion()
         with pytest.raises(KeyError):
             check_value(xs, value, convert=True, fail=lambda spec, v, why: reasons.append(why) or KeyError(why))
     assert reasons == ["type", "finite"]
+    for spec, value in ((xs, [1.0, float("inf")]), (ParamSpec("x", float, None, "", finite=True), float("-inf"))):
+        with pytest.raises(ParamError):  # as ROS gives them too
+            check_value(spec, value)
     from pi2_msgs_py.params import integer_at_least, positive
 
     assert positive("h", 2) == 2.0 and integer_at_least("K", 4.0, 2) == 4
@@ -307,8 +310,11 @@ def test_every_node_declares_what_its_table_says(tmp_path):
                         assert d.type in (ParameterType.PARAMETER_INTEGER, ParameterType.PARAMETER_NOT_SET)
                     if spec.type == "double" and spec.low is not None:
                         r = d.floating_point_range[0]
-                        # ROS ranges are closed: an open end is declared as the nearest double inside
-                        high = math.nextafter(spec.high, -math.inf) if spec.high_open else spec.high
+                        # ROS ranges are closed: an open end is declared as the nearest double inside;
+                        # no upper end (a number >= low) as the largest one ROS takes
+                        high = spec.high if spec.high is not None else 1e308
+                        if spec.high is not None and spec.high_open:
+                            high = math.nextafter(spec.high, -math.inf)
                         assert r.from_value == pytest.approx(spec.low, abs=1e-9) and r.to_value == high, (
                             cls.__name__,
                             name,

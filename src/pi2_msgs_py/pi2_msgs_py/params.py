@@ -179,7 +179,10 @@ def _as_ros(spec: ParamSpec, value: Any) -> Any:
             return items
         if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in items):
             raise _Refused
-        return [float(v) for v in items]
+        floats = [float(v) for v in items]
+        if spec.finite and not all(math.isfinite(v) for v in floats):
+            raise _Refused("finite")
+        return floats
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise _Refused
     if t == "integer":
@@ -189,6 +192,8 @@ def _as_ros(spec: ParamSpec, value: Any) -> Any:
     value = float(value)
     if math.isnan(value):
         raise _Refused
+    if spec.finite and math.isinf(value):
+        raise _Refused("finite")
     return value
 
 

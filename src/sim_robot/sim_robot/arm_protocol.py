@@ -16,7 +16,10 @@ gives (their outcome known: an action goal stays ACCEPTED while it moves).  The 
   arm at rest at its initial positions and publishes that state at once and once more after the
   reply;
 * an active goal is judged each period (:class:`~.trajectory_goal.GoalTracker`), its feedback
-  sent every ``feedback_every`` steps and with its outcome; a goal that fails holds the arm.
+  sent every ``feedback_every`` steps and with its outcome; a goal that fails holds the arm;
+* the joint states carry the measurement noise of ``joint_state_noise`` (positions) and
+  ``joint_state_noise_velocity`` (velocities), :class:`JointStateNoise`; nothing else does (the
+  simulation, the goals' judging and their feedback keep the exact state).
 """
 
 from __future__ import annotations
@@ -26,12 +29,22 @@ from dataclasses import dataclass
 import numpy as np
 
 from pi2_msgs_py import cdr, cdr_robot
+from pi2_msgs_py.params import ParamError, check_value
 
-from .sim_params import simulator_options
+from .sim_params import SIM_ARM_PARAMS, simulator_options
 from .simulator import ArmSimulator, SimulatorError, TrajectoryCommand
 from .trajectory_goal import PREEMPTED, GoalTracker, Outcome, check_goal, goal_tolerances
 
-__all__ = ["IDLE_REPEAT", "ArmRefused", "JointState", "Feedback", "Goal", "ArmProtocol", "goal_end"]
+__all__ = [
+    "IDLE_REPEAT",
+    "ArmRefused",
+    "JointState",
+    "JointStateNoise",
+    "Feedback",
+    "Goal",
+    "ArmProtocol",
+    "goal_end",
+]
 
 IDLE_REPEAT = 0.1
 """Seconds of wall time between repeated joint states of an idle as-fast-as-possible arm."""
@@ -47,6 +60,52 @@ class JointState:
 
     stamp_ns: int
     data: bytes
+
+
+class JointStateNoise:
+    """Encoder noise on the published joint states: independent Gaussian noise of standard deviation
+    ``position`` on every position and ``velocity`` on every velocity (0: none, the values left as they
+    are, bit for bit).  One draw of (2, J) standard normals per stamp, in the order of the stamps, from
+    a numpy Generator seeded with ``seed`` (row 0 the positions', row 1 the velocities', so either
+    noise is the same whether the other is on); a state published again at the same stamp (the idle
+    repeat, the reset state) gets the same noise, as the same measurement sent again.  The arm
+    publishes every period of its grid once, in order, so the same seed gives the same noise at the
+    same stamps: runs are reproducible.  A value the sim_arm's table refuses raises its ParamError
+    (``joint_state_noise``, ``joint_state_noise_velocity``, ``noise_seed``: the parameter, the value,
+    what is allowed)."""
+
+    def __init__(self, position: float = 0.0, velocity: float = 0.0, seed: int = 0) -> None:
+        names = ("joint_state_noise", "joint_state_noise_velocity", "noise_seed")
+        checked = [check_value(SIM_ARM_PARAMS[n], x, convert=True) for n, x in zip(names, (position, velocity, seed))]
+        self.position, self.velocity, self.seed = float(checked[0]), float(checked[1]), int(checked[2])
+        self._rng = np.random.default_rng(self.seed)
+        self._stamp: int | None = None
+        self._z = np.zeros((2, 0))
+
+    @property
+    def on(self) -> bool:
+        return self.position > 0 or self.velocity > 0
+
+    def __call__(self, stamp_ns: int, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The measured (q, q̇) of the exact ``q``, ``v`` (J each) at ``stamp_ns`` (new arrays; as given when off)."""
+        if not self.on:
+            return q, v
+        if stamp_ns != self._stamp or self._z.shape[1] != len(q):
+            self._stamp, self._z = stamp_ns, self._rng.standard_normal((2, len(q)))
+        if self.position > 0:
+            q = q + self.position * self._z[0]
+        if self.velocity > 0:
+            v = v + self.velocity * self._z[1]
+        return q, v
+
+    def describe(self) -> str:
+        """The noise in words, for the node's first log line ("" when off)."""
+        if not self.on:
+            return ""
+        return (
+            f"; joint_states with noise σ {self.position:g} (positions), {self.velocity:g} (velocities), "
+            f"seed {self.seed}"
+        )
 
 
 @dataclass(frozen=True)
@@ -92,8 +151,15 @@ class ArmProtocol:
         action_monitor_rate: float,
         tolerance_defaults: dict[str, float],
         now: float,
+        joint_state_noise: float = 0.0,
+        joint_state_noise_velocity: float = 0.0,
+        noise_seed: int = 0,
     ) -> None:
         self.sim, self.rtf, self.tolerance_defaults = sim, real_time_factor, tolerance_defaults
+        try:  # the table's checks and messages (a node's struct has made them already)
+            self.noise = JointStateNoise(joint_state_noise, joint_state_noise_velocity, noise_seed)
+        except ParamError as exc:
+            raise ArmRefused(str(exc)) from None
         every = 1.0 / (rate * sim.h)
         if abs(every - round(every)) > 1e-9:
             raise ArmRefused(f"parameter 'rate' must divide the model's {1 / sim.h:g} steps/s; got {rate}")
@@ -137,6 +203,9 @@ class ArmProtocol:
             action_monitor_rate=p.action_monitor_rate,
             tolerance_defaults=defaults,
             now=now,
+            joint_state_noise=p.joint_state_noise,
+            joint_state_noise_velocity=p.joint_state_noise_velocity,
+            noise_seed=p.noise_seed,
         )
 
     @property
@@ -151,6 +220,7 @@ class ArmProtocol:
         return (
             f"sim_arm {model}: joints {', '.join(sim.joint_names)} ({sim.command_interface} interface "
             f"on {', '.join(sim.driven_names)}), {rate:g} Hz, {mode}; trajectories on {topic}{served}"
+            f"{self.noise.describe()}"
         )
 
     @property
@@ -159,11 +229,13 @@ class ArmProtocol:
 
     # -- time and joint states ---------------------------------------------------------------------
     def state(self, now: float) -> JointState:
-        """The arm's joint state now (every joint of ``joint_state_order``; others 0)."""
+        """The arm's joint state now, as measured (every joint of ``joint_state_order``, with the
+        noise of :attr:`noise`; others 0)."""
         n = len(self.state_names)
         q, v, e = np.zeros(n), np.zeros(n), np.zeros(n)
-        q[self._cols], v[self._cols], e[self._cols] = self.sim.positions, self.sim.velocities, self.sim.efforts
         stamp = self.sim.time_ns
+        q[self._cols], v[self._cols] = self.noise(stamp, self.sim.positions, self.sim.velocities)
+        e[self._cols] = self.sim.efforts
         self._last_publish = now
         return JointState(stamp, self._encoder.encode(stamp, q, v, e))
 

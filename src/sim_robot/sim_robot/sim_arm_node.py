@@ -4,7 +4,9 @@ plus joint_state_broadcaster), for learning on a robot without one.
 * subscribes ``<controller>/joint_trajectory`` (trajectory_msgs/JointTrajectory; header.stamp 0 =
   start now, else the start time on the arm's clock; joint names any subset, any order);
 * publishes ``joint_states`` (sensor_msgs/JointState: every joint, in ``joint_state_order``) every
-  1/``rate`` s of simulated time, and ``/clock`` with it;
+  1/``rate`` s of simulated time, and ``/clock`` with it; with ``joint_state_noise`` and
+  ``joint_state_noise_velocity`` (standard deviations, ``noise_seed``) their positions and velocities
+  carry Gaussian measurement noise (sim_robot.arm_protocol.JointStateNoise; the simulation stays exact);
 * serves ``reset_simulation`` (std_srvs/Trigger): the arm at rest at ``initial_positions``, the
   controller holding them, on its step grid -- the exact start state that makes runs reproducible;
   it publishes that state at once and once more right after the reply, so that a client can start

@@ -82,6 +82,35 @@ SIM_ARM_PARAMS = {
             "the order of the joints in joint_states, and extra names published with zeros "
             "(default: the model's order)",
         ),
+        ParamSpec(
+            "joint_state_noise",
+            "double",
+            0.0,
+            "measurement noise of joint_states: the standard deviation (rad or m) of independent Gaussian "
+            "noise on every published position of the model's joints (extra names stay 0; the simulation, "
+            "its controller and the action's feedback keep the exact state); 0: exact",
+            0.0,
+            finite=True,
+        ),
+        ParamSpec(
+            "joint_state_noise_velocity",
+            "double",
+            0.0,
+            "measurement noise of joint_states: the standard deviation (rad/s or m/s) of independent Gaussian "
+            "noise on every published velocity of the model's joints; 0: exact. Above 0 no state is at rest "
+            "exactly: a robot executor's reset_service needs reset_service_rest tolerance",
+            0.0,
+            finite=True,
+        ),
+        ParamSpec(
+            "noise_seed",
+            "integer",
+            0,
+            "seed of the numpy Generator of the joint_states noise, one draw per stamp: the same seed, the "
+            "same noise at the same stamps (a state published again at its stamp has the same noise)",
+            0,
+            2**63 - 1,
+        ),
         # FollowJointTrajectory: the defaults of the tolerances a goal leaves at 0, and its feedback rate
         ParamSpec(
             "path_tolerance", "double", 0.0, "default path position tolerance of a goal (rad; 0: none)", 0.0, 100.0
