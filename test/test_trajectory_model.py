@@ -184,11 +184,27 @@ def test_refusals():
         learner_for_task(task, "pibb-cma", trajectory_model=True, quadratic_model=True, **kw)
     with pytest.raises(ValueError, match="trajectory_model needs state_map"):
         make_learner("pibb-cma", n_params=task.n_theta, n_steps=task.n_steps, trajectory_model=True, **kw)
-    goal_task = load_task(ROOT / "config" / "discrete_2d.yaml")
-    goal = {"task.learn_goal": True, "task.goal_exploration": [0.1, 0.1]}
-    goal_task = goal_task.__class__.from_params({**goal_task.to_params(), **goal})
-    with pytest.raises(ValueError, match="trajectory_model maps θ to the DMP's states at a fixed goal"):
-        learner_for_task(goal_task, "pibb-cma", trajectory_model=True, **kw)
+
+
+def test_with_a_learned_goal_the_model_takes_each_rollouts_goal():
+    """task.learn_goal: the map is the DMP's at the goal's mean, the fit takes each rollout's states at
+    its own goal (so the model is still exact on a cost quadratic in the states), and the run learns."""
+    task = load_task(ROOT / "config" / "hold_and_learn_goal_2d.yaml")
+    opts = {"n_rollouts": 10, "lambda_init": 100.0, "seed": 2}
+    runs = {on: LearningRun(task, "pibb-cma", updates=40, options={**opts, "trajectory_model": on}) for on in (False, True)}
+    for run in runs.values():
+        while not run.done:
+            run.tell(task.evaluate(run.next_samples())[1])
+    learner = runs[True].learner
+    assert learner._model_goals.shape == (len(learner._model_theta), 2)
+    assert runs[True].costs[-1] < 0.5 * runs[False].costs[-1]
+    goal = runs[True].goal_learner.mean
+    learner.set_goals(np.repeat(goal[None], 10, axis=0), goal)
+    at_goal = task.dmp.rollouts(np.zeros((1, task.n_theta)), goal[None])
+    np.testing.assert_allclose(learner.state_map.offset[:, :2], at_goal.positions[0], rtol=0, atol=1e-9)
+    b = learner_for_task(task, "pibb-cma", trajectory_model=True, seed=9, n_rollouts=10, lambda_init=100.0)
+    b.load_state_dict(json.loads(json.dumps(learner.state_dict())))
+    np.testing.assert_array_equal(b._model_goals, learner._model_goals)
 
 
 @pytest.mark.ros

@@ -142,11 +142,6 @@ def learner_for_task(task: Task, variant: str, **options) -> Learner:
     :data:`~pi2_learner.variants.LEARNER_OPTIONS` (``lambda_init`` required), checked against the variant."""
     state_map = None
     if options.get("trajectory_model") and "trajectory_model" in options_of(variant):
-        if task.goal_learning is not None:
-            raise ValueError(
-                "trajectory_model maps θ to the DMP's states at a fixed goal, and task.learn_goal learns the "
-                "goal: set one of them"
-            )
         state_map = StateMap.of_rollouts(task.dmp.rollouts, task.n_theta)
     return make_learner(
         variant,
@@ -329,6 +324,8 @@ class LearningRun:
         reused = (None, None)
         if not final:
             theta, goals = self.task.split(self.samples)
+            if goals is not None and getattr(self.learner, "trajectory_model", False):
+                self.learner.set_goals(goals, self.goal_learner.mean)
             self.learner.tell(theta, costs)
             if self.goal_learner is not None:
                 self.goal_learner.tell(goals, costs)

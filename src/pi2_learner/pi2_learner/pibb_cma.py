@@ -34,7 +34,9 @@ With ``trajectory_model`` (off by default) the model step is the same, with the 
 DMP's state at that step, fitted to the per-step costs of the most recent TRAJECTORY_ROWS·n rollouts
 (all of them; n = 2 + 3J + 3·J(J+1)/2 one step's coefficients), summed through the DMP's
 linearity in θ (``state_map``, which :func:`~.learning_run.learner_for_task` makes from the task's
-DMP).  A step is judged against the median of the last iteration's costs (not their minimum),
+DMP; with task.learn_goal the run gives each update's goals, :meth:`set_goals`, and the model takes
+the rollouts' states at their own goals and maps θ at the goal's mean).  A step is judged against
+the median of the last iteration's costs (not their minimum),
 which a measured cost's noise does not bias.  The two models exclude each other.  A model step no
 rollout has judged yet (after the last update) is not the run's end: :attr:`final_mean` is the mean
 it started from.
@@ -98,6 +100,8 @@ class PiBbCma(Learner):
         self._model_theta = np.zeros((0, self.n_params))  # the rollouts the model is fitted to
         self._model_cost = np.zeros(0)
         self._model_steps = np.zeros((0, self.n_steps))  # their per-step costs (trajectory_model)
+        self._model_goals: np.ndarray | None = None  # their goals, where the task learns its goal
+        self._goals: np.ndarray | None = None  # the goals of the rollouts told next (set_goals)
         self._radius = 1.0  # the trust region, a fraction of MODEL_RADIUS·√P
         self._model_stepped = False  # the last update ended with a model step
         self._last_best = np.inf
@@ -107,6 +111,12 @@ class PiBbCma(Learner):
         self.eigenvalue_floor = resolve_floor(eigenvalue_floor, self.lambda_init)
         self.eigenvalue_floor_relative = resolve_relative_floor(eigenvalue_floor_relative)
         self.covariance_learning_rate = resolve_learning_rate(covariance_learning_rate)
+
+    def set_goals(self, goals: np.ndarray, goal_mean: np.ndarray) -> None:
+        """trajectory_model with a learned goal (task.learn_goal): the goals (K, J) of the rollouts
+        told next, and the goal's mean (J,), at which the model maps θ to the DMP's states."""
+        self._goals = np.asarray(goals, dtype=float)
+        self.state_map = self.state_map.at_goal(goal_mean)
 
     @property
     def final_mean(self) -> np.ndarray:
@@ -146,6 +156,10 @@ class PiBbCma(Learner):
         if self.trajectory_model:
             cap = int(TRAJECTORY_ROWS * n_step_coefficients(self.state_map.n_features))
             self._model_steps = np.concatenate([self._model_steps, step_costs])[-cap:]
+            if self._goals is not None:
+                kept = self._model_goals if self._model_goals is not None else np.zeros((0, self._goals.shape[1]))
+                self._model_goals = np.concatenate([kept, self._goals[: len(theta)]])[-cap:]
+                self._goals = None
         else:
             cap = int(MODEL_ROWS * n_coefficients(self.n_params))
         self._model_theta = np.concatenate([self._model_theta, theta])[-cap:]
@@ -154,7 +168,10 @@ class PiBbCma(Learner):
     def _fit(self, L: np.ndarray):
         """The model in z = L⁻¹(θ − m) and the kept rollouts' z it was fitted to (None: no model yet)."""
         if self.trajectory_model:
-            fit = fit_trajectory_model(self._model_theta, self._model_steps, self.mean, L, self.state_map)
+            states = None
+            if self._model_goals is not None:  # each rollout's own goal
+                states = self.state_map.states(self._model_theta, self._model_goals)
+            fit = fit_trajectory_model(self._model_theta, self._model_steps, self.mean, L, self.state_map, states)
             return fit, np.linalg.solve(L, (self._model_theta - self.mean).T).T
         n = n_coefficients(self.n_params)
         m = len(self._model_cost)
@@ -185,6 +202,7 @@ class PiBbCma(Learner):
                 "theta": self._model_theta.tolist(),
                 "cost": self._model_cost.tolist(),
                 "step_costs": self._model_steps.tolist(),
+                "goals": None if self._model_goals is None else self._model_goals.tolist(),
                 "radius": self._radius,
                 "stepped": self._model_stepped,
                 "last_best": self._last_best,
@@ -200,6 +218,8 @@ class PiBbCma(Learner):
             self._model_cost = np.asarray(rows["cost"], dtype=float).reshape(-1)
             steps = rows.get("step_costs", [])
             self._model_steps = np.asarray(steps, dtype=float).reshape(len(steps), self.n_steps)
+            goals = rows.get("goals")
+            self._model_goals = None if goals is None else np.asarray(goals, dtype=float).reshape(len(steps), -1)
             self._model_theta = np.asarray(rows["theta"], dtype=float).reshape(len(self._model_cost), self.n_params)
             self._radius, self._model_stepped = float(rows["radius"]), bool(rows["stepped"])
             self._last_best = float(rows["last_best"])

@@ -48,21 +48,37 @@ def n_step_coefficients(n_features: int) -> int:
     return 2 + n_features + len(_pairs(n_features)[0])
 
 
+def _states(r) -> np.ndarray:
+    return np.concatenate([r.positions, r.velocities, r.accelerations], axis=2)
+
+
 @dataclass(frozen=True)
 class StateMap:
     """s_t(θ) = offset[t] + gain[t] @ θ: the DMP's positions, velocities and accelerations at its N
-    steps (offset (N, F), gain (N, F, P), F = 3J)."""
+    steps (offset (N, F), gain (N, F, P), F = 3J), at one goal.  ``rollouts(θ (K, P), goals (K, J) or
+    None)``, where given, is the DMP's own (positions, velocities, accelerations (K, N, J)): the map
+    at another goal (:meth:`at_goal`) and the states of rollouts with goals of their own (:meth:`states`)."""
 
     offset: np.ndarray
     gain: np.ndarray
+    rollouts: Callable | None = None
 
     @classmethod
-    def of_rollouts(cls, rollouts: Callable[[np.ndarray], object], n_params: int) -> StateMap:
-        """The map of a DMP whose ``rollouts(θ (K, P))`` gives positions, velocities and accelerations
-        (K, N, J) affine in θ: from θ = 0 and the P unit vectors."""
-        r = rollouts(np.vstack([np.zeros(n_params), np.eye(n_params)]))
-        s = np.concatenate([r.positions, r.velocities, r.accelerations], axis=2)  # (P + 1, N, F)
-        return cls(offset=s[0], gain=np.transpose(s[1:] - s[0], (1, 2, 0)))
+    def of_rollouts(cls, rollouts: Callable, n_params: int, goal: np.ndarray | None = None) -> StateMap:
+        """The map of a DMP whose ``rollouts`` are affine in θ (at ``goal``; None: the DMP's own): from
+        θ = 0 and the P unit vectors."""
+        theta = np.vstack([np.zeros(n_params), np.eye(n_params)])
+        goals = None if goal is None else np.repeat(np.asarray(goal, dtype=float).reshape(1, -1), len(theta), axis=0)
+        s = _states(rollouts(theta, goals))  # (P + 1, N, F)
+        return cls(offset=s[0], gain=np.transpose(s[1:] - s[0], (1, 2, 0)), rollouts=rollouts)
+
+    def at_goal(self, goal: np.ndarray) -> StateMap:
+        """The map at ``goal`` (J,)."""
+        return StateMap.of_rollouts(self.rollouts, self.gain.shape[2], goal)
+
+    def states(self, theta: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """The states (M, N, F) of rollouts θ (M, P), each with its goal (M, J)."""
+        return _states(self.rollouts(theta, goals))
 
     @property
     def n_features(self) -> int:
@@ -79,15 +95,25 @@ def _step_features(u: np.ndarray, sq: np.ndarray, pairs: tuple[np.ndarray, np.nd
 
 
 def fit_trajectory_model(
-    theta: np.ndarray, step_costs: np.ndarray, mean: np.ndarray, chol: np.ndarray, state_map: StateMap
+    theta: np.ndarray,
+    step_costs: np.ndarray,
+    mean: np.ndarray,
+    chol: np.ndarray,
+    state_map: StateMap,
+    states: np.ndarray | None = None,
 ) -> QuadraticFit | None:
     """The model of J (the module docstring) in z = L⁻¹(θ − m), L = ``chol``, fitted to the rollouts
-    θ (M, P) and their per-step costs (M, N); None with fewer rows than one step's coefficients."""
+    θ (M, P) and their per-step costs (M, N); None with fewer rows than one step's coefficients.
+    ``states`` (M, N, F): the rollouts' own states where they differ from the map's (a goal of their
+    own), u = s − s(m); None: u = G (θ − m)."""
     F = state_map.n_features
     if len(theta) < n_step_coefficients(F):
         return None
     d = theta - mean
-    u_all = np.einsum("tfp,mp->mtf", state_map.gain, d)  # (M, N, F)
+    if states is None:
+        u_all = np.einsum("tfp,mp->mtf", state_map.gain, d)  # (M, N, F)
+    else:
+        u_all = states - (state_map.offset + state_map.gain @ mean)
     sq = (theta**2).sum(axis=1) - float(mean @ mean)
     iu = _pairs(F)
     P = len(mean)
