@@ -191,7 +191,9 @@ def test_with_a_learned_goal_the_model_takes_each_rollouts_goal():
     its own goal (so the model is still exact on a cost quadratic in the states), and the run learns."""
     task = load_task(ROOT / "config" / "hold_and_learn_goal_2d.yaml")
     opts = {"n_rollouts": 10, "lambda_init": 100.0, "seed": 2}
-    runs = {on: LearningRun(task, "pibb-cma", updates=40, options={**opts, "trajectory_model": on}) for on in (False, True)}
+    runs = {
+        on: LearningRun(task, "pibb-cma", updates=40, options={**opts, "trajectory_model": on}) for on in (False, True)
+    }
     for run in runs.values():
         while not run.done:
             run.tell(task.evaluate(run.next_samples())[1])
