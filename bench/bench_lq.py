@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Few rollouts, side by side: plain pycma (``cma-es``), pycma's surrogate-assisted lq-CMA-ES
-(``lq-cma-es``), ``--preset robot`` and the preset with PI^BB-CMA's quadratic model step
-(``quadratic_model``), with and without noise on the measured costs.
+(``lq-cma-es``), ``--preset robot`` (PI^BB-CMA with its ``trajectory_model`` step) and the former
+preset (the same without it, and with ``quadratic_model``), with and without noise on the measured costs.
 
     nice -n 10 .venv/bin/python bench/bench_lq.py                                  # everything
     nice -n 10 .venv/bin/python bench/bench_lq.py --tasks discrete_2d --seeds 1 2 --noise 0
@@ -44,15 +44,20 @@ ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "bench" / "results"
 
 
+#: --preset robot before it took trajectory_model
+FORMER_PRESET = {k: v for k, v in PRESETS["robot"].items() if k != "trajectory_model"}
+
+
 def contenders() -> dict[str, tuple[str, dict]]:
     """name → (variant, options); λ_init is the task's (100)."""
     return {
         "cma-es (pycma default λ)": ("cma-es", {}),
         "lq-cma-es K=3": ("lq-cma-es", {"n_rollouts": 3}),
-        "preset robot (PI^BB-CMA K=20, c=0.3, h=30)": ("pibb-cma", dict(PRESETS["robot"])),
-        "preset robot + quadratic_model": ("pibb-cma", {**PRESETS["robot"], "quadratic_model": True}),
-        # a probe, not a contender for the preset: the preset's eliteness h = 30 against noise
-        "probe: preset with h=3": ("pibb-cma", {**PRESETS["robot"], "h": 3.0}),
+        "former preset (PI^BB-CMA K=20, c=0.3, h=30)": ("pibb-cma", dict(FORMER_PRESET)),
+        "former preset + quadratic_model": ("pibb-cma", {**FORMER_PRESET, "quadratic_model": True}),
+        "preset robot (former + trajectory_model)": ("pibb-cma", dict(PRESETS["robot"])),
+        # a probe, not a contender for the preset: the eliteness h = 30 against noise
+        "probe: former preset with h=3": ("pibb-cma", {**FORMER_PRESET, "h": 3.0}),
     }
 
 

@@ -209,7 +209,8 @@ def test_the_help_says_what_the_robot_preset_sets(script):
     p = subprocess.run([sys.executable, str(SCRIPTS / script), "--help"], capture_output=True, text=True, timeout=60)
     text = " ".join(p.stdout.split())
     assert p.returncode == 0 and "reuse" not in text
-    assert "robot: " + ", ".join(f"{k}={v:g}" for k, v in PRESETS["robot"].items()) in text
+    words = (str(v).lower() if isinstance(v, bool) else f"{v:g}" for v in PRESETS["robot"].values())
+    assert "robot: " + ", ".join(f"{k}={w}" for k, w in zip(PRESETS["robot"], words)) in text
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])

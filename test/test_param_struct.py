@@ -97,6 +97,7 @@ def test_learner_options_resolve_task_file_then_preset_then_command_line(tmp_pat
         "eigenvalue_floor": 0.5,
         "covariance_learning_rate": 0.3,
         "h": 5.0,
+        "trajectory_model": True,
     }
     assert resolve_options("pibb-cma", task_file=task, command_line={"n_rollouts": 30})["n_rollouts"] == 30
     with pytest.raises(ValueError, match="option 'decay' is an option of pibb only"):

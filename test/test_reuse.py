@@ -270,8 +270,8 @@ def test_covariance_learning_rate_is_the_cma_variants_and_in_0_1(task):
 
 
 def test_the_robot_preset_is_refused_for_a_variant_that_cannot_take_it(tmp_path, capsys):
-    """cma-es takes no covariance learning rate: both entry points refuse --preset robot before
-    running anything (exit 2), naming the option."""
+    """cma-es takes no covariance learning rate, pi2-cma no trajectory_model: both entry points refuse
+    --preset robot before running anything (exit 2), naming the option."""
     import subprocess
     import sys
 
@@ -283,7 +283,10 @@ def test_the_robot_preset_is_refused_for_a_variant_that_cannot_take_it(tmp_path,
             preset_options("robot", variant)
     with pytest.raises(ValueError, match="--preset must be one of robot"):
         preset_options("lab", "pibb-cma")
-    assert set(preset_options("robot", "pibb-cma")) == set(preset_options("robot", "pi2-cma")) >= {"n_rollouts"}
+    refused = r"--preset robot: option 'trajectory_model' is an option of pibb-cma only, not of variant 'pi2-cma'"
+    with pytest.raises(ValueError, match=refused):  # the model step is PI^BB-CMA's
+        preset_options("robot", "pi2-cma")
+    assert set(preset_options("robot", "pibb-cma")) >= {"n_rollouts", "trajectory_model"}
     for script, extra in (("run_experiment.py", ["--out", str(tmp_path / "x.json")]), ("run_pipeline.py", [])):
         cmd = [sys.executable, str(ROOT / "scripts" / script), "--variant", "cma-es", "--preset", "robot", *extra]
         p = subprocess.run(cmd, capture_output=True, text=True, timeout=120)

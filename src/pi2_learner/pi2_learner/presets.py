@@ -1,12 +1,14 @@
 """Named sets of learner options (``--preset NAME`` of run_pipeline.py and run_experiment.py).
 
-``robot``: learn in few rollouts (what a robot pays), the configuration ``bench/bench_rollouts.py``
-finds best (bench/results/rollouts.md) among those at the task's own λ_init (the exploration's scale
-in θ's units, which belongs to the task, not to a preset): K = 20 rollouts per update, a covariance
-learning rate c = 0.3 and eliteness h = 30; no reuse (the bench finds it adds nothing here).  A
-preset's options are checked like any other (:func:`preset_options`): a variant that does not take
-one of them (cma-es, pibb and pi2 take no ``covariance_learning_rate``) is refused, naming the
-option; options given explicitly (``-p NAME:=VALUE``, ``--rollouts``) override the preset's.
+``robot``: learn in few rollouts (what a robot pays): PI^BB-CMA with K = 20 rollouts per update, a
+covariance learning rate c = 0.3 and eliteness h = 30 (the configuration ``bench/bench_rollouts.py``
+finds best among those at the task's own λ_init, bench/results/rollouts.md), and the model step of
+``trajectory_model`` (bench/bench_lq.py, bench/results/lq_cma_es.md: fewer rollouts than
+lq-CMA-ES on the paper's tasks, with noise-free costs and with 1 % noise); no reuse.  A preset's
+options are checked like any other (:func:`preset_options`): a variant that does not take one of
+them (``trajectory_model`` is pibb-cma's) is refused, naming the option; options given explicitly
+(``-p NAME:=VALUE``, ``--rollouts``) override the preset's (``-p trajectory_model:=false``: the
+preset without the model step).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from .variants import check_options
 __all__ = ["PRESETS", "preset_options", "presets_help"]
 
 PRESETS: dict[str, dict[str, Any]] = {
-    "robot": {"n_rollouts": 20, "covariance_learning_rate": 0.3, "h": 30.0},
+    "robot": {"n_rollouts": 20, "covariance_learning_rate": 0.3, "h": 30.0, "trajectory_model": True},
 }
 
 
@@ -35,4 +37,8 @@ def preset_options(name: str, variant: str) -> dict[str, Any]:
 
 def presets_help() -> str:
     """What each preset sets, for the scripts' ``--help``: ``robot: n_rollouts=20, …``."""
-    return "; ".join(f"{name}: {', '.join(f'{k}={v:g}' for k, v in opts.items())}" for name, opts in PRESETS.items())
+    return "; ".join(f"{name}: {', '.join(f'{k}={_text(v)}' for k, v in opts.items())}" for name, opts in PRESETS.items())
+
+
+def _text(value: Any) -> str:
+    return str(value).lower() if isinstance(value, bool) else f"{value:g}"
