@@ -49,6 +49,7 @@ from core_helpers import TASK_PARAMS  # noqa: E402
 TASKS: dict[str, dict] = TASK_PARAMS
 
 T0_NS = 1_700_000_000_000_000_000  # log times: from here, 1 µs per message
+STARTED_AT, ENDED_AT = "2024-05-01T12:00:00.000+00:00", "2024-05-01T12:05:00.000+00:00"  # pi2_run
 
 
 @dataclass
@@ -103,7 +104,58 @@ def make_recording(
     params = TASKS[task] if isinstance(task, str) else dict(task)
     tk = Task.from_params(params)
     learner = learner_for_task(tk, variant, n_rollouts=n_rollouts, lambda_init=lambda_init, seed=seed)
-    config = {
+    config = _config(
+        tk,
+        learner,
+        variant=variant,
+        n_rollouts=n_rollouts,
+        updates=updates,
+        lambda_init=lambda_init,
+        seed=seed,
+        run_id=run_id,
+    )
+    n_iter = updates + 1 if stop_after is None else min(int(stop_after), updates + 1)
+    if end is None:
+        end = "completed" if n_iter == updates + 1 else "interrupted"
+    exp = Expected(path=path, run_id=run_id, config=config, task=tk, end=None if crash else end)
+    names = [tp for tp in t.ALL_TOPICS if tp is not t.ROLLOUT_TRAJECTORIES or rollout_trajectories]
+
+    target = path
+    tmpdir = None
+    if crash:  # write elsewhere, copy what is on disk before the end: a SIGKILLed recorder's file
+        tmpdir = tempfile.mkdtemp(prefix="make_recording_")
+        target = Path(tmpdir) / path.name
+    rec = _Recording(BagWriter(target, compression=compression, chunk_size=chunk_size), exp, names, namespace, end)
+    try:
+        rec.start()
+        for u in range(n_iter):
+            _write_iteration(
+                rec,
+                learner,
+                u,
+                executors=executors,
+                rollout_trajectories=rollout_trajectories,
+                executed=executed,
+                robot_time=robot_time,
+            )
+        if exp.iterations:
+            exp.final_constraints = tk.constraint_report(exp.positions[exp.iterations[-1]])
+        if crash:
+            rec.bag.flush()
+            shutil.copyfile(target, path)  # what the kernel has: finished chunks, no summary/footer
+        else:
+            rec.status({"completed": "done", "failed": "failed"}.get(end, "interrupted"), n_iter - 1)
+            rec.run_meta(config, run_id, final=True)
+    finally:
+        rec.bag.close()
+        if tmpdir is not None:
+            shutil.rmtree(tmpdir, ignore_errors=True)
+    return exp
+
+
+def _config(tk: Task, learner, *, variant, n_rollouts, updates, lambda_init, seed, run_id) -> dict:
+    """The run's configuration, as the learner reports it (``config`` of /run_status and ``pi2_run``)."""
+    return {
         "variant": variant,
         "task": tk.to_params(),
         "n_rollouts": n_rollouts,
@@ -116,139 +168,146 @@ def make_recording(
         "theta_init": None,
         "run_id": run_id,
     }
-    n_iter = updates + 1 if stop_after is None else min(int(stop_after), updates + 1)
-    if end is None:
-        end = "completed" if n_iter == updates + 1 else "interrupted"
-    exp = Expected(path=path, run_id=run_id, config=config, task=tk, end=None if crash else end)
-    ns = namespace.rstrip("/")
-    names = [tp for tp in t.ALL_TOPICS if tp is not t.ROLLOUT_TRAJECTORIES or rollout_trajectories]
-    full = {tp.name: f"{ns}/{tp.name}" for tp in names}
-    recorded = json.dumps(list(full.values()))
-    started = "2024-05-01T12:00:00.000+00:00"
 
-    target = path
-    tmpdir = None
-    if crash:  # write elsewhere, copy what is on disk before the end: a SIGKILLed recorder's file
-        tmpdir = tempfile.mkdtemp(prefix="make_recording_")
-        target = Path(tmpdir) / path.name
-    bag = BagWriter(target, compression=compression, chunk_size=chunk_size)
-    clock = [T0_NS]
 
-    def write(name: str, data: bytes) -> None:
-        clock[0] += 1000
-        bag.write(full[name], data, log_time_ns=clock[0])
-        exp.messages += 1
+class _Recording:
+    """The file being written: every message under its topic (``/ns/<name>`` with a namespace) at the
+    next log time, 1 µs apart, counted in ``exp.messages``; the ``pi2_run`` metadata and /run_status."""
 
-    def run_meta(cfg, rid: str, final: bool) -> None:
+    def __init__(self, bag: BagWriter, exp: Expected, topics: list, namespace: str, end: str) -> None:
+        self.bag, self.exp, self.topics, self.end = bag, exp, topics, end
+        self.ns = namespace.rstrip("/")
+        self.full = {tp.name: f"{self.ns}/{tp.name}" for tp in topics}
+        self.recorded = json.dumps(list(self.full.values()))
+        self.clock = T0_NS
+
+    def write(self, name: str, data: bytes) -> None:
+        self.clock += 1000
+        self.bag.write(self.full[name], data, log_time_ns=self.clock)
+        self.exp.messages += 1
+
+    def run_meta(self, cfg, rid: str, final: bool) -> None:
         data = {
             "run_id": rid,
             "config": json.dumps(cfg),
-            "started_at": started,
+            "started_at": STARTED_AT,
             "versions": json.dumps({"pi2_learner": "0.0.0", "numpy": np.__version__}),
-            "recorded_topics": recorded,
+            "recorded_topics": self.recorded,
         }
         if final:
-            data.update(ended_at="2024-05-01T12:05:00.000+00:00", end=end)
-        bag.add_metadata("pi2_run", data)
+            data.update(ended_at=ENDED_AT, end=self.end)
+        self.bag.add_metadata("pi2_run", data)
 
-    def status(state: str, it: int) -> None:
+    def status(self, state: str, it: int) -> None:
+        exp = self.exp
         s = {
-            "run": run_id,
+            "run": exp.run_id,
             "state": state,
-            "variant": variant,
-            "task": tk.name,
+            "variant": exp.config["variant"],
+            "task": exp.task.name,
             "iteration": it,
-            "updates": updates,
-            "config": config,
+            "updates": exp.config["updates"],
+            "config": exp.config,
         }
         if exp.costs:
             s["cost"] = exp.costs[-1]
-        write("run_status", encode_status(s))
+        self.write("run_status", encode_status(s))
 
-    try:
-        for tp in names:
-            bag.add_topic(full[tp.name], tp.type_name, qos=qos_for(tp))
-        run_meta(None, "", final=False)  # the recorder's first record: nothing known yet
-        status("waiting", 0)
-        run_meta(config, run_id, final=False)
-        bag.add_metadata(
-            f"parameters:{ns}/learner",
+    def start(self) -> None:
+        """The topics, then what the recorder has before the first iteration: its first ``pi2_run``
+        (nothing known yet), waiting, the configuration, the learner's parameters, running."""
+        config = self.exp.config
+        for tp in self.topics:
+            self.bag.add_topic(self.full[tp.name], tp.type_name, qos=qos_for(tp))
+        self.run_meta(None, "", final=False)
+        self.status("waiting", 0)
+        self.run_meta(config, self.exp.run_id, final=False)
+        self.bag.add_metadata(
+            f"parameters:{self.ns}/learner",
             {
-                "variant": json.dumps(variant),
-                "updates": json.dumps(updates),
-                "n_rollouts": json.dumps(n_rollouts),
-                "lambda_init": json.dumps(lambda_init),
-                "seed": json.dumps(seed),
-                "run_id": json.dumps(run_id),
+                key: json.dumps(config[key])
+                for key in ("variant", "updates", "n_rollouts", "lambda_init", "seed", "run_id")
             },
         )
-        status("running", 0)
-        for u in range(n_iter):
-            final_eval = u == updates
-            samples = learner.mean[None].copy() if final_eval else learner.ask()
-            rollouts, costs = tk.evaluate(samples)
-            totals = costs.sum(axis=1)
-            write("rollouts", encode_rollouts(run=run_id, iteration=u, samples=samples))
-            k = samples.shape[0]
-            bounds = np.linspace(0, k, min(executors, k) + 1).astype(int)
-            stamp = T0_NS + u * 1_000_000
-            for chunk, (a, b) in enumerate(zip(bounds[:-1], bounds[1:])):
-                if rollout_trajectories:
-                    for r in range(a, b):
-                        write("rollout_trajectories", _traj(tk, run_id, u, r, stamp, rollouts, r))
-                if robot_time is not None:
-                    for r in range(a, b):
-                        row = encode_robot_time(
-                            run=run_id,
-                            iteration=u,
-                            rollout=r,
-                            executor=f"arm{chunk}",
-                            reset=robot_time[0],
-                            movement=robot_time[1],
-                            measured=True,
-                        )
-                        write("robot_time", row)
-                write("rollout_costs", encode_costs(run=run_id, iteration=u, first=int(a), costs=costs[a:b]))
-                if a == 0:
-                    write("noiseless_trajectory", _traj(tk, run_id, u, 0, stamp, rollouts, 0))
-                    if executed:
-                        late = type(rollouts)(
-                            *(
-                                np.concatenate([x[:, :1], x[:, :-1]], axis=1)
-                                for x in (rollouts.positions, rollouts.velocities, rollouts.accelerations)
-                            )
-                        )
-                        write("executed_trajectories", _traj(tk, run_id, u, 0, stamp, late, 0))
-            write("iteration_costs", encode_iteration_costs(run=run_id, iteration=u, costs=costs))
-            expl = learner.exploration
-            write(
-                "progress",
-                encode_progress(
-                    run=run_id, iteration=u, cost=float(totals[0]), exploration=expl, best_cost=float(totals.min())
-                ),
-            )
-            write("learned_trajectory", _traj(tk, run_id, u, 0, stamp, rollouts, 0))
-            write("learned_cost", encode_learned_cost(run=run_id, iteration=u, cost=float(totals[0])))
-            exp.iterations.append(u)
-            exp.costs.append(float(totals[0]))
-            exp.exploration.append(float(expl))
-            exp.best_rollout_cost.append(float(totals.min()))
-            exp.positions[u] = rollouts.positions[0].copy()
-            if not final_eval:
-                learner.tell(samples, costs)
-        if exp.iterations:
-            exp.final_constraints = tk.constraint_report(exp.positions[exp.iterations[-1]])
-        if crash:
-            bag.flush()
-            shutil.copyfile(target, path)  # what the kernel has: finished chunks, no summary/footer
-        else:
-            status({"completed": "done", "failed": "failed"}.get(end, "interrupted"), n_iter - 1)
-            run_meta(config, run_id, final=True)
-    finally:
-        bag.close()
-        if tmpdir is not None:
-            shutil.rmtree(tmpdir, ignore_errors=True)
-    return exp
+        self.status("running", 0)
+
+
+def _write_iteration(rec: _Recording, learner, u: int, **contents) -> None:
+    """Iteration ``u``: its samples (the mean alone as the final evaluation, iteration U), their
+    costs in chunks, the iteration's costs and progress, the learned trajectory and cost; the
+    learner is told the costs (but of the final evaluation) and ``rec.exp`` gets the numbers.
+    ``contents``: what else is written (_write_chunks)."""
+    exp, tk, run_id = rec.exp, rec.exp.task, rec.exp.run_id
+    final_eval = u == exp.config["updates"]
+    samples = learner.mean[None].copy() if final_eval else learner.ask()
+    rollouts, costs = tk.evaluate(samples)
+    totals = costs.sum(axis=1)
+    rec.write("rollouts", encode_rollouts(run=run_id, iteration=u, samples=samples))
+    stamp = T0_NS + u * 1_000_000
+    _write_chunks(rec, u, stamp, rollouts, costs, **contents)
+    rec.write("iteration_costs", encode_iteration_costs(run=run_id, iteration=u, costs=costs))
+    expl = learner.exploration
+    rec.write(
+        "progress",
+        encode_progress(
+            run=run_id, iteration=u, cost=float(totals[0]), exploration=expl, best_cost=float(totals.min())
+        ),
+    )
+    rec.write("learned_trajectory", _traj(tk, run_id, u, 0, stamp, rollouts, 0))
+    rec.write("learned_cost", encode_learned_cost(run=run_id, iteration=u, cost=float(totals[0])))
+    exp.iterations.append(u)
+    exp.costs.append(float(totals[0]))
+    exp.exploration.append(float(expl))
+    exp.best_rollout_cost.append(float(totals.min()))
+    exp.positions[u] = rollouts.positions[0].copy()
+    if not final_eval:
+        learner.tell(samples, costs)
+
+
+def _write_chunks(
+    rec: _Recording, u: int, stamp: int, rollouts, costs, *, executors, rollout_trajectories, executed, robot_time
+) -> None:
+    """The K rollouts of iteration ``u`` split among ``executors``, as each executor sends its chunk:
+    its rollout trajectories and robot-time rows (when asked for), its costs; and with the chunk of
+    rollout 0 the noiseless trajectory (and what the robot executed, with ``executed``)."""
+    tk, run_id = rec.exp.task, rec.exp.run_id
+    k = costs.shape[0]
+    bounds = np.linspace(0, k, min(executors, k) + 1).astype(int)
+    for chunk, (a, b) in enumerate(zip(bounds[:-1], bounds[1:])):
+        if rollout_trajectories:
+            for r in range(a, b):
+                rec.write("rollout_trajectories", _traj(tk, run_id, u, r, stamp, rollouts, r))
+        if robot_time is not None:
+            for r in range(a, b):
+                rec.write("robot_time", _robot_time_row(run_id, u, r, f"arm{chunk}", robot_time))
+        rec.write("rollout_costs", encode_costs(run=run_id, iteration=u, first=int(a), costs=costs[a:b]))
+        if a == 0:
+            rec.write("noiseless_trajectory", _traj(tk, run_id, u, 0, stamp, rollouts, 0))
+            if executed:
+                rec.write("executed_trajectories", _traj(tk, run_id, u, 0, stamp, _one_step_late(rollouts), 0))
+
+
+def _robot_time_row(run: str, u: int, r: int, executor: str, robot_time: tuple[float, float]) -> bytes:
+    """One rollout's robot time, measured: (reset s, movement s)."""
+    return encode_robot_time(
+        run=run,
+        iteration=u,
+        rollout=r,
+        executor=executor,
+        reset=robot_time[0],
+        movement=robot_time[1],
+        measured=True,
+    )
+
+
+def _one_step_late(rollouts):
+    """What a stand-in robot executes: the planned positions, velocities and accelerations one step late."""
+    return type(rollouts)(
+        *(
+            np.concatenate([x[:, :1], x[:, :-1]], axis=1)
+            for x in (rollouts.positions, rollouts.velocities, rollouts.accelerations)
+        )
+    )
 
 
 def _traj(tk: Task, run: str, u: int, r: int, stamp: int, rollouts, row: int) -> bytes:
