@@ -79,6 +79,13 @@ def parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="exit status: 0 all complete and identical, 1 a run failed or differs, 2 bad usage, 130 interrupted",
     )
+    for add in (_run_options, _output_options, _execution_options, _sweep_options):
+        add(ap)
+    return ap
+
+
+def _run_options(ap: argparse.ArgumentParser) -> None:
+    """What is run: updates, seed, tasks and variants."""
     ap.add_argument("--updates", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--tasks", nargs="+", default=list(PAPER_TASKS), help=f"paper tasks ({', '.join(PAPER_TASKS)})")
@@ -88,6 +95,10 @@ def parser() -> argparse.ArgumentParser:
         default=list(REPORT_VARIANTS),
         help=f"of {', '.join(ALL_VARIANTS)} (default: the paper's four and the CMA-ES baseline)",
     )
+
+
+def _output_options(ap: argparse.ArgumentParser) -> None:
+    """Where the report and the recordings go."""
     ap.add_argument(
         "--out",
         type=Path,
@@ -101,6 +112,10 @@ def parser() -> argparse.ArgumentParser:
         default=DEFAULT_RUNS,
         help=f"where the recordings (.mcap), logs and run timings go (default {rel(DEFAULT_RUNS)}/, not committed)",
     )
+
+
+def _execution_options(ap: argparse.ArgumentParser) -> None:
+    """How the runs are run: at once, in which domains, reused, verified, retried, for how long."""
     ap.add_argument(
         "--jobs",
         type=int,
@@ -134,6 +149,10 @@ def parser() -> argparse.ArgumentParser:
         "is kept and reported)",
     )
     ap.add_argument("--timeout", type=float, default=3600.0, help="seconds per run before it is stopped")
+
+
+def _sweep_options(ap: argparse.ArgumentParser) -> None:
+    """The λ_init sweep (its own group of the help)."""
     g = ap.add_argument_group("the claims across λ_init (in process, numpy only; --tasks and --variants apply)")
     g.add_argument(
         "--lambda-sweep",
@@ -175,7 +194,6 @@ def parser() -> argparse.ArgumentParser:
         help="the CMA variants' absolute eigenvalue floor against λ_init: proportional (default; keeps "
         "its ratio to λ_init) or fixed (the task file's value at its own λ_init)",
     )
-    return ap
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
