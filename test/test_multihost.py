@@ -150,80 +150,46 @@ def _result(path: Path) -> dict:
 
 
 def test_a_run_across_network_namespaces_gives_the_single_host_costs(star, ros_env, tmp_path):
-    from conftest import next_domain_id
-
     assert star.check_sealed() == []  # nothing of ours in the root namespace, no way out
     task = load_task(TASK_FILE)
     run_id = f"mh{uuid.uuid4().hex[:8]}"
-    # the whole environment (the wheels' bootstrap needs it), a domain of the test's own, SUBNET
-    # discovery (it stays inside: the namespaces have no other link) and UDP only
-    env = dict(ros_env, ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET", FASTDDS_BUILTIN_TRANSPORTS="UDPv4")
-    env.pop("ROS_STATIC_PEERS", None)
+    env = _namespace_env(ros_env)
+    result, record = tmp_path / "multihost.json", tmp_path / "multihost.mcap"
     before = {role: star.counters(role) for role in LEAVES}
     watch = _Watch(star)
+    hub, multihost_s, logs, codes = _run_across_the_namespaces(star, watch, env, run_id, result, record, tmp_path)
+    after = {role: star.counters(role) for role in LEAVES}
+    assert star.check_sealed() == []
+    _check_the_hosts(hub, run_id, logs, codes, watch)
+    mh = _result(result)
+    given = _who_computed_what(record, run_id, mh["n_rollouts"], hub, logs)
+    _check_the_veth_traffic(star, before, after, given, mh["n_rollouts"], task, hub, multihost_s)
+    _check_the_single_host_costs(mh, task, run_id, ros_env, tmp_path)
+    _check_the_recording(record, mh, run_id)
+
+
+def _namespace_env(ros_env: dict) -> dict:
+    """The environment of every process in the namespaces: the whole environment (the wheels'
+    bootstrap needs it), a domain of the test's own, SUBNET discovery (it stays inside: the namespaces
+    have no other link) and UDP only."""
+    env = dict(ros_env, ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET", FASTDDS_BUILTIN_TRANSPORTS="UDPv4")
+    env.pop("ROS_STATIC_PEERS", None)
+    return env
+
+
+def _run_across_the_namespaces(star, watch, env, run_id, result, record, tmp_path):
+    """One executor in each leaf, then the learning host's launcher in the hub to the run's end,
+    ``watch`` sampling the namespaces' processes meanwhile; the executors (still serving, in their
+    namespace, UDP only) are stopped with SIGINT afterwards, whatever happens.  Returns the hub's
+    finished launcher, its time, and each executor's log and exit code."""
     watch.start()
     executors: dict[str, subprocess.Popen] = {}
-    logs = {leaf: "" for leaf in LEAVES}
-    codes: dict[str, int | None] = {}
     exe = str(find_executable("dmp_executor", "executor"))
     try:
-        for leaf in LEAVES:  # what a robot host runs (ros2 run dmp_executor executor ...)
-            cmd = star.exec(
-                leaf,
-                [
-                    exe,
-                    "--ros-args",
-                    "-r",
-                    f"__node:=executor_{leaf}",
-                    "--params-file",
-                    str(TASK_FILE),
-                    "-p",
-                    f"run_id:={run_id}",
-                    "-p",
-                    f"executor_id:=robot_{leaf}",
-                    "-p",
-                    f"latency:={LATENCY!r}",
-                ],
-            )
-            with open(tmp_path / f"executor_{leaf}.log", "w") as log:  # a file: a full pipe would block it
-                executors[leaf] = subprocess.Popen(
-                    cmd, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True
-                )
-        result = tmp_path / "multihost.json"
-        record = tmp_path / "multihost.mcap"
+        for leaf in LEAVES:
+            executors[leaf] = _start_executor(star, exe, leaf, env, run_id, tmp_path)
         t0 = time.monotonic()
-        hub = _launch(
-            star.exec(
-                "hub",
-                RUN
-                + [
-                    "--task",
-                    TASK,
-                    "--variant",
-                    VARIANT,
-                    "--seed",
-                    str(SEED),
-                    "--updates",
-                    str(UPDATES),
-                    "--executors",
-                    "0",
-                    "--remote-executors",
-                    str(len(LEAVES)),
-                    "--run-id",
-                    run_id,
-                    "--discovery-range",
-                    "SUBNET",
-                    "--domain-id",
-                    env["ROS_DOMAIN_ID"],
-                    "--record",
-                    str(record),
-                    "--result",
-                    str(result),
-                ],
-            ),
-            env,
-            timeout=45,
-        )
+        hub = _launch_the_hub(star, env, run_id, result, record)
         multihost_s = time.monotonic() - t0
         assert hub.returncode == 0, (
             hub.stdout[-4000:]
@@ -237,21 +203,94 @@ def test_a_run_across_network_namespaces_gives_the_single_host_costs(star, ros_e
             assert star.owns(leaf, p.pid)
             assert _fastdds_shm(p.pid) == set()
     finally:
-        for p in executors.values():
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-        for leaf, p in executors.items():
-            try:
-                p.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
-            logs[leaf] = (tmp_path / f"executor_{leaf}.log").read_text()
-            codes[leaf] = p.returncode
+        logs, codes = _stop_executors(executors, tmp_path)
         watch.stop.set()
         watch.join(timeout=5)
-    after = {role: star.counters(role) for role in LEAVES}
-    assert star.check_sealed() == []
+    return hub, multihost_s, logs, codes
+
+
+def _start_executor(star, exe: str, leaf: str, env: dict, run_id: str, tmp_path: Path) -> subprocess.Popen:
+    """What a robot host runs (ros2 run dmp_executor executor ...), in the leaf's namespace, its
+    output to ``executor_<leaf>.log``."""
+    cmd = star.exec(
+        leaf,
+        [
+            exe,
+            "--ros-args",
+            "-r",
+            f"__node:=executor_{leaf}",
+            "--params-file",
+            str(TASK_FILE),
+            "-p",
+            f"run_id:={run_id}",
+            "-p",
+            f"executor_id:=robot_{leaf}",
+            "-p",
+            f"latency:={LATENCY!r}",
+        ],
+    )
+    with open(tmp_path / f"executor_{leaf}.log", "w") as log:  # a file: a full pipe would block it
+        return subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+
+
+def _launch_the_hub(star, env: dict, run_id: str, result: Path, record: Path) -> subprocess.CompletedProcess:
+    """The learning host: learner, coordinator and recorder in the hub, no executor of its own,
+    waiting for the leaves' two."""
+    return _launch(
+        star.exec(
+            "hub",
+            RUN
+            + [
+                "--task",
+                TASK,
+                "--variant",
+                VARIANT,
+                "--seed",
+                str(SEED),
+                "--updates",
+                str(UPDATES),
+                "--executors",
+                "0",
+                "--remote-executors",
+                str(len(LEAVES)),
+                "--run-id",
+                run_id,
+                "--discovery-range",
+                "SUBNET",
+                "--domain-id",
+                env["ROS_DOMAIN_ID"],
+                "--record",
+                str(record),
+                "--result",
+                str(result),
+            ],
+        ),
+        env,
+        timeout=45,
+    )
+
+
+def _stop_executors(executors: dict[str, subprocess.Popen], tmp_path: Path):
+    """SIGINT to each executor still running (SIGKILL after 5 s); each one's log and exit code."""
+    logs = {leaf: "" for leaf in LEAVES}
+    codes: dict[str, int | None] = {}
+    for p in executors.values():
+        if p.poll() is None:
+            p.send_signal(signal.SIGINT)
+    for leaf, p in executors.items():
+        try:
+            p.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+        logs[leaf] = (tmp_path / f"executor_{leaf}.log").read_text()
+        codes[leaf] = p.returncode
+    return logs, codes
+
+
+def _check_the_hosts(hub, run_id: str, logs: dict[str, str], codes: dict, watch: _Watch) -> None:
+    """The hub ran the run with the leaves' executors only, each served it and stopped cleanly on
+    SIGINT, and every process of the run ran in the namespaces without Fast DDS shared memory."""
     assert "0 executor(s) here, 2 elsewhere" in hub.stdout and "ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET" in hub.stdout
     assert f"run {run_id} done" in hub.stdout, hub.stdout[-3000:]
     for leaf in LEAVES:  # each served the run and stopped cleanly on SIGINT
@@ -266,9 +305,11 @@ def test_a_run_across_network_namespaces_gives_the_single_host_costs(star, ros_e
         assert watch.nodes(leaf) == {f"executor_{leaf}"}, watch.seen
     assert watch.shm == {}, {pid: (watch.seen.get(pid), segs) for pid, segs in watch.shm.items()}
 
-    # who computed what: the coordinator's answers to the executors' requests for work, as recorded
-    mh = _result(result)
-    k, n, p_ = mh["n_rollouts"], task.n_steps, task.n_params
+
+def _who_computed_what(record: Path, run_id: str, k: int, hub, logs: dict[str, str]) -> dict[str, set]:
+    """The coordinator's answers to the executors' requests for work, as recorded: both robots and
+    nobody else worked, and between them on every rollout of the run.  Executor -> its
+    (iteration, rollout) pairs."""
     given: dict[str, set[tuple[int, int]]] = {}
     for _, _, _, d in iter_raw(record, topics=["rollout_requests"]):
         req = decode_rollout_request(d)
@@ -281,10 +322,14 @@ def test_a_run_across_network_namespaces_gives_the_single_host_costs(star, ros_e
         [ln for ln in hub.stdout.splitlines() if "handed out" in ln or "[learner]" in ln],
         logs,
     )
+    return given
 
-    # the traffic went over the veth links: each executor received at least every θ sample
-    # (8 bytes x P x K x U) and sent at least the per-step costs (8 bytes x N) of every rollout it
-    # was given (both stay alive, so each computes and sends all of its share)
+
+def _check_the_veth_traffic(star, before, after, given, k: int, task, hub, multihost_s: float) -> None:
+    """The traffic went over the veth links: each executor received at least every θ sample
+    (8 bytes x P x K x U) and sent at least the per-step costs (8 bytes x N) of every rollout it was
+    given (both stay alive, so each computes and sends all of its share)."""
+    n, p_ = task.n_steps, task.n_params
     owed_rx = UPDATES * k * p_ * 8
     owed_tx = {leaf: len(given[f"robot_{leaf}"]) * n * 8 for leaf in LEAVES}
     sent = {leaf: after[leaf]["tx_bytes"] - before[leaf]["tx_bytes"] for leaf in LEAVES}
@@ -300,8 +345,12 @@ def test_a_run_across_network_namespaces_gives_the_single_host_costs(star, ros_e
         assert got[leaf] >= owed_rx, (leaf, got, owed_rx)
     assert sum(sent.values()) >= (UPDATES * k + 1) * n * 8  # every cost of the run crossed a veth
 
-    # the costs: bit for bit those of the in-process runner and of a single-host run (root
-    # namespace, localhost discovery, default transports, a domain of its own)
+
+def _check_the_single_host_costs(mh: dict, task, run_id: str, ros_env: dict, tmp_path: Path) -> None:
+    """The costs: bit for bit those of the in-process runner and of a single-host run (root
+    namespace, localhost discovery, default transports, a domain of its own)."""
+    from conftest import next_domain_id
+
     ref = run_experiment(task, VARIANT, seed=SEED, updates=UPDATES, lambda_init=100.0, with_optimum=False)
     single = tmp_path / "single.json"
     local_env = dict(ros_env, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(next_domain_id()))
@@ -336,9 +385,12 @@ def test_a_run_across_network_namespaces_gives_the_single_host_costs(star, ros_e
         assert mh[key] == getattr(ref, key), key
     assert mh["run_id"] == run_id and mh["dropped"] == {}
 
-    # the recording is complete: every iteration's closed cost matrix, progress equal to the result,
-    # and both remote executors' parameters (read over the veth links through their parameter services)
-    # (run_id and executor_id as given on their command lines)
+
+def _check_the_recording(record: Path, mh: dict, run_id: str) -> None:
+    """The recording is complete: every iteration's closed cost matrix, progress equal to the result,
+    and both remote executors' parameters (read over the veth links through their parameter services;
+    run_id and executor_id as given on their command lines)."""
+    k = mh["n_rollouts"]
     rec = load_run(record)
     assert rec.complete and rec.end == "completed" and rec.notes == [], rec.notes
     assert rec.run_id == run_id and rec.costs.tolist() == mh["costs"]
