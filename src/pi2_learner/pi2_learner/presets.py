@@ -37,7 +37,9 @@ def preset_options(name: str, variant: str) -> dict[str, Any]:
 
 def presets_help() -> str:
     """What each preset sets, for the scripts' ``--help``: ``robot: n_rollouts=20, …``."""
-    return "; ".join(f"{name}: {', '.join(f'{k}={_text(v)}' for k, v in opts.items())}" for name, opts in PRESETS.items())
+    return "; ".join(
+        f"{name}: {', '.join(f'{k}={_text(v)}' for k, v in opts.items())}" for name, opts in PRESETS.items()
+    )
 
 
 def _text(value: Any) -> str:
