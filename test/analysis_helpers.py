@@ -1,6 +1,6 @@
 """Shared helpers of the post-analysis tests (test_analysis_reading, test_analysis_tables,
 test_analysis_plots, test_analysis_script, test_analysis_robot_time): the synthetic recordings they
-read, as module fixtures (``rec_dir``, ``discrete``, ``rhythmic``, ``interrupted``, ``crashed``), and
+read, as module fixtures (``rec_dir``, ``discrete``, ``rhythmic``, ``interrupted``), and
 checks of what the analysis writes (``check_png``, ``parse_markdown``, ``script``).
 
 Recordings are synthetic but exact: test/tools/make_recording.py runs the in-process learner and
@@ -73,22 +73,6 @@ def interrupted(rec_dir):
         seed=5,
         run_id="int-run",
         stop_after=8,
-    )
-
-
-@pytest.fixture(scope="module")
-def crashed(rec_dir):
-    return make_recording(
-        rec_dir / "crashed.mcap",
-        task="discrete_2d",
-        variant="pi2-cma",
-        updates=U,
-        n_rollouts=K,
-        seed=6,
-        run_id="crash-run",
-        stop_after=12,
-        crash=True,
-        chunk_size=4096,
     )
 
 

@@ -34,12 +34,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent / "tools"))
 from make_recording import TASKS, make_foreign, make_recording  # noqa: E402
 
 # the shared recordings (module fixtures), bound here for pytest to find
-rec_dir, discrete, rhythmic, interrupted, crashed = (
+rec_dir, discrete, rhythmic, interrupted = (
     analysis_helpers.rec_dir,
     analysis_helpers.discrete,
     analysis_helpers.rhythmic,
     analysis_helpers.interrupted,
-    analysis_helpers.crashed,
 )
 
 
