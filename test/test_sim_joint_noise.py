@@ -236,6 +236,27 @@ def test_run_pipeline_refuses_a_negative_noise_before_any_node_starts(ros_env):
     assert "Traceback" not in p.stderr and "[sim_arm" not in p.stdout and "[learner]" not in p.stdout
 
 
+def test_noisy_velocities_with_an_exact_rest_are_refused_before_any_node_starts(ros_env):
+    """Noisy velocities are never 0 exactly: with reset_service_rest exact every reset would wait for
+    a state at rest that never comes; the launcher refuses the pair, naming both parameters."""
+    cmd = RUN + ["--task", "discrete_2d", "--robot", "sim", "--no-record"]
+    p = subprocess.run(
+        cmd + ["--sim-param", "joint_state_noise_velocity:=0.001"],
+        env=ros_env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert p.returncode == 2, p.stdout + p.stderr
+    want = (
+        "sim_arm's joint_state_noise_velocity is 0.001: no joint state it publishes is at rest exactly, so "
+        "robot_executor's reset_service_rest must be tolerance (--robot-param reset_service_rest:=tolerance); "
+        "got exact"
+    )
+    assert want in p.stderr, p.stderr
+    assert "Traceback" not in p.stderr and "[sim_arm" not in p.stdout and "[learner]" not in p.stdout
+
+
 @pytest.mark.ros
 @pytest.mark.parametrize(
     "extra,said",

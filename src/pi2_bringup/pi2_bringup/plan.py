@@ -55,6 +55,11 @@ class PlannedNode:
     sub_namespace: str = ""
     executor: bool = False
 
+    def value(self, name: str):
+        """Parameter ``name`` as the node gets it from the plan and the user's NAME:=VALUE (not its params files)."""
+        given = [v for n, v in map(parse_assignment, self.user_args) if n == name]
+        return given[-1] if given else getattr(self.params, name)
+
     def ros_args(self) -> list[str]:
         args: list[str] = []
         for path in self.files:
@@ -98,6 +103,14 @@ class RunPlan:
         for n in self.nodes:
             user = [parse_assignment(a)[0] for a in n.user_args]
             check_node_args(n.package, n.executable, n.name, n.ros_args(), user_params=[*n.params.given_names, *user])
+        for arm, robot in zip(self.of("sim_arm"), self.of("robot_executor")):
+            noisy = arm.value("joint_state_noise_velocity")
+            if noisy and robot.value("reset_service_rest") == "exact":
+                raise ParamError(
+                    f"{arm.name}'s joint_state_noise_velocity is {noisy:g}: no joint state it publishes is at rest "
+                    f"exactly, so {robot.name}'s reset_service_rest must be tolerance (--robot-param "
+                    "reset_service_rest:=tolerance); got exact"
+                )
         return self
 
     def node_specs(self) -> list[NodeSpec]:
