@@ -182,8 +182,11 @@ def test_a_homing_service_on_a_real_robot_needs_the_tolerance_rule(exact_rest):
         acts = s.on_joint_state(noisy, 0.02 + 0.02 * i) + s.tick(0.02 + 0.02 * i)
         if acts:
             break
-    if exact_rest:
+    if exact_rest:  # the fault names the speed and the rule that refused it
         assert isinstance(acts[0], Fault) and "did not reach the start" in acts[0].reason
+        assert "(position error 0.002, tolerance 0.01; speed 0.004, allowed 0 exactly (reset_service_rest exact))" in (
+            acts[0].reason
+        )
     else:
         assert i == 1 and isinstance(acts[0], Send) and not acts[0].reset
         assert acts[0].stamp_ns == 1_010_000_000 and s.phase is Phase.MOVING

@@ -476,8 +476,13 @@ class RobotSession:
         if self.phase in (Phase.RESETTING, Phase.TO_START) and now > self._deadline:
             s = self.latest
             err = float(np.max(np.abs(s.positions - self.start_position)))
+            rest = ""
+            if s.velocities is not None:
+                exact = self.settings.exact_reset and self.settings.exact_rest
+                allowed = "0 exactly (reset_service_rest exact)" if exact else f"{self.settings.velocity_tolerance:g}"
+                rest = f"; speed {float(np.max(np.abs(s.velocities))):.4g}, allowed {allowed}"
             return self._fault(
                 f"the robot did not reach the start within the reset timeout "
-                f"(position error {err:.4g}, tolerance {self.settings.position_tolerance:g})"
+                f"(position error {err:.4g}, tolerance {self.settings.position_tolerance:g}{rest})"
             )
         return []
