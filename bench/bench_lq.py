@@ -34,7 +34,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
-from bench_common import TASKS, task_and_optimum  # noqa: E402
+from bench_common import FORMER_PRESET, TASKS, task_and_optimum  # noqa: E402
 
 from pi2_learner.learning_run import LearningRun  # noqa: E402
 from pi2_learner.machine import machine_line  # noqa: E402
@@ -42,10 +42,6 @@ from pi2_learner.presets import PRESETS  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "bench" / "results"
-
-
-#: --preset robot before it took trajectory_model
-FORMER_PRESET = {k: v for k, v in PRESETS["robot"].items() if k != "trajectory_model"}
 
 
 def contenders() -> dict[str, tuple[str, dict]]:

@@ -21,6 +21,8 @@ import statistics  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
+from bench_common import FORMER_PRESET  # noqa: E402
+
 from dmp_executor.task import load_task  # noqa: E402
 from pi2_learner.learning_run import LearningRun  # noqa: E402
 from pi2_learner.machine import machine_line  # noqa: E402
@@ -30,7 +32,7 @@ from pi2_learner.variants import task_file_options  # noqa: E402
 ROOT = Path(__file__).resolve().parent.parent
 TASKS = ("reach_around_2d", "reach_pose_6d", "reach_around_7d")
 CONFIGS = {
-    "former preset": {k: v for k, v in PRESETS["robot"].items() if k != "trajectory_model"},
+    "former preset": dict(FORMER_PRESET),
     "--preset robot": dict(PRESETS["robot"]),
 }
 

@@ -36,17 +36,18 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
+from bench_common import FORMER_PRESET  # noqa: E402
+
 from pi2_learner.machine import machine_line  # noqa: E402
 from pi2_learner.presets import PRESETS  # noqa: E402
 
 TASKS = {"discrete_2d": "discrete_2d", "reach_around_7d": str(ROOT / "config" / "reach_around_7d.yaml")}
-FORMER = {k: v for k, v in PRESETS["robot"].items() if k != "trajectory_model"}
 
 
 def contenders(n_params: int) -> dict[str, list[str]]:
     """name → run_pipeline.py arguments."""
     pycma_k = 4 + int(3 * np.log(n_params)) + 1  # pycma's default population + the mean
-    former = [a for k, v in FORMER.items() for a in ("-p", f"{k}:={v:g}")]
+    former = [a for k, v in FORMER_PRESET.items() for a in ("-p", f"{k}:={v:g}")]
     return {
         f"cma-es (K={pycma_k})": ["--variant", "cma-es", "-p", f"n_rollouts:={pycma_k}"],
         "lq-cma-es K=3": ["--variant", "lq-cma-es", "-p", "n_rollouts:=3"],

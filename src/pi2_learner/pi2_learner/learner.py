@@ -229,6 +229,11 @@ class Learner:
         """The θ a run ends with (its final evaluation): the mean."""
         return self.mean
 
+    def set_goals(self, goals: np.ndarray, goal_mean: np.ndarray) -> None:
+        """With a learned goal (task.learn_goal): the goals (K, J) of the rollouts told next and the
+        goal's mean (J,), which the run gives before every tell; a learner whose update does not
+        depend on them ignores them."""
+
     def ask(self) -> np.ndarray:
         """K parameter samples; sample 0 is the mean (the noiseless rollout)."""
         noise = self._sample_noise()

@@ -324,7 +324,7 @@ class LearningRun:
         reused = (None, None)
         if not final:
             theta, goals = self.task.split(self.samples)
-            if goals is not None and getattr(self.learner, "trajectory_model", False):
+            if goals is not None:
                 self.learner.set_goals(goals, self.goal_learner.mean)
             self.learner.tell(theta, costs)
             if self.goal_learner is not None:

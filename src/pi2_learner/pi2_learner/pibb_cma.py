@@ -113,8 +113,10 @@ class PiBbCma(Learner):
         self.covariance_learning_rate = resolve_learning_rate(covariance_learning_rate)
 
     def set_goals(self, goals: np.ndarray, goal_mean: np.ndarray) -> None:
-        """trajectory_model with a learned goal (task.learn_goal): the goals (K, J) of the rollouts
-        told next, and the goal's mean (J,), at which the model maps θ to the DMP's states."""
+        """trajectory_model: keep the goals (K, J) of the rollouts told next, and map θ to the DMP's
+        states at the goal's mean (J,)."""
+        if not self.trajectory_model:
+            return
         self._goals = np.asarray(goals, dtype=float)
         self.state_map = self.state_map.at_goal(goal_mean)
 
