@@ -8,19 +8,17 @@ values refused with a message; through ROS the same costs as in process, recorde
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import cma
 import numpy as np
 import pytest
 from cma import fitness_models
-from conftest import run_launcher
+from pipeline_helpers import through_ros_and_in_process
 
 from dmp_executor.task import load_task
 from pi2_analysis import load_run
 from pi2_learner.cma_es import pycma_options
-from pi2_learner.experiment import run_experiment
 from pi2_learner.variants import check_options, make_learner
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -229,21 +227,15 @@ def test_k_at_least_two(K, ok):
 
 @pytest.mark.ros
 def test_pipeline_costs_equal_the_in_process_runner_and_the_recording(ros_env, tmp_path):
-    res, bag = tmp_path / "result.json", tmp_path / "run.mcap"
-    cmd = [sys.executable, str(ROOT / "scripts" / "run_pipeline.py"), "--task", "discrete_2d"]
-    cmd += ["--variant", "lq-cma-es", "-p", "n_rollouts:=3", "--updates", "12", "--seed", "3"]
-    cmd += ["--result", str(res), "--record", str(bag)]
-    p = run_launcher(cmd, ros_env, 120)
-    assert p.returncode == 0, p.stdout + p.stderr
-    ros = json.loads(res.read_text())["runs"][0]
-    ref = run_experiment(
-        load_task(ROOT / "config" / "discrete_2d.yaml"),
+    bag = tmp_path / "run.mcap"
+    ros, ref = through_ros_and_in_process(
         "lq-cma-es",
-        seed=3,
+        {"n_rollouts": 3},
+        env=ros_env,
+        result=tmp_path / "result.json",
         updates=12,
-        n_rollouts=3,
-        lambda_init=100.0,
-        with_optimum=False,
+        seed=3,
+        extra=["--record", str(bag)],
     )
     assert ros["costs"] == ref.costs and ros["exploration"] == ref.exploration  # bit for bit
     assert ros["final_theta"] == ref.final_theta

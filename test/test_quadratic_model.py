@@ -6,15 +6,12 @@ that do not take it, and through ROS the same costs as in process."""
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import run_launcher
+from pipeline_helpers import through_ros_and_in_process
 
-from dmp_executor.task import load_task
-from pi2_learner.experiment import run_experiment
 from pi2_learner.learner import blend_covariance, floor_eigenvalues, probabilities
 from pi2_learner.pibb_cma import MODEL_FIT_MIN, MODEL_ROWS
 from pi2_learner.quadratic_model import fit_quadratic, model_step, n_coefficients
@@ -180,22 +177,9 @@ def test_the_option_is_a_boolean():
 @pytest.mark.ros
 def test_pipeline_costs_equal_the_in_process_runner(ros_env, tmp_path):
     """15 updates of K = 20 on discrete_2d: the model steps from update 12 on (P = 20)."""
-    res = tmp_path / "result.json"
-    cmd = [sys.executable, str(ROOT / "scripts" / "run_pipeline.py"), "--task", "discrete_2d", "--no-record"]
-    cmd += ["-p", "n_rollouts:=20", "-p", "quadratic_model:=true", "--updates", "15", "--seed", "3"]
-    cmd += ["--result", str(res)]
-    p = run_launcher(cmd, ros_env, 120)
-    assert p.returncode == 0, p.stdout + p.stderr
-    ros = json.loads(res.read_text())["runs"][0]
-    ref = run_experiment(
-        load_task(ROOT / "config" / "discrete_2d.yaml"),
-        "pibb-cma",
-        seed=3,
-        updates=15,
-        n_rollouts=20,
-        quadratic_model=True,
-        lambda_init=100.0,
-        with_optimum=False,
+    options = {"n_rollouts": 20, "quadratic_model": True}
+    ros, ref = through_ros_and_in_process(
+        "pibb-cma", options, env=ros_env, result=tmp_path / "result.json", updates=15, seed=3
     )
     assert ros["costs"] == ref.costs and ros["final_theta"] == ref.final_theta  # bit for bit
     assert ref.costs[-1] < 1.01 * min(ref.costs[:12])  # and the model did its step
