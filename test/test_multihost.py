@@ -54,6 +54,7 @@ ROOT = Path(__file__).resolve().parent.parent
 RUN = [sys.executable, str(ROOT / "scripts" / "run_pipeline.py")]
 TASK, VARIANT, SEED, UPDATES = "discrete_2d", "pibb-cma", 3, 8
 TASK_FILE = ROOT / "config" / f"{TASK}.yaml"
+THE_RUN = ["--task", TASK, "--variant", VARIANT, "--seed", str(SEED), "--updates", str(UPDATES)]  # hub and single host
 LEAVES = ("a", "b")  # one executor in each
 # s per rollout on the robots: without it the run's 801 rollouts take 0.2 s, and under load one
 # robot can be done with all of them before the coordinator has matched the other's requests for work
@@ -240,15 +241,8 @@ def _launch_the_hub(star, env: dict, run_id: str, result: Path, record: Path) ->
         star.exec(
             "hub",
             RUN
+            + THE_RUN
             + [
-                "--task",
-                TASK,
-                "--variant",
-                VARIANT,
-                "--seed",
-                str(SEED),
-                "--updates",
-                str(UPDATES),
                 "--executors",
                 "0",
                 "--remote-executors",
@@ -358,15 +352,8 @@ def _check_the_single_host_costs(mh: dict, task, run_id: str, ros_env: dict, tmp
     t0 = time.monotonic()
     one = _launch(
         RUN
+        + THE_RUN
         + [
-            "--task",
-            TASK,
-            "--variant",
-            VARIANT,
-            "--seed",
-            str(SEED),
-            "--updates",
-            str(UPDATES),
             "--executors",
             "2",
             "--no-record",
